@@ -1,0 +1,5 @@
+import sys
+
+from gaitbot.cli import main
+
+sys.exit(main())

@@ -1,0 +1,52 @@
+"""The ``gaitbot`` command: a thin layer over the library.
+
+Each subcommand lives in its own module here with two functions::
+
+    def register(sub: argparse._SubParsersAction) -> None   # adds its parser, sets func=run
+    def run(args: argparse.Namespace) -> int                # calls the library; returns exit code
+
+Command modules import only ``argparse`` (and this package) at the top and the library
+inside ``run``, so ``gaitbot --help`` stays fast. Errors a user can cause are
+``GaitbotError``: printed as one line, exit code 2. Ctrl-C exits 130.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# One line per command module, in the order ``gaitbot --help`` lists them.
+COMMANDS = (
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from gaitbot import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="gaitbot",
+        description="Evolve gaits in a MuJoCo twin and play them on Dynamixel / Feetech servos.")
+    parser.add_argument("--version", action="version", version=f"gaitbot {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name in COMMANDS:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from gaitbot.errors import GaitbotError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except GaitbotError as exc:
+        print(f"gaitbot {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"gaitbot {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,70 @@
+"""Files that matter: atomic writes (temp file beside the target, fsync, rename) and TOML reads.
+
+A reader, a crash or a Ctrl-C sees the old file or the new one, never half of one.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from gaitbot.errors import GaitbotError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+
+def write_json_atomic(path: str | os.PathLike, data: Any) -> Path:
+    """Write ``data`` as JSON to ``path`` atomically: a temp file beside it, fsync, rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(data, indent=2, allow_nan=False) + "\n"
+    write_text_atomic(path, text)
+    return path
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` to ``path`` atomically: a reader sees the old file or the new, never half."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+def append_line_durable(path: str | os.PathLike, line: str) -> None:
+    """Append one line to a log file and fsync it (CSV or JSON-lines logs)."""
+    with open(path, "a", encoding="utf-8") as fh:
+        fh.write(line if line.endswith("\n") else line + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def load_toml(path: str | os.PathLike, what: str = "file") -> dict[str, Any]:
+    """Read a TOML file; a missing or malformed file is a one-line ``GaitbotError``."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise GaitbotError(f"{path}: no such {what}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise GaitbotError(f"{path}: not valid TOML ({exc})") from None
+    except OSError as exc:
+        raise GaitbotError(f"{path}: cannot read {what} ({exc.strerror})") from None

@@ -1,0 +1,355 @@
+"""The servo catalog: every servo model gaitbot knows, as data.
+
+One ``ServoModel`` per model: its protocol, the model number a ping returns, byte order,
+position resolution, the physical figures the twin uses (stall torque, no-load speed), the
+safe operating range the player checks (voltage, temperature), and its control table, a
+plain map from register name to (address, size). No code path branches on a model's
+name; everything model-specific is read from here.
+
+Register names are the ``Reg`` enum, so a typo fails loudly (``Reg("goal_positon")``
+raises and lists the valid names). Figures come from the makers' datasheets / e-manuals
+cited beside each model; a figure marked in ``unconfirmed`` was taken from secondary
+sources (other projects' tables, memory) and not checked against hardware here.
+
+The servo layer is a library of its own: it imports nothing of gaitbot but the error base
+class, so its errors print as one line in the command-line tool.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Mapping
+
+from gaitbot.errors import GaitbotError
+
+
+class CatalogError(GaitbotError, KeyError):
+    """An unknown servo model or register; the message lists the valid names."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0])
+
+
+class Protocol(str, enum.Enum):
+    """Wire protocol family: which SDK speaks to the servo."""
+
+    DXL1 = "dynamixel1"  # Dynamixel Protocol 1.0 (dynamixel_sdk, protocol_version=1.0)
+    DXL2 = "dynamixel2"  # Dynamixel Protocol 2.0 (dynamixel_sdk, protocol_version=2.0)
+    FEETECH = "feetech"  # Feetech SCS/STS (scservo_sdk); Protocol-1.0 framing plus sync read
+
+
+class Reg(str, enum.Enum):
+    """Register names common to the catalog. Values are the lower-case names users type."""
+
+    MODEL_NUMBER = "model_number"
+    FIRMWARE_VERSION = "firmware_version"
+    ID = "id"
+    BAUD_RATE = "baud_rate"
+    RETURN_DELAY = "return_delay"
+    MIN_POSITION_LIMIT = "min_position_limit"
+    MAX_POSITION_LIMIT = "max_position_limit"
+    TEMPERATURE_LIMIT = "temperature_limit"
+    MAX_VOLTAGE_LIMIT = "max_voltage_limit"
+    MIN_VOLTAGE_LIMIT = "min_voltage_limit"
+    TORQUE_ENABLE = "torque_enable"
+    LED = "led"
+    GOAL_POSITION = "goal_position"
+    GOAL_SPEED = "goal_speed"  # X series: profile velocity; AX/XL-320: moving speed; Feetech: goal speed
+    PRESENT_POSITION = "present_position"
+    PRESENT_VELOCITY = "present_velocity"
+    PRESENT_LOAD = "present_load"
+    PRESENT_VOLTAGE = "present_voltage"
+    PRESENT_TEMPERATURE = "present_temperature"
+    MOVING = "moving"
+    HARDWARE_ERROR = "hardware_error"
+
+    @classmethod
+    def _missing_(cls, value: object) -> "Reg":
+        names = ", ".join(r.value for r in cls)
+        raise ValueError(f"unknown register {value!r}; valid registers: {names}")
+
+
+@dataclass(frozen=True)
+class Register:
+    """One control-table entry.
+
+    ``address`` and ``size`` (bytes) as in the datasheet. ``unit`` names what one count is
+    worth (``scale`` of that unit, e.g. 0.1 V). ``signed``: two's complement of ``size``
+    bytes; ``sign_bit``: Feetech sign-magnitude, the bit that holds the sign.
+    ``writable``: False for read-only registers.
+    """
+
+    address: int
+    size: int
+    writable: bool = True
+    unit: str = ""
+    scale: float = 1.0
+    signed: bool = False
+    sign_bit: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.size not in (1, 2, 4):
+            raise ValueError(f"register at {self.address}: size {self.size} is not 1, 2 or 4 bytes")
+
+
+def _ro(address: int, size: int, **kw) -> Register:
+    return Register(address, size, writable=False, **kw)
+
+
+@dataclass(frozen=True)
+class ServoModel:
+    """Everything gaitbot knows about one servo model.
+
+    Positions: ``resolution`` ticks cover ``span_deg`` degrees (0 .. resolution-1).
+    Physics at ``nominal_voltage_v``: ``stall_torque_nm`` (N·m) and ``no_load_speed_rpm``.
+    Safety: the player refuses to move outside ``voltage_range_v`` or above ``max_temperature_c``.
+    ``error_bits``: bit → meaning, for the hardware-error register (or the status packet's
+    error byte where the model has no such register: ``error_register`` is None).
+    ``baud_codes``: baud rate (bit/s) → value of the baud-rate register.
+    """
+
+    name: str
+    maker: str
+    protocol: Protocol
+    model_number: int
+    byte_order: str  # "little" or "big", of multi-byte registers
+    resolution: int  # ticks over span_deg
+    span_deg: float
+    stall_torque_nm: float
+    no_load_speed_rpm: float
+    nominal_voltage_v: float
+    voltage_range_v: tuple[float, float]
+    max_temperature_c: float
+    mass_kg: float
+    registers: Mapping[Reg, Register]
+    error_bits: Mapping[int, str]
+    error_register: Reg | None
+    baud_codes: Mapping[int, int]
+    datasheet: str
+    unconfirmed: tuple[str, ...] = field(default=())
+
+    # --- derived figures -------------------------------------------------------------
+    @property
+    def ticks_per_rev(self) -> float:
+        """Ticks in a full turn (4096 for X series/STS, 1228.8 for 1024 ticks over 300°)."""
+        return self.resolution * 360.0 / self.span_deg
+
+    @property
+    def max_tick(self) -> int:
+        return self.resolution - 1
+
+    @property
+    def no_load_speed_rad_s(self) -> float:
+        return self.no_load_speed_rpm * 2.0 * math.pi / 60.0
+
+    def register(self, name: Reg | str) -> Register:
+        """The control-table entry for ``name``; raises listing the registers this model has."""
+        reg = Reg(name)
+        try:
+            return self.registers[reg]
+        except KeyError:
+            have = ", ".join(r.value for r in self.registers)
+            raise CatalogError(f"{self.name} has no register {reg.value!r}; it has: {have}") from None
+
+    def decode_errors(self, bits: int) -> list[str]:
+        """Names of the error bits set in ``bits`` (unknown bits as ``bit N``)."""
+        out = []
+        for b in range(8):
+            if bits & (1 << b):
+                out.append(self.error_bits.get(b, f"bit {b}"))
+        return out
+
+
+# --- control tables ------------------------------------------------------------------
+# Dynamixel X series, Protocol 2.0 (XL430-W250, XM430-W350). e-Manual control tables:
+# https://emanual.robotis.com/docs/en/dxl/x/xl430-w250/#control-table
+_X_SERIES = MappingProxyType({
+    Reg.MODEL_NUMBER: _ro(0, 2),
+    Reg.FIRMWARE_VERSION: _ro(6, 1),
+    Reg.ID: Register(7, 1),
+    Reg.BAUD_RATE: Register(8, 1),
+    Reg.RETURN_DELAY: Register(9, 1, unit="us", scale=2.0),
+    Reg.TEMPERATURE_LIMIT: Register(31, 1, unit="degC"),
+    Reg.MAX_VOLTAGE_LIMIT: Register(32, 2, unit="V", scale=0.1),
+    Reg.MIN_VOLTAGE_LIMIT: Register(34, 2, unit="V", scale=0.1),
+    Reg.MAX_POSITION_LIMIT: Register(48, 4, unit="tick"),
+    Reg.MIN_POSITION_LIMIT: Register(52, 4, unit="tick"),
+    Reg.TORQUE_ENABLE: Register(64, 1),
+    Reg.LED: Register(65, 1),
+    Reg.HARDWARE_ERROR: _ro(70, 1),
+    Reg.GOAL_SPEED: Register(112, 4, unit="rpm", scale=0.229),  # Profile Velocity
+    Reg.GOAL_POSITION: Register(116, 4, unit="tick", signed=True),
+    Reg.MOVING: _ro(122, 1),
+    Reg.PRESENT_LOAD: _ro(126, 2, unit="%", scale=0.1, signed=True),  # XM: present current
+    Reg.PRESENT_VELOCITY: _ro(128, 4, unit="rpm", scale=0.229, signed=True),
+    Reg.PRESENT_POSITION: _ro(132, 4, unit="tick", signed=True),
+    Reg.PRESENT_VOLTAGE: _ro(144, 2, unit="V", scale=0.1),
+    Reg.PRESENT_TEMPERATURE: _ro(146, 1, unit="degC"),
+})
+_X_ERRORS = MappingProxyType({0: "input voltage", 2: "overheating", 3: "motor encoder",
+                              4: "electrical shock", 5: "overload"})
+_X_BAUDS = MappingProxyType({9600: 0, 57600: 1, 115200: 2, 1_000_000: 3, 2_000_000: 4,
+                             3_000_000: 5, 4_000_000: 6, 4_500_000: 7})
+
+# Dynamixel AX-12A, Protocol 1.0. https://emanual.robotis.com/docs/en/dxl/ax/ax-12a/#control-table
+_AX_SERIES = MappingProxyType({
+    Reg.MODEL_NUMBER: _ro(0, 2),
+    Reg.FIRMWARE_VERSION: _ro(2, 1),
+    Reg.ID: Register(3, 1),
+    Reg.BAUD_RATE: Register(4, 1),
+    Reg.RETURN_DELAY: Register(5, 1, unit="us", scale=2.0),
+    Reg.MIN_POSITION_LIMIT: Register(6, 2, unit="tick"),  # CW angle limit
+    Reg.MAX_POSITION_LIMIT: Register(8, 2, unit="tick"),  # CCW angle limit
+    Reg.TEMPERATURE_LIMIT: Register(11, 1, unit="degC"),
+    Reg.MIN_VOLTAGE_LIMIT: Register(12, 1, unit="V", scale=0.1),
+    Reg.MAX_VOLTAGE_LIMIT: Register(13, 1, unit="V", scale=0.1),
+    Reg.TORQUE_ENABLE: Register(24, 1),
+    Reg.LED: Register(25, 1),
+    Reg.GOAL_POSITION: Register(30, 2, unit="tick"),
+    Reg.GOAL_SPEED: Register(32, 2, unit="rpm", scale=0.111),  # Moving Speed
+    Reg.PRESENT_POSITION: _ro(36, 2, unit="tick"),
+    Reg.PRESENT_VELOCITY: _ro(38, 2, unit="rpm", scale=0.111, sign_bit=10),
+    Reg.PRESENT_LOAD: _ro(40, 2, unit="%", scale=0.1, sign_bit=10),
+    Reg.PRESENT_VOLTAGE: _ro(42, 1, unit="V", scale=0.1),
+    Reg.PRESENT_TEMPERATURE: _ro(43, 1, unit="degC"),
+    Reg.MOVING: _ro(46, 1),
+})
+# Protocol 1.0 status packet error byte (AX-12A has no hardware-error register).
+_P1_ERRORS = MappingProxyType({0: "input voltage", 1: "angle limit", 2: "overheating",
+                               3: "range", 4: "checksum", 5: "overload", 6: "instruction"})
+# AX-12A: baud = 2 000 000 / (value + 1).
+_AX_BAUDS = MappingProxyType({1_000_000: 1, 500_000: 3, 400_000: 4, 250_000: 7, 200_000: 9,
+                              115200: 16, 57600: 34, 19200: 103, 9600: 207})
+
+# Dynamixel XL-320, Protocol 2.0. https://emanual.robotis.com/docs/en/dxl/x/xl320/#control-table
+_XL320 = MappingProxyType({
+    Reg.MODEL_NUMBER: _ro(0, 2),
+    Reg.FIRMWARE_VERSION: _ro(2, 1),
+    Reg.ID: Register(3, 1),
+    Reg.BAUD_RATE: Register(4, 1),
+    Reg.RETURN_DELAY: Register(5, 1, unit="us", scale=2.0),
+    Reg.MIN_POSITION_LIMIT: Register(6, 2, unit="tick"),
+    Reg.MAX_POSITION_LIMIT: Register(8, 2, unit="tick"),
+    Reg.TEMPERATURE_LIMIT: Register(12, 1, unit="degC"),
+    Reg.MIN_VOLTAGE_LIMIT: Register(13, 1, unit="V", scale=0.1),
+    Reg.MAX_VOLTAGE_LIMIT: Register(14, 1, unit="V", scale=0.1),
+    Reg.TORQUE_ENABLE: Register(24, 1),
+    Reg.LED: Register(25, 1),
+    Reg.GOAL_POSITION: Register(30, 2, unit="tick"),
+    Reg.GOAL_SPEED: Register(32, 2, unit="rpm", scale=0.111),
+    Reg.PRESENT_POSITION: _ro(37, 2, unit="tick"),
+    Reg.PRESENT_VELOCITY: _ro(39, 2, unit="rpm", scale=0.111, sign_bit=10),
+    Reg.PRESENT_LOAD: _ro(41, 2, unit="%", scale=0.1, sign_bit=10),
+    Reg.PRESENT_VOLTAGE: _ro(45, 1, unit="V", scale=0.1),
+    Reg.PRESENT_TEMPERATURE: _ro(46, 1, unit="degC"),
+    Reg.MOVING: _ro(49, 1),
+    Reg.HARDWARE_ERROR: _ro(50, 1),
+})
+_XL320_ERRORS = MappingProxyType({0: "overload", 1: "overheating", 2: "input voltage"})
+_XL320_BAUDS = MappingProxyType({9600: 0, 57600: 1, 115200: 2, 1_000_000: 3})
+
+# Feetech STS / SCS. Memory tables from Feetech's STS and SCSCL e-manuals (via LeRobot's
+# motors/feetech/tables.py, which cites them). Model number at 3 (2 bytes).
+_STS_SERIES = MappingProxyType({
+    Reg.FIRMWARE_VERSION: _ro(0, 1),
+    Reg.MODEL_NUMBER: _ro(3, 2),
+    Reg.ID: Register(5, 1),
+    Reg.BAUD_RATE: Register(6, 1),
+    Reg.RETURN_DELAY: Register(7, 1, unit="us", scale=2.0),
+    Reg.MIN_POSITION_LIMIT: Register(9, 2, unit="tick"),
+    Reg.MAX_POSITION_LIMIT: Register(11, 2, unit="tick"),
+    Reg.TEMPERATURE_LIMIT: Register(13, 1, unit="degC"),
+    Reg.MAX_VOLTAGE_LIMIT: Register(14, 1, unit="V", scale=0.1),
+    Reg.MIN_VOLTAGE_LIMIT: Register(15, 1, unit="V", scale=0.1),
+    Reg.TORQUE_ENABLE: Register(40, 1),
+    Reg.GOAL_POSITION: Register(42, 2, unit="tick", sign_bit=15),
+    Reg.GOAL_SPEED: Register(46, 2, unit="tick/s", sign_bit=15),
+    Reg.PRESENT_POSITION: _ro(56, 2, unit="tick", sign_bit=15),
+    Reg.PRESENT_VELOCITY: _ro(58, 2, unit="tick/s", sign_bit=15),
+    Reg.PRESENT_LOAD: _ro(60, 2, unit="%", scale=0.1, sign_bit=10),
+    Reg.PRESENT_VOLTAGE: _ro(62, 1, unit="V", scale=0.1),
+    Reg.PRESENT_TEMPERATURE: _ro(63, 1, unit="degC"),
+    Reg.HARDWARE_ERROR: _ro(65, 1),  # "Status"
+    Reg.MOVING: _ro(66, 1),
+})
+_SCS_SERIES = MappingProxyType({
+    **{k: v for k, v in _STS_SERIES.items()
+       if k not in (Reg.GOAL_POSITION, Reg.PRESENT_POSITION, Reg.GOAL_SPEED, Reg.PRESENT_VELOCITY)},
+    Reg.GOAL_POSITION: Register(42, 2, unit="tick"),
+    Reg.GOAL_SPEED: Register(46, 2, unit="tick/s"),
+    Reg.PRESENT_POSITION: _ro(56, 2, unit="tick"),
+    Reg.PRESENT_VELOCITY: _ro(58, 2, unit="tick/s", sign_bit=15),
+})
+_FEETECH_ERRORS = MappingProxyType({0: "input voltage", 1: "angle sensor", 2: "overheating",
+                                    3: "over-current", 5: "overload"})
+_FEETECH_BAUDS = MappingProxyType({1_000_000: 0, 500_000: 1, 250_000: 2, 128_000: 3, 115200: 4,
+                                   76800: 5, 57600: 6, 38400: 7})
+
+
+SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
+    ServoModel(
+        name="xl430-w250", maker="ROBOTIS", protocol=Protocol.DXL2, model_number=1060,
+        byte_order="little", resolution=4096, span_deg=360.0,
+        # e-Manual: 1.4 N·m stall and 57 rpm no-load at 11.1 V; 6.5–12 V; 57.2 g.
+        stall_torque_nm=1.4, no_load_speed_rpm=57.0, nominal_voltage_v=11.1,
+        voltage_range_v=(6.5, 12.0), max_temperature_c=72.0, mass_kg=0.0572,
+        registers=_X_SERIES, error_bits=_X_ERRORS, error_register=Reg.HARDWARE_ERROR,
+        baud_codes=_X_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/x/xl430-w250/"),
+    ServoModel(
+        name="xm430-w350", maker="ROBOTIS", protocol=Protocol.DXL2, model_number=1020,
+        byte_order="little", resolution=4096, span_deg=360.0,
+        # e-Manual: 4.1 N·m stall and 46 rpm no-load at 12 V; 10–14.8 V; 82 g.
+        stall_torque_nm=4.1, no_load_speed_rpm=46.0, nominal_voltage_v=12.0,
+        voltage_range_v=(10.0, 14.8), max_temperature_c=80.0, mass_kg=0.082,
+        registers=_X_SERIES, error_bits=_X_ERRORS, error_register=Reg.HARDWARE_ERROR,
+        baud_codes=_X_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/x/xm430-w350/"),
+    ServoModel(
+        name="ax-12a", maker="ROBOTIS", protocol=Protocol.DXL1, model_number=12,
+        byte_order="little", resolution=1024, span_deg=300.0,
+        # e-Manual: 1.5 N·m stall and 59 rpm no-load at 12 V; 9–12 V; 54.6 g.
+        stall_torque_nm=1.5, no_load_speed_rpm=59.0, nominal_voltage_v=12.0,
+        voltage_range_v=(9.0, 12.0), max_temperature_c=70.0, mass_kg=0.0546,
+        registers=_AX_SERIES, error_bits=_P1_ERRORS, error_register=None,
+        baud_codes=_AX_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/ax/ax-12a/",
+        unconfirmed=("model_number", "registers")),
+    ServoModel(
+        name="xl-320", maker="ROBOTIS", protocol=Protocol.DXL2, model_number=350,
+        byte_order="little", resolution=1024, span_deg=300.0,
+        # e-Manual: 0.39 N·m stall and 114 rpm no-load at 7.4 V; 6–8.4 V; 16.7 g.
+        stall_torque_nm=0.39, no_load_speed_rpm=114.0, nominal_voltage_v=7.4,
+        voltage_range_v=(6.0, 8.4), max_temperature_c=65.0, mass_kg=0.0167,
+        registers=_XL320, error_bits=_XL320_ERRORS, error_register=Reg.HARDWARE_ERROR,
+        baud_codes=_XL320_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/x/xl320/",
+        unconfirmed=("model_number", "registers")),
+    ServoModel(
+        name="sts3215", maker="Feetech", protocol=Protocol.FEETECH, model_number=777,
+        byte_order="little", resolution=4096, span_deg=360.0,
+        # Feetech STS3215 (7.4 V, C001): 19.5 kg·cm = 1.91 N·m stall, 0.222 s/60° = 45 rpm.
+        stall_torque_nm=1.91, no_load_speed_rpm=45.0, nominal_voltage_v=7.4,
+        voltage_range_v=(4.0, 8.4), max_temperature_c=70.0, mass_kg=0.055,
+        registers=_STS_SERIES, error_bits=_FEETECH_ERRORS, error_register=Reg.HARDWARE_ERROR,
+        baud_codes=_FEETECH_BAUDS, datasheet="https://www.feetechrc.com/ (STS3215 product page)",
+        unconfirmed=("voltage_range_v", "max_temperature_c", "baud_codes")),
+    ServoModel(
+        name="scs0009", maker="Feetech", protocol=Protocol.FEETECH, model_number=1284,
+        byte_order="big", resolution=1024, span_deg=300.0,
+        # Feetech SCS0009: 2.3 kg·cm = 0.23 N·m stall at 6 V, 0.1 s/60° = 100 rpm.
+        stall_torque_nm=0.23, no_load_speed_rpm=100.0, nominal_voltage_v=6.0,
+        voltage_range_v=(4.8, 6.6), max_temperature_c=70.0, mass_kg=0.0135,
+        registers=_SCS_SERIES, error_bits=_FEETECH_ERRORS, error_register=Reg.HARDWARE_ERROR,
+        baud_codes=_FEETECH_BAUDS, datasheet="https://www.feetechrc.com/ (SCS0009 product page)",
+        unconfirmed=("voltage_range_v", "max_temperature_c", "mass_kg", "baud_codes")),
+)})
+
+DEFAULT_SERVO = "xl430-w250"
+
+
+def get_servo(name: str) -> ServoModel:
+    """The catalog entry for ``name`` (case-insensitive); raises listing the known models."""
+    try:
+        return SERVOS[name.lower()]
+    except KeyError:
+        raise CatalogError(f"unknown servo model {name!r}; known models: {', '.join(SERVOS)}") from None

@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# The whole test suite, from a fresh clone on a fresh machine: installs what it needs, then runs
+# the Python tests (pytest) and the firmware tests (host unit tests with ctest, AVR build, simavr).
+# Usage: bash scripts/test.sh [extra pytest args]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+# Debian packages: the AVR toolchain and simavr for firmware/, OSMesa for offscreen rendering.
+APT_PKGS="gcc-avr avr-libc binutils-avr simavr libsimavr-dev libelf-dev cmake libcmocka-dev pkg-config libosmesa6 ffmpeg"
+missing=""
+for p in $APT_PKGS; do dpkg -s "$p" >/dev/null 2>&1 || missing="$missing $p"; done
+if [ -n "$missing" ]; then
+  if [ "$(id -u)" = 0 ]; then
+    echo "installing Debian packages:$missing"
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $missing >/dev/null
+  else
+    echo "warning: missing Debian packages:$missing (run as root or: sudo apt-get install$missing)" >&2
+  fi
+fi
+
+# Python: a venv with gaitbot and its test extra.
+[ -x .venv/bin/python ] || python3 -m venv .venv
+.venv/bin/python -m pip install -q --upgrade pip >/dev/null
+.venv/bin/python -m pip install -q -e '.[test]'
+
+# Firmware host tests, AVR build and simavr tests (skipped with a message if firmware/ has no build yet).
+if [ -f firmware/Makefile ]; then
+  make -C firmware test
+fi
+
+export MUJOCO_GL="${MUJOCO_GL:-osmesa}" PYOPENGL_PLATFORM="${PYOPENGL_PLATFORM:-osmesa}"
+exec .venv/bin/python -m pytest "$@"
