@@ -18,6 +18,16 @@ import sys
 
 # One line per command module, in the order ``gaitbot --help`` lists them.
 COMMANDS = (
+    "gaitbot.cli.models",
+    "gaitbot.cli.export_mjcf",
+    "gaitbot.cli.simulate",
+    "gaitbot.cli.evolve",
+    "gaitbot.cli.experiment",
+    "gaitbot.cli.calibrate",
+    "gaitbot.cli.deploy",
+    "gaitbot.cli.emulate",
+    "gaitbot.cli.ports",
+    "gaitbot.cli.scan",
 )
 
 

@@ -130,6 +130,7 @@ class ServoModel:
     baud_codes: Mapping[int, int]
     datasheet: str
     unconfirmed: tuple[str, ...] = field(default=())
+    stall_current_a: float | None = None  # where present_load is a current (XM430), its 100 %
 
     # --- derived figures -------------------------------------------------------------
     @property
@@ -183,11 +184,17 @@ _X_SERIES = MappingProxyType({
     Reg.GOAL_SPEED: Register(112, 4, unit="rpm", scale=0.229),  # Profile Velocity
     Reg.GOAL_POSITION: Register(116, 4, unit="tick", signed=True),
     Reg.MOVING: _ro(122, 1),
-    Reg.PRESENT_LOAD: _ro(126, 2, unit="%", scale=0.1, signed=True),  # XM: present current
+    Reg.PRESENT_LOAD: _ro(126, 2, unit="%", scale=0.1, signed=True),  # XM: see _XM_SERIES
     Reg.PRESENT_VELOCITY: _ro(128, 4, unit="rpm", scale=0.229, signed=True),
     Reg.PRESENT_POSITION: _ro(132, 4, unit="tick", signed=True),
     Reg.PRESENT_VOLTAGE: _ro(144, 2, unit="V", scale=0.1),
     Reg.PRESENT_TEMPERATURE: _ro(146, 1, unit="degC"),
+})
+# XM430-W350: address 126 is Present Current (2.69 mA a count), not Present Load.
+# https://emanual.robotis.com/docs/en/dxl/x/xm430-w350/#present-current
+_XM_SERIES = MappingProxyType({
+    **_X_SERIES,
+    Reg.PRESENT_LOAD: _ro(126, 2, unit="mA", scale=2.69, signed=True),
 })
 _X_ERRORS = MappingProxyType({0: "input voltage", 2: "overheating", 3: "motor encoder",
                               4: "electrical shock", 5: "overload"})
@@ -304,8 +311,9 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
         # e-Manual: 4.1 N·m stall and 46 rpm no-load at 12 V; 10–14.8 V; 82 g.
         stall_torque_nm=4.1, no_load_speed_rpm=46.0, nominal_voltage_v=12.0,
         voltage_range_v=(10.0, 14.8), max_temperature_c=80.0, mass_kg=0.082,
-        registers=_X_SERIES, error_bits=_X_ERRORS, error_register=Reg.HARDWARE_ERROR,
-        baud_codes=_X_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/x/xm430-w350/"),
+        registers=_XM_SERIES, error_bits=_X_ERRORS, error_register=Reg.HARDWARE_ERROR,
+        baud_codes=_X_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/x/xm430-w350/",
+        stall_current_a=2.3),  # e-Manual: stall current 2.3 A at 12 V
     ServoModel(
         name="ax-12a", maker="ROBOTIS", protocol=Protocol.DXL1, model_number=12,
         byte_order="little", resolution=1024, span_deg=300.0,

@@ -1,0 +1,304 @@
+#include "app.h"
+
+#include "bytes.h"
+#include "crc16.h"
+#include "version.h"
+
+/* Send a reply (cmd | LINK_REPLY_BIT, reason, data) and keep it for a repeated seq. */
+static void reply(app_t *app, uint8_t seq, uint8_t cmd, uint8_t reason, const uint8_t *data, uint8_t n)
+{
+    uint8_t payload[LINK_MAX_PAYLOAD];
+    uint8_t i;
+    payload[0] = reason;
+    for (i = 0; i < n && i + 1u < LINK_MAX_PAYLOAD; i++)
+        payload[i + 1] = data[i];
+    app->reply_len = link_encode(seq, (uint8_t)(cmd | LINK_REPLY_BIT), payload, (uint8_t)(i + 1u), app->reply);
+    app->board->host_write(app->board->ctx, app->reply, app->reply_len);
+    if (reason != R_OK)
+        app->last_error = reason;
+}
+
+/* Refuse a frame without executing it: not kept, seq unchanged. */
+static void refuse(app_t *app, uint8_t seq, uint8_t cmd, uint8_t reason)
+{
+    uint8_t saved[LINK_MAX_FRAME];
+    uint8_t saved_len = app->reply_len, i;
+    for (i = 0; i < saved_len; i++)
+        saved[i] = app->reply[i];
+    reply(app, seq, cmd, reason, 0, 0);
+    for (i = 0; i < saved_len; i++)
+        app->reply[i] = saved[i];
+    app->reply_len = saved_len;
+}
+
+/* hello: link version, firmware version, capacity, board name. */
+static void cmd_hello(app_t *app, const link_frame_t *f)
+{
+    uint8_t d[26];
+    uint8_t n = 0;
+    const char *name = app->board->board_name;
+    if (f->len != 0) {
+        reply(app, f->seq, f->cmd, R_BAD_LENGTH, 0, 0);
+        return;
+    }
+    d[n++] = LINK_PROTOCOL_VERSION;
+    d[n++] = FW_VERSION_MAJOR;
+    d[n++] = FW_VERSION_MINOR;
+    d[n++] = FW_VERSION_PATCH;
+    d[n++] = GT_MAX_JOINTS;
+    d[n++] = GT_MAX_POSES;
+    put_u16le(d + n, GT_MAX_BYTES);
+    n += 2;
+    d[n++] = LINK_CHUNK_MAX;
+    d[n++] = 0; /* name length, filled below */
+    while (name && *name && n < sizeof d)
+        d[n++] = (uint8_t)*name++;
+    d[9] = (uint8_t)(n - 10u);
+    reply(app, f->seq, f->cmd, R_OK, d, n);
+}
+
+/* upload_begin: open the staging buffer for `total` bytes. */
+static void cmd_upload_begin(app_t *app, const link_frame_t *f)
+{
+    uint16_t total;
+    uint8_t d[3];
+    if (f->len != 2) {
+        reply(app, f->seq, f->cmd, R_BAD_LENGTH, 0, 0);
+        return;
+    }
+    total = get_u16le(f->payload);
+    if (total > GT_MAX_BYTES) {
+        reply(app, f->seq, f->cmd, R_TOO_BIG, 0, 0);
+        return;
+    }
+    if (total < GT_HEADER_BYTES) {
+        reply(app, f->seq, f->cmd, R_BAD_LENGTH, 0, 0);
+        return;
+    }
+    app->stage_total = total;
+    app->staged = 0;
+    put_u16le(d, total);
+    d[2] = LINK_CHUNK_MAX;
+    reply(app, f->seq, f->cmd, R_OK, d, 3);
+}
+
+/* upload_chunk: the next bytes of the table, strictly in order. */
+static void cmd_upload_chunk(app_t *app, const link_frame_t *f)
+{
+    uint16_t offset, n, i;
+    uint8_t d[2];
+    if (f->len < 3 || f->len > 2 + LINK_CHUNK_MAX) {
+        reply(app, f->seq, f->cmd, R_BAD_LENGTH, 0, 0);
+        return;
+    }
+    if (app->stage_total == 0) {
+        reply(app, f->seq, f->cmd, R_NO_UPLOAD, 0, 0);
+        return;
+    }
+    offset = get_u16le(f->payload);
+    n = (uint16_t)(f->len - 2u);
+    if (offset != app->staged) {
+        reply(app, f->seq, f->cmd, R_OUT_OF_ORDER, 0, 0);
+        return;
+    }
+    if ((uint32_t)offset + n > app->stage_total) {
+        reply(app, f->seq, f->cmd, R_TOO_BIG, 0, 0);
+        return;
+    }
+    for (i = 0; i < n; i++)
+        app->staging[offset + i] = f->payload[2 + i];
+    app->staged = (uint16_t)(offset + n);
+    put_u16le(d, app->staged);
+    reply(app, f->seq, f->cmd, R_OK, d, 2);
+}
+
+/* commit: check the staged table, store it, make it the gait in force (stopped). */
+static void cmd_commit(app_t *app, const link_frame_t *f)
+{
+    gait_table_t t;
+    enum gt_error err;
+    uint8_t d[4];
+    if (f->len != 2) {
+        reply(app, f->seq, f->cmd, R_BAD_LENGTH, 0, 0);
+        return;
+    }
+    if (app->stage_total == 0) {
+        reply(app, f->seq, f->cmd, R_NO_UPLOAD, 0, 0);
+        return;
+    }
+    if (app->staged != app->stage_total) {
+        reply(app, f->seq, f->cmd, R_INCOMPLETE, 0, 0);
+        return;
+    }
+    if (crc16_update(0, app->staging, app->staged) != get_u16le(f->payload)) {
+        reply(app, f->seq, f->cmd, R_TABLE_CRC, 0, 0);
+        return;
+    }
+    err = gt_parse(app->staging, app->staged, &t);
+    if (err != GT_OK) {
+        d[0] = (uint8_t)err;
+        reply(app, f->seq, f->cmd, R_BAD_TABLE, d, 1);
+        return;
+    }
+    player_stop(&app->player); /* the bus is quiet while EEPROM is written (~3.4 ms a byte) */
+    if (!store_save(&app->board->storage, &app->store, app->staging, app->staged)) {
+        reply(app, f->seq, f->cmd, R_STORAGE, 0, 0);
+        return;
+    }
+    app->gait = t;
+    app->stage_total = 0;
+    app->staged = 0;
+    put_u16le(d, app->store.crc);
+    put_u16le(d + 2, app->store.generation);
+    reply(app, f->seq, f->cmd, R_OK, d, 4);
+}
+
+/* Start the gait in force from pose 0. */
+static void start_playing(app_t *app, uint32_t now_ms)
+{
+    app->board->bus_set_baud(app->board->ctx, app->gait.baud);
+    player_start(&app->player, &app->gait, now_ms, 0); /* present pose unknown: no ramp */
+}
+
+static void cmd_play(app_t *app, const link_frame_t *f, uint32_t now_ms)
+{
+    if (f->len != 0) {
+        reply(app, f->seq, f->cmd, R_BAD_LENGTH, 0, 0);
+        return;
+    }
+    if (app->store.state != STORE_OK) {
+        reply(app, f->seq, f->cmd, R_NO_GAIT, 0, 0);
+        return;
+    }
+    if (!app->player.playing)
+        start_playing(app, now_ms);
+    reply(app, f->seq, f->cmd, R_OK, 0, 0);
+}
+
+static void cmd_stop(app_t *app, const link_frame_t *f)
+{
+    if (f->len != 0) {
+        reply(app, f->seq, f->cmd, R_BAD_LENGTH, 0, 0);
+        return;
+    }
+    player_stop(&app->player);
+    reply(app, f->seq, f->cmd, R_OK, 0, 0);
+}
+
+static void cmd_status(app_t *app, const link_frame_t *f, uint32_t now_ms)
+{
+    uint8_t d[APP_STATUS_BYTES];
+    int ok = app->store.state == STORE_OK;
+    if (f->len != 0) {
+        reply(app, f->seq, f->cmd, R_BAD_LENGTH, 0, 0);
+        return;
+    }
+    d[0] = app->player.playing ? APP_PLAYING : APP_IDLE;
+    d[1] = app->store.state;
+    put_u16le(d + 2, ok ? app->store.crc : 0);
+    d[4] = ok ? app->gait.n_joints : 0;
+    d[5] = ok ? app->gait.n_poses : 0;
+    put_u16le(d + 6, ok ? app->gait.pose_ms : 0);
+    d[8] = app->player.pose;
+    d[9] = app->last_error;
+    put_u32le(d + 10, now_ms);
+    put_u32le(d + 14, app->player.switches);
+    put_u16le(d + 18, app->staged);
+    put_u16le(d + 20, app->stage_total);
+    put_u16le(d + 22, ok ? app->store.generation : 0);
+    put_u32le(d + 24, app->packets_sent);
+    reply(app, f->seq, f->cmd, R_OK, d, APP_STATUS_BYTES);
+}
+
+/* Run a frame that passed its CRC; sequence rules in PROTOCOL.md. */
+static void on_frame(app_t *app, const link_frame_t *f, uint32_t now_ms)
+{
+    if (f->cmd != CMD_HELLO) {
+        if (!app->synced) {
+            refuse(app, f->seq, f->cmd, R_NOT_SYNCED);
+            return;
+        }
+        if (f->seq == app->last_seq) { /* the host missed our reply: say it again */
+            app->board->host_write(app->board->ctx, app->reply, app->reply_len);
+            return;
+        }
+        if (f->seq != (uint8_t)(app->last_seq + 1u)) {
+            refuse(app, f->seq, f->cmd, R_SEQ_GAP);
+            return;
+        }
+    }
+    app->last_seq = f->seq;
+    switch (f->cmd) {
+    case CMD_HELLO:
+        app->synced = 1;
+        cmd_hello(app, f);
+        break;
+    case CMD_UPLOAD_BEGIN:
+        cmd_upload_begin(app, f);
+        break;
+    case CMD_UPLOAD_CHUNK:
+        cmd_upload_chunk(app, f);
+        break;
+    case CMD_COMMIT:
+        cmd_commit(app, f);
+        break;
+    case CMD_PLAY:
+        cmd_play(app, f, now_ms);
+        break;
+    case CMD_STOP:
+        cmd_stop(app, f);
+        break;
+    case CMD_STATUS:
+        cmd_status(app, f, now_ms);
+        break;
+    default:
+        reply(app, f->seq, f->cmd, R_UNKNOWN_CMD, 0, 0);
+        break;
+    }
+}
+
+void app_init(app_t *app, const app_board_t *board, uint32_t now_ms)
+{
+    app->board = board;
+    link_init(&app->link);
+    app->synced = 0;
+    app->last_seq = 0;
+    app->reply_len = 0;
+    app->last_error = R_OK;
+    app->staged = 0;
+    app->stage_total = 0;
+    app->packets_sent = 0;
+    app->player.playing = 0;
+    app->player.ramping = 0;
+    app->player.pose = 0;
+    app->player.switches = 0;
+    app->store = store_load(&board->storage, &app->gait);
+    if (app->store.state == STORE_OK)
+        start_playing(app, now_ms);
+}
+
+void app_host_byte(app_t *app, uint8_t b, uint32_t now_ms)
+{
+    enum link_event ev = link_feed(&app->link, b, now_ms);
+    if (ev == LINK_FRAME)
+        on_frame(app, &app->link.frame, now_ms);
+    else if (ev == LINK_ERROR)
+        refuse(app, 0, LINK_NAK & (uint8_t)~LINK_REPLY_BIT, app->link.error);
+}
+
+void app_poll(app_t *app, uint32_t now_ms)
+{
+    int32_t goals[GT_MAX_JOINTS];
+    uint8_t pose;
+    uint8_t pkt[PKT_MAX_BYTES];
+    uint16_t n;
+    if (link_poll(&app->link, now_ms) == LINK_ERROR)
+        refuse(app, 0, LINK_NAK & (uint8_t)~LINK_REPLY_BIT, app->link.error);
+    if (player_poll(&app->player, now_ms, goals, &pose)) {
+        n = pkt_pose(&app->gait, goals, pkt, sizeof pkt);
+        if (n) {
+            app->board->bus_write(app->board->ctx, pkt, n);
+            app->packets_sent++;
+        }
+    }
+}

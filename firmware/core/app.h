@@ -1,0 +1,64 @@
+/* The board application: host link commands, staging of uploads, storage and the player,
+ * over a small board interface so the same code runs on the ATmega2560 and in host tests.
+ *
+ * At power-on (app_init) the stored gait, if valid, starts playing by itself. */
+#ifndef GB_APP_H
+#define GB_APP_H
+
+#include <stdint.h>
+
+#include "gait_table.h"
+#include "link.h"
+#include "packets.h"
+#include "player.h"
+#include "storage.h"
+
+/* What the board provides. bus_write blocks until the last bit is out and then releases the
+ * half-duplex buffer; host_write may block. */
+typedef struct {
+    void (*host_write)(void *ctx, const uint8_t *buf, uint8_t n);
+    void (*bus_write)(void *ctx, const uint8_t *buf, uint16_t n);
+    void (*bus_set_baud)(void *ctx, uint32_t baud);
+    storage_io_t storage;
+    const char *board_name; /* at most 16 characters */
+    void *ctx;
+} app_board_t;
+
+enum app_state { APP_IDLE = 0, APP_PLAYING = 1 };
+
+typedef struct {
+    const app_board_t *board;
+    link_parser_t link;
+    uint8_t synced;          /* a hello was accepted */
+    uint8_t last_seq;        /* seq of the last frame executed */
+    uint8_t reply[LINK_MAX_FRAME]; /* last reply, resent for a repeated seq */
+    uint8_t reply_len;
+    /* the gait in force */
+    store_info_t store;
+    gait_table_t gait;
+    player_t player;
+    uint8_t last_error;      /* reason of the last refusal, for status */
+    /* upload staging */
+    uint8_t staging[GT_MAX_BYTES];
+    uint16_t staged;         /* bytes received */
+    uint16_t stage_total;    /* bytes announced by upload_begin; 0: no upload open */
+    uint32_t packets_sent;
+} app_t;
+
+/* Load the stored gait and start it if valid. */
+void app_init(app_t *app, const app_board_t *board, uint32_t now_ms);
+
+/* One byte from the host at now_ms. */
+void app_host_byte(app_t *app, uint8_t b, uint32_t now_ms);
+
+/* Call at least once a millisecond: link timeout, pose switches. */
+void app_poll(app_t *app, uint32_t now_ms);
+
+/* Status payload layout (after the reason byte), little-endian:
+ *   0 u8 state (enum app_state)   1 u8 stored (enum store_state)   2 u16 gait crc
+ *   4 u8 n_joints  5 u8 n_poses  6 u16 pose_ms  8 u8 pose  9 u8 last_error
+ *  10 u32 uptime_ms  14 u32 pose switches since play  18 u16 staged  20 u16 stage_total
+ *  22 u16 generation  24 u32 packets sent */
+#define APP_STATUS_BYTES 28
+
+#endif

@@ -1,0 +1,151 @@
+#include "gait_table.h"
+
+#include "bytes.h"
+
+uint16_t gt_size(uint8_t n_joints, uint8_t n_poses)
+{
+    return (uint16_t)(GT_HEADER_BYTES + n_joints + 4u * n_joints * n_poses);
+}
+
+uint16_t gt_packet_bytes(const gait_table_t *t)
+{
+    uint16_t per_servo = (uint16_t)(1u + t->goal_size);
+    if (t->protocol == GT_PROTO_DXL2)
+        return (uint16_t)(14u + per_servo * t->n_joints); /* FF FF FD 00 id len2 inst addr2 size2 .. crc2 */
+    return (uint16_t)(8u + per_servo * t->n_joints);      /* FF FF id len inst addr size .. chk */
+}
+
+/* Baud rates a 16 MHz ATmega makes within 2.5 % (U2X) and the servos in the catalog accept. */
+static int baud_supported(uint32_t baud)
+{
+    static const uint32_t rates[] = {9600ul, 19200ul, 38400ul, 57600ul, 115200ul, 200000ul,
+                                     250000ul, 400000ul, 500000ul, 1000000ul};
+    size_t i;
+    for (i = 0; i < sizeof rates / sizeof rates[0]; i++)
+        if (rates[i] == baud)
+            return 1;
+    return 0;
+}
+
+/* Largest servo id the protocol allows (0xFE is broadcast; Dynamixel 2.0 stops at 252). */
+static uint8_t max_id(uint8_t protocol)
+{
+    return protocol == GT_PROTO_DXL2 ? 252 : 253;
+}
+
+enum gt_error gt_validate(const gait_table_t *t)
+{
+    uint8_t p, j, k;
+    uint32_t packet_us;
+    if (t->protocol < GT_PROTO_DXL1 || t->protocol > GT_PROTO_FEETECH)
+        return GT_ERR_PROTOCOL;
+    if (t->flags & ~GT_FLAG_BIG_ENDIAN)
+        return GT_ERR_PROTOCOL;
+    if ((t->flags & GT_FLAG_BIG_ENDIAN) && t->protocol != GT_PROTO_FEETECH)
+        return GT_ERR_PROTOCOL; /* only Feetech SCS servos are big-endian */
+    if (t->n_joints < 1 || t->n_joints > GT_MAX_JOINTS)
+        return GT_ERR_JOINTS;
+    if (t->n_poses < 1 || t->n_poses > GT_MAX_POSES)
+        return GT_ERR_POSES;
+    if (t->goal_size != 2 && t->goal_size != 4)
+        return GT_ERR_GOAL;
+    if (t->protocol != GT_PROTO_DXL2 && (t->goal_size != 2 || t->goal_addr > 255))
+        return GT_ERR_GOAL; /* Protocol 1.0 framing: one address byte, 2-byte goals */
+    if (t->pose_ms < GT_MIN_POSE_MS || t->pose_ms > GT_MAX_POSE_MS)
+        return GT_ERR_PERIOD;
+    if (!baud_supported(t->baud))
+        return GT_ERR_BAUD;
+    /* One packet must fit well inside a pose: 10 bits a byte, worst-case stuffing, x2 margin. */
+    packet_us = (uint32_t)((gt_packet_bytes(t) + t->n_joints) * 10ull * 1000000ull / t->baud);
+    if (2ull * packet_us > 1000ull * t->pose_ms)
+        return GT_ERR_PERIOD;
+    for (j = 0; j < t->n_joints; j++) {
+        if (t->ids[j] > max_id(t->protocol))
+            return GT_ERR_ID;
+        for (k = 0; k < j; k++)
+            if (t->ids[k] == t->ids[j])
+                return GT_ERR_ID;
+    }
+    for (p = 0; p < t->n_poses; p++) {
+        for (j = 0; j < t->n_joints; j++) {
+            int32_t v = t->ticks[p][j];
+            if (t->goal_size == 2) {
+                /* Feetech goals are sign-magnitude with bit 15 the sign: we send 0..32767 only. */
+                int32_t hi = t->protocol == GT_PROTO_FEETECH ? 0x7FFF : 0xFFFF;
+                if (v < 0 || v > hi)
+                    return GT_ERR_TICK;
+            }
+        }
+    }
+    return GT_OK;
+}
+
+enum gt_error gt_parse(const uint8_t *buf, uint16_t n, gait_table_t *out)
+{
+    gait_table_t t;
+    uint8_t p, j;
+    const uint8_t *q;
+    enum gt_error err;
+    if (n < GT_HEADER_BYTES)
+        return GT_ERR_LENGTH;
+    if (buf[0] != GT_FORMAT)
+        return GT_ERR_FORMAT;
+    t.protocol = buf[1];
+    t.flags = buf[2];
+    t.n_joints = buf[3];
+    t.n_poses = buf[4];
+    t.goal_size = buf[5];
+    t.goal_addr = get_u16le(buf + 6);
+    t.pose_ms = get_u16le(buf + 8);
+    t.ramp_ms = get_u16le(buf + 10);
+    t.baud = get_u32le(buf + 12);
+    if (t.n_joints < 1 || t.n_joints > GT_MAX_JOINTS)
+        return GT_ERR_JOINTS;
+    if (t.n_poses < 1 || t.n_poses > GT_MAX_POSES)
+        return GT_ERR_POSES;
+    if (n != gt_size(t.n_joints, t.n_poses))
+        return GT_ERR_LENGTH;
+    for (j = 0; j < GT_MAX_JOINTS; j++)
+        t.ids[j] = j < t.n_joints ? buf[GT_HEADER_BYTES + j] : 0;
+    q = buf + GT_HEADER_BYTES + t.n_joints;
+    for (p = 0; p < GT_MAX_POSES; p++) {
+        for (j = 0; j < GT_MAX_JOINTS; j++) {
+            if (p < t.n_poses && j < t.n_joints) {
+                t.ticks[p][j] = (int32_t)get_u32le(q);
+                q += 4;
+            } else {
+                t.ticks[p][j] = 0;
+            }
+        }
+    }
+    err = gt_validate(&t);
+    if (err == GT_OK)
+        *out = t;
+    return err;
+}
+
+uint16_t gt_serialise(const gait_table_t *t, uint8_t *buf, uint16_t cap)
+{
+    uint16_t n = gt_size(t->n_joints, t->n_poses);
+    uint8_t p, j;
+    uint8_t *q;
+    if (t->n_joints > GT_MAX_JOINTS || t->n_poses > GT_MAX_POSES || cap < n)
+        return 0;
+    buf[0] = GT_FORMAT;
+    buf[1] = t->protocol;
+    buf[2] = t->flags;
+    buf[3] = t->n_joints;
+    buf[4] = t->n_poses;
+    buf[5] = t->goal_size;
+    put_u16le(buf + 6, t->goal_addr);
+    put_u16le(buf + 8, t->pose_ms);
+    put_u16le(buf + 10, t->ramp_ms);
+    put_u32le(buf + 12, t->baud);
+    for (j = 0; j < t->n_joints; j++)
+        buf[GT_HEADER_BYTES + j] = t->ids[j];
+    q = buf + GT_HEADER_BYTES + t->n_joints;
+    for (p = 0; p < t->n_poses; p++)
+        for (j = 0; j < t->n_joints; j++, q += 4)
+            put_u32le(q, (uint32_t)t->ticks[p][j]);
+    return n;
+}

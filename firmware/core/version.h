@@ -1,0 +1,9 @@
+/* Firmware identity, reported by `hello`. */
+#ifndef GB_VERSION_H
+#define GB_VERSION_H
+
+#define FW_VERSION_MAJOR 0
+#define FW_VERSION_MINOR 1
+#define FW_VERSION_PATCH 0
+
+#endif

@@ -1,0 +1,80 @@
+"""``gaitbot deploy GAIT --port PORT --robot ROBOT``: play a gait on real servos, safely, on time."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "deploy", help="play a gait on the robot's servos (ramp, absolute schedule, telemetry, safe stop)",
+        description="Check the gait against the robot and its calibration, ping every servo, check model, "
+                    "voltage and temperature, ramp slowly to the first pose, play the poses on an absolute "
+                    "schedule and stop safely (standing pose, then torque off) on the end, Ctrl-C, a servo "
+                    "error, a silent servo or a lost port.")
+    p.add_argument("gait", help="a gait file (gaitbot.gait/1 JSON), e.g. runs/x/best.json")
+    p.add_argument("--robot", required=True, metavar="ROBOT", help="the robot file (TOML), e.g. "
+                   "calibration/thesis-1-xl430.robot.toml")
+    p.add_argument("--port", metavar="PORT", help="serial port, e.g. /dev/ttyUSB0 (required unless --dry-run)")
+    p.add_argument("--calibration", metavar="FILE", help="calibration file (default: NAME.calibration.toml "
+                   "beside the robot file)")
+    n = p.add_mutually_exclusive_group()
+    n.add_argument("--cycles", type=int, metavar="N", help="whole cycles to play (default 10)")
+    n.add_argument("--duration", type=float, metavar="S", help="seconds to play instead of --cycles")
+    p.add_argument("--tempo", type=float, default=1.0, metavar="F",
+                   help="speed factor: pose switch every pose_s / F seconds (default 1)")
+    p.add_argument("--on-exit", choices=("relax", "hold"), default="relax",
+                   help="after a normal end or Ctrl-C: relax = torque off (default), hold = keep standing "
+                        "(after a servo fault torque is always turned off)")
+    t = p.add_mutually_exclusive_group()
+    t.add_argument("--telemetry", metavar="FILE",
+                   help="telemetry CSV (default: GAIT_STEM.telemetry-UTCTIME.csv beside the gait file)")
+    t.add_argument("--no-telemetry", action="store_true", help="write no telemetry")
+    p.add_argument("--latency-ms", type=float, default=16.0, metavar="MS",
+                   help="USB adapter latency timer the reply timeout allows for (default 16, FTDI's default)")
+    p.add_argument("--dry-run", action="store_true", help="print the schedule and the ticks; open no port")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import sys
+
+    from gaitbot.deploy.player import FINISHED, INTERRUPTED, format_plan
+    from gaitbot.deploy.session import default_telemetry_path, deploy, prepare
+    from gaitbot.errors import GaitbotError
+
+    p = prepare(args.gait, args.robot, calibration_path=args.calibration, tempo=args.tempo,
+                cycles=args.cycles, duration_s=args.duration)
+    if args.dry_run:
+        print(format_plan(p))
+        return 0
+    if not args.port:
+        raise GaitbotError("--port: missing; give the servo adapter's port (e.g. /dev/ttyUSB0; "
+                           "`gaitbot ports` lists them) or use --dry-run")
+    telemetry = None if args.no_telemetry else (args.telemetry or default_telemetry_path(args.gait))
+
+    def say(line: str) -> None:
+        print(line, flush=True)
+
+    say(f"deploy: {p.gait.n_poses}-pose gait on {p.robot.name} at {args.port}, "
+        f"{p.schedule.n_switches} switches every {p.schedule.period_s * 1000:.1f} ms")
+    result = deploy(p, args.port, on_exit=args.on_exit, telemetry_path=telemetry, latency_ms=args.latency_ms,
+                    say=say)
+    errs = result.switch_errors_s * 1000
+    if errs.size:
+        import numpy as np
+
+        say(f"pose switches: {errs.size}, timing error p50 {np.percentile(errs, 50):.3f} ms, "
+            f"p99 {np.percentile(errs, 99):.3f} ms, max {errs.max():.3f} ms")
+    if telemetry is not None:
+        say(f"telemetry: {result.telemetry_rows} rows in {telemetry}")
+    for note in result.notes:
+        say(f"note: {note}")
+    state = "torque off" if result.torque_off else ("holding the standing pose" if not any(
+        "MAY STILL BE ON" in n for n in result.notes) else "TORQUE MAY STILL BE ON")
+    line = f"stopped: {result.reason}: {result.message}; {'stood, ' if result.stood else ''}{state}"
+    if result.reason == FINISHED:
+        say(line)
+        return 0
+    print(f"gaitbot deploy: {line}", file=sys.stderr)
+    return 130 if result.reason == INTERRUPTED else 1

@@ -1,0 +1,144 @@
+"""``gaitbot evolve``: run the thesis's GA on a model in the twin, or resume a run."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "evolve", help="evolve a gait with the thesis's genetic algorithm (resumable)",
+        description="Evolve a gait for a model in the MuJoCo twin with the thesis's GA (15 agents, "
+                    "7 elites, 8 children per generation). Writes a run folder (config.json, "
+                    "history.csv, lineage.jsonl, checkpoint.json, best.json, fitness.png). "
+                    "Ctrl-C (or kill -9) loses nothing: --resume DIR continues exactly.")
+    p.add_argument("--model", default="thesis-1",
+                   help="built-in model name or a .toml body description (default thesis-1)")
+    p.add_argument("--generations", type=int, default=None,
+                   help="generations to evaluate in total (default 500, the thesis's; with --resume: "
+                        "the run's own, a larger number extends it)")
+    p.add_argument("--seed", type=int, default=0, help="seed of every random choice (default 0)")
+    p.add_argument("--fitness", choices=("distance", "forward"), default="distance",
+                   help="distance: planar displacement (thesis); forward: along the start heading")
+    p.add_argument("--duration", type=float, default=20.0, metavar="S",
+                   help="simulated seconds per evaluation (default 20, the thesis's)")
+    p.add_argument("--pose-s", type=float, default=None, metavar="S",
+                   help="seconds per pose (default 1/3, the thesis's)")
+    p.add_argument("--threads", type=int, default=None, help="simulation threads (default: one per core)")
+    p.add_argument("--plot-every", type=int, default=10, metavar="N",
+                   help="redraw fitness.png every N generations (default 10; 0: never)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--out", metavar="DIR", help="new run folder (default runs/MODEL-sSEED); "
+                                                     "refused if it already holds anything")
+    where.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint")
+    p.set_defaults(func=run)
+
+
+class Progress:
+    """One live progress line on a stream: generation, best, mean, evaluations/s, ETA.
+
+    On a terminal the line is rewritten in place; elsewhere (a log file) one line is
+    printed every ``every`` generations and at the last.
+    """
+
+    def __init__(self, stream, *, every: int = 10, label: str = "") -> None:
+        self.stream = stream
+        self.every = every
+        self.label = label
+        self.tty = bool(getattr(stream, "isatty", lambda: False)())
+        self._busy_s = 0.0   # wall time of the generations seen, from their own stats
+        self._gens = 0
+        self._evals = 0
+        self._open = False
+
+    def update(self, s) -> None:
+        """Take a ``gaitbot.evolve.GenerationStats``."""
+        self._gens += 1
+        self._evals += s.evaluations
+        self._busy_s += s.generation_s
+        dt = max(self._busy_s, 1e-9)
+        left = s.generations - s.generation - 1
+        eta = _duration(left * dt / self._gens)
+        line = (f"{self.label}gen {s.generation + 1}/{s.generations}  best {s.best:.3f}  "
+                f"mean {s.mean:.3f}  best so far {s.best_so_far:.3f}  "
+                f"{self._evals / dt:.1f} evals/s  ETA {eta}")
+        if self.tty:
+            self.stream.write("\r" + line.ljust(100))
+            self._open = True
+        elif (s.generation + 1) % self.every == 0 or left == 0 or self._gens == 1:
+            self.stream.write(line + "\n")
+        self.stream.flush()
+
+    def finish(self) -> None:
+        if self._open:
+            self.stream.write("\n")
+            self.stream.flush()
+            self._open = False
+
+
+def _duration(seconds: float) -> str:
+    seconds = int(round(seconds))
+    h, rem = divmod(seconds, 3600)
+    m, s = divmod(rem, 60)
+    return f"{h}h{m:02d}m" if h else f"{m}m{s:02d}s"
+
+
+def run(args: argparse.Namespace) -> int:
+    import signal
+    import sys
+    from pathlib import Path
+
+    from gaitbot.errors import GaitbotError
+    from gaitbot.evolve import twin_backend
+    from gaitbot.gait import THESIS_POSE_S
+
+    if args.generations is not None and args.generations < 1:
+        raise GaitbotError(f"--generations: {args.generations}; need at least 1")
+    if args.plot_every < 0:
+        raise GaitbotError(f"--plot-every: {args.plot_every}; need 0 or more")
+    stop = {"asked": False}
+
+    def on_sigint(signum, frame):  # first Ctrl-C: finish this generation's checkpoint, then stop
+        if stop["asked"]:
+            raise KeyboardInterrupt
+        stop["asked"] = True
+        print("\ngaitbot evolve: stopping after this generation's checkpoint (Ctrl-C again to stop now)",
+              file=sys.stderr)
+
+    progress = Progress(sys.stderr)
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    if args.resume:
+        run_dir = Path(args.resume)
+    else:
+        model_tag = Path(args.model).stem if args.model.endswith(".toml") else args.model
+        run_dir = Path(args.out or f"runs/{model_tag}-s{args.seed}")
+    try:
+        if args.resume:
+            result = twin_backend.resume(run_dir, generations=args.generations, nthread=args.threads,
+                                         on_generation=progress.update, should_stop=lambda: stop["asked"],
+                                         plot_every=args.plot_every)
+        else:
+            result = twin_backend.evolve(
+                args.model, out=run_dir, seed=args.seed,
+                generations=500 if args.generations is None else args.generations,
+                fitness=args.fitness, duration_s=args.duration,
+                pose_s=THESIS_POSE_S if args.pose_s is None else args.pose_s, nthread=args.threads,
+                on_generation=progress.update, should_stop=lambda: stop["asked"],
+                plot_every=args.plot_every)
+    except KeyboardInterrupt:
+        progress.finish()
+        print(f"gaitbot evolve: interrupted; the last checkpoint is intact. "
+              f"Resume with: gaitbot evolve --resume {run_dir}", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    progress.finish()
+    if result.interrupted:
+        print(f"gaitbot evolve: stopped after generation {result.generations_done - 1} "
+              f"({result.generations_done}/{result.generations} done), checkpoint saved. "
+              f"Resume with: gaitbot evolve --resume {run_dir}", file=sys.stderr)
+        return 130
+    print(f"best fitness {result.best_fitness:.4f} m (generation {result.best_generation}) "
+          f"-> {run_dir / 'best.json'}")
+    print(f"run folder: {run_dir}  (history.csv, lineage.jsonl, fitness.png)")
+    return 0

@@ -1,0 +1,91 @@
+"""``gaitbot experiment thesis``: the thesis's models 1–3 over several seeds, one figure."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "experiment", help="reproduce the thesis experiment: thesis-1/2/3 × seeds, one figure",
+        description="Evolve thesis-1, thesis-2 and thesis-3 with the thesis's GA over several seeds "
+                    "(one ordinary run folder each, seed-major order), then draw experiment.png "
+                    "(best distance so far per generation, one line per model, the spread over seeds) "
+                    "and write summary.json with the ranking. Resumable like gaitbot evolve.")
+    p.add_argument("name", choices=("thesis",), help="the experiment (only: thesis)")
+    p.add_argument("--generations", type=int, default=500, help="generations per run (default 500)")
+    p.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1 per model (default 3)")
+    p.add_argument("--models", default="thesis-1,thesis-2,thesis-3",
+                   help="comma-separated models (default thesis-1,thesis-2,thesis-3)")
+    p.add_argument("--fitness", choices=("distance", "forward"), default="distance")
+    p.add_argument("--duration", type=float, default=20.0, metavar="S",
+                   help="simulated seconds per evaluation (default 20)")
+    p.add_argument("--threads", type=int, default=None, help="simulation threads (default: one per core)")
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument("--out", metavar="DIR", help="new experiment folder (refused if not empty)")
+    where.add_argument("--resume", metavar="DIR", help="continue the experiment in DIR")
+    where.add_argument("--summarize", metavar="DIR", help="only redraw the figure and summary of DIR")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import signal
+    import sys
+
+    from gaitbot.cli.evolve import Progress
+    from gaitbot.errors import GaitbotError
+    from gaitbot.evolve import experiment
+
+    if args.summarize:
+        _print_summary(experiment.summarize(args.summarize))
+        return 0
+    if args.generations < 1 or args.seeds < 1:
+        raise GaitbotError("--generations and --seeds: need at least 1 each")
+    out = args.resume or args.out
+    if args.out:
+        models = [m.strip() for m in args.models.split(",") if m.strip()]
+        experiment.plan(args.out, models=models, seeds=range(args.seeds), generations=args.generations,
+                        fitness=args.fitness, duration_s=args.duration)
+    stop = {"asked": False}
+
+    def on_sigint(signum, frame):
+        if stop["asked"]:
+            raise KeyboardInterrupt
+        stop["asked"] = True
+        print("\ngaitbot experiment: stopping after this generation's checkpoint", file=sys.stderr)
+
+    bars: dict = {}
+
+    def on_generation(model, seed, stats):
+        key = (model, seed)
+        if key not in bars:
+            for bar in bars.values():
+                bar.finish()
+            bars[key] = Progress(sys.stderr, every=25, label=f"{model} seed {seed}: ")
+        bars[key].update(stats)
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    try:
+        done = experiment.run_experiment(out, nthread=args.threads, on_generation=on_generation,
+                                         should_stop=lambda: stop["asked"])
+    except KeyboardInterrupt:
+        done = False
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        for bar in bars.values():
+            bar.finish()
+    if not done:
+        print(f"gaitbot experiment: interrupted; every run's last checkpoint is intact. "
+              f"Resume with: gaitbot experiment thesis --resume {out}", file=sys.stderr)
+        return 130
+    _print_summary(experiment.summarize(out))
+    print(f"figure: {out}/experiment.png  summary: {out}/summary.json")
+    return 0
+
+
+def _print_summary(summary: dict) -> None:
+    for model, m in summary["models"].items():
+        print(f"{model}: best {summary['design']['fitness']} at generation {m['generations_compared']} over "
+              f"{len(m['seeds'])} seed(s): median {m['median']:.3f} m, min {m['min']:.3f}, max {m['max']:.3f}")
+    print("ranking (by median): " + " > ".join(summary["ranking_by_median"])
+          + "   thesis: " + " > ".join(summary["thesis_ranking"]))

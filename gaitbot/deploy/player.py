@@ -1,0 +1,451 @@
+"""The player: play a gait on real servos, safely, on an absolute schedule.
+
+The steps, in order (``plan`` is pure and runs before any port is opened):
+
+1. ``plan(gait, calibration, ...)``: refuse a gait for another model or with other joints,
+   turn every pose into ticks through the calibration (a tick outside the soft limits is
+   refused naming the joint, the angle and the pose), build the schedule.
+2. ``preflight(bus, robot)``: ping every servo and check its model number (every missing or
+   wrong servo named in one message), read voltage, temperature and hardware-error bits and
+   refuse outside the catalog's safe range — all before torque is enabled.
+3. ``play(plan, bus, ...)``: torque on; read the present pose; ramp slowly to the first pose
+   (``ramp_steps``: a speed limit, at least a couple of seconds, never a jump); then switch
+   goals step-wise, one sync write per switch, switch i at t0 + i × pose_s / tempo; between
+   switches read present positions and load into the telemetry CSV and check every servo's
+   hardware-error register.
+4. Whatever ends the play — the last switch held its full period, Ctrl-C, a servo's
+   hardware-error bit, a servo that stops answering, a lost port — the player moves to the
+   neutral standing pose (every joint 180°) if the bus still works, then turns torque off
+   (``on_exit="relax"``, the default) or keeps it holding the standing pose
+   (``on_exit="hold"``, honoured only after a normal end or Ctrl-C: after a fault torque is
+   always turned off), and returns a ``PlayResult`` saying why it stopped.
+
+The clock and the sleep are injectable, so the schedule is tested with a fake clock, and
+the bus is any object with the ``gaitbot.servo.bus.ServoBus`` methods the player uses.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Mapping
+
+import numpy as np
+
+from gaitbot.deploy.ramp import RAMP_MIN_S, RAMP_SPEED_DEG_S, RAMP_STEP_S, ramp_steps
+from gaitbot.deploy.schedule import Schedule, make_schedule, wait_until
+from gaitbot.deploy.telemetry import TelemetryWriter
+from gaitbot.errors import GaitbotError
+from gaitbot.gait import STRAIGHT_DOWN_DEG, Gait
+from gaitbot.robot import Calibration, Robot
+from gaitbot.servo.catalog import Reg
+
+#: How the play ended (``PlayResult.reason``).
+FINISHED = "finished"
+INTERRUPTED = "interrupted"
+HARDWARE_ERROR = "hardware-error"
+SERVO_GONE = "servo-gone"
+PORT_LOST = "port-lost"
+
+ON_EXIT = ("relax", "hold")
+#: Default time between telemetry reads within a pose, seconds (50 Hz).
+TELEMETRY_PERIOD_S = 0.02
+#: Margin kept free before a switch: no read starts unless it should end this long before it.
+SWITCH_GUARD_S = 0.001
+#: Minimum ramp to the standing pose when stopping, seconds.
+STOP_MIN_S = 1.0
+
+
+class DeployError(GaitbotError):
+    """A refusal before anything moved: a servo missing or of the wrong model, unsafe voltage, ..."""
+
+
+# --- 1. the plan (pure) -----------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Plan:
+    """Everything the player needs, checked: the gait, the calibration, the schedule, the ticks.
+
+    ``goal_ticks``: shape (n_poses, n_joints) int64, the gait's poses through the calibration.
+    """
+
+    gait: Gait
+    calibration: Calibration
+    schedule: Schedule
+    goal_ticks: np.ndarray
+
+    @property
+    def robot(self) -> Robot:
+        return self.calibration.robot
+
+    def goals(self, pose: int) -> dict[int, int]:
+        """{servo id: goal tick} of pose ``pose``."""
+        return {sid: int(t) for sid, t in zip(self.robot.servo_ids, self.goal_ticks[pose])}
+
+
+def plan(gait: Gait, calibration: Calibration, *, tempo: float = 1.0, cycles: int | None = None,
+         duration_s: float | None = None) -> Plan:
+    """Check the gait against the robot and its calibration and build the schedule. Opens nothing."""
+    calibration.robot.check_gait(gait)
+    schedule = make_schedule(gait, tempo=tempo, cycles=cycles, duration_s=duration_s)
+    ticks = calibration.angles_to_ticks(gait.angles_deg)
+    ticks.setflags(write=False)
+    return Plan(gait=gait, calibration=calibration, schedule=schedule, goal_ticks=ticks)
+
+
+def format_plan(p: Plan) -> str:
+    """The dry run's text: the schedule and, per pose, every joint's angle and tick."""
+    s, r = p.schedule, p.robot
+    lines = [f"robot {r.name} ({r.model}, {r.protocol.value} at {r.baud} bit/s), gait of {p.gait.n_poses} poses",
+             f"schedule: {s.n_switches} switches, one every {s.period_s * 1000:.1f} ms "
+             f"({s.cycles:g} cycles, {s.duration_s:.2f} s), pose i at t0 + i × {s.period_s:.6f} s",
+             "pose  t_s      " + "  ".join(f"{j}(id {sid})" for j, sid in zip(r.joint_names, r.servo_ids))]
+    for i in range(p.gait.n_poses):
+        cells = [f"{a:g}°={t}" for a, t in zip(p.gait.angles_deg[i], p.goal_ticks[i])]
+        lines.append(f"{i:<5} {s.time_s(i):<8.4f} " + "  ".join(cells))
+    lines.append("stand " + " " * 9 + "  ".join(f"180°={t}" for t in p.calibration.neutral_ticks().values()))
+    return "\n".join(lines)
+
+
+# --- 2. preflight ------------------------------------------------------------------------
+
+def check_servos(bus, robot: Robot) -> None:
+    """Ping every servo of ``robot`` and check its model; one ``DeployError`` naming every problem."""
+    from gaitbot.servo.bus import ServoError
+
+    problems: list[str] = []
+    for j in robot.joints:
+        want = j.servo_model
+        try:
+            got = bus.ping(j.servo_id)
+        except ServoError as exc:
+            problems.append(f"servo {j.servo_id} ({j.joint}) does not answer ({exc})")
+            continue
+        if got != want.model_number:
+            problems.append(f"servo {j.servo_id} ({j.joint}) is model number {got}, expected {want.name} "
+                            f"({want.model_number})")
+    if problems:
+        raise DeployError("; ".join(problems) + " — check wiring, power, ids and baud rate (gaitbot scan)")
+
+
+def preflight(bus, robot: Robot) -> dict[int, object]:
+    """Ping every servo, check models, voltage, temperature and error bits. Returns {id: Health}.
+
+    Raises ``DeployError`` listing every problem at once, before any torque is enabled.
+    """
+    from gaitbot.servo.bus import ServoError
+
+    check_servos(bus, robot)
+    problems: list[str] = []
+    healths = {}
+    for j in robot.joints:
+        m = j.servo_model
+        try:
+            h = bus.read_health(j.servo_id)
+        except ServoError as exc:
+            problems.append(f"servo {j.servo_id} ({j.joint}): cannot read health ({exc})")
+            continue
+        healths[j.servo_id] = h
+        lo, hi = m.voltage_range_v
+        if not lo <= h.voltage_v <= hi:
+            problems.append(f"servo {j.servo_id} ({j.joint}) reads {h.voltage_v:.1f} V, outside {m.name}'s "
+                            f"safe {lo:g}–{hi:g} V (check the power supply)")
+        if h.temperature_c > m.max_temperature_c:
+            problems.append(f"servo {j.servo_id} ({j.joint}) is at {h.temperature_c:.0f} °C, above {m.name}'s "
+                            f"{m.max_temperature_c:g} °C (let it cool)")
+        if h.error_bits:
+            problems.append(f"servo {j.servo_id} ({j.joint}) reports {', '.join(h.errors)} "
+                            "(power-cycle it or reboot it, and find the cause)")
+    if problems:
+        raise DeployError("; ".join(problems) + "; nothing was moved")
+    return healths
+
+
+# --- 3.–4. play and stop -----------------------------------------------------------------
+
+@dataclass
+class PlayResult:
+    """How a play went.
+
+    ``reason``: FINISHED, INTERRUPTED, HARDWARE_ERROR, SERVO_GONE or PORT_LOST; ``message``: one
+    line for the user; ``notes``: further lines (a servo whose torque-off was not confirmed, ...). ``switch_errors_s``: shape (switches,), actual sync-write time minus its
+    scheduled time, seconds. ``torque_off``: True when every servo confirmed torque off.
+    """
+
+    reason: str
+    message: str
+    switches: int = 0
+    switch_errors_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    torque_off: bool = False
+    stood: bool = False
+    telemetry_rows: int = 0
+    notes: list[str] = field(default_factory=list)
+    t0_s: float | None = None  # clock time of switch 0 (telemetry's t_s = 0); None if never reached
+
+    @property
+    def ok(self) -> bool:
+        return self.reason == FINISHED
+
+
+class _Stop(Exception):
+    """Internal: a fault ends the play (reason, message)."""
+
+    def __init__(self, reason: str, message: str):
+        super().__init__(message)
+        self.reason, self.message = reason, message
+
+
+def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | None = None,
+         telemetry_period_s: float = TELEMETRY_PERIOD_S, read_load: bool = True,
+         ramp_speed_deg_s: float = RAMP_SPEED_DEG_S, ramp_min_s: float = RAMP_MIN_S,
+         clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep,
+         say: Callable[[str], None] = lambda s: None, reopen: Callable[[], object] | None = None,
+         skip_preflight: bool = False) -> PlayResult:
+    """Play ``p`` on ``bus`` and stop safely; returns a ``PlayResult`` (never leaves torque on by accident).
+
+    ``reopen``: called to get a fresh bus after the port was lost, to turn torque off.
+    ``say``: progress lines for the user. ``clock``/``sleep``: seconds, injectable for tests.
+    """
+    if on_exit not in ON_EXIT:
+        raise GaitbotError(f"on_exit: {on_exit!r} is not one of {', '.join(ON_EXIT)}")
+    from gaitbot.servo.bus import ServoError
+
+    robot = p.robot
+    ids = list(robot.servo_ids)
+    runner = _Runner(p, bus, clock=clock, sleep=sleep, telemetry=telemetry, period_s=telemetry_period_s,
+                     read_load=read_load, say=say)
+    if not skip_preflight:
+        preflight(bus, robot)
+    reason, message = FINISHED, ""
+    try:
+        try:
+            runner.torque_maybe_on = True  # before the write: a half-done write may have enabled some
+            bus.set_torque(ids, True)
+            start = runner.read_positions()
+            say(f"ramping to the first pose at ≤ {ramp_speed_deg_s:g}°/s")
+            runner.ramp(start, p.goal_ticks[0], speed_deg_s=ramp_speed_deg_s, min_s=ramp_min_s)
+            runner.run_schedule()
+            message = (f"played {p.schedule.n_switches} switches ({p.schedule.cycles:g} cycles) "
+                       f"in {p.schedule.duration_s:.2f} s")
+        except ServoError as exc:
+            raise runner.classify(exc) from None
+        except OSError as exc:
+            raise _Stop(PORT_LOST, f"lost the port ({exc})") from None
+    except KeyboardInterrupt:
+        reason, message = INTERRUPTED, "stopped by Ctrl-C"
+    except _Stop as stop:
+        reason, message = stop.reason, stop.message
+    result = PlayResult(reason=reason, message=message, switches=runner.switches,
+                        switch_errors_s=np.array(runner.switch_errors), telemetry_rows=runner.rows,
+                        t0_s=runner.t0)
+    _safe_stop(runner, result, on_exit=on_exit, ramp_speed_deg_s=ramp_speed_deg_s, reopen=reopen, say=say)
+    return result
+
+
+class _Runner:
+    """The loop's state: last commanded ticks, timings, the telemetry writer."""
+
+    def __init__(self, p: Plan, bus, *, clock, sleep, telemetry, period_s, read_load, say):
+        self.p, self.bus, self.clock, self.sleep = p, bus, clock, sleep
+        self.telemetry, self.period_s, self.read_load, self.say = telemetry, period_s, read_load, say
+        self.robot = p.robot
+        self.cal = p.calibration
+        self.ids = list(self.robot.servo_ids)
+        self.switches = 0
+        self.switch_errors: list[float] = []
+        self.rows = 0
+        self.commanded: np.ndarray | None = None  # last goal ticks sent, (n_joints,)
+        self.torque_maybe_on = False
+        self.read_cost_s = 0.0  # longest recent telemetry read, seconds
+        self._recent: list[float] = []
+        models = [j.servo_model for j in self.robot.joints]
+        self.error_reg_ok = all(m.error_register is not None for m in models)
+        self.load_scale = np.array([m.register(Reg.PRESENT_LOAD).scale for m in models])  # raw → %
+        self.ticks_per_deg = np.array([m.ticks_per_rev / 360.0 for m in models])
+        self.t0: float | None = None
+
+    # -- bus helpers ---------------------------------------------------------------------
+    def read_positions(self) -> np.ndarray:
+        got = self.bus.sync_read(Reg.PRESENT_POSITION, self.ids)
+        return np.array([got[i] for i in self.ids], dtype=np.int64)
+
+    def write_goals(self, ticks: np.ndarray) -> None:
+        self.bus.sync_write(Reg.GOAL_POSITION, {i: int(t) for i, t in zip(self.ids, ticks)})
+        self.commanded = np.asarray(ticks, dtype=np.int64).copy()
+
+    def check_faults(self) -> None:
+        """Raise _Stop when a servo reports a hardware error.
+
+        Models with a hardware-error register: one sync read of it for every servo (the SDK's
+        sync read drops status error bytes, so the register is the reliable source). Models
+        without (AX-12A, Protocol 1.0): the alert bits of the status packets the per-servo
+        reads just returned (``bus.alerts``).
+        """
+        if self.error_reg_ok:
+            bits = self.bus.sync_read(Reg.HARDWARE_ERROR, self.ids)
+            bad = {i: b for i, b in bits.items() if b}
+        else:
+            self.bus.sync_read(Reg.PRESENT_POSITION, self.ids)  # one read per servo on Protocol 1.0
+            bad = {i: b for i, b in getattr(self.bus, "alerts", {}).items() if b and i in self.ids}
+        if bad:
+            parts = []
+            for sid, b in sorted(bad.items()):
+                m = self.robot.joint(self.robot.joint_of_id(sid)).servo_model
+                parts.append(f"servo {sid} ({self.robot.joint_of_id(sid)}) reports "
+                             f"{', '.join(m.decode_errors(b)) or b}")
+            raise _Stop(HARDWARE_ERROR, "; ".join(parts))
+
+    def classify(self, exc: Exception) -> _Stop:
+        """A ServoError mid-play: one servo gone (others still answer a ping) or the whole bus lost."""
+        from gaitbot.servo.bus import ServoError
+
+        sid = getattr(exc, "servo_id", None)
+        others = [i for i in self.ids if i != sid]
+        alive = False
+        for i in others[:3]:
+            try:
+                self.bus.ping(i)
+                alive = True
+                break
+            except ServoError:
+                pass
+            except OSError as port_exc:
+                return _Stop(PORT_LOST, f"lost the port ({port_exc})")
+        if alive and sid is not None:
+            return _Stop(SERVO_GONE, f"servo {sid} ({self.robot.joint_of_id(sid)}) stopped answering ({exc})")
+        if alive:
+            return _Stop(SERVO_GONE, f"a servo stopped answering ({exc})")
+        return _Stop(PORT_LOST, f"no servo answers any more: port, cable or power lost ({exc})")
+
+    # -- phases --------------------------------------------------------------------------
+    def ramp(self, start: np.ndarray, goal: np.ndarray, *, speed_deg_s: float, min_s: float) -> None:
+        times, ticks = ramp_steps(start, goal, self.ticks_per_deg, speed_deg_s=speed_deg_s, min_s=min_s,
+                                  step_s=RAMP_STEP_S)
+        t_start = self.clock()
+        for t, row in zip(times, ticks):
+            wait_until(t_start + t - RAMP_STEP_S, clock=self.clock, sleep=self.sleep)
+            self.write_goals(row)
+        wait_until(t_start + times[-1], clock=self.clock, sleep=self.sleep)
+
+    def run_schedule(self) -> None:
+        s, p = self.p.schedule, self.p
+        t0 = self.clock() + 0.01
+        self.t0 = t0
+        for i in range(s.n_switches):
+            deadline = t0 + s.time_s(i)
+            if i:
+                self._between(i - 1, deadline)
+            now = wait_until(deadline, clock=self.clock, sleep=self.sleep)
+            self.write_goals(p.goal_ticks[s.pose(i)])
+            self.switch_errors.append(now - deadline if now >= deadline else 0.0)
+            self.switches += 1
+            self.check_faults()
+        self._between(s.n_switches - 1, t0 + s.duration_s)
+        wait_until(t0 + s.duration_s, clock=self.clock, sleep=self.sleep)
+
+    def _between(self, i: int, deadline: float) -> None:
+        """Telemetry reads while pose switch i is in force, none that could delay the next switch."""
+        if self.telemetry is None:
+            return
+        s = self.p.schedule
+        pose, cycle = s.pose(i), i // s.n_poses
+        cmd = self.p.gait.angles_deg[pose]
+        next_read = self.clock()
+        while True:
+            if next_read + self.read_cost_s + SWITCH_GUARD_S > deadline:
+                return  # no time for another read before the switch: never wait past it
+            now = wait_until(next_read, clock=self.clock, sleep=self.sleep)
+            if now + self.read_cost_s + SWITCH_GUARD_S > deadline:
+                return
+            ticks = self.read_positions()
+            load = None
+            if self.read_load:
+                got = self.bus.sync_read(Reg.PRESENT_LOAD, self.ids)
+                load = np.array([got[k] for k in self.ids], dtype=float) * self.load_scale
+            done = self.clock()
+            self._note_cost(done - now)
+            self.telemetry.write(now - self.t0, pose, cycle, cmd, self.cal.ticks_to_angles(ticks), load)
+            self.rows += 1
+            next_read = max(next_read + self.period_s, done)
+
+    def _note_cost(self, cost_s: float) -> None:
+        self._recent.append(cost_s)
+        if len(self._recent) > 64:
+            del self._recent[0]
+        self.read_cost_s = max(self._recent)
+
+
+def _safe_stop(runner: _Runner, result: PlayResult, *, on_exit: str, ramp_speed_deg_s: float,
+               reopen: Callable[[], object] | None, say: Callable[[str], None]) -> None:
+    """Stand, then relax (or hold); records what happened in ``result``."""
+    from gaitbot.servo.bus import ServoError
+
+    bus = runner.bus
+    ids = runner.ids
+    fault = result.reason in (HARDWARE_ERROR, SERVO_GONE, PORT_LOST)
+    if not runner.torque_maybe_on:
+        result.torque_off = _torque_off(bus, runner, result)
+        return
+    if result.reason != PORT_LOST:
+        try:
+            start = runner.commanded if runner.commanded is not None else runner.read_positions()
+            neutral = np.array([runner.cal.neutral_ticks()[i] for i in ids], dtype=np.int64)
+            say("moving to the standing pose (every joint 180°)")
+            runner.ramp(start, neutral, speed_deg_s=ramp_speed_deg_s, min_s=STOP_MIN_S)
+            result.stood = True
+        except KeyboardInterrupt:
+            result.notes.append("second Ctrl-C: skipped the move to the standing pose")
+        except (ServoError, OSError) as exc:
+            result.notes.append(f"could not reach the standing pose ({exc})")
+    if on_exit == "hold" and not fault:
+        result.notes.append("torque left on, holding the standing pose (--on-exit hold)")
+        return
+    ok = _torque_off(bus, runner, result)
+    if not ok and reopen is not None:
+        for attempt in range(5):
+            try:
+                bus = reopen()
+                break
+            except (GaitbotError, OSError) as exc:
+                last = exc
+                runner.sleep(0.2)
+        else:
+            bus = None
+            result.notes.append(f"could not reopen the port ({last})")
+        if bus is not None:
+            runner.bus = bus
+            ok = _torque_off(bus, runner, result)
+            try:
+                bus.close()
+            except Exception:  # noqa: BLE001 - best effort on a port that may be gone again
+                pass
+    result.torque_off = ok
+    if not ok:
+        result.notes.append("TORQUE MAY STILL BE ON: cut the servos' power")
+
+
+def _torque_off(bus, runner: _Runner, result: PlayResult) -> bool:
+    """Torque off on every servo, one by one so one gone servo does not stop the others; verified."""
+    from gaitbot.servo.bus import ServoError
+
+    ok = True
+    try:
+        bus.set_torque(runner.ids, False)
+    except (ServoError, OSError):
+        pass
+    for sid in runner.ids:
+        try:
+            if bus.read(sid, Reg.TORQUE_ENABLE) != 0:
+                bus.set_torque([sid], False)
+                if bus.read(sid, Reg.TORQUE_ENABLE) != 0:
+                    raise OSError("torque enable still reads 1")
+        except (ServoError, OSError) as exc:
+            ok = False
+            note = f"servo {sid} ({runner.robot.joint_of_id(sid)}): torque off not confirmed ({exc})"
+            if note not in result.notes:
+                result.notes.append(note)
+    return ok
+
+
+__all__ = ("Plan", "PlayResult", "DeployError", "plan", "format_plan", "check_servos", "preflight", "play", "FINISHED",
+           "INTERRUPTED", "HARDWARE_ERROR", "SERVO_GONE", "PORT_LOST", "ON_EXIT", "STRAIGHT_DOWN_DEG")

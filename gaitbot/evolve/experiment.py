@@ -1,0 +1,171 @@
+"""The thesis's experiment (THESIS.md §6): models 1, 2 and 3, several seeds, one figure.
+
+Layout of an experiment folder::
+
+    experiment.json          the design: models, seeds, generations, fitness, duration_s, pose_s
+    <model>/seed<k>/         one ordinary run folder per (model, seed), resumable on its own
+    experiment.png           best-so-far per generation, one line per model (median over
+                             seeds), a band from the lowest to the highest seed
+    summary.json             per model and seed: generations done, final best, the upright flag
+                             of the best gait; per model: median / mean / min / max over seeds;
+                             the ranking by median final best
+
+Runs go seed-major (every model's seed 0, then every model's seed 1, …), so a design cut
+short by time still compares all models on the seeds it finished. The thesis's ranking to
+compare against: model 2 > model 3 > model 1.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from gaitbot.errors import GaitbotError
+from gaitbot.evolve.run import (CONFIG, GenerationStats, RunFolderError, RunResult, check_new_run_dir,
+                                checkpoint_generation, read_history, read_lineage)
+from gaitbot.files import write_json_atomic
+
+EXPERIMENT_FORMAT = "gaitbot.experiment/1"
+THESIS_MODELS = ("thesis-1", "thesis-2", "thesis-3")
+THESIS_RANKING = ("thesis-2", "thesis-3", "thesis-1")
+
+
+def run_dir_of(out: Path, model: str, seed: int) -> Path:
+    return out / model / f"seed{seed}"
+
+
+def plan(out: str | os.PathLike, *, models: Sequence[str] = THESIS_MODELS, seeds: Sequence[int] = (0, 1, 2),
+         generations: int = 500, fitness: str = "distance", duration_s: float = 20.0,
+         pose_s: float = 1.0 / 3.0) -> dict[str, Any]:
+    """Make a new experiment folder with its experiment.json; refuses a non-empty folder."""
+    if not models:
+        raise GaitbotError("models: empty; name at least one model")
+    if not seeds or len(set(seeds)) != len(seeds):
+        raise GaitbotError(f"seeds: {list(seeds)}; give distinct seeds")
+    out = check_new_run_dir(out)
+    design = {"format": EXPERIMENT_FORMAT, "models": list(models), "seeds": [int(s) for s in seeds],
+              "generations": int(generations), "fitness": fitness, "duration_s": float(duration_s),
+              "pose_s": float(pose_s), "thesis_ranking": list(THESIS_RANKING)}
+    write_json_atomic(Path(out) / "experiment.json", design)
+    return design
+
+
+def load_design(out: str | os.PathLike) -> dict[str, Any]:
+    path = Path(out) / "experiment.json"
+    try:
+        d = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise RunFolderError(f"{out}: no experiment.json, so not an experiment folder") from None
+    except (OSError, json.JSONDecodeError) as exc:
+        raise RunFolderError(f"{path}: cannot read ({exc})") from None
+    if d.get("format") != EXPERIMENT_FORMAT:
+        raise RunFolderError(f"{path}: not a {EXPERIMENT_FORMAT} file")
+    return d
+
+
+def run_experiment(out: str | os.PathLike, *, nthread: int | None = None,
+                   on_generation: Callable[[str, int, GenerationStats], None] | None = None,
+                   should_stop: Callable[[], bool] | None = None, plot_every: int = 25) -> bool:
+    """Run (or continue) every run of the design in ``out``; returns True when all are done.
+
+    Each run is started or resumed exactly (see ``gaitbot.evolve.run``); the figure and the
+    summary are redrawn after each run. ``on_generation(model, seed, stats)`` reports progress.
+    """
+    from gaitbot.evolve import twin_backend
+
+    out = Path(out)
+    d = load_design(out)
+    for seed in d["seeds"]:
+        for model in d["models"]:
+            rd = run_dir_of(out, model, seed)
+            cb = (lambda s, m=model, k=seed: on_generation(m, k, s)) if on_generation else None
+            result: RunResult
+            if (rd / CONFIG).exists():
+                if checkpoint_generation(rd) >= d["generations"]:
+                    continue
+                result = twin_backend.resume(rd, generations=d["generations"], nthread=nthread,
+                                             on_generation=cb, should_stop=should_stop, plot_every=plot_every)
+            else:
+                if rd.exists() and any(rd.iterdir()):
+                    raise RunFolderError(f"{rd}: not empty and holds no run; remove it and resume the experiment")
+                result = twin_backend.evolve(model, out=rd, seed=seed, generations=d["generations"],
+                                             fitness=d["fitness"], duration_s=d["duration_s"],
+                                             pose_s=d["pose_s"], nthread=nthread, on_generation=cb,
+                                             should_stop=should_stop, plot_every=plot_every)
+            summarize(out)
+            if result.interrupted:
+                return False
+    summarize(out)
+    return True
+
+
+def summarize(out: str | os.PathLike) -> dict[str, Any]:
+    """Write summary.json and experiment.png from whatever runs have data; returns the summary."""
+    from gaitbot.evolve.plot import plot_experiment
+
+    out = Path(out)
+    d = load_design(out)
+    per_model: dict[str, Any] = {}
+    curves: dict[str, np.ndarray] = {}
+    for model in d["models"]:
+        runs = []
+        for seed in d["seeds"]:
+            rd = run_dir_of(out, model, seed)
+            rows = read_history(rd)
+            if not rows:
+                continue
+            best_so_far = [r["best_so_far"] for r in rows]
+            last = read_lineage_last(rd)
+            top = last["agents"][0] if last else {}
+            runs.append({"seed": seed, "generations_done": len(rows), "final_best": best_so_far[-1],
+                         "final_best_of_generation": rows[-1]["best"],
+                         "best_of_generation_upright": top.get("upright"),
+                         "best_so_far": best_so_far})
+        if not runs:
+            continue
+        # Compare the seeds that finished the design; if none has yet, the ones in progress,
+        # over the generations every one of them has reached.
+        complete = [r for r in runs if r["generations_done"] >= d["generations"]]
+        used = complete or runs
+        n = min(r["generations_done"] for r in used)
+        curves[model] = np.array([r["best_so_far"][:n] for r in used])
+        finals = [float(c[-1]) for c in curves[model]]
+        per_model[model] = {
+            "seeds": [r["seed"] for r in used], "generations_compared": n,
+            "best_at_compared": finals, "median": statistics.median(finals), "mean": statistics.fmean(finals),
+            "min": min(finals), "max": max(finals),
+            "runs": [{k: v for k, v in r.items() if k != "best_so_far"} for r in runs],
+            "left_out_unfinished": [r["seed"] for r in runs if r not in used]}
+    ranking = sorted(per_model, key=lambda m: -per_model[m]["median"])
+    summary = {"design": d, "models": per_model, "ranking_by_median": ranking,
+               "thesis_ranking": list(THESIS_RANKING),
+               "agrees_with_thesis": ranking == list(THESIS_RANKING) if len(ranking) == 3 else None}
+    write_json_atomic(out / "summary.json", summary)
+    if curves:
+        seeds_txt = ", ".join(f"{m}: {len(per_model[m]['seeds'])}" for m in per_model)
+        plot_experiment(curves, out / "experiment.png",
+                        title=f"best {d['fitness']} so far, {d['duration_s']:g} s evaluations (seeds {seeds_txt})",
+                        ylabel=f"best {d['fitness']} so far (m)")
+    return summary
+
+
+def read_lineage_last(run_dir: Path) -> dict[str, Any] | None:
+    """The last generation record of a run's lineage (None if empty)."""
+    path = run_dir / "lineage.jsonl"
+    if not path.exists():
+        return None
+    last = None
+    with open(path, "rb") as fh:
+        for line in fh:
+            if line.strip():
+                last = line
+    return json.loads(last) if last else None
+
+
+__all__ = ["plan", "load_design", "run_experiment", "summarize", "THESIS_MODELS", "THESIS_RANKING",
+           "read_lineage", "run_dir_of"]

@@ -1,0 +1,100 @@
+"""Figures of a run and of an experiment, drawn headless (matplotlib's Agg canvas, no pyplot).
+
+``plot_run``: best and mean fitness per generation of one run, like the thesis's figures
+4-2 to 4-6. ``plot_experiment``: best-so-far per generation, one line per model (the median
+over seeds) with a band from the lowest to the highest seed. Both write the PNG atomically.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+
+
+def _write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write bytes atomically (temp file beside the target, fsync, rename), like gaitbot.files."""
+    import tempfile
+
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+def _figure(width_in: float = 7.0, height_in: float = 4.0):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width_in, height_in), dpi=110)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig, path: str | os.PathLike) -> Path:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return _write_bytes(path, buf.getvalue())
+
+
+def plot_run(rows: Sequence[Mapping[str, float]], path: str | os.PathLike, *, title: str = "",
+             ylabel: str = "fitness (distance, m)") -> Path:
+    """Draw best, mean and best-so-far per generation from history rows; returns the path."""
+    fig = _figure()
+    ax = fig.add_subplot(1, 1, 1)
+    g = np.array([r["generation"] for r in rows], dtype=float)
+    if rows:
+        ax.plot(g, [r["best"] for r in rows], lw=1.2, color="C0", label="best of generation")
+        ax.plot(g, [r["mean"] for r in rows], lw=0.9, color="C1", alpha=0.8, label="mean of generation")
+        ax.plot(g, [r["best_so_far"] for r in rows], lw=0.8, ls="--", color="0.4", label="best so far")
+        ax.legend(loc="upper left", fontsize=8, frameon=False)
+    ax.set_xlabel("generation")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title or "gaitbot evolve", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.set_xlim(left=0)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_experiment(curves: Mapping[str, np.ndarray], path: str | os.PathLike, *, title: str = "",
+                    ylabel: str = "best distance so far (m)") -> Path:
+    """One line per model: ``curves[model]`` has shape (n_seeds, n_generations).
+
+    Draws the median over seeds and a band from the lowest to the highest seed.
+    """
+    fig = _figure(7.5, 4.5)
+    ax = fig.add_subplot(1, 1, 1)
+    for k, (model, arr) in enumerate(curves.items()):
+        arr = np.asarray(arr, dtype=float)
+        if arr.ndim != 2 or arr.shape[1] == 0:
+            continue
+        g = np.arange(arr.shape[1])
+        color = f"C{k}"
+        ax.plot(g, np.median(arr, axis=0), color=color, lw=1.5,
+                label=f"{model} (median of {arr.shape[0]} seed{'s' if arr.shape[0] != 1 else ''})")
+        if arr.shape[0] > 1:
+            ax.fill_between(g, arr.min(axis=0), arr.max(axis=0), color=color, alpha=0.18, lw=0)
+    ax.set_xlabel("generation")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title or "thesis experiment", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.set_xlim(left=0)
+    ax.legend(loc="upper left", fontsize=8, frameon=False)
+    fig.tight_layout()
+    return _save(fig, path)

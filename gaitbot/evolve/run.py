@@ -1,0 +1,433 @@
+"""A GA run and its folder: the loop, the logs, checkpoints and exact resume.
+
+The run folder (every file written atomically or appended and fsynced)::
+
+    config.json      every GA setting, the seed, the evaluation's full description (for the
+                     twin: the model's whole morphology, fitness kind, duration_s, pose_s),
+                     gaitbot / mujoco / numpy / python versions
+    history.csv      one row per generation: generation,best,mean,median,worst,best_so_far,elapsed_s
+    lineage.jsonl    one line per generation: {"generation": g, "agents": [...]}, agents in rank
+                     order after evaluation (see ``Origin`` in ga.py for the fields)
+    checkpoint.json  the next generation to evaluate, its population and origins, the RNG's
+                     bit-generator state, the best so far, and the byte length of the two logs
+    best.json        the best gait so far (a ``gaitbot.gait/1`` file; written by the backend)
+    fitness.png      best and mean fitness per generation, redrawn every few generations
+
+One generation g: evaluate the population, rank it, append lineage line g and history row
+g, breed population g+1, then write checkpoint g+1 (atomic rename: the commit point).
+A crash anywhere (Ctrl-C, ``kill -9``, power loss) leaves the last checkpoint intact; on
+resume the logs are cut back to the byte lengths that checkpoint recorded, so a crash
+between a log append and the checkpoint never duplicates a row, and the run goes on with
+the same population and RNG state. Hence the **determinism contract**: the same seed and
+version give byte-identical ``lineage.jsonl``, ``best.json`` and every column of
+``history.csv`` except ``elapsed_s`` (wall time), whether or not the run was interrupted
+and resumed. ``deterministic_history`` returns the comparable part.
+
+The evaluation is injected: any callable ``genomes (n, L) uint8 -> Evaluation`` (or a bare
+fitness array), so this module knows nothing of the twin.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import platform
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from gaitbot.errors import GaitbotError
+from gaitbot.evolve.ga import (GAConfig, Origin, breed, genome_to_str, genomes_from_strs,
+                               random_population, rank_order)
+from gaitbot.files import write_json_atomic
+
+RUN_FORMAT = "gaitbot.run/1"
+CHECKPOINT_FORMAT = "gaitbot.checkpoint/1"
+HISTORY_COLUMNS = ("generation", "best", "mean", "median", "worst", "best_so_far", "elapsed_s")
+TIME_COLUMNS = ("elapsed_s",)
+CONFIG, HISTORY, LINEAGE, CHECKPOINT, BEST, PLOT = (
+    "config.json", "history.csv", "lineage.jsonl", "checkpoint.json", "best.json", "fitness.png")
+RUN_FILES = (CONFIG, HISTORY, LINEAGE, CHECKPOINT, BEST, PLOT)
+
+
+class RunFolderError(GaitbotError):
+    """A run folder that cannot be created, resumed or read; the message says what to do."""
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """What an evaluation returns for n genomes.
+
+    ``fitness``: shape (n,), higher is better. ``extras``: per-agent side results, each
+    shape (n,) (e.g. ``distance_m``, ``upright``), logged with the agent in lineage.jsonl.
+    """
+
+    fitness: np.ndarray
+    extras: Mapping[str, np.ndarray] = field(default_factory=dict)
+
+
+Evaluator = Callable[[np.ndarray], "Evaluation | np.ndarray"]
+
+
+@dataclass(frozen=True)
+class GenerationStats:
+    """Handed to ``on_generation`` after each generation's checkpoint."""
+
+    generation: int          # the generation just evaluated, 0-based
+    generations: int         # the run's target number of generations
+    best: float
+    mean: float
+    best_so_far: float
+    evaluations: int         # agents evaluated this generation
+    evaluate_s: float        # wall time inside the evaluator this generation
+    generation_s: float      # wall time of the whole generation (evaluate + GA + logs + checkpoint)
+    elapsed_s: float         # run wall time so far, across resumes
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """The outcome of ``run_generations``."""
+
+    run_dir: Path
+    generations_done: int    # generations in the logs now
+    generations: int         # the target
+    interrupted: bool        # stopped early by ``should_stop``
+    best_fitness: float
+    best_genome: str
+    best_generation: int
+    evaluate_s: float        # this call's wall time inside the evaluator
+    wall_s: float            # this call's wall time, all of it
+
+    @property
+    def complete(self) -> bool:
+        return self.generations_done >= self.generations
+
+
+# --- creating and reading a run folder ---------------------------------------------------
+
+def versions() -> dict[str, str]:
+    """Versions that make a run reproducible."""
+    from gaitbot import __version__
+    out = {"gaitbot": __version__, "numpy": np.__version__, "python": platform.python_version()}
+    try:
+        import mujoco
+        out["mujoco"] = mujoco.__version__
+    except ImportError:  # pragma: no cover - mujoco is a dependency
+        out["mujoco"] = "absent"
+    return out
+
+
+def check_new_run_dir(out_dir: str | os.PathLike) -> Path:
+    """Refuse an ``--out`` that exists and is not empty (another run, or anything else)."""
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise RunFolderError(f"{out}: exists and is not a folder; choose another --out")
+    if out.is_dir() and any(out.iterdir()):
+        if (out / CONFIG).exists():
+            raise RunFolderError(f"{out}: already holds a run; continue it with --resume {out} "
+                                 "or choose another --out")
+        raise RunFolderError(f"{out}: folder is not empty; choose a new or empty folder for --out")
+    return out
+
+
+def create_run(out_dir: str | os.PathLike, *, genome_bits: int, seed: int,
+               config: GAConfig = GAConfig(), evaluation: Mapping[str, Any] | None = None) -> Path:
+    """Make a new run folder: config.json, empty logs, and checkpoint 0 (the random population).
+
+    ``evaluation`` is the evaluator's plain-data description (kept in config.json so a resume
+    can rebuild it). Refuses a folder that exists and is not empty.
+    """
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise RunFolderError(f"seed: {seed!r} is not a whole number ≥ 0")
+    config.check_genome(genome_bits)
+    out = check_new_run_dir(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / CONFIG, {
+        "format": RUN_FORMAT,
+        "seed": int(seed),
+        "genome_bits": int(genome_bits),
+        "ga": config.to_dict(),
+        "evaluation": dict(evaluation or {}),
+        "versions": versions(),
+        "history_columns": list(HISTORY_COLUMNS),
+        "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    })
+    _write_checkpoint(out, _initial_state(int(seed), int(genome_bits), config))
+    return out
+
+
+def load_config(run_dir: str | os.PathLike) -> dict[str, Any]:
+    """Read a run's config.json; a missing or broken one is a one-line ``RunFolderError``."""
+    path = Path(run_dir) / CONFIG
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise RunFolderError(f"{Path(run_dir)}: no {CONFIG}, so not a gaitbot run folder; "
+                             "start a run with --out instead") from None
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise RunFolderError(f"{path}: cannot read run config ({exc})") from None
+    if not isinstance(data, dict) or data.get("format") != RUN_FORMAT:
+        raise RunFolderError(f"{path}: not a {RUN_FORMAT} config")
+    return data
+
+
+def read_history(run_dir: str | os.PathLike) -> list[dict[str, float]]:
+    """history.csv as a list of rows (column → number)."""
+    path = Path(run_dir) / HISTORY
+    if not path.exists():
+        return []
+    with open(path, newline="", encoding="utf-8") as fh:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(fh)]
+
+
+def read_lineage(run_dir: str | os.PathLike) -> list[dict[str, Any]]:
+    """lineage.jsonl as a list of generation records."""
+    path = Path(run_dir) / LINEAGE
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line]
+
+
+def deterministic_history(run_dir: str | os.PathLike) -> str:
+    """history.csv without its wall-time column(s): the part the determinism contract covers."""
+    path = Path(run_dir) / HISTORY
+    lines = path.read_text(encoding="utf-8").splitlines()
+    if not lines:
+        return ""
+    header = lines[0].split(",")
+    keep = [i for i, name in enumerate(header) if name not in TIME_COLUMNS]
+    return "\n".join(",".join(line.split(",")[i] for i in keep) for line in lines) + "\n"
+
+
+# --- the state and its checkpoint --------------------------------------------------------
+
+@dataclass
+class _State:
+    generation: int                    # next generation to evaluate
+    population: np.ndarray             # (population, L) uint8, in index order
+    origins: list[Origin]
+    rng: np.random.Generator
+    best: dict[str, Any] | None        # {"generation", "fitness", "genome", "extras"}
+    elapsed_s: float
+    history_bytes: int
+    lineage_bytes: int
+
+
+def _header() -> str:
+    return ",".join(HISTORY_COLUMNS) + "\n"
+
+
+def _initial_state(seed: int, genome_bits: int, config: GAConfig) -> _State:
+    rng = np.random.default_rng(seed)
+    pop = random_population(rng, config.population, genome_bits)
+    return _State(0, pop, [Origin("random")] * config.population, rng, None, 0.0,
+                  len(_header().encode("utf-8")), 0)
+
+
+def _write_checkpoint(run_dir: Path, s: _State) -> None:
+    write_json_atomic(run_dir / CHECKPOINT, {
+        "format": CHECKPOINT_FORMAT,
+        "generation": s.generation,
+        "population": [genome_to_str(g) for g in s.population],
+        "origins": [o.to_dict() for o in s.origins],
+        "rng": s.rng.bit_generator.state,
+        "best": s.best,
+        "elapsed_s": s.elapsed_s,
+        "history_bytes": s.history_bytes,
+        "lineage_bytes": s.lineage_bytes,
+    })
+
+
+def _read_checkpoint(run_dir: Path, config: dict[str, Any]) -> _State:
+    path = run_dir / CHECKPOINT
+    ga = GAConfig.from_dict(config["ga"])
+    if not path.exists():  # a crash during create_run: generation 0 is a function of the seed
+        return _initial_state(int(config["seed"]), int(config["genome_bits"]), ga)
+    try:
+        d = json.loads(path.read_text(encoding="utf-8"))
+        if d.get("format") != CHECKPOINT_FORMAT:
+            raise ValueError(f"format {d.get('format')!r}, expected {CHECKPOINT_FORMAT!r}")
+        bitgen = getattr(np.random, d["rng"]["bit_generator"])()
+        bitgen.state = d["rng"]
+        pop = genomes_from_strs(d["population"])
+        origins = [Origin.from_dict(o) for o in d["origins"]]
+        if pop.shape != (ga.population, int(config["genome_bits"])) or len(origins) != ga.population:
+            raise ValueError(f"population of shape {pop.shape}, expected "
+                             f"({ga.population}, {config['genome_bits']})")
+        return _State(int(d["generation"]), pop, origins, np.random.Generator(bitgen), d["best"],
+                      float(d["elapsed_s"]), int(d["history_bytes"]), int(d["lineage_bytes"]))
+    except (ValueError, KeyError, TypeError, AttributeError, GaitbotError) as exc:
+        raise RunFolderError(f"{path}: damaged checkpoint ({exc}); the run cannot be resumed exactly, "
+                             "start a new one") from None
+
+
+def _truncate_log(path: Path, length: int, header: str = "") -> None:
+    """Cut a log back to ``length`` bytes (what the checkpoint saw); create it if absent."""
+    if not path.exists():
+        if length != len(header.encode("utf-8")):
+            raise RunFolderError(f"{path}: missing but the checkpoint expects {length} bytes; "
+                                 "the run cannot be resumed exactly")
+        path.write_text(header, encoding="utf-8")
+        return
+    size = path.stat().st_size
+    if size < length:
+        raise RunFolderError(f"{path}: {size} bytes, shorter than the {length} the checkpoint "
+                             "recorded; the log was edited or lost, the run cannot be resumed exactly")
+    if size > length:
+        with open(path, "r+b") as fh:
+            fh.truncate(length)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+
+def _sweep_temps(run_dir: Path) -> None:
+    """Remove temp files an atomic write left when the process was killed mid-write."""
+    for name in RUN_FILES:
+        for tmp in run_dir.glob(f".{name}.*.tmp"):
+            tmp.unlink(missing_ok=True)
+
+
+def _append(path: Path, text: str) -> int:
+    """Append text, fsync, and return the file's new length in bytes."""
+    with open(path, "ab") as fh:
+        fh.write(text.encode("utf-8"))
+        fh.flush()
+        os.fsync(fh.fileno())
+        return fh.tell()
+
+
+def _num(x: Any) -> Any:
+    """A per-agent value as plain JSON data (numpy scalars, NaN → null)."""
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _as_evaluation(raw: Any, n: int) -> Evaluation:
+    ev = raw if isinstance(raw, Evaluation) else Evaluation(np.asarray(raw))
+    fit = np.asarray(ev.fitness, dtype=float)
+    if fit.shape != (n,):
+        raise ValueError(f"evaluator: returned fitness of shape {fit.shape}, expected ({n},)")
+    extras = {}
+    for k, v in ev.extras.items():
+        v = np.asarray(v)
+        if v.shape != (n,):
+            raise ValueError(f"evaluator: extra {k!r} has shape {v.shape}, expected ({n},)")
+        extras[k] = v
+    return Evaluation(fit, extras)
+
+
+# --- the loop ----------------------------------------------------------------------------
+
+def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
+                    generations: int | None = None,
+                    should_stop: Callable[[], bool] | None = None,
+                    on_generation: Callable[[GenerationStats], None] | None = None,
+                    on_best: Callable[[dict[str, Any]], None] | None = None,
+                    plot_every: int = 10, plot_title: str = "",
+                    plot_ylabel: str = "fitness") -> RunResult:
+    """Run (or resume) the GA in ``run_dir`` up to ``generations`` generations in total.
+
+    ``evaluate``: genomes (n, L) uint8 → ``Evaluation`` or fitness (n,); it must be the one
+    the run was made with (the twin backend rebuilds it from config.json).
+    ``generations``: the target, default config.json's; a larger one extends a finished run
+    (config.json is updated). ``should_stop`` is polled after each checkpoint; when it says
+    True the loop ends cleanly (``RunResult.interrupted``). ``on_best(record)`` is called when
+    the best so far improves (the backend writes best.json there). ``plot_every``: redraw
+    fitness.png every this many generations and at the end (0: never).
+    """
+    t_call = time.perf_counter()
+    run_dir = Path(run_dir)
+    config = load_config(run_dir)
+    ga = GAConfig.from_dict(config["ga"])
+    if generations is not None:
+        if generations < 1:
+            raise RunFolderError(f"generations: {generations}; need at least 1")
+        if generations != ga.generations:
+            ga = GAConfig.from_dict({**config["ga"], "generations": int(generations)})
+            config["ga"] = ga.to_dict()
+            write_json_atomic(run_dir / CONFIG, config)
+    state = _read_checkpoint(run_dir, config)
+    _sweep_temps(run_dir)
+    _truncate_log(run_dir / HISTORY, state.history_bytes, _header())
+    _truncate_log(run_dir / LINEAGE, state.lineage_bytes)
+    if state.best is not None and on_best is not None:
+        on_best(state.best)  # idempotent: rewrites best.json as of the checkpoint
+    plot_rows = read_history(run_dir) if plot_every else []
+    evaluate_s = 0.0
+    interrupted = False
+    n = ga.population
+
+    while state.generation < ga.generations:
+        t0 = time.perf_counter()
+        ev = _as_evaluation(evaluate(state.population), n)
+        t_eval = time.perf_counter() - t0
+        evaluate_s += t_eval
+        g = state.generation
+        order = rank_order(ev.fitness)
+        ranked = state.population[order]
+        fit = ev.fitness[order]
+        agents = []
+        for r, i in enumerate(order):
+            agent = {"rank": r + 1, "genome": genome_to_str(state.population[i]),
+                     "fitness": _num(ev.fitness[i])}
+            agent.update(state.origins[i].to_dict())
+            agent.update({k: _num(v[i]) for k, v in ev.extras.items()})
+            agents.append(agent)
+        if math.isfinite(fit[0]) and (state.best is None or fit[0] > state.best["fitness"]):
+            state.best = {"generation": g, "fitness": float(fit[0]), "genome": agents[0]["genome"],
+                          "extras": {k: _num(v[order[0]]) for k, v in ev.extras.items()}}
+            if on_best is not None:
+                on_best(state.best)
+        finite = fit[np.isfinite(fit)]
+        stats = (float(fit[0]), float(finite.mean()) if finite.size else math.nan,
+                 float(np.median(finite)) if finite.size else math.nan,
+                 float(finite.min()) if finite.size else math.nan)
+        new_pop, new_origins = breed(state.rng, ranked, ga)
+        elapsed = state.elapsed_s + (time.perf_counter() - t0)
+        best_so_far = float(state.best["fitness"]) if state.best else math.nan
+        row = [str(g)] + [repr(x) for x in stats] + [repr(best_so_far), f"{elapsed:.3f}"]
+        state.lineage_bytes = _append(run_dir / LINEAGE, json.dumps(
+            {"generation": g, "agents": agents}, separators=(",", ":")) + "\n")
+        state.history_bytes = _append(run_dir / HISTORY, ",".join(row) + "\n")
+        state.generation, state.population, state.origins = g + 1, new_pop, new_origins
+        state.elapsed_s = elapsed
+        _write_checkpoint(run_dir, state)  # the commit point of generation g
+
+        if plot_every:
+            plot_rows.append({"generation": g, "best": stats[0], "mean": stats[1],
+                              "best_so_far": best_so_far})
+            if (g + 1) % plot_every == 0 or state.generation >= ga.generations:
+                from gaitbot.evolve.plot import plot_run
+                plot_run(plot_rows, run_dir / PLOT, title=plot_title, ylabel=plot_ylabel)
+        t_gen = time.perf_counter() - t0
+        if on_generation is not None:
+            on_generation(GenerationStats(g, ga.generations, stats[0], stats[1],
+                                          best_so_far, n, t_eval, t_gen,
+                                          state.elapsed_s))
+        if should_stop is not None and state.generation < ga.generations and should_stop():
+            interrupted = True
+            break
+
+    best = state.best or {"fitness": math.nan, "genome": "", "generation": -1}
+    return RunResult(run_dir, state.generation, ga.generations, interrupted, float(best["fitness"]),
+                     best["genome"], int(best["generation"]), evaluate_s, time.perf_counter() - t_call)
+
+
+def checkpoint_generation(run_dir: str | os.PathLike) -> int:
+    """Generations completed according to the checkpoint (0 if there is none yet)."""
+    path = Path(run_dir) / CHECKPOINT
+    if not path.exists():
+        return 0
+    try:
+        return int(json.loads(path.read_text(encoding="utf-8"))["generation"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise RunFolderError(f"{path}: damaged checkpoint ({exc})") from None

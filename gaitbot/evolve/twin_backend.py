@@ -1,0 +1,170 @@
+"""The MuJoCo twin as the GA's evaluation, and the run entry points for a model.
+
+``TwinEvaluator`` decodes genomes with the gait codec (``gaitbot.gait.decode_genome``) and
+scores them with ``gaitbot.twin.evaluate``, all agents of a generation in one batch. Its
+``description()`` — the model's whole morphology, the fitness kind, ``duration_s``,
+``pose_s``, poses and angle levels — goes into config.json, and ``from_description``
+rebuilds the identical evaluator on resume, even if the model file changed or is gone.
+
+best.json is a ``gaitbot.gait/1`` file whose ``provenance`` holds everything needed to
+replay it to the same number (``gaitbot simulate best.json``): ``fitness`` (the kind),
+``duration_s``, ``pose_s``, ``model`` / ``model_file``, plus ``run`` (the run folder's
+name), ``generation`` and ``seed``. Its top-level ``fitness`` is the score the run saw.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from gaitbot.errors import GaitbotError
+from gaitbot.evolve.ga import GAConfig
+from gaitbot.evolve.run import (BEST, Evaluation, GenerationStats, RunFolderError, RunResult,
+                                create_run, load_config, run_generations)
+from gaitbot.gait import THESIS_LEVELS, THESIS_POSE_S, THESIS_POSES, Gait, decode_genome, genome_length
+
+FITNESS_KINDS = ("distance", "forward")
+EXTRAS = ("distance_m", "forward_m", "upright", "min_height_m", "ok")
+
+
+class TwinEvaluator:
+    """Scores genomes (n, L) uint8 in the twin: ``Evaluation`` with fitness (n,) and extras.
+
+    ``model``: a built-in name, a .toml path or a ``Morphology``. ``fitness``: "distance"
+    (planar torso displacement after ``duration_s``, the thesis) or "forward" (along the
+    start heading), in metres. ``pose_s``: seconds per pose (thesis 1/3). ``nthread``:
+    threads for the batch (None: the twin's default, one per core).
+    """
+
+    def __init__(self, model: Any, *, fitness: str = "distance", duration_s: float = 20.0,
+                 pose_s: float = THESIS_POSE_S, n_poses: int = THESIS_POSES,
+                 n_levels: int = THESIS_LEVELS, nthread: int | None = None,
+                 model_file: str | None = None) -> None:
+        from gaitbot.twin import load_model
+        from gaitbot.twin.morphology import Morphology
+
+        if fitness not in FITNESS_KINDS:
+            raise GaitbotError(f"fitness: {fitness!r} is not a fitness kind; choose one of {', '.join(FITNESS_KINDS)}")
+        if not (isinstance(duration_s, (int, float)) and duration_s > 0):
+            raise GaitbotError(f"duration_s: {duration_s!r} must be a positive number of seconds (thesis 20)")
+        if not (isinstance(pose_s, (int, float)) and pose_s > 0):
+            raise GaitbotError(f"pose_s: {pose_s!r} must be a positive number of seconds (thesis 1/3)")
+        if isinstance(model, Morphology):
+            self.morphology = model
+        else:
+            self.morphology = load_model(model)
+            text = os.fspath(model)
+            if model_file is None and text != self.morphology.name:
+                model_file = str(Path(text).resolve())
+        self.model_file = model_file
+        self.fitness = fitness
+        self.duration_s = float(duration_s)
+        self.pose_s = float(pose_s)
+        self.n_poses = int(n_poses)
+        self.n_levels = int(n_levels)
+        self.nthread = nthread
+        self.genome_bits = genome_length(self.morphology.n_joints, self.n_poses, self.n_levels)
+
+    def angles_deg(self, genomes: np.ndarray) -> np.ndarray:
+        """Decode genomes (n, L) to angle tables (n, n_poses, n_joints) in degrees."""
+        genomes = np.asarray(genomes, dtype=np.uint8)
+        if genomes.ndim != 2 or genomes.shape[1] != self.genome_bits:
+            raise ValueError(f"genomes: expected shape (n, {self.genome_bits}), got {genomes.shape}")
+        nj = self.morphology.n_joints
+        return np.stack([decode_genome(g, nj, self.n_poses, self.n_levels) for g in genomes])
+
+    def __call__(self, genomes: np.ndarray) -> Evaluation:
+        from gaitbot.twin import evaluate
+
+        res = evaluate(self.morphology, self.angles_deg(genomes), duration_s=self.duration_s,
+                       pose_s=self.pose_s, fitness=self.fitness, nthread=self.nthread)
+        extras = {k: np.asarray(getattr(res, k)) for k in EXTRAS if hasattr(res, k)}
+        return Evaluation(np.asarray(res.fitness, dtype=float), extras)
+
+    def description(self) -> dict[str, Any]:
+        """Plain data for config.json; ``from_description`` rebuilds this evaluator."""
+        from gaitbot.twin import FITNESS_VERSIONS
+
+        d = {"kind": "twin", "model": self.morphology.name, "morphology": self.morphology.to_dict(),
+             "fitness": self.fitness, "fitness_version": FITNESS_VERSIONS[self.fitness],
+             "duration_s": self.duration_s, "pose_s": self.pose_s,
+             "n_poses": self.n_poses, "n_levels": self.n_levels}
+        if self.model_file:
+            d["model_file"] = self.model_file
+        return d
+
+    @classmethod
+    def from_description(cls, d: Mapping[str, Any], *, nthread: int | None = None) -> "TwinEvaluator":
+        from gaitbot.twin.morphology import Morphology
+
+        if d.get("kind") != "twin":
+            raise RunFolderError(f"evaluation kind {d.get('kind')!r}: this run was not made by the twin "
+                                 "backend; resume it from Python with its own evaluator")
+        morph = Morphology.from_dict(d["morphology"], source="config.json morphology")
+        return cls(morph, fitness=d["fitness"], duration_s=d["duration_s"], pose_s=d["pose_s"],
+                   n_poses=d["n_poses"], n_levels=d["n_levels"], nthread=nthread,
+                   model_file=d.get("model_file"))
+
+    def gait(self, genome: str, *, fitness: float | None = None,
+             provenance: Mapping[str, Any] | None = None) -> Gait:
+        """The gait a genome encodes for this model."""
+        return Gait.from_genome(genome, model=self.morphology.name, joints=self.morphology.joint_names,
+                                n_poses=self.n_poses, pose_s=self.pose_s, n_levels=self.n_levels,
+                                fitness=fitness, provenance=provenance)
+
+
+def _best_writer(run_dir: Path, evaluator: TwinEvaluator, seed: int) -> Callable[[Mapping[str, Any]], None]:
+    from gaitbot.twin import FITNESS_VERSIONS
+
+    version = FITNESS_VERSIONS[evaluator.fitness]
+
+    def write(best: Mapping[str, Any]) -> None:
+        prov: dict[str, Any] = {"run": run_dir.name, "generation": int(best["generation"]), "seed": seed,
+                                "fitness": evaluator.fitness, "fitness_version": version,
+                                "duration_s": evaluator.duration_s,
+                                "pose_s": evaluator.pose_s, "model": evaluator.morphology.name}
+        if evaluator.model_file:
+            prov["model_file"] = evaluator.model_file
+        prov.update(best.get("extras") or {})
+        evaluator.gait(best["genome"], fitness=float(best["fitness"]), provenance=prov).save(run_dir / BEST)
+    return write
+
+
+def evolve(model: Any, *, out: str | os.PathLike, seed: int = 0, generations: int = 500,
+           fitness: str = "distance", duration_s: float = 20.0, pose_s: float = THESIS_POSE_S,
+           config: GAConfig | None = None, nthread: int | None = None,
+           on_generation: Callable[[GenerationStats], None] | None = None,
+           should_stop: Callable[[], bool] | None = None, plot_every: int = 10) -> RunResult:
+    """Start a new run of the thesis GA on ``model`` in the new folder ``out``.
+
+    ``config``: GA settings (default: the thesis's, with ``generations``). Returns when the
+    run is complete or ``should_stop`` said stop (then ``resume(out)`` goes on exactly).
+    """
+    evaluator = TwinEvaluator(model, fitness=fitness, duration_s=duration_s, pose_s=pose_s, nthread=nthread)
+    ga = GAConfig.from_dict({**(config or GAConfig()).to_dict(), "generations": int(generations)})
+    run_dir = create_run(out, genome_bits=evaluator.genome_bits, seed=seed, config=ga,
+                         evaluation=evaluator.description())
+    return _go(run_dir, evaluator, seed, None, on_generation, should_stop, plot_every)
+
+
+def resume(run_dir: str | os.PathLike, *, generations: int | None = None, nthread: int | None = None,
+           on_generation: Callable[[GenerationStats], None] | None = None,
+           should_stop: Callable[[], bool] | None = None, plot_every: int = 10) -> RunResult:
+    """Continue a twin run from its last checkpoint; ``generations`` may extend its target."""
+    run_dir = Path(run_dir)
+    cfg = load_config(run_dir)
+    evaluator = TwinEvaluator.from_description(cfg["evaluation"], nthread=nthread)
+    return _go(run_dir, evaluator, int(cfg["seed"]), generations, on_generation, should_stop, plot_every)
+
+
+def _go(run_dir: Path, evaluator: TwinEvaluator, seed: int, generations: int | None,
+        on_generation: Any, should_stop: Any, plot_every: int) -> RunResult:
+    title = (f"{evaluator.morphology.name}, seed {seed}, fitness {evaluator.fitness} "
+             f"over {evaluator.duration_s:g} s")
+    ylabel = {"distance": "distance travelled (m)", "forward": "forward distance (m)"}[evaluator.fitness]
+    return run_generations(run_dir, evaluator, generations=generations, should_stop=should_stop,
+                           on_generation=on_generation, on_best=_best_writer(run_dir, evaluator, seed),
+                           plot_every=plot_every, plot_title=title, plot_ylabel=ylabel)

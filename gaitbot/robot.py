@@ -1,0 +1,583 @@
+"""The robot file and its calibration: which servo drives which joint, and the one angle ↔ tick map.
+
+Every part of gaitbot that turns a joint angle into a servo tick (the player, the firmware
+upload, the hardware-in-the-loop emulator) goes through :class:`Calibration` here, so a
+calibration bug shows up everywhere at once, never in one path only.
+
+The robot file (TOML) says which body the robot is and how its servos are wired::
+
+    format = "gaitbot.robot/1"
+    name = "thesis-1-xl430"         # optional, for messages; the file's stem if absent
+    model = "thesis-1"              # a built-in twin model, or a model file (relative to this file)
+
+    [bus]
+    protocol = "dynamixel2"         # dynamixel1 | dynamixel2 | feetech
+    baud = 1000000                  # bit/s
+
+    [joints]                        # one entry per joint of the model, any order
+    fl_hip = { id = 1, servo = "xl430-w250" }
+    ...
+
+Checked on load: every joint of the model has exactly one servo, ids are unique and on the
+wire's id range, servo models are in the catalog and speak the bus's protocol at its baud
+rate, and every servo's range can hold 110°–250° (140°).
+
+The calibration file (TOML, one per robot, by default beside the robot file:
+``NAME.robot.toml`` → ``NAME.calibration.toml``) gives per joint the tick at 180° (the
+segment straight down), the direction (+1, or −1 for a servo mounted mirrored) and soft
+limits in ticks::
+
+    format = "gaitbot.calibration/1"
+    robot = "thesis-1-xl430"        # the robot it was made for (checked against the robot file)
+
+    [joints.fl_hip]
+    neutral_tick = 2048
+    direction = 1
+    min_tick = 1195
+    max_tick = 2901
+
+The one mapping, used everywhere (``ticks_per_rev`` from the servo catalog: 4096 for X
+series and STS, 1228.8 for servos with 1024 ticks over 300°)::
+
+    tick = neutral_tick + round(direction × (angle_deg − 180) × ticks_per_rev / 360)
+    angle_deg = 180 + direction × (tick − neutral_tick) × 360 / ticks_per_rev
+
+``round`` is half away from zero, applied to the offset from neutral (our reading), so a
+mirrored joint's ticks are the exact mirror of its twin's about the neutral tick. A tick
+outside a joint's soft limits is refused (:class:`TickLimitError`) naming the joint and the
+angle, before anything is sent to a servo.
+
+This module imports the servo catalog, the gait module and the twin's plain-data
+morphology (no MuJoCo).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from gaitbot.errors import GaitbotError
+from gaitbot.files import load_toml, write_text_atomic
+from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, STRAIGHT_DOWN_DEG, Gait
+from gaitbot.servo.catalog import SERVOS, Protocol, ServoModel, get_servo
+
+ROBOT_FORMAT = "gaitbot.robot/1"
+CALIBRATION_FORMAT = "gaitbot.calibration/1"
+#: Highest servo id a bus may use per protocol (0xFE is broadcast; Dynamixel reserves 253).
+MAX_ID = {Protocol.DXL1: 252, Protocol.DXL2: 252, Protocol.FEETECH: 253}
+#: Degrees of range a servo must offer to hold the thesis's 110°–250°.
+NEEDED_SPAN_DEG = ANGLE_MAX_DEG - ANGLE_MIN_DEG
+#: Default soft limits written by ``gaitbot calibrate`` and in the examples: 180° ± this.
+DEFAULT_SOFT_MARGIN_DEG = 75.0
+
+
+class RobotError(GaitbotError):
+    """A robot or calibration file that is malformed or does not fit the model; names the field."""
+
+
+class TickLimitError(RobotError):
+    """A commanded angle whose tick falls outside the joint's soft limits."""
+
+
+# --- the robot file ------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class JointServo:
+    """One joint's servo: its bus id and catalog model name."""
+
+    joint: str
+    servo_id: int
+    servo: str
+
+    @property
+    def servo_model(self) -> ServoModel:
+        return get_servo(self.servo)
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A physical robot: the body (``model``), the bus, and a servo for every joint.
+
+    ``joints`` is in the model's joint order (the gait's column order), whatever order the
+    file lists them in. ``path`` is the robot file it came from (None when built in code).
+    """
+
+    name: str
+    model: str
+    joints: tuple[JointServo, ...]
+    protocol: Protocol
+    baud: int
+    model_source: str = ""
+    path: Path | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "joints", tuple(self.joints))
+        object.__setattr__(self, "protocol", Protocol(self.protocol))
+        _validate_robot(self)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Joint names in the model's (and every gait's) column order."""
+        return tuple(j.joint for j in self.joints)
+
+    @property
+    def servo_ids(self) -> tuple[int, ...]:
+        """Servo ids in joint order."""
+        return tuple(j.servo_id for j in self.joints)
+
+    @property
+    def servos(self) -> dict[int, str]:
+        """Servo id → catalog model name, the ``servos`` argument of ``open_bus``."""
+        return {j.servo_id: j.servo for j in self.joints}
+
+    def joint(self, name: str) -> JointServo:
+        """The joint called ``name``; raises listing the robot's joints."""
+        for j in self.joints:
+            if j.joint == name:
+                return j
+        raise RobotError(f"robot {self.name!r} has no joint {name!r}; its joints: {', '.join(self.joint_names)}")
+
+    def joint_of_id(self, servo_id: int) -> str:
+        """The joint that servo ``servo_id`` drives (``"?"`` if none)."""
+        for j in self.joints:
+            if j.servo_id == servo_id:
+                return j.joint
+        return "?"
+
+    def check_gait(self, gait: Gait) -> None:
+        """Refuse a gait made for another model or with other joints than this robot's."""
+        if gait.model != self.model:
+            raise RobotError(f"gait is for model {gait.model!r} but robot {self.name!r} is a {self.model!r}; "
+                             "evolve a gait for this model or use the matching robot file")
+        if tuple(gait.joints) != self.joint_names:
+            if set(gait.joints) == set(self.joint_names):
+                raise RobotError(f"gait joints {list(gait.joints)} are in another order than robot "
+                                 f"{self.name!r}'s {list(self.joint_names)}; re-export the gait for this model")
+            missing = sorted(set(self.joint_names) - set(gait.joints))
+            extra = sorted(set(gait.joints) - set(self.joint_names))
+            raise RobotError(f"gait joints differ from robot {self.name!r}'s: missing {missing}, "
+                             f"unknown {extra}; the gait was made for another body")
+
+    def calibration_path(self) -> Path:
+        """Where this robot's calibration lives by default: beside the robot file."""
+        if self.path is None:
+            raise RobotError(f"robot {self.name!r} has no file; pass the calibration file explicitly")
+        return default_calibration_path(self.path)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], *, base_dir: str | os.PathLike = ".",
+                  joint_names: Sequence[str] | None = None, path: Path | None = None) -> "Robot":
+        """Parse robot-file content; raises ``RobotError`` naming the bad field.
+
+        ``joint_names``: the model's joints in order; looked up from the twin's morphology
+        (built-in name, or a model file relative to ``base_dir``) when None.
+        """
+        if not isinstance(data, Mapping):
+            raise RobotError("robot file: expected a TOML table at the top level")
+        fmt = data.get("format")
+        if fmt != ROBOT_FORMAT:
+            raise RobotError(f"format: {fmt!r} is not a robot file format this version reads "
+                             f"(expected {ROBOT_FORMAT!r})")
+        known = {"format", "name", "model", "bus", "joints"}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise RobotError(f"{unknown[0]}: unknown field; a robot file has: {', '.join(sorted(known))}")
+        model_src = data.get("model")
+        if not isinstance(model_src, str) or not model_src:
+            raise RobotError("model: expected a built-in model name (e.g. \"thesis-1\") or a model file path")
+        name = data.get("name", path.name.split(".")[0] if path else model_src)
+        if not isinstance(name, str) or not name:
+            raise RobotError("name: expected a non-empty string")
+        bus = data.get("bus")
+        if not isinstance(bus, Mapping):
+            raise RobotError("bus: missing; expected a table with protocol and baud")
+        bad = sorted(set(bus) - {"protocol", "baud"})
+        if bad:
+            raise RobotError(f"bus.{bad[0]}: unknown field; [bus] has protocol and baud")
+        try:
+            protocol = Protocol(bus.get("protocol"))
+        except ValueError:
+            raise RobotError(f"bus.protocol: {bus.get('protocol')!r} is not a protocol; expected one of "
+                             f"{', '.join(p.value for p in Protocol)}") from None
+        baud = bus.get("baud", 1_000_000)
+        if isinstance(baud, bool) or not isinstance(baud, int) or baud <= 0:
+            raise RobotError(f"bus.baud: {baud!r} is not a baud rate in bit/s (e.g. 1000000)")
+        if joint_names is None:
+            model_name, joint_names = _model_joints(model_src, Path(base_dir))
+        else:
+            model_name = model_src
+        joint_names = tuple(joint_names)
+        table = data.get("joints")
+        if not isinstance(table, Mapping) or not table:
+            raise RobotError(f"joints: missing; expected one entry per joint of {model_name!r}: "
+                             f"{', '.join(joint_names)}")
+        unknown = [j for j in table if j not in joint_names]
+        if unknown:
+            raise RobotError(f"joints.{unknown[0]}: model {model_name!r} has no such joint; "
+                             f"its joints: {', '.join(joint_names)}")
+        missing = [j for j in joint_names if j not in table]
+        if missing:
+            raise RobotError(f"joints: no servo for {', '.join(missing)} of model {model_name!r}; "
+                             "every joint needs exactly one servo")
+        joints = []
+        for jn in joint_names:
+            entry = table[jn]
+            if not isinstance(entry, Mapping):
+                raise RobotError(f"joints.{jn}: expected {{ id = N, servo = \"model\" }}")
+            bad = sorted(set(entry) - {"id", "servo"})
+            if bad:
+                raise RobotError(f"joints.{jn}.{bad[0]}: unknown field; a joint has id and servo")
+            sid = entry.get("id")
+            if isinstance(sid, bool) or not isinstance(sid, int):
+                raise RobotError(f"joints.{jn}.id: {sid!r} is not a servo id (an integer)")
+            servo = entry.get("servo")
+            if not isinstance(servo, str) or servo.lower() not in SERVOS:
+                raise RobotError(f"joints.{jn}.servo: {servo!r} is not a known servo model; "
+                                 f"known models: {', '.join(SERVOS)}")
+            joints.append(JointServo(jn, sid, servo.lower()))
+        return cls(name=name, model=model_name, joints=tuple(joints), protocol=protocol, baud=baud,
+                   model_source=model_src, path=path)
+
+    def to_toml(self) -> str:
+        """The robot file's text (joints in model order)."""
+        lines = [f'format = "{ROBOT_FORMAT}"', f"name = {_q(self.name)}",
+                 f"model = {_q(self.model_source or self.model)}", "", "[bus]",
+                 f'protocol = "{self.protocol.value}"', f"baud = {self.baud}", "", "[joints]"]
+        lines += [f'{j.joint} = {{ id = {j.servo_id}, servo = "{j.servo}" }}' for j in self.joints]
+        return "\n".join(lines) + "\n"
+
+
+def load_robot(path: str | os.PathLike, *, joint_names: Sequence[str] | None = None) -> Robot:
+    """Read and check a robot file; every problem is a one-line ``RobotError`` naming the file."""
+    path = Path(path)
+    try:
+        data = load_toml(path, "robot file")
+    except GaitbotError as exc:
+        raise RobotError(str(exc)) from None
+    try:
+        return Robot.from_dict(data, base_dir=path.parent, joint_names=joint_names, path=path)
+    except RobotError as exc:
+        raise RobotError(f"{path}: {exc}") from None
+
+
+def default_calibration_path(robot_path: str | os.PathLike) -> Path:
+    """``NAME.robot.toml`` (or ``NAME.toml``) → ``NAME.calibration.toml`` in the same folder."""
+    p = Path(robot_path)
+    stem = p.name
+    for suffix in (".robot.toml", ".toml"):
+        if stem.endswith(suffix):
+            stem = stem[: -len(suffix)]
+            break
+    return p.with_name(stem + ".calibration.toml")
+
+
+def _model_joints(model_src: str, base_dir: Path) -> tuple[str, tuple[str, ...]]:
+    """(model name, joint names) of a built-in model or a model file, from the twin's morphology.
+
+    A ``model`` ending in ``.toml`` is a body description relative to the robot file's folder.
+    """
+    from gaitbot.twin.morphology import load_model  # plain data, no MuJoCo
+
+    src = str(base_dir / model_src) if model_src.endswith(".toml") else model_src
+    try:
+        morph = load_model(src)
+    except GaitbotError as exc:
+        raise RobotError(f"model: {exc}") from None
+    return morph.name, tuple(morph.joint_names)
+
+
+def _q(s: str) -> str:
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _validate_robot(r: Robot) -> None:
+    if not r.joints:
+        raise RobotError("joints: a robot needs at least one joint")
+    names = [j.joint for j in r.joints]
+    if len(set(names)) != len(names):
+        dup = next(n for n in names if names.count(n) > 1)
+        raise RobotError(f"joints.{dup}: listed twice; every joint has exactly one servo")
+    top = MAX_ID[r.protocol]
+    seen: dict[int, str] = {}
+    for j in r.joints:
+        if not 0 <= j.servo_id <= top:
+            raise RobotError(f"joints.{j.joint}.id: {j.servo_id} is off the bus's id range 0..{top}")
+        if j.servo_id in seen:
+            raise RobotError(f"joints.{j.joint}.id: id {j.servo_id} is also {seen[j.servo_id]}'s; "
+                             "ids must be unique on a bus (change one with gaitbot's bus tools)")
+        seen[j.servo_id] = j.joint
+        model = get_servo(j.servo)
+        if model.protocol != r.protocol:
+            raise RobotError(f"joints.{j.joint}.servo: {model.name} speaks {model.protocol.value}, "
+                             f"but bus.protocol is {r.protocol.value}; one bus holds one protocol family")
+        if r.baud not in model.baud_codes:
+            raise RobotError(f"bus.baud: {r.baud} bit/s is not a rate {model.name} supports; "
+                             f"it supports {', '.join(str(b) for b in sorted(model.baud_codes))}")
+        if model.span_deg < NEEDED_SPAN_DEG:
+            raise RobotError(f"joints.{j.joint}.servo: {model.name} turns {model.span_deg:g}°, less than the "
+                             f"{NEEDED_SPAN_DEG:g}° that 110°–250° needs")
+
+
+# --- calibration ---------------------------------------------------------------------
+
+def round_half_away(x: float | np.ndarray) -> np.ndarray:
+    """Round to the nearest integer, halves away from zero (int64 array or scalar)."""
+    x = np.asarray(x, dtype=float)
+    return (np.sign(x) * np.floor(np.abs(x) + 0.5)).astype(np.int64)
+
+
+@dataclass(frozen=True)
+class JointCalibration:
+    """One joint: the tick at 180° (``neutral_tick``), ``direction`` ±1, soft limits in ticks.
+
+    ``ticks_per_rev`` comes from the servo's catalog entry (4096, or 1228.8 for 1024/300°).
+    """
+
+    joint: str
+    servo_id: int
+    neutral_tick: int
+    direction: int
+    min_tick: int
+    max_tick: int
+    ticks_per_rev: float
+
+    def tick(self, angle_deg: float) -> int:
+        """The servo tick for ``angle_deg`` (no limit check; see ``Calibration.angles_to_ticks``)."""
+        return int(self.neutral_tick + round_half_away(
+            self.direction * (float(angle_deg) - STRAIGHT_DOWN_DEG) * self.ticks_per_rev / 360.0))
+
+    def angle_deg(self, tick: float) -> float:
+        """The joint angle in degrees of servo tick ``tick``."""
+        return STRAIGHT_DOWN_DEG + self.direction * (float(tick) - self.neutral_tick) * 360.0 / self.ticks_per_rev
+
+    @property
+    def limits_deg(self) -> tuple[float, float]:
+        """The soft limits as joint angles (low, high) in degrees."""
+        a, b = self.angle_deg(self.min_tick), self.angle_deg(self.max_tick)
+        return (min(a, b), max(a, b))
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """A robot's calibration: one :class:`JointCalibration` per joint, in the robot's joint order."""
+
+    robot: Robot
+    joints: tuple[JointCalibration, ...]
+    path: Path | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "joints", tuple(self.joints))
+        names = tuple(j.joint for j in self.joints)
+        if names != self.robot.joint_names:
+            raise RobotError(f"calibration joints {list(names)} differ from robot {self.robot.name!r}'s "
+                             f"{list(self.robot.joint_names)}")
+        for jc, js in zip(self.joints, self.robot.joints):
+            _validate_joint_cal(jc, js.servo_model)
+
+    # The arrays below are the vectorised mapping; shapes (..., n_joints).
+    @property
+    def _neutral(self) -> np.ndarray:
+        return np.array([j.neutral_tick for j in self.joints], dtype=np.int64)
+
+    @property
+    def _scale(self) -> np.ndarray:
+        """Signed ticks per degree, per joint."""
+        return np.array([j.direction * j.ticks_per_rev / 360.0 for j in self.joints])
+
+    def angles_to_ticks(self, angles_deg: np.ndarray | Sequence[float], *, check: bool = True) -> np.ndarray:
+        """Ticks for joint angles: shape (..., n_joints) degrees → same shape int64 ticks.
+
+        With ``check`` (the default) a tick outside a joint's soft limits raises
+        ``TickLimitError`` naming the joint, the angle and the pose index (for a table).
+        """
+        angles = np.asarray(angles_deg, dtype=float)
+        if angles.shape[-1:] != (len(self.joints),):
+            raise RobotError(f"angles_deg: last axis has {angles.shape[-1:] or 'no'} entries, "
+                             f"expected one per joint ({len(self.joints)})")
+        if not np.isfinite(angles).all():
+            raise RobotError("angles_deg: not every angle is a finite number of degrees")
+        ticks = self._neutral + round_half_away((angles - STRAIGHT_DOWN_DEG) * self._scale)
+        if check:
+            lo = np.array([j.min_tick for j in self.joints])
+            hi = np.array([j.max_tick for j in self.joints])
+            bad = (ticks < lo) | (ticks > hi)
+            if bad.any():
+                where = tuple(int(v) for v in np.argwhere(bad)[0])
+                j = where[-1]
+                jc = self.joints[j]
+                pose = f" in pose {where[0]}" if len(where) == 2 else ""
+                a, b = jc.limits_deg
+                raise TickLimitError(
+                    f"joint {jc.joint}: {angles[where]:g}°{pose} is tick {int(ticks[where])}, outside its soft "
+                    f"limits {jc.min_tick}..{jc.max_tick} ticks ({a:.1f}°..{b:.1f}°); nothing was moved — "
+                    "recalibrate or widen the limits in the calibration file")
+        return ticks
+
+    def ticks_to_angles(self, ticks: np.ndarray | Sequence[float]) -> np.ndarray:
+        """Joint angles in degrees for ticks: shape (..., n_joints) → same shape float."""
+        t = np.asarray(ticks, dtype=float)
+        if t.shape[-1:] != (len(self.joints),):
+            raise RobotError(f"ticks: last axis has {t.shape[-1:] or 'no'} entries, expected {len(self.joints)}")
+        return STRAIGHT_DOWN_DEG + (t - self._neutral) / self._scale
+
+    def goal_ticks(self, pose_deg: Sequence[float]) -> dict[int, int]:
+        """One pose (n_joints,) in degrees → {servo id: goal tick}, checked against the soft limits."""
+        ticks = self.angles_to_ticks(np.asarray(pose_deg, dtype=float).reshape(len(self.joints)))
+        return {j.servo_id: int(t) for j, t in zip(self.joints, ticks)}
+
+    def neutral_ticks(self) -> dict[int, int]:
+        """{servo id: tick at 180°}, the standing pose."""
+        return {j.servo_id: j.neutral_tick for j in self.joints}
+
+    def present_angles(self, ticks_by_id: Mapping[int, int]) -> np.ndarray:
+        """{servo id: present tick} → angles in degrees, shape (n_joints,), joint order."""
+        return self.ticks_to_angles([ticks_by_id[j.servo_id] for j in self.joints])
+
+    def to_toml(self) -> str:
+        """The calibration file's text."""
+        lines = [f'format = "{CALIBRATION_FORMAT}"', f"robot = {_q(self.robot.name)}", ""]
+        for j in self.joints:
+            lines += [f"[joints.{j.joint}]  # servo id {j.servo_id}",
+                      f"neutral_tick = {j.neutral_tick}", f"direction = {j.direction}",
+                      f"min_tick = {j.min_tick}", f"max_tick = {j.max_tick}", ""]
+        return "\n".join(lines)
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the calibration file atomically; returns the path."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return write_text_atomic(path, self.to_toml())
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], robot: Robot, *, path: Path | None = None) -> "Calibration":
+        """Parse calibration content for ``robot``; raises ``RobotError`` naming the bad field."""
+        if not isinstance(data, Mapping):
+            raise RobotError("calibration file: expected a TOML table at the top level")
+        fmt = data.get("format")
+        if fmt != CALIBRATION_FORMAT:
+            raise RobotError(f"format: {fmt!r} is not a calibration format this version reads "
+                             f"(expected {CALIBRATION_FORMAT!r})")
+        unknown = sorted(set(data) - {"format", "robot", "joints"})
+        if unknown:
+            raise RobotError(f"{unknown[0]}: unknown field; a calibration file has format, robot, joints")
+        rname = data.get("robot")
+        if rname is not None and rname != robot.name:
+            raise RobotError(f"robot: calibration is for robot {rname!r}, not {robot.name!r}; "
+                             f"run gaitbot calibrate for this robot")
+        table = data.get("joints")
+        if not isinstance(table, Mapping):
+            raise RobotError("joints: missing; expected a [joints.NAME] table per joint")
+        unknown = [j for j in table if j not in robot.joint_names]
+        if unknown:
+            raise RobotError(f"joints.{unknown[0]}: robot {robot.name!r} has no such joint; "
+                             f"its joints: {', '.join(robot.joint_names)}")
+        missing = [j for j in robot.joint_names if j not in table]
+        if missing:
+            raise RobotError(f"joints: no calibration for {', '.join(missing)}; run gaitbot calibrate")
+        joints = []
+        for js in robot.joints:
+            e = table[js.joint]
+            if not isinstance(e, Mapping):
+                raise RobotError(f"joints.{js.joint}: expected a table")
+            keys = ("neutral_tick", "direction", "min_tick", "max_tick")
+            bad = sorted(set(e) - set(keys))
+            if bad:
+                raise RobotError(f"joints.{js.joint}.{bad[0]}: unknown field; a joint has {', '.join(keys)}")
+            vals = {}
+            for k in keys:
+                v = e.get(k)
+                if isinstance(v, bool) or not isinstance(v, int):
+                    raise RobotError(f"joints.{js.joint}.{k}: {v!r} is not an integer"
+                                     + (" (+1 or -1)" if k == "direction" else " tick"))
+                vals[k] = v
+            joints.append(JointCalibration(js.joint, js.servo_id, ticks_per_rev=js.servo_model.ticks_per_rev,
+                                           **vals))
+        return cls(robot=robot, joints=tuple(joints), path=path)
+
+
+def _validate_joint_cal(jc: JointCalibration, model: ServoModel) -> None:
+    where = f"joints.{jc.joint}"
+    if jc.direction not in (1, -1):
+        raise RobotError(f"{where}.direction: {jc.direction!r} must be +1 or -1 (-1 for a mirrored servo)")
+    for k in ("neutral_tick", "min_tick", "max_tick"):
+        v = getattr(jc, k)
+        if not 0 <= v <= model.max_tick:
+            raise RobotError(f"{where}.{k}: {v} is off {model.name}'s range 0..{model.max_tick} ticks")
+    if jc.min_tick >= jc.max_tick:
+        raise RobotError(f"{where}: min_tick {jc.min_tick} must be below max_tick {jc.max_tick}")
+    if not jc.min_tick <= jc.neutral_tick <= jc.max_tick:
+        raise RobotError(f"{where}.neutral_tick: {jc.neutral_tick} is outside the soft limits "
+                         f"{jc.min_tick}..{jc.max_tick}; the standing pose must be reachable")
+    if not math.isfinite(jc.ticks_per_rev) or jc.ticks_per_rev <= 0:
+        raise RobotError(f"{where}: ticks_per_rev {jc.ticks_per_rev!r} must be positive")
+
+
+def load_calibration(path: str | os.PathLike, robot: Robot) -> Calibration:
+    """Read and check ``robot``'s calibration file; problems are a one-line ``RobotError``."""
+    path = Path(path)
+    if not path.exists():
+        raise RobotError(f"{path}: no calibration file; run: gaitbot calibrate --port PORT --robot "
+                         f"{robot.path or 'ROBOT'} (or pass --calibration FILE)")
+    try:
+        data = load_toml(path, "calibration file")
+    except GaitbotError as exc:
+        raise RobotError(str(exc)) from None
+    try:
+        return Calibration.from_dict(data, robot, path=path)
+    except RobotError as exc:
+        raise RobotError(f"{path}: {exc}") from None
+
+
+def soft_limits(neutral_tick: int, ticks_per_rev: float, max_tick: int, *,
+                margin_deg: float = DEFAULT_SOFT_MARGIN_DEG) -> tuple[int, int]:
+    """Soft limits (min, max) ticks: neutral ± ``margin_deg`` clamped to 0..max_tick.
+
+    Raises ``RobotError`` when the clamped range cannot hold 110°–250° (the horn is mounted
+    too far round: re-seat it so straight down is near the middle of the servo's range).
+    """
+    half = round_half_away(margin_deg * ticks_per_rev / 360.0)
+    need = int(round_half_away((STRAIGHT_DOWN_DEG - ANGLE_MIN_DEG) * ticks_per_rev / 360.0))
+    lo, hi = max(0, int(neutral_tick - half)), min(max_tick, int(neutral_tick + half))
+    if neutral_tick - lo < need or hi - neutral_tick < need:
+        raise RobotError(f"neutral tick {neutral_tick} leaves less than 70° each side on a 0..{max_tick} servo; "
+                         "re-seat the horn so the leg hangs straight down near the middle of the range")
+    return lo, hi
+
+
+def calibration_from_neutrals(robot: Robot, neutral_ticks: Mapping[str, int], directions: Mapping[str, int], *,
+                              margin_deg: float = DEFAULT_SOFT_MARGIN_DEG, path: Path | None = None) -> Calibration:
+    """Build a calibration from measured neutral ticks and directions (joint name → value)."""
+    joints = []
+    for js in robot.joints:
+        m = js.servo_model
+        n = int(neutral_ticks[js.joint])
+        try:
+            lo, hi = soft_limits(n, m.ticks_per_rev, m.max_tick, margin_deg=margin_deg)
+        except RobotError as exc:
+            raise RobotError(f"joint {js.joint} (servo {js.servo_id}): {exc}") from None
+        joints.append(JointCalibration(js.joint, js.servo_id, n, int(directions[js.joint]), lo, hi,
+                                       m.ticks_per_rev))
+    return Calibration(robot=robot, joints=tuple(joints), path=path)
+
+
+def load_robot_and_calibration(robot_path: str | os.PathLike,
+                               calibration_path: str | os.PathLike | None = None) -> Calibration:
+    """The robot file and its calibration (beside it unless given), both checked."""
+    robot = load_robot(robot_path)
+    return load_calibration(calibration_path or robot.calibration_path(), robot)
+
+
+def format_joint_table(cal: Calibration) -> str:
+    """A plain text table of a calibration, one row per joint (for summaries)."""
+    rows = [("joint", "id", "neutral", "dir", "min", "max", "limits_deg")]
+    for j in cal.joints:
+        a, b = j.limits_deg
+        rows.append((j.joint, str(j.servo_id), str(j.neutral_tick), f"{j.direction:+d}", str(j.min_tick),
+                     str(j.max_tick), f"{a:.0f}..{b:.0f}"))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows)

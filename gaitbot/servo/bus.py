@@ -1,0 +1,507 @@
+"""One servo bus API over the official SDKs: Dynamixel Protocol 1.0 / 2.0 and Feetech.
+
+Usage::
+
+    from gaitbot.servo.bus import open_bus, ServoError
+
+    with open_bus("/dev/ttyUSB0", protocol="dynamixel2", baud=1_000_000,
+                  servos={1: "xl430-w250", 2: "xl430-w250"}) as bus:
+        bus.ping(1)                                   # -> 1060 (model number)
+        bus.set_torque([1, 2], True)
+        bus.sync_write("goal_position", {1: 2048, 2: 1024})   # ticks; returns wire time (s)
+        bus.sync_read("present_position", [1, 2])    # -> {1: 2047, 2: 1025}
+        bus.read_health(1)                            # -> Health(voltage_v=11.1, ...)
+        bus.set_torque([1, 2], False)
+
+Every value is in the register's raw units (ticks, 0.1 V, ...), sign decoded per the catalog
+(two's complement on Dynamixel X, sign-magnitude on Feetech). Registers are named by
+``Reg`` (or its lower-case string) and looked up in the model of that servo id
+(``servos``: id -> catalog name; with ``servos`` empty every id is taken to be the protocol's
+default model: xl430-w250, ax-12a or sts3215).
+
+All packets are built and parsed by ``dynamixel_sdk`` / ``scservo_sdk``; the bus adds a lock
+(the SDKs hold none), the reply timeout, input discarding and echo detection
+(``gaitbot.servo.wire``), byte order and sign (``gaitbot.servo.codec``), and turns every
+failure into one ``ServoError`` naming the servo, what was asked, the SDK's own message and
+the fix. Hardware alerts (overload, overheating, voltage) do not fail a read or write, since
+the servo did what was asked; they are kept in ``bus.alerts`` and reported by
+``read_health``; ``set_torque(..., True)`` refuses a servo that reports one.
+
+Sharp edges handled here and in ``wire`` (each has a test in tests/servo/test_sharp_edges.py):
+
+* Protocol 1.0 has no sync read, and ``dynamixel_sdk`` 4.1.0's ``GroupBulkRead`` raises
+  ``TypeError`` on Protocol 1.0 (it passes an extra argument): ``sync_read`` reads one servo
+  at a time there.
+* ``GroupSyncRead`` drops each servo's error byte: a sync read succeeds while a servo is in
+  alarm. Check ``read_health`` (which reads the hardware-error register) in a loop.
+* ``scservo_sdk`` keeps the byte order in one module global set by ``PacketHandler(end)``:
+  the bus sends and receives raw byte lists and decodes them with the catalog's byte order,
+  and holds the global at little-endian (under one process-wide lock) around every Feetech
+  call, so STS (little-endian) and SCS (big-endian) buses coexist in one process.
+* Neither SDK checks the reply length: every read checks it got ``size`` bytes.
+* ``sync_write`` returns when the OS has the bytes; it returns the wire time (s) so the caller
+  can pace its loop.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, field
+from types import ModuleType
+from typing import Callable, Iterable, Mapping
+
+import dynamixel_sdk
+import scservo_sdk
+import scservo_sdk.scservo_def
+
+from gaitbot.errors import GaitbotError
+from gaitbot.servo import codec
+from gaitbot.servo.catalog import (SERVOS, CatalogError, Protocol, Reg, Register, ServoModel,
+                                   get_servo)
+from gaitbot.servo.wire import GuardedPort
+
+MAX_ID = 252  # ids 0..252; 253 reserved, 254 broadcast
+DEFAULT_LATENCY_MS = 16.0  # FTDI's default latency timer; the SDKs' LATENCY_TIMER
+
+
+class ServoError(GaitbotError):
+    """A servo transaction failed. ``str()`` is one line: servo, what was asked, SDK message, fix.
+
+    Attributes: ``servo_id`` (None for a broadcast), ``operation`` (e.g. ``"read
+    present_position"``), ``sdk_message`` (the SDK's own words; ``""`` when the SDK was not
+    called), ``fix`` (what to do about it).
+    """
+
+    def __init__(self, servo_id: int | None, operation: str, sdk_message: str, fix: str) -> None:
+        self.servo_id = servo_id
+        self.operation = operation
+        self.sdk_message = sdk_message
+        self.fix = fix
+        who = "broadcast" if servo_id is None else f"servo {servo_id}"
+        said = f": {sdk_message}" if sdk_message else ""
+        super().__init__(f"{who}: {operation} failed{said}; fix: {fix}")
+
+
+@dataclass(frozen=True)
+class Health:
+    """One servo's condition: ``voltage_v`` (V), ``temperature_c`` (°C), ``load_pct`` (% of
+    maximum torque, signed: + counter-clockwise), ``error_bits`` (the hardware-error register,
+    or the status error byte where the model has none), ``errors`` (those bits in words)."""
+
+    voltage_v: float
+    temperature_c: float
+    load_pct: float
+    error_bits: int
+    errors: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return self.error_bits == 0
+
+
+@dataclass(frozen=True)
+class _Family:
+    """What differs between protocol families, as data."""
+
+    sdk: ModuleType
+    version: float  # packet handler argument
+    default_model: str
+    model_address: int  # where a ping's follow-up read finds the model number (P1/Feetech)
+    rejected_mask: int  # status error bits meaning "instruction refused"
+    alert_mask: int  # status error bits meaning "hardware problem; instruction done"
+    has_sync_read: bool
+    has_broadcast_ping: bool
+    feetech: bool = False
+
+
+_FAMILIES = {
+    Protocol.DXL2: _Family(dynamixel_sdk, 2.0, "xl430-w250", 0, 0x7F, 0x80, True, True),
+    # P1 error byte: 1 voltage, 2 angle limit, 4 overheat, 8 range, 16 checksum, 32 overload,
+    # 64 instruction. Angle limit, range, checksum and instruction mean the packet was refused.
+    Protocol.DXL1: _Family(dynamixel_sdk, 1.0, "ax-12a", 0, 0x5A, 0x25, False, False),
+    # Feetech: 1 voltage, 2 angle sensor, 4 overheat, 8 over-current, 32 overload: all hardware.
+    Protocol.FEETECH: _Family(scservo_sdk, 0, "sts3215", 3, 0x00, 0x2F, True, False,
+                              feetech=True),
+}
+
+# scservo_sdk's byte-order global is process-wide: every Feetech call holds this lock and
+# sets the global first (see the module docstring).
+_SCS_LOCK = threading.Lock()
+
+
+def _protocol(protocol: Protocol | str) -> Protocol:
+    try:
+        return Protocol(protocol)
+    except ValueError:
+        names = ", ".join(p.value for p in Protocol)
+        raise CatalogError(f"unknown protocol {protocol!r}; valid protocols: {names}") from None
+
+
+def _check_id(servo_id: int) -> int:
+    if isinstance(servo_id, bool) or not isinstance(servo_id, int) or not 0 <= servo_id <= MAX_ID:
+        raise ServoError(None, f"address servo {servo_id!r}", "",
+                         f"give a servo id as an int in 0..{MAX_ID}")
+    return servo_id
+
+
+class ServoBus:
+    """One serial bus of servos of one protocol family. Make it with ``open_bus``.
+
+    Thread-safe: one transaction at a time (an internal lock). ``alerts``: servo id -> the
+    hardware-alert bits of its latest status packet, for servos that reported one.
+    """
+
+    def __init__(self, port, *, protocol: Protocol, baud: int, models: Mapping[int, ServoModel],
+                 latency_ms: float, owns_port: bool) -> None:
+        self.protocol = protocol
+        self.baud = baud
+        self.models = dict(models)
+        self.alerts: dict[int, int] = {}
+        self._family = _FAMILIES[protocol]
+        self._default = get_servo(self._family.default_model)
+        self._port = port
+        self._wire = GuardedPort(port, latency_ms=latency_ms)
+        self._ph = self._family.sdk.PacketHandler(self._family.version)
+        self._owns_port = owns_port
+        self._lock = threading.RLock()
+        self._closed = False
+
+    # --- context manager ---------------------------------------------------------------
+    def __enter__(self) -> "ServoBus":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Close the port if this bus opened it (a ``port_handler`` passed in stays open)."""
+        with self._lock:
+            if not self._closed and self._owns_port:
+                self._port.closePort()
+            self._closed = True
+
+    # --- lookups -------------------------------------------------------------------
+    def model(self, servo_id: int) -> ServoModel:
+        """The catalog model of ``servo_id``: from ``servos``, or the protocol's default model
+        when the bus was opened with no ``servos``."""
+        _check_id(servo_id)
+        if not self.models:
+            return self._default
+        try:
+            return self.models[servo_id]
+        except KeyError:
+            have = ", ".join(str(i) for i in sorted(self.models))
+            raise ServoError(servo_id, "look up its model", "",
+                             f"this bus knows servos {have}; add {servo_id} to servos=") from None
+
+    def _common_register(self, reg: Reg | str, ids: Iterable[int]) -> tuple[Register, dict]:
+        """The register ``reg`` shared by every id (same address and size), and id -> model."""
+        models = {i: self.model(i) for i in ids}
+        regs = {i: m.register(reg) for i, m in models.items()}
+        places = {(r.address, r.size) for r in regs.values()}
+        if len(places) > 1:
+            detail = ", ".join(f"{i}: {models[i].name} @{r.address}/{r.size} B"
+                               for i, r in regs.items())
+            raise ServoError(None, f"sync {Reg(reg).value}", "",
+                             f"the servos keep it at different addresses ({detail}); "
+                             "use one sync per model")
+        return next(iter(regs.values())), models
+
+    # --- the transaction core ----------------------------------------------------------
+    def _transact(self, servo_id: int | None, operation: str, fn: Callable[[], tuple]) -> tuple:
+        """Run one SDK call ``fn`` (returning ``(value, result, error)``) as one transaction:
+        lock held, nothing stale on the wire, Feetech byte order pinned, echo checked."""
+        if self._closed:
+            raise ServoError(servo_id, operation, "", "the bus is closed; open a new one")
+        with self._lock:
+            self._wire.begin()
+            if self._family.feetech:
+                with _SCS_LOCK:
+                    scservo_sdk.scservo_def.SCS_SETEND(0)
+                    out = fn()
+            else:
+                out = fn()
+            echoed = self._wire.echoed()
+        if echoed:
+            raise ServoError(servo_id, operation, "the reply began with our own request",
+                             "the USB adapter echoes what it sends: use an adapter with "
+                             "automatic direction control (e.g. U2D2) or disable its echo")
+        return out
+
+    def _call(self, servo_id: int | None, operation: str, fn: Callable[[], tuple]):
+        """``_transact``, raising ``ServoError`` unless it succeeded; returns the value."""
+        value, result, error = self._transact(servo_id, operation, fn)
+        self._check(servo_id, operation, result, error)
+        return value
+
+    def _check(self, servo_id, operation: str, result: int, error: int) -> None:
+        sdk = self._family.sdk
+        if result != sdk.COMM_SUCCESS:
+            raise ServoError(servo_id, operation, self._ph.getTxRxResult(result),
+                             self._fix(servo_id, result))
+        if servo_id is None:
+            return
+        if error & self._family.rejected_mask:
+            raise ServoError(servo_id, operation, self._ph.getRxPacketError(error),
+                             "the servo refused the instruction: check the register is writable, "
+                             "the value is within its limits, and EEPROM writes happen with "
+                             "torque off")
+        alert = error & self._family.alert_mask
+        if alert:
+            self.alerts[servo_id] = alert
+        else:
+            self.alerts.pop(servo_id, None)
+
+    def _fix(self, servo_id, result: int) -> str:
+        sdk = self._family.sdk
+        if result == sdk.COMM_RX_TIMEOUT:
+            who = "the servos are" if servo_id is None else f"servo {servo_id} is"
+            return (f"check {who} powered and cabled and that id and baud rate ({self.baud}) "
+                    f"and protocol ({self.protocol.value}) match; `gaitbot scan --port PORT` "
+                    "finds them")
+        if result == sdk.COMM_RX_CORRUPT:
+            return ("the reply was garbled or cut short: check wiring and ground, try a lower "
+                    "baud rate, and retry")
+        if result == sdk.COMM_PORT_BUSY:
+            return "another transaction was in flight on this port: use one ServoBus per port"
+        if result in (sdk.COMM_TX_FAIL, sdk.COMM_TX_ERROR):
+            return "the port did not take the packet: check the USB adapter is plugged in"
+        if result == sdk.COMM_NOT_AVAILABLE:
+            return f"{self.protocol.value} has no such instruction"
+        return "retry; if it persists, power-cycle the servos"
+
+    def read_bytes(self, servo_id: int, address: int, size: int) -> list[int]:
+        """``size`` raw bytes at ``address`` of ``servo_id``'s control table (no catalog)."""
+        _check_id(servo_id)
+        return self._read_bytes(servo_id, f"read {size} bytes at {address}", address, size)
+
+    def _read_bytes(self, servo_id: int, operation: str, address: int, size: int) -> list[int]:
+        data = self._call(servo_id, operation,
+                          lambda: self._ph.readTxRx(self._wire, servo_id, address, size))
+        if len(data) != size:
+            raise ServoError(servo_id, operation, f"reply held {len(data)} bytes, not {size}",
+                             "a stale or foreign packet answered; retry")
+        return data
+
+    # --- the API -----------------------------------------------------------------------
+    def ping(self, servo_id: int) -> int:
+        """The model number ``servo_id`` answers with; ``ServoError`` if it does not answer."""
+        _check_id(servo_id)
+        number = self._call(servo_id, "ping", lambda: self._ph.ping(self._wire, servo_id))
+        if not self._family.feetech:
+            return number
+        # The SDK combined the model number's two bytes little-endian (we set the global so):
+        # decode them in the servo's own byte order, or find the Feetech model they match.
+        raw = number.to_bytes(2, "little")
+        if self.models.get(servo_id):
+            return int.from_bytes(raw, self.models[servo_id].byte_order)
+        for m in SERVOS.values():
+            if m.protocol is Protocol.FEETECH and int.from_bytes(raw, m.byte_order) == m.model_number:
+                return m.model_number
+        return number
+
+    def scan(self, ids: Iterable[int] = range(MAX_ID + 1)) -> dict[int, int]:
+        """Servo id -> model number for every id in ``ids`` that answers a ping.
+
+        Protocol 2.0 asks with one broadcast ping when more than 16 ids are asked for (it
+        waits out its whole window, ~0.8 s); the others ping id by id (each silent id costs
+        one reply timeout). Ids that answer garbled are skipped.
+        """
+        ids = [_check_id(i) for i in ids]
+        found: dict[int, int] = {}
+        if self._family.has_broadcast_ping and len(ids) > 16:
+            # Whatever answered, even if the window ended garbled or empty.
+            data, _, _ = self._transact(None, "broadcast ping",
+                                        lambda: (*self._ph.broadcastPing(self._wire), 0))
+            data = data or {}
+            wanted = set(ids)
+            return {i: v[0] for i, v in sorted(data.items()) if i in wanted}
+        for i in ids:
+            try:
+                found[i] = self.ping(i)
+            except ServoError:
+                continue
+        return found
+
+
+    def read(self, servo_id: int, reg: Reg | str) -> int:
+        """The value of register ``reg`` of ``servo_id`` (raw units, sign decoded)."""
+        r = self.model(servo_id).register(reg)
+        op = f"read {Reg(reg).value}"
+        data = self._read_bytes(servo_id, op, r.address, r.size)
+        return codec.decode(r, data, self.model(servo_id).byte_order)
+
+    def write(self, servo_id: int, reg: Reg | str, value: int) -> None:
+        """Write ``value`` (raw units; negative where the register is signed) to ``reg``."""
+        m = self.model(servo_id)
+        r = m.register(reg)
+        op = f"write {Reg(reg).value}={value!r}"
+        if not r.writable:
+            raise ServoError(servo_id, op, "", f"{Reg(reg).value} is read-only on {m.name}")
+        try:
+            data = list(codec.encode(r, value, m.byte_order))
+        except ValueError as exc:
+            raise ServoError(servo_id, op, "", str(exc)) from None
+        self._call(servo_id, op, lambda: (None, *self._ph.writeTxRx(self._wire, servo_id,
+                                                                      r.address, r.size, data)))
+
+    def set_torque(self, ids: int | Iterable[int], enabled: bool) -> None:
+        """Enable or disable torque on each of ``ids``.
+
+        Disabling goes on through every servo even if one fails (so none is left driving),
+        then raises the first failure. Enabling reads torque enable back and raises if a servo
+        did not engage or reports a hardware alert (it would not hold position); torque is
+        then released again on the servos this call had enabled.
+        """
+        ids = [ids] if isinstance(ids, int) else list(ids)
+        first: ServoError | None = None
+        for n, i in enumerate(ids):
+            try:
+                self.write(i, Reg.TORQUE_ENABLE, 1 if enabled else 0)
+                if enabled:
+                    self._confirm_torque(i)
+            except ServoError as exc:
+                if enabled:  # leave none half-enabled: release those already driving
+                    for j in ids[:n + 1]:
+                        try:
+                            self.write(j, Reg.TORQUE_ENABLE, 0)
+                        except ServoError:
+                            pass
+                    raise
+                first = first or exc
+        if first is not None:
+            raise first
+
+    def _confirm_torque(self, servo_id: int) -> None:
+        engaged = self.read(servo_id, Reg.TORQUE_ENABLE)
+        if engaged and not self.alerts.get(servo_id):
+            return
+        health = self.read_health(servo_id)
+        words = ", ".join(health.errors) or "no error bits"
+        raise ServoError(servo_id, "enable torque", f"torque enable reads {engaged} ({words})",
+                         "clear the cause (load, heat, supply voltage), then reboot or "
+                         "power-cycle the servo")
+
+    def sync_write(self, reg: Reg | str, values: Mapping[int, int]) -> float:
+        """Write ``values`` (servo id -> raw value) to ``reg`` of every servo in one sync write.
+
+        No servo replies. Returns the seconds the packet takes on the wire (bytes × 10 / baud):
+        the call itself returns as soon as the OS has the bytes, so pace your loop by this.
+        """
+        if not values:
+            return 0.0
+        r, models = self._common_register(reg, values)
+        name = Reg(reg).value
+        if not r.writable:
+            raise ServoError(None, f"sync write {name}", "", f"{name} is read-only")
+        group = self._family.sdk.GroupSyncWrite(self._wire, self._ph, r.address, r.size)
+        for i, v in values.items():
+            try:
+                group.addParam(i, list(codec.encode(r, v, models[i].byte_order)))
+            except ValueError as exc:
+                raise ServoError(i, f"sync write {name}={v!r}", "", str(exc)) from None
+        self._call(None, f"sync write {name}", lambda: (None, group.txPacket(), 0))
+        return self._wire.wire_s()
+
+    def sync_read(self, reg: Reg | str, ids: Iterable[int]) -> dict[int, int]:
+        """Servo id -> value of ``reg`` for every one of ``ids``: one sync read where the
+        protocol has it (Protocol 2.0, Feetech), one read per servo on Protocol 1.0.
+
+        The SDK's sync read drops each servo's error byte: alerts are not seen here.
+        """
+        ids = list(dict.fromkeys(ids))
+        if not ids:
+            return {}
+        r, models = self._common_register(reg, ids)
+        name = Reg(reg).value
+        if not self._family.has_sync_read:
+            return {i: self.read(i, reg) for i in ids}
+        group = self._family.sdk.GroupSyncRead(self._wire, self._ph, r.address, r.size)
+        for i in ids:
+            group.addParam(i)
+        op = f"sync read {name}"
+        _, result, _ = self._transact(None, op, lambda: (None, group.txRxPacket(), 0))
+        out = {}
+        for i in ids:  # the SDK stops at the first servo that fails; name that one
+            data = group.data_dict.get(i) or []
+            if result != self._family.sdk.COMM_SUCCESS and len(data) != r.size:
+                raise ServoError(i, op, self._ph.getTxRxResult(result), self._fix(i, result))
+            if len(data) != r.size:
+                raise ServoError(i, op, f"reply held {len(data)} bytes, not {r.size}",
+                                 "a stale or foreign packet answered; retry")
+            out[i] = codec.decode(r, data, models[i].byte_order)
+        self._check(None, op, result, 0)
+        return out
+
+    def read_health(self, servo_id: int) -> Health:
+        """Voltage, temperature, load and hardware-error bits of ``servo_id``, decoded."""
+        m = self.model(servo_id)
+        volt = m.register(Reg.PRESENT_VOLTAGE)
+        temp = m.register(Reg.PRESENT_TEMPERATURE)
+        load = m.register(Reg.PRESENT_LOAD)
+        voltage_v = self.read(servo_id, Reg.PRESENT_VOLTAGE) * volt.scale
+        temperature_c = self.read(servo_id, Reg.PRESENT_TEMPERATURE) * temp.scale
+        load_pct = _load_pct(m, load, self.read(servo_id, Reg.PRESENT_LOAD))
+        if m.error_register is not None:
+            bits = self.read(servo_id, m.error_register)
+        else:  # no register (AX-12A): the status packet's hardware bits
+            bits = self.alerts.get(servo_id, 0)
+        return Health(voltage_v=round(voltage_v, 3), temperature_c=round(temperature_c, 3),
+                      load_pct=round(load_pct, 3), error_bits=bits, errors=m.decode_errors(bits))
+
+
+def _load_pct(model: ServoModel, reg: Register, raw: int) -> float:
+    """Percent of maximum torque from the present-load register (a current on XM430)."""
+    if reg.unit == "%":
+        return raw * reg.scale
+    if reg.unit == "mA" and model.stall_current_a:
+        return raw * reg.scale / (model.stall_current_a * 1000.0) * 100.0
+    return float(raw)
+
+
+def open_bus(port: str | None = None, *, protocol: Protocol | str, baud: int = 1_000_000,
+             servos: Mapping[int, str] = {}, port_handler=None,
+             latency_ms: float = DEFAULT_LATENCY_MS) -> ServoBus:
+    """Open a servo bus on ``port`` (a device path: ``/dev/ttyUSB0``, ``/dev/pts/3``, ``COM3``)
+    or on ``port_handler`` (an already-made SDK ``PortHandler``-compatible object, such as
+    ``Emulator.memory_port()``), at ``baud`` bit/s.
+
+    ``protocol``: ``Protocol`` or its string (``dynamixel1``, ``dynamixel2``, ``feetech``).
+    ``servos``: servo id -> catalog name (e.g. ``{1: "xl430-w250"}``); registers are looked up
+    in that id's model. ``latency_ms``: the USB adapter's latency timer; a reply is waited for
+    ``bytes × 10 / baud + 2 × latency_ms + 2 ms`` (34 ms at the default 16 ms, as the SDKs do).
+    With an FTDI adapter set to 1 ms (``/sys/bus/usb-serial/devices/ttyUSB0/latency_timer``),
+    ``latency_ms=1`` makes a missing servo fail in ~4 ms.
+    """
+    proto = _protocol(protocol)
+    family = _FAMILIES[proto]
+    if (port is None) == (port_handler is None):
+        raise ServoError(None, "open the bus", "",
+                         "give either port= (a device path such as /dev/ttyUSB0) or "
+                         "port_handler=, not both and not neither")
+    if isinstance(baud, bool) or not isinstance(baud, int) or baud <= 0:
+        raise ServoError(None, "open the bus", "", f"baud must be a positive int, got {baud!r}")
+    if not latency_ms >= 0:
+        raise ServoError(None, "open the bus", "", f"latency_ms must be >= 0, got {latency_ms!r}")
+    models: dict[int, ServoModel] = {}
+    for sid, name in servos.items():
+        _check_id(sid)
+        m = get_servo(name)
+        if m.protocol is not proto:
+            raise ServoError(sid, "open the bus", "",
+                             f"{m.name} speaks {m.protocol.value}, this bus {proto.value}: "
+                             "one bus per protocol family")
+        models[sid] = m
+    owns = port_handler is None
+    handler = family.sdk.PortHandler(port) if owns else port_handler
+    try:
+        opened = handler.setBaudRate(baud)
+    except (OSError, ValueError) as exc:  # SerialException is an OSError: no such port, access
+        raise ServoError(None, f"open {port or 'the port'}", str(exc).splitlines()[0],
+                         "check the adapter is plugged in and the path is right (`gaitbot ports` "
+                         "lists serial ports); on Linux join the dialout group") from None
+    if not opened:
+        raise ServoError(None, f"set baud rate {baud}", f"{family.sdk.__name__} refused it",
+                         "use a rate the servos support, e.g. 57600, 115200, 1000000")
+    return ServoBus(handler, protocol=proto, baud=baud, models=models, latency_ms=latency_ms,
+                    owns_port=owns)

@@ -1,0 +1,42 @@
+"""Parse ``MODEL:IDS`` servo specs (``xl430-w250:1-8``, ``sts3215:11,12,20-22``)."""
+
+from __future__ import annotations
+
+from gaitbot.servo.catalog import CatalogError, ServoModel, get_servo
+
+
+def parse_ids(text: str) -> list[int]:
+    """``"1-3,7"`` -> ``[1, 2, 3, 7]``; ids 0..252."""
+    ids: list[int] = []
+    for part in text.split(","):
+        lo, sep, hi = part.strip().partition("-")
+        try:
+            a = int(lo)
+            b = int(hi) if sep else a
+        except ValueError:
+            raise CatalogError(f"bad servo ids {text!r}; expected e.g. 1-8 or 1,3,5") from None
+        if not 0 <= a <= b <= 252:
+            raise CatalogError(f"bad servo ids {text!r}; ids run 0..252, low-high")
+        ids.extend(range(a, b + 1))
+    return ids
+
+
+def parse_servo_specs(specs: list[str]) -> list[tuple[int, ServoModel]]:
+    """``["xl430-w250:1-2"]`` -> ``[(1, model), (2, model)]``; one protocol family, unique ids."""
+    out: list[tuple[int, ServoModel]] = []
+    for spec in specs:
+        name, sep, ids = spec.partition(":")
+        if not sep or not ids:
+            raise CatalogError(f"bad --servo {spec!r}; expected MODEL:IDS, e.g. xl430-w250:1-8")
+        model = get_servo(name.strip())
+        out.extend((i, model) for i in parse_ids(ids))
+    families = {m.protocol for _, m in out}
+    if len(families) > 1:
+        raise CatalogError("one emulator holds servos of one protocol family; got "
+                           + ", ".join(sorted(p.value for p in families)))
+    seen: set[int] = set()
+    for i, _ in out:
+        if i in seen:
+            raise CatalogError(f"servo id {i} given twice; ids must be unique")
+        seen.add(i)
+    return out

@@ -1,0 +1,285 @@
+"""The emulated bus: servos of one protocol family behind one wire.
+
+``Emulator.receive(data)`` takes the bytes the host sent and returns what goes back, as
+``(delay_s, bytes)`` chunks (delay 0: at once; > 0: a late reply). The transports
+(``transports``) carry those bytes over an in-memory SDK port or a pseudo-terminal.
+
+Instructions answered:
+
+* Protocol 2.0: ping (and broadcast ping), read, write, reg write, action, reboot,
+  factory reset (acknowledged only), sync read, sync write, bulk read, bulk write.
+* Protocol 1.0: ping, read, write, reg write, action, reset (acknowledged only), sync write.
+  (No sync read, as on the real servos.)
+* Feetech SCS/STS: ping, read, write, reg write, action, sync read, sync write, in the
+  model's byte order.
+
+Broadcast requests get no reply except a broadcast ping (P2) and sync/bulk reads. A servo
+answers only when the host's baud rate (told by the transport) is the emulator's.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Callable, Iterable
+
+from gaitbot.servo.catalog import CatalogError, Protocol, Reg
+from gaitbot.servo.emulator import packets
+from gaitbot.servo.emulator.packets import BROADCAST_ID, Instruction
+from gaitbot.servo.emulator.servo import ACCESS, LIMIT, RANGE, EmulatedServo
+
+PING, READ, WRITE, REG_WRITE, ACTION, RESET, REBOOT = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x08
+SYNC_READ, SYNC_WRITE, BULK_READ, BULK_WRITE = 0x82, 0x83, 0x92, 0x93
+
+# Status error byte for each refusal kind, per protocol (hardware bits are added on top).
+_P2_ERRORS = {"instruction": 0x02, "length": 0x05, RANGE: 0x04, LIMIT: 0x06, ACCESS: 0x07}
+_P1_ERRORS = {"instruction": 0x40, "length": 0x40, RANGE: 0x08, LIMIT: 0x02, ACCESS: 0x08}
+_FEETECH_ERRORS = {"instruction": 0, "length": 0, RANGE: 0, LIMIT: 0, ACCESS: 0}
+
+
+class Emulator:
+    """Servos ``servos`` (``EmulatedServo``, all of ``protocol``'s family) on one wire.
+
+    ``baud``: the rate the servos listen at (bit/s). ``clock``: seconds now, for the motion
+    models (None: ``time.monotonic``; a test passes a virtual clock it advances itself).
+    ``echo``: behave like a half-duplex adapter that echoes every request back.
+    ``servos``: id -> ``EmulatedServo`` (re-keyed when the host changes an id).
+    ``stats``: counts of packets handled, replies sent, bytes dropped.
+    """
+
+    def __init__(self, protocol: Protocol | str, servos: Iterable[EmulatedServo], *,
+                 baud: int = 1_000_000, clock: Callable[[], float] | None = None) -> None:
+        try:
+            self.protocol = Protocol(protocol)
+        except ValueError:
+            names = ", ".join(p.value for p in Protocol)
+            raise CatalogError(f"unknown protocol {protocol!r}; valid protocols: {names}") from None
+        self.servos: dict[int, EmulatedServo] = {}
+        for s in servos:
+            if s.model.protocol is not self.protocol:
+                raise CatalogError(f"servo {s.servo_id} is a {s.model.name} "
+                                   f"({s.model.protocol.value}); this emulator speaks "
+                                   f"{self.protocol.value}: one protocol family per emulator")
+            if s.servo_id in self.servos:
+                raise CatalogError(f"servo id {s.servo_id} given twice; ids must be unique")
+            self.servos[s.servo_id] = s
+        self.baud = int(baud)
+        self.echo = False
+        self.clock = clock or time.monotonic
+        self.lock = threading.RLock()
+        self.stats = {"packets": 0, "replies": 0, "wrong_baud_bytes": 0}
+        self._last = self.clock()
+        self._p2 = self.protocol is Protocol.DXL2
+        self._parser = packets.P2Parser() if self._p2 else packets.P1Parser()
+        self._errors = _P2_ERRORS if self._p2 else (
+            _P1_ERRORS if self.protocol is Protocol.DXL1 else _FEETECH_ERRORS)
+        self._pty = None
+
+    # --- transports ----------------------------------------------------------------
+    def memory_port(self):
+        """An SDK ``PortHandler`` (of the protocol's SDK) that talks to this emulator in
+        memory, opened at ``baud``. Deterministic: late replies arrive when the host next
+        touches the port (write, flush or discard)."""
+        from gaitbot.servo.emulator.transports import memory_port
+        return memory_port(self)
+
+    def start_pty(self) -> str:
+        """Serve this emulator on a pseudo-terminal (a thread); returns its path, /dev/pts/N."""
+        from gaitbot.servo.emulator.transports import PtyServer
+        if self._pty is None:
+            self._pty = PtyServer(self)
+            self._pty.start()
+        return self._pty.path
+
+    def stop(self) -> None:
+        """Stop serving the pty (if started) and close it."""
+        if self._pty is not None:
+            self._pty.stop()
+            self._pty = None
+
+    def __enter__(self) -> "Emulator":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    # --- the wire ----------------------------------------------------------------------
+    def reset_partial(self) -> None:
+        """Drop a packet cut short (the line has been idle: a servo's inter-byte timeout)."""
+        with self.lock:
+            self._parser.reset()
+
+    def receive(self, data: bytes, *, host_baud: int | None = None) -> list[tuple[float, bytes]]:
+        """Handle bytes from the host; the reply bytes as ``(delay_s, bytes)`` chunks in order.
+
+        ``host_baud``: the rate the host sends at (None: assume it matches). At another rate
+        the servos hear noise: nothing is parsed and nothing answers.
+        """
+        with self.lock:
+            out: list[tuple[float, bytes]] = []
+            if self.echo and data:
+                out.append((0.0, bytes(data)))
+            if host_baud is not None and host_baud != self.baud:
+                self.stats["wrong_baud_bytes"] += len(data)
+                return out
+            now = self.clock()
+            dt, self._last = now - self._last, now
+            for s in self.servos.values():
+                s.update(dt)
+            for inst in self._parser.feed(bytes(data)):
+                self.stats["packets"] += 1
+                for servo, reply in self._handle(inst):
+                    out.extend(self._deliver(servo, reply))
+            return out
+
+    def advance(self) -> None:
+        """Bring every servo's motion up to the clock's time without any traffic."""
+        self.receive(b"")
+
+    def _deliver(self, servo: EmulatedServo, reply: bytes) -> list[tuple[float, bytes]]:
+        fault = servo.take_reply_fault()
+        if fault == "silent":
+            return []
+        if fault == "corrupt":
+            reply = reply[:-1] + bytes([reply[-1] ^ 0xFF])
+        self.stats["replies"] += 1
+        return [(servo.late_s if fault == "late" else 0.0, reply)]
+
+    # --- instructions --------------------------------------------------------------
+    def _present(self, servo_id: int) -> list[EmulatedServo]:
+        if servo_id == BROADCAST_ID:
+            return [s for s in self.servos.values() if not s.absent]
+        s = self.servos.get(servo_id)
+        return [s] if s is not None and not s.absent else []
+
+    def _status(self, servo: EmulatedServo, refusal: str | None = None, data: bytes = b"") -> bytes:
+        error = self._errors[refusal] if refusal else 0
+        if self._p2:
+            error |= 0x80 if servo.error_bits else 0
+            return packets.p2_status(servo.servo_id, error, data)
+        return packets.p1_packet(servo.servo_id, error | (servo.error_bits & 0x7F), data)
+
+    def _handle(self, inst: Instruction) -> list[tuple[EmulatedServo, bytes]]:
+        """The replies to one instruction, as (servo, status packet) in wire order."""
+        targets = self._present(inst.servo_id)
+        if not targets and inst.instruction not in (SYNC_WRITE, SYNC_READ, BULK_READ, BULK_WRITE):
+            return []
+        broadcast = inst.servo_id == BROADCAST_ID
+        op, p = inst.instruction, inst.params
+        replies: list[tuple[EmulatedServo, bytes]] = []
+        if op == PING:
+            if broadcast and not self._p2:
+                return []  # Protocol 1.0 / Feetech: no broadcast ping
+            for s in targets:
+                data = s.model.model_number.to_bytes(2, "little") + \
+                    bytes([s.get(Reg.FIRMWARE_VERSION) & 0xFF]) if self._p2 else b""
+                replies.append((s, self._status(s, data=data)))
+            return replies
+        if op in (SYNC_WRITE, SYNC_READ, BULK_READ, BULK_WRITE):
+            return self._group(inst) if broadcast else self._refuse(targets, "instruction")
+        if op == ACTION:
+            for s in targets:
+                if s.pending_write is not None:
+                    s.host_write(*s.pending_write)
+                    s.pending_write = None
+            return [] if broadcast else [(s, self._status(s)) for s in targets]
+        if op in (READ, WRITE, REG_WRITE):
+            addr, rest = self._address(p)
+            if addr is None:
+                return [] if broadcast else self._refuse(targets, "length")
+            if op == READ:
+                if broadcast or len(rest) != (2 if self._p2 else 1):
+                    return [] if broadcast else self._refuse(targets, "length")
+                length = int.from_bytes(rest, "little")
+                for s in targets:
+                    got = s.host_read(addr, length)
+                    replies.append((s, self._status(s, got) if isinstance(got, str)
+                                    else self._status(s, data=got)))
+                return replies
+            for s in targets:
+                if op == WRITE:
+                    refusal = s.host_write(addr, rest)
+                    if refusal is None:
+                        self._rekey()
+                else:
+                    refusal = None if rest else "length"
+                    if refusal is None:
+                        s.pending_write = (addr, rest)
+                if not broadcast:
+                    replies.append((s, self._status(s, refusal)))
+            return replies
+        if op == REBOOT and self._p2:
+            for s in targets:
+                s.reboot()
+            return [] if broadcast else [(s, self._status(s)) for s in targets]
+        if op == RESET:  # factory reset: acknowledged, table kept (documented)
+            return [] if broadcast else [(s, self._status(s)) for s in targets]
+        return [] if broadcast else self._refuse(targets, "instruction")
+
+    def _refuse(self, targets, kind: str) -> list[tuple[EmulatedServo, bytes]]:
+        return [(s, self._status(s, kind)) for s in targets]
+
+    def _address(self, p: bytes) -> tuple[int | None, bytes]:
+        n = 2 if self._p2 else 1
+        if len(p) < n:
+            return None, b""
+        return int.from_bytes(p[:n], "little"), p[n:]
+
+    def _rekey(self) -> None:
+        if any(i != s.servo_id for i, s in self.servos.items()):
+            self.servos = {s.servo_id: s for s in self.servos.values()}
+
+    def _group(self, inst: Instruction) -> list[tuple[EmulatedServo, bytes]]:
+        """Sync write / sync read / bulk read / bulk write (broadcast, one packet)."""
+        op, p = inst.instruction, inst.params
+        n = 2 if self._p2 else 1
+        replies: list[tuple[EmulatedServo, bytes]] = []
+        if op in (SYNC_READ, SYNC_WRITE):
+            if op == SYNC_READ and self.protocol is Protocol.DXL1:
+                return []
+            if len(p) < 2 * n:
+                return []
+            addr = int.from_bytes(p[:n], "little")
+            length = int.from_bytes(p[n:2 * n], "little")
+            body = p[2 * n:]
+            if op == SYNC_READ:
+                for sid in body:
+                    for s in self._present(sid) if sid != BROADCAST_ID else []:
+                        got = s.host_read(addr, length)
+                        replies.append((s, self._status(s, got) if isinstance(got, str)
+                                        else self._status(s, data=got)))
+                return replies
+            if length < 1 or len(body) % (1 + length):
+                return []  # malformed: a servo cannot tell where its slice is
+            for k in range(0, len(body), 1 + length):
+                for s in self._present(body[k]) if body[k] != BROADCAST_ID else []:
+                    s.host_write(addr, body[k + 1:k + 1 + length])
+            self._rekey()
+            return []
+        if not self._p2:
+            return []  # bulk read/write: Protocol 2.0 only here
+        if op == BULK_READ:
+            if len(p) % 5:
+                return []
+            for k in range(0, len(p), 5):
+                sid, addr, length = p[k], p[k + 1] | p[k + 2] << 8, p[k + 3] | p[k + 4] << 8
+                for s in self._present(sid) if sid != BROADCAST_ID else []:
+                    got = s.host_read(addr, length)
+                    replies.append((s, self._status(s, got) if isinstance(got, str)
+                                    else self._status(s, data=got)))
+            return replies
+        # BULK_WRITE: (id, addr_l, addr_h, len_l, len_h, data...)*
+        k, writes = 0, []
+        while k < len(p):
+            if k + 5 > len(p):
+                return []
+            sid, addr, length = p[k], p[k + 1] | p[k + 2] << 8, p[k + 3] | p[k + 4] << 8
+            if length < 1 or k + 5 + length > len(p):
+                return []
+            writes.append((sid, addr, p[k + 5:k + 5 + length]))
+            k += 5 + length
+        for sid, addr, data in writes:
+            for s in self._present(sid) if sid != BROADCAST_ID else []:
+                s.host_write(addr, data)
+        self._rekey()
+        return []

@@ -1,0 +1,281 @@
+"""One emulated servo: its control table (laid out per the catalog), its motion, its faults.
+
+The control table is a ``bytearray`` at the catalog's addresses, so anything the host may
+read or write (mapped by the catalog or not) is there. Present position, velocity, load,
+temperature and voltage come from a *motion model*: by default ``SlewMotion`` (moves toward
+the goal at the servo's speed while torque is on); a MuJoCo twin can replace it (set
+``servo.motion = None`` and push state with ``set_present``) and watch the host's commands
+through ``listeners`` (called after every accepted host write) or by reading ``goal_tick``
+/ ``torque_enabled``.
+
+Faults, per servo: ``set_absent``, ``silence(n)``, ``corrupt(n)``, ``delay(n, delay_s)``,
+``inject_error(name)`` / ``clear_errors()``. (An echoing adapter is a bus-wide fault:
+``Emulator.echo``.)
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Protocol as _TypingProtocol
+
+from gaitbot.servo import codec
+from gaitbot.servo.catalog import CatalogError, Protocol, Reg, ServoModel, get_servo
+
+# Hardware errors after which a servo drops torque and refuses to enable it until rebooted
+# (the X series' default Shutdown register, and what an AX-12A / Feetech does on overload).
+SHUTDOWN_ERRORS = frozenset({"overload", "overheating", "electrical shock", "motor encoder"})
+
+ROOM_TEMPERATURE_C = 25.0
+
+# The error a refused host request gets, by kind; each protocol layer maps the kind to its
+# own error code.
+ACCESS, RANGE, LIMIT = "access", "range", "limit"
+
+
+class MotionModel(_TypingProtocol):
+    """What moves a servo: called with the seconds since the last call before each packet."""
+
+    def update(self, servo: "EmulatedServo", dt_s: float) -> None: ...
+
+
+class SlewMotion:
+    """Present position moves toward the goal at the goal speed (or no-load speed when the
+    goal speed is 0) while torque is on; stays put with torque off. Load reads 0."""
+
+    def update(self, servo: "EmulatedServo", dt_s: float) -> None:
+        present, goal = servo.present_tick, servo.goal_tick
+        speed = servo.speed_ticks_s() if servo.torque_enabled else 0.0
+        step = speed * max(dt_s, 0.0)
+        if goal == present or step <= 0.0:
+            servo.set_present(velocity=0, moving=False)
+            return
+        servo._frac += step
+        whole = int(servo._frac)
+        servo._frac -= whole
+        if abs(goal - present) <= whole:
+            new, moving = goal, False
+        else:
+            new, moving = present + (whole if goal > present else -whole), True
+        direction = 1 if goal > present else -1
+        servo.set_present(position_tick=new, velocity=direction * servo.speed_raw(speed),
+                          moving=moving)
+
+
+class EmulatedServo:
+    """A servo's state as the host sees it over the wire.
+
+    ``servo_id``: its id (the ID register; a host write to it renames the servo).
+    ``model``: catalog name. ``position_tick``: where it starts (default mid-range).
+    ``motion``: a ``MotionModel`` or None (then only ``set_present`` moves it).
+    ``listeners``: callables ``(servo, reg, value)`` run after every host write that touched
+    a catalog register (``reg`` a ``Reg``, ``value`` its new raw value).
+    """
+
+    def __init__(self, servo_id: int, model: str = "xl430-w250", *,
+                 position_tick: int | None = None, motion: MotionModel | None = None) -> None:
+        if isinstance(servo_id, bool) or not isinstance(servo_id, int) or not 0 <= servo_id <= 252:
+            raise CatalogError(f"servo_id must be an int in 0..252, got {servo_id!r}")
+        self.model: ServoModel = get_servo(model)
+        size = max(r.address + r.size for r in self.model.registers.values())
+        self.memory = bytearray(size)
+        self.motion: MotionModel | None = SlewMotion() if motion is None else motion
+        self.listeners: list[Callable[["EmulatedServo", Reg, int], None]] = []
+        self.pending_write: tuple[int, bytes] | None = None  # a reg write awaiting action
+        self.error_bits = 0
+        self.absent = False
+        self.silent_replies = 0
+        self.corrupt_replies = 0
+        self.late_replies = 0
+        self.late_s = 0.1
+        self._frac = 0.0
+        self._init_table(servo_id, position_tick)
+
+    def _init_table(self, servo_id: int, position_tick: int | None) -> None:
+        m = self.model
+        mid = m.resolution // 2 if position_tick is None else position_tick
+        fw = 45 if m.protocol is Protocol.DXL2 else 3 if m.protocol is Protocol.FEETECH else 24
+        defaults = {
+            Reg.MODEL_NUMBER: m.model_number, Reg.FIRMWARE_VERSION: fw, Reg.ID: servo_id,
+            Reg.BAUD_RATE: m.baud_codes.get(1_000_000, 0), Reg.RETURN_DELAY: 0,
+            Reg.MIN_POSITION_LIMIT: 0, Reg.MAX_POSITION_LIMIT: m.max_tick,
+            Reg.TEMPERATURE_LIMIT: int(m.max_temperature_c),
+            Reg.MAX_VOLTAGE_LIMIT: round(m.voltage_range_v[1] / 0.1),
+            Reg.MIN_VOLTAGE_LIMIT: round(m.voltage_range_v[0] / 0.1),
+            Reg.GOAL_POSITION: mid, Reg.PRESENT_POSITION: mid,
+            Reg.PRESENT_VOLTAGE: round(m.nominal_voltage_v / 0.1),
+            Reg.PRESENT_TEMPERATURE: int(ROOM_TEMPERATURE_C),
+        }
+        for reg, value in defaults.items():
+            if reg in m.registers:
+                self.set(reg, value)
+
+    # --- registers -----------------------------------------------------------------
+    def get(self, reg: Reg | str) -> int:
+        """A register's value (raw units, sign decoded)."""
+        r = self.model.register(reg)
+        return codec.decode(r, self.memory[r.address:r.address + r.size], self.model.byte_order)
+
+    def set(self, reg: Reg | str, value: int) -> None:
+        """Set a register directly (no checks, no listeners): the servo's own side."""
+        r = self.model.register(reg)
+        self.memory[r.address:r.address + r.size] = codec.encode(r, int(value),
+                                                                 self.model.byte_order)
+
+    @property
+    def servo_id(self) -> int:
+        return self.get(Reg.ID)
+
+    @property
+    def goal_tick(self) -> int:
+        return self.get(Reg.GOAL_POSITION)
+
+    @property
+    def present_tick(self) -> int:
+        return self.get(Reg.PRESENT_POSITION)
+
+    @property
+    def torque_enabled(self) -> bool:
+        return bool(self.get(Reg.TORQUE_ENABLE))
+
+    def speed_ticks_s(self) -> float:
+        """How fast the goal is approached: the goal speed register, or no-load speed if 0."""
+        m = self.model
+        top = m.no_load_speed_rpm / 60.0 * m.ticks_per_rev
+        r = m.registers.get(Reg.GOAL_SPEED)
+        raw = abs(self.get(Reg.GOAL_SPEED)) if r is not None else 0
+        if raw == 0:
+            return top
+        if r.unit == "rpm":
+            return min(top, raw * r.scale / 60.0 * m.ticks_per_rev)
+        return min(top, float(raw))  # tick/s
+
+    def speed_raw(self, ticks_s: float) -> int:
+        """``ticks_s`` in the present-velocity register's units."""
+        r = self.model.register(Reg.PRESENT_VELOCITY)
+        if r.unit == "rpm":
+            raw = ticks_s / self.model.ticks_per_rev * 60.0 / r.scale
+        else:
+            raw = ticks_s
+        lo, hi = codec.value_range(r)
+        return int(max(lo, min(hi, round(raw))))
+
+    def set_present(self, *, position_tick: int | None = None, velocity: int | None = None,
+                    load: int | None = None, temperature_c: float | None = None,
+                    voltage_v: float | None = None, moving: bool | None = None) -> None:
+        """Push the servo's sensed state (raw units except °C and V), e.g. from a twin."""
+        if position_tick is not None:
+            self.set(Reg.PRESENT_POSITION, position_tick)
+        if velocity is not None:
+            self.set(Reg.PRESENT_VELOCITY, velocity)
+        if load is not None:
+            self.set(Reg.PRESENT_LOAD, load)
+        if temperature_c is not None:
+            self.set(Reg.PRESENT_TEMPERATURE, round(temperature_c))
+        if voltage_v is not None:
+            self.set(Reg.PRESENT_VOLTAGE, round(voltage_v / 0.1))
+        if moving is not None and Reg.MOVING in self.model.registers:
+            self.set(Reg.MOVING, int(moving))
+
+    def update(self, dt_s: float) -> None:
+        """Advance the motion model by ``dt_s`` seconds."""
+        if self.motion is not None:
+            self.motion.update(self, dt_s)
+
+    # --- the host's requests -----------------------------------------------------------
+    def host_read(self, address: int, length: int) -> bytes | str:
+        """The bytes at ``address``, or the error kind (``RANGE``) if outside the table."""
+        if length < 1 or address + length > len(self.memory):
+            return RANGE
+        return bytes(self.memory[address:address + length])
+
+    def host_write(self, address: int, data: bytes) -> str | None:
+        """Apply a host write; returns None, or the error kind that refused it.
+
+        Refused: outside the table (``RANGE``); a read-only register or (Protocol 2.0) the
+        EEPROM area while torque is on (``ACCESS``); a goal outside the position limits
+        (``LIMIT``). Torque enable = 1 is ignored while a shutdown error is latched.
+        """
+        end = address + len(data)
+        if not data or end > len(self.memory):
+            return RANGE
+        touched = [(reg, r) for reg, r in self.model.registers.items()
+                   if r.address < end and address < r.address + r.size]
+        if any(not r.writable for _, r in touched):
+            return ACCESS
+        torque = self.model.registers.get(Reg.TORQUE_ENABLE)
+        if self.model.protocol is Protocol.DXL2 and torque is not None and self.torque_enabled \
+                and address < torque.address:
+            return ACCESS
+        new = bytearray(self.memory)
+        new[address:end] = data
+        goal = self.model.registers.get(Reg.GOAL_POSITION)
+        if goal is not None and goal.address < end and address < goal.address + goal.size:
+            g = codec.decode(goal, new[goal.address:goal.address + goal.size],
+                             self.model.byte_order)
+            if not self.get(Reg.MIN_POSITION_LIMIT) <= g <= self.get(Reg.MAX_POSITION_LIMIT):
+                return LIMIT
+        if torque is not None and self.error_bits & self._shutdown_mask():
+            new[torque.address] = 0
+        self.memory[:] = new
+        for reg, _ in touched:
+            value = self.get(reg)
+            for fn in list(self.listeners):
+                fn(self, reg, value)
+        return None
+
+    def reboot(self) -> None:
+        """What a reboot does: errors cleared, torque off, goal = present."""
+        self.error_bits = 0
+        self._sync_error_register()
+        self.set(Reg.TORQUE_ENABLE, 0)
+        self.set(Reg.GOAL_POSITION, self.present_tick)
+
+    # --- faults ------------------------------------------------------------------------
+    def set_absent(self, absent: bool = True) -> None:
+        """An unplugged servo: it hears nothing and answers nothing."""
+        self.absent = bool(absent)
+
+    def silence(self, n: int = 1) -> None:
+        """Carry out the next ``n`` requests but send no reply (a lost status packet)."""
+        self.silent_replies = int(n)
+
+    def corrupt(self, n: int = 1) -> None:
+        """Send the next ``n`` replies with a wrong checksum / CRC."""
+        self.corrupt_replies = int(n)
+
+    def delay(self, n: int = 1, delay_s: float = 0.1) -> None:
+        """Send the next ``n`` replies ``delay_s`` late (after the host stopped waiting)."""
+        self.late_replies = int(n)
+        self.late_s = float(delay_s)
+
+    def inject_error(self, name: str) -> None:
+        """Latch a hardware error by the catalog's name for it (``overload``,
+        ``overheating``, ``input voltage``, ...). A shutdown error drops torque."""
+        bits = {v: b for b, v in self.model.error_bits.items()}
+        if name not in bits:
+            raise CatalogError(f"{self.model.name} has no hardware error {name!r}; "
+                               f"it has: {', '.join(bits)}")
+        self.error_bits |= 1 << bits[name]
+        self._sync_error_register()
+        if name in SHUTDOWN_ERRORS and Reg.TORQUE_ENABLE in self.model.registers:
+            self.set(Reg.TORQUE_ENABLE, 0)
+
+    def clear_errors(self) -> None:
+        self.error_bits = 0
+        self._sync_error_register()
+
+    def _sync_error_register(self) -> None:
+        if self.model.error_register is not None:
+            self.set(self.model.error_register, self.error_bits)
+
+    def _shutdown_mask(self) -> int:
+        return sum(1 << b for b, v in self.model.error_bits.items() if v in SHUTDOWN_ERRORS)
+
+    def take_reply_fault(self) -> str | None:
+        """Which fault (if any) the next reply suffers: ``silent``, ``corrupt`` or ``late``;
+        counts it off."""
+        for name in ("silent", "corrupt", "late"):
+            attr = f"{name}_replies"
+            if getattr(self, attr) > 0:
+                setattr(self, attr, getattr(self, attr) - 1)
+                return name
+        return None

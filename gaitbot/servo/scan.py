@@ -1,0 +1,130 @@
+"""Find every servo on a port, over the protocols and common baud rates (like DYNAMIXEL
+Wizard's scan), and list serial ports.
+
+``find_servos(port)`` tries each (protocol, baud) pair: Protocol 2.0 with one broadcast ping
+(~0.8 s a baud rate), Protocol 1.0 and Feetech id by id (``len(ids)`` reply timeouts a baud
+rate). Protocol 1.0 and Feetech share their framing, so a servo of one answers the other's
+ping: each hit is named by the catalog model whose number it reports, read where that
+protocol keeps it (address 0 on Dynamixel, 3 on Feetech, in the model's byte order), and a
+servo is listed once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Iterable
+
+from gaitbot.servo.bus import MAX_ID, ServoError, open_bus
+from gaitbot.servo.catalog import SERVOS, Protocol, Reg
+
+DYNAMIXEL_BAUDS = (57_600, 1_000_000, 115_200, 2_000_000, 3_000_000, 4_000_000, 9_600)
+FEETECH_BAUDS = (1_000_000, 500_000, 115_200, 57_600, 250_000, 38_400)
+SCAN_LATENCY_MS = 4.0  # reply timeout 10 ms: set an FTDI adapter's latency timer to 1 ms
+
+
+@dataclass(frozen=True)
+class FoundServo:
+    """One servo that answered: its protocol, baud (bit/s), id, model number, catalog name
+    (None if the catalog does not know that number) and firmware version (None if unread)."""
+
+    protocol: Protocol
+    baud: int
+    servo_id: int
+    model_number: int
+    model: str | None
+    firmware: int | None
+
+
+def model_name(protocol: Protocol, number: int) -> str | None:
+    """The catalog name of ``protocol``'s model ``number``, or None."""
+    for m in SERVOS.values():
+        if m.protocol is protocol and m.model_number == number:
+            return m.name
+    return None
+
+
+def find_servos(port: str, *, protocols: Iterable[Protocol | str] = tuple(Protocol),
+                bauds: Iterable[int] | None = None, ids: Iterable[int] = range(MAX_ID + 1),
+                latency_ms: float = SCAN_LATENCY_MS,
+                progress: Callable[[str], None] | None = None) -> list[FoundServo]:
+    """Every servo that answers on ``port``, in the order found.
+
+    ``bauds``: rates to try (default per protocol: ``DYNAMIXEL_BAUDS`` / ``FEETECH_BAUDS``).
+    ``progress``: called with a short line before each (protocol, baud) is tried.
+    """
+    ids = list(ids)
+    found: list[FoundServo] = []
+    seen: set[tuple[int, int, bool]] = set()  # (baud, id, p1-framed) already named
+    for proto in [Protocol(p) for p in protocols]:
+        rates = list(bauds) if bauds is not None else list(
+            FEETECH_BAUDS if proto is Protocol.FEETECH else DYNAMIXEL_BAUDS)
+        for baud in rates:
+            if progress:
+                progress(f"scanning {proto.value} at {baud} bit/s")
+            try:
+                bus = open_bus(port, protocol=proto, baud=baud, latency_ms=latency_ms)
+            except ServoError as exc:
+                if "baud" in exc.operation:
+                    continue  # this SDK cannot set that rate on this port
+                raise
+            with bus:
+                for sid, number in bus.scan(ids).items():
+                    key = (baud, sid, proto is not Protocol.DXL2)
+                    hit = _identify(bus, proto, baud, sid, number)
+                    if hit is None or key in seen:
+                        continue
+                    seen.add(key)
+                    found.append(hit)
+    return found
+
+
+def _identify(bus, proto: Protocol, baud: int, sid: int, number: int) -> FoundServo | None:
+    name = model_name(proto, number)
+    if name is None and proto is not Protocol.DXL2:
+        # A Dynamixel 1.0 servo answering a Feetech ping, or the other way round: leave it
+        # to its own protocol's pass, unless neither knows it (then it is listed as is).
+        other = Protocol.FEETECH if proto is Protocol.DXL1 else Protocol.DXL1
+        if _answers_as(bus, other, sid):
+            return None
+    firmware = None
+    if name is not None:
+        bus.models[sid] = SERVOS[name]
+        try:
+            firmware = bus.read(sid, Reg.FIRMWARE_VERSION)
+        except ServoError:
+            firmware = None
+    return FoundServo(proto, baud, sid, number, name, firmware)
+
+
+def _answers_as(bus, other: Protocol, sid: int) -> bool:
+    """Whether ``sid`` reports a model number of ``other``'s catalog where ``other`` keeps it."""
+    for m in SERVOS.values():
+        if m.protocol is not other:
+            continue
+        r = m.register(Reg.MODEL_NUMBER)
+        try:
+            data = bus.read_bytes(sid, r.address, r.size)
+        except ServoError:
+            continue
+        if int.from_bytes(bytes(data), m.byte_order) == m.model_number:
+            return True
+    return False
+
+
+def list_ports() -> list[tuple[str, str, str]]:
+    """Serial ports as (device, description, hardware id), from pyserial's ``list_ports``."""
+    from serial.tools import list_ports as lp
+
+    return [(p.device, p.description or "", p.hwid or "") for p in sorted(lp.comports())]
+
+
+def latency_timer_ms(device: str) -> int | None:
+    """An FTDI adapter's latency timer (ms) from sysfs, or None where there is none."""
+    import os
+
+    name = os.path.basename(device)
+    try:
+        with open(f"/sys/bus/usb-serial/devices/{name}/latency_timer") as f:
+            return int(f.read().strip())
+    except (OSError, ValueError):
+        return None

@@ -1,0 +1,116 @@
+"""The SDKs' sharp edges, handled in one place: a guard between a packet handler and a port.
+
+``dynamixel_sdk`` and ``scservo_sdk`` packet handlers talk to a port through eight names
+(``is_using``, ``clearPort``, ``writePort``, ``readPort``, ``getBaudRate``,
+``setPacketTimeout``, ``setPacketTimeoutMillis``, ``isPacketTimeout``). ``GuardedPort``
+offers exactly those and forwards the bytes to a real SDK ``PortHandler`` (or anything
+compatible: the emulator's in-memory port), fixing on the way what the SDKs get wrong:
+
+* **Reply timeout.** The SDKs compute it from the module global ``LATENCY_TIMER`` in
+  ``dynamixel_sdk.port_handler`` / ``scservo_sdk.port_handler`` (16 ms; the copy in the
+  package root is never read) as ``tx_time × bytes + 2 × LATENCY_TIMER + 2`` ms, and spin a
+  whole core until it expires. Here the same formula uses this bus's own ``latency_ms``
+  (no global touched), on ``time.monotonic``, and waiting for bytes sleeps in ``select``
+  (at most ``POLL_S``) instead of spinning, so a missing servo costs time, not a core.
+* **Stale input.** ``scservo_sdk``'s ``clearPort()`` calls ``flush()`` (drains *output*) instead
+  of discarding input, and neither SDK checks a reply's length: one late reply shifts every
+  later Feetech read by a packet, silently. ``clearPort`` here discards input, and
+  ``begin()`` (called by the bus before every transaction) does too.
+* **"Port busy" forever.** ``readTx`` without ``readRx`` leaves ``is_using`` set. The flag
+  lives here, not on the port, and ``begin()`` clears it; the bus holds its own lock so
+  threads never interleave transactions (the SDKs hold none).
+* **Echoing adapters.** A half-duplex adapter without direction control echoes every request
+  back; the Protocol-1.0/Feetech parsers take the echo for the reply. ``echoed()`` tells the
+  bus when the bytes received began with the bytes sent.
+* **Sync write timing.** Sync write returns when the OS has the bytes; ``wire_s()`` says how
+  long they take on the wire (10 bits a byte), so the caller can pace a loop.
+"""
+
+from __future__ import annotations
+
+import select
+import time
+
+POLL_S = 0.001  # longest sleep while waiting for reply bytes
+
+
+class GuardedPort:
+    """A packet handler's view of ``port`` (an SDK ``PortHandler`` or compatible).
+
+    ``latency_ms``: the USB adapter's latency the reply timeout allows for, twice, as the SDKs
+    do with ``LATENCY_TIMER`` (16 ms is FTDI's default latency timer).
+    """
+
+    def __init__(self, port, *, latency_ms: float) -> None:
+        self.port = port
+        self.latency_ms = float(latency_ms)
+        self.is_using = False
+        self.sent = bytearray()  # this transaction's bytes, as written
+        self.received = bytearray()  # and as read
+        self._deadline = 0.0
+        self._fd = _fileno(port)
+
+    # --- used by the bus -----------------------------------------------------------
+    def begin(self) -> None:
+        """Start a transaction: nothing in flight, nothing stale in the input buffer."""
+        self.is_using = False
+        self.sent.clear()
+        self.received.clear()
+        self._fd = _fileno(self.port)  # setBaudRate reopens the serial: look again
+        self.clearPort()
+
+    def echoed(self) -> bool:
+        """True when the bytes received began with the request sent (an echoing adapter)."""
+        return bool(self.sent) and self.received[:len(self.sent)] == self.sent
+
+    def wire_s(self, nbytes: int | None = None) -> float:
+        """Seconds ``nbytes`` (default: this transaction's bytes sent) take on the wire."""
+        n = len(self.sent) if nbytes is None else nbytes
+        return n * 10.0 / self.port.getBaudRate()
+
+    # --- the packet handlers' interface --------------------------------------------
+    def clearPort(self) -> None:
+        ser = getattr(self.port, "ser", None)
+        if ser is not None and hasattr(ser, "reset_input_buffer"):
+            ser.reset_input_buffer()
+        else:  # a compatible port without pyserial underneath
+            self.port.clearPort()
+
+    def writePort(self, packet) -> int:
+        self.sent += bytes(packet)
+        return self.port.writePort(packet)
+
+    def readPort(self, length: int):
+        data = self.port.readPort(length)
+        if not data:
+            left = self._deadline - time.monotonic()
+            if left > 0:
+                if self._fd is not None:
+                    select.select([self._fd], [], [], min(POLL_S, left))
+                else:
+                    time.sleep(0)
+                data = self.port.readPort(length)
+        if data:
+            self.received += bytes(data)
+        return data
+
+    def getBaudRate(self) -> int:
+        return self.port.getBaudRate()
+
+    def setPacketTimeout(self, packet_length: int) -> None:
+        tx_ms = 10_000.0 / self.port.getBaudRate() * packet_length
+        self.setPacketTimeoutMillis(tx_ms + 2.0 * self.latency_ms + 2.0)
+
+    def setPacketTimeoutMillis(self, msec: float) -> None:
+        self._deadline = time.monotonic() + msec / 1000.0
+
+    def isPacketTimeout(self) -> bool:
+        return time.monotonic() > self._deadline
+
+
+def _fileno(port) -> int | None:
+    ser = getattr(port, "ser", None)
+    try:
+        return ser.fileno() if ser is not None else None
+    except (AttributeError, OSError, ValueError):  # in-memory serials have no descriptor
+        return None

@@ -1,0 +1,148 @@
+"""Morphology → MuJoCo model, built with ``mujoco.MjSpec`` (no XML strings).
+
+Bodies: ``torso`` (free joint) and one body per segment named ``<leg>_<segment>``, which is
+also the name of the hinge at its top face and of the servo (actuator) that drives it.
+Geoms are boxes named like their bodies, plus the ``floor`` plane.
+
+Joint angle convention (THESIS.md §2): the gait's angle θ is measured from straight up,
+relative to the parent, about the torso's lateral (+y, left) axis, so θ = 180° hangs the
+segment straight down and θ < 180° swings its foot forward. The hinge's ``qpos`` is
+θ - 180° in radians: 0 is straight down, the model's rest pose.
+
+Servo-matched joints (our reading of "a position servo with the torque and speed limits of
+a real hobby servo"): each joint is driven by a position actuator
+
+* torque limited to the servo's stall torque τs (``forcerange = ±τs``),
+* proportional gain kp = τs / saturation angle (stall torque is reached ``saturation_deg``
+  from the goal, 10° by default: hobby servos' default P gains),
+* joint damping b = τs / ω0 (ω0 the no-load speed), so that while the servo pushes its full
+  torque the joint follows the torque–speed line τ = τs (1 - ω/ω0): unloaded it runs at ω0,
+  and it cannot hold or lift a load above τs,
+* armature (reflected rotor inertia) = b × time constant (20 ms by default),
+* commanded range exactly 110°–250° (``ctrlrange = ±70°``); a joint stop at ±135° from
+  straight stands in for a segment meeting its parent.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import mujoco
+import numpy as np
+
+from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, STRAIGHT_DOWN_DEG
+from gaitbot.servo.catalog import ServoModel, get_servo
+from gaitbot.twin import physics
+from gaitbot.twin.morphology import Morphology, ServoResponse, as_morphology
+
+JOINT_STOP_DEG = 135.0  # hinge limit, from straight down (our reading: a segment meets its parent)
+HOME_KEY = "home"
+
+
+def angle_to_qpos_rad(angle_deg):
+    """Gait angle (degrees from straight up) → hinge qpos (radians from straight down)."""
+    return np.deg2rad(np.asarray(angle_deg, dtype=float) - STRAIGHT_DOWN_DEG)
+
+
+def qpos_to_angle_deg(qpos_rad):
+    """Hinge qpos (radians from straight down) → gait angle (degrees from straight up)."""
+    return np.rad2deg(np.asarray(qpos_rad, dtype=float)) + STRAIGHT_DOWN_DEG
+
+
+def servo_gains(servo: ServoModel, response: ServoResponse) -> dict[str, float]:
+    """The twin's figures for one servo: kp (N·m/rad), force limit (N·m), damping (N·m·s/rad), armature (kg·m²)."""
+    stall = servo.stall_torque_nm
+    damping = stall / servo.no_load_speed_rad_s
+    return {
+        "kp_nm_per_rad": stall / math.radians(response.saturation_deg),
+        "force_limit_nm": stall,
+        "damping_nm_s_per_rad": damping,
+        "armature_kg_m2": damping * response.time_constant_s,
+    }
+
+
+def add_servo_joint(spec: mujoco.MjSpec, body: mujoco.MjsBody, name: str, servo: ServoModel,
+                    response: ServoResponse) -> None:
+    """Add a hinge about +y at ``body``'s origin and the servo actuator that drives it."""
+    g = servo_gains(servo, response)
+    stop = math.radians(JOINT_STOP_DEG)
+    body.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, 1.0, 0.0], pos=[0.0, 0.0, 0.0],
+                   damping=g["damping_nm_s_per_rad"], armature=g["armature_kg_m2"],
+                   limited=mujoco.mjtLimited.mjLIMITED_TRUE, range=[-stop, stop])
+    act = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    act.set_to_position(kp=g["kp_nm_per_rad"])
+    lo, hi = angle_to_qpos_rad([ANGLE_MIN_DEG, ANGLE_MAX_DEG])
+    act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    act.ctrlrange = [float(lo), float(hi)]
+    act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    act.forcerange = [-g["force_limit_nm"], g["force_limit_nm"]]
+
+
+def add_floor_pair(spec: mujoco.MjSpec, geom_name: str, restitution: float) -> None:
+    """The one contact a body geom has: with the floor, thesis friction and combined restitution."""
+    e = physics.combined_restitution(restitution, physics.RESTITUTION_FLOOR)
+    tol = physics.DETECTION_TOLERANCE_M
+    spec.add_pair(name=f"floor-{geom_name}", geomname1="floor", geomname2=geom_name, condim=3,
+                  friction=[physics.FRICTION, physics.FRICTION, 0.005, 0.0001, 0.0001],
+                  solref=list(physics.contact_solref(e)), margin=0.0, gap=tol)
+
+
+def add_floor(spec: mujoco.MjSpec) -> None:
+    """The floor: an infinite plane at z = 0 that touches nothing by itself (contacts are pairs)."""
+    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0.0, 0.0, 0.05],
+                            contype=0, conaffinity=0, rgba=[0.55, 0.6, 0.65, 1.0])
+
+
+def _box(body: mujoco.MjsBody, name: str, size_m, mass_kg: float, pos, rgba) -> None:
+    body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, size=[s / 2 for s in size_m], pos=list(pos),
+                  mass=mass_kg, contype=0, conaffinity=0, rgba=rgba)
+
+
+def build_spec(model: Morphology | str | os.PathLike, *, fixed_base: bool = False) -> mujoco.MjSpec:
+    """The MjSpec of a body on the thesis floor.
+
+    ``fixed_base``: the torso is welded in the air, legs clear of the floor (a bench test rig).
+    """
+    morph = as_morphology(model)
+    servo = get_servo(morph.servo)
+    spec = mujoco.MjSpec()
+    spec.modelname = morph.name
+    spec.compiler.degree = False  # every angle below is in radians
+    physics.apply_options(spec)
+    add_floor(spec)
+    height = morph.stand_height_m
+    if fixed_base:  # held in the air: no leg reaches the floor at any angle
+        height += max(leg.length_m for leg in morph.legs) + 0.05
+    torso = spec.worldbody.add_body(name="torso", pos=[0.0, 0.0, height])
+    if not fixed_base:
+        torso.add_freejoint(name="root")
+    _box(torso, "torso", morph.torso.size_m, morph.torso.mass_kg, (0, 0, 0), [0.85, 0.55, 0.2, 1.0])
+    add_floor_pair(spec, "torso", physics.RESTITUTION_TORSO)
+    for leg in morph.legs:
+        parent, pos = torso, leg.attach_m
+        for seg in leg.segments:
+            name = f"{leg.name}_{seg.name}"
+            body = parent.add_body(name=name, pos=list(pos))
+            add_servo_joint(spec, body, name, servo, morph.servo_response)
+            _box(body, name, seg.size_m, seg.mass_kg, (0, 0, -seg.length_m / 2), [0.3, 0.45, 0.7, 1.0])
+            add_floor_pair(spec, name, physics.RESTITUTION_LEG)
+            parent, pos = body, (0.0, 0.0, -seg.length_m)
+    nq = (0 if fixed_base else 7) + morph.n_joints
+    qpos = np.zeros(nq)
+    if not fixed_base:
+        qpos[:7] = [0.0, 0.0, height, 1.0, 0.0, 0.0, 0.0]
+    spec.add_key(name=HOME_KEY, qpos=qpos.tolist(), ctrl=[0.0] * morph.n_joints)
+    return spec
+
+
+def build_model(model: Morphology | str | os.PathLike, *, fixed_base: bool = False) -> mujoco.MjModel:
+    """Compile a body into an ``MjModel``: standing straight (every joint 180°) at key ``home``."""
+    return build_spec(model, fixed_base=fixed_base).compile()
+
+
+def to_mjcf(model: Morphology | str | os.PathLike) -> str:
+    """The generated model as MJCF text, to open in MuJoCo's own viewer (``python -m mujoco.viewer``)."""
+    spec = build_spec(model)
+    spec.compile()
+    return spec.to_xml()

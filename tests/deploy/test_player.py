@@ -1,0 +1,213 @@
+"""The player against the emulated servo bus (in memory, fake clock): ticks, ramp, schedule, stops."""
+
+import numpy as np
+import pytest
+
+from gaitbot.deploy import (FINISHED, HARDWARE_ERROR, INTERRUPTED, PORT_LOST, SERVO_GONE, DeployError, plan,
+                            play, preflight)
+from gaitbot.deploy.telemetry import TelemetryWriter, read_telemetry
+from gaitbot.robot import load_robot_and_calibration
+from gaitbot.servo.catalog import Reg
+
+from deploy_helpers import (CAL_DIR, FailingPort, FakeClock, GoalLog, example_gait, make_emulator,
+                            open_memory_bus)
+
+START = [1500, 2600, 2048, 2048, 1800, 2300, 2048, 2100]  # where the servos are before the ramp
+
+
+def _setup(cal, *, cycles=2, tempo=1.0, clock=None, positions=START):
+    clock = clock or FakeClock()
+    emu = make_emulator(cal, clock=clock, positions=positions)
+    bus = open_memory_bus(cal, emu)
+    gait = example_gait(cal.robot.model, cal.robot.joint_names)
+    return clock, emu, bus, plan(gait, cal, cycles=cycles, tempo=tempo)
+
+
+def _torque(emu):
+    return {sid: s.torque_enabled for sid, s in emu.servos.items()}
+
+
+def test_every_sync_write_has_the_exact_ticks_on_the_absolute_schedule(xl_cal, tmp_path):
+    clock, emu, bus, p = _setup(xl_cal)
+    log = GoalLog(emu, clock)
+    with TelemetryWriter(tmp_path / "t.csv", xl_cal.robot.joint_names) as tw:
+        res = play(p, bus, telemetry=tw, clock=clock, sleep=clock.sleep)
+    assert res.reason == FINISHED and res.switches == 16 and res.torque_off and res.stood
+    assert all(not on for on in _torque(emu).values())
+    for k, j in enumerate(xl_cal.robot.joints):
+        rows = log.by_id(j.servo_id)
+        ramp = [(t, v) for t, v in rows if t < res.t0_s]
+        played = [(t, v) for t, v in rows if res.t0_s <= t < res.t0_s + p.schedule.duration_s]
+        assert ramp[-1][1] == p.goal_ticks[0, k]  # the ramp ends on the first pose
+        want = [int(p.goal_ticks[i % 8, k]) for i in range(16)]
+        assert [v for _, v in played] == want, j.joint  # one goal per switch, exactly these ticks
+        times = np.array([t for t, _ in played])
+        np.testing.assert_allclose(times - res.t0_s, np.arange(16) / 3, atol=1e-9)
+        # after the play: the stop ramp ends on the standing pose (neutral tick).
+        assert rows[-1][1] == xl_cal.joints[k].neutral_tick
+    # mirrored joints: fr_hip (id 3) commands the mirror of fl_hip (id 1) about 2048
+    assert p.goal_ticks[0, 2] - 2048 == -(xl_cal.joints[0].tick(p.gait.angles_deg[0, 2]) - 2048)
+    assert res.switch_errors_s.max() == 0.0  # a fake clock wakes exactly on time
+    header, rows = read_telemetry(tmp_path / "t.csv")
+    assert header[:3] == ["t_s", "pose", "cycle"] and len(rows) > 16 * 5
+    assert set(rows[:, 1].astype(int)) == set(range(8))
+    assert (np.diff(rows[:, 0]) > 0).all()
+
+
+def test_ramp_is_slow_and_never_a_jump(xl_cal):
+    clock, emu, bus, p = _setup(xl_cal, cycles=1)
+    log = GoalLog(emu, clock)
+    res = play(p, bus, clock=clock, sleep=clock.sleep, ramp_speed_deg_s=30.0, ramp_min_s=2.0)
+    tpd = 4096 / 360
+    for k, j in enumerate(xl_cal.robot.joints):
+        rows = [(t, v) for t, v in log.by_id(j.servo_id) if t < res.t0_s]
+        assert rows[-1][1] == p.goal_ticks[0, k]
+        steps_deg = np.abs(np.diff([START[k]] + [v for _, v in rows])) / tpd
+        assert steps_deg.max() <= 30.0 * 0.02 + 1 / tpd + 1e-9
+        assert rows[-1][0] - rows[0][0] >= 2.0 - 0.02 - 1e-9
+
+
+def test_late_wakes_do_not_drift(xl_cal):
+    clock = FakeClock(oversleep_s=0.003)
+    clock, emu, bus, p = _setup(xl_cal, cycles=4, clock=clock)
+    res = play(p, bus, clock=clock, sleep=clock.sleep)
+    assert res.switches == 32
+    np.testing.assert_allclose(res.switch_errors_s, 0.003, atol=1e-9)
+
+
+class InterruptAt:
+    """A sleep that raises KeyboardInterrupt (Ctrl-C), or runs ``action``, once the clock passes ``at_s``."""
+
+    def __init__(self, clock, at_s, action=None):
+        self.clock, self.at = clock, clock() + at_s
+        self.action = action
+        self.fired = False
+
+    def __call__(self, s):
+        self.clock.sleep(s)
+        if not self.fired and self.clock() >= self.at:
+            self.fired = True
+            if self.action is None:
+                raise KeyboardInterrupt
+            self.action()
+
+
+def test_ctrl_c_stands_then_turns_torque_off(xl_cal):
+    clock, emu, bus, p = _setup(xl_cal, cycles=5)
+    res = play(p, bus, clock=clock, sleep=InterruptAt(clock, 4.0))
+    assert res.reason == INTERRUPTED and "Ctrl-C" in res.message
+    assert 0 < res.switches < 40
+    assert res.stood and res.torque_off
+    assert all(not on for on in _torque(emu).values())
+    assert all(s.goal_tick == 2048 for s in emu.servos.values())
+
+
+def test_ctrl_c_with_hold_keeps_standing(xl_cal):
+    clock, emu, bus, p = _setup(xl_cal, cycles=5)
+    res = play(p, bus, clock=clock, sleep=InterruptAt(clock, 4.0), on_exit="hold")
+    assert res.reason == INTERRUPTED and res.stood and not res.torque_off
+    assert all(_torque(emu).values())
+    assert any("--on-exit hold" in n for n in res.notes)
+
+
+def test_hardware_error_bit_stops_and_relaxes_even_with_hold(xl_cal):
+    clock, emu, bus, p = _setup(xl_cal, cycles=5)
+    sleep = InterruptAt(clock, 4.0, action=lambda: emu.servos[4].inject_error("overheating"))
+    res = play(p, bus, clock=clock, sleep=sleep, on_exit="hold")
+    assert res.reason == HARDWARE_ERROR
+    assert "servo 4 (fr_knee) reports overheating" in res.message
+    assert res.torque_off and all(not on for on in _torque(emu).values())
+
+
+def test_servo_that_stops_answering(xl_cal):
+    clock, emu, bus, p = _setup(xl_cal, cycles=5)
+    res = play(p, bus, clock=clock, sleep=InterruptAt(clock, 4.0, action=lambda: emu.servos[6].set_absent()))
+    assert res.reason == SERVO_GONE
+    assert "servo 6 (rl_knee) stopped answering" in res.message
+    assert not res.torque_off  # servo 6 cannot confirm
+    assert any("servo 6 (rl_knee): torque off not confirmed" in n for n in res.notes)
+    assert all(not s.torque_enabled for sid, s in emu.servos.items() if sid != 6)
+    assert all(s.goal_tick == 2048 for sid, s in emu.servos.items() if sid != 6)
+
+
+def test_lost_port_reopens_to_turn_torque_off(xl_cal):
+    clock = FakeClock()
+    emu = make_emulator(xl_cal, clock=clock, positions=START)
+    port = FailingPort(emu.memory_port())
+    bus = open_memory_bus(xl_cal, emu, port)
+    p = plan(example_gait("thesis-1", xl_cal.robot.joint_names), xl_cal, cycles=5)
+    reopened = []
+
+    def reopen():
+        reopened.append(1)
+        return open_memory_bus(xl_cal, emu)
+
+    res = play(p, bus, clock=clock, sleep=InterruptAt(clock, 4.0, action=port.fail), reopen=reopen)
+    assert res.reason == PORT_LOST and "lost the port" in res.message
+    assert reopened and res.torque_off
+    assert all(not on for on in _torque(emu).values())
+
+
+def test_lost_port_that_stays_lost_says_torque_may_be_on(xl_cal):
+    clock = FakeClock()
+    emu = make_emulator(xl_cal, clock=clock, positions=START)
+    port = FailingPort(emu.memory_port())
+    bus = open_memory_bus(xl_cal, emu, port)
+    p = plan(example_gait("thesis-1", xl_cal.robot.joint_names), xl_cal, cycles=5)
+
+    def reopen():
+        raise OSError(2, "No such file or directory: '/dev/ttyUSB0'")
+
+    res = play(p, bus, clock=clock, sleep=InterruptAt(clock, 4.0, action=port.fail), reopen=reopen)
+    assert res.reason == PORT_LOST and not res.torque_off
+    assert any("TORQUE MAY STILL BE ON" in n for n in res.notes)
+
+
+def test_preflight_refuses_wrong_model_low_voltage_hot_or_faulted_servo(xl_cal):
+    from gaitbot.servo.emulator import EmulatedServo, Emulator
+
+    servos = [EmulatedServo(servo_id=j.servo_id, model="xm430-w350" if j.servo_id in (2, 7) else j.servo)
+              for j in xl_cal.robot.joints[:-1]]  # id 8 missing
+    emu = Emulator(xl_cal.robot.protocol, servos, baud=1_000_000)
+    bus = open_memory_bus(xl_cal, emu)
+    with pytest.raises(DeployError) as info:
+        preflight(bus, xl_cal.robot)
+    msg = str(info.value)
+    assert "servo 2 (fl_knee) is model number 1020, expected xl430-w250" in msg
+    assert "servo 7 (rr_hip) is model number 1020" in msg and "servo 8 (rr_knee) does not answer" in msg
+
+    clock, emu, bus, p = _setup(xl_cal)
+    emu.servos[3].set_present(voltage_v=5.0)
+    emu.servos[5].set_present(temperature_c=80)
+    emu.servos[1].inject_error("input voltage")
+    with pytest.raises(DeployError) as info:
+        play(p, bus, clock=clock, sleep=clock.sleep)
+    msg = str(info.value)
+    assert "servo 3 (fr_hip) reads 5.0 V, outside xl430-w250's safe 6.5–12 V" in msg
+    assert "servo 5 (rl_hip) is at 80 °C" in msg and "servo 1 (fl_hip) reports input voltage" in msg
+    assert not any(_torque(emu).values())
+    assert all(s.goal_tick == START[k] for k, s in enumerate(emu.servos.values()))
+
+
+@pytest.mark.parametrize("robot", ["thesis-3-sts3215", "thesis-1-ax12a"])
+def test_other_protocols_play_exact_ticks_and_stop(robot):
+    cal = load_robot_and_calibration(CAL_DIR / f"{robot}.robot.toml")
+    clock = FakeClock()
+    emu = make_emulator(cal, clock=clock)
+    bus = open_memory_bus(cal, emu)
+    p = plan(example_gait(cal.robot.model, cal.robot.joint_names), cal, cycles=1)
+    log = GoalLog(emu, clock)
+    res = play(p, bus, clock=clock, sleep=clock.sleep)
+    assert res.reason == FINISHED and res.torque_off
+    for k, j in enumerate(cal.robot.joints):
+        values = [v for _, v in log.by_id(j.servo_id)]
+        want = [int(x) for x in p.goal_ticks[:, k]]
+        start = max(i for i in range(len(values) - 7) if values[i:i + 8] == want)
+        assert values[start:start + 8] == want
+    # a hardware error on Protocol 1.0 (status byte, no register) / Feetech (status register)
+    emu2 = make_emulator(cal, clock=clock)
+    bus2 = open_memory_bus(cal, emu2)
+    sleep = InterruptAt(clock, 3.5, action=lambda: emu2.servos[2].inject_error("overload"))
+    res = play(plan(p.gait, cal, cycles=3), bus2, clock=clock, sleep=sleep)
+    assert res.reason == HARDWARE_ERROR and "servo 2 (fl_knee) reports overload" in res.message
+    assert all(not s.torque_enabled for s in emu2.servos.values())

@@ -1,0 +1,202 @@
+"""Short real runs in the twin, end to end: library, CLI, kill -9, Ctrl-C, best.json replay."""
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gaitbot.evolve import read_lineage
+from gaitbot.evolve.ga import genomes_from_strs
+from gaitbot.evolve.twin_backend import TwinEvaluator, evolve, resume
+from gaitbot.gait import Gait
+from gaitbot.twin import evaluate
+
+from test_evolve_run import snapshot
+
+DURATION_S = 1.0  # short simulated time keeps the suite fast; the machinery is the same
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("twin") / "run"
+    result = evolve("thesis-2", out=d, seed=3, generations=4, duration_s=DURATION_S, nthread=1, plot_every=2)
+    return d, result
+
+
+def test_short_real_run_writes_a_trustworthy_folder(short_run):
+    d, result = short_run
+    assert result.complete and result.generations_done == 4
+    for name in ("config.json", "history.csv", "lineage.jsonl", "checkpoint.json", "best.json", "fitness.png"):
+        assert (d / name).is_file(), name
+    cfg = json.loads((d / "config.json").read_text())
+    ev = cfg["evaluation"]
+    assert ev["kind"] == "twin" and ev["model"] == "thesis-2" and ev["duration_s"] == DURATION_S
+    assert ev["fitness"] == "distance" and ev["fitness_version"] and ev["morphology"]["legs"]
+    lin = read_lineage(d)
+    agent = lin[0]["agents"][0]
+    assert {"distance_m", "forward_m", "upright", "min_height_m"} <= set(agent)
+    assert agent["fitness"] == agent["distance_m"]
+
+
+def test_best_json_replays_to_its_fitness_in_the_twin(short_run):
+    d, result = short_run
+    gait = Gait.load(d / "best.json")
+    prov = gait.provenance
+    assert (prov["run"], prov["seed"], prov["model"]) == ("run", 3, "thesis-2")
+    assert prov["fitness"] == "distance" and prov["duration_s"] == DURATION_S
+    assert prov["pose_s"] == gait.pose_s
+    lin = read_lineage(d)
+    best_logged = max(a["fitness"] for g in lin for a in g["agents"])
+    assert gait.fitness == best_logged == result.best_fitness
+    assert lin[prov["generation"]]["agents"][0]["genome"] == gait.genome
+    replay = evaluate(prov["model"], gait.angles_deg[None], duration_s=prov["duration_s"],
+                      pose_s=prov["pose_s"], fitness=prov["fitness"])
+    assert float(replay.fitness[0]) == gait.fitness   # exactly, not approximately
+
+
+def test_elites_score_the_same_when_evaluated_again(short_run):
+    d, _ = short_run
+    lin = read_lineage(d)
+    for prev, gen in zip(lin, lin[1:]):
+        for a in gen["agents"]:
+            if a["origin"] == "elite":
+                assert a["fitness"] == prev["agents"][a["previous_rank"] - 1]["fitness"]
+
+
+def test_evaluator_rebuilt_from_config_scores_identically(short_run):
+    d, _ = short_run
+    cfg = json.loads((d / "config.json").read_text())
+    rebuilt = TwinEvaluator.from_description(cfg["evaluation"])
+    fresh = TwinEvaluator("thesis-2", duration_s=DURATION_S)
+    genomes = genomes_from_strs([a["genome"] for a in read_lineage(d)[-1]["agents"][:3]])
+    assert (rebuilt(genomes).fitness == fresh(genomes).fitness).all()
+    assert rebuilt.description() == fresh.description()
+
+
+def test_resume_of_a_finished_run_extends_it(tmp_path):
+    d = tmp_path / "run"
+    evolve("thesis-3", out=d, seed=1, generations=2, duration_s=0.5, nthread=1, plot_every=0)
+    r = resume(d, generations=3, plot_every=0)
+    assert r.generations_done == 3
+    ref = tmp_path / "ref"
+    evolve("thesis-3", out=ref, seed=1, generations=3, duration_s=0.5, nthread=1, plot_every=0)
+    assert snapshot(d) == snapshot(ref)
+    assert (d / "best.json").read_bytes().replace(b'"run": "run"', b'"run": "ref"') == (ref / "best.json").read_bytes()
+
+
+# --- the command line --------------------------------------------------------------------
+
+def gaitbot(*args, **kw):
+    return subprocess.Popen([sys.executable, "-m", "gaitbot", *map(str, args)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)
+
+
+def rows(d):
+    try:
+        return max(0, (d / "history.csv").read_text().count("\n") - 1)
+    except FileNotFoundError:
+        return 0
+
+
+CLI_ARGS = ("--model", "thesis-1", "--generations", "8", "--duration", "0.5", "--seed", "4", "--threads", "1")
+
+
+@pytest.fixture(scope="module")
+def cli_reference(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cli") / "run"
+    p = gaitbot("evolve", *CLI_ARGS, "--out", d)
+    out, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err
+    assert "best fitness" in out and "best.json" in out
+    assert re.search(r"gen 8/8 .*evals/s.*ETA", err)     # the progress line
+    return d
+
+
+def _interrupt_then_resume(d, sig):
+    p = gaitbot("evolve", *CLI_ARGS, "--out", d)
+    while p.poll() is None and rows(d) < 3:
+        time.sleep(0.01)
+    p.send_signal(sig)
+    out, err = p.communicate(timeout=300)
+    return p.returncode, err
+
+
+def test_cli_kill_9_then_resume_equals_uninterrupted(tmp_path, cli_reference):
+    d = tmp_path / "run"
+    rc, _ = _interrupt_then_resume(d, signal.SIGKILL)
+    assert rc == -signal.SIGKILL
+    assert 3 <= rows(d) < 8
+    p = gaitbot("evolve", "--resume", d)
+    out, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err
+    assert snapshot(d) == snapshot(cli_reference)
+    assert (d / "best.json").read_bytes() == (cli_reference / "best.json").read_bytes()
+
+
+def test_cli_ctrl_c_checkpoints_says_how_to_resume_and_exits_130(tmp_path, cli_reference):
+    d = tmp_path / "run"
+    rc, err = _interrupt_then_resume(d, signal.SIGINT)
+    assert rc == 130, err
+    assert f"gaitbot evolve --resume {d}" in err
+    assert "Traceback" not in err
+    done = json.loads((d / "checkpoint.json").read_text())["generation"]
+    assert done == rows(d) >= 3                      # the stop came after a whole checkpoint
+    p = gaitbot("evolve", "--resume", d)
+    p.communicate(timeout=300)
+    assert p.returncode == 0
+    assert snapshot(d) == snapshot(cli_reference)
+
+
+def test_cli_refuses_out_onto_an_existing_run(cli_reference):
+    before = (cli_reference / "lineage.jsonl").read_bytes()
+    p = gaitbot("evolve", *CLI_ARGS, "--out", cli_reference)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 2
+    assert err.strip().count("\n") == 0 and "--resume" in err
+    assert (cli_reference / "lineage.jsonl").read_bytes() == before
+
+
+def test_cli_rejects_bad_input_in_one_line(tmp_path):
+    for args, words in ((("--model", "thesis-9", "--out", tmp_path / "a"), "thesis-1"),
+                        (("--generations", "0", "--out", tmp_path / "b"), "--generations"),
+                        (("--resume", tmp_path / "nothing"), "not a gaitbot run folder")):
+        p = gaitbot("evolve", *args)
+        out, err = p.communicate(timeout=120)
+        assert p.returncode == 2, err
+        assert words in err and "Traceback" not in err
+
+
+def _simulate_available() -> bool:
+    from gaitbot.cli import COMMANDS
+    return "gaitbot.cli.simulate" in COMMANDS
+
+
+def _simulated_fitness(*args) -> float:
+    p = gaitbot("simulate", *args)
+    out, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err
+    m = re.search(r"^fitness: (\S+)", out, re.M)
+    assert m, out
+    return float(m.group(1))
+
+
+@pytest.mark.skipif(not _simulate_available(), reason="gaitbot simulate is not registered yet (issue 2)")
+def test_gaitbot_simulate_prints_exactly_best_json_fitness(tmp_path, cli_reference):
+    # a run with the thesis's settings (20 s, distance): simulate's defaults replay it as is
+    d = tmp_path / "thesis-settings"
+    evolve("thesis-1", out=d, seed=2, generations=1, nthread=1, plot_every=0)
+    best = json.loads((d / "best.json").read_text())
+    assert best["provenance"]["duration_s"] == 20.0
+    assert _simulated_fitness(d / "best.json") == best["fitness"]
+    # a short run: the settings recorded in provenance replay it
+    best = json.loads((cli_reference / "best.json").read_text())
+    prov = best["provenance"]
+    assert _simulated_fitness(cli_reference / "best.json", "--duration", repr(prov["duration_s"]),
+                              "--fitness", prov["fitness"]) == best["fitness"]
