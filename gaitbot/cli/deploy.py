@@ -32,6 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--no-telemetry", action="store_true", help="write no telemetry")
     p.add_argument("--latency-ms", type=float, default=16.0, metavar="MS",
                    help="USB adapter latency timer the reply timeout allows for (default 16, FTDI's default)")
+    p.add_argument("--no-realtime", action="store_true",
+                   help="do not ask the OS for real-time (SCHED_FIFO) scheduling of the play loop")
     p.add_argument("--dry-run", action="store_true", help="print the schedule and the ticks; open no port")
     p.set_defaults(func=run)
 
@@ -59,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     say(f"deploy: {p.gait.n_poses}-pose gait on {p.robot.name} at {args.port}, "
         f"{p.schedule.n_switches} switches every {p.schedule.period_s * 1000:.1f} ms")
     result = deploy(p, args.port, on_exit=args.on_exit, telemetry_path=telemetry, latency_ms=args.latency_ms,
-                    say=say)
+                    say=say, realtime=not args.no_realtime)
     errs = result.switch_errors_s * 1000
     if errs.size:
         import numpy as np

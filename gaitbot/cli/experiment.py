@@ -13,7 +13,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "(best distance so far per generation, one line per model, the spread over seeds) "
                     "and write summary.json with the ranking. Resumable like gaitbot evolve.")
     p.add_argument("name", choices=("thesis",), help="the experiment (only: thesis)")
-    p.add_argument("--generations", type=int, default=500, help="generations per run (default 500)")
+    p.add_argument("--generations", type=int, default=None,
+                   help="generations per run (default 500; with --resume: change the design's target)")
     p.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1 per model (default 3)")
     p.add_argument("--models", default="thesis-1,thesis-2,thesis-3",
                    help="comma-separated models (default thesis-1,thesis-2,thesis-3)")
@@ -25,6 +26,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     where.add_argument("--out", metavar="DIR", help="new experiment folder (refused if not empty)")
     where.add_argument("--resume", metavar="DIR", help="continue the experiment in DIR")
     where.add_argument("--summarize", metavar="DIR", help="only redraw the figure and summary of DIR")
+    p.add_argument("--at", type=int, default=None, metavar="N",
+                   help="with --summarize: compare the models after N generations (default: the design's, "
+                        "or the most that every model has reached)")
     p.set_defaults(func=run)
 
 
@@ -37,14 +41,15 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.evolve import experiment
 
     if args.summarize:
-        _print_summary(experiment.summarize(args.summarize))
+        _print_summary(experiment.summarize(args.summarize, at=args.at))
         return 0
-    if args.generations < 1 or args.seeds < 1:
+    if (args.generations is not None and args.generations < 1) or args.seeds < 1:
         raise GaitbotError("--generations and --seeds: need at least 1 each")
     out = args.resume or args.out
     if args.out:
         models = [m.strip() for m in args.models.split(",") if m.strip()]
-        experiment.plan(args.out, models=models, seeds=range(args.seeds), generations=args.generations,
+        experiment.plan(args.out, models=models, seeds=range(args.seeds),
+                        generations=500 if args.generations is None else args.generations,
                         fitness=args.fitness, duration_s=args.duration)
     stop = {"asked": False}
 
@@ -66,7 +71,8 @@ def run(args: argparse.Namespace) -> int:
 
     previous = signal.signal(signal.SIGINT, on_sigint)
     try:
-        done = experiment.run_experiment(out, nthread=args.threads, on_generation=on_generation,
+        done = experiment.run_experiment(out, generations=args.generations if args.resume else None,
+                                         nthread=args.threads, on_generation=on_generation,
                                          should_stop=lambda: stop["asked"])
     except KeyboardInterrupt:
         done = False
@@ -85,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _print_summary(summary: dict) -> None:
     for model, m in summary["models"].items():
-        print(f"{model}: best {summary['design']['fitness']} at generation {m['generations_compared']} over "
+        print(f"{model}: best {summary['design']['fitness']} after {summary['generations_compared']} generations over "
               f"{len(m['seeds'])} seed(s): median {m['median']:.3f} m, min {m['min']:.3f}, max {m['max']:.3f}")
     print("ranking (by median): " + " > ".join(summary["ranking_by_median"])
           + "   thesis: " + " > ".join(summary["thesis_ranking"]))

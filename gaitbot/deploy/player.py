@@ -26,6 +26,10 @@ the bus is any object with the ``gaitbot.servo.bus.ServoBus`` methods the player
 
 from __future__ import annotations
 
+import contextlib
+import os
+import signal
+import threading
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Mapping
@@ -54,6 +58,8 @@ TELEMETRY_PERIOD_S = 0.02
 SWITCH_GUARD_S = 0.001
 #: Minimum ramp to the standing pose when stopping, seconds.
 STOP_MIN_S = 1.0
+#: Failed reads in a row after which a servo counts as gone (one lost reply is noise, not a stop).
+MAX_MISSES = 3
 
 
 class DeployError(GaitbotError):
@@ -181,6 +187,7 @@ class PlayResult:
     telemetry_rows: int = 0
     notes: list[str] = field(default_factory=list)
     t0_s: float | None = None  # clock time of switch 0 (telemetry's t_s = 0); None if never reached
+    missed_reads: int = 0  # reads that got no reply and were skipped (fewer than MAX_MISSES in a row)
 
     @property
     def ok(self) -> bool:
@@ -200,11 +207,14 @@ def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | N
          ramp_speed_deg_s: float = RAMP_SPEED_DEG_S, ramp_min_s: float = RAMP_MIN_S,
          clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep,
          say: Callable[[str], None] = lambda s: None, reopen: Callable[[], object] | None = None,
-         skip_preflight: bool = False) -> PlayResult:
+         skip_preflight: bool = False, realtime: bool = False) -> PlayResult:
     """Play ``p`` on ``bus`` and stop safely; returns a ``PlayResult`` (never leaves torque on by accident).
 
     ``reopen``: called to get a fresh bus after the port was lost, to turn torque off.
     ``say``: progress lines for the user. ``clock``/``sleep``: seconds, injectable for tests.
+    ``realtime``: run the calling thread under SCHED_FIFO (priority ``REALTIME_PRIORITY``)
+    for the play where the OS allows it (Linux, root or an rtprio limit), else note why not.
+    A loaded machine wakes an ordinary sleeper 2–3 ms late at p99; a SCHED_FIFO one ~0.05 ms.
     """
     if on_exit not in ON_EXIT:
         raise GaitbotError(f"on_exit: {on_exit!r} is not one of {', '.join(ON_EXIT)}")
@@ -217,6 +227,7 @@ def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | N
     if not skip_preflight:
         preflight(bus, robot)
     reason, message = FINISHED, ""
+    rt_note = _enter_realtime() if realtime else None
     try:
         try:
             runner.torque_maybe_on = True  # before the write: a half-done write may have enabled some
@@ -237,9 +248,42 @@ def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | N
         reason, message = stop.reason, stop.message
     result = PlayResult(reason=reason, message=message, switches=runner.switches,
                         switch_errors_s=np.array(runner.switch_errors), telemetry_rows=runner.rows,
-                        t0_s=runner.t0)
-    _safe_stop(runner, result, on_exit=on_exit, ramp_speed_deg_s=ramp_speed_deg_s, reopen=reopen, say=say)
+                        t0_s=runner.t0, missed_reads=runner.missed_total)
+    if runner.missed_total:
+        result.notes.append(f"{runner.missed_total} read(s) got no reply and were skipped")
+    try:
+        _safe_stop(runner, result, on_exit=on_exit, ramp_speed_deg_s=ramp_speed_deg_s, reopen=reopen, say=say)
+    finally:
+        if realtime:
+            _leave_realtime(rt_note)
+    if rt_note and not isinstance(rt_note, tuple):
+        result.notes.append(rt_note)
     return result
+
+
+#: SCHED_FIFO priority of the play loop with ``realtime=True`` (low among real-time tasks).
+REALTIME_PRIORITY = 10
+
+
+def _enter_realtime():
+    """Switch this thread to SCHED_FIFO; returns the old (policy, param) or a note saying why not."""
+    if not hasattr(os, "sched_setscheduler"):
+        return "real-time scheduling is not available on this OS; switch timing may jitter under load"
+    try:
+        old = (os.sched_getscheduler(0), os.sched_getparam(0))
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+        return old
+    except OSError as exc:
+        return (f"real-time scheduling not permitted ({exc.strerror}); switch timing may jitter under load "
+                "— see docs/hardware.md (rtprio)")
+
+
+def _leave_realtime(old) -> None:
+    if isinstance(old, tuple):
+        try:
+            os.sched_setscheduler(0, old[0], old[1])
+        except OSError:
+            pass
 
 
 class _Runner:
@@ -263,6 +307,8 @@ class _Runner:
         self.load_scale = np.array([m.register(Reg.PRESENT_LOAD).scale for m in models])  # raw → %
         self.ticks_per_deg = np.array([m.ticks_per_rev / 360.0 for m in models])
         self.t0: float | None = None
+        self.misses = 0  # failed reads in a row
+        self.missed_total = 0
 
     # -- bus helpers ---------------------------------------------------------------------
     def read_positions(self) -> np.ndarray:
@@ -282,10 +328,13 @@ class _Runner:
         reads just returned (``bus.alerts``).
         """
         if self.error_reg_ok:
-            bits = self.bus.sync_read(Reg.HARDWARE_ERROR, self.ids)
+            bits = self.tolerant(lambda: self.bus.sync_read(Reg.HARDWARE_ERROR, self.ids))
+            if bits is None:
+                return
             bad = {i: b for i, b in bits.items() if b}
-        else:
-            self.bus.sync_read(Reg.PRESENT_POSITION, self.ids)  # one read per servo on Protocol 1.0
+        else:  # one read per servo on Protocol 1.0, each status packet updating bus.alerts
+            if self.tolerant(lambda: self.bus.sync_read(Reg.PRESENT_POSITION, self.ids)) is None:
+                return
             bad = {i: b for i, b in getattr(self.bus, "alerts", {}).items() if b and i in self.ids}
         if bad:
             parts = []
@@ -294,6 +343,21 @@ class _Runner:
                 parts.append(f"servo {sid} ({self.robot.joint_of_id(sid)}) reports "
                              f"{', '.join(m.decode_errors(b)) or b}")
             raise _Stop(HARDWARE_ERROR, "; ".join(parts))
+
+    def tolerant(self, read: Callable[[], dict]):
+        """Run a read; a failed one returns None, until MAX_MISSES fail in a row (then it raises)."""
+        from gaitbot.servo.bus import ServoError
+
+        try:
+            out = read()
+        except ServoError:
+            self.misses += 1
+            self.missed_total += 1
+            if self.misses >= MAX_MISSES:
+                raise
+            return None
+        self.misses = 0
+        return out
 
     def classify(self, exc: Exception) -> _Stop:
         """A ServoError mid-play: one servo gone (others still answer a ping) or the whole bus lost."""
@@ -357,15 +421,17 @@ class _Runner:
             now = wait_until(next_read, clock=self.clock, sleep=self.sleep)
             if now + self.read_cost_s + SWITCH_GUARD_S > deadline:
                 return
-            ticks = self.read_positions()
+            ticks = self.tolerant(self.read_positions)
             load = None
-            if self.read_load:
-                got = self.bus.sync_read(Reg.PRESENT_LOAD, self.ids)
-                load = np.array([got[k] for k in self.ids], dtype=float) * self.load_scale
+            if ticks is not None and self.read_load:
+                got = self.tolerant(lambda: self.bus.sync_read(Reg.PRESENT_LOAD, self.ids))
+                if got is not None:
+                    load = np.array([got[k] for k in self.ids], dtype=float) * self.load_scale
             done = self.clock()
             self._note_cost(done - now)
-            self.telemetry.write(now - self.t0, pose, cycle, cmd, self.cal.ticks_to_angles(ticks), load)
-            self.rows += 1
+            if ticks is not None:
+                self.telemetry.write(now - self.t0, pose, cycle, cmd, self.cal.ticks_to_angles(ticks), load)
+                self.rows += 1
             next_read = max(next_read + self.period_s, done)
 
     def _note_cost(self, cost_s: float) -> None:
@@ -400,8 +466,15 @@ def _safe_stop(runner: _Runner, result: PlayResult, *, on_exit: str, ramp_speed_
     if on_exit == "hold" and not fault:
         result.notes.append("torque left on, holding the standing pose (--on-exit hold)")
         return
+    with _sigint_deferred(result):
+        _relax(runner, result, reopen)
+
+
+def _relax(runner: _Runner, result: PlayResult, reopen: Callable[[], object] | None) -> None:
+    """Torque off on every servo; after a lost port, through a reopened port."""
+    bus = runner.bus
     ok = _torque_off(bus, runner, result)
-    if not ok and reopen is not None:
+    if not ok and reopen is not None and result.reason == PORT_LOST:
         for attempt in range(5):
             try:
                 bus = reopen()
@@ -422,6 +495,22 @@ def _safe_stop(runner: _Runner, result: PlayResult, *, on_exit: str, ramp_speed_
     result.torque_off = ok
     if not ok:
         result.notes.append("TORQUE MAY STILL BE ON: cut the servos' power")
+
+
+@contextlib.contextmanager
+def _sigint_deferred(result: PlayResult):
+    """Hold off Ctrl-C while torque is being turned off (main thread only); a press is noted."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pressed = []
+    old = signal.signal(signal.SIGINT, lambda *_: pressed.append(1))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+        if pressed:
+            result.notes.append("Ctrl-C while turning torque off: finished turning it off first")
 
 
 def _torque_off(bus, runner: _Runner, result: PlayResult) -> bool:

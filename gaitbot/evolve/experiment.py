@@ -68,18 +68,25 @@ def load_design(out: str | os.PathLike) -> dict[str, Any]:
     return d
 
 
-def run_experiment(out: str | os.PathLike, *, nthread: int | None = None,
+def run_experiment(out: str | os.PathLike, *, generations: int | None = None, nthread: int | None = None,
                    on_generation: Callable[[str, int, GenerationStats], None] | None = None,
                    should_stop: Callable[[], bool] | None = None, plot_every: int = 25) -> bool:
     """Run (or continue) every run of the design in ``out``; returns True when all are done.
 
     Each run is started or resumed exactly (see ``gaitbot.evolve.run``); the figure and the
-    summary are redrawn after each run. ``on_generation(model, seed, stats)`` reports progress.
+    summary are redrawn after each run. ``generations`` changes the design's target (a run
+    already past a smaller target keeps its generations; summaries compare the first
+    ``generations``). ``on_generation(model, seed, stats)`` reports progress.
     """
     from gaitbot.evolve import twin_backend
 
     out = Path(out)
     d = load_design(out)
+    if generations is not None and generations != d["generations"]:
+        if generations < 1:
+            raise GaitbotError(f"generations: {generations}; need at least 1")
+        d["generations"] = int(generations)
+        write_json_atomic(out / "experiment.json", d)
     for seed in d["seeds"]:
         for model in d["models"]:
             rd = run_dir_of(out, model, seed)
@@ -104,52 +111,58 @@ def run_experiment(out: str | os.PathLike, *, nthread: int | None = None,
     return True
 
 
-def summarize(out: str | os.PathLike) -> dict[str, Any]:
-    """Write summary.json and experiment.png from whatever runs have data; returns the summary."""
+def summarize(out: str | os.PathLike, *, at: int | None = None) -> dict[str, Any]:
+    """Write summary.json and experiment.png; returns the summary.
+
+    Models are compared at generation count ``at``: every run that has reached it counts,
+    each with its best so far after ``at`` generations. Default: the design's generations,
+    or, while some model has no run that far, the most generations every model has at least
+    one run at. Runs short of ``at`` are listed as left out.
+    """
     from gaitbot.evolve.plot import plot_experiment
 
     out = Path(out)
     d = load_design(out)
+    histories: dict[str, dict[int, list[dict[str, float]]]] = {}
+    for model in d["models"]:
+        histories[model] = {}
+        for seed in d["seeds"]:
+            rows = read_history(run_dir_of(out, model, seed))
+            if rows:
+                histories[model][seed] = rows
+    reached = {m: max((len(r) for r in h.values()), default=0) for m, h in histories.items()}
+    if at is None:
+        at = min([d["generations"], *(v for v in reached.values() if v > 0)])
+    if at < 1:
+        at = 1
     per_model: dict[str, Any] = {}
     curves: dict[str, np.ndarray] = {}
-    for model in d["models"]:
-        runs = []
-        for seed in d["seeds"]:
-            rd = run_dir_of(out, model, seed)
-            rows = read_history(rd)
-            if not rows:
-                continue
-            best_so_far = [r["best_so_far"] for r in rows]
-            last = read_lineage_last(rd)
-            top = last["agents"][0] if last else {}
-            runs.append({"seed": seed, "generations_done": len(rows), "final_best": best_so_far[-1],
-                         "final_best_of_generation": rows[-1]["best"],
-                         "best_of_generation_upright": top.get("upright"),
-                         "best_so_far": best_so_far})
-        if not runs:
+    for model, runs in histories.items():
+        used = {seed: rows for seed, rows in runs.items() if len(rows) >= at}
+        if not used:
             continue
-        # Compare the seeds that finished the design; if none has yet, the ones in progress,
-        # over the generations every one of them has reached.
-        complete = [r for r in runs if r["generations_done"] >= d["generations"]]
-        used = complete or runs
-        n = min(r["generations_done"] for r in used)
-        curves[model] = np.array([r["best_so_far"][:n] for r in used])
+        curves[model] = np.array([[r["best_so_far"] for r in rows[:at]] for rows in used.values()])
         finals = [float(c[-1]) for c in curves[model]]
+        tops = {}
+        for seed in used:
+            lineage = read_lineage(run_dir_of(out, model, seed))
+            tops[seed] = max((a for g in lineage[:at] for a in g["agents"][:1]), key=lambda a: a["fitness"])
         per_model[model] = {
-            "seeds": [r["seed"] for r in used], "generations_compared": n,
-            "best_at_compared": finals, "median": statistics.median(finals), "mean": statistics.fmean(finals),
+            "seeds": list(used), "best_at_compared": finals,
+            "median": statistics.median(finals), "mean": statistics.fmean(finals),
             "min": min(finals), "max": max(finals),
-            "runs": [{k: v for k, v in r.items() if k != "best_so_far"} for r in runs],
-            "left_out_unfinished": [r["seed"] for r in runs if r not in used]}
+            "best_upright": [tops[s].get("upright") for s in used],
+            "generations_done": {str(s): len(r) for s, r in runs.items()},
+            "left_out_short": [s for s in runs if s not in used]}
     ranking = sorted(per_model, key=lambda m: -per_model[m]["median"])
-    summary = {"design": d, "models": per_model, "ranking_by_median": ranking,
+    summary = {"design": d, "generations_compared": at, "models": per_model, "ranking_by_median": ranking,
                "thesis_ranking": list(THESIS_RANKING),
                "agrees_with_thesis": ranking == list(THESIS_RANKING) if len(ranking) == 3 else None}
     write_json_atomic(out / "summary.json", summary)
     if curves:
-        seeds_txt = ", ".join(f"{m}: {len(per_model[m]['seeds'])}" for m in per_model)
         plot_experiment(curves, out / "experiment.png",
-                        title=f"best {d['fitness']} so far, {d['duration_s']:g} s evaluations (seeds {seeds_txt})",
+                        title=f"thesis GA, best {d['fitness']} so far per generation, "
+                              f"{d['duration_s']:g} s evaluations",
                         ylabel=f"best {d['fitness']} so far (m)")
     return summary
 

@@ -61,7 +61,8 @@ def plot_run(rows: Sequence[Mapping[str, float]], path: str | os.PathLike, *, ti
     if rows:
         ax.plot(g, [r["best"] for r in rows], lw=1.2, color="C0", label="best of generation")
         ax.plot(g, [r["mean"] for r in rows], lw=0.9, color="C1", alpha=0.8, label="mean of generation")
-        ax.plot(g, [r["best_so_far"] for r in rows], lw=0.8, ls="--", color="0.4", label="best so far")
+        if any(r["best_so_far"] != r["best"] for r in rows):  # equal when re-evaluation is deterministic
+            ax.plot(g, [r["best_so_far"] for r in rows], lw=0.8, ls="--", color="0.4", label="best so far")
         ax.legend(loc="upper left", fontsize=8, frameon=False)
     ax.set_xlabel("generation")
     ax.set_ylabel(ylabel)

@@ -5,7 +5,9 @@ The run folder (every file written atomically or appended and fsynced)::
     config.json      every GA setting, the seed, the evaluation's full description (for the
                      twin: the model's whole morphology, fitness kind, duration_s, pose_s),
                      gaitbot / mujoco / numpy / python versions
-    history.csv      one row per generation: generation,best,mean,median,worst,best_so_far,elapsed_s
+    history.csv      one row per generation: generation,best,mean,median,worst,best_so_far,elapsed_s,
+                     evaluate_s (elapsed_s: run wall time so far; evaluate_s: this generation's
+                     wall time inside the evaluator, i.e. physics; both vary from run to run)
     lineage.jsonl    one line per generation: {"generation": g, "agents": [...]}, agents in rank
                      order after evaluation (see ``Origin`` in ga.py for the fields)
     checkpoint.json  the next generation to evaluate, its population and origins, the RNG's
@@ -20,7 +22,7 @@ resume the logs are cut back to the byte lengths that checkpoint recorded, so a 
 between a log append and the checkpoint never duplicates a row, and the run goes on with
 the same population and RNG state. Hence the **determinism contract**: the same seed and
 version give byte-identical ``lineage.jsonl``, ``best.json`` and every column of
-``history.csv`` except ``elapsed_s`` (wall time), whether or not the run was interrupted
+``history.csv`` except its wall times ``elapsed_s`` and ``evaluate_s``, whether or not the run was interrupted
 and resumed. ``deterministic_history`` returns the comparable part.
 
 The evaluation is injected: any callable ``genomes (n, L) uint8 -> Evaluation`` (or a bare
@@ -48,10 +50,11 @@ from gaitbot.files import write_json_atomic
 
 RUN_FORMAT = "gaitbot.run/1"
 CHECKPOINT_FORMAT = "gaitbot.checkpoint/1"
-HISTORY_COLUMNS = ("generation", "best", "mean", "median", "worst", "best_so_far", "elapsed_s")
-TIME_COLUMNS = ("elapsed_s",)
+HISTORY_COLUMNS = ("generation", "best", "mean", "median", "worst", "best_so_far", "elapsed_s", "evaluate_s")
+TIME_COLUMNS = ("elapsed_s", "evaluate_s")
 CONFIG, HISTORY, LINEAGE, CHECKPOINT, BEST, PLOT = (
     "config.json", "history.csv", "lineage.jsonl", "checkpoint.json", "best.json", "fitness.png")
+PLOT_BUDGET = 50.0  # redraw fitness.png only after 50× the last redraw's time (≤ 2 % of the run)
 RUN_FILES = (CONFIG, HISTORY, LINEAGE, CHECKPOINT, BEST, PLOT)
 
 
@@ -342,7 +345,9 @@ def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
     (config.json is updated). ``should_stop`` is polled after each checkpoint; when it says
     True the loop ends cleanly (``RunResult.interrupted``). ``on_best(record)`` is called when
     the best so far improves (the backend writes best.json there). ``plot_every``: redraw
-    fitness.png every this many generations and at the end (0: never).
+    fitness.png at most every this many generations, and at the end (0: never); a redraw
+    also waits until the run has spent 50 times the last redraw's time since it, so the
+    figure costs at most 2 % of the run however fast the generations are.
     """
     t_call = time.perf_counter()
     run_dir = Path(run_dir)
@@ -362,6 +367,7 @@ def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
     if state.best is not None and on_best is not None:
         on_best(state.best)  # idempotent: rewrites best.json as of the checkpoint
     plot_rows = read_history(run_dir) if plot_every else []
+    last_plot_at, last_plot_s = time.perf_counter(), 0.0
     evaluate_s = 0.0
     interrupted = False
     n = ga.population
@@ -394,7 +400,7 @@ def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
         new_pop, new_origins = breed(state.rng, ranked, ga)
         elapsed = state.elapsed_s + (time.perf_counter() - t0)
         best_so_far = float(state.best["fitness"]) if state.best else math.nan
-        row = [str(g)] + [repr(x) for x in stats] + [repr(best_so_far), f"{elapsed:.3f}"]
+        row = [str(g)] + [repr(x) for x in stats] + [repr(best_so_far), f"{elapsed:.3f}", f"{t_eval:.4f}"]
         state.lineage_bytes = _append(run_dir / LINEAGE, json.dumps(
             {"generation": g, "agents": agents}, separators=(",", ":")) + "\n")
         state.history_bytes = _append(run_dir / HISTORY, ",".join(row) + "\n")
@@ -405,9 +411,13 @@ def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
         if plot_every:
             plot_rows.append({"generation": g, "best": stats[0], "mean": stats[1],
                               "best_so_far": best_so_far})
-            if (g + 1) % plot_every == 0 or state.generation >= ga.generations:
+            now = time.perf_counter()
+            due = (g + 1) % plot_every == 0 and now - last_plot_at >= PLOT_BUDGET * last_plot_s
+            if due or state.generation >= ga.generations:
                 from gaitbot.evolve.plot import plot_run
                 plot_run(plot_rows, run_dir / PLOT, title=plot_title, ylabel=plot_ylabel)
+                last_plot_at = time.perf_counter()
+                last_plot_s = last_plot_at - now
         t_gen = time.perf_counter() - t0
         if on_generation is not None:
             on_generation(GenerationStats(g, ga.generations, stats[0], stats[1],

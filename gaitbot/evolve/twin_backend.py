@@ -84,6 +84,35 @@ class TwinEvaluator:
         extras = {k: np.asarray(getattr(res, k)) for k in EXTRAS if hasattr(res, k)}
         return Evaluation(np.asarray(res.fitness, dtype=float), extras)
 
+    def fingerprint(self) -> dict[str, str]:
+        """What identifies the twin's behaviour for this model: the SHA-256 of the generated
+        MJCF, and of the exact fitness bits of 3 fixed genomes played for 1 s (a probe that
+        catches a change in the evaluation code too). A resume compares it (``check_fingerprint``)."""
+        import hashlib
+
+        from gaitbot.twin import to_mjcf
+
+        probe = np.random.default_rng(0).integers(0, 2, size=(3, self.genome_bits), dtype=np.uint8)
+        from gaitbot.twin import evaluate
+
+        res = evaluate(self.morphology, self.angles_deg(probe), duration_s=1.0, pose_s=self.pose_s,
+                       fitness=self.fitness, nthread=1)
+        bits = np.asarray(res.fitness, dtype="<f8").tobytes()
+        return {"mjcf_sha256": hashlib.sha256(to_mjcf(self.morphology).encode("utf-8")).hexdigest(),
+                "probe_sha256": hashlib.sha256(bits).hexdigest()}
+
+    def check_fingerprint(self, recorded: Mapping[str, str] | None) -> None:
+        """Refuse to go on with a twin that behaves differently from the one the run began with."""
+        if not recorded:
+            return
+        now = self.fingerprint()
+        changed = [k for k in recorded if now.get(k) != recorded[k]]
+        if changed:
+            raise RunFolderError(
+                f"the twin changed since this run began ({', '.join(changed)} differ): resumed generations "
+                "would not match the ones before; resume with the gaitbot version that started the run, "
+                "or start a new run")
+
     def description(self) -> dict[str, Any]:
         """Plain data for config.json; ``from_description`` rebuilds this evaluator."""
         from gaitbot.twin import FITNESS_VERSIONS
@@ -91,7 +120,7 @@ class TwinEvaluator:
         d = {"kind": "twin", "model": self.morphology.name, "morphology": self.morphology.to_dict(),
              "fitness": self.fitness, "fitness_version": FITNESS_VERSIONS[self.fitness],
              "duration_s": self.duration_s, "pose_s": self.pose_s,
-             "n_poses": self.n_poses, "n_levels": self.n_levels}
+             "n_poses": self.n_poses, "n_levels": self.n_levels, "twin_fingerprint": self.fingerprint()}
         if self.model_file:
             d["model_file"] = self.model_file
         return d
@@ -157,6 +186,7 @@ def resume(run_dir: str | os.PathLike, *, generations: int | None = None, nthrea
     run_dir = Path(run_dir)
     cfg = load_config(run_dir)
     evaluator = TwinEvaluator.from_description(cfg["evaluation"], nthread=nthread)
+    evaluator.check_fingerprint(cfg["evaluation"].get("twin_fingerprint"))
     return _go(run_dir, evaluator, int(cfg["seed"]), generations, on_generation, should_stop, plot_every)
 
 

@@ -67,7 +67,7 @@ DEFAULT_LATENCY_MS = 16.0  # FTDI's default latency timer; the SDKs' LATENCY_TIM
 class ServoError(GaitbotError):
     """A servo transaction failed. ``str()`` is one line: servo, what was asked, SDK message, fix.
 
-    Attributes: ``servo_id`` (None for a broadcast), ``operation`` (e.g. ``"read
+    Attributes: ``servo_id`` (None for the bus as a whole: open, sync write), ``operation`` (e.g. ``"read
     present_position"``), ``sdk_message`` (the SDK's own words; ``""`` when the SDK was not
     called), ``fix`` (what to do about it).
     """
@@ -77,7 +77,7 @@ class ServoError(GaitbotError):
         self.operation = operation
         self.sdk_message = sdk_message
         self.fix = fix
-        who = "broadcast" if servo_id is None else f"servo {servo_id}"
+        who = "bus" if servo_id is None else f"servo {servo_id}"
         said = f": {sdk_message}" if sdk_message else ""
         super().__init__(f"{who}: {operation} failed{said}; fix: {fix}")
 

@@ -97,9 +97,14 @@ class GuardedPort:
     def getBaudRate(self) -> int:
         return self.port.getBaudRate()
 
-    def setPacketTimeout(self, packet_length: int) -> None:
+    def timeout_ms(self, packet_length: int) -> float:
+        """How long a reply of ``packet_length`` bytes is waited for: the SDKs' formula with
+        this port's ``latency_ms`` in place of their global ``LATENCY_TIMER``."""
         tx_ms = 10_000.0 / self.port.getBaudRate() * packet_length
-        self.setPacketTimeoutMillis(tx_ms + 2.0 * self.latency_ms + 2.0)
+        return tx_ms + 2.0 * self.latency_ms + 2.0
+
+    def setPacketTimeout(self, packet_length: int) -> None:
+        self.setPacketTimeoutMillis(self.timeout_ms(packet_length))
 
     def setPacketTimeoutMillis(self, msec: float) -> None:
         self._deadline = time.monotonic() + msec / 1000.0

@@ -5,31 +5,18 @@
     res = evaluate(morph, angles_deg)     # (n_gaits, n_poses, n_joints) degrees, or Gaits
     res.fitness, res.upright
 
-``gaitbot.twin.morphology`` imports no MuJoCo; the names that need MuJoCo (``build_model``,
-``evaluate`` …) are loaded on first use, so ``import gaitbot.twin.morphology`` stays light.
+Modules: ``morphology`` (body description, plain TOML → dataclasses, no MuJoCo),
+``physics`` (the thesis world in MuJoCo terms), ``build`` (MjSpec → MjModel), ``evaluate``
+(batched evaluation; the function of the same name is re-exported here), ``fitness``.
 """
-
-from __future__ import annotations
-
-import importlib
-from typing import Any
 
 from gaitbot.twin.morphology import (Leg, Morphology, MorphologyError, Segment, ServoResponse, Torso,
                                      list_models, load_model)
-
-_LAZY = {
-    "build_model": "gaitbot.twin.build", "build_spec": "gaitbot.twin.build", "to_mjcf": "gaitbot.twin.build",
-    "EvalResult": "gaitbot.twin.evaluate", "evaluate": "gaitbot.twin.evaluate",
-    "FITNESS_KINDS": "gaitbot.twin.fitness", "FITNESS_VERSIONS": "gaitbot.twin.fitness",
-}
+from gaitbot.twin.build import build_model, build_spec, to_mjcf
+from gaitbot.twin.fitness import FITNESS_KINDS, FITNESS_VERSIONS
+# binds the name ``evaluate`` to the function, not to the submodule of the same name
+from gaitbot.twin.evaluate import EvalResult, evaluate
 
 __all__ = ["Leg", "Morphology", "MorphologyError", "Segment", "ServoResponse", "Torso", "list_models",
-           "load_model", *_LAZY]
-
-
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'gaitbot.twin' has no attribute {name!r}")
+           "load_model", "build_model", "build_spec", "to_mjcf", "EvalResult", "evaluate",
+           "FITNESS_KINDS", "FITNESS_VERSIONS"]

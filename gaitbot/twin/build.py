@@ -85,7 +85,8 @@ def add_floor_pair(spec: mujoco.MjSpec, geom_name: str, restitution: float) -> N
     tol = physics.DETECTION_TOLERANCE_M
     spec.add_pair(name=f"floor-{geom_name}", geomname1="floor", geomname2=geom_name, condim=3,
                   friction=[physics.FRICTION, physics.FRICTION, 0.005, 0.0001, 0.0001],
-                  solref=list(physics.contact_solref(e)), margin=0.0, gap=tol)
+                  solref=list(physics.contact_solref(e)), solimp=list(physics.CONTACT_SOLIMP),
+                  margin=0.0, gap=tol)
 
 
 def add_floor(spec: mujoco.MjSpec) -> None:

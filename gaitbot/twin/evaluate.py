@@ -121,7 +121,7 @@ def gait_controls(morph: Morphology, gaits, *, pose_s: float | None = None) -> t
     bad = ~np.isfinite(angles) | (angles < ANGLE_MIN_DEG - _ANGLE_TOL_DEG) | (angles > ANGLE_MAX_DEG + _ANGLE_TOL_DEG)
     if bad.any():
         g, p, j = (int(v) for v in np.argwhere(bad)[0])
-        raise GaitbotError(f"angles_deg[{g}][{p}][{j}]: {angles[g, p, j]!r}° is outside the servo range "
+        raise GaitbotError(f"angles_deg[{g}][{p}][{j}]: {float(angles[g, p, j])!r}° is outside the servo range "
                            f"{ANGLE_MIN_DEG:g}°–{ANGLE_MAX_DEG:g}°")
     return angle_to_qpos_rad(angles), float(pose_s)
 

@@ -47,6 +47,14 @@ CONE = mujoco.mjtCone.mjCONE_PYRAMIDAL
 # (resolved, no energy gain), and a body resting on the floor sinks g/k ≈ 0.4 mm.
 CONTACT_STIFFNESS = 2.5e4
 
+# Contact impedance (MuJoCo solimp): d rises from ~0 at first touch to 0.95 over 1 mm of
+# penetration. MuJoCo's default starts at d = 0.9, so a contact pushes with ~0.9 × the body's
+# weight the instant it forms and drops to nothing the step it breaks; with bouncy (lightly
+# damped) contacts that jump pumps energy, and a box "at rest" hops 0.08 mm forever (measured:
+# |vz| ≈ 0.015 m/s after 4 s). Starting from d ≈ 0 makes the force continuous at touch: a
+# resting body comes to rest (|v| ~ 1e-15) sunk ~0.4 mm.
+CONTACT_SOLIMP = (0.0001, 0.95, 0.001, 0.5, 2.0)
+
 
 def combined_restitution(e_a: float, e_b: float) -> float:
     """Restitution of a contact between bodies of restitution ``e_a`` and ``e_b`` (Havok: product)."""

@@ -211,3 +211,10 @@ def test_other_protocols_play_exact_ticks_and_stop(robot):
     res = play(plan(p.gait, cal, cycles=3), bus2, clock=clock, sleep=sleep)
     assert res.reason == HARDWARE_ERROR and "servo 2 (fl_knee) reports overload" in res.message
     assert all(not s.torque_enabled for s in emu2.servos.values())
+
+
+def test_one_lost_reply_is_skipped_not_a_stop(xl_cal):
+    clock, emu, bus, p = _setup(xl_cal, cycles=3)
+    res = play(p, bus, clock=clock, sleep=InterruptAt(clock, 3.0, action=lambda: emu.servos[2].silence(2)))
+    assert res.reason == FINISHED and res.torque_off
+    assert res.missed_reads == 2 and any("2 read(s) got no reply" in n for n in res.notes)

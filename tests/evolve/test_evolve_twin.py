@@ -200,3 +200,51 @@ def test_gaitbot_simulate_prints_exactly_best_json_fitness(tmp_path, cli_referen
     prov = best["provenance"]
     assert _simulated_fitness(cli_reference / "best.json", "--duration", repr(prov["duration_s"]),
                               "--fitness", prov["fitness"]) == best["fitness"]
+
+
+def test_resume_refuses_a_twin_that_changed(tmp_path):
+    d = tmp_path / "run"
+    evolve("thesis-3", out=d, seed=1, generations=1, duration_s=0.3, nthread=1, plot_every=0)
+    cfg = json.loads((d / "config.json").read_text())
+    assert set(cfg["evaluation"]["twin_fingerprint"]) == {"mjcf_sha256", "probe_sha256"}
+    cfg["evaluation"]["twin_fingerprint"]["probe_sha256"] = "0" * 64   # as if the physics had changed
+    (d / "config.json").write_text(json.dumps(cfg))
+    from gaitbot.evolve import RunFolderError
+    with pytest.raises(RunFolderError, match="twin changed.*probe_sha256"):
+        resume(d, generations=2)
+    assert json.loads((d / "checkpoint.json").read_text())["generation"] == 1
+
+
+def test_thesis_experiment_runs_resumes_and_summarizes(tmp_path):
+    from gaitbot.evolve import experiment
+
+    out = tmp_path / "exp"
+    experiment.plan(out, models=("thesis-1", "thesis-3"), seeds=(0, 1), generations=2, duration_s=0.3)
+    with pytest.raises(Exception, match="not empty"):
+        experiment.plan(out, models=("thesis-1",), seeds=(0,), generations=2)
+    seen = []
+    assert experiment.run_experiment(out, nthread=1, on_generation=lambda m, s, st: seen.append((m, s)))
+    # seed-major order: every model's seed 0 before any seed 1
+    order = list(dict.fromkeys(seen))
+    assert order == [("thesis-1", 0), ("thesis-3", 0), ("thesis-1", 1), ("thesis-3", 1)]
+    summary = json.loads((out / "summary.json").read_text())
+    for model in ("thesis-1", "thesis-3"):
+        m = summary["models"][model]
+        finals = [read_history_last(out / model / f"seed{s}") for s in (0, 1)]
+        assert m["best_at_compared"] == finals and m["median"] == float(np.median(finals))
+    assert summary["generations_compared"] == 2
+    assert summary["ranking_by_median"] == sorted(summary["models"], key=lambda k: -summary["models"][k]["median"])
+    assert (out / "experiment.png").read_bytes()[:4] == b"\x89PNG"
+    # a longer target resumes every run exactly where it stopped
+    assert experiment.run_experiment(out, generations=3, nthread=1)
+    assert all(len(read_lineage(out / m / f"seed{s}")) == 3 for m in ("thesis-1", "thesis-3") for s in (0, 1))
+    assert json.loads((out / "summary.json").read_text())["generations_compared"] == 3
+    # compared earlier on request: the best so far after 1 generation
+    s1 = experiment.summarize(out, at=1)
+    assert s1["models"]["thesis-3"]["best_at_compared"] == [
+        read_lineage(out / "thesis-3" / f"seed{s}")[0]["agents"][0]["fitness"] for s in (0, 1)]
+
+
+def read_history_last(run_dir):
+    from gaitbot.evolve import read_history
+    return read_history(run_dir)[-1]["best_so_far"]

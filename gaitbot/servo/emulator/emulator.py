@@ -67,7 +67,7 @@ class Emulator:
         self.echo = False
         self.clock = clock or time.monotonic
         self.lock = threading.RLock()
-        self.stats = {"packets": 0, "replies": 0, "wrong_baud_bytes": 0}
+        self.stats = {"bytes_in": 0, "packets": 0, "replies": 0, "wrong_baud_bytes": 0}
         self._last = self.clock()
         self._p2 = self.protocol is Protocol.DXL2
         self._parser = packets.P2Parser() if self._p2 else packets.P1Parser()
@@ -116,6 +116,7 @@ class Emulator:
         the servos hear noise: nothing is parsed and nothing answers.
         """
         with self.lock:
+            self.stats["bytes_in"] += len(data)
             out: list[tuple[float, bytes]] = []
             if self.echo and data:
                 out.append((0.0, bytes(data)))
@@ -152,12 +153,14 @@ class Emulator:
         s = self.servos.get(servo_id)
         return [s] if s is not None and not s.absent else []
 
-    def _status(self, servo: EmulatedServo, refusal: str | None = None, data: bytes = b"") -> bytes:
+    def _status(self, servo: EmulatedServo, refusal: str | None = None, data: bytes = b"", *,
+                reply_id: int | None = None) -> bytes:
         error = self._errors[refusal] if refusal else 0
+        sid = servo.servo_id if reply_id is None else reply_id
         if self._p2:
             error |= 0x80 if servo.error_bits else 0
-            return packets.p2_status(servo.servo_id, error, data)
-        return packets.p1_packet(servo.servo_id, error | (servo.error_bits & 0x7F), data)
+            return packets.p2_status(sid, error, data)
+        return packets.p1_packet(sid, error | (servo.error_bits & 0x7F), data)
 
     def _handle(self, inst: Instruction) -> list[tuple[EmulatedServo, bytes]]:
         """The replies to one instruction, as (servo, status packet) in wire order."""
@@ -197,6 +200,7 @@ class Emulator:
                                     else self._status(s, data=got)))
                 return replies
             for s in targets:
+                asked = s.servo_id  # a write to the ID register is answered from the old id
                 if op == WRITE:
                     refusal = s.host_write(addr, rest)
                     if refusal is None:
@@ -206,12 +210,13 @@ class Emulator:
                     if refusal is None:
                         s.pending_write = (addr, rest)
                 if not broadcast:
-                    replies.append((s, self._status(s, refusal)))
+                    replies.append((s, self._status(s, refusal, reply_id=asked)))
             return replies
-        if op == REBOOT and self._p2:
+        if op == REBOOT and self._p2:  # the status goes out first, then the servo restarts
+            replies = [] if broadcast else [(s, self._status(s)) for s in targets]
             for s in targets:
                 s.reboot()
-            return [] if broadcast else [(s, self._status(s)) for s in targets]
+            return replies
         if op == RESET:  # factory reset: acknowledged, table kept (documented)
             return [] if broadcast else [(s, self._status(s)) for s in targets]
         return [] if broadcast else self._refuse(targets, "instruction")

@@ -57,6 +57,8 @@ def crc16(data: bytes | bytearray) -> int:
 
 def stuff(payload: bytes) -> bytes:
     """Protocol 2.0 byte stuffing of inst..params: ``FF FF FD`` -> ``FF FF FD FD``."""
+    if b"\xff\xff\xfd" not in payload:
+        return bytes(payload)
     out = bytearray()
     for b in payload:
         out.append(b)
@@ -67,6 +69,8 @@ def stuff(payload: bytes) -> bytes:
 
 def unstuff(payload: bytes) -> bytes:
     """Undo ``stuff``: ``FF FF FD FD`` -> ``FF FF FD``."""
+    if b"\xff\xff\xfd" not in payload:
+        return bytes(payload)
     out = bytearray()
     i = 0
     while i < len(payload):

@@ -43,12 +43,15 @@ class SlewMotion:
 
     def update(self, servo: "EmulatedServo", dt_s: float) -> None:
         present, goal = servo.present_tick, servo.goal_tick
-        speed = servo.speed_ticks_s() if servo.torque_enabled else 0.0
-        step = speed * max(dt_s, 0.0)
-        if goal == present or step <= 0.0:
-            servo.set_present(velocity=0, moving=False)
+        if goal == present or not servo.torque_enabled:
+            if servo.moving or servo.get(Reg.PRESENT_VELOCITY):
+                servo.set_present(velocity=0, moving=False)
+            servo.settled = True  # nothing to do until something is written
             return
-        servo._frac += step
+        if dt_s <= 0.0:
+            return
+        speed = servo.speed_ticks_s()
+        servo._frac += speed * dt_s
         whole = int(servo._frac)
         servo._frac -= whole
         if abs(goal - present) <= whole:
@@ -60,26 +63,39 @@ class SlewMotion:
                           moving=moving)
 
 
+_SLEW = SlewMotion()  # stateless (its remainder lives on the servo): one serves all
+
+
 class EmulatedServo:
     """A servo's state as the host sees it over the wire.
 
     ``servo_id``: its id (the ID register; a host write to it renames the servo).
     ``model``: catalog name. ``position_tick``: where it starts (default mid-range).
-    ``motion``: a ``MotionModel`` or None (then only ``set_present`` moves it).
+    ``motion``: a ``MotionModel`` (default ``SlewMotion``) or None (then only ``set_present``
+    moves it).
     ``listeners``: callables ``(servo, reg, value)`` run after every host write that touched
     a catalog register (``reg`` a ``Reg``, ``value`` its new raw value).
     """
 
     def __init__(self, servo_id: int, model: str = "xl430-w250", *,
-                 position_tick: int | None = None, motion: MotionModel | None = None) -> None:
+                 position_tick: int | None = None,
+                 motion: MotionModel | None = _SLEW) -> None:
         if isinstance(servo_id, bool) or not isinstance(servo_id, int) or not 0 <= servo_id <= 252:
             raise CatalogError(f"servo_id must be an int in 0..252, got {servo_id!r}")
         self.model: ServoModel = get_servo(model)
         size = max(r.address + r.size for r in self.model.registers.values())
         self.memory = bytearray(size)
-        self.motion: MotionModel | None = SlewMotion() if motion is None else motion
+        self._regs = dict(self.model.registers)  # Reg (or its string) -> Register
+        self._order = self.model.byte_order
+        self._at: list[list] = [[] for _ in range(size)]  # address -> registers covering it
+        for reg, r in self._regs.items():
+            for a in range(r.address, r.address + r.size):
+                self._at[a].append((reg, r))
+        self.motion: MotionModel | None = motion
         self.listeners: list[Callable[["EmulatedServo", Reg, int], None]] = []
         self.pending_write: tuple[int, bytes] | None = None  # a reg write awaiting action
+        self.settled = False  # set by a motion model at rest; any write clears it
+        self._write_plan: dict[tuple[int, int], tuple] = {}
         self.error_bits = 0
         self.absent = False
         self.silent_replies = 0
@@ -111,14 +127,19 @@ class EmulatedServo:
     # --- registers -----------------------------------------------------------------
     def get(self, reg: Reg | str) -> int:
         """A register's value (raw units, sign decoded)."""
-        r = self.model.register(reg)
-        return codec.decode(r, self.memory[r.address:r.address + r.size], self.model.byte_order)
+        r = self._regs.get(reg) or self.model.register(reg)  # the latter raises, listing names
+        raw = int.from_bytes(self.memory[r.address:r.address + r.size], self._order)
+        if r.signed and raw >= 1 << (8 * r.size - 1):
+            return raw - (1 << (8 * r.size))
+        if r.sign_bit is not None and raw & (1 << r.sign_bit):
+            return -(raw & ((1 << r.sign_bit) - 1))
+        return raw
 
     def set(self, reg: Reg | str, value: int) -> None:
         """Set a register directly (no checks, no listeners): the servo's own side."""
-        r = self.model.register(reg)
-        self.memory[r.address:r.address + r.size] = codec.encode(r, int(value),
-                                                                 self.model.byte_order)
+        r = self._regs.get(reg) or self.model.register(reg)
+        self.memory[r.address:r.address + r.size] = codec.encode(r, int(value), self._order)
+        self.settled = False
 
     @property
     def servo_id(self) -> int:
@@ -135,6 +156,10 @@ class EmulatedServo:
     @property
     def torque_enabled(self) -> bool:
         return bool(self.get(Reg.TORQUE_ENABLE))
+
+    @property
+    def moving(self) -> bool:
+        return Reg.MOVING in self._regs and bool(self.get(Reg.MOVING))
 
     def speed_ticks_s(self) -> float:
         """How fast the goal is approached: the goal speed register, or no-load speed if 0."""
@@ -176,8 +201,8 @@ class EmulatedServo:
             self.set(Reg.MOVING, int(moving))
 
     def update(self, dt_s: float) -> None:
-        """Advance the motion model by ``dt_s`` seconds."""
-        if self.motion is not None:
+        """Advance the motion model by ``dt_s`` seconds (skipped while it is settled)."""
+        if self.motion is not None and not self.settled:
             self.motion.update(self, dt_s)
 
     # --- the host's requests -----------------------------------------------------------
@@ -197,30 +222,45 @@ class EmulatedServo:
         end = address + len(data)
         if not data or end > len(self.memory):
             return RANGE
-        touched = [(reg, r) for reg, r in self.model.registers.items()
-                   if r.address < end and address < r.address + r.size]
-        if any(not r.writable for _, r in touched):
+        plan = self._write_plan.get((address, end))
+        if plan is None:
+            plan = self._write_plan[(address, end)] = self._plan(address, end)
+        touched, read_only, eeprom, goal = plan
+        if read_only:
             return ACCESS
-        torque = self.model.registers.get(Reg.TORQUE_ENABLE)
-        if self.model.protocol is Protocol.DXL2 and torque is not None and self.torque_enabled \
-                and address < torque.address:
+        if eeprom and self.torque_enabled:
             return ACCESS
-        new = bytearray(self.memory)
-        new[address:end] = data
-        goal = self.model.registers.get(Reg.GOAL_POSITION)
-        if goal is not None and goal.address < end and address < goal.address + goal.size:
-            g = codec.decode(goal, new[goal.address:goal.address + goal.size],
-                             self.model.byte_order)
+        if goal is not None:
+            new = bytearray(self.memory[goal.address:goal.address + goal.size])
+            lo = max(address, goal.address)
+            hi = min(end, goal.address + goal.size)
+            new[lo - goal.address:hi - goal.address] = data[lo - address:hi - address]
+            g = codec.decode(goal, new, self._order)
             if not self.get(Reg.MIN_POSITION_LIMIT) <= g <= self.get(Reg.MAX_POSITION_LIMIT):
                 return LIMIT
-        if torque is not None and self.error_bits & self._shutdown_mask():
-            new[torque.address] = 0
-        self.memory[:] = new
-        for reg, _ in touched:
-            value = self.get(reg)
-            for fn in list(self.listeners):
-                fn(self, reg, value)
+        torque = self._regs.get(Reg.TORQUE_ENABLE)
+        self.memory[address:end] = data
+        self.settled = False
+        if torque is not None and self.error_bits and self.error_bits & self._shutdown_mask():
+            self.memory[torque.address] = 0  # latched shutdown: torque stays off
+        if self.listeners:
+            for reg, _ in touched:
+                value = self.get(reg)
+                for fn in list(self.listeners):
+                    fn(self, reg, value)
         return None
+
+    def _plan(self, address: int, end: int) -> tuple:
+        """What a write to [address, end) touches: (registers, any read-only, in the P2
+        EEPROM area (locked while torque is on), the goal register if touched)."""
+        touched = list(dict.fromkeys(t for a in range(address, end) for t in self._at[a]))
+        torque = self._regs.get(Reg.TORQUE_ENABLE)
+        eeprom = self.model.protocol is Protocol.DXL2 and torque is not None and \
+            address < torque.address
+        goal = self._regs.get(Reg.GOAL_POSITION)
+        hits_goal = goal is not None and goal.address < end and address < goal.address + goal.size
+        return (touched, any(not r.writable for _, r in touched), eeprom,
+                goal if hits_goal else None)
 
     def reboot(self) -> None:
         """What a reboot does: errors cleared, torque off, goal = present."""

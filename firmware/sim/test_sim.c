@@ -1,0 +1,393 @@
+/* The real firmware ELF in simavr: upload, commit, reboot, playback for 60 s of simulated
+ * time with every packet compared to the SDK's (shared vectors) and every pose switch timed;
+ * refused uploads; power cut in the middle of a commit.
+ *
+ * Usage: test_sim FIRMWARE.elf [vectors.json] */
+#include <stdlib.h>
+
+#include "check.h"
+#include "harness.h"
+#include "json_min.h"
+
+#include "bytes.h"
+#include "crc16.h"
+#include "gait_table.h"
+#include "link.h"
+#include "storage.h"
+
+static const char *ELF;
+static const jnode *TABLES;
+static uint8_t seq;
+
+typedef struct { int ok; uint8_t cmd, reason, len; uint8_t data[LINK_MAX_PAYLOAD]; } reply_t;
+
+/* Send a frame and run until a reply comes (at most 200 ms simulated). */
+static reply_t transact_seq(sim_t *s, uint8_t sq, uint8_t cmd, const uint8_t *p, uint8_t n)
+{
+    uint8_t frame[LINK_MAX_FRAME];
+    uint8_t len = link_encode(sq, cmd, p, n, frame);
+    reply_t r;
+    link_parser_t lp;
+    size_t i, got = 0;
+    int ms;
+    memset(&r, 0, sizeof r);
+    sim_host_clear(s);
+    sim_send(s, frame, len);
+    link_init(&lp);
+    for (ms = 0; ms < 200 && !r.ok; ms++) {
+        const uint8_t *out;
+        size_t on;
+        if (sim_run_ms(s, 1) != 0)
+            break;
+        out = sim_host_out(s, &on);
+        for (i = got; i < on; i++)
+            if (link_feed(&lp, out[i], 0) == LINK_FRAME) {
+                r.ok = 1;
+                r.cmd = lp.frame.cmd;
+                r.reason = lp.frame.payload[0];
+                r.len = (uint8_t)(lp.frame.len - 1);
+                memcpy(r.data, lp.frame.payload + 1, r.len);
+            }
+        got = on;
+    }
+    return r;
+}
+
+static reply_t transact(sim_t *s, uint8_t cmd, const uint8_t *p, uint8_t n)
+{
+    return transact_seq(s, ++seq, cmd, p, n);
+}
+
+static void hello(sim_t *s)
+{
+    reply_t r = transact_seq(s, seq = 0, CMD_HELLO, 0, 0);
+    CHECK(r.ok && r.reason == R_OK);
+}
+
+/* upload_begin + chunks; returns the last reason. */
+static uint8_t upload_only(sim_t *s, const uint8_t *t, uint16_t n)
+{
+    uint8_t p[LINK_MAX_PAYLOAD];
+    uint16_t off;
+    reply_t r;
+    put_u16le(p, n);
+    r = transact(s, CMD_UPLOAD_BEGIN, p, 2);
+    if (!r.ok || r.reason != R_OK)
+        return r.ok ? r.reason : 0xEE;
+    for (off = 0; off < n; off = (uint16_t)(off + LINK_CHUNK_MAX)) {
+        uint16_t k = (uint16_t)(n - off < LINK_CHUNK_MAX ? n - off : LINK_CHUNK_MAX);
+        put_u16le(p, off);
+        memcpy(p + 2, t + off, k);
+        r = transact(s, CMD_UPLOAD_CHUNK, p, (uint8_t)(k + 2));
+        if (!r.ok || r.reason != R_OK)
+            return r.ok ? r.reason : 0xEE;
+    }
+    return R_OK;
+}
+
+static uint8_t upload_commit(sim_t *s, const uint8_t *t, uint16_t n)
+{
+    uint8_t p[2];
+    reply_t r;
+    uint8_t why = upload_only(s, t, n);
+    if (why != R_OK)
+        return why;
+    put_u16le(p, crc16_update(0, t, n));
+    r = transact(s, CMD_COMMIT, p, 2);
+    return r.ok ? r.reason : 0xEE;
+}
+
+static const jnode *table_named(const char *name)
+{
+    size_t i;
+    for (i = 0; i < json_len(TABLES); i++)
+        if (strcmp(json_get(json_at(TABLES, i), "name")->str, name) == 0)
+            return json_at(TABLES, i);
+    fprintf(stderr, "vectors: no table %s\n", name);
+    exit(1);
+}
+
+/* Split the bus capture into packets: a new packet starts after a gap of >= 50 us. */
+typedef struct { size_t first, n; } span_t;
+
+static size_t packets(const sim_byte_t *b, size_t n, span_t *out, size_t cap, uint32_t hz)
+{
+    size_t i, k = 0;
+    for (i = 0; i < n; i++) {
+        if (i == 0 || b[i].cycle - b[i - 1].cycle > hz / 20000) {
+            if (k == cap)
+                break;
+            out[k].first = i;
+            out[k].n = 0;
+            k++;
+        }
+        out[k - 1].n++;
+    }
+    return k;
+}
+
+/* Play a stored table for seconds and check every packet and every switch time.
+ * Returns the worst pose-switch error in microseconds. */
+static double check_playback(sim_t *s, const jnode *tv, double seconds, const char *what)
+{
+    static span_t sp[4096];
+    const jnode *pp = json_get(tv, "pose_packets");
+    size_t n_poses = json_len(pp), nb, np, k, bad_bytes = 0, bad_dir = 0;
+    uint32_t pose_ms = (uint32_t)json_get(tv, "pose_ms")->num, hz = sim_frequency(s);
+    const sim_byte_t *b;
+    double worst_us = 0;
+    uint64_t t0;
+    sim_bus_clear(s);
+    CHECK_EQ(sim_run_ms(s, seconds * 1000.0 + 0.5), 0);
+    b = sim_bus(s, &nb);
+    np = packets(b, nb, sp, 4096, hz);
+    CHECK_EQ(np, (size_t)(seconds * 1000.0 / pose_ms) + 1);
+    if (np == 0)
+        return 1e9;
+    t0 = b[sp[0].first].cycle;
+    for (k = 0; k < np; k++) {
+        uint8_t want[256];
+        long wn = json_hex(json_at(pp, k % n_poses), want, sizeof want);
+        size_t i;
+        double err_us = ((double)b[sp[k].first].cycle - (double)t0 - (double)k * pose_ms * (hz / 1000)) * 1e6 / hz;
+        if (err_us < 0)
+            err_us = -err_us;
+        if (err_us > worst_us)
+            worst_us = err_us;
+        if ((long)sp[k].n != wn) {
+            bad_bytes++;
+            continue;
+        }
+        for (i = 0; i < sp[k].n; i++) {
+            if (b[sp[k].first + i].byte != want[i])
+                bad_bytes++;
+            if (!b[sp[k].first + i].dir)
+                bad_dir++;
+        }
+    }
+    CHECK_EQ(bad_bytes, 0);
+    CHECK_EQ(bad_dir, 0);
+    CHECK(worst_us <= 1000.0);
+    printf("%s: %zu packets in %.0f s simulated, all byte-identical to the SDK's; worst pose-switch error %.1f us\n",
+           what, np, seconds, worst_us);
+    return worst_us;
+}
+
+/* Commit a table on an erased board, return the EEPROM image. */
+static uint8_t *commit_image(const jnode *tv, size_t *size)
+{
+    uint8_t t[GT_MAX_BYTES], *img;
+    long n = json_hex(json_get(tv, "table"), t, sizeof t);
+    sim_t *s = sim_open(ELF, NULL, 0);
+    CHECK(s != NULL);
+    sim_run_ms(s, 5);
+    hello(s);
+    CHECK_EQ(upload_commit(s, t, (uint16_t)n), R_OK);
+    *size = sim_eeprom_size(s);
+    img = malloc(*size);
+    sim_eeprom_get(s, img, *size);
+    sim_close(s);
+    return img;
+}
+
+static void test_empty_board(void)
+{
+    sim_t *s = sim_open(ELF, NULL, 0);
+    reply_t r;
+    size_t nb;
+    CHECK(s != NULL);
+    CHECK_EQ(sim_eeprom_size(s), 4096);
+    CHECK_EQ(sim_run_ms(s, 100), 0);
+    sim_bus(s, &nb);
+    CHECK_EQ(nb, 0);
+    r = transact(s, CMD_STATUS, 0, 0);
+    CHECK(r.ok);
+    CHECK_EQ(r.reason, R_NOT_SYNCED);
+    hello(s);
+    r = transact(s, CMD_STATUS, 0, 0);
+    CHECK_EQ(r.reason, R_OK);
+    CHECK_EQ(r.data[1], STORE_NONE);
+    CHECK_EQ(transact(s, CMD_PLAY, 0, 0).reason, R_NO_GAIT);
+    sim_close(s);
+}
+
+/* The acceptance run: upload -> EEPROM -> reboot -> 60 s of playback. */
+static void test_upload_reboot_play_60s(void)
+{
+    const jnode *tv = table_named("xl430_quadruped");
+    size_t size;
+    uint8_t *img = commit_image(tv, &size);
+    sim_t *s = sim_open(ELF, img, size); /* the reboot */
+    reply_t r;
+    double worst;
+    CHECK(s != NULL);
+    worst = check_playback(s, tv, 60.0, "xl430_quadruped (Dynamixel 2.0, 8 servos, 1 Mbps, 333 ms poses)");
+    hello(s);
+    r = transact(s, CMD_STATUS, 0, 0);
+    CHECK_EQ(r.data[0], 1);
+    CHECK_EQ(r.data[1], STORE_OK);
+    printf("FIGURE pose_switch_worst_error_us %.1f\n", worst);
+    sim_close(s);
+    free(img);
+}
+
+static void test_other_protocols(void)
+{
+    const char *names[] = {"ax12_three_poses", "sts_full", "scs_big_endian"};
+    size_t i;
+    for (i = 0; i < 3; i++) {
+        const jnode *tv = table_named(names[i]);
+        size_t size;
+        uint8_t *img = commit_image(tv, &size);
+        sim_t *s = sim_open(ELF, img, size);
+        check_playback(s, tv, 3.0, names[i]);
+        sim_close(s);
+        free(img);
+    }
+}
+
+/* Corrupt, truncated, out-of-order and oversize uploads: refused, stored gait intact, playing. */
+static void test_refused_uploads(void)
+{
+    const jnode *tv = table_named("xl430_quadruped"), *other = table_named("ax12_three_poses");
+    uint8_t t[GT_MAX_BYTES], frame[LINK_MAX_FRAME], p[LINK_MAX_PAYLOAD];
+    uint8_t *before, *after;
+    size_t size;
+    long n = json_hex(json_get(other, "table"), t, sizeof t);
+    uint8_t *img = commit_image(tv, &size);
+    sim_t *s = sim_open(ELF, img, size);
+    reply_t r;
+    uint8_t len;
+    sim_run_ms(s, 10);
+    hello(s);
+    before = malloc(size);
+    after = malloc(size);
+    sim_eeprom_get(s, before, size);
+
+    /* corrupt: a chunk frame with a flipped payload bit */
+    put_u16le(p, (uint16_t)n);
+    CHECK_EQ(transact(s, CMD_UPLOAD_BEGIN, p, 2).reason, R_OK);
+    put_u16le(p, 0);
+    memcpy(p + 2, t, 20);
+    len = link_encode((uint8_t)(seq + 1), CMD_UPLOAD_CHUNK, p, 22, frame);
+    frame[10] ^= 0x08;
+    sim_host_clear(s);
+    sim_send(s, frame, len);
+    sim_run_ms(s, 20);
+    {
+        size_t on;
+        const uint8_t *out = sim_host_out(s, &on);
+        link_parser_t lp;
+        size_t i;
+        int nak = 0;
+        link_init(&lp);
+        for (i = 0; i < on; i++)
+            if (link_feed(&lp, out[i], 0) == LINK_FRAME && lp.frame.cmd == LINK_NAK && lp.frame.payload[0] == R_BAD_CRC)
+                nak = 1;
+        CHECK(nak);
+    }
+    /* truncated: half a frame and silence */
+    len = link_encode((uint8_t)(seq + 1), CMD_UPLOAD_CHUNK, p, 22, frame);
+    sim_host_clear(s);
+    sim_send(s, frame, 9);
+    sim_run_ms(s, LINK_TIMEOUT_MS + 10);
+    {
+        size_t on;
+        const uint8_t *out = sim_host_out(s, &on);
+        CHECK(on >= 7 && out[3] == LINK_NAK && out[4] == 1 && out[5] == R_TIMEOUT);
+    }
+    /* out of order: chunk at 48 first */
+    put_u16le(p, LINK_CHUNK_MAX);
+    memcpy(p + 2, t + LINK_CHUNK_MAX, 10);
+    CHECK_EQ(transact(s, CMD_UPLOAD_CHUNK, p, 12).reason, R_OUT_OF_ORDER);
+    /* sequence gap */
+    r = transact_seq(s, (uint8_t)(seq + 5), CMD_STOP, 0, 0);
+    CHECK_EQ(r.reason, R_SEQ_GAP);
+    /* commit of the unfinished upload */
+    put_u16le(p, crc16_update(0, t, (size_t)n));
+    CHECK_EQ(transact(s, CMD_COMMIT, p, 2).reason, R_INCOMPLETE);
+    /* oversize */
+    put_u16le(p, GT_MAX_BYTES + 1);
+    CHECK_EQ(transact(s, CMD_UPLOAD_BEGIN, p, 2).reason, R_TOO_BIG);
+    sim_eeprom_get(s, after, size);
+    CHECK_MEM(after, before, size, "EEPROM unchanged by refused uploads");
+    r = transact(s, CMD_STATUS, 0, 0);
+    CHECK_EQ(r.data[0], 1); /* still playing */
+    CHECK_EQ(r.data[1], STORE_OK);
+    CHECK_EQ(get_u16le(r.data + 2), crc16_update(0, img + STORE_HEADER_BYTES, get_u16le(img + 6)));
+    sim_close(s);
+    /* and after a reboot the old gait still plays, packet for packet */
+    s = sim_open(ELF, after, size);
+    check_playback(s, tv, 2.0, "after refused uploads");
+    sim_close(s);
+    free(before);
+    free(after);
+    free(img);
+}
+
+/* Power lost k EEPROM bytes into a commit: the old gait plays after the reboot. */
+static void test_power_cut_mid_commit(void)
+{
+    const jnode *old = table_named("xl430_quadruped"), *neu = table_named("sts_full");
+    uint8_t t[GT_MAX_BYTES], p[2];
+    long n = json_hex(json_get(neu, "table"), t, sizeof t);
+    size_t size;
+    uint8_t *img = commit_image(old, &size), *cut_img = malloc(size);
+    long total, cuts[6], c;
+    int i;
+    /* how many EEPROM bytes a whole commit changes */
+    {
+        sim_t *s = sim_open(ELF, img, size);
+        sim_run_ms(s, 10);
+        hello(s);
+        CHECK_EQ(upload_only(s, t, (uint16_t)n), R_OK);
+        put_u16le(p, crc16_update(0, t, (size_t)n));
+        link_encode(++seq, CMD_COMMIT, p, 2, cut_img); /* cut_img as a frame buffer */
+        sim_send(s, cut_img, 8);
+        total = sim_run_until_eeprom_changes(s, 1 << 20, 16000000ull / 10);
+        sim_close(s);
+    }
+    CHECK(total > 300);
+    cuts[0] = 1; cuts[1] = 2; cuts[2] = 100; cuts[3] = total / 2; cuts[4] = total - 2; cuts[5] = total - 1;
+    for (i = 0; i < 6; i++) {
+        sim_t *s = sim_open(ELF, img, size);
+        uint8_t frame[LINK_MAX_FRAME];
+        sim_run_ms(s, 10);
+        hello(s);
+        CHECK_EQ(upload_only(s, t, (uint16_t)n), R_OK);
+        link_encode(++seq, CMD_COMMIT, p, 2, frame);
+        sim_send(s, frame, 8);
+        c = sim_run_until_eeprom_changes(s, cuts[i], 16000000ull / 10);
+        CHECK_EQ(c, cuts[i]);
+        sim_eeprom_get(s, cut_img, size); /* the power goes here */
+        sim_close(s);
+        CHECK(memcmp(cut_img, img, size) != 0); /* the EEPROM really is half-written */
+        s = sim_open(ELF, cut_img, size);
+        check_playback(s, old, 1.0, "old gait after a power cut mid-commit");
+        sim_close(s);
+    }
+    printf("power cut after 1, 2, 100, %ld, %ld, %ld of %ld EEPROM bytes: the old gait played each time\n",
+           total / 2, total - 2, total - 1, total);
+    free(img);
+    free(cut_img);
+}
+
+int main(int argc, char **argv)
+{
+    jnode *root;
+    if (argc < 2) {
+        fprintf(stderr, "usage: test_sim FIRMWARE.elf [vectors.json]\n");
+        return 2;
+    }
+    ELF = argv[1];
+    root = json_parse_file(argc > 2 ? argv[2] : VECTORS_JSON);
+    if (!root)
+        return 1;
+    TABLES = json_get(root, "tables");
+    test_empty_board();
+    test_upload_reboot_play_60s();
+    test_other_protocols();
+    test_refused_uploads();
+    test_power_cut_mid_commit();
+    return check_report("test_sim");
+}

@@ -1,0 +1,34 @@
+"""``gaitbot report RUN``: one self-contained HTML page about a run folder."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "report", help="write one self-contained HTML page about a run (figures and video inline)",
+        description="Write RUN/report.html: the run's configuration, fitness per generation, the best "
+                    "gait's video (the run's best.mp4/.gif, or rendered now), its angle table as a chart, "
+                    "its fitness terms and its torso height and pitch over the evaluation. Everything is "
+                    "inline (base64), so the page is one file.")
+    p.add_argument("run_dir", metavar="RUN", help="a run folder made by gaitbot evolve")
+    p.add_argument("--out", metavar="FILE", help="where to write the page (default RUN/report.html)")
+    p.add_argument("--no-video", action="store_true", help="do not render a video when the run has none")
+    p.add_argument("--video-s", type=float, default=10.0, metavar="S",
+                   help="seconds of the best gait to render when the run has no video (default 10)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import sys
+
+    from gaitbot.errors import GaitbotError
+    from gaitbot.report import write_report
+
+    if not args.video_s > 0:
+        raise GaitbotError(f"--video-s: {args.video_s:g}; need a positive number of seconds")
+    print(f"reporting on {args.run_dir} ...", file=sys.stderr)
+    path = write_report(args.run_dir, args.out, video=not args.no_video, video_s=args.video_s)
+    print(path)
+    return 0

@@ -1,0 +1,218 @@
+"""``gaitbot deploy`` and ``gaitbot calibrate`` from the command line; end to end through a pty."""
+
+import json
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import gaitbot.servo.bus as bus_module
+from gaitbot.cli import main
+from gaitbot.deploy.telemetry import read_telemetry
+
+from deploy_helpers import CAL_DIR, example_gait
+
+ROBOT = CAL_DIR / "thesis-1-xl430.robot.toml"
+JOINTS = ("fl_hip", "fl_knee", "fr_hip", "fr_knee", "rl_hip", "rl_knee", "rr_hip", "rr_knee")
+
+
+@pytest.fixture
+def gait_file(tmp_path):
+    return example_gait("thesis-1", JOINTS).save(tmp_path / "best.json")
+
+
+@pytest.fixture
+def no_port(monkeypatch):
+    """Record every attempt to open a port (none is expected)."""
+    calls = []
+
+    def refuse(*a, **kw):
+        calls.append((a, kw))
+        raise AssertionError("the port was opened")
+
+    monkeypatch.setattr(bus_module, "open_bus", refuse)
+    return calls
+
+
+def test_dry_run_prints_schedule_and_ticks_without_a_port(gait_file, capsys, no_port):
+    assert main(["deploy", str(gait_file), "--robot", str(ROBOT), "--dry-run", "--cycles", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "16 switches, one every 333.3 ms" in out
+    assert "110°=1252" in out and "230°=1479" in out  # fl_hip 110°; fr_hip (mirrored) 230°
+    assert no_port == []
+
+
+def _bad_gait(path, **change):
+    data = json.loads(Path(path).read_text())
+    data.update(change)
+    Path(path).write_text(json.dumps(data))
+    return path
+
+
+@pytest.mark.parametrize("case, message", [
+    ("model", "gait is for model 'thesis-2'"),
+    ("joints", "joints differ"),
+    ("angle", r"angles_deg\[0\]\[0\]: 111° is off the angle grid"),
+    ("calibration", r"joints\.fl_knee\.direction: 2 must be"),
+    ("tempo", "tempo: -1.0 must be a positive number"),
+    ("limits", r"joint rl_knee: 250° in pose 0 is tick 2844, outside its soft limits 1195\.\.2800"),
+])
+def test_bad_field_refused_before_the_port_is_opened(gait_file, tmp_path, capsys, no_port, case, message):
+    args = ["deploy", str(gait_file), "--robot", str(ROBOT), "--port", "/dev/ttyUSB9"]
+    if case == "model":
+        _bad_gait(gait_file, model="thesis-2")
+    elif case == "joints":
+        _bad_gait(gait_file, joints=[f"j{i}" for i in range(8)])
+    elif case == "angle":
+        data = json.loads(gait_file.read_text())
+        data["angles_deg"][0][0] = 111
+        del data["genome"]
+        gait_file.write_text(json.dumps(data))
+    elif case == "tempo":
+        args += ["--tempo", "-1"]
+    else:
+        text = (CAL_DIR / "thesis-1-xl430.calibration.toml").read_text()
+        if case == "calibration":
+            text = text.replace("direction = 1", "direction = 2", 2).replace("direction = 2", "direction = 1", 1)
+        else:
+            text = text.replace("max_tick = 2901", "max_tick = 2800")
+        (tmp_path / "cal.toml").write_text(text)
+        args += ["--calibration", str(tmp_path / "cal.toml")]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1
+    import re
+    assert re.search(message, err), err
+    assert no_port == []
+
+
+def test_missing_port_and_missing_calibration(gait_file, tmp_path, capsys, no_port):
+    assert main(["deploy", str(gait_file), "--robot", str(ROBOT)]) == 2
+    assert "--port: missing" in capsys.readouterr().err
+    robot = tmp_path / "bot.robot.toml"
+    robot.write_text(ROBOT.read_text())
+    assert main(["deploy", str(gait_file), "--robot", str(robot), "--dry-run"]) == 2
+    assert "no calibration file; run: gaitbot calibrate" in capsys.readouterr().err
+
+
+def test_unopenable_port_is_a_one_line_error(gait_file, tmp_path, capsys):
+    assert main(["deploy", str(gait_file), "--robot", str(ROBOT), "--port", str(tmp_path / "ttyNONE"),
+                 "--no-telemetry"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "ttyNONE" in err and "plugged in" in err
+
+
+# --- end to end: `gaitbot emulate` in one process, `gaitbot deploy --port <pty>` in another ----------
+
+def _gaitbot(*args, **kw):
+    return subprocess.Popen([sys.executable, "-m", "gaitbot", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)
+
+
+@pytest.fixture
+def emulator_pty():
+    proc = _gaitbot("emulate", "--servo", "xl430-w250:1-8")
+    try:
+        path = proc.stdout.readline().strip()
+        assert path.startswith("/dev/"), proc.stderr.read()
+        yield path
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
+def _servo_state(path):
+    from gaitbot.servo.bus import open_bus
+
+    with open_bus(path, protocol="dynamixel2", servos={i: "xl430-w250" for i in range(1, 9)}) as bus:
+        return ({i: bus.read(i, "torque_enable") for i in range(1, 9)},
+                bus.sync_read("goal_position", range(1, 9)))
+
+
+def test_end_to_end_through_a_pty(emulator_pty, gait_file, tmp_path):
+    telemetry = tmp_path / "run.csv"
+    proc = _gaitbot("deploy", str(gait_file), "--robot", str(ROBOT), "--port", emulator_pty, "--cycles", "1",
+                    "--tempo", "4", "--telemetry", str(telemetry))
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    assert "stopped: finished: played 8 switches" in out and "torque off" in out
+    assert "timing error p50" in out
+    header, rows = read_telemetry(telemetry)
+    assert len(rows) >= 8 and sorted(set(rows[:, 1].astype(int))) == list(range(8))
+    # present positions follow the commands: by the end of each pose the servo is near it
+    cmd = rows[:, 3:11]
+    present = rows[:, 11:19]
+    assert np.nanmin(np.abs(cmd - present)) < 1.0
+    torque, goals = _servo_state(emulator_pty)
+    assert set(torque.values()) == {0}
+    assert set(goals.values()) == {2048}  # ended on the standing pose
+
+
+def test_end_to_end_ctrl_c(emulator_pty, gait_file, tmp_path):
+    proc = _gaitbot("deploy", str(gait_file), "--robot", str(ROBOT), "--port", emulator_pty, "--cycles", "50",
+                    "--no-telemetry")
+    deadline = time.monotonic() + 30
+    line = ""
+    while "ramping" not in line and time.monotonic() < deadline:
+        line = proc.stdout.readline()
+    time.sleep(3.0)  # past the ramp, into the play
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "stopped: interrupted: stopped by Ctrl-C; stood, torque off" in err
+    torque, goals = _servo_state(emulator_pty)
+    assert set(torque.values()) == {0} and set(goals.values()) == {2048}
+
+
+def _emulated_open_bus(monkeypatch, emu):
+    real = bus_module.open_bus
+
+    def fake_open(port=None, **kw):
+        kw.pop("latency_ms", None)
+        return real(port_handler=emu.memory_port(), latency_ms=1.0, **kw)
+
+    monkeypatch.setattr(bus_module, "open_bus", fake_open)
+
+
+def test_calibrate_command_ctrl_c_at_a_prompt(monkeypatch, tmp_path, capsys, xl_cal):
+    from deploy_helpers import make_emulator
+
+    robot = tmp_path / "bot.robot.toml"
+    robot.write_text(ROBOT.read_text().replace('name = "thesis-1-xl430"', 'name = "bot"'))
+    emu = make_emulator(xl_cal)
+    for s in emu.servos.values():
+        s.set("torque_enable", 1)  # left on by an earlier session
+    _emulated_open_bus(monkeypatch, emu)
+    prompts = []
+
+    def ctrl_c(prompt=""):
+        prompts.append(prompt)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("builtins.input", ctrl_c)
+    assert main(["calibrate", "--port", "/dev/ttyFAKE", "--robot", str(robot)]) == 130
+    assert prompts and "straight down" in prompts[0]
+    assert "interrupted" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bot.robot.toml"]
+    assert not any(s.torque_enabled for s in emu.servos.values())
+
+
+def test_calibrate_command_refuses_a_wrong_model(monkeypatch, tmp_path, capsys, xl_cal):
+    from gaitbot.servo.emulator import EmulatedServo, Emulator
+
+    emu = Emulator("dynamixel2", [EmulatedServo(i, "xm430-w350" if i == 5 else "xl430-w250") for i in range(1, 9)])
+    _emulated_open_bus(monkeypatch, emu)
+    monkeypatch.setattr("builtins.input", lambda prompt="": pytest.fail("prompted"))
+    assert main(["calibrate", "--port", "/dev/ttyFAKE", "--robot", str(ROBOT), "--out",
+                 str(tmp_path / "c.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "servo 5 (rl_hip) is model number 1020, expected xl430-w250 (1060)" in err
+    assert not (tmp_path / "c.toml").exists()

@@ -1,0 +1,57 @@
+"""The catalog is consistent data: what the bus, the emulator and the twin rely on."""
+
+import pytest
+
+from gaitbot.servo.catalog import (DEFAULT_SERVO, SERVOS, CatalogError, Protocol, Reg,
+                                   get_servo)
+
+REQUIRED = {Reg.ID, Reg.BAUD_RATE, Reg.RETURN_DELAY, Reg.TORQUE_ENABLE, Reg.GOAL_POSITION,
+            Reg.PRESENT_POSITION, Reg.PRESENT_VELOCITY, Reg.PRESENT_LOAD, Reg.PRESENT_VOLTAGE,
+            Reg.PRESENT_TEMPERATURE, Reg.MOVING, Reg.MIN_POSITION_LIMIT, Reg.MAX_POSITION_LIMIT,
+            Reg.MODEL_NUMBER}
+
+
+@pytest.mark.parametrize("name", list(SERVOS))
+def test_every_model_has_the_required_registers_without_overlap(name):
+    m = SERVOS[name]
+    assert REQUIRED <= set(m.registers), REQUIRED - set(m.registers)
+    spans = sorted((r.address, r.address + r.size, reg) for reg, r in m.registers.items())
+    for (a0, a1, r0), (b0, b1, r1) in zip(spans, spans[1:]):
+        assert a1 <= b0, f"{name}: {r0} overlaps {r1}"
+    assert m.register(Reg.PRESENT_POSITION).writable is False
+    assert m.register(Reg.GOAL_POSITION).writable is True
+
+
+def test_issue_model_numbers_protocols_and_byte_orders():
+    want = {"xl430-w250": (Protocol.DXL2, 1060, "little"), "xm430-w350": (Protocol.DXL2, 1020, "little"),
+            "ax-12a": (Protocol.DXL1, 12, "little"), "xl-320": (Protocol.DXL2, 350, "little"),
+            "sts3215": (Protocol.FEETECH, 777, "little"), "scs0009": (Protocol.FEETECH, 1284, "big")}
+    got = {n: (m.protocol, m.model_number, m.byte_order) for n, m in SERVOS.items()}
+    assert got == want
+    assert DEFAULT_SERVO in SERVOS
+
+
+def test_resolution_and_derived_figures():
+    assert get_servo("xl430-w250").ticks_per_rev == 4096
+    assert get_servo("sts3215").ticks_per_rev == 4096
+    assert get_servo("ax-12a").ticks_per_rev == pytest.approx(1228.8)
+    assert get_servo("scs0009").span_deg == 300.0
+    for m in SERVOS.values():
+        assert m.stall_torque_nm > 0 and m.no_load_speed_rpm > 0
+        assert m.voltage_range_v[0] < m.nominal_voltage_v <= m.voltage_range_v[1]
+
+
+def test_unknown_names_list_the_valid_ones():
+    with pytest.raises(CatalogError, match="known models: xl430-w250"):
+        get_servo("xl430")
+    with pytest.raises(ValueError, match="valid registers: model_number"):
+        Reg("goal_positon")
+    with pytest.raises(CatalogError, match="ax-12a has no register 'hardware_error'; it has"):
+        get_servo("ax-12a").register("hardware_error")
+    assert get_servo("XL430-W250").name == "xl430-w250"
+
+
+def test_error_bits_decode_into_words():
+    assert get_servo("xl430-w250").decode_errors(0b100100) == ["overheating", "overload"]
+    assert get_servo("ax-12a").decode_errors(0x21) == ["input voltage", "overload"]
+    assert get_servo("sts3215").decode_errors(0x80) == ["bit 7"]

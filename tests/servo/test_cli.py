@@ -1,0 +1,91 @@
+"""The commands: emulate (a real subprocess on a pty), scan, ports."""
+
+import os
+import select
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from gaitbot.cli import main
+from gaitbot.servo.bus import open_bus
+from gaitbot.servo.emulator import EmulatedServo, Emulator
+
+
+def test_emulate_prints_the_pty_first_and_serves_until_sigterm():
+    proc = subprocess.Popen([sys.executable, "-m", "gaitbot", "emulate",
+                             "--servo", "xl430-w250:1-6", "--servo", "xm430-w350:7-8"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        ready, _, _ = select.select([proc.stdout], [], [], 20.0)
+        assert ready, "no output from gaitbot emulate"
+        path = proc.stdout.readline().strip()
+        assert path.startswith("/dev/pts/") and os.path.exists(path)
+        with open_bus(path, protocol="dynamixel2") as bus:
+            assert bus.scan(range(10)) == {**{i: 1060 for i in range(1, 7)}, 7: 1020, 8: 1020}
+            bus.set_torque(range(1, 9), True)
+            bus.sync_write("goal_position", {i: 2048 for i in range(1, 9)})
+            assert bus.sync_read("goal_position", range(1, 9)) == {i: 2048 for i in range(1, 9)}
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=10)
+    assert proc.returncode == 0, err
+    assert "emulating 8 dynamixel2 servo(s)" in err
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--servo", "xl430-w250:1-4", "--servo", "sts3215:5"], "one protocol family"),
+    (["--servo", "xl430"], "expected MODEL:IDS"),
+    (["--servo", "xl999:1"], "known models: xl430-w250"),
+    (["--servo", "xl430-w250:1-4", "--servo", "xm430-w350:4"], "servo id 4 given twice"),
+    (["--servo", "xl430-w250:8-1"], "ids run 0..252, low-high"),
+])
+def test_emulate_refuses_bad_specs_in_one_line(capsys, args, message):
+    assert main(["emulate", *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_scan_finds_servos_names_them_once_across_p1_and_feetech(capsys):
+    for model, protocol, ids in (("sts3215", "feetech", (1, 3)), ("ax-12a", "dynamixel1", (2,))):
+        emu = Emulator(protocol, [EmulatedServo(i, model) for i in ids], baud=115_200)
+        path = emu.start_pty()
+        try:
+            rc = main(["scan", "--port", path, "--protocol", "dynamixel1", "--protocol", "feetech",
+                       "--baud", "115200", "--baud", "1000000", "--ids", "0-4"])
+        finally:
+            emu.stop()
+        assert rc == 0
+        out = capsys.readouterr().out.splitlines()
+        rows = [line.split() for line in out[1:]]
+        assert rows == [[str(i), model, str(emu.servos[i].model.model_number),
+                         str(emu.servos[i].get("firmware_version")), "115200", protocol]
+                        for i in ids]
+
+
+def test_scan_dynamixel2_broadcast(capsys):
+    emu = Emulator("dynamixel2", [EmulatedServo(i, "xl-320") for i in (4, 9)])
+    path = emu.start_pty()
+    try:
+        assert main(["scan", "--port", path, "--protocol", "dynamixel2", "--baud", "1000000"]) == 0
+    finally:
+        emu.stop()
+    rows = [line.split() for line in capsys.readouterr().out.splitlines()[1:]]
+    assert [r[:2] for r in rows] == [["4", "xl-320"], ["9", "xl-320"]]
+
+
+def test_scan_with_nothing_there_fails_with_advice(capsys):
+    emu = Emulator("dynamixel2", [EmulatedServo(1, "xl430-w250")])
+    path = emu.start_pty()
+    try:
+        assert main(["scan", "--port", path, "--protocol", "feetech", "--baud", "1000000",
+                     "--ids", "0-2"]) == 1
+    finally:
+        emu.stop()
+    assert "no servos answered" in capsys.readouterr().err
+
+
+def test_ports_lists_or_says_none(capsys):
+    assert main(["ports"]) == 0
+    assert capsys.readouterr().out.strip()
