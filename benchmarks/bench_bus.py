@@ -44,7 +44,7 @@ def wire_bytes(protocol: Protocol, size: int, n: int) -> tuple[int, int]:
 def start_emulator(model: str) -> tuple[subprocess.Popen, str]:
     proc = subprocess.Popen([sys.executable, "-m", "gaitbot", "emulate", "--servo",
                              f"{model}:1-8", "--baud", str(BAUD)],
-                            stdout=subprocess.PIPE, stderr=None, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     ready, _, _ = select.select([proc.stdout], [], [], 30.0)
     if not ready:
         proc.kill()
@@ -64,6 +64,19 @@ def rate(fn, seconds: float) -> tuple[float, list[float]]:
         if t1 >= end:
             break
     return len(times) / sum(times), times
+
+
+def catch_up(bus) -> None:
+    """After a burst of sync writes: let the emulator work through what the OS queued (the
+    writes returned long before; timing is the caller's job)."""
+    bus.drain()
+    for _ in range(200):
+        try:
+            bus.ping(1)
+            return
+        except Exception:
+            continue
+    raise RuntimeError("the emulator never caught up")
 
 
 def sdk_ops(path: str, model: str):
@@ -109,10 +122,12 @@ def bench_model(model: str, repeats: int, seconds: float) -> dict:
         for _ in range(repeats):
             runs["bus_write"].append(rate(lambda: bus.sync_write(Reg.GOAL_POSITION, goals),
                                           seconds)[0])
+            catch_up(bus)
             r, t = rate(lambda: bus.sync_read(Reg.PRESENT_POSITION, IDS), seconds)
             runs["bus_read"].append(r)
             read_times += t
             runs["sdk_write"].append(rate(sdk_write, seconds)[0])
+            catch_up(bus)
             runs["sdk_read"].append(rate(sdk_read, seconds)[0])
         for k, v in runs.items():
             results[k + "_per_s"] = statistics.median(v)

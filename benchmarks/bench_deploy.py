@@ -42,7 +42,7 @@ from gaitbot.deploy.player import _enter_realtime, _leave_realtime  # noqa: E402
 from gaitbot.deploy.telemetry import TelemetryWriter  # noqa: E402
 from gaitbot.gait import Gait  # noqa: E402
 from gaitbot.robot import load_robot_and_calibration  # noqa: E402
-from gaitbot.servo.bus import open_bus  # noqa: E402
+from gaitbot.servo.bus import ServoError, open_bus  # noqa: E402
 from gaitbot.servo.catalog import Reg  # noqa: E402
 
 N = 8
@@ -102,7 +102,8 @@ def run_player(cal, path, *, tempo: float, switches: int, telemetry: bool = True
         print("note:", [n for n in res.notes if "real-time" in n][0])
     e = res.switch_errors_s * 1000
     return {"p50": float(np.percentile(e, 50)), "p99": float(np.percentile(e, 99)), "max": float(e.max()),
-            "rows_per_switch": res.telemetry_rows / max(1, res.switches), "switches": res.switches}
+            "rows_per_switch": res.telemetry_rows / max(1, res.switches), "switches": res.switches,
+            "missed_reads": res.missed_reads}
 
 
 def run_summed_sleeps(cal, path, *, tempo: float, switches: int) -> dict:
@@ -119,7 +120,10 @@ def run_summed_sleeps(cal, path, *, tempo: float, switches: int) -> dict:
         for i in range(switches):
             errs.append(time.monotonic() - (t0 + i * period))
             bus.sync_write(Reg.GOAL_POSITION, p.goals(i % 8))
-            bus.sync_read(Reg.HARDWARE_ERROR, ids)
+            try:
+                bus.sync_read(Reg.HARDWARE_ERROR, ids)
+            except ServoError:  # a lost reply: the player skips one too (see missed_reads)
+                pass
             time.sleep(period)
         bus.set_torque(ids, False)
     _leave_realtime(rt)
@@ -186,7 +190,8 @@ def main() -> None:
     print(f"pose-switch timing error, {args.switches} switches at tempo 8 (every {1000 / 3 / 8:.1f} ms), "
           f"telemetry on, {'SCHED_FIFO' if REALTIME else 'ordinary scheduling'}, median of {args.repeats} runs:")
     print(f"  absolute schedule : p50 {med(runs, 'p50'):.3f} ms  p99 {med(runs, 'p99'):.3f} ms  "
-          f"max {med(runs, 'max'):.3f} ms  ({med(runs, 'rows_per_switch'):.1f} telemetry rows/switch)")
+          f"max {med(runs, 'max'):.3f} ms  ({med(runs, 'rows_per_switch'):.1f} telemetry rows/switch, "
+          f"{sum(r['missed_reads'] for r in runs)} lost replies in all runs)")
     if plain:
         print(f"  same, no SCHED_FIFO: p50 {med(plain, 'p50'):.3f} ms  p99 {med(plain, 'p99'):.3f} ms  "
               f"max {med(plain, 'max'):.3f} ms  (player without real-time scheduling)")

@@ -79,9 +79,11 @@ def main() -> None:
     print(f"real run:                           {g:.3f} s per generation "
           f"-> {500 * g / 60:.1f} min for 500 generations")
     print(f"  ratio run / physics:              {g / p:.3f}")
-    print(f"  non-physics share of the run:     {100 * med(share):.2f} %  (target < 5 %)")
+    print(f"  non-physics share of this short run: {100 * med(share):.2f} %  "
+          f"(includes one-off start costs: matplotlib import, the final plot)")
     print(f"GA + logs + checkpoint + plot alone: {1000 * m:.2f} ms per generation "
           f"= {100 * m / p:.2f} % of one generation's physics")
+    print(f"projected non-physics share of a 500-generation run: {100 * m / (m + p):.2f} %  (target < 5 %)")
 
 
 if __name__ == "__main__":

@@ -4,7 +4,7 @@ The board (``firmware/``) stores a *gait table*, goal ticks already converted on
 plays it on the servo bus by itself at power-on. This module builds the table, frames the
 commands of ``firmware/PROTOCOL.md`` and talks to the board over a serial port (pyserial)::
 
-    from gaitbot.board import Board, GaitTable
+    from gaitbot.board import PROTO_DXL2, Board, GaitTable
     table = GaitTable(protocol=PROTO_DXL2, goal_address=116, goal_size=4, baud=1_000_000,
                       pose_ms=333, servo_ids=(1, 2), ticks=((2048, 2048), (2200, 1900)))
     with Board("/dev/ttyACM0") as board:
@@ -28,7 +28,8 @@ from gaitbot.errors import GaitbotError
 GT_FORMAT = 1
 GT_MAX_JOINTS = 12
 GT_MAX_POSES = 8
-GT_HEADER_BYTES = 16
+GT_HEADER_BYTES = 20
+GT_NO_REGISTER = 0xFFFF
 GT_MAX_BYTES = GT_HEADER_BYTES + GT_MAX_JOINTS + 4 * GT_MAX_JOINTS * GT_MAX_POSES
 GT_MIN_POSE_MS = 20
 GT_MAX_POSE_MS = 60000
@@ -201,6 +202,9 @@ class GaitTable:
     goal-position register from the servo catalog; ``big_endian``: Feetech SCS goal byte order;
     ``baud``: servo bus bit/s; ``pose_ms``: how long each pose is held; ``ramp_ms``: ramp from
     the present pose on start (the firmware uses it only when it can read the bus).
+    ``torque_address``: the 1-byte torque-enable register the board sets to 1 for every servo
+    on play (None: the board sends no torque-enable); ``present_address``: the present-position
+    register (``goal_size`` bytes), for the ramp (None: none).
     """
 
     protocol: int
@@ -212,6 +216,8 @@ class GaitTable:
     ticks: tuple[tuple[int, ...], ...]
     big_endian: bool = False
     ramp_ms: int = 0
+    torque_address: int | None = None
+    present_address: int | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "servo_ids", tuple(int(i) for i in self.servo_ids))
@@ -232,6 +238,8 @@ class GaitTable:
                       self.n_joints, self.n_poses, self.goal_size))
         head += self.goal_address.to_bytes(2, "little") + self.pose_ms.to_bytes(2, "little")
         head += self.ramp_ms.to_bytes(2, "little") + self.baud.to_bytes(4, "little")
+        for reg in (self.torque_address, self.present_address):
+            head += (GT_NO_REGISTER if reg is None else reg).to_bytes(2, "little")
         body = bytes(self.servo_ids)
         for row in self.ticks:
             for t in row:
@@ -254,7 +262,13 @@ class GaitTable:
         return cls(protocol=data[1], goal_address=int.from_bytes(data[6:8], "little"), goal_size=data[5],
                    baud=int.from_bytes(data[12:16], "little"), pose_ms=int.from_bytes(data[8:10], "little"),
                    servo_ids=ids, ticks=ticks, big_endian=bool(data[2] & GT_FLAG_BIG_ENDIAN),
-                   ramp_ms=int.from_bytes(data[10:12], "little"))
+                   ramp_ms=int.from_bytes(data[10:12], "little"),
+                   torque_address=_reg_or_none(int.from_bytes(data[16:18], "little")),
+                   present_address=_reg_or_none(int.from_bytes(data[18:20], "little")))
+
+
+def _reg_or_none(address: int) -> int | None:
+    return None if address == GT_NO_REGISTER else address
 
 
 def _validate_table(t: GaitTable) -> None:
@@ -278,6 +292,11 @@ def _validate_table(t: GaitTable) -> None:
                          f"{proto.name} (Protocol 1.0 framing takes 2-byte goals at addresses ≤ 255)")
     if not 0 <= t.goal_address <= 0xFFFF:
         raise BoardError(f"goal_address: {t.goal_address} is not 0..65535")
+    top_addr = 0xFFFE if proto == TableProtocol.DXL2 else 255
+    for field in ("torque_address", "present_address"):
+        a = getattr(t, field)
+        if a is not None and not 0 <= a <= top_addr:
+            raise BoardError(f"{field}: {a} is not a register address 0..{top_addr} for {proto.name}")
     if not GT_MIN_POSE_MS <= t.pose_ms <= GT_MAX_POSE_MS:
         raise BoardError(f"pose_ms: {t.pose_ms} ms; the board plays poses of {GT_MIN_POSE_MS}..{GT_MAX_POSE_MS} ms")
     if not 0 <= t.ramp_ms <= 0xFFFF:
@@ -326,18 +345,22 @@ def table_from_calibration(gait: Any, calibration: Any, *, baud: int | None = No
     regs = {}
     for js in robot.joints:
         model = js.servo_model
-        reg = model.register(Reg.GOAL_POSITION)
-        regs[(model.protocol, reg.address, reg.size, model.byte_order)] = js.servo
+        goal = model.register(Reg.GOAL_POSITION)
+        torque = model.register(Reg.TORQUE_ENABLE)
+        present = model.register(Reg.PRESENT_POSITION)
+        key = (model.protocol, goal.address, goal.size, model.byte_order, torque.address, present.address)
+        regs[key] = js.servo
     if len(regs) != 1:
-        raise BoardError(f"robot {robot.name!r}: servos {sorted(set(regs.values()))} have different goal "
-                         "registers; the board drives one kind of servo per bus")
-    (protocol, address, size, order), = regs
+        raise BoardError(f"robot {robot.name!r}: servos {sorted(set(regs.values()))} have different control "
+                         "tables; the board drives one kind of servo per bus")
+    (protocol, address, size, order, torque_address, present_address), = regs
     proto = {Protocol.DXL1: PROTO_DXL1, Protocol.DXL2: PROTO_DXL2, Protocol.FEETECH: PROTO_FEETECH}[protocol]
     pose_ms = int(round(gait.pose_s * 1000))
     return GaitTable(protocol=proto, goal_address=address, goal_size=size, baud=int(baud or robot.baud),
                      pose_ms=pose_ms, servo_ids=robot.servo_ids,
                      ticks=tuple(tuple(int(t) for t in row) for row in ticks),
-                     big_endian=(order == "big"), ramp_ms=ramp_ms)
+                     big_endian=(order == "big"), ramp_ms=ramp_ms, torque_address=torque_address,
+                     present_address=present_address)
 
 
 # --- replies ---------------------------------------------------------------------------------

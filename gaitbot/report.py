@@ -104,6 +104,8 @@ def _png_uri(fig) -> str:
 
 def fitness_figure(rows: Sequence[Mapping[str, float]], *, ylabel: str) -> str:
     """Best, mean and best-so-far per generation, as a PNG data URI."""
+    from matplotlib.ticker import MaxNLocator
+
     fig = _figure(7.5, 3.6)
     ax = fig.add_subplot(1, 1, 1)
     g = [r["generation"] for r in rows]
@@ -113,6 +115,7 @@ def fitness_figure(rows: Sequence[Mapping[str, float]], *, ylabel: str) -> str:
         if rows and key in rows[0]:
             ax.plot(g, [r[key] for r in rows], label=label, **style)
     ax.set_xlabel("generation")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
     ax.legend(loc="upper left", fontsize=8, frameon=False)
@@ -166,6 +169,8 @@ def trace_figure(tr) -> str:
 
 def terms_figure(best_rows: Sequence[Mapping[str, Any]], keys: Sequence[str]) -> str | None:
     """The best agent's numeric terms per generation, one small panel each."""
+    from matplotlib.ticker import MaxNLocator
+
     keys = [k for k in keys if any(isinstance(r.get(k), (int, float)) and not isinstance(r.get(k), bool)
                                    for r in best_rows)]
     if not keys:
@@ -179,6 +184,7 @@ def terms_figure(best_rows: Sequence[Mapping[str, Any]], keys: Sequence[str]) ->
         y = [r.get(key) if isinstance(r.get(key), (int, float)) else np.nan for r in best_rows]
         ax.plot(g, np.asarray(y, dtype=float), lw=1.0, color=f"C{k % 10}")
         ax.set_title(key, fontsize=8)
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
     return _png_uri(fig)
@@ -323,9 +329,9 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
     parts.append(_video_html(run_dir, gait, morph, video=video, video_s=video_s))
     if gait is not None:
         parts.append("<h3>Fitness terms</h3>")
-        terms = {k: v for k, v in gait.provenance.items()
+        terms = {("fitness kind" if k == "fitness" else k): v for k, v in gait.provenance.items()
                  if k not in ("run", "seed", "model", "model_file")}
-        parts.append(_kv_table({"fitness": gait.fitness, **terms}))
+        parts.append(_kv_table({"score": gait.fitness, **terms}))
         if morph is not None and trace_gait:
             from gaitbot.twin.render import trace
 

@@ -18,6 +18,9 @@ The robot file (TOML) says which body the robot is and how its servos are wired:
     fl_hip = { id = 1, servo = "xl430-w250" }
     ...
 
+    [servo_params.fl_hip]           # optional: measured servo response (gaitbot identify)
+    ...
+
 Checked on load: every joint of the model has exactly one servo, ids are unique and on the
 wire's id range, servo models are in the catalog and speak the bus's protocol at its baud
 rate, and every servo's range can hold 110°–250° (140°).
@@ -55,7 +58,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -114,6 +117,9 @@ class Robot:
     baud: int
     model_source: str = ""
     path: Path | None = None
+    #: Measured servo response per joint (``gaitbot identify`` writes it, ``gaitbot.hil`` reads
+    #: it); kept as plain data here, its fields checked by ``gaitbot.hil.servo_params``.
+    servo_params: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "joints", tuple(self.joints))
@@ -183,14 +189,14 @@ class Robot:
         if fmt != ROBOT_FORMAT:
             raise RobotError(f"format: {fmt!r} is not a robot file format this version reads "
                              f"(expected {ROBOT_FORMAT!r})")
-        known = {"format", "name", "model", "bus", "joints"}
+        known = {"format", "name", "model", "bus", "joints", "servo_params"}
         unknown = sorted(set(data) - known)
         if unknown:
             raise RobotError(f"{unknown[0]}: unknown field; a robot file has: {', '.join(sorted(known))}")
         model_src = data.get("model")
         if not isinstance(model_src, str) or not model_src:
             raise RobotError("model: expected a built-in model name (e.g. \"thesis-1\") or a model file path")
-        name = data.get("name", path.name.split(".")[0] if path else model_src)
+        name = data.get("name", _stem(path) if path else model_src)
         if not isinstance(name, str) or not name:
             raise RobotError("name: expected a non-empty string")
         bus = data.get("bus")
@@ -240,8 +246,16 @@ class Robot:
                 raise RobotError(f"joints.{jn}.servo: {servo!r} is not a known servo model; "
                                  f"known models: {', '.join(SERVOS)}")
             joints.append(JointServo(jn, sid, servo.lower()))
+        params = data.get("servo_params", {})
+        if not isinstance(params, Mapping) or not all(isinstance(v, Mapping) for v in params.values()):
+            raise RobotError("servo_params: expected a [servo_params.JOINT] table per measured joint")
+        unknown = [j for j in params if j not in joint_names]
+        if unknown:
+            raise RobotError(f"servo_params.{unknown[0]}: model {model_name!r} has no such joint; "
+                             f"its joints: {', '.join(joint_names)}")
         return cls(name=name, model=model_name, joints=tuple(joints), protocol=protocol, baud=baud,
-                   model_source=model_src, path=path)
+                   model_source=model_src, path=path,
+                   servo_params={j: dict(v) for j, v in params.items()})
 
     def to_toml(self) -> str:
         """The robot file's text (joints in model order)."""
@@ -249,6 +263,9 @@ class Robot:
                  f"model = {_q(self.model_source or self.model)}", "", "[bus]",
                  f'protocol = "{self.protocol.value}"', f"baud = {self.baud}", "", "[joints]"]
         lines += [f'{j.joint} = {{ id = {j.servo_id}, servo = "{j.servo}" }}' for j in self.joints]
+        for joint, params in self.servo_params.items():
+            lines += ["", f"[servo_params.{joint}]"]
+            lines += [f"{k} = {_q(v) if isinstance(v, str) else repr(v)}" for k, v in params.items()]
         return "\n".join(lines) + "\n"
 
 
@@ -265,15 +282,18 @@ def load_robot(path: str | os.PathLike, *, joint_names: Sequence[str] | None = N
         raise RobotError(f"{path}: {exc}") from None
 
 
+def _stem(path: Path) -> str:
+    """``NAME.robot.toml`` or ``NAME.toml`` → ``NAME``."""
+    name = Path(path).name
+    for suffix in (".robot.toml", ".toml"):
+        if name.endswith(suffix):
+            return name[: -len(suffix)]
+    return name
+
+
 def default_calibration_path(robot_path: str | os.PathLike) -> Path:
     """``NAME.robot.toml`` (or ``NAME.toml``) → ``NAME.calibration.toml`` in the same folder."""
-    p = Path(robot_path)
-    stem = p.name
-    for suffix in (".robot.toml", ".toml"):
-        if stem.endswith(suffix):
-            stem = stem[: -len(suffix)]
-            break
-    return p.with_name(stem + ".calibration.toml")
+    return Path(robot_path).with_name(_stem(Path(robot_path)) + ".calibration.toml")
 
 
 def _model_joints(model_src: str, base_dir: Path) -> tuple[str, tuple[str, ...]]:

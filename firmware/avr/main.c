@@ -2,7 +2,7 @@
  *
  *   USART0 (D0 RX, D1 TX, the USB serial chip): host link, 115200 8N1, interrupt-driven rings.
  *   USART1 (D18 TX1, D19 RX1): servo bus, up to 1 Mbps 8N1, transmit only (sync writes get
- *          no reply); D2 (PE4) drives the half-duplex buffer's direction: high while sending.
+ *          no reply); D22 (PA0) drives the half-duplex buffer's direction: high while sending.
  *   Timer0: CTC at exactly 1 kHz (16 MHz / 64 / 250), the player's tick counter.
  *   EEPROM: the two gait slots of core/storage.h at addresses 0..1023.
  *
@@ -24,9 +24,9 @@ AVR_MCU(F_CPU, "atmega2560");
 #endif
 
 #define HOST_BAUD 115200UL
-#define DIR_DDR DDRE
-#define DIR_PORT PORTE
-#define DIR_BIT PE4
+#define DIR_DDR DDRA
+#define DIR_PORT PORTA
+#define DIR_BIT PA0
 
 #define RING 128 /* power of two */
 
@@ -158,6 +158,7 @@ int main(void)
     hw_init();
     sei();
     app_init(&app, &board, now_ms());
+    polled = now_ms(); /* the first poll, and so pose 0, falls on a tick boundary */
     for (;;) {
         uint32_t now;
         cli();

@@ -140,6 +140,7 @@ static void cmd_commit(app_t *app, const link_frame_t *f)
         reply(app, f->seq, f->cmd, R_BAD_TABLE, d, 1);
         return;
     }
+    app->autoplay = 0;
     player_stop(&app->player); /* the bus is quiet while EEPROM is written (~3.4 ms a byte) */
     if (!store_save(&app->board->storage, &app->store, app->staging, app->staged)) {
         reply(app, f->seq, f->cmd, R_STORAGE, 0, 0);
@@ -153,11 +154,29 @@ static void cmd_commit(app_t *app, const link_frame_t *f)
     reply(app, f->seq, f->cmd, R_OK, d, 4);
 }
 
-/* Start the gait in force from pose 0. */
+/* Start the gait in force from pose 0: bus baud, torque on for every servo, then the player.
+ * Pose 0 is scheduled on the first whole ms tick after the torque packet is off the wire, so
+ * every pose switch, the first included, falls on a tick. */
 static void start_playing(app_t *app, uint32_t now_ms)
 {
-    app->board->bus_set_baud(app->board->ctx, app->gait.baud);
-    player_start(&app->player, &app->gait, now_ms, 0); /* present pose unknown: no ramp */
+    const gait_table_t *g = &app->gait;
+    uint32_t start_ms = now_ms;
+    app->board->bus_set_baud(app->board->ctx, g->baud);
+    if (g->torque_addr != GT_NO_REGISTER) {
+        int32_t on[GT_MAX_JOINTS];
+        uint8_t pkt[PKT_MAX_BYTES];
+        uint8_t j;
+        uint16_t n;
+        for (j = 0; j < g->n_joints; j++)
+            on[j] = 1;
+        n = pkt_sync_write(g->protocol, g->flags, g->torque_addr, 1, g->ids, on, g->n_joints, pkt, sizeof pkt);
+        if (n) {
+            app->board->bus_write(app->board->ctx, pkt, n);
+            app->packets_sent++;
+            start_ms += 1u + (uint32_t)((n * 10ull * 1000u + g->baud - 1u) / g->baud);
+        }
+    }
+    player_start(&app->player, &app->gait, start_ms, 0); /* present pose unknown: no ramp */
 }
 
 static void cmd_play(app_t *app, const link_frame_t *f, uint32_t now_ms)
@@ -170,6 +189,7 @@ static void cmd_play(app_t *app, const link_frame_t *f, uint32_t now_ms)
         reply(app, f->seq, f->cmd, R_NO_GAIT, 0, 0);
         return;
     }
+    app->autoplay = 0;
     if (!app->player.playing)
         start_playing(app, now_ms);
     reply(app, f->seq, f->cmd, R_OK, 0, 0);
@@ -181,6 +201,7 @@ static void cmd_stop(app_t *app, const link_frame_t *f)
         reply(app, f->seq, f->cmd, R_BAD_LENGTH, 0, 0);
         return;
     }
+    app->autoplay = 0;
     player_stop(&app->player);
     reply(app, f->seq, f->cmd, R_OK, 0, 0);
 }
@@ -272,9 +293,9 @@ void app_init(app_t *app, const app_board_t *board, uint32_t now_ms)
     app->player.ramping = 0;
     app->player.pose = 0;
     app->player.switches = 0;
+    (void)now_ms;
     app->store = store_load(&board->storage, &app->gait);
-    if (app->store.state == STORE_OK)
-        start_playing(app, now_ms);
+    app->autoplay = app->store.state == STORE_OK;
 }
 
 void app_host_byte(app_t *app, uint8_t b, uint32_t now_ms)
@@ -294,6 +315,10 @@ void app_poll(app_t *app, uint32_t now_ms)
     uint16_t n;
     if (link_poll(&app->link, now_ms) == LINK_ERROR)
         refuse(app, 0, LINK_NAK & (uint8_t)~LINK_REPLY_BIT, app->link.error);
+    if (app->autoplay) {
+        app->autoplay = 0;
+        start_playing(app, now_ms);
+    }
     if (player_poll(&app->player, now_ms, goals, &pose)) {
         n = pkt_pose(&app->gait, goals, pkt, sizeof pkt);
         if (n) {

@@ -43,9 +43,11 @@ typedef struct {
     uint16_t staged;         /* bytes received */
     uint16_t stage_total;    /* bytes announced by upload_begin; 0: no upload open */
     uint32_t packets_sent;
+    uint8_t autoplay;        /* start the stored gait at the first poll after boot */
 } app_t;
 
-/* Load the stored gait and start it if valid. */
+/* Load the stored gait; if valid it starts at the first app_poll (so the schedule begins
+ * after the EEPROM was read, not before). */
 void app_init(app_t *app, const app_board_t *board, uint32_t now_ms);
 
 /* One byte from the host at now_ms. */

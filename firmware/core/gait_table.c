@@ -49,7 +49,10 @@ enum gt_error gt_validate(const gait_table_t *t)
         return GT_ERR_POSES;
     if (t->goal_size != 2 && t->goal_size != 4)
         return GT_ERR_GOAL;
-    if (t->protocol != GT_PROTO_DXL2 && (t->goal_size != 2 || t->goal_addr > 255))
+    if (t->protocol != GT_PROTO_DXL2 &&
+        (t->goal_size != 2 || t->goal_addr > 255 ||
+         (t->torque_addr != GT_NO_REGISTER && t->torque_addr > 255) ||
+         (t->present_addr != GT_NO_REGISTER && t->present_addr > 255)))
         return GT_ERR_GOAL; /* Protocol 1.0 framing: one address byte, 2-byte goals */
     if (t->pose_ms < GT_MIN_POSE_MS || t->pose_ms > GT_MAX_POSE_MS)
         return GT_ERR_PERIOD;
@@ -99,6 +102,8 @@ enum gt_error gt_parse(const uint8_t *buf, uint16_t n, gait_table_t *out)
     t.pose_ms = get_u16le(buf + 8);
     t.ramp_ms = get_u16le(buf + 10);
     t.baud = get_u32le(buf + 12);
+    t.torque_addr = get_u16le(buf + 16);
+    t.present_addr = get_u16le(buf + 18);
     if (t.n_joints < 1 || t.n_joints > GT_MAX_JOINTS)
         return GT_ERR_JOINTS;
     if (t.n_poses < 1 || t.n_poses > GT_MAX_POSES)
@@ -141,6 +146,8 @@ uint16_t gt_serialise(const gait_table_t *t, uint8_t *buf, uint16_t cap)
     put_u16le(buf + 8, t->pose_ms);
     put_u16le(buf + 10, t->ramp_ms);
     put_u32le(buf + 12, t->baud);
+    put_u16le(buf + 16, t->torque_addr);
+    put_u16le(buf + 18, t->present_addr);
     for (j = 0; j < t->n_joints; j++)
         buf[GT_HEADER_BYTES + j] = t->ids[j];
     q = buf + GT_HEADER_BYTES + t->n_joints;

@@ -16,8 +16,10 @@
  *   8  u16  pose_ms       how long each pose is held, ms
  *  10  u16  ramp_ms       ramp from the present pose to pose 0 on start, ms (0: none)
  *  12  u32  baud          servo bus baud rate, bit/s
- *  16  u8   ids[n_joints]
- *  16+n_joints  i32 ticks[n_poses][n_joints]  goal ticks, pose-major
+ *  16  u16  torque_addr   torque-enable register (1 byte), written 1 on play; GT_NO_REGISTER: none
+ *  18  u16  present_addr  present-position register (goal_size bytes), for the ramp; GT_NO_REGISTER
+ *  20  u8   ids[n_joints]
+ *  20+n_joints  i32 ticks[n_poses][n_joints]  goal ticks, pose-major
  */
 #ifndef GB_GAIT_TABLE_H
 #define GB_GAIT_TABLE_H
@@ -28,7 +30,8 @@
 #define GT_FORMAT 1
 #define GT_MAX_JOINTS 12
 #define GT_MAX_POSES 8
-#define GT_HEADER_BYTES 16
+#define GT_HEADER_BYTES 20
+#define GT_NO_REGISTER 0xFFFFu
 #define GT_MAX_BYTES (GT_HEADER_BYTES + GT_MAX_JOINTS + 4 * GT_MAX_JOINTS * GT_MAX_POSES)
 #define GT_MIN_POSE_MS 20
 #define GT_MAX_POSE_MS 60000
@@ -44,7 +47,7 @@ enum gt_error {
     GT_ERR_PROTOCOL = 3,   /* unknown protocol family or flag */
     GT_ERR_JOINTS = 4,     /* n_joints not in 1..12 */
     GT_ERR_POSES = 5,      /* n_poses not in 1..8 */
-    GT_ERR_GOAL = 6,       /* goal register size/address impossible for the protocol */
+    GT_ERR_GOAL = 6,       /* goal, torque or present register impossible for the protocol */
     GT_ERR_PERIOD = 7,     /* pose_ms out of range or shorter than one packet on the wire */
     GT_ERR_BAUD = 8,       /* baud rate not supported */
     GT_ERR_ID = 9,         /* servo id out of range or repeated */
@@ -61,6 +64,8 @@ typedef struct {
     uint16_t pose_ms;
     uint16_t ramp_ms;
     uint32_t baud;
+    uint16_t torque_addr;
+    uint16_t present_addr;
     uint8_t ids[GT_MAX_JOINTS];
     int32_t ticks[GT_MAX_POSES][GT_MAX_JOINTS];
 } gait_table_t;

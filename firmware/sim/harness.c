@@ -14,6 +14,8 @@
 #include <simavr/sim_irq.h>
 
 #define SEND_CAP 65536
+#define STACK_PAINT 0xA5
+#define SRAM_START 0x200 /* ATmega2560: registers and I/O below */
 
 struct sim {
     avr_t *avr;
@@ -26,6 +28,7 @@ struct sim {
     int xon;
     int dir;
     int realtime;
+    uint32_t paint_from;      /* first SRAM address painted with STACK_PAINT */
     double wall0;
     uint64_t cycle0;
     avr_irq_t *uart0_in;
@@ -147,6 +150,10 @@ sim_t *sim_open(const char *elf_path, const uint8_t *eeprom, size_t eeprom_n)
     s->avr->log = LOG_ERROR;
     avr_load_firmware(s->avr, &fw);
     s->avr->sleep = on_sleep;
+    /* paint the free SRAM (above .data and .bss, up to RAMEND) to measure the stack */
+    s->paint_from = SRAM_START + fw.datasize + fw.bsssize + 16;
+    if (s->paint_from < s->avr->ramend)
+        memset(s->avr->data + s->paint_from, STACK_PAINT, s->avr->ramend + 1u - s->paint_from);
     if (eeprom && eeprom_n) {
         avr_eeprom_desc_t d;
         d.ee = (uint8_t *)eeprom;
@@ -161,7 +168,7 @@ sim_t *sim_open(const char *elf_path, const uint8_t *eeprom, size_t eeprom_n)
     avr_irq_register_notify(avr_io_getirq(s->avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XON), on_xon, s);
     avr_irq_register_notify(avr_io_getirq(s->avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF), on_xoff, s);
     avr_irq_register_notify(avr_io_getirq(s->avr, AVR_IOCTL_UART_GETIRQ('1'), UART_IRQ_OUTPUT), on_bus_out, s);
-    avr_irq_register_notify(avr_io_getirq(s->avr, AVR_IOCTL_IOPORT_GETIRQ('E'), IOPORT_IRQ_PIN4), on_dir, s);
+    avr_irq_register_notify(avr_io_getirq(s->avr, AVR_IOCTL_IOPORT_GETIRQ('A'), IOPORT_IRQ_PIN0), on_dir, s);
     s->xon = 1;
     s->wall0 = wall_s();
     return s;
@@ -309,4 +316,38 @@ void sim_eeprom_get(const sim_t *s, uint8_t *out, size_t n)
     d.offset = 0;
     d.size = (uint32_t)n;
     avr_ioctl(s->avr, AVR_IOCTL_EEPROM_GET, &d);
+}
+
+/* ATmega2560 data-space addresses of USART1's registers (datasheet register summary). */
+#define UCSR1A_ADDR 0xC8
+#define UBRR1L_ADDR 0xCC
+#define UBRR1H_ADDR 0xCD
+#define U2X1_BIT 1
+
+uint32_t sim_bus_baud(const sim_t *s)
+{
+    static const uint32_t rates[] = {9600, 19200, 38400, 57600, 115200, 200000, 250000, 400000,
+                                     500000, 1000000};
+    uint16_t ubrr = (uint16_t)(s->avr->data[UBRR1L_ADDR] | ((s->avr->data[UBRR1H_ADDR] & 0x0F) << 8));
+    unsigned div = (s->avr->data[UCSR1A_ADDR] & (1u << U2X1_BIT)) ? 8u : 16u;
+    double baud = (double)s->avr->frequency / (div * (ubrr + 1.0)), best_err = 1e9;
+    uint32_t best = 0;
+    size_t i;
+    for (i = 0; i < sizeof rates / sizeof rates[0]; i++) {
+        double err = baud > rates[i] ? baud - rates[i] : rates[i] - baud;
+        if (err < best_err) {
+            best_err = err;
+            best = rates[i];
+        }
+    }
+    return best_err < 0.05 * best ? best : 0;
+}
+
+size_t sim_stack_peak(const sim_t *s)
+{
+    uint32_t a;
+    for (a = s->paint_from; a <= s->avr->ramend; a++)
+        if (s->avr->data[a] != STACK_PAINT)
+            return (size_t)(s->avr->ramend + 1u - a);
+    return 0;
 }

@@ -18,7 +18,7 @@
 typedef struct {
     uint64_t cycle;   /* when the firmware wrote the byte to UDR1 */
     uint8_t byte;
-    uint8_t dir;      /* level of the direction pin (PE4, Arduino D2) then */
+    uint8_t dir;      /* level of the direction pin (PA0, Arduino D22) then */
 } sim_byte_t;
 
 typedef struct sim sim_t;
@@ -56,6 +56,14 @@ void sim_on_host_byte(sim_t *s, void (*cb)(void *ctx, uint8_t b), void *ctx);
 
 /* Pace simulated time to the wall clock (for a pty a person or a program talks to). */
 void sim_set_realtime(sim_t *s, int on);
+
+/* The servo bus baud rate the firmware set on USART1 (from UBRR1 and U2X1), rounded to the
+ * nearest of the rates the firmware offers; 0 before it set one. ATmega2560 registers. */
+uint32_t sim_bus_baud(const sim_t *s);
+
+/* Deepest stack use so far, bytes: SRAM above .data/.bss is painted before boot and the
+ * lowest byte the firmware overwrote there is found. */
+size_t sim_stack_peak(const sim_t *s);
 
 /* EEPROM contents: size, copy out. */
 size_t sim_eeprom_size(const sim_t *s);

@@ -18,6 +18,7 @@
 static const char *ELF;
 static const jnode *TABLES;
 static uint8_t seq;
+static size_t stack_peak; /* deepest stack over the commits (upload, commit, play) */
 
 typedef struct { int ok; uint8_t cmd, reason, len; uint8_t data[LINK_MAX_PAYLOAD]; } reply_t;
 
@@ -107,21 +108,26 @@ static const jnode *table_named(const char *name)
     exit(1);
 }
 
-/* Split the bus capture into packets: a new packet starts after a gap of >= 50 us. */
+/* Split the bus capture into packets by their framing: Dynamixel 2.0 FF FF FD 00 id len16 ..,
+ * Protocol 1.0 / Feetech FF FF id len .. . A byte that starts no packet is a packet of one. */
 typedef struct { size_t first, n; } span_t;
 
-static size_t packets(const sim_byte_t *b, size_t n, span_t *out, size_t cap, uint32_t hz)
+static size_t packets(const sim_byte_t *b, size_t n, span_t *out, size_t cap, int protocol)
 {
-    size_t i, k = 0;
-    for (i = 0; i < n; i++) {
-        if (i == 0 || b[i].cycle - b[i - 1].cycle > hz / 20000) {
-            if (k == cap)
-                break;
-            out[k].first = i;
-            out[k].n = 0;
-            k++;
-        }
-        out[k - 1].n++;
+    size_t i = 0, k = 0;
+    while (i < n && k < cap) {
+        size_t len = 1;
+        if (protocol == GT_PROTO_DXL2 && i + 7 <= n && b[i].byte == 0xFF && b[i + 1].byte == 0xFF &&
+            b[i + 2].byte == 0xFD)
+            len = 7u + (size_t)(b[i + 5].byte | (b[i + 6].byte << 8));
+        else if (protocol != GT_PROTO_DXL2 && i + 4 <= n && b[i].byte == 0xFF && b[i + 1].byte == 0xFF)
+            len = 4u + b[i + 3].byte;
+        if (i + len > n)
+            len = n - i;
+        out[k].first = i;
+        out[k].n = len;
+        k++;
+        i += len;
     }
     return k;
 }
@@ -135,16 +141,29 @@ static double check_playback(sim_t *s, const jnode *tv, double seconds, const ch
     size_t n_poses = json_len(pp), nb, np, k, bad_bytes = 0, bad_dir = 0;
     uint32_t pose_ms = (uint32_t)json_get(tv, "pose_ms")->num, hz = sim_frequency(s);
     const sim_byte_t *b;
-    double worst_us = 0;
-    uint64_t t0;
+    double worst_us = 0, window_ms = seconds * 1000.0 + pose_ms / 2.0;
+    uint64_t t0, c0 = sim_cycle(s);
     sim_bus_clear(s);
-    CHECK_EQ(sim_run_ms(s, seconds * 1000.0 + 0.5), 0);
+    CHECK_EQ(sim_run_ms(s, window_ms), 0); /* ends mid-pose: no packet cut in two */
     b = sim_bus(s, &nb);
-    np = packets(b, nb, sp, 4096, hz);
-    CHECK_EQ(np, (size_t)(seconds * 1000.0 / pose_ms) + 1);
-    if (np == 0)
+    np = packets(b, nb, sp, 4096, (int)json_get(tv, "protocol")->num);
+    if (np < 2) {
+        CHECK(np >= 2);
         return 1e9;
+    }
+    /* first the torque-enable sync write, then the poses */
+    {
+        uint8_t want[256];
+        long wn = json_hex(json_get(tv, "torque_packet"), want, sizeof want);
+        size_t i, bad = (long)sp[0].n != wn;
+        for (i = 0; !bad && i < sp[0].n; i++)
+            bad += b[sp[0].first + i].byte != want[i];
+        CHECK_EQ(bad, 0);
+        memmove(sp, sp + 1, (np - 1) * sizeof *sp);
+        np--;
+    }
     t0 = b[sp[0].first].cycle;
+    CHECK_EQ(np, (size_t)((window_ms - (double)(t0 - c0) * 1000.0 / hz) / pose_ms) + 1);
     for (k = 0; k < np; k++) {
         uint8_t want[256];
         long wn = json_hex(json_at(pp, k % n_poses), want, sizeof want);
@@ -183,6 +202,9 @@ static uint8_t *commit_image(const jnode *tv, size_t *size)
     sim_run_ms(s, 5);
     hello(s);
     CHECK_EQ(upload_commit(s, t, (uint16_t)n), R_OK);
+    sim_run_ms(s, 50);
+    if (sim_stack_peak(s) > stack_peak)
+        stack_peak = sim_stack_peak(s);
     *size = sim_eeprom_size(s);
     img = malloc(*size);
     sim_eeprom_get(s, img, *size);
@@ -294,7 +316,7 @@ static void test_refused_uploads(void)
     {
         size_t on;
         const uint8_t *out = sim_host_out(s, &on);
-        CHECK(on >= 7 && out[3] == LINK_NAK && out[4] == 1 && out[5] == R_TIMEOUT);
+        CHECK(on >= 7 && out[1] == 1 && out[3] == LINK_NAK && out[4] == R_TIMEOUT);
     }
     /* out of order: chunk at 48 first */
     put_u16le(p, LINK_CHUNK_MAX);
@@ -311,6 +333,9 @@ static void test_refused_uploads(void)
     CHECK_EQ(transact(s, CMD_UPLOAD_BEGIN, p, 2).reason, R_TOO_BIG);
     sim_eeprom_get(s, after, size);
     CHECK_MEM(after, before, size, "EEPROM unchanged by refused uploads");
+    /* every command and a refused commit ran: the deepest the stack went */
+    printf("FIGURE stack_peak_bytes %zu\n", sim_stack_peak(s));
+    CHECK(sim_stack_peak(s) > 100 && sim_stack_peak(s) < 4096);
     r = transact(s, CMD_STATUS, 0, 0);
     CHECK_EQ(r.data[0], 1); /* still playing */
     CHECK_EQ(r.data[1], STORE_OK);
@@ -389,5 +414,6 @@ int main(int argc, char **argv)
     test_other_protocols();
     test_refused_uploads();
     test_power_cut_mid_commit();
+    printf("FIGURE stack_peak_after_commit_bytes %zu\n", stack_peak);
     return check_report("test_sim");
 }

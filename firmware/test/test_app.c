@@ -79,6 +79,8 @@ static uint16_t make_table(uint8_t *buf, int32_t base, uint16_t pose_ms)
     t.goal_addr = 116;
     t.pose_ms = pose_ms;
     t.baud = 1000000;
+    t.torque_addr = 64;
+    t.present_addr = 132;
     for (j = 0; j < 12; j++)
         t.ids[j] = (uint8_t)(j + 1);
     for (p = 0; p < 8; p++)
@@ -165,23 +167,27 @@ static void test_upload_commit_play_reboot(void)
     CHECK_EQ(get_u16le(r.data + 6), 100);
     CHECK_EQ(send(CMD_PLAY, 0, 0).reason, R_OK);
     CHECK_EQ(F.baud, 1000000);
-    run_ms(1000);
-    CHECK_EQ(F.packets, 11); /* 0, 100, ..., 1000 ms */
-    for (i = 1; i < F.packets; i++)
-        CHECK_EQ(F.packet_ms[i] - F.packet_ms[0], 100 * i);
+    run_ms(1002);
+    CHECK_EQ(F.packets, 12); /* torque on, then poses at 2, 102, ..., 1002 ms */
+    CHECK_EQ(F.packet_len[0], 14 + 2 * 12);     /* a 1-byte sync write to 12 servos */
+    CHECK_EQ(F.packet[0][8], 64);               /* at the torque-enable register */
+    CHECK_EQ(F.packet[0][12], 1);               /* servo 1: on */
+    CHECK_EQ(F.packet_ms[1], F.packet_ms[0] + 2); /* pose 0 on the next tick after 0.38 ms of torque packet */
+    for (i = 2; i < F.packets; i++)
+        CHECK_EQ(F.packet_ms[i] - F.packet_ms[1], 100 * (i - 1));
     CHECK_EQ(send(CMD_STOP, 0, 0).reason, R_OK);
     run_ms(500);
-    CHECK_EQ(F.packets, 11);
+    CHECK_EQ(F.packets, 12);
     /* power off and on: the gait plays by itself */
     F.packets = 0;
     boot();
     run_ms(250);
-    CHECK_EQ(F.packets, 3);
+    CHECK_EQ(F.packets, 4);
     hello();
     r = send(CMD_STATUS, 0, 0);
     CHECK_EQ(r.data[0], APP_PLAYING);
     CHECK_EQ(r.data[1], STORE_OK);
-    CHECK_EQ(get_u32le(r.data + 24), 3);
+    CHECK_EQ(get_u32le(r.data + 24), 4);
 }
 
 /* Snapshot of everything a refused frame must leave alone. */
@@ -369,7 +375,7 @@ static void test_power_cut_commit(void)
     run_ms(10);
     CHECK_EQ(A.store.state, STORE_OK);
     CHECK_EQ(A.gait.ticks[0][0], 1000);
-    CHECK_EQ(F.packets, 1);
+    CHECK_EQ(F.packets, 2); /* torque on, pose 0 */
 }
 
 /* Random frames: random bytes, and good frames with one byte changed. No crash; a frame

@@ -71,6 +71,19 @@ static void test_tables(const jnode *v)
         CHECK_EQ(t.baud, json_get(c, "baud")->num);
         CHECK_EQ(gt_serialise(&t, again, sizeof again), n);
         CHECK_MEM(again, buf, (size_t)n, name);
+        CHECK_EQ(t.torque_addr, json_get(c, "torque_address")->num);
+        CHECK_EQ(t.present_addr, json_get(c, "present_address")->num);
+        {
+            uint8_t want[PKT_MAX_BYTES], got[PKT_MAX_BYTES];
+            int32_t on[GT_MAX_JOINTS];
+            long w = json_hex(json_get(c, "torque_packet"), want, sizeof want);
+            uint16_t g;
+            for (p = 0; p < GT_MAX_JOINTS; p++)
+                on[p] = 1;
+            g = pkt_sync_write(t.protocol, t.flags, t.torque_addr, 1, t.ids, on, t.n_joints, got, sizeof got);
+            CHECK_EQ(g, w);
+            CHECK_MEM(got, want, (size_t)w, "torque packet");
+        }
         CHECK_EQ(json_len(json_get(c, "pose_packets")), t.n_poses);
         for (p = 0; p < t.n_poses; p++) {
             uint8_t want[PKT_MAX_BYTES], got[PKT_MAX_BYTES];

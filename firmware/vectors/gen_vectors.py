@@ -49,6 +49,8 @@ def _value_bytes(value: int, size: int, *, big_endian: bool, feetech: bool) -> l
         import scservo_sdk as scs
 
         scs.scservo_def.SCS_SETEND(1 if big_endian else 0)
+        if size == 1:
+            return [value & 0xFF]
         if size == 2:
             return [scs.SCS_LOBYTE(value), scs.SCS_HIBYTE(value)]
         return [scs.SCS_LOBYTE(scs.SCS_LOWORD(value)), scs.SCS_HIBYTE(scs.SCS_LOWORD(value)),
@@ -139,14 +141,18 @@ SYNC_WRITES = [
 # Gait tables: (name, fields). Each table's pose packets come from the SDK above.
 TABLES = [
     ("xl430_quadruped", dict(protocol=2, goal_address=116, goal_size=4, baud=1_000_000, pose_ms=333,
+                             torque_address=64, present_address=132,
                              servo_ids=(1, 2, 3, 4, 5, 6, 7, 8),
                              ticks=tuple(tuple(2048 + 228 * ((p + j) % 8 - 3) for j in range(8)) for p in range(8)))),
     ("ax12_three_poses", dict(protocol=1, goal_address=30, goal_size=2, baud=1_000_000, pose_ms=250,
+                              torque_address=24, present_address=36,
                               servo_ids=(11, 12), ticks=((512, 512), (400, 620), (620, 400)))),
     ("sts_full", dict(protocol=3, goal_address=42, goal_size=2, baud=1_000_000, pose_ms=100, ramp_ms=500,
+                      torque_address=40, present_address=56,
                       servo_ids=tuple(range(1, 13)),
                       ticks=tuple(tuple(1500 + 37 * p + 61 * j for j in range(12)) for p in range(8)))),
     ("scs_big_endian", dict(protocol=3, goal_address=42, goal_size=2, baud=500_000, pose_ms=40, big_endian=True,
+                            torque_address=40, present_address=56,
                             servo_ids=(1, 2, 3), ticks=((300, 500, 700), (700, 500, 300)))),
 ]
 
@@ -168,8 +174,15 @@ def _bad_tables(good: bytes) -> list[tuple[str, bytes, int]]:
         ("too_many_joints", edit(3, 13), 4),
         ("no_poses", edit(4, 0), 5),
         ("baud", edit(12, 0x41), 8),
-        ("duplicate_id", edit(17, good[16]), 9),
+        ("duplicate_id", edit(21, good[20]), 9),
+        ("torque_register_p1", bytes(_p1_good()[:16]) + b"\x00\x01" + bytes(_p1_good()[18:]), 6),
     ]
+
+
+def _p1_good() -> bytes:
+    from gaitbot.board import GaitTable
+
+    return GaitTable(**TABLES[1][1]).to_bytes()
 
 
 def _table_vectors() -> list[dict[str, Any]]:
@@ -181,9 +194,13 @@ def _table_vectors() -> list[dict[str, Any]]:
         t = GaitTable(**fields)
         packets = [expected_packet(int(t.protocol), t.goal_address, t.goal_size, t.servo_ids, row,
                                    big_endian=t.big_endian)[0].hex() for row in t.ticks]
+        torque = expected_packet(int(t.protocol), t.torque_address, 1, t.servo_ids, [1] * t.n_joints,
+                                 big_endian=t.big_endian)[0].hex()
         out.append({"name": name, "table": t.to_bytes().hex(), "error": 0,
                     "protocol": int(TableProtocol(t.protocol)), "n_joints": t.n_joints, "n_poses": t.n_poses,
-                    "pose_ms": t.pose_ms, "ramp_ms": t.ramp_ms, "baud": t.baud, "pose_packets": packets})
+                    "pose_ms": t.pose_ms, "ramp_ms": t.ramp_ms, "baud": t.baud,
+                    "torque_address": t.torque_address, "present_address": t.present_address,
+                    "torque_packet": torque, "pose_packets": packets})
     good = GaitTable(**TABLES[0][1]).to_bytes()
     for name, data, err in _bad_tables(good):
         out.append({"name": f"bad_{name}", "table": data.hex(), "error": err})
@@ -193,7 +210,7 @@ def _table_vectors() -> list[dict[str, Any]]:
 def _frame_vectors() -> list[dict[str, Any]]:
     from gaitbot.board import Cmd, encode_frame
 
-    cases = [(0, Cmd.HELLO, b""), (1, Cmd.UPLOAD_BEGIN, (412).to_bytes(2, "little")),
+    cases = [(0, Cmd.HELLO, b""), (1, Cmd.UPLOAD_BEGIN, (416).to_bytes(2, "little")),
              (2, Cmd.UPLOAD_CHUNK, b"\x00\x00" + bytes(range(48))), (3, Cmd.COMMIT, b"\x34\x12"),
              (255, Cmd.STATUS, b""), (7, Cmd.PLAY, b""), (8, Cmd.STOP, b""),
              (9, Cmd.UPLOAD_CHUNK, b"\x30\x00" + bytes([0xA5] * 20))]

@@ -31,6 +31,8 @@ COMMANDS = (
     "gaitbot.cli.emulate",
     "gaitbot.cli.ports",
     "gaitbot.cli.scan",
+    "gaitbot.cli.upload",
+    "gaitbot.cli.board",
 )
 
 

@@ -59,8 +59,8 @@ class Progress:
         dt = max(self._busy_s, 1e-9)
         left = s.generations - s.generation - 1
         eta = _duration(left * dt / self._gens)
-        line = (f"{self.label}gen {s.generation + 1}/{s.generations}  best {s.best:.3f}  "
-                f"mean {s.mean:.3f}  best so far {s.best_so_far:.3f}  "
+        line = (f"{self.label}gen {s.generation + 1}/{s.generations}  best {s.best:.3f} m  "
+                f"mean {s.mean:.3f} m  best so far {s.best_so_far:.3f} m  "
                 f"{self._evals / dt:.1f} evals/s  ETA {eta}")
         if self.tty:
             self.stream.write("\r" + line.ljust(100))

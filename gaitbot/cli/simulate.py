@@ -25,10 +25,13 @@ def run(args: argparse.Namespace) -> int:
 
     from gaitbot.gait import Gait
     from gaitbot.twin.evaluate import evaluate
-    from gaitbot.twin.morphology import load_model
+    from gaitbot.twin.morphology import list_models, load_model
 
     gait = Gait.load(args.gait)
-    morph = load_model(args.model or gait.model)
+    model = args.model or gait.model
+    if args.model is None and model not in list_models() and gait.provenance.get("model_file"):
+        model = gait.provenance["model_file"]  # a gait evolved for a body described in a .toml file
+    morph = load_model(model)
     res = evaluate(morph, [gait], duration_s=args.duration, fitness=args.fitness)
     row = res.row(0)
     if args.json:

@@ -38,14 +38,20 @@ class CalibrationAborted(GaitbotError):
     """The user declined, or input ended, before the calibration was written."""
 
 
-def calibrate(bus, robot: Robot, out_path: str | os.PathLike, *, ask: Callable[[str], str] = input,
-              say: Callable[[str], None] = print, margin_deg: float = DEFAULT_SOFT_MARGIN_DEG) -> Calibration:
+def calibrate(bus, robot: Robot, out_path: str | os.PathLike, *, ask: Callable[[str], str] | None = None,
+              say: Callable[[str], None] | None = None,
+              margin_deg: float = DEFAULT_SOFT_MARGIN_DEG) -> Calibration:
     """Run the interactive procedure on ``bus`` and write the calibration to ``out_path``.
+
+    ``ask(prompt) -> answer`` and ``say(line)`` default to ``input`` and ``print`` (looked up
+    when called).
 
     Returns the calibration written. Raises ``CalibrationAborted`` when the user says no or
     input ends; ``KeyboardInterrupt`` passes through. Either way no file is written and
     torque is off on every servo that answers.
     """
+    ask = ask or (lambda prompt: input(prompt))
+    say = say or print
     out_path = Path(out_path)
     ids = list(robot.servo_ids)
     check_servos(bus, robot)

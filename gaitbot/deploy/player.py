@@ -32,7 +32,7 @@ import signal
 import threading
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Mapping
+from typing import Callable
 
 import numpy as np
 
@@ -40,7 +40,7 @@ from gaitbot.deploy.ramp import RAMP_MIN_S, RAMP_SPEED_DEG_S, RAMP_STEP_S, ramp_
 from gaitbot.deploy.schedule import Schedule, make_schedule, wait_until
 from gaitbot.deploy.telemetry import TelemetryWriter
 from gaitbot.errors import GaitbotError
-from gaitbot.gait import STRAIGHT_DOWN_DEG, Gait
+from gaitbot.gait import Gait
 from gaitbot.robot import Calibration, Robot
 from gaitbot.servo.catalog import Reg
 
@@ -115,6 +115,16 @@ def format_plan(p: Plan) -> str:
 
 # --- 2. preflight ------------------------------------------------------------------------
 
+def _twice(call):
+    """``call()``, tried a second time if the first gets no reply (one lost reply is noise)."""
+    from gaitbot.servo.bus import ServoError
+
+    try:
+        return call()
+    except ServoError:
+        return call()
+
+
 def check_servos(bus, robot: Robot) -> None:
     """Ping every servo of ``robot`` and check its model; one ``DeployError`` naming every problem."""
     from gaitbot.servo.bus import ServoError
@@ -123,7 +133,7 @@ def check_servos(bus, robot: Robot) -> None:
     for j in robot.joints:
         want = j.servo_model
         try:
-            got = bus.ping(j.servo_id)
+            got = _twice(lambda: bus.ping(j.servo_id))
         except ServoError as exc:
             problems.append(f"servo {j.servo_id} ({j.joint}) does not answer ({exc})")
             continue
@@ -147,7 +157,7 @@ def preflight(bus, robot: Robot) -> dict[int, object]:
     for j in robot.joints:
         m = j.servo_model
         try:
-            h = bus.read_health(j.servo_id)
+            h = _twice(lambda: bus.read_health(j.servo_id))
         except ServoError as exc:
             problems.append(f"servo {j.servo_id} ({j.joint}): cannot read health ({exc})")
             continue
@@ -207,7 +217,7 @@ def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | N
          ramp_speed_deg_s: float = RAMP_SPEED_DEG_S, ramp_min_s: float = RAMP_MIN_S,
          clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep,
          say: Callable[[str], None] = lambda s: None, reopen: Callable[[], object] | None = None,
-         skip_preflight: bool = False, realtime: bool = False) -> PlayResult:
+         realtime: bool = False) -> PlayResult:
     """Play ``p`` on ``bus`` and stop safely; returns a ``PlayResult`` (never leaves torque on by accident).
 
     ``reopen``: called to get a fresh bus after the port was lost, to turn torque off.
@@ -224,14 +234,19 @@ def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | N
     ids = list(robot.servo_ids)
     runner = _Runner(p, bus, clock=clock, sleep=sleep, telemetry=telemetry, period_s=telemetry_period_s,
                      read_load=read_load, say=say)
-    if not skip_preflight:
-        preflight(bus, robot)
+    preflight(bus, robot)
     reason, message = FINISHED, ""
     rt_note = _enter_realtime() if realtime else None
     try:
         try:
             runner.torque_maybe_on = True  # before the write: a half-done write may have enabled some
-            bus.set_torque(ids, True)
+            try:
+                bus.set_torque(ids, True)  # reads torque back; refuses a servo in alarm
+            except ServoError as exc:
+                if exc.operation == "enable torque":
+                    raise _Stop(HARDWARE_ERROR, f"servo {exc.servo_id} "
+                                f"({robot.joint_of_id(exc.servo_id)}) would not hold torque: {exc}") from None
+                raise
             start = runner.read_positions()
             say(f"ramping to the first pose at ≤ {ramp_speed_deg_s:g}°/s")
             runner.ramp(start, p.goal_ticks[0], speed_deg_s=ramp_speed_deg_s, min_s=ramp_min_s)
@@ -537,4 +552,4 @@ def _torque_off(bus, runner: _Runner, result: PlayResult) -> bool:
 
 
 __all__ = ("Plan", "PlayResult", "DeployError", "plan", "format_plan", "check_servos", "preflight", "play", "FINISHED",
-           "INTERRUPTED", "HARDWARE_ERROR", "SERVO_GONE", "PORT_LOST", "ON_EXIT", "STRAIGHT_DOWN_DEG")
+           "INTERRUPTED", "HARDWARE_ERROR", "SERVO_GONE", "PORT_LOST", "ON_EXIT")

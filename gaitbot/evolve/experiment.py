@@ -167,18 +167,5 @@ def summarize(out: str | os.PathLike, *, at: int | None = None) -> dict[str, Any
     return summary
 
 
-def read_lineage_last(run_dir: Path) -> dict[str, Any] | None:
-    """The last generation record of a run's lineage (None if empty)."""
-    path = run_dir / "lineage.jsonl"
-    if not path.exists():
-        return None
-    last = None
-    with open(path, "rb") as fh:
-        for line in fh:
-            if line.strip():
-                last = line
-    return json.loads(last) if last else None
-
-
 __all__ = ["plan", "load_design", "run_experiment", "summarize", "THESIS_MODELS", "THESIS_RANKING",
-           "read_lineage", "run_dir_of"]
+           "run_dir_of"]

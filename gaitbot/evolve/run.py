@@ -374,6 +374,7 @@ def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
 
     while state.generation < ga.generations:
         t0 = time.perf_counter()
+        elapsed_before = state.elapsed_s
         ev = _as_evaluation(evaluate(state.population), n)
         t_eval = time.perf_counter() - t0
         evaluate_s += t_eval
@@ -419,6 +420,7 @@ def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
                 last_plot_at = time.perf_counter()
                 last_plot_s = last_plot_at - now
         t_gen = time.perf_counter() - t0
+        state.elapsed_s = elapsed_before + t_gen  # the checkpoint and the plot count too
         if on_generation is not None:
             on_generation(GenerationStats(g, ga.generations, stats[0], stats[1],
                                           best_so_far, n, t_eval, t_gen,

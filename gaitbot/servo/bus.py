@@ -23,7 +23,8 @@ All packets are built and parsed by ``dynamixel_sdk`` / ``scservo_sdk``; the bus
 (the SDKs hold none), the reply timeout, input discarding and echo detection
 (``gaitbot.servo.wire``), byte order and sign (``gaitbot.servo.codec``), and turns every
 failure into one ``ServoError`` naming the servo, what was asked, the SDK's own message and
-the fix. Hardware alerts (overload, overheating, voltage) do not fail a read or write, since
+the fix (``PortError``, an ``OSError``, when the port itself fails). Hardware alerts
+(overload, overheating, voltage) do not fail a read or write, since
 the servo did what was asked; they are kept in ``bus.alerts`` and reported by
 ``read_health``; ``set_torque(..., True)`` refuses a servo that reports one.
 
@@ -64,12 +65,18 @@ MAX_ID = 252  # ids 0..252; 253 reserved, 254 broadcast
 DEFAULT_LATENCY_MS = 16.0  # FTDI's default latency timer; the SDKs' LATENCY_TIMER
 
 
+def _one_line(servo_id: int | None, operation: str, sdk_message: str, fix: str) -> str:
+    who = "bus" if servo_id is None else f"servo {servo_id}"
+    said = f": {sdk_message}" if sdk_message else ""
+    return f"{who}: {operation} failed{said}; fix: {fix}"
+
+
 class ServoError(GaitbotError):
     """A servo transaction failed. ``str()`` is one line: servo, what was asked, SDK message, fix.
 
-    Attributes: ``servo_id`` (None for the bus as a whole: open, sync write), ``operation`` (e.g. ``"read
-    present_position"``), ``sdk_message`` (the SDK's own words; ``""`` when the SDK was not
-    called), ``fix`` (what to do about it).
+    Attributes: ``servo_id`` (None for the bus as a whole: open, sync write), ``operation``
+    (e.g. ``"read present_position"``), ``sdk_message`` (the SDK's own words; ``""`` when the
+    SDK was not called), ``fix`` (what to do about it).
     """
 
     def __init__(self, servo_id: int | None, operation: str, sdk_message: str, fix: str) -> None:
@@ -77,9 +84,24 @@ class ServoError(GaitbotError):
         self.operation = operation
         self.sdk_message = sdk_message
         self.fix = fix
-        who = "bus" if servo_id is None else f"servo {servo_id}"
-        said = f": {sdk_message}" if sdk_message else ""
-        super().__init__(f"{who}: {operation} failed{said}; fix: {fix}")
+        super().__init__(_one_line(servo_id, operation, sdk_message, fix))
+
+
+class PortError(GaitbotError, OSError):
+    """The port itself failed mid-transaction (adapter unplugged, device gone). An
+    ``OSError`` (not a ``ServoError``: no servo is to blame), so ``except OSError`` tells a
+    lost port from a silent servo; a ``GaitbotError``, so the command line prints one line.
+    Same attributes as ``ServoError``."""
+
+    def __init__(self, servo_id: int | None, operation: str, sdk_message: str, fix: str) -> None:
+        self.servo_id = servo_id
+        self.operation = operation
+        self.sdk_message = sdk_message
+        self.fix = fix
+        super().__init__(_one_line(servo_id, operation, sdk_message, fix))
+
+    def __str__(self) -> str:  # OSError would format errno/strerror
+        return str(self.args[0])
 
 
 @dataclass(frozen=True)
@@ -149,6 +171,7 @@ class ServoBus:
 
     Thread-safe: one transaction at a time (an internal lock). ``alerts``: servo id -> the
     hardware-alert bits of its latest status packet, for servos that reported one.
+    ``models``: servo id -> ``ServoModel`` (read it; change it with ``set_model``).
     """
 
     def __init__(self, port, *, protocol: Protocol, baud: int, models: Mapping[int, ServoModel],
@@ -165,6 +188,7 @@ class ServoBus:
         self._owns_port = owns_port
         self._lock = threading.RLock()
         self._closed = False
+        self._plans: dict[tuple, tuple] = {}  # (reg, ids) -> (register, id -> model)
 
     # --- context manager ---------------------------------------------------------------
     def __enter__(self) -> "ServoBus":
@@ -194,8 +218,24 @@ class ServoBus:
             raise ServoError(servo_id, "look up its model", "",
                              f"this bus knows servos {have}; add {servo_id} to servos=") from None
 
+    def set_model(self, servo_id: int, name: str) -> None:
+        """Say that ``servo_id`` is a ``name`` (catalog name) from now on."""
+        m = get_servo(name)
+        if m.protocol is not self.protocol:
+            raise ServoError(servo_id, "set its model", "",
+                             f"{m.name} speaks {m.protocol.value}, this bus {self.protocol.value}")
+        self.models[_check_id(servo_id)] = m
+        self._plans.clear()
+
     def _common_register(self, reg: Reg | str, ids: Iterable[int]) -> tuple[Register, dict]:
         """The register ``reg`` shared by every id (same address and size), and id -> model."""
+        key = (reg, tuple(ids))
+        plan = self._plans.get(key)
+        if plan is None:
+            plan = self._plans[key] = self._plan_register(reg, key[1])
+        return plan
+
+    def _plan_register(self, reg: Reg | str, ids: tuple[int, ...]) -> tuple[Register, dict]:
         models = {i: self.model(i) for i in ids}
         regs = {i: m.register(reg) for i, m in models.items()}
         places = {(r.address, r.size) for r in regs.values()}
@@ -214,14 +254,20 @@ class ServoBus:
         if self._closed:
             raise ServoError(servo_id, operation, "", "the bus is closed; open a new one")
         with self._lock:
-            self._wire.begin()
-            if self._family.feetech:
-                with _SCS_LOCK:
-                    scservo_sdk.scservo_def.SCS_SETEND(0)
+            try:
+                self._wire.begin()
+                if self._family.feetech:
+                    with _SCS_LOCK:
+                        scservo_sdk.scservo_def.SCS_SETEND(0)
+                        out = fn()
+                else:
                     out = fn()
-            else:
-                out = fn()
-            echoed = self._wire.echoed()
+            except OSError as exc:  # pyserial's SerialException included
+                raise PortError(servo_id, operation, str(exc).splitlines()[0] if str(exc) else
+                                type(exc).__name__,
+                                "the port went away (adapter unplugged?): plug it back in and "
+                                "open the bus again") from exc
+            echoed = self._wire.echoed(status_can_match=self.protocol is not Protocol.DXL2)
         if echoed:
             raise ServoError(servo_id, operation, "the reply began with our own request",
                              "the USB adapter echoes what it sends: use an adapter with "
@@ -296,7 +342,8 @@ class ServoBus:
         if self.models.get(servo_id):
             return int.from_bytes(raw, self.models[servo_id].byte_order)
         for m in SERVOS.values():
-            if m.protocol is Protocol.FEETECH and int.from_bytes(raw, m.byte_order) == m.model_number:
+            if m.protocol is Protocol.FEETECH and \
+                    int.from_bytes(raw, m.byte_order) == m.model_number:
                 return m.model_number
         return number
 
@@ -402,6 +449,14 @@ class ServoBus:
                 raise ServoError(i, f"sync write {name}={v!r}", "", str(exc)) from None
         self._call(None, f"sync write {name}", lambda: (None, group.txPacket(), 0))
         return self._wire.wire_s()
+
+    def drain(self) -> None:
+        """Wait until every byte written so far has left the computer (``tcdrain``; on a pty,
+        until the emulator has read them). Sync writes queue up in the OS otherwise."""
+        with self._lock:
+            ser = getattr(self._port, "ser", None)
+            if ser is not None and hasattr(ser, "flush"):
+                ser.flush()
 
     def sync_read(self, reg: Reg | str, ids: Iterable[int]) -> dict[int, int]:
         """Servo id -> value of ``reg`` for every one of ``ids``: one sync read where the

@@ -26,8 +26,10 @@ from typing import Mapping
 from gaitbot.errors import GaitbotError
 
 
-class CatalogError(GaitbotError, KeyError):
-    """An unknown servo model or register; the message lists the valid names."""
+class CatalogError(GaitbotError, KeyError, ValueError):
+    """An unknown servo model, register or protocol; the message lists the valid names.
+    (A ``KeyError`` for lookups, a ``ValueError`` for ``Reg("...")``, and a ``GaitbotError``
+    so the command line prints it as one line.)"""
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0])
@@ -69,7 +71,7 @@ class Reg(str, enum.Enum):
     @classmethod
     def _missing_(cls, value: object) -> "Reg":
         names = ", ".join(r.value for r in cls)
-        raise ValueError(f"unknown register {value!r}; valid registers: {names}")
+        raise CatalogError(f"unknown register {value!r}; valid registers: {names}")
 
 
 @dataclass(frozen=True)
@@ -321,8 +323,10 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
         stall_torque_nm=1.5, no_load_speed_rpm=59.0, nominal_voltage_v=12.0,
         voltage_range_v=(9.0, 12.0), max_temperature_c=70.0, mass_kg=0.0546,
         registers=_AX_SERIES, error_bits=_P1_ERRORS, error_register=None,
-        baud_codes=_AX_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/ax/ax-12a/",
-        unconfirmed=("model_number", "registers")),
+        baud_codes=_AX_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/ax/ax-12a/"),
+        # Model number 12 and the control table cross-checked (not on hardware) against two
+        # independent transcriptions: a Dynamixel model-number header (AX_12A 12) and
+        # PyPose's / Poppy's AX-12 tables (torque 24, goal 30, present 36, load 40, V 42, °C 43).
     ServoModel(
         name="xl-320", maker="ROBOTIS", protocol=Protocol.DXL2, model_number=350,
         byte_order="little", resolution=1024, span_deg=300.0,
@@ -330,12 +334,16 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
         stall_torque_nm=0.39, no_load_speed_rpm=114.0, nominal_voltage_v=7.4,
         voltage_range_v=(6.0, 8.4), max_temperature_c=65.0, mass_kg=0.0167,
         registers=_XL320, error_bits=_XL320_ERRORS, error_register=Reg.HARDWARE_ERROR,
-        baud_codes=_XL320_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/x/xl320/",
-        unconfirmed=("model_number", "registers")),
+        baud_codes=_XL320_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/x/xl320/"),
+        # Specification figures from the e-Manual page; model number 350 and the control table
+        # (present position 37, voltage 45, temperature 46, moving 49, hardware error 50)
+        # cross-checked against DynamixelWorkbench's XL-320 model file and a table transcription.
     ServoModel(
         name="sts3215", maker="Feetech", protocol=Protocol.FEETECH, model_number=777,
         byte_order="little", resolution=4096, span_deg=360.0,
         # Feetech STS3215 (7.4 V, C001): 19.5 kg·cm = 1.91 N·m stall, 0.222 s/60° = 45 rpm.
+        # 70 °C is the overheat protection threshold users measured (robonine.com's STS3215
+        # tests); the 12 V variant (C018, 30 kg·cm, 4–14 V) is a different servo to the twin.
         stall_torque_nm=1.91, no_load_speed_rpm=45.0, nominal_voltage_v=7.4,
         voltage_range_v=(4.0, 8.4), max_temperature_c=70.0, mass_kg=0.055,
         registers=_STS_SERIES, error_bits=_FEETECH_ERRORS, error_register=Reg.HARDWARE_ERROR,

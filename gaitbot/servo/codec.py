@@ -7,6 +7,8 @@ raw byte lists, so the SDKs' own byte-order global never touches a value).
 
 from __future__ import annotations
 
+import operator
+
 from gaitbot.servo.catalog import Register
 
 
@@ -26,7 +28,14 @@ def encode(reg: Register, value: int, byte_order: str) -> bytes:
 
     Raises ``ValueError`` naming the allowed range when ``value`` does not fit.
     """
+    if type(value) is int and reg.sign_bit is None:  # the common case, fast
+        try:
+            return value.to_bytes(reg.size, byte_order, signed=reg.signed)
+        except OverflowError:
+            pass  # out of range: the message below
     lo, hi = value_range(reg)
+    if not isinstance(value, bool) and hasattr(value, "__index__"):  # numpy ints too
+        value = operator.index(value)
     if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= hi:
         raise ValueError(f"value {value!r} does not fit a {reg.size}-byte register "
                          f"(expected an int in {lo}..{hi})")

@@ -88,7 +88,7 @@ def _identify(bus, proto: Protocol, baud: int, sid: int, number: int) -> FoundSe
             return None
     firmware = None
     if name is not None:
-        bus.models[sid] = SERVOS[name]
+        bus.set_model(sid, name)
         try:
             firmware = bus.read(sid, Reg.FIRMWARE_VERSION)
         except ServoError:

@@ -21,7 +21,7 @@ compatible: the emulator's in-memory port), fixing on the way what the SDKs get 
   threads never interleave transactions (the SDKs hold none).
 * **Echoing adapters.** A half-duplex adapter without direction control echoes every request
   back; the Protocol-1.0/Feetech parsers take the echo for the reply. ``echoed()`` tells the
-  bus when the bytes received began with the bytes sent.
+  bus when the bytes read after a request began with that request.
 * **Sync write timing.** Sync write returns when the OS has the bytes; ``wire_s()`` says how
   long they take on the wire (10 bits a byte), so the caller can pace a loop.
 """
@@ -47,6 +47,7 @@ class GuardedPort:
         self.is_using = False
         self.sent = bytearray()  # this transaction's bytes, as written
         self.received = bytearray()  # and as read
+        self._writes: list[tuple[int, bytes]] = []  # (len(received) then, packet) per write
         self._deadline = 0.0
         self._fd = _fileno(port)
 
@@ -56,12 +57,31 @@ class GuardedPort:
         self.is_using = False
         self.sent.clear()
         self.received.clear()
+        self._writes.clear()
         self._fd = _fileno(self.port)  # setBaudRate reopens the serial: look again
         self.clearPort()
 
-    def echoed(self) -> bool:
-        """True when the bytes received began with the request sent (an echoing adapter)."""
-        return bool(self.sent) and self.received[:len(self.sent)] == self.sent
+    def echoed(self, *, status_can_match: bool) -> bool:
+        """True when the bytes read after a request began with that very request: an echo.
+
+        ``status_can_match``: on Protocol-1.0 framing a genuine status can equal the request
+        (a ping answered with error bit 1 is byte for byte the ping); then an echo is told by
+        the servo's real reply arriving after it, waited for one reply timeout. (An echo with
+        no servo answering at all cannot be told from such a status.) On Protocol 2.0 a status
+        (instruction 0x55) never equals a request.
+        """
+        hit = any(self.received[pos:pos + len(p)] == p for pos, p in self._writes)
+        if not hit or not status_can_match:
+            return hit
+        deadline = time.monotonic() + self.timeout_ms(6) / 1000.0
+        while time.monotonic() < deadline:
+            if self.port.getBytesAvailable():
+                return True
+            if self._fd is not None:
+                select.select([self._fd], [], [], min(POLL_S, max(0.0, deadline - time.monotonic())))
+            else:
+                time.sleep(0)
+        return False
 
     def wire_s(self, nbytes: int | None = None) -> float:
         """Seconds ``nbytes`` (default: this transaction's bytes sent) take on the wire."""
@@ -77,7 +97,9 @@ class GuardedPort:
             self.port.clearPort()
 
     def writePort(self, packet) -> int:
-        self.sent += bytes(packet)
+        packet = bytes(packet)
+        self.sent += packet
+        self._writes.append((len(self.received), packet))
         return self.port.writePort(packet)
 
     def readPort(self, length: int):

@@ -17,7 +17,7 @@ The torso is sampled every ``SAMPLE_S`` (and at every pose switch) for its minim
 
 from __future__ import annotations
 
-import math
+import json
 import os
 from dataclasses import dataclass
 from typing import Sequence
@@ -160,8 +160,6 @@ _MODEL_CACHE: dict[str, mujoco.MjModel] = {}
 
 def compiled_model(morph: Morphology) -> mujoco.MjModel:
     """The compiled model of ``morph``, cached by its description (do not modify it)."""
-    import json
-
     key = json.dumps(morph.to_dict(), sort_keys=True)
     model = _MODEL_CACHE.get(key)
     if model is None:

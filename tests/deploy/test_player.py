@@ -7,7 +7,6 @@ from gaitbot.deploy import (FINISHED, HARDWARE_ERROR, INTERRUPTED, PORT_LOST, SE
                             play, preflight)
 from gaitbot.deploy.telemetry import TelemetryWriter, read_telemetry
 from gaitbot.robot import load_robot_and_calibration
-from gaitbot.servo.catalog import Reg
 
 from deploy_helpers import (CAL_DIR, FailingPort, FakeClock, GoalLog, example_gait, make_emulator,
                             open_memory_bus)

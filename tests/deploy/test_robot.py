@@ -207,3 +207,12 @@ def test_calibration_joint_order_must_match_robot():
     cal = load_robot_and_calibration(CAL_DIR / "thesis-1-xl430.robot.toml")
     with pytest.raises(RobotError, match="differ from robot"):
         Calibration(robot=cal.robot, joints=cal.joints[::-1])
+
+
+def test_robot_file_carries_measured_servo_params(tmp_path):
+    text = ROBOT + "\n[servo_params.fl_hip]\nsaturation_deg = 9.5\n"
+    r = load_robot(_write(tmp_path, "bot.robot.toml", text))
+    assert r.servo_params == {"fl_hip": {"saturation_deg": 9.5}}
+    with pytest.raises(RobotError, match="servo_params.tail: model 'thesis-3' has no such joint"):
+        load_robot(_write(tmp_path, "bad.robot.toml", ROBOT + "\n[servo_params.tail]\nsaturation_deg = 9.5\n"))
+    assert load_robot(_write(tmp_path, "again.robot.toml", r.to_toml())).servo_params == r.servo_params

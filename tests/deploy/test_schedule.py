@@ -94,3 +94,9 @@ def test_plan_refuses_before_anything_opens(xl_cal):
     cal = xl_cal.__class__(robot=xl_cal.robot, joints=(narrow,) + xl_cal.joints[1:])
     with pytest.raises(TickLimitError, match="joint fl_hip: 190° in pose 4"):
         plan(example_gait("thesis-1", xl_cal.robot.joint_names), cal)
+
+
+def test_schedule_switches_poses_as_the_twin_does(xl_gait):
+    s = make_schedule(xl_gait, cycles=3)
+    assert [s.pose(i) for i in range(s.n_switches)] == \
+        [xl_gait.pose_index_at(s.time_s(i)) for i in range(s.n_switches)]

@@ -35,6 +35,21 @@ def with_extras(genomes: np.ndarray):
     return Evaluation(f, {"ones": np.asarray(genomes, dtype=np.int64).sum(axis=1), "even": f % 2 == 0})
 
 
+def snapshot(run_dir) -> dict:
+    """The deterministic part of a run folder (the determinism contract): lineage.jsonl's
+    bytes, history.csv without its wall-time columns, checkpoint.json without elapsed_s."""
+    import json
+    from pathlib import Path
+
+    from gaitbot.evolve import deterministic_history
+
+    run_dir = Path(run_dir)
+    ck = json.loads((run_dir / "checkpoint.json").read_text())
+    ck.pop("elapsed_s")
+    return {"lineage": (run_dir / "lineage.jsonl").read_bytes(),
+            "history": deterministic_history(run_dir), "checkpoint": ck}
+
+
 def main(argv: list[str]) -> int:
     from gaitbot.evolve import GAConfig, create_run, run_generations
 

@@ -2,7 +2,6 @@
 
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -12,12 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gaitbot.evolve import (GAConfig, RunFolderError, create_run, deterministic_history, read_history,
+from gaitbot.evolve import (GAConfig, RunFolderError, create_run, read_history,
                             read_lineage, run_generations)
 from gaitbot.evolve.ga import Origin, genomes_from_strs, rebuild_child
 
-import evolve_synthetic
-from evolve_synthetic import GENOME_BITS, ones_count, weighted_bits, with_extras
+from evolve_synthetic import GENOME_BITS, ones_count, snapshot, weighted_bits, with_extras
 
 HERE = Path(__file__).parent
 
@@ -26,15 +24,6 @@ def new_run(path, generations=20, seed=7, evaluator=with_extras, **kw):
     create_run(path, genome_bits=GENOME_BITS, seed=seed, config=GAConfig(generations=generations),
                evaluation={"kind": "synthetic"})
     return run_generations(path, evaluator, plot_every=0, **kw)
-
-
-def snapshot(run_dir):
-    """The deterministic part of a run folder (the determinism contract)."""
-    run_dir = Path(run_dir)
-    ck = json.loads((run_dir / "checkpoint.json").read_text())
-    ck.pop("elapsed_s")
-    return {"lineage": (run_dir / "lineage.jsonl").read_bytes(),
-            "history": deterministic_history(run_dir), "checkpoint": ck}
 
 
 @pytest.fixture(scope="module")

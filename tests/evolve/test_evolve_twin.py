@@ -1,13 +1,11 @@
 """Short real runs in the twin, end to end: library, CLI, kill -9, Ctrl-C, best.json replay."""
 
 import json
-import os
 import re
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,7 +16,7 @@ from gaitbot.evolve.twin_backend import TwinEvaluator, evolve, resume
 from gaitbot.gait import Gait
 from gaitbot.twin import evaluate
 
-from test_evolve_run import snapshot
+from evolve_synthetic import snapshot
 
 DURATION_S = 1.0  # short simulated time keeps the suite fast; the machinery is the same
 
@@ -248,3 +246,19 @@ def test_thesis_experiment_runs_resumes_and_summarizes(tmp_path):
 def read_history_last(run_dir):
     from gaitbot.evolve import read_history
     return read_history(run_dir)[-1]["best_so_far"]
+
+
+def test_a_model_file_is_recorded_whole_and_replays(tmp_path):
+    from importlib import resources
+    text = (resources.files("gaitbot.twin") / "models" / "thesis-3.toml").read_text()
+    toml = tmp_path / "mybot.toml"
+    toml.write_text(text.replace('name = "thesis-3"', 'name = "mybot"'))
+    d = tmp_path / "run"
+    evolve(toml, out=d, seed=0, generations=1, duration_s=0.3, nthread=1, plot_every=0)
+    cfg = json.loads((d / "config.json").read_text())
+    assert cfg["evaluation"]["model"] == "mybot" and cfg["evaluation"]["model_file"] == str(toml.resolve())
+    gait = Gait.load(d / "best.json")
+    assert gait.model == "mybot" and gait.provenance["model_file"] == str(toml.resolve())
+    toml.unlink()   # the run carries the whole morphology: it still resumes
+    r = resume(d, generations=2, plot_every=0)
+    assert r.generations_done == 2

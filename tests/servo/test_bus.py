@@ -175,3 +175,21 @@ def test_threads_share_one_bus_without_port_busy():
     for t in threads:
         t.join()
     assert errors == []
+
+
+def test_a_port_that_fails_is_a_port_error_and_an_oserror():
+    from gaitbot.servo.bus import PortError
+
+    emu, bus = make("xl430-w250", (1,))
+
+    def unplugged(data):
+        raise OSError(5, "Input/output error")
+
+    bus._port.ser.write = unplugged
+    with pytest.raises(OSError) as info:
+        bus.read(1, "present_position")
+    e = info.value
+    assert isinstance(e, PortError) and isinstance(e, GaitbotError)
+    assert not isinstance(e, ServoError)  # no servo is to blame: callers tell the two apart
+    assert str(e).startswith("servo 1: read present_position failed: [Errno 5] Input/output error")
+    assert "plug it back in" in str(e) and "\n" not in str(e)

@@ -46,6 +46,8 @@ def test_unknown_names_list_the_valid_ones():
         get_servo("xl430")
     with pytest.raises(ValueError, match="valid registers: model_number"):
         Reg("goal_positon")
+    with pytest.raises(CatalogError):  # a GaitbotError too: one line on the command line
+        Reg("goal_positon")
     with pytest.raises(CatalogError, match="ax-12a has no register 'hardware_error'; it has"):
         get_servo("ax-12a").register("hardware_error")
     assert get_servo("XL430-W250").name == "xl430-w250"

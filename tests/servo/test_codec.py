@@ -27,6 +27,8 @@ def test_known_encodings():
     assert codec.encode(sm, -5, "little") == b"\x05\x80"
     assert codec.decode(sm, b"\x05\x80", "little") == -5
     assert codec.encode(Register(42, 2), 0x0102, "big") == b"\x01\x02"
+    import numpy as np
+    assert codec.encode(Register(116, 4, signed=True), np.int64(-2), "little") == b"\xfe\xff\xff\xff"
 
 
 def test_out_of_range_names_the_range():

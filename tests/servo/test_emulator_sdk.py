@@ -188,3 +188,34 @@ def test_a_twin_can_drive_a_servo_and_watch_its_commands(clock):
     s.set_present(position_tick=1234, load=77, temperature_c=41.0)
     assert ph.read2ByteTxRx(port, 4, 56)[0] == 1234 and ph.read1ByteTxRx(port, 4, 63)[0] == 41
     assert seen == [(4, Reg.GOAL_POSITION, 1000), (4, Reg.TORQUE_ENABLE, 1)]
+
+
+def test_pty_reads_a_custom_baud_rate_too():
+    # 250 000 has no termios constant: pyserial sets it through termios2 (BOTHER)
+    emu = Emulator("feetech", [EmulatedServo(1, "sts3215")], baud=250_000)
+    try:
+        port = scs.PortHandler(emu.start_pty())
+        ph = scs.PacketHandler(0)
+        assert port.setBaudRate(250_000) and ph.ping(port, 1)[1] == scs.COMM_SUCCESS
+        assert port.setBaudRate(500_000) and ph.ping(port, 1)[1] == scs.COMM_RX_TIMEOUT
+        port.closePort()
+    finally:
+        emu.stop()
+
+
+@pytest.mark.parametrize("model", ["ax-12a", "sts3215"])
+def test_reg_write_waits_for_action_on_protocol1_framing(model, clock):
+    m = SERVOS[model]
+    emu = Emulator(m.protocol, [EmulatedServo(i, model) for i in (1, 2)], clock=clock)
+    sdk, ph = sdk_for(model)
+    port = emu.memory_port()
+    goal = m.register(Reg.GOAL_POSITION)
+    data = list((300).to_bytes(2, m.byte_order))
+    assert ph.regWriteTxRx(port, 1, goal.address, 2, data) == (sdk.COMM_SUCCESS, 0)
+    assert ph.regWriteTxRx(port, 2, goal.address, 2, data) == (sdk.COMM_SUCCESS, 0)
+    assert emu.servos[1].goal_tick != 300
+    assert ph.action(port, 1) == sdk.COMM_SUCCESS
+    assert (emu.servos[1].goal_tick, emu.servos[2].goal_tick) != (300, 300)
+    assert emu.servos[1].goal_tick == 300
+    ph.action(port, 0xFE)
+    assert emu.servos[2].goal_tick == 300

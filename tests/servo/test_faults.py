@@ -41,7 +41,7 @@ def rig(request):
 
 def _wait_late_reply(emu, transport):
     if transport == "pty":  # let the late reply reach the wire before the next request
-        assert emu._pty.late_sent.wait(2.0)
+        assert emu.late_sent.wait(2.0)
 
 
 @pytest.mark.parametrize("model", MODELS)

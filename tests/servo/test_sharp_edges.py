@@ -171,10 +171,25 @@ def test_a_reply_without_data_is_caught_by_the_length_check():
     assert bus.read(1, "present_position") == 2048
 
 
-def test_guarded_port_detects_an_echo_only_when_the_reply_starts_with_the_request():
+def test_an_echo_is_caught_but_a_status_equal_to_the_request_is_not():
+    # Protocol 1.0: a ping answered with error bit 1 (input voltage) is byte for byte the ping.
+    emu, bus = make("ax-12a", (1,))
+    emu.servos[1].inject_error("input voltage")
+    assert bus.ping(1) == 12 and bus.read_health(1).errors == ["input voltage"]
+    emu.echo = True
+    with pytest.raises(ServoError, match="echoes what it sends"):
+        bus.ping(1)
+    emu.echo = False
+    assert bus.ping(1) == 12
+
+
+def test_guarded_port_matches_an_echo_only_at_the_start_of_what_follows_a_request():
     class Port:
         def getBaudRate(self):
             return 1_000_000
+
+        def getBytesAvailable(self):
+            return 0
 
         def clearPort(self):
             pass
@@ -185,12 +200,13 @@ def test_guarded_port_detects_an_echo_only_when_the_reply_starts_with_the_reques
         def readPort(self, n):
             return b""
 
-    g = GuardedPort(Port(), latency_ms=1)
+    g = GuardedPort(Port(), latency_ms=0)
     g.begin()
     g.writePort(b"\xff\xff\x01\x02\x01\xfb")
     g.received += b"\xff\xff\x01\x02\x00\xfc"
-    assert not g.echoed()
+    assert not g.echoed(status_can_match=False)
     g.begin()
     g.writePort(b"\xff\xff\x01\x02\x01\xfb")
-    g.received += b"\xff\xff\x01\x02\x01\xfb\xff\xff\x01\x02\x00\xfc"
-    assert g.echoed()
+    g.received += b"\xff\xff\x01\x02\x01\xfb"
+    assert g.echoed(status_can_match=False)
+    assert not g.echoed(status_can_match=True)  # nothing followed: a status, not an echo

@@ -9,8 +9,9 @@ from gaitbot.twin.morphology import MorphologyError
 
 
 def test_builtins_are_the_three_thesis_creatures():
-    assert list_models() == ("thesis-1", "thesis-2", "thesis-3")
-    m1, m2, m3 = (load_model(n) for n in list_models())
+    assert {"thesis-1", "thesis-2", "thesis-3"} <= set(list_models())
+    assert list(list_models()) == sorted(list_models())
+    m1, m2, m3 = (load_model(n) for n in ("thesis-1", "thesis-2", "thesis-3"))
     assert [len(m.legs) for m in (m1, m2, m3)] == [4, 4, 3]
     assert [m.n_joints for m in (m1, m2, m3)] == [8, 8, 6]
     # model 1: 8 identical bars; models 2 and 3: lower segments close to cubes
@@ -42,7 +43,7 @@ def test_to_dict_round_trips(name):
 
 
 def test_unknown_name_lists_builtins():
-    with pytest.raises(GaitbotError, match="thesis-1, thesis-2, thesis-3"):
+    with pytest.raises(GaitbotError, match="built-in models: " + ", ".join(list_models())):
         load_model("thesis-9")
 
 

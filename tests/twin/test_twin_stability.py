@@ -13,10 +13,11 @@ import mujoco.batch
 import numpy as np
 import pytest
 
-from gaitbot.twin import evaluate, load_model
+from gaitbot.twin import evaluate, list_models, load_model
 from gaitbot.twin.evaluate import compiled_model, gait_controls, schedule
 
-N_GAITS = 200
+N_GAITS = 200  # per thesis model, as issue 2 asks; other built-in models get OTHER_GAITS
+OTHER_GAITS = 50
 DURATION_S = 20.0
 HOLD_S = 2.0
 
@@ -31,19 +32,20 @@ def servo_potential_j(model, qpos_joints, ctrl):
     return np.where(e <= band, 0.5 * kp * e ** 2, stall * e - 0.5 * stall * band).sum(axis=-1)
 
 
-@pytest.mark.parametrize("name", ["thesis-1", "thesis-2", "thesis-3"])
+@pytest.mark.parametrize("name", list_models())
 def test_random_gaits_are_stable_and_gain_no_energy(name):
     morph = load_model(name)
+    n = N_GAITS if name.startswith("thesis-") else OTHER_GAITS
     rng = np.random.default_rng(2024)
-    angles = 110.0 + 20.0 * rng.integers(0, 8, size=(N_GAITS, 8, morph.n_joints))
+    angles = 110.0 + 20.0 * rng.integers(0, 8, size=(n, 8, morph.n_joints))
     model = copy.copy(compiled_model(morph))
     model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY  # computes energy, changes no dynamics
     targets, pose_s = gait_controls(morph, angles)
-    batch = mujoco.batch.Batch(model, N_GAITS, 0)
+    batch = mujoco.batch.Batch(model, n, 0)
     batch.reset(keyframe=0)
     qpos, qvel, ctrl, energy = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl"), batch.bind("energy")
-    max_z = np.zeros(N_GAITS)
-    max_speed = np.zeros(N_GAITS)
+    max_z = np.zeros(n)
+    max_speed = np.zeros(n)
     for pose, nstep in schedule(DURATION_S, pose_s, model.opt.timestep, 8):
         ctrl[:] = targets[:, pose]
         batch.step(nstep=nstep)  # raises on a MuJoCo error

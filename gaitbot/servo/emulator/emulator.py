@@ -44,7 +44,9 @@ class Emulator:
     models (None: ``time.monotonic``; a test passes a virtual clock it advances itself).
     ``echo``: behave like a half-duplex adapter that echoes every request back.
     ``servos``: id -> ``EmulatedServo`` (re-keyed when the host changes an id).
-    ``stats``: counts of packets handled, replies sent, bytes dropped.
+    ``stats``: counts of bytes in, packets handled, replies sent, bytes at a wrong baud.
+    ``late_sent``: an event set whenever a late reply reached the host's side.
+    ``lock``: held while the wire is being served; hold it to change several servos at once.
     """
 
     def __init__(self, protocol: Protocol | str, servos: Iterable[EmulatedServo], *,
@@ -67,6 +69,7 @@ class Emulator:
         self.echo = False
         self.clock = clock or time.monotonic
         self.lock = threading.RLock()
+        self.late_sent = threading.Event()
         self.stats = {"bytes_in": 0, "packets": 0, "replies": 0, "wrong_baud_bytes": 0}
         self._last = self.clock()
         self._p2 = self.protocol is Protocol.DXL2

@@ -46,6 +46,7 @@ class MemorySerial:
     def _land_late(self) -> None:
         for chunk in self._late:
             self._rx += chunk
+            self.emulator.late_sent.set()
         self._late.clear()
 
     def write(self, data) -> int:
@@ -149,7 +150,6 @@ class PtyServer:
         self._stop = False
         self._thread = threading.Thread(target=self._serve, name=f"emulator {self.path}",
                                         daemon=True)
-        self.late_sent = threading.Event()  # set each time a late reply went out
 
     def start(self) -> None:
         self._thread.start()
@@ -178,7 +178,7 @@ class PtyServer:
             while late and late[0][0] <= now:
                 _, _, chunk = heapq.heappop(late)
                 self._write(chunk)
-                self.late_sent.set()
+                self.emulator.late_sent.set()
             if self._wake_r in ready:
                 break
             if self._master not in ready:

@@ -1,0 +1,59 @@
+"""``gaitbot upload GAIT --port PORT --robot ROBOT``: store a gait on the firmware board.
+
+The gait goes through the robot's calibration into ticks on the PC, is uploaded in chunks,
+committed to the board's EEPROM and verified with ``status``; the board then plays it by
+itself at every power-on. The previous gait stays in force until the commit succeeds.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "upload", help="convert a gait to ticks and store it on the firmware board (plays at power-on)",
+        description="Convert the gait through the robot's calibration into goal ticks, upload the table to "
+                    "the gaitbot firmware (firmware/), commit it to EEPROM and verify it. The board keeps its "
+                    "previous gait until the commit succeeds.")
+    p.add_argument("gait", help="a gait file (gaitbot.gait/1 JSON)")
+    p.add_argument("--port", required=True, metavar="PORT", help="the board's serial port, e.g. /dev/ttyACM0")
+    p.add_argument("--robot", required=True, metavar="ROBOT", help="the robot file (TOML)")
+    p.add_argument("--calibration", metavar="FILE",
+                   help="calibration file (default: NAME.calibration.toml beside the robot file)")
+    p.add_argument("--play", action="store_true", help="start playing right after the upload")
+    p.add_argument("--timeout", type=float, default=1.0, metavar="S", help="seconds to wait for each reply")
+    p.add_argument("--boot-wait", type=float, default=0.0, metavar="S",
+                   help="seconds to wait after opening the port (an Arduino resets on open; 2 is safe)")
+    p.add_argument("--dry-run", action="store_true", help="print the gait table; open no port")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from gaitbot.board import Board, table_from_calibration
+    from gaitbot.gait import Gait
+    from gaitbot.robot import load_robot_and_calibration
+
+    gait = Gait.load(args.gait)
+    cal = load_robot_and_calibration(args.robot, args.calibration)
+    table = table_from_calibration(gait, cal)
+    print(f"gait table: {table.n_joints} servos {list(table.servo_ids)} × {table.n_poses} poses of "
+          f"{table.pose_ms} ms, {len(table.to_bytes())} bytes, protocol {table.protocol}, {table.baud} bit/s")
+    if args.dry_run:
+        for p, row in enumerate(table.ticks):
+            print(f"  pose {p}: {' '.join(str(t) for t in row)}")
+        return 0
+    with Board(args.port, timeout_s=args.timeout, boot_wait_s=args.boot_wait) as board:
+        hello = board.hello()
+        print(f"board: {hello.board}, firmware {hello.firmware}")
+
+        def progress(sent: int, total: int) -> None:
+            print(f"\ruploading {sent}/{total} bytes", end="", flush=True)
+
+        status = board.upload(table, progress=progress)
+        print()
+        print(f"committed: {status.describe()}")
+        if args.play:
+            board.play()
+            print("playing")
+    return 0

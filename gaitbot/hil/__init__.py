@@ -1,0 +1,19 @@
+"""Hardware in the loop, with the twin as the hardware: emulated servos moved by MuJoCo.
+
+    from gaitbot.hil import serve_robot, TwinServos, SharedClock
+    serve_robot("calibration/thesis-1-xl430.robot.toml")        # gaitbot emulate --robot ...
+
+Modules: ``twin_servos`` (the emulator's servos joined to a MuJoCo twin of the robot),
+``serve`` (``serve_robot``: that on a pty until Ctrl-C), ``clock`` (wall clock or a virtual
+clock shared with the client), ``servo_params`` (measured servo parameters: file and model),
+``compare`` (a telemetry log replayed in the twin: the reality gap per joint), ``identify``
+(step responses on one joint → fitted servo parameters). Imports servo, twin and robot only.
+"""
+
+from gaitbot.hil.clock import SharedClock
+from gaitbot.hil.serve import serve_robot
+from gaitbot.hil.servo_params import ServoParams, load_servo_params, save_servo_params
+from gaitbot.hil.twin_servos import TwinServos, read_trace, travel_between
+
+__all__ = ["SharedClock", "serve_robot", "ServoParams", "load_servo_params", "save_servo_params", "TwinServos",
+           "read_trace", "travel_between"]

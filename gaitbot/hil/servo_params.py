@@ -1,0 +1,221 @@
+"""Measured servo parameters: what ``gaitbot identify`` fits and the twin then uses, per joint.
+
+The twin's servo (``gaitbot.twin.build``) is a position actuator whose torque is
+``clamp(kp × (goal − q), ±τs)`` against a joint damping ``b`` and a rotor inertia
+(armature) ``a``. Held in the air, a servo's position log tells three numbers apart, and
+these are what we fit (our reading of "effective gain, damping, speed limit"):
+
+* ``saturation_deg`` — the effective gain, as the position error at which the servo gives
+  its full (stall) torque: ``kp = τs / saturation``. Smaller = stiffer.
+* ``speed_limit_deg_s`` — the fastest the joint turns under full torque (the no-load
+  speed): it sets the damping ``b = τs / speed_limit``.
+* ``time_constant_s`` — how sluggishly the rotor answers, inertia over damping:
+  ``a = b × time_constant``.
+
+The stall torque ``τs`` stays the catalog's figure: a servo swinging a leg in the air never
+works near stall, so its position log cannot tell a stronger servo from a less damped one
+(both divide out of the motion). Report it against a loaded test if you need it.
+
+Where they live: a ``[servo_params.JOINT]`` table per joint in the robot file, once
+``gaitbot.robot`` accepts that table; until then (it refuses unknown fields) in a side file
+beside it, ``NAME.servo.toml`` (``format = "gaitbot.servo_params/1"``), so the robot file
+stays loadable by every other command. Both are written atomically; both are read here.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from gaitbot.errors import GaitbotError
+from gaitbot.files import load_toml, write_text_atomic
+from gaitbot.servo.catalog import get_servo
+
+SIDE_FORMAT = "gaitbot.servo_params/1"
+TABLE = "servo_params"
+FIELDS = ("saturation_deg", "speed_limit_deg_s", "time_constant_s")
+
+
+class ServoParamsError(GaitbotError):
+    """A malformed servo-parameter table; names the file and field."""
+
+
+@dataclass(frozen=True)
+class ServoParams:
+    """One joint's servo response. Units in the names; see the module docstring."""
+
+    saturation_deg: float
+    speed_limit_deg_s: float
+    time_constant_s: float
+
+    def __post_init__(self) -> None:
+        for name in FIELDS:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ServoParamsError(f"{name}: {v!r} must be a positive number")
+
+    def gains(self, stall_torque_nm: float) -> dict[str, float]:
+        """The twin's figures: kp (N·m/rad), force limit (N·m), damping (N·m·s/rad), armature (kg·m²)."""
+        damping = stall_torque_nm / math.radians(self.speed_limit_deg_s)
+        return {"kp_nm_per_rad": stall_torque_nm / math.radians(self.saturation_deg),
+                "force_limit_nm": stall_torque_nm,
+                "damping_nm_s_per_rad": damping,
+                "armature_kg_m2": damping * self.time_constant_s}
+
+    def as_array(self) -> np.ndarray:
+        return np.array([getattr(self, f) for f in FIELDS], dtype=float)
+
+    @classmethod
+    def from_array(cls, x: Sequence[float]) -> "ServoParams":
+        return cls(*(float(v) for v in x))
+
+    def relative_error(self, other: "ServoParams") -> dict[str, float]:
+        """|self − other| / other, per field."""
+        return {f: abs(getattr(self, f) - getattr(other, f)) / getattr(other, f) for f in FIELDS}
+
+
+def default_params(morph, servo_name: str | None = None) -> ServoParams:
+    """What the twin assumes without a measurement: the morphology's servo response and the
+    catalog's no-load speed of ``servo_name`` (default the morphology's servo)."""
+    servo = get_servo(servo_name or morph.servo)
+    return ServoParams(saturation_deg=morph.servo_response.saturation_deg,
+                       speed_limit_deg_s=math.degrees(servo.no_load_speed_rad_s),
+                       time_constant_s=morph.servo_response.time_constant_s)
+
+
+def apply_to_model(mj_model, joint: str, params: ServoParams, stall_torque_nm: float) -> None:
+    """Set joint ``joint``'s servo in a compiled ``MjModel`` (built by ``gaitbot.twin.build``) to
+    ``params``: actuator gain and bias, force range, joint damping and armature. In place."""
+    import mujoco
+
+    g = params.gains(stall_torque_nm)
+    a = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_ACTUATOR, joint)
+    j = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+    if a < 0 or j < 0:
+        raise ServoParamsError(f"joint {joint!r}: not in the twin model")
+    mj_model.actuator_gainprm[a, 0] = g["kp_nm_per_rad"]
+    mj_model.actuator_biasprm[a, 1] = -g["kp_nm_per_rad"]
+    mj_model.actuator_forcerange[a] = (-g["force_limit_nm"], g["force_limit_nm"])
+    dof = mj_model.jnt_dofadr[j]
+    mj_model.dof_damping[dof] = g["damping_nm_s_per_rad"]
+    mj_model.dof_armature[dof] = g["armature_kg_m2"]
+
+
+# --- files ----------------------------------------------------------------------------
+
+def side_path(robot_path: str | os.PathLike) -> Path:
+    """``NAME.robot.toml`` (or ``NAME.toml``) → ``NAME.servo.toml`` beside it."""
+    p = Path(robot_path)
+    stem = p.name
+    for suffix in (".robot.toml", ".toml"):
+        if stem.endswith(suffix):
+            stem = stem[: -len(suffix)]
+            break
+    return p.with_name(stem + ".servo.toml")
+
+
+def _parse_table(table, joint_names: Sequence[str], where: str) -> dict[str, ServoParams]:
+    if not isinstance(table, Mapping):
+        raise ServoParamsError(f"{where}: [{TABLE}] must hold one [{TABLE}.JOINT] table per measured joint")
+    out = {}
+    for joint, entry in table.items():
+        if joint not in joint_names:
+            raise ServoParamsError(f"{where}: {TABLE}.{joint}: no such joint; the joints: {', '.join(joint_names)}")
+        if not isinstance(entry, Mapping):
+            raise ServoParamsError(f"{where}: {TABLE}.{joint}: expected a table with {', '.join(FIELDS)}")
+        missing = [f for f in FIELDS if f not in entry]
+        if missing:
+            raise ServoParamsError(f"{where}: {TABLE}.{joint}: missing {', '.join(missing)}; "
+                                   "re-run gaitbot identify for this joint")
+        try:
+            out[joint] = ServoParams(**{f: entry[f] for f in FIELDS})
+        except ServoParamsError as exc:
+            raise ServoParamsError(f"{where}: {TABLE}.{joint}.{exc}") from None
+    return out
+
+
+def load_servo_params(robot_path: str | os.PathLike, joint_names: Sequence[str]) -> dict[str, ServoParams]:
+    """Measured parameters by joint: the robot file's ``[servo_params]`` table if it has one,
+    else the side file ``NAME.servo.toml`` if present, else none ({})."""
+    robot_path = Path(robot_path)
+    data = load_toml(robot_path, "robot file")
+    if TABLE in data:
+        return _parse_table(data[TABLE], joint_names, str(robot_path))
+    side = side_path(robot_path)
+    if not side.exists():
+        return {}
+    sdata = load_toml(side, "servo parameter file")
+    if sdata.get("format") != SIDE_FORMAT:
+        raise ServoParamsError(f"{side}: format {sdata.get('format')!r} is not {SIDE_FORMAT!r}")
+    return _parse_table(sdata.get(TABLE, {}), joint_names, str(side))
+
+
+def _table_text(params: Mapping[str, ServoParams], notes: Mapping[str, str]) -> str:
+    lines = []
+    for joint, p in params.items():
+        note = notes.get(joint)
+        lines.append(f"[{TABLE}.{joint}]" + (f"  # {note}" if note else ""))
+        lines += [f"{f} = {getattr(p, f):.6g}" for f in FIELDS]
+        lines.append("")
+    return "\n".join(lines)
+
+
+_HEADER = re.compile(r"^\s*\[+\s*([A-Za-z0-9_.\"' -]+?)\s*\]+")
+
+
+def _strip_table(text: str) -> str:
+    """``text`` without its ``[servo_params...]`` sections (every other line kept)."""
+    out, skipping = [], False
+    for line in text.splitlines():
+        m = _HEADER.match(line)
+        if m:
+            skipping = m.group(1).split(".")[0].strip() == TABLE
+        if not skipping:
+            out.append(line)
+    while out and not out[-1].strip():
+        out.pop()
+    return "\n".join(out) + "\n"
+
+
+def robot_file_accepts_table(robot_path: str | os.PathLike) -> bool:
+    """Whether ``gaitbot.robot`` reads a robot file that carries a ``[servo_params]`` table."""
+    from gaitbot.robot import Robot, RobotError
+
+    robot_path = Path(robot_path)
+    data = dict(load_toml(robot_path, "robot file"))
+    data.setdefault(TABLE, {})
+    try:
+        Robot.from_dict(data, base_dir=robot_path.parent, path=robot_path)
+    except RobotError:
+        return False
+    return True
+
+
+def save_servo_params(robot_path: str | os.PathLike, joint_names: Sequence[str],
+                      new: Mapping[str, ServoParams], *, notes: Mapping[str, str] | None = None) -> Path:
+    """Merge ``new`` (joint → params) into the stored table and write it atomically.
+
+    Into the robot file when ``gaitbot.robot`` accepts a ``[servo_params]`` table, else into
+    the side file ``NAME.servo.toml``. Returns the path written.
+    """
+    robot_path = Path(robot_path)
+    merged = dict(load_servo_params(robot_path, joint_names))
+    merged.update(new)
+    merged = {j: merged[j] for j in joint_names if j in merged}  # joint order
+    notes = dict(notes or {})
+    if robot_file_accepts_table(robot_path):
+        text = _strip_table(robot_path.read_text(encoding="utf-8"))
+        text += "\n# measured by gaitbot identify; the twin uses these for these joints\n" + _table_text(merged, notes)
+        write_text_atomic(robot_path, text)
+        return robot_path
+    side = side_path(robot_path)
+    text = (f'# Servo parameters measured by gaitbot identify for {robot_path.name}; the twin uses them.\n'
+            f'format = "{SIDE_FORMAT}"\n\n' + _table_text(merged, notes))
+    write_text_atomic(side, text)
+    return side

@@ -1,0 +1,307 @@
+"""The twin on the bus: an ``Emulator`` whose servos are moved by a MuJoCo twin of the robot.
+
+    from gaitbot.robot import load_robot_and_calibration
+    from gaitbot.hil import TwinServos
+
+    twin = TwinServos(load_robot_and_calibration("calibration/thesis-1-xl430.robot.toml"))
+    path = twin.emulator.start_pty()      # any client: gaitbot deploy --port PATH ...
+    ...
+    twin.report()                          # {"travelled_m": ..., "upright": ..., ...}
+
+What joins what (our reading of the issue, documented in docs/hil.md):
+
+* **Goals → targets.** A goal position the host writes becomes that joint's actuator target
+  through the *inverse* of the calibration (``Calibration.ticks_to_angles``, the one mapping
+  in ``gaitbot.robot``), so a wrong neutral tick or direction in the calibration the host
+  used shows up as a wrong pose in the twin, as on the robot.
+* **Torque off → limp.** Torque enable 0 zeroes that joint's actuator (gain and bias); the
+  joint keeps its damping and rotor inertia (a backdriven geared servo is not free).
+* **Sensing.** Before each packet is answered, the twin is stepped up to the clock's time and
+  every servo's present position (ticks, through the calibration), velocity, load (actuator
+  torque over stall torque, in the register's units), temperature (a first-order model:
+  ``THERMAL_RISE_C`` at continuous stall, ``THERMAL_TAU_S`` time constant) and moving flag
+  are written into its control table.
+* **Time.** The world stands still, held in its home pose (every joint 180°, feet on the
+  floor), until the host first turns torque on (our reading: the robot is set down when it is
+  powered), then runs on ``clock``: the wall clock (``time.monotonic``; a background thread
+  keeps it stepping between packets) or a ``SharedClock`` the client advances (lockstep).
+  A packet's goals take effect from the physics step in force when it arrives
+  (``physics.TIMESTEP_S`` = 1/450 s grid).
+* **Travel.** Planar torso displacement from where the world started, metres; upright as in
+  ``gaitbot.twin.evaluate`` (torso up axis within 60° of vertical). ``trace`` keeps the torso
+  at every advance so a test can measure between any two times (e.g. from the first pose
+  switch).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+import time
+from pathlib import Path
+from typing import Callable, Mapping
+
+import mujoco
+import numpy as np
+
+from gaitbot.errors import GaitbotError
+from gaitbot.hil.servo_params import ServoParams, apply_to_model, default_params
+from gaitbot.robot import Calibration, Robot
+from gaitbot.servo import codec
+from gaitbot.servo.catalog import Reg
+from gaitbot.servo.emulator import EmulatedServo, Emulator
+from gaitbot.twin.build import HOME_KEY, angle_to_qpos_rad, build_model, qpos_to_angle_deg
+from gaitbot.twin.evaluate import UPRIGHT_MIN_COS
+from gaitbot.twin.morphology import Morphology, load_model
+
+#: Temperature rise above room at continuous stall torque, °C (our reading: a rough first-order model).
+THERMAL_RISE_C = 50.0
+#: Thermal time constant of a small servo's motor and case, seconds.
+THERMAL_TAU_S = 120.0
+ROOM_C = 25.0
+#: Speed above which the moving flag reads 1 (Dynamixel X default moving threshold, 2.29 rpm), rad/s.
+MOVING_RAD_S = 0.24
+#: Background stepping period with the wall clock, seconds.
+WALL_STEP_PERIOD_S = 0.005
+#: Keep a trace row at most this often, seconds (sim time).
+TRACE_MIN_DT_S = 0.001
+
+
+def robot_morphology(robot: Robot) -> Morphology:
+    """The twin body of ``robot``: its built-in model, or its model file (relative to the robot file)."""
+    src = robot.model_source or robot.model
+    if src.endswith(".toml") and robot.path is not None and not os.path.isabs(src):
+        src = str(Path(robot.path).parent / src)
+    return load_model(src)
+
+
+class _TwinMotion:
+    """The emulator's motion model for every servo: steps the shared twin to the clock's time."""
+
+    def __init__(self, twin: "TwinServos") -> None:
+        self.twin = twin
+
+    def update(self, servo: EmulatedServo, dt_s: float) -> None:
+        self.twin.sync()
+
+
+class TwinServos:
+    """An ``Emulator`` for ``calibration.robot`` whose servos a MuJoCo twin moves.
+
+    ``calibration``: how the servos are mounted on this (twin) robot: the truth the host's
+    own calibration is tested against. ``clock``: seconds (default the wall clock; pass a
+    ``SharedClock``'s ``now`` for lockstep). ``held``: the torso welded in the air, legs clear
+    of the floor (``gaitbot identify``'s bench). ``servo_params``: joint → ``ServoParams``
+    measured for that joint (others: the twin's defaults). ``baud``: the bus rate (default
+    the robot file's).
+    """
+
+    def __init__(self, calibration: Calibration, *, clock: Callable[[], float] | None = None,
+                 held: bool = False, servo_params: Mapping[str, ServoParams] | None = None,
+                 baud: int | None = None, background: bool | None = None) -> None:
+        self.calibration = calibration
+        self.robot = robot = calibration.robot
+        self.morphology = morph = robot_morphology(robot)
+        if tuple(morph.joint_names) != robot.joint_names:
+            raise GaitbotError(f"robot {robot.name!r}: joints {list(robot.joint_names)} differ from model "
+                               f"{morph.name!r}'s {list(morph.joint_names)}")
+        self.held = bool(held)
+        self.model = build_model(morph, fixed_base=self.held)  # our own copy: we change gains
+        self.data = mujoco.MjData(self.model)
+        key = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_KEY, HOME_KEY)
+        mujoco.mj_resetDataKeyframe(self.model, self.data, key)
+        mujoco.mj_forward(self.model, self.data)
+        self.dt_s = float(self.model.opt.timestep)
+        n = len(robot.joints)
+        self.n_joints = n
+        self._act = np.array([mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR, j)
+                              for j in robot.joint_names])
+        jids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in robot.joint_names]
+        self._qadr = np.array([self.model.jnt_qposadr[j] for j in jids])
+        self._vadr = np.array([self.model.jnt_dofadr[j] for j in jids])
+        self._stall = np.array([js.servo_model.stall_torque_nm for js in robot.joints])
+        params = dict(servo_params or {})
+        unknown = sorted(set(params) - set(robot.joint_names))
+        if unknown:
+            raise GaitbotError(f"servo_params: no joint {unknown[0]!r}; the joints: {', '.join(robot.joint_names)}")
+        # Every joint gets its own servo's figures (the robot's servos may differ from the model's).
+        self.servo_params = {}
+        for js in robot.joints:
+            p = params.get(js.joint) or default_params(morph, js.servo)
+            apply_to_model(self.model, js.joint, p, js.servo_model.stall_torque_nm)
+            self.servo_params[js.joint] = p
+        self._gain = self.model.actuator_gainprm[self._act, 0].copy()
+        # the mapping, via gaitbot.robot only: ticks ↔ angles, and its slope (ticks per degree, signed)
+        neutral = calibration.angles_to_ticks(np.full(n, 180.0), check=False)
+        self._ticks_per_deg = 1.0 / (calibration.ticks_to_angles(neutral + 1) - calibration.ticks_to_angles(neutral))
+        models = [js.servo_model for js in robot.joints]
+        self._max_tick = np.array([m.max_tick for m in models])
+        servos = []
+        home_ticks = self._present_ticks()
+        for js, t in zip(robot.joints, home_ticks):
+            s = EmulatedServo(js.servo_id, js.servo, position_tick=int(t), motion=_TwinMotion(self))
+            s.listeners.append(self._on_write)
+            servos.append(s)
+        self.servos = servos
+        self._index = {s.servo_id: k for k, s in enumerate(servos)}
+        self._goal_ticks = home_ticks.astype(float)
+        self._torque = np.zeros(n, dtype=bool)
+        self._set_limp_all()
+        self.clock = clock or time.monotonic
+        self.emulator = Emulator(robot.protocol, servos, baud=baud or robot.baud, clock=self.clock)
+        self.lock = self.emulator.lock
+        self.temperature_c = np.full(n, ROOM_C)
+        self.t_start: float | None = None  # clock time the world started (first torque on)
+        self.steps = 0
+        self.start_pos_m = self._torso()[0].copy()
+        self.trace: list[tuple[float, float, float, float, float]] = []  # (clock s, x, y, z, up_z)
+        self._record()
+        self._push_state()
+        self._thread = None
+        self._stop = threading.Event()
+        if background is None:
+            background = clock is None
+        if background:
+            self._thread = threading.Thread(target=self._run_wall, name="hil twin", daemon=True)
+            self._thread.start()
+
+    # --- the host's writes ----------------------------------------------------------------
+    def _on_write(self, servo: EmulatedServo, reg: Reg, value: int) -> None:
+        k = self._index.get(servo.servo_id)
+        if k is None:  # the host renamed a servo: find it again
+            self._index = {s.servo_id: i for i, s in enumerate(self.servos)}
+            k = self._index[servo.servo_id]
+        if reg == Reg.GOAL_POSITION:
+            self._goal_ticks[k] = value
+            angles = self.calibration.ticks_to_angles(self._goal_ticks)
+            self.data.ctrl[self._act[k]] = angle_to_qpos_rad(angles[k])
+        elif reg == Reg.TORQUE_ENABLE:
+            on = bool(value)
+            self._torque[k] = on
+            a = self._act[k]
+            g = self._gain[k] if on else 0.0
+            self.model.actuator_gainprm[a, 0] = g
+            self.model.actuator_biasprm[a, 1] = -g
+            if on and self.t_start is None:
+                self.t_start = self.clock()
+
+    def _set_limp_all(self) -> None:
+        self.model.actuator_gainprm[self._act, 0] = 0.0
+        self.model.actuator_biasprm[self._act, 1] = 0.0
+
+    # --- time ----------------------------------------------------------------------------
+    def sync(self) -> None:
+        """Step the twin up to the clock's time and push the servos' sensed state."""
+        now = self.clock()
+        if self.t_start is not None:
+            target = int(math.floor((now - self.t_start) / self.dt_s + 1e-9))
+            n = target - self.steps
+            if n > 0:
+                mujoco.mj_step(self.model, self.data, nstep=n)
+                self.steps = target
+                self._heat(n * self.dt_s)
+                self._record()
+        self._push_state()
+
+    def _run_wall(self) -> None:
+        while not self._stop.wait(WALL_STEP_PERIOD_S):
+            with self.lock:
+                self.sync()
+
+    def close(self) -> None:
+        """Stop the background stepping (if any) and the pty (if started)."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        self.emulator.stop()
+
+    # --- sensing -------------------------------------------------------------------------
+    def joint_angles_deg(self) -> np.ndarray:
+        """Present joint angles (n_joints,), degrees (gait convention)."""
+        return qpos_to_angle_deg(self.data.qpos[self._qadr])
+
+    def _present_ticks(self) -> np.ndarray:
+        ticks = self.calibration.angles_to_ticks(self.joint_angles_deg(), check=False)
+        return np.clip(ticks, 0, self._max_tick)
+
+    def _heat(self, dt_s: float) -> None:
+        frac = self.data.actuator_force[self._act] / self._stall
+        target = ROOM_C + THERMAL_RISE_C * frac * frac
+        self.temperature_c += (target - self.temperature_c) * (1.0 - math.exp(-dt_s / THERMAL_TAU_S))
+
+    def _push_state(self) -> None:
+        ticks = self._present_ticks()
+        vel_rad_s = self.data.qvel[self._vadr]
+        vel_ticks_s = np.degrees(vel_rad_s) * self._ticks_per_deg
+        frac = self.data.actuator_force[self._act] / self._stall * np.sign(self._ticks_per_deg)
+        for k, s in enumerate(self.servos):
+            m = s.model
+            load_reg = m.registers.get(Reg.PRESENT_LOAD)
+            load = None
+            if load_reg is not None:
+                if load_reg.unit == "mA" and m.stall_current_a:
+                    raw = frac[k] * m.stall_current_a * 1000.0 / load_reg.scale
+                else:  # "%" of maximum torque
+                    raw = frac[k] * 100.0 / load_reg.scale
+                lo, hi = codec.value_range(load_reg)
+                load = int(max(lo, min(hi, round(raw))))
+            s.set_present(position_tick=int(ticks[k]), velocity=s.speed_raw(float(vel_ticks_s[k])),
+                          load=load, temperature_c=float(self.temperature_c[k]),
+                          moving=bool(abs(vel_rad_s[k]) > MOVING_RAD_S))
+
+    # --- the torso -----------------------------------------------------------------------
+    def _torso(self) -> tuple[np.ndarray, float]:
+        if self.held:
+            return np.zeros(3), 1.0
+        q = self.data.qpos
+        x, y = q[4], q[5]
+        return q[0:3], 1.0 - 2.0 * (x * x + y * y)
+
+    def _record(self) -> None:
+        pos, up = self._torso()
+        t = self.clock() if self.t_start is None else self.t_start + self.steps * self.dt_s
+        if self.trace and t - self.trace[-1][0] < TRACE_MIN_DT_S:
+            self.trace[-1] = (t, float(pos[0]), float(pos[1]), float(pos[2]), float(up))
+        else:
+            self.trace.append((t, float(pos[0]), float(pos[1]), float(pos[2]), float(up)))
+
+    def torso_at(self, t_s: float) -> np.ndarray:
+        """Torso centre (3,) metres at clock time ``t_s``: the last trace row at or before it."""
+        times = np.array([r[0] for r in self.trace])
+        i = int(np.searchsorted(times, t_s + 1e-9, side="right")) - 1
+        return np.array(self.trace[max(i, 0)][1:4])
+
+    def report(self) -> dict:
+        """Plain data: ``travelled_m`` (planar, from where the world started), ``upright``,
+        ``up_z``, ``sim_s`` (seconds simulated), ``torso_m`` (3,)."""
+        with self.lock:
+            pos, up = self._torso()
+            d = pos[:2] - self.start_pos_m[:2]
+            return {"travelled_m": float(math.hypot(d[0], d[1])), "upright": bool(up >= UPRIGHT_MIN_COS),
+                    "up_z": float(up), "sim_s": self.steps * self.dt_s, "torso_m": [float(v) for v in pos]}
+
+    def write_trace(self, path: str | os.PathLike) -> Path:
+        """The torso trace as CSV: ``t_s`` (clock seconds), ``x_m``, ``y_m``, ``z_m``, ``up_z``."""
+        from gaitbot.files import write_text_atomic
+
+        with self.lock:
+            rows = list(self.trace)
+        lines = ["t_s,x_m,y_m,z_m,up_z"] + [f"{t:.6f},{x:.6f},{y:.6f},{z:.6f},{u:.6f}" for t, x, y, z, u in rows]
+        return write_text_atomic(path, "\n".join(lines) + "\n")
+
+
+def read_trace(path: str | os.PathLike) -> np.ndarray:
+    """A trace CSV as an array (n_rows, 5): t_s, x_m, y_m, z_m, up_z."""
+    lines = Path(path).read_text(encoding="utf-8").splitlines()[1:]
+    return np.array([[float(c) for c in line.split(",")] for line in lines if line]).reshape(-1, 5)
+
+
+def travel_between(trace: np.ndarray, t_from_s: float, t_to_s: float) -> float:
+    """Planar torso displacement, metres, between clock times ``t_from_s`` and ``t_to_s`` of a
+    trace (n, 5) (each taken as the last row at or before that time)."""
+    t = trace[:, 0]
+    a = max(int(np.searchsorted(t, t_from_s + 1e-9, side="right")) - 1, 0)
+    b = max(int(np.searchsorted(t, t_to_s + 1e-9, side="right")) - 1, 0)
+    d = trace[b, 1:3] - trace[a, 1:3]
+    return float(math.hypot(d[0], d[1]))

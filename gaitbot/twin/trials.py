@@ -1,0 +1,534 @@
+"""Evaluation past the thesis: the ``walk`` fitness, randomized trials, noise, a damaged body.
+
+    from gaitbot.twin.trials import Randomize, Damage, evaluate_trials
+    res = evaluate_trials("thesis-1", angles_deg, fitness="walk", trials=8,
+                          randomize=Randomize.parse("friction=0.5:1.0,latency=0:0.04"),
+                          damage=Damage.parse(disable=["fl_knee"]), seed=7)
+    res.fitness          # (n,) ranked score: mean (or lower quantile) over the trials
+    res.per_trial        # (n, trials) each trial's score
+    res.terms            # term name → (n,) mean over trials (walk terms, distance, …)
+
+Nothing here changes ``gaitbot.twin.evaluate``: with one trial, no randomization and no
+damage the model, schedule and steps are the twin's own, so ``distance``/``forward`` here
+equal ``evaluate``'s bit for bit (tests/beyond/test_beyond_trials.py).
+
+**walk** (``walk-v1``, our reading of the thesis's closing remark that posture and other
+factors should be scored, not distance alone). Score, metres:
+
+    forward_m − low_w·low_s − tilt_w·tilt_s − flip_w·flipped − air_w·airborne_s
+              − lateral_w·|lateral_m| − turn_w·|turn_rad| − energy_w·energy_j
+
+| term | unit | measured |
+|---|---|---|
+| ``forward_m`` | m | torso displacement along the start heading (the ``forward`` fitness) |
+| ``low_s`` | s | time the torso centre is below ``low_frac`` (0.6) × its standing height |
+| ``tilt_s`` | s | time the torso's up axis is more than ``tilt_deg`` (35°) from vertical |
+| ``flipped`` | 0/1 | the torso ends upside down (up axis below the horizon) |
+| ``airborne_s`` | s | time spent in stretches longer than ``airborne_max_s`` (0.1 s) with no part of the body on the floor (a jump; a torso lying on the floor is scored by the three terms above) |
+| ``lateral_m`` | m | displacement across the start heading (drift) |
+| ``turn_rad`` | rad | change of heading, start to end, wrapped to ±π |
+| ``energy_j`` | J | mechanical work of the servos, Σ |τ·ω| dt over joints and time |
+
+Everything is sampled every ``SAMPLE_STEPS`` steps (3 steps = 1/150 s; a rectangle rule for
+the energy). A leg is "on the floor" when its lowest box corner is within ``FOOT_CONTACT_M``
+(3 mm) of the floor, from the box's pose: kinematic, so it holds for every body. Energy
+uses each servo's torque of the step before a sample (MuJoCo's derived fields lag a step).
+
+**Randomized trials** (``Randomize``), drawn per simulation from one ``numpy`` generator:
+floor friction (a factor on μ = 0.8, every contact pair), masses (a factor per body, inertia
+scaled alike), servo torque (a factor per servo on stall torque and gain, so the saturation
+angle is kept), servo speed (a factor per servo on no-load speed: damping τs/ω0 and armature
+scale by 1/speed), control latency (seconds, per simulation: every pose command arrives that
+much later; before the first one the servos hold straight), initial pose jitter (degrees,
+uniform ± per joint at the start). Seeds (our reading): trial conditions are a function of
+the run seed and of the genomes being scored, so they are the same for every agent of a call
+("common random numbers": agents are ranked under the same conditions) and new each
+generation, as the thesis re-evaluated everyone every generation; a resumed run draws them
+again identically. ``common=False`` draws each agent its own conditions: the thesis's own
+noise, under which an elite's score changes from one generation to the next (``--noise``).
+
+**Damage** (``Damage``): a disabled joint's servo is limp (no torque: its force range is
+zero, the joint keeps only the gearbox's damping); a locked joint is stuck at an angle (its
+limits are narrowed to ±0.25° around the angle and it starts there; its servo cannot move it).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import zlib
+from dataclasses import asdict, dataclass, field
+from types import MappingProxyType
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from gaitbot.errors import GaitbotError
+from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, STRAIGHT_DOWN_DEG
+from gaitbot.twin.fitness import FITNESS_VERSIONS
+from gaitbot.twin.morphology import Morphology, as_morphology
+
+WALK_VERSION = "walk-v1"
+TRIAL_FITNESS = MappingProxyType({**FITNESS_VERSIONS, "walk": WALK_VERSION})  # kind → version
+RANKS = ("mean", "q25", "min")
+SAMPLE_STEPS = 3
+FOOT_CONTACT_M = 0.003
+LOCK_HALF_WIDTH_DEG = 0.25
+
+
+class TrialError(GaitbotError):
+    """A bad trial, randomization or damage setting; the message names it and what was expected."""
+
+
+# --- settings --------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class WalkWeights:
+    """Weights and thresholds of the ``walk`` fitness (see the module docstring)."""
+
+    low_frac: float = 0.6
+    tilt_deg: float = 35.0
+    airborne_max_s: float = 0.1
+    low_w: float = 0.1        # m per second low
+    tilt_w: float = 0.1       # m per second tilted
+    flip_w: float = 2.0       # m for ending upside down
+    air_w: float = 0.5        # m per second airborne beyond airborne_max_s
+    lateral_w: float = 0.5    # m per m of drift
+    turn_w: float = 0.3       # m per radian of turning
+    energy_w: float = 0.001   # m per joule
+
+    def to_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+_RANGES = {"friction": "floor friction factor", "mass": "mass factor per body",
+           "torque": "stall torque factor per servo", "speed": "no-load speed factor per servo",
+           "latency": "control latency, seconds", "jitter": "initial joint jitter, ± degrees"}
+
+
+@dataclass(frozen=True)
+class Randomize:
+    """Ranges drawn uniformly per simulation; ``None`` leaves a quantity as the twin has it.
+
+    Factors multiply the twin's value. ``latency_s``: (low, high) seconds. ``jitter_deg``:
+    each joint starts up to ± this many degrees off straight.
+    """
+
+    friction: tuple[float, float] | None = None
+    mass: tuple[float, float] | None = None
+    torque: tuple[float, float] | None = None
+    speed: tuple[float, float] | None = None
+    latency_s: tuple[float, float] | None = None
+    jitter_deg: float = 0.0
+
+    @classmethod
+    def parse(cls, text: str | None) -> "Randomize":
+        """``"friction=0.5:1.0,mass=0.9:1.1,torque=0.8:1,speed=0.8:1,latency=0:0.04,jitter=5"``.
+
+        ``"default"`` gives ``Randomize.default()``; "" or None nothing.
+        """
+        if text is None or not text.strip():
+            return cls()
+        if text.strip() == "default":
+            return cls.default()
+        out: dict[str, Any] = {}
+        for item in text.split(","):
+            key, sep, value = item.strip().partition("=")
+            if key not in _RANGES or not sep:
+                raise TrialError(f"--randomize: {item.strip()!r}; expected NAME=LOW:HIGH with NAME one of "
+                                 f"{', '.join(_RANGES)} (jitter=DEG), e.g. friction=0.5:1.0")
+            try:
+                if key == "jitter":
+                    out["jitter_deg"] = float(value)
+                    continue
+                lo, _, hi = value.partition(":")
+                rng = (float(lo), float(hi if hi else lo))
+            except ValueError:
+                raise TrialError(f"--randomize: {item.strip()!r}; {key} needs numbers LOW:HIGH") from None
+            out["latency_s" if key == "latency" else key] = rng
+        r = cls(**out)
+        r.check()
+        return r
+
+    @classmethod
+    def default(cls) -> "Randomize":
+        """The ranges the README's robust runs use (our reading of a hobby robot's spread)."""
+        return cls(friction=(0.5, 1.1), mass=(0.85, 1.15), torque=(0.75, 1.0), speed=(0.75, 1.0),
+                   latency_s=(0.0, 0.04), jitter_deg=5.0)
+
+    def check(self) -> None:
+        for name in ("friction", "mass", "torque", "speed"):
+            r = getattr(self, name)
+            if r is not None and not (0 < r[0] <= r[1] and math.isfinite(r[1])):
+                raise TrialError(f"--randomize: {name}={r[0]:g}:{r[1]:g}; expected factors 0 < LOW ≤ HIGH")
+        if self.latency_s is not None and not (0 <= self.latency_s[0] <= self.latency_s[1] <= 1.0):
+            raise TrialError(f"--randomize: latency={self.latency_s[0]:g}:{self.latency_s[1]:g}; expected "
+                             "seconds 0 ≤ LOW ≤ HIGH ≤ 1 (e.g. 0:0.04)")
+        if not (0 <= self.jitter_deg <= 45):
+            raise TrialError(f"--randomize: jitter={self.jitter_deg:g}; expected 0 to 45 degrees")
+
+    @property
+    def active(self) -> bool:
+        return any(getattr(self, k) is not None for k in ("friction", "mass", "torque", "speed", "latency_s")) \
+            or self.jitter_deg > 0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+
+
+@dataclass(frozen=True)
+class Damage:
+    """A damaged body: ``disabled`` joints go limp, ``locked`` joints are stuck at an angle (degrees)."""
+
+    disabled: tuple[str, ...] = ()
+    locked: Mapping[str, float] = field(default_factory=dict)
+
+    @classmethod
+    def parse(cls, *, disable: Sequence[str] = (), lock: Sequence[str] = ()) -> "Damage":
+        """From ``--disable JOINT`` and ``--lock JOINT=ANGLE`` strings."""
+        locked: dict[str, float] = {}
+        for item in lock:
+            joint, sep, angle = item.partition("=")
+            try:
+                locked[joint.strip()] = float(angle)
+            except ValueError:
+                raise TrialError(f"--lock: {item!r}; expected JOINT=ANGLE in degrees, e.g. fl_knee=200") from None
+            if not sep:
+                raise TrialError(f"--lock: {item!r}; expected JOINT=ANGLE in degrees, e.g. fl_knee=200")
+        return cls(disabled=tuple(d.strip() for d in disable), locked=locked)
+
+    def check(self, morph: Morphology) -> None:
+        names = morph.joint_names
+        for j in (*self.disabled, *self.locked):
+            if j not in names:
+                raise TrialError(f"joint {j!r} is not in model {morph.name!r}; joints: {', '.join(names)}")
+        both = set(self.disabled) & set(self.locked)
+        if both:
+            raise TrialError(f"joint {sorted(both)[0]!r} is both disabled and locked; choose one")
+        for j, a in self.locked.items():
+            if not ANGLE_MIN_DEG <= a <= ANGLE_MAX_DEG:
+                raise TrialError(f"--lock {j}={a:g}: angle outside the servo range "
+                                 f"{ANGLE_MIN_DEG:g}°–{ANGLE_MAX_DEG:g}°")
+
+    @property
+    def active(self) -> bool:
+        return bool(self.disabled or self.locked)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"disabled": list(self.disabled), "locked": dict(self.locked)}
+
+
+# --- models per simulation -------------------------------------------------------------
+
+def _uniform(rng: np.random.Generator, r: tuple[float, float] | None, size) -> np.ndarray:
+    if r is None:
+        return np.ones(size)
+    return rng.uniform(r[0], r[1], size)
+
+
+def trial_conditions(morph: Morphology, n: int, rng: np.random.Generator,
+                     randomize: Randomize) -> dict[str, np.ndarray]:
+    """Draw ``n`` simulations' conditions: factors, latency (s) and jitter (deg), arrays of (n, …)."""
+    nb = 1 + sum(len(leg.segments) for leg in morph.legs)
+    nj = morph.n_joints
+    lat = np.zeros(n) if randomize.latency_s is None else rng.uniform(*randomize.latency_s, n)
+    return {
+        "friction": _uniform(rng, randomize.friction, n),
+        "mass": _uniform(rng, randomize.mass, (n, nb)),
+        "torque": _uniform(rng, randomize.torque, (n, nj)),
+        "speed": _uniform(rng, randomize.speed, (n, nj)),
+        "latency_s": lat,
+        "jitter_deg": rng.uniform(-randomize.jitter_deg, randomize.jitter_deg, (n, nj))
+        if randomize.jitter_deg > 0 else np.zeros((n, nj)),
+    }
+
+
+def damaged_model(mj_model, morph: Morphology, damage: Damage):
+    """A copy of the compiled twin model with ``damage`` applied (see the module docstring)."""
+    import mujoco
+
+    from gaitbot.twin.build import angle_to_qpos_rad
+
+    m = mj_model.__copy__()
+    for j in damage.disabled:
+        a = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, j)
+        m.actuator_forcerange[a] = 0.0
+        m.actuator_gainprm[a, 0] = 0.0
+        m.actuator_biasprm[a, 1] = 0.0
+    for j, angle in damage.locked.items():
+        jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)
+        q = float(angle_to_qpos_rad(angle))
+        half = math.radians(LOCK_HALF_WIDTH_DEG)
+        m.jnt_range[jid] = [q - half, q + half]
+        m.key_qpos[0, m.jnt_qposadr[jid]] = q
+        a = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, j)
+        m.actuator_forcerange[a] = 0.0
+        m.actuator_gainprm[a, 0] = 0.0
+        m.actuator_biasprm[a, 1] = 0.0
+    return m
+
+
+def condition_model(base, cond: Mapping[str, np.ndarray], i: int):
+    """A copy of ``base`` under simulation ``i``'s randomized factors."""
+    m = base.__copy__()
+    m.pair_friction[:, 0:2] = base.pair_friction[:, 0:2] * cond["friction"][i]
+    f_mass = cond["mass"][i]
+    m.body_mass[1:] = base.body_mass[1:] * f_mass
+    m.body_inertia[1:] = base.body_inertia[1:] * f_mass[:, None]
+    k, s = cond["torque"][i], cond["speed"][i]
+    m.actuator_forcerange[:] = base.actuator_forcerange * k[:, None]
+    m.actuator_gainprm[:, 0] = base.actuator_gainprm[:, 0] * k
+    m.actuator_biasprm[:, 1] = base.actuator_biasprm[:, 1] * k
+    dofs = m.jnt_dofadr[m.actuator_trnid[:, 0]]
+    m.dof_damping[dofs] = base.dof_damping[dofs] * k / s
+    m.dof_armature[dofs] = base.dof_armature[dofs] * k / s
+    return m
+
+
+# --- the run ---------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class TrialResult:
+    """What ``evaluate_trials`` measured for n gaits × K trials.
+
+    ``fitness``: (n,) the ranked score (``rank`` over the trials). ``per_trial``: (n, K).
+    ``terms``: name → (n,) mean over the trials (walk terms, ``distance_m``, ``forward_m``,
+    ``upright``, ``min_height_m``). ``per_trial_terms``: name → (n, K). ``conditions``: the
+    drawn conditions, name → (n·K, …) in simulation order (gait-major).
+    """
+
+    fitness: np.ndarray
+    per_trial: np.ndarray
+    terms: Mapping[str, np.ndarray]
+    per_trial_terms: Mapping[str, np.ndarray]
+    conditions: Mapping[str, np.ndarray]
+    fitness_kind: str
+    fitness_version: str
+    rank: str
+    ok: np.ndarray
+
+
+def conditions_seed(seed: int, genomes_or_angles: np.ndarray) -> np.random.Generator:
+    """The generator of a call's conditions: a function of the run seed and what is scored."""
+    digest = zlib.crc32(np.ascontiguousarray(genomes_or_angles).tobytes())
+    return np.random.default_rng([int(seed), digest])
+
+
+def _rank(per_trial: np.ndarray, rank: str) -> np.ndarray:
+    if rank == "mean":
+        return per_trial.mean(axis=1)
+    if rank == "q25":
+        return np.quantile(per_trial, 0.25, axis=1, method="linear")
+    return per_trial.min(axis=1)
+
+
+def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s: float = 20.0,
+                    pose_s: float | None = None, fitness: str = "distance", trials: int = 1,
+                    randomize: Randomize | None = None, damage: Damage | None = None, seed: int = 0,
+                    common: bool = True, rank: str = "mean", weights: WalkWeights = WalkWeights(),
+                    nthread: int | None = None, rng: np.random.Generator | None = None,
+                    start_qpos: np.ndarray | None = None, start_qvel: np.ndarray | None = None) -> TrialResult:
+    """Play every gait ``trials`` times under drawn conditions; score and rank each.
+
+    Args:
+      model, gaits, duration_s, pose_s: as ``gaitbot.twin.evaluate.evaluate``.
+      fitness: "distance", "forward" or "walk".
+      trials: simulations per gait (K ≥ 1).
+      randomize: ranges to draw per simulation (None: none).
+      damage: limp / stuck joints, for every simulation.
+      seed: the run seed; with ``rng`` None the conditions come from ``conditions_seed``.
+      common: one set of K conditions shared by every gait (True) or drawn per gait.
+      rank: "mean", "q25" (lower quartile) or "min" over the trials.
+      nthread: threads (None: one per core).
+      start_qpos, start_qvel: (nq,) / (nv,) a start state for every simulation instead of
+        standing still at ``home`` (a creature dropped, thrown or upside down).
+    """
+    import mujoco
+    import mujoco.batch
+
+    from gaitbot.twin.evaluate import compiled_model, default_nthread, gait_controls
+
+    morph = as_morphology(model)
+    if fitness not in TRIAL_FITNESS:
+        raise TrialError(f"fitness: unknown kind {fitness!r}; known kinds: {', '.join(TRIAL_FITNESS)}")
+    if rank not in RANKS:
+        raise TrialError(f"rank: {rank!r}; expected one of {', '.join(RANKS)}")
+    if isinstance(trials, bool) or not isinstance(trials, int) or not 1 <= trials <= 1000:
+        raise TrialError(f"trials: {trials!r}; expected a whole number from 1 to 1000")
+    randomize = randomize or Randomize()
+    randomize.check()
+    damage = damage or Damage()
+    damage.check(morph)
+    ctrl_table, pose_s = gait_controls(morph, gaits, pose_s=pose_s)
+    n, k = ctrl_table.shape[0], trials
+    base = compiled_model(morph)
+    if damage.active:
+        base = damaged_model(base, morph, damage)
+    nsim = n * k
+    if rng is None:
+        rng = conditions_seed(seed, ctrl_table)
+    if randomize.active:
+        draws = trial_conditions(morph, k if common else nsim, rng, randomize)
+        cond = {name: (np.tile(v, (n,) + (1,) * (v.ndim - 1)) if common else v) for name, v in draws.items()}
+    else:
+        cond = trial_conditions(morph, nsim, rng, Randomize())
+    physical = randomize.active and any(getattr(randomize, a) is not None
+                                        for a in ("friction", "mass", "torque", "speed"))
+    if physical:
+        cache: dict[int, Any] = {}
+        models = []
+        for i in range(nsim):
+            key = i % k if common else i
+            if key not in cache:
+                cache[key] = condition_model(base, cond, i)
+            models.append(cache[key])
+    else:
+        models = None
+
+    timestep = float(base.opt.timestep)
+    nthread = default_nthread() if nthread is None else nthread
+    batch = mujoco.batch.Batch(base, nsim, min(nthread, nsim))
+    if models is not None:
+        batch.set_models(models)
+    keyid = mujoco.mj_name2id(base, mujoco.mjtObj.mjOBJ_KEY, "home")
+    batch.reset(keyframe=keyid)
+    qpos, qvel, ctrl = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl")
+    if randomize.jitter_deg > 0:
+        locked = [base.jnt_qposadr[mujoco.mj_name2id(base, mujoco.mjtObj.mjOBJ_JOINT, j)]
+                  for j in damage.locked]
+        jit = np.deg2rad(cond["jitter_deg"])
+        jit[:, [a - 7 for a in locked]] = 0.0
+        qpos[:, 7:] = qpos[:, 7:] + jit
+    if start_qpos is not None:
+        qpos[:] = np.asarray(start_qpos, dtype=float)[None, :]
+    if start_qvel is not None:
+        qvel[:] = np.asarray(start_qvel, dtype=float)[None, :]
+    if randomize.jitter_deg > 0 or start_qpos is not None or start_qvel is not None:
+        batch.forward()
+    measure = _Measure(base, morph, nsim, batch, weights, timestep)
+    measure.start(qpos)
+
+    total = int(round(duration_s / timestep))
+    if total < 1:
+        raise TrialError(f"duration_s: {duration_s!r}; expected at least one timestep ({timestep:g} s)")
+    n_poses = ctrl_table.shape[1]
+    switch = [int(round(p * pose_s / timestep)) for p in range(int(total * timestep / pose_s) + 2)]
+    delay = np.round(cond["latency_s"] / timestep).astype(int)  # (nsim,)
+    gait_of = np.repeat(np.arange(n), k)
+    edges = {0, total}
+    edges.update(range(0, total, SAMPLE_STEPS))
+    for d in np.unique(delay):
+        edges.update(s + int(d) for s in switch if s + int(d) < total)
+    edges = sorted(e for e in edges if 0 <= e <= total)
+    switch_arr = np.asarray(switch)
+    ok = np.ones(nsim, dtype=bool)
+    ids = None
+    home = base.key_ctrl[keyid].copy() if base.nkey else np.zeros(base.nu)
+    for a, b in zip(edges[:-1], edges[1:]):
+        pose, arrived = pose_in_force(a, delay, switch_arr, n_poses)
+        ctrl[:] = np.where(arrived[:, None], ctrl_table[gait_of, pose], home[None, :])
+        try:
+            batch.step(ids, nstep=b - a)
+        except mujoco.batch.SimulationError as exc:
+            ok[exc.ids] = False
+            ids = np.flatnonzero(ok)
+            if ids.size == 0:
+                break
+        measure.sample(qpos, qvel, (b - a) * timestep)
+    warned = np.asarray(batch.warning).reshape(nsim, -1).any(axis=1)
+    ok &= ~warned & np.isfinite(batch.state).all(axis=1)
+    per = measure.finish(qpos)
+    for name in per:
+        per[name] = np.where(ok, per[name], 0.0)
+    score = {"distance": per["distance_m"], "forward": per["forward_m"], "walk": per["walk"]}[fitness]
+    per_trial = np.where(ok, score, 0.0).reshape(n, k)
+    per_terms = {name: v.reshape(n, k) for name, v in per.items() if name != "walk"}
+    return TrialResult(
+        fitness=_rank(per_trial, rank), per_trial=per_trial,
+        terms={name: v.mean(axis=1) for name, v in per_terms.items()}, per_trial_terms=per_terms,
+        conditions=cond, fitness_kind=fitness, fitness_version=TRIAL_FITNESS[fitness], rank=rank,
+        ok=ok.reshape(n, k).all(axis=1))
+
+
+def pose_in_force(step: int, delay_steps: np.ndarray, switch_steps: np.ndarray,
+                  n_poses: int) -> tuple[np.ndarray, np.ndarray]:
+    """Pose index each simulation's servos hold at ``step`` when commands arrive ``delay_steps`` late.
+
+    ``switch_steps``: the steps at which poses 0, 1, 2, … are commanded. Returns (pose index,
+    arrived): ``arrived`` is False before the first command reached the servos (they hold the
+    start pose).
+    """
+    since = step - np.asarray(delay_steps)
+    count = np.searchsorted(switch_steps, since, side="right")  # commands issued by then
+    return (count - 1) % n_poses, since >= 0
+
+
+class _Measure:
+    """Accumulates the walk terms of every simulation between step blocks."""
+
+    def __init__(self, m, morph: Morphology, nsim: int, batch, w: WalkWeights, timestep: float) -> None:
+        import mujoco
+
+        self.w = w
+        self.morph = morph
+        self.nsim = nsim
+        self.dof = m.jnt_dofadr[m.actuator_trnid[:, 0]]
+        self.force = batch.bind("actuator_force")
+        self.gxpos = batch.bind("geom_xpos")
+        self.gxmat = batch.bind("geom_xmat")
+        self.half = m.geom_size.copy()
+        # every box of the body: airborne means nothing touches (a torso lying on the floor is
+        # scored by low_s / tilt_s / flipped, not as a jump)
+        self.feet = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "torso")] +
+                             [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{leg.name}_{s.name}")
+                              for leg in morph.legs for s in leg.segments])
+        self.low_z = w.low_frac * morph.stand_height_m
+        self.cos_tilt = math.cos(math.radians(w.tilt_deg))
+        z = np.zeros(nsim)
+        self.low_s, self.tilt_s, self.air_s, self.energy = z.copy(), z.copy(), z.copy(), z.copy()
+        self.air_run = z.copy()
+        self.min_z = None
+
+    def start(self, qpos: np.ndarray) -> None:
+        from gaitbot.twin.evaluate import _heading_xy
+
+        self.p0 = qpos[:, 0:3].copy()
+        self.h0 = _heading_xy(qpos[:, 3:7])
+        self.min_z = self.p0[:, 2].copy()
+
+    def sample(self, qpos: np.ndarray, qvel: np.ndarray, dt: float) -> None:
+        from gaitbot.twin.evaluate import _up_z
+
+        z = qpos[:, 2]
+        np.minimum(self.min_z, z, out=self.min_z)
+        self.low_s += dt * (z < self.low_z)
+        self.tilt_s += dt * (_up_z(qpos[:, 3:7]) < self.cos_tilt)
+        self.energy += dt * np.abs(self.force * qvel[:, self.dof]).sum(axis=1)
+        # lowest corner of each leg box: centre z − Σ |R[2, k]| · half size k
+        rz = np.abs(self.gxmat[:, self.feet, 6:9])
+        low = self.gxpos[:, self.feet, 2] - (rz * self.half[self.feet][None]).sum(axis=2)
+        down = (low < FOOT_CONTACT_M).any(axis=1)
+        self.air_run = np.where(down, 0.0, self.air_run + dt)
+        # count the whole stretch once it passes the limit
+        crossed = (~down) & (self.air_run > self.w.airborne_max_s)
+        first = crossed & (self.air_run - dt <= self.w.airborne_max_s)
+        self.air_s += np.where(first, self.air_run, np.where(crossed, dt, 0.0))
+
+    def finish(self, qpos: np.ndarray) -> dict[str, np.ndarray]:
+        from gaitbot.twin.evaluate import _heading_xy, _up_z
+
+        d = qpos[:, 0:2] - self.p0[:, :2]
+        fwd = np.einsum("ij,ij->i", d, self.h0)
+        lat = self.h0[:, 0] * d[:, 1] - self.h0[:, 1] * d[:, 0]
+        h1 = _heading_xy(qpos[:, 3:7])
+        turn = np.arctan2(self.h0[:, 0] * h1[:, 1] - self.h0[:, 1] * h1[:, 0], np.einsum("ij,ij->i", self.h0, h1))
+        up = _up_z(qpos[:, 3:7])
+        flipped = (up < 0.0).astype(float)
+        w = self.w
+        walk = (fwd - w.low_w * self.low_s - w.tilt_w * self.tilt_s - w.flip_w * flipped - w.air_w * self.air_s
+                - w.lateral_w * np.abs(lat) - w.turn_w * np.abs(turn) - w.energy_w * self.energy)
+        return {"walk": walk, "forward_m": fwd, "distance_m": np.hypot(d[:, 0], d[:, 1]),
+                "low_s": self.low_s.copy(), "tilt_s": self.tilt_s.copy(), "flipped": flipped,
+                "airborne_s": self.air_s.copy(), "lateral_m": lat, "turn_rad": turn,
+                "energy_j": self.energy.copy(), "min_height_m": self.min_z.copy(),
+                "upright": (up >= 0.5).astype(float)}

@@ -1,0 +1,130 @@
+"""The whole chain against the real firmware ELF in simavr:
+
+`gaitbot upload` over gaitsim's pty -> EEPROM image -> a reboot (a new gaitsim process on the
+same image) -> playback on the servo bus -> the bytes decoded by the Python servo emulator, and
+compared with what the official SDK sends for the same sync writes.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gaitbot.board import Board, BoardError, table_from_calibration
+from gaitbot.cli import main as gaitbot_main
+from gaitbot.gait import Gait
+from gaitbot.robot import load_robot_and_calibration
+
+ROOT = Path(__file__).resolve().parents[2]
+ROBOT = ROOT / "calibration" / "thesis-1-xl430.robot.toml"
+
+
+def _gait(cal, seed: int) -> Gait:
+    rng = np.random.default_rng(seed)
+    r = cal.robot
+    genome = "".join(rng.choice(["0", "1"], size=3 * 8 * len(r.joint_names)))
+    return Gait.from_genome(genome, model=r.model, joints=r.joint_names)
+
+
+def _bus_packets(log: Path) -> list[tuple[int, bytes]]:
+    """gaitsim's --bus-log as (first-byte cycle, packet) split by Dynamixel 2.0 framing."""
+    rows = [tuple(int(x) for x in line.split()) for line in log.read_text().splitlines() if line.strip()]
+    assert all(d == 1 for _, _, d in rows), "a bus byte went out with the direction pin low"
+    data = bytes(b for _, b, _ in rows)
+    out, i = [], 0
+    while i < len(data):
+        assert data[i:i + 4] == b"\xff\xff\xfd\x00", f"byte {i} starts no Dynamixel 2.0 packet"
+        n = 7 + int.from_bytes(data[i + 5:i + 7], "little")
+        out.append((rows[i][0], data[i:i + n]))
+        i += n
+    return out
+
+
+def test_upload_reboot_playback_through_the_emulator(tmp_path, sim_board, vectors_module, capsys):
+    from gaitbot.servo.emulator import EmulatedServo, Emulator
+
+    cal = load_robot_and_calibration(ROBOT)
+    gait = _gait(cal, seed=7)
+    gait_path = gait.save(tmp_path / "walk.json")
+    table = table_from_calibration(gait, cal)
+    eeprom = tmp_path / "board.eeprom"
+
+    # 1. a new board: nothing stored, says so
+    board = sim_board(eeprom)
+    assert gaitbot_main(["board", "--port", board.port, "status"]) == 1
+    assert "no gait stored" in capsys.readouterr().out
+    # 2. the real command uploads, commits and verifies
+    assert gaitbot_main(["upload", str(gait_path), "--port", board.port, "--robot", str(ROBOT)]) == 0
+    out = capsys.readouterr().out
+    assert "committed:" in out and "8 joints × 8 poses of 333 ms" in out
+    assert board.stop() == 0
+    assert eeprom.stat().st_size == 4096
+
+    # 3. power on again, bus wired to the emulated servos
+    got: dict[int, list[int]] = {sid: [] for sid in table.servo_ids}
+    servos = [EmulatedServo(sid, "xl430-w250", motion=None) for sid in table.servo_ids]
+    for s in servos:
+        s.listeners.append(lambda servo, reg, value: got[servo.servo_id].append(value)
+                           if reg.value == "goal_position" else None)
+    emu = Emulator("dynamixel2", servos, baud=table.baud)
+    log = tmp_path / "bus.log"
+    try:
+        pty = emu.start_pty()
+        board = sim_board(eeprom, "--bus-tty", pty, "--bus-log", str(log), "--ms", "2500")
+        assert board.wait(timeout_s=30) == 0
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline and min(len(v) for v in got.values()) < 8:
+            time.sleep(0.05)
+    finally:
+        emu.stop()
+
+    # torque on first, then every pose byte-identical to the SDK's sync write, on schedule
+    packets = _bus_packets(log)
+    torque, _ = vectors_module.expected_packet(2, 64, 1, table.servo_ids, [1] * 8)
+    assert packets[0][1] == torque
+    packets = packets[1:]
+    assert len(packets) == 8  # pose 0 a few ms after boot, then every 333 ms of a 2500 ms run
+    for k, (cycle, pkt) in enumerate(packets):
+        want, _ = vectors_module.expected_packet(2, 116, 4, table.servo_ids, table.ticks[k % 8])
+        assert pkt == want, f"packet {k}"
+        err_us = (cycle - packets[0][0] - k * 333 * 16_000) / 16
+        assert abs(err_us) <= 1000, f"pose switch {k} is {err_us:.0f} us off schedule"
+    # and the emulated servos took every goal, pose after pose
+    for j, (sid, servo) in enumerate(zip(table.servo_ids, servos)):
+        assert got[sid] == [table.ticks[k % 8][j] for k in range(8)], f"servo {sid}"
+        assert servo.torque_enabled
+
+
+def test_board_commands_and_a_refused_table(tmp_path, sim_board):
+    cal = load_robot_and_calibration(ROBOT)
+    eeprom = tmp_path / "board.eeprom"
+    board = sim_board(eeprom)
+    table = table_from_calibration(_gait(cal, seed=1), cal)
+    with Board(board.port, timeout_s=1.0) as b:
+        hello = b.hello()
+        assert (hello.board, hello.max_joints, hello.max_poses, hello.max_table_bytes) == ("mega2560", 12, 8, 416)
+        with pytest.raises(BoardError, match="no valid gait stored"):
+            b.play()
+        status = b.upload(table)
+        assert status.stored == "ok" and status.state == "idle"
+        b.play()
+        time.sleep(0.5)
+        s = b.status()
+        assert s.state == "playing" and s.packets_sent >= 1
+        # a table the board refuses (the host checks are bypassed): the stored gait stays
+        raw = bytearray(table.to_bytes())
+        raw[12:16] = (1234).to_bytes(4, "little")  # a baud rate the board does not make
+        b.transact(0x02, len(raw).to_bytes(2, "little"))
+        for off in range(0, len(raw), 48):
+            b.transact(0x03, off.to_bytes(2, "little") + bytes(raw[off:off + 48]))
+        from gaitbot.board import crc16
+        with pytest.raises(BoardError, match="baud rate not supported"):
+            b.transact(0x04, crc16(bytes(raw)).to_bytes(2, "little"))
+        s = b.status()
+        assert s.stored == "ok" and s.gait_crc == crc16(table.to_bytes()) and s.state == "playing"
+        b.stop()
+        assert b.status().state == "idle"
+    assert gaitbot_main(["board", "--port", board.port, "play"]) == 0
