@@ -155,7 +155,7 @@ class TwinServos:
         self.t_start: float | None = None  # clock time the world started (first torque on)
         self.steps = 0
         self.start_pos_m = self._torso()[0].copy()
-        self.trace: list[tuple[float, float, float, float, float]] = []  # (clock s, x, y, z, up_z)
+        self.trace: list[tuple[float, ...]] = []  # (clock s, x m, y m, z m, up_z, yaw rad)
         self._record()
         self._push_state()
         self._thread = None
@@ -173,18 +173,38 @@ class TwinServos:
             self._index = {s.servo_id: i for i, s in enumerate(self.servos)}
             k = self._index[servo.servo_id]
         if reg == Reg.GOAL_POSITION:
-            self._goal_ticks[k] = value
-            angles = self.calibration.ticks_to_angles(self._goal_ticks)
-            self.data.ctrl[self._act[k]] = angle_to_qpos_rad(angles[k])
+            self._set_goal(k, value)
         elif reg == Reg.TORQUE_ENABLE:
-            on = bool(value)
-            self._torque[k] = on
-            a = self._act[k]
-            g = self._gain[k] if on else 0.0
-            self.model.actuator_gainprm[a, 0] = g
-            self.model.actuator_biasprm[a, 1] = -g
-            if on and self.t_start is None:
-                self.t_start = self.clock()
+            self._set_torque(k, bool(value))
+
+    def _set_goal(self, k: int, tick: float) -> None:
+        self._goal_ticks[k] = tick
+        angles = self.calibration.ticks_to_angles(self._goal_ticks)
+        self.data.ctrl[self._act[k]] = angle_to_qpos_rad(angles[k])
+
+    def _set_torque(self, k: int, on: bool) -> None:
+        self._torque[k] = on
+        a = self._act[k]
+        g = self._gain[k] if on else 0.0
+        self.model.actuator_gainprm[a, 0] = g
+        self.model.actuator_biasprm[a, 1] = -g
+        if on and self.t_start is None:
+            self.t_start = self.clock()
+
+    def set_goals(self, ticks) -> None:
+        """Set every joint's goal (n_joints,) ticks at the clock's time, as a host's goal writes
+        would (the twin is first stepped up to now; no bus)."""
+        with self.lock:
+            self.sync()
+            for k, t in enumerate(np.asarray(ticks, dtype=float).reshape(self.n_joints)):
+                self._set_goal(k, t)
+
+    def set_torque(self, on: bool) -> None:
+        """Torque on or off on every joint at the clock's time, as a host's write would (no bus)."""
+        with self.lock:
+            self.sync()
+            for k in range(self.n_joints):
+                self._set_torque(k, bool(on))
 
     def _set_limp_all(self) -> None:
         self.model.actuator_gainprm[self._act, 0] = 0.0
@@ -251,20 +271,23 @@ class TwinServos:
                           moving=bool(abs(vel_rad_s[k]) > MOVING_RAD_S))
 
     # --- the torso -----------------------------------------------------------------------
-    def _torso(self) -> tuple[np.ndarray, float]:
+    def _torso(self) -> tuple[np.ndarray, float, float]:
+        """Torso centre (3,) m, z of its up axis, heading (yaw of its +x axis on the floor, rad)."""
         if self.held:
-            return np.zeros(3), 1.0
+            return np.zeros(3), 1.0, 0.0
         q = self.data.qpos
-        x, y = q[4], q[5]
-        return q[0:3], 1.0 - 2.0 * (x * x + y * y)
+        w, x, y, z = q[3:7]
+        yaw = math.atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z))
+        return q[0:3], 1.0 - 2.0 * (x * x + y * y), yaw
 
     def _record(self) -> None:
-        pos, up = self._torso()
+        pos, up, yaw = self._torso()
         t = self.clock() if self.t_start is None else self.t_start + self.steps * self.dt_s
+        row = (t, float(pos[0]), float(pos[1]), float(pos[2]), float(up), float(yaw))
         if self.trace and t - self.trace[-1][0] < TRACE_MIN_DT_S:
-            self.trace[-1] = (t, float(pos[0]), float(pos[1]), float(pos[2]), float(up))
+            self.trace[-1] = row
         else:
-            self.trace.append((t, float(pos[0]), float(pos[1]), float(pos[2]), float(up)))
+            self.trace.append(row)
 
     def torso_at(self, t_s: float) -> np.ndarray:
         """Torso centre (3,) metres at clock time ``t_s``: the last trace row at or before it."""
@@ -276,32 +299,43 @@ class TwinServos:
         """Plain data: ``travelled_m`` (planar, from where the world started), ``upright``,
         ``up_z``, ``sim_s`` (seconds simulated), ``torso_m`` (3,)."""
         with self.lock:
-            pos, up = self._torso()
+            pos, up, _ = self._torso()
             d = pos[:2] - self.start_pos_m[:2]
             return {"travelled_m": float(math.hypot(d[0], d[1])), "upright": bool(up >= UPRIGHT_MIN_COS),
                     "up_z": float(up), "sim_s": self.steps * self.dt_s, "torso_m": [float(v) for v in pos]}
 
     def write_trace(self, path: str | os.PathLike) -> Path:
-        """The torso trace as CSV: ``t_s`` (clock seconds), ``x_m``, ``y_m``, ``z_m``, ``up_z``."""
+        """The torso trace as CSV: ``t_s`` (clock seconds), ``x_m``, ``y_m``, ``z_m``, ``up_z``, ``yaw_rad``."""
         from gaitbot.files import write_text_atomic
 
         with self.lock:
             rows = list(self.trace)
-        lines = ["t_s,x_m,y_m,z_m,up_z"] + [f"{t:.6f},{x:.6f},{y:.6f},{z:.6f},{u:.6f}" for t, x, y, z, u in rows]
+        lines = ["t_s,x_m,y_m,z_m,up_z,yaw_rad"] + [",".join(f"{v:.6f}" for v in row) for row in rows]
         return write_text_atomic(path, "\n".join(lines) + "\n")
 
 
 def read_trace(path: str | os.PathLike) -> np.ndarray:
-    """A trace CSV as an array (n_rows, 5): t_s, x_m, y_m, z_m, up_z."""
+    """A trace CSV as an array (n_rows, 6): t_s, x_m, y_m, z_m, up_z, yaw_rad."""
     lines = Path(path).read_text(encoding="utf-8").splitlines()[1:]
-    return np.array([[float(c) for c in line.split(",")] for line in lines if line]).reshape(-1, 5)
+    return np.array([[float(c) for c in line.split(",")] for line in lines if line]).reshape(-1, 6)
+
+
+def _row(trace: np.ndarray, t_s: float) -> int:
+    return max(int(np.searchsorted(trace[:, 0], t_s + 1e-9, side="right")) - 1, 0)
+
+
+def displacement_between(trace: np.ndarray, t_from_s: float, t_to_s: float) -> np.ndarray:
+    """Planar torso displacement (2,) metres between clock times ``t_from_s`` and ``t_to_s`` of a
+    trace (n, 6), in the torso's heading frame at ``t_from_s`` (x forward, y left): so it
+    compares with ``evaluate``'s, whose creature starts facing +x. Each time is taken as the
+    last trace row at or before it."""
+    a, b = trace[_row(trace, t_from_s)], trace[_row(trace, t_to_s)]
+    d = b[1:3] - a[1:3]
+    c, s = math.cos(a[5]), math.sin(a[5])
+    return np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1]])
 
 
 def travel_between(trace: np.ndarray, t_from_s: float, t_to_s: float) -> float:
     """Planar torso displacement, metres, between clock times ``t_from_s`` and ``t_to_s`` of a
-    trace (n, 5) (each taken as the last row at or before that time)."""
-    t = trace[:, 0]
-    a = max(int(np.searchsorted(t, t_from_s + 1e-9, side="right")) - 1, 0)
-    b = max(int(np.searchsorted(t, t_to_s + 1e-9, side="right")) - 1, 0)
-    d = trace[b, 1:3] - trace[a, 1:3]
-    return float(math.hypot(d[0], d[1]))
+    trace (n, 6) (each taken as the last row at or before that time)."""
+    return float(np.hypot(*displacement_between(trace, t_from_s, t_to_s)))

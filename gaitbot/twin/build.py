@@ -62,21 +62,30 @@ def servo_gains(servo: ServoModel, response: ServoResponse) -> dict[str, float]:
     }
 
 
-def add_servo_joint(spec: mujoco.MjSpec, body: mujoco.MjsBody, name: str, servo: ServoModel,
-                    response: ServoResponse) -> None:
-    """Add a hinge about +y at ``body``'s origin and the servo actuator that drives it."""
+def servo_class(spec: mujoco.MjSpec, servo: ServoModel, response: ServoResponse) -> mujoco.MjsDefault:
+    """A default class named after the servo: its hinge and its position actuator (as Menagerie does)."""
     g = servo_gains(servo, response)
     stop = math.radians(JOINT_STOP_DEG)
-    body.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, 1.0, 0.0], pos=[0.0, 0.0, 0.0],
-                   damping=g["damping_nm_s_per_rad"], armature=g["armature_kg_m2"],
-                   limited=mujoco.mjtLimited.mjLIMITED_TRUE, range=[-stop, stop])
-    act = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-    act.set_to_position(kp=g["kp_nm_per_rad"])
     lo, hi = angle_to_qpos_rad([ANGLE_MIN_DEG, ANGLE_MAX_DEG])
-    act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-    act.ctrlrange = [float(lo), float(hi)]
-    act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-    act.forcerange = [-g["force_limit_nm"], g["force_limit_nm"]]
+    cls = spec.add_default(servo.name, spec.default)
+    cls.joint.type = mujoco.mjtJoint.mjJNT_HINGE
+    cls.joint.axis = [0.0, 1.0, 0.0]
+    cls.joint.damping = [g["damping_nm_s_per_rad"], 0.0, 0.0]  # linear term of the damping polynomial
+    cls.joint.armature = g["armature_kg_m2"]
+    cls.joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+    cls.joint.range = [-stop, stop]
+    cls.actuator.set_to_position(kp=g["kp_nm_per_rad"])
+    cls.actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    cls.actuator.ctrlrange = [float(lo), float(hi)]
+    cls.actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    cls.actuator.forcerange = [-g["force_limit_nm"], g["force_limit_nm"]]
+    return cls
+
+
+def add_servo_joint(spec: mujoco.MjSpec, body: mujoco.MjsBody, name: str, servo_cls: mujoco.MjsDefault) -> None:
+    """Add a hinge about +y at ``body``'s origin and the servo actuator that drives it, both ``name``."""
+    body.add_joint(servo_cls, name=name, pos=[0.0, 0.0, 0.0])
+    spec.add_actuator(servo_cls, name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
 
 
 def add_floor_pair(spec: mujoco.MjSpec, geom_name: str, restitution: float) -> None:
@@ -106,11 +115,11 @@ def build_spec(model: Morphology | str | os.PathLike, *, fixed_base: bool = Fals
     ``fixed_base``: the torso is welded in the air, legs clear of the floor (a bench test rig).
     """
     morph = as_morphology(model)
-    servo = get_servo(morph.servo)
     spec = mujoco.MjSpec()
     spec.modelname = morph.name
     spec.compiler.degree = False  # every angle below is in radians
     physics.apply_options(spec)
+    servo_cls = servo_class(spec, get_servo(morph.servo), morph.servo_response)
     add_floor(spec)
     height = morph.stand_height_m
     if fixed_base:  # held in the air: no leg reaches the floor at any angle
@@ -125,7 +134,7 @@ def build_spec(model: Morphology | str | os.PathLike, *, fixed_base: bool = Fals
         for seg in leg.segments:
             name = f"{leg.name}_{seg.name}"
             body = parent.add_body(name=name, pos=list(pos))
-            add_servo_joint(spec, body, name, servo, morph.servo_response)
+            add_servo_joint(spec, body, name, servo_cls)
             _box(body, name, seg.size_m, seg.mass_kg, (0, 0, -seg.length_m / 2), [0.3, 0.45, 0.7, 1.0])
             add_floor_pair(spec, name, physics.RESTITUTION_LEG)
             parent, pos = body, (0.0, 0.0, -seg.length_m)

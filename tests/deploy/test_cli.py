@@ -216,3 +216,12 @@ def test_calibrate_command_refuses_a_wrong_model(monkeypatch, tmp_path, capsys, 
     err = capsys.readouterr().err
     assert "servo 5 (rl_hip) is model number 1020, expected xl430-w250 (1060)" in err
     assert not (tmp_path / "c.toml").exists()
+
+
+def test_default_telemetry_file_is_beside_the_gait_and_new_each_run():
+    import datetime as dt
+
+    from gaitbot.deploy.session import default_telemetry_path
+
+    when = dt.datetime(2026, 12, 13, 10, 15, 0, tzinfo=dt.timezone.utc)
+    assert default_telemetry_path("runs/x/best.json", now=when) == Path("runs/x/best.telemetry-20261213T101500Z.csv")
