@@ -222,8 +222,9 @@ def cmd_figures(a):
     for model in ("hexapod", "quad-3seg"):
         from gaitbot.twin import load_model
         m = load_model(model)
-        stand = Gait(model=m.name, joints=m.joint_names, angles_deg=np.full((8, m.n_joints), 180.0))
-        render.write_png(render.strip(m, stand, times_s=[0.0], width=320, height=240), FIGS / f"{model}.png")
+        from gaitbot.twin.check import stance_deg
+        stand = stance_deg(m, 25.0)[None]  # the bent stance, so the joints show
+        render.write_png(render.strip(m, stand, times_s=[1.0], width=320, height=240), FIGS / f"{model}.png")
 
 
 def main():

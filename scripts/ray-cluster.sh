@@ -50,12 +50,16 @@ wait_for() {  # wait_for PID LOG SECONDS: until Ray says it started, or fail
   return 1
 }
 
-descendants() {  # pids of every process below the given pids
-  local kids
-  for p in "$@"; do
-    kids="$(ps -o pid= --ppid "$p" 2>/dev/null || true)"
-    for k in $kids; do echo "$k"; descendants "$k"; done
-  done
+members() {  # pids in the given process groups and every process below them (one ps snapshot)
+  ps -e -o pid=,ppid=,pgid= | awk -v groups=" $* " '
+    { pid[NR] = $1; ppid[NR] = $2; pg[NR] = $3 }
+    END {
+      for (i = 1; i <= NR; i++) if (index(groups, " " pg[i] " ")) keep[pid[i]] = 1
+      do { grew = 0
+        for (i = 1; i <= NR; i++) if (!(pid[i] in keep) && (ppid[i] in keep)) { keep[pid[i]] = 1; grew = 1 }
+      } while (grew)
+      for (p in keep) print p
+    }'
 }
 
 stop_cluster() {
@@ -63,8 +67,7 @@ stop_cluster() {
   local pgids pids
   pgids="$(cat "$dir/pgids")"
   # every process of the recorded groups, and their children (Ray's workers start their own groups)
-  pids="$(for g in $pgids; do ps -o pid= -g "$g" 2>/dev/null || true; done)"
-  pids="$pids $(descendants $pids)"
+  pids="$(members $pgids)"
   for p in $pids; do kill -TERM "$p" 2>/dev/null || true; done
   for _ in $(seq 1 $((grace * 5))); do
     alive=""; for p in $pids; do kill -0 "$p" 2>/dev/null && alive="$alive $p"; done

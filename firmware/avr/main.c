@@ -1,8 +1,9 @@
 /* Board support for the ATmega2560 (Arduino Mega 2560) at 16 MHz.
  *
  *   USART0 (D0 RX, D1 TX, the USB serial chip): host link, 115200 8N1, interrupt-driven rings.
- *   USART1 (D18 TX1, D19 RX1): servo bus, up to 1 Mbps 8N1, transmit only (sync writes get
- *          no reply); D22 (PA0) drives the half-duplex buffer's direction: high while sending.
+ *   USART1 (D18 TX1, D19 RX1): servo bus, up to 1 Mbps 8N1; D22 (PA0) drives the half-duplex
+ *          buffer's direction: high while sending. The bus is read once per play (present pose,
+ *          for the ramp), polled; sync writes get no reply.
  *   Timer0: CTC at exactly 1 kHz (16 MHz / 64 / 250), the player's tick counter.
  *   EEPROM: the two gait slots of core/storage.h at addresses 0..1023.
  *
@@ -103,6 +104,21 @@ static void bus_write(void *ctx, const uint8_t *buf, uint16_t n)
     while (!(UCSR1A & _BV(TXC1)))
         ;
     DIR_PORT &= (uint8_t)~_BV(DIR_BIT);
+    while (UCSR1A & _BV(RXC1))
+        (void)UDR1; /* what the receiver heard while we sent */
+}
+
+/* Wait up to timeout_ms (whole ticks, so timeout_ms to timeout_ms + 1) for n bus bytes. */
+static uint16_t bus_read(void *ctx, uint8_t *buf, uint16_t n, uint16_t timeout_ms)
+{
+    uint16_t got = 0;
+    uint32_t t0 = now_ms();
+    (void)ctx;
+    while (got < n && (uint32_t)(now_ms() - t0) <= timeout_ms) {
+        if (UCSR1A & _BV(RXC1))
+            buf[got++] = UDR1;
+    }
+    return got;
 }
 
 static void bus_set_baud(void *ctx, uint32_t baud)
@@ -111,7 +127,8 @@ static void bus_set_baud(void *ctx, uint32_t baud)
     UBRR1 = ubrr_u2x(baud);
     UCSR1A = _BV(U2X1);
     UCSR1C = _BV(UCSZ11) | _BV(UCSZ10); /* 8N1 */
-    UCSR1B = _BV(TXEN1);
+    UCSR1B = _BV(TXEN1) | _BV(RXEN1);
+    PORTD |= _BV(PD2); /* pull-up on RX1: the line floats while the buffer sends */
 }
 
 static uint8_t ee_read(void *ctx, uint16_t addr)
@@ -128,7 +145,7 @@ static void ee_write(void *ctx, uint16_t addr, uint8_t value)
 }
 
 static const app_board_t board = {
-    host_write, bus_write, bus_set_baud, {ee_read, ee_write, 0}, "mega2560", 0
+    host_write, bus_write, bus_read, bus_set_baud, {ee_read, ee_write, 0}, "mega2560", 0
 };
 
 static app_t app;

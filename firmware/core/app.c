@@ -2,6 +2,7 @@
 
 #include "bytes.h"
 #include "crc16.h"
+#include "servo_read.h"
 #include "version.h"
 
 /* Send a reply (cmd | LINK_REPLY_BIT, reason, data) and keep it for a repeated seq. */
@@ -154,6 +155,28 @@ static void cmd_commit(app_t *app, const link_frame_t *f)
     reply(app, f->seq, f->cmd, R_OK, d, 4);
 }
 
+/* Read every servo's present position into present[]; 1 if all answered (else: no ramp). */
+static int read_present(app_t *app, int32_t *present)
+{
+    const gait_table_t *g = &app->gait;
+    uint8_t req[16], rep[24];
+    uint8_t j;
+    uint16_t want = pkt_read_reply_bytes(g->protocol, g->goal_size);
+    if (!app->board->bus_read || g->present_addr == GT_NO_REGISTER || want > sizeof rep)
+        return 0;
+    for (j = 0; j < g->n_joints; j++) {
+        uint16_t n = pkt_read(g->protocol, g->ids[j], g->present_addr, g->goal_size, req, sizeof req);
+        uint16_t got;
+        if (!n)
+            return 0;
+        app->board->bus_write(app->board->ctx, req, n);
+        got = app->board->bus_read(app->board->ctx, rep, want, APP_READ_TIMEOUT_MS);
+        if (!pkt_read_value(g->protocol, g->flags, g->ids[j], g->goal_size, rep, got, &present[j]))
+            return 0;
+    }
+    return 1;
+}
+
 /* Start the gait in force from pose 0: bus baud, torque on for every servo, then the player.
  * Pose 0 is scheduled on the first whole ms tick after the torque packet is off the wire, so
  * every pose switch, the first included, falls on a tick. */
@@ -161,7 +184,9 @@ static void start_playing(app_t *app, uint32_t now_ms)
 {
     const gait_table_t *g = &app->gait;
     uint32_t start_ms = now_ms;
+    int32_t present[GT_MAX_JOINTS];
     app->board->bus_set_baud(app->board->ctx, g->baud);
+    app->ramped = g->ramp_ms >= PLAYER_RAMP_STEP_MS && read_present(app, present);
     if (g->torque_addr != GT_NO_REGISTER) {
         int32_t on[GT_MAX_JOINTS];
         uint8_t pkt[PKT_MAX_BYTES];
@@ -176,7 +201,7 @@ static void start_playing(app_t *app, uint32_t now_ms)
             start_ms += 1u + (uint32_t)((n * 10ull * 1000u + g->baud - 1u) / g->baud);
         }
     }
-    player_start(&app->player, &app->gait, start_ms, 0); /* present pose unknown: no ramp */
+    player_start(&app->player, &app->gait, start_ms, app->ramped ? present : 0);
 }
 
 static void cmd_play(app_t *app, const link_frame_t *f, uint32_t now_ms)
@@ -228,6 +253,7 @@ static void cmd_status(app_t *app, const link_frame_t *f, uint32_t now_ms)
     put_u16le(d + 20, app->stage_total);
     put_u16le(d + 22, ok ? app->store.generation : 0);
     put_u32le(d + 24, app->packets_sent);
+    d[28] = app->ramped;
     reply(app, f->seq, f->cmd, R_OK, d, APP_STATUS_BYTES);
 }
 
@@ -289,6 +315,7 @@ void app_init(app_t *app, const app_board_t *board, uint32_t now_ms)
     app->staged = 0;
     app->stage_total = 0;
     app->packets_sent = 0;
+    app->ramped = 0;
     app->player.playing = 0;
     app->player.ramping = 0;
     app->player.pose = 0;

@@ -14,10 +14,13 @@
 #include "storage.h"
 
 /* What the board provides. bus_write blocks until the last bit is out and then releases the
- * half-duplex buffer; host_write may block. */
+ * half-duplex buffer (and drops whatever the bus receiver heard meanwhile); bus_read waits up
+ * to timeout_ms for n bytes and returns how many came (NULL: the board cannot read the bus);
+ * host_write may block. */
 typedef struct {
     void (*host_write)(void *ctx, const uint8_t *buf, uint8_t n);
     void (*bus_write)(void *ctx, const uint8_t *buf, uint16_t n);
+    uint16_t (*bus_read)(void *ctx, uint8_t *buf, uint16_t n, uint16_t timeout_ms);
     void (*bus_set_baud)(void *ctx, uint32_t baud);
     storage_io_t storage;
     const char *board_name; /* at most 16 characters */
@@ -25,6 +28,9 @@ typedef struct {
 } app_board_t;
 
 enum app_state { APP_IDLE = 0, APP_PLAYING = 1 };
+
+/* How long a servo has to answer a read (its return delay plus the reply on the wire). */
+#define APP_READ_TIMEOUT_MS 5
 
 typedef struct {
     const app_board_t *board;
@@ -44,6 +50,7 @@ typedef struct {
     uint16_t stage_total;    /* bytes announced by upload_begin; 0: no upload open */
     uint32_t packets_sent;
     uint8_t autoplay;        /* start the stored gait at the first poll after boot */
+    uint8_t ramped;          /* the last start read the present pose and ramps from it */
 } app_t;
 
 /* Load the stored gait; if valid it starts at the first app_poll (so the schedule begins
@@ -60,7 +67,7 @@ void app_poll(app_t *app, uint32_t now_ms);
  *   0 u8 state (enum app_state)   1 u8 stored (enum store_state)   2 u16 gait crc
  *   4 u8 n_joints  5 u8 n_poses  6 u16 pose_ms  8 u8 pose  9 u8 last_error
  *  10 u32 uptime_ms  14 u32 pose switches since play  18 u16 staged  20 u16 stage_total
- *  22 u16 generation  24 u32 packets sent */
-#define APP_STATUS_BYTES 28
+ *  22 u16 generation  24 u32 packets sent  28 u8 ramped (the last start read the present pose) */
+#define APP_STATUS_BYTES 29
 
 #endif

@@ -10,6 +10,7 @@
 #include <simavr/avr_ioport.h>
 #include <simavr/avr_uart.h>
 #include <simavr/sim_avr.h>
+#include <simavr/sim_cycle_timers.h>
 #include <simavr/sim_elf.h>
 #include <simavr/sim_irq.h>
 
@@ -32,6 +33,9 @@ struct sim {
     double wall0;
     uint64_t cycle0;
     avr_irq_t *uart0_in;
+    avr_irq_t *uart1_in;
+    uint8_t reply[256];       /* a servo's answer waiting for its time */
+    size_t reply_n;
     void (*bus_cb)(void *, const sim_byte_t *);
     void *bus_ctx;
     void (*host_cb)(void *, uint8_t);
@@ -164,6 +168,7 @@ sim_t *sim_open(const char *elf_path, const uint8_t *eeprom, size_t eeprom_n)
     avr_ioctl(s->avr, AVR_IOCTL_UART_SET_FLAGS('0'), &flags);
     avr_ioctl(s->avr, AVR_IOCTL_UART_SET_FLAGS('1'), &flags);
     s->uart0_in = avr_io_getirq(s->avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
+    s->uart1_in = avr_io_getirq(s->avr, AVR_IOCTL_UART_GETIRQ('1'), UART_IRQ_INPUT);
     avr_irq_register_notify(avr_io_getirq(s->avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), on_host_out, s);
     avr_irq_register_notify(avr_io_getirq(s->avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XON), on_xon, s);
     avr_irq_register_notify(avr_io_getirq(s->avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF), on_xoff, s);
@@ -183,6 +188,28 @@ void sim_close(sim_t *s)
     free(s->host);
     free(s->bus);
     free(s);
+}
+
+/* Cycle timer: the servo's answer goes onto UART1's receive line (its fifo holds 64 bytes). */
+static avr_cycle_count_t deliver_reply(avr_t *avr, avr_cycle_count_t when, void *param)
+{
+    sim_t *s = param;
+    size_t i;
+    (void)avr;
+    (void)when;
+    for (i = 0; i < s->reply_n; i++)
+        avr_raise_irq(s->uart1_in, s->reply[i]);
+    s->reply_n = 0;
+    return 0;
+}
+
+void sim_bus_reply(sim_t *s, const uint8_t *buf, size_t n, uint64_t delay_cycles)
+{
+    if (n > sizeof s->reply)
+        n = sizeof s->reply;
+    memcpy(s->reply, buf, n);
+    s->reply_n = n;
+    avr_cycle_timer_register(s->avr, delay_cycles ? delay_cycles : 1, deliver_reply, s);
 }
 
 uint32_t sim_frequency(const sim_t *s) { return s->avr->frequency; }

@@ -35,6 +35,10 @@ uint64_t sim_cycle(const sim_t *s);
 void sim_send(sim_t *s, const uint8_t *buf, size_t n);
 size_t sim_send_pending(const sim_t *s);
 
+/* A servo's answer: bytes that reach UART1's receiver delay_cycles from now (one at a time:
+ * a second call before the first is delivered replaces it). */
+void sim_bus_reply(sim_t *s, const uint8_t *buf, size_t n, uint64_t delay_cycles);
+
 /* Run for cycles; returns 0, or -1 if the firmware crashed or stopped. */
 int sim_run(sim_t *s, uint64_t cycles);
 int sim_run_ms(sim_t *s, double ms);

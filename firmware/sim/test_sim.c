@@ -22,6 +22,64 @@ static size_t stack_peak; /* deepest stack over the commits (upload, commit, pla
 
 typedef struct { int ok; uint8_t cmd, reason, len; uint8_t data[LINK_MAX_PAYLOAD]; } reply_t;
 
+/* Servos on the bus that answer reads of their present position after a 500 us return delay. */
+typedef struct {
+    sim_t *s;
+    int protocol;
+    uint8_t flags;
+    int32_t present[256];
+    uint8_t win[14];
+    long reads;
+} responder_t;
+
+static void respond(void *ctx, const sim_byte_t *b)
+{
+    responder_t *r = ctx;
+    uint8_t rep[32], *w = r->win;
+    uint16_t n = 0, crc;
+    uint8_t i, id, size, sum = 0;
+    memmove(r->win, r->win + 1, sizeof r->win - 1);
+    r->win[sizeof r->win - 1] = b->byte;
+    if (r->protocol == GT_PROTO_DXL2) {
+        if (!(w[0] == 0xFF && w[1] == 0xFF && w[2] == 0xFD && w[3] == 0 && w[5] == 7 && w[6] == 0 &&
+              w[7] == 0x02 && crc16_update(0, w, 12) == (uint16_t)(w[12] | (w[13] << 8))))
+            return;
+        id = w[4];
+        size = w[10];
+        rep[0] = 0xFF; rep[1] = 0xFF; rep[2] = 0xFD; rep[3] = 0; rep[4] = id;
+        rep[5] = (uint8_t)(4 + size); rep[6] = 0; rep[7] = 0x55; rep[8] = 0;
+        for (i = 0; i < size; i++)
+            rep[9 + i] = (uint8_t)((uint32_t)r->present[id] >> (8 * i));
+        crc = crc16_update(0, rep, 9u + size);
+        rep[9 + size] = (uint8_t)crc;
+        rep[10 + size] = (uint8_t)(crc >> 8);
+        n = (uint16_t)(11 + size);
+    } else {
+        w += 6; /* the last 8 bytes */
+        for (i = 2; i < 7; i++)
+            sum = (uint8_t)(sum + w[i]);
+        if (!(w[0] == 0xFF && w[1] == 0xFF && w[3] == 4 && w[4] == 0x02 && w[7] == (uint8_t)~sum))
+            return;
+        id = w[2];
+        size = w[6];
+        rep[0] = 0xFF; rep[1] = 0xFF; rep[2] = id; rep[3] = (uint8_t)(size + 2); rep[4] = 0;
+        if (r->flags & GT_FLAG_BIG_ENDIAN) {
+            rep[5] = (uint8_t)(r->present[id] >> 8);
+            rep[6] = (uint8_t)r->present[id];
+        } else {
+            rep[5] = (uint8_t)r->present[id];
+            rep[6] = (uint8_t)(r->present[id] >> 8);
+        }
+        sum = 0;
+        for (i = 2; i < 7; i++)
+            sum = (uint8_t)(sum + rep[i]);
+        rep[7] = (uint8_t)~sum;
+        n = 8;
+    }
+    r->reads++;
+    sim_bus_reply(r->s, rep, n, sim_frequency(r->s) / 2000u);
+}
+
 /* Send a frame and run until a reply comes (at most 200 ms simulated). */
 static reply_t transact_seq(sim_t *s, uint8_t sq, uint8_t cmd, const uint8_t *p, uint8_t n)
 {
@@ -151,7 +209,13 @@ static double check_playback(sim_t *s, const jnode *tv, double seconds, const ch
         CHECK(np >= 2);
         return 1e9;
     }
-    /* first the torque-enable sync write, then the poses */
+    /* unanswered reads of the present pose (no servo model here), the torque-enable sync write,
+     * then the poses */
+    while (np > 2 && ((sp[0].n == 14 && b[sp[0].first + 7].byte == 0x02) ||
+                      (sp[0].n == 8 && b[sp[0].first + 4].byte == 0x02))) {
+        memmove(sp, sp + 1, (np - 1) * sizeof *sp);
+        np--;
+    }
     {
         uint8_t want[256];
         long wn = json_hex(json_get(tv, "torque_packet"), want, sizeof want);
@@ -397,6 +461,66 @@ static void test_power_cut_mid_commit(void)
     free(cut_img);
 }
 
+/* The ramp: the board reads each servo's present position, then moves from it to pose 0 in
+ * 20 ms steps over ramp_ms, then plays the gait on schedule. */
+static void test_ramp_from_present_pose(void)
+{
+    static span_t sp[4096];
+    static responder_t r;
+    const jnode *tv = table_named("sts_full");
+    uint8_t t[GT_MAX_BYTES];
+    long n = json_hex(json_get(tv, "table"), t, sizeof t);
+    gait_table_t g;
+    size_t size, nb, np, k, j, bad = 0, bad_t = 0;
+    uint8_t *img = commit_image(tv, &size);
+    sim_t *s = sim_open(ELF, img, size);
+    const sim_byte_t *b;
+    uint32_t hz = sim_frequency(s);
+    uint64_t pose0;
+    CHECK_EQ(gt_parse(t, (uint16_t)n, &g), GT_OK);
+    memset(&r, 0, sizeof r);
+    r.s = s;
+    r.protocol = g.protocol;
+    r.flags = g.flags;
+    for (j = 0; j < g.n_joints; j++)
+        r.present[g.ids[j]] = 1000 + 100 * (int32_t)j;
+    sim_on_bus_byte(s, respond, &r);
+    CHECK_EQ(sim_run_ms(s, 1000), 0);
+    b = sim_bus(s, &nb);
+    np = packets(b, nb, sp, 4096, g.protocol);
+    CHECK_EQ(r.reads, g.n_joints);
+    /* 12 reads, torque on, 24 ramp steps, pose 0 at +500 ms and poses 1..4 */
+    CHECK(np >= 12 + 1 + 24 + 5);
+    if (np < 12 + 1 + 24 + 5)
+        return;
+    pose0 = b[sp[13 + 24].first].cycle;
+    for (k = 0; k < 25; k++) {
+        const span_t *p = &sp[13 + k];
+        for (j = 0; j < g.n_joints; j++) {
+            int64_t from = r.present[g.ids[j]], to = g.ticks[0][j];
+            int32_t want = (int32_t)(from + (to - from) * (int64_t)(k + 1) / 25);
+            int32_t got = b[p->first + 8 + 3 * j].byte | (b[p->first + 9 + 3 * j].byte << 8);
+            if (got != want)
+                bad++;
+        }
+        /* step k + 1 at (k + 1) x 20 ms, pose 0 at 500 ms: 20 ms apart exactly (within 10 us) */
+        {
+            double dt_us = ((double)pose0 - (double)b[p->first].cycle) * 1e6 / hz - (24.0 - k) * 20000.0;
+            if (dt_us > 10 || dt_us < -10)
+                bad_t++;
+        }
+    }
+    CHECK_EQ(bad, 0);
+    CHECK_EQ(bad_t, 0);
+    for (k = 1; k <= 4; k++) /* the gait after the ramp, on schedule */
+        CHECK(llabs((long long)(b[sp[13 + 24 + k].first].cycle - pose0) - (long long)k * 100 * (hz / 1000)) < 160);
+    hello(s);
+    CHECK_EQ(transact(s, CMD_STATUS, 0, 0).data[28], 1);
+    printf("ramp: %ld present positions read, 24 ramp steps every 20 ms, then the gait on time\n", r.reads);
+    sim_close(s);
+    free(img);
+}
+
 int main(int argc, char **argv)
 {
     jnode *root;
@@ -414,6 +538,7 @@ int main(int argc, char **argv)
     test_other_protocols();
     test_refused_uploads();
     test_power_cut_mid_commit();
+    test_ramp_from_present_pose();
     printf("FIGURE stack_peak_after_commit_bytes %zu\n", stack_peak);
     return check_report("test_sim");
 }

@@ -8,7 +8,8 @@ set(FW ${CMAKE_CURRENT_SOURCE_DIR}/..)
 set(WARN -Wall -Wextra -Werror)
 
 add_library(core STATIC ${FW}/core/crc16.c ${FW}/core/gait_table.c ${FW}/core/packets.c
-            ${FW}/core/player.c ${FW}/core/link.c ${FW}/core/storage.c ${FW}/core/app.c)
+            ${FW}/core/player.c ${FW}/core/link.c ${FW}/core/storage.c ${FW}/core/servo_read.c
+            ${FW}/core/app.c)
 target_include_directories(core PUBLIC ${FW}/core)
 target_compile_options(core PRIVATE ${WARN} -pedantic)
 

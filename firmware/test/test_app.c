@@ -435,6 +435,51 @@ static void test_fuzz(void)
     CHECK_EQ(A.gait.ticks[0][0], 1000);
 }
 
+/* Ramp: the board reads every servo's present position, then moves from there to pose 0. */
+static void test_ramp_from_present_pose(void)
+{
+    uint8_t t[GT_MAX_BYTES];
+    uint16_t n = make_table(t, 1000, 100);
+    reply_t r;
+    size_t k;
+    t[10] = 100; /* ramp_ms = 100 */
+    t[11] = 0;
+    fake_init(&F);
+    for (k = 1; k <= 12; k++)
+        F.present[k] = 3000 + (int32_t)k;
+    F.answer_reads = 1;
+    boot();
+    hello();
+    CHECK(upload(t, n));
+    F.packets = 0;
+    CHECK_EQ(send(CMD_PLAY, 0, 0).reason, R_OK);
+    CHECK_EQ(F.packets, 13); /* 12 reads, torque on */
+    for (k = 0; k < 12; k++) {
+        CHECK_EQ(F.packet_len[k], 14);
+        CHECK_EQ(F.packet[k][4], k + 1);
+        CHECK_EQ(F.packet[k][8], 132);
+    }
+    run_ms(23);
+    CHECK_EQ(F.packets, 14); /* 2 ms after torque + 20 ms: the first ramp step: 1/5 of the way from present to pose 0 */
+    CHECK_EQ(get_u32le(F.last_packet + 13), (uint32_t)(3001 + (1000 - 3001) / 5));
+    run_ms(100);
+    CHECK_EQ(F.packets, 18); /* 4 steps, then pose 0 */
+    CHECK_EQ(get_u32le(F.last_packet + 13), 1000);
+    CHECK_EQ(F.packet_ms[17] - F.packet_ms[13], 80);
+    r = send(CMD_STATUS, 0, 0);
+    CHECK_EQ(r.data[28], 1);
+    /* silent servos: no ramp, pose 0 straight away */
+    send(CMD_STOP, 0, 0);
+    F.answer_reads = 0;
+    F.packets = 0;
+    CHECK_EQ(send(CMD_PLAY, 0, 0).reason, R_OK);
+    CHECK_EQ(F.packets, 2); /* one read unanswered, torque on */
+    run_ms(5);
+    CHECK_EQ(F.packets, 3);
+    CHECK_EQ(get_u32le(F.last_packet + 13), 1000);
+    CHECK_EQ(send(CMD_STATUS, 0, 0).data[28], 0);
+}
+
 int main(void)
 {
     test_hello_and_empty_board();
@@ -443,5 +488,6 @@ int main(void)
     test_duplicate_seq();
     test_power_cut_commit();
     test_fuzz();
+    test_ramp_from_present_pose();
     return check_report("test_app");
 }

@@ -207,6 +207,12 @@ def _is_loopback(address: str | None) -> bool:
     return host in LOOPBACK_HOSTS or host.startswith("127.")
 
 
+def _same_address(a: str, b: str) -> bool:
+    (ha, pa), (hb, pb) = _host_port(a), _host_port(b)
+    local = {"localhost", "::1", "[::1]"}
+    return pa == pb and (ha == hb or (ha in local or ha.startswith("127.")) and (hb in local or hb.startswith("127.")))
+
+
 def _check_reachable(address: str, timeout_s: float) -> None:
     host, port = _host_port(address)
     if port is None:
@@ -247,9 +253,14 @@ class RayBackend:
         self._ray = ray = _import_ray(self.address)
         self._owns_ray = False
         label = self.address or "a private local Ray"
-        if not ray.is_initialized():
-            if self.address and self.address != "auto":
-                _check_reachable(self.address, connect_timeout_s)
+        if self.address and self.address != "auto":
+            _check_reachable(self.address, connect_timeout_s)
+        if ray.is_initialized():  # this process already joined a cluster: only the same one will do
+            joined = ray.get_runtime_context().gcs_address
+            if self.address and self.address != "auto" and not _same_address(joined, self.address):
+                raise BackendError(f"Ray cluster at {self.address}: this process is already joined to Ray at "
+                                   f"{joined}; use that address, or start a new process")
+        else:
             try:
                 if self.address:
                     ray.init(address=self.address, logging_level=logging.WARNING, log_to_driver=True)

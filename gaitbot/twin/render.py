@@ -52,6 +52,7 @@ GRID_M = 0.1            # floor grid square, metres
 VIDEO_SUFFIXES = (".mp4", ".gif")
 DEFAULT_FPS = {".mp4": 30.0, ".gif": 20.0}
 DEFAULT_SIZE = {".mp4": (640, 480), ".gif": (480, 360), ".png": (320, 240)}
+SEGMENT_RGBA = ([0.22, 0.4, 0.72, 1.0], [0.35, 0.62, 0.85, 1.0], [0.2, 0.55, 0.5, 1.0])
 
 
 class RenderError(GaitbotError):
@@ -63,8 +64,8 @@ class RenderError(GaitbotError):
 def scene_spec(model: Morphology | str | os.PathLike, *, width: int = 640, height: int = 480):
     """The twin's ``MjSpec`` of ``model`` with a grid floor, sky, sun and the ``follow`` camera.
 
-    Only visual elements are added (textures, a material, a light, a camera, the offscreen
-    buffer size), so the compiled model steps exactly like ``build_model``'s.
+    Only visual elements are added (textures, a material, colours, a light, a camera, the
+    offscreen buffer size), so the compiled model steps exactly like ``build_model``'s.
     """
     import mujoco
 
@@ -83,6 +84,9 @@ def scene_spec(model: Morphology | str | os.PathLike, *, width: int = 640, heigh
     spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
                      builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, width=256, height=256,
                      rgb1=[0.93, 0.95, 0.98], rgb2=[0.62, 0.72, 0.84])
+    for leg in morph.legs:  # segments shaded from the torso down, so the joints can be seen
+        for k, seg in enumerate(leg.segments):
+            spec.geom(f"{leg.name}_{seg.name}").rgba = SEGMENT_RGBA[k % len(SEGMENT_RGBA)]
     floor = spec.geom("floor")
     floor.material = "grid"
     floor.rgba = [1.0, 1.0, 1.0, 1.0]

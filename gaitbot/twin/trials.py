@@ -64,7 +64,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from gaitbot.errors import GaitbotError
-from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, STRAIGHT_DOWN_DEG
+from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG
 from gaitbot.twin.fitness import FITNESS_VERSIONS
 from gaitbot.twin.morphology import Morphology, as_morphology
 

@@ -3,7 +3,6 @@
 import base64
 import re
 
-import numpy as np
 import pytest
 
 from gaitbot.cli import main
