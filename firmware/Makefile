@@ -51,10 +51,14 @@ size: $(ELF)
 
 host-build: $(ELF)
 	@cmake -S test -B $(HOST_DIR) -DFIRMWARE_ELF=$(abspath $(ELF)) -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
-	@cmake --build $(HOST_DIR) -j 2
+	@cmake --build $(HOST_DIR) -j 2 -- -s --no-print-directory
 
 test: avr host-build
 	cd $(HOST_DIR) && ctest --output-on-failure
+	@grep -q "^FIGURE" $(HOST_DIR)/Testing/Temporary/LastTest.log || \
+	  { echo "make test: the simavr tests did not run (install simavr libsimavr-dev libelf-dev)"; exit 1; }
+	@echo "simavr figures:"; grep -h "^FIGURE\|^xl430_quadruped\|^power cut\|^ramp:" \
+	  $(HOST_DIR)/Testing/Temporary/LastTest.log | sed 's/^/  /'
 
 flash: $(HEX)
 	avrdude -p m2560 -c wiring -P $(PORT) -b 115200 -D -U flash:w:$(HEX):i

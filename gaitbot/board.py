@@ -20,7 +20,7 @@ from __future__ import annotations
 import enum
 import time
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable, NamedTuple, Sequence
+from typing import Any, Callable, Iterable, NamedTuple
 
 from gaitbot.errors import GaitbotError
 
@@ -34,6 +34,7 @@ GT_MAX_BYTES = GT_HEADER_BYTES + GT_MAX_JOINTS + 4 * GT_MAX_JOINTS * GT_MAX_POSE
 GT_MIN_POSE_MS = 20
 GT_MAX_POSE_MS = 60000
 GT_FLAG_BIG_ENDIAN = 0x01
+DEFAULT_RAMP_MS = 1000  # ramp from the present pose to pose 0 on play (our reading: a gentle start)
 SUPPORTED_BAUDS = (9600, 19200, 38400, 57600, 115200, 200000, 250000, 400000, 500000, 1000000)
 
 
@@ -328,7 +329,7 @@ def _validate_table(t: GaitTable) -> None:
 
 
 def table_from_calibration(gait: Any, calibration: Any, *, baud: int | None = None,
-                           ramp_ms: int = 0) -> GaitTable:
+                           ramp_ms: int = DEFAULT_RAMP_MS) -> GaitTable:
     """The gait table for ``gait`` on a calibrated robot: angles → ticks through the calibration.
 
     ``gait``: a ``gaitbot.gait.Gait``; ``calibration``: a ``gaitbot.robot.Calibration``
@@ -336,6 +337,8 @@ def table_from_calibration(gait: Any, calibration: Any, *, baud: int | None = No
     the joint's soft limits there. The goal register (address, size, byte order) comes from the
     servo catalog and must be the same for every servo: the board sends one sync write.
     ``baud``: the bus rate, the robot file's if None. ``pose_s`` is rounded to whole ms.
+    ``ramp_ms``: on play the board reads every servo's present position and moves from there to
+    pose 0 over this long (0: no ramp; also none when a servo does not answer).
     """
     from gaitbot.servo.catalog import Protocol, Reg
 
@@ -403,6 +406,7 @@ class Status:
     stage_total: int
     generation: int
     packets_sent: int
+    ramped: bool          # the last start read the present pose and ramped from it
 
     @classmethod
     def parse(cls, d: bytes) -> "Status":
@@ -417,7 +421,7 @@ class Status:
         return cls(state=PLAY_STATES.get(d[0], f"state {d[0]}"), stored=STORE_STATES.get(d[1], f"state {d[1]}"),
                    gait_crc=u16(2), n_joints=d[4], n_poses=d[5], pose_ms=u16(6), pose=d[8], last_error=last,
                    uptime_ms=u32(10), switches=u32(14), staged=u16(18), stage_total=u16(20),
-                   generation=u16(22), packets_sent=u32(24))
+                   generation=u16(22), packets_sent=u32(24), ramped=len(d) > 28 and bool(d[28]))
 
     def describe(self) -> str:
         """One line for a person."""
@@ -429,6 +433,8 @@ class Status:
         else:
             gait = "no gait stored: run `gaitbot upload`"
         play = f"playing pose {self.pose}" if self.state == "playing" else self.state
+        if self.state == "playing" and self.ramped:
+            play += " (ramped from the present pose)"
         return f"{play}; {gait}; up {self.uptime_ms / 1000:.1f} s, {self.packets_sent} packets sent"
 
 

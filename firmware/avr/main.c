@@ -131,6 +131,12 @@ static void bus_set_baud(void *ctx, uint32_t baud)
     PORTD |= _BV(PD2); /* pull-up on RX1: the line floats while the buffer sends */
 }
 
+static uint32_t board_now_ms(void *ctx)
+{
+    (void)ctx;
+    return now_ms();
+}
+
 static uint8_t ee_read(void *ctx, uint16_t addr)
 {
     (void)ctx;
@@ -145,7 +151,7 @@ static void ee_write(void *ctx, uint16_t addr, uint8_t value)
 }
 
 static const app_board_t board = {
-    host_write, bus_write, bus_read, bus_set_baud, {ee_read, ee_write, 0}, "mega2560", 0
+    host_write, bus_write, bus_read, bus_set_baud, board_now_ms, {ee_read, ee_write, 0}, "mega2560", 0
 };
 
 static app_t app;

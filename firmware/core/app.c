@@ -173,17 +173,19 @@ static int read_present(app_t *app, int32_t *present)
         got = app->board->bus_read(app->board->ctx, rep, want, APP_READ_TIMEOUT_MS);
         if (!pkt_read_value(g->protocol, g->flags, g->ids[j], g->goal_size, rep, got, &present[j]))
             return 0;
+        /* a 2-byte goal register cannot take a negative (multi-turn) start: no ramp then */
+        if (g->goal_size == 2 && (present[j] < 0 || present[j] > (g->protocol == GT_PROTO_FEETECH ? 0x7FFF : 0xFFFF)))
+            return 0;
     }
     return 1;
 }
 
-/* Start the gait in force from pose 0: bus baud, torque on for every servo, then the player.
- * Pose 0 is scheduled on the first whole ms tick after the torque packet is off the wire, so
- * every pose switch, the first included, falls on a tick. */
-static void start_playing(app_t *app, uint32_t now_ms)
+/* Start the gait in force from pose 0: bus baud, the present pose if the table ramps, torque
+ * on for every servo, then the player. The schedule starts on the tick after all that bus
+ * traffic, so every goal, the first included, goes out on a tick boundary. */
+static void start_playing(app_t *app)
 {
     const gait_table_t *g = &app->gait;
-    uint32_t start_ms = now_ms;
     int32_t present[GT_MAX_JOINTS];
     app->board->bus_set_baud(app->board->ctx, g->baud);
     app->ramped = g->ramp_ms >= PLAYER_RAMP_STEP_MS && read_present(app, present);
@@ -198,13 +200,14 @@ static void start_playing(app_t *app, uint32_t now_ms)
         if (n) {
             app->board->bus_write(app->board->ctx, pkt, n);
             app->packets_sent++;
-            start_ms += 1u + (uint32_t)((n * 10ull * 1000u + g->baud - 1u) / g->baud);
         }
     }
-    player_start(&app->player, &app->gait, start_ms, app->ramped ? present : 0);
+    player_start(&app->player, &app->gait, app->board->now_ms(app->board->ctx) + 1u,
+                 app->ramped ? present : 0);
+    player_prepare(&app->player);
 }
 
-static void cmd_play(app_t *app, const link_frame_t *f, uint32_t now_ms)
+static void cmd_play(app_t *app, const link_frame_t *f)
 {
     if (f->len != 0) {
         reply(app, f->seq, f->cmd, R_BAD_LENGTH, 0, 0);
@@ -216,7 +219,7 @@ static void cmd_play(app_t *app, const link_frame_t *f, uint32_t now_ms)
     }
     app->autoplay = 0;
     if (!app->player.playing)
-        start_playing(app, now_ms);
+        start_playing(app);
     reply(app, f->seq, f->cmd, R_OK, 0, 0);
 }
 
@@ -290,7 +293,7 @@ static void on_frame(app_t *app, const link_frame_t *f, uint32_t now_ms)
         cmd_commit(app, f);
         break;
     case CMD_PLAY:
-        cmd_play(app, f, now_ms);
+        cmd_play(app, f);
         break;
     case CMD_STOP:
         cmd_stop(app, f);
@@ -344,7 +347,7 @@ void app_poll(app_t *app, uint32_t now_ms)
         refuse(app, 0, LINK_NAK & (uint8_t)~LINK_REPLY_BIT, app->link.error);
     if (app->autoplay) {
         app->autoplay = 0;
-        start_playing(app, now_ms);
+        start_playing(app);
     }
     if (player_poll(&app->player, now_ms, goals, &pose)) {
         n = pkt_pose(&app->gait, goals, pkt, sizeof pkt);
@@ -352,5 +355,6 @@ void app_poll(app_t *app, uint32_t now_ms)
             app->board->bus_write(app->board->ctx, pkt, n);
             app->packets_sent++;
         }
+        player_prepare(&app->player);
     }
 }

@@ -22,6 +22,7 @@ typedef struct {
     void (*bus_write)(void *ctx, const uint8_t *buf, uint16_t n);
     uint16_t (*bus_read)(void *ctx, uint8_t *buf, uint16_t n, uint16_t timeout_ms);
     void (*bus_set_baud)(void *ctx, uint32_t baud);
+    uint32_t (*now_ms)(void *ctx);  /* the 1 ms tick counter */
     storage_io_t storage;
     const char *board_name; /* at most 16 characters */
     void *ctx;

@@ -26,6 +26,8 @@ typedef struct {
     uint16_t ramp_steps;   /* ramp steps in all */
     uint32_t ramp_start_ms;
     int32_t from[GT_MAX_JOINTS];
+    int32_t ready[GT_MAX_JOINTS]; /* goals of ramp step ready_step, computed ahead */
+    uint16_t ready_step;          /* 0: none ready */
 } player_t;
 
 /* Start playing gait at tick now_ms; present: the pose the servos hold now (n_joints ticks), or
@@ -38,5 +40,9 @@ void player_stop(player_t *pl);
 /* If goals are due at now_ms, write them to goals[0..n_joints) and return 1; else 0.
  * *pose_out: the pose index, or 0xFF for a ramp step. */
 int player_poll(player_t *pl, uint32_t now_ms, int32_t *goals, uint8_t *pose_out);
+
+/* Work out the next ramp step's goals now (call after sending), so that when it is due only a
+ * copy stands between the tick and the packet. Optional: player_poll computes what is not ready. */
+void player_prepare(player_t *pl);
 
 #endif

@@ -6,7 +6,8 @@
  *   --eeprom FILE   EEPROM image: loaded at start if it exists, written back (atomically) at
  *                   exit; two runs with the same file are a power cycle of the board
  *   --bus-tty PATH  forward every servo-bus byte to this tty (e.g. a servo emulator's pty),
- *                   its speed set to the baud rate the firmware set on USART1
+ *                   its speed set to the baud rate the firmware set on USART1; what comes back
+ *                   (the servos' answers) goes to the firmware's bus receiver
  *   --bus-log FILE  write every servo-bus byte as a line "cycle byte dir" (decimal)
  *   --ms N          stop after N ms of simulated time (default: run until SIGINT/SIGTERM)
  *   --fast          do not pace simulated time to the wall clock (default: paced)
@@ -180,7 +181,7 @@ int main(int argc, char **argv)
     }
     fcntl(io.host_fd, F_SETFL, fcntl(io.host_fd, F_GETFL) | O_NONBLOCK);
     if (bus_tty) {
-        io.bus_fd = open(bus_tty, O_WRONLY | O_NOCTTY);
+        io.bus_fd = open(bus_tty, O_RDWR | O_NOCTTY | O_NONBLOCK);
         if (io.bus_fd < 0) {
             fprintf(stderr, "gaitsim: cannot open bus tty %s: %s\n", bus_tty, strerror(errno));
             return 1;
@@ -205,6 +206,8 @@ int main(int argc, char **argv)
         ssize_t got = read(io.host_fd, buf, sizeof buf);
         if (got > 0)
             sim_send(s, buf, (size_t)got);
+        if (io.bus_fd >= 0 && (got = read(io.bus_fd, buf, sizeof buf)) > 0)
+            sim_bus_reply(s, buf, (size_t)got, 1); /* the servos' answers, onto RX1 */
         if (io.bus_fd >= 0 && sim_bus_baud(s) != bus_baud) {
             bus_baud = sim_bus_baud(s);
             if (bus_baud)

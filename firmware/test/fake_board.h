@@ -89,6 +89,8 @@ static uint16_t fake_bus_read(void *ctx, uint8_t *buf, uint16_t n, uint16_t time
 
 static void fake_baud(void *ctx, uint32_t baud) { ((fake_t *)ctx)->baud = baud; }
 
+static uint32_t fake_now(void *ctx) { return ((fake_t *)ctx)->now_ms; }
+
 static void fake_init(fake_t *f)
 {
     memset(f, 0, sizeof *f);
@@ -98,6 +100,7 @@ static void fake_init(fake_t *f)
     f->board.bus_write = fake_bus;
     f->board.bus_read = fake_bus_read;
     f->board.bus_set_baud = fake_baud;
+    f->board.now_ms = fake_now;
     f->board.storage.read = fake_read;
     f->board.storage.write = fake_write;
     f->board.storage.ctx = f;

@@ -168,11 +168,11 @@ static void test_upload_commit_play_reboot(void)
     CHECK_EQ(send(CMD_PLAY, 0, 0).reason, R_OK);
     CHECK_EQ(F.baud, 1000000);
     run_ms(1002);
-    CHECK_EQ(F.packets, 12); /* torque on, then poses at 2, 102, ..., 1002 ms */
+    CHECK_EQ(F.packets, 12); /* torque on, then poses at 1, 101, ..., 1001 ms */
     CHECK_EQ(F.packet_len[0], 14 + 2 * 12);     /* a 1-byte sync write to 12 servos */
     CHECK_EQ(F.packet[0][8], 64);               /* at the torque-enable register */
     CHECK_EQ(F.packet[0][12], 1);               /* servo 1: on */
-    CHECK_EQ(F.packet_ms[1], F.packet_ms[0] + 2); /* pose 0 on the next tick after 0.38 ms of torque packet */
+    CHECK_EQ(F.packet_ms[1], F.packet_ms[0] + 1); /* pose 0 on the next tick */
     for (i = 2; i < F.packets; i++)
         CHECK_EQ(F.packet_ms[i] - F.packet_ms[1], 100 * (i - 1));
     CHECK_EQ(send(CMD_STOP, 0, 0).reason, R_OK);
@@ -460,7 +460,7 @@ static void test_ramp_from_present_pose(void)
         CHECK_EQ(F.packet[k][8], 132);
     }
     run_ms(23);
-    CHECK_EQ(F.packets, 14); /* 2 ms after torque + 20 ms: the first ramp step: 1/5 of the way from present to pose 0 */
+    CHECK_EQ(F.packets, 14); /* 1 ms after torque + 20 ms: the first ramp step: 1/5 of the way from present to pose 0 */
     CHECK_EQ(get_u32le(F.last_packet + 13), (uint32_t)(3001 + (1000 - 3001) / 5));
     run_ms(100);
     CHECK_EQ(F.packets, 18); /* 4 steps, then pose 0 */

@@ -125,6 +125,24 @@ static void test_ramp(void)
         }
     }
     CHECK_EQ(steps, 4);             /* 20, 40, 60, 80 ms: 4 of 5 steps, the 5th is pose 0 */
+    /* computed ahead with player_prepare: the same goals */
+    {
+        player_t a, b2;
+        int32_t ga[GT_MAX_JOINTS], gb[GT_MAX_JOINTS];
+        uint8_t pa, pb;
+        int same_goals = 1;
+        player_start(&a, &t, 0, present);
+        player_start(&b2, &t, 0, present);
+        player_prepare(&b2);
+        for (now = 0; now <= 300; now++) {
+            int ra = player_poll(&a, now, ga, &pa), rb = player_poll(&b2, now, gb, &pb);
+            if (ra != rb || (ra && (pa != pb || memcmp(ga, gb, sizeof ga) != 0)))
+                same_goals = 0;
+            if (rb)
+                player_prepare(&b2);
+        }
+        CHECK(same_goals);
+    }
     CHECK_EQ(first_pose_ms, 100);
     CHECK(monotone);
     /* step 1 of 5 from 5000 to 0 */

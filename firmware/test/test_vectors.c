@@ -9,6 +9,7 @@
 #include "gait_table.h"
 #include "link.h"
 #include "packets.h"
+#include "servo_read.h"
 
 static void test_crc(const jnode *v)
 {
@@ -125,17 +126,45 @@ static void test_frames(const jnode *v)
     }
 }
 
+/* Read requests byte-identical to the SDKs' readTx; the emulator's replies decode to the position. */
+static void test_reads(const jnode *v)
+{
+    size_t i;
+    for (i = 0; i < json_len(v); i++) {
+        const jnode *c = json_at(v, i);
+        uint8_t want[32], got[32], rep[32];
+        uint8_t proto = (uint8_t)json_get(c, "protocol")->num, id = (uint8_t)json_get(c, "id")->num;
+        uint8_t size = (uint8_t)json_get(c, "size")->num;
+        uint8_t flags = json_get(c, "big_endian")->num ? GT_FLAG_BIG_ENDIAN : 0;
+        long w = json_hex(json_get(c, "request"), want, sizeof want);
+        long rn = json_hex(json_get(c, "reply"), rep, sizeof rep);
+        uint16_t g = pkt_read(proto, id, (uint16_t)json_get(c, "address")->num, size, got, sizeof got);
+        int32_t value = -1;
+        CHECK_EQ(g, w);
+        CHECK_MEM(got, want, (size_t)w, json_get(c, "name")->str);
+        CHECK_EQ(rn, pkt_read_reply_bytes(proto, size));
+        CHECK(pkt_read_value(proto, flags, id, size, rep, (uint16_t)rn, &value));
+        CHECK_EQ(value, json_get(c, "position")->num);
+        /* a damaged reply, a reply from another servo, a short reply: refused */
+        rep[rn - 2] ^= 1;
+        CHECK(!pkt_read_value(proto, flags, id, size, rep, (uint16_t)rn, &value));
+        rep[rn - 2] ^= 1;
+        CHECK(!pkt_read_value(proto, flags, (uint8_t)(id + 1), size, rep, (uint16_t)rn, &value));
+        CHECK(!pkt_read_value(proto, flags, id, size, rep, (uint16_t)(rn - 1), &value));
+    }
+}
+
 int main(int argc, char **argv)
 {
     const char *path = argc > 1 ? argv[1] : "vectors/vectors.json";
     jnode *root = json_parse_file(path);
-    const char *keys[] = {"crc16", "sync_write", "tables", "frames"};
+    const char *keys[] = {"crc16", "sync_write", "tables", "frames", "reads"};
     size_t i;
     if (!root) {
         printf("test_vectors: cannot read %s\n", path);
         return 1;
     }
-    for (i = 0; i < 4; i++) {
+    for (i = 0; i < 5; i++) {
         CHECK(json_get(root, keys[i]) != NULL);
         CHECK(json_len(json_get(root, keys[i])) > 0);
     }
@@ -143,5 +172,6 @@ int main(int argc, char **argv)
     test_sync_writes(json_get(root, "sync_write"));
     test_tables(json_get(root, "tables"));
     test_frames(json_get(root, "frames"));
+    test_reads(json_get(root, "reads"));
     return check_report("test_vectors");
 }

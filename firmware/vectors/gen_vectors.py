@@ -5,7 +5,8 @@ What the servo SDKs put on the wire is recorded, not re-derived: a ``PortHandler
 ``writePort`` keeps the bytes is handed to the real ``dynamixel_sdk`` / ``scservo_sdk``
 ``GroupSyncWrite``, and the captured packets go into the file. The C unit tests
 (firmware/test/test_vectors.c) check the firmware's encoders against them byte for byte;
-tests/firmware/test_vectors.py checks the committed file equals a fresh generation.
+tests/firmware/test_vectors.py checks the committed file equals a fresh generation. Read
+requests come from the SDKs' ``readTx``; the replies to them from gaitbot's servo emulator.
 
 Usage:  .venv/bin/python firmware/vectors/gen_vectors.py [--check]
 """
@@ -118,6 +119,54 @@ def expected_packet(protocol: int, address: int, size: int, ids: Sequence[int], 
     """(packet the firmware must send, bytes the SDK wrote); they differ only where stuffing is due."""
     wire = sync_write_packet(protocol, address, size, ids, values, big_endian=big_endian)
     return (stuffed_packet(wire) if protocol == 2 else wire), wire
+
+
+def read_request(protocol: int, servo_id: int, address: int, size: int) -> bytes:
+    """The bytes the official SDK writes for ``readTx`` (a read of one register of one servo)."""
+    if protocol == 3:
+        import scservo_sdk as scs
+
+        port = _capture_port(scs.PortHandler)
+        handler = scs.PacketHandler(0)
+    else:
+        import dynamixel_sdk as dxl
+
+        port = _capture_port(dxl.PortHandler)
+        handler = dxl.PacketHandler(float(protocol))
+    result = handler.readTx(port, servo_id, address, size)
+    if result != 0 or len(port.written) != 1:
+        raise RuntimeError(f"SDK readTx returned {result} after {len(port.written)} writes")
+    return port.written[0]
+
+
+def emulator_reply(model: str, servo_id: int, position_tick: int, request: bytes) -> bytes:
+    """What gaitbot's servo emulator (gaitbot.servo.emulator) answers to a read request."""
+    sys.path.insert(0, str(HERE.parents[1]))
+    from gaitbot.servo.catalog import get_servo
+    from gaitbot.servo.emulator import EmulatedServo, Emulator
+
+    servo = EmulatedServo(servo_id, model, position_tick=position_tick, motion=None)
+    emu = Emulator(get_servo(model).protocol, [servo], clock=lambda: 0.0)
+    return b"".join(chunk for _, chunk in emu.receive(request))
+
+
+# Reads of the present position: (name, model, protocol, big_endian, id, address, size, position).
+READS = [
+    ("xl430", "xl430-w250", 2, False, 3, 132, 4, 2500),
+    ("ax12", "ax-12a", 1, False, 7, 36, 2, 700),
+    ("sts3215", "sts3215", 3, False, 12, 56, 2, 3000),
+    ("scs0009", "scs0009", 3, True, 5, 56, 2, 600),
+]
+
+
+def _read_vectors() -> list[dict[str, Any]]:
+    out = []
+    for name, model, proto, be, sid, addr, size, pos in READS:
+        req = read_request(proto, sid, addr, size)
+        out.append({"name": name, "protocol": proto, "big_endian": int(be), "id": sid, "address": addr,
+                    "size": size, "request": req.hex(), "position": pos,
+                    "reply": emulator_reply(model, sid, pos, req).hex()})
+    return out
 
 
 # --- the vectors ----------------------------------------------------------------------------
@@ -242,6 +291,7 @@ def generate() -> dict[str, Any]:
         "crc16": [{"data": d.hex(), "crc": crc16(d)} for d in crcs],
         "sync_write": [_sync_write_vector(*case) for case in SYNC_WRITES],
         "tables": _table_vectors(),
+        "reads": _read_vectors(),
         "frames": _frame_vectors(),
     }
 

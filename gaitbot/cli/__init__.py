@@ -29,6 +29,8 @@ COMMANDS = (
     "gaitbot.cli.calibrate",
     "gaitbot.cli.deploy",
     "gaitbot.cli.emulate",
+    "gaitbot.cli.compare",
+    "gaitbot.cli.identify",
     "gaitbot.cli.ports",
     "gaitbot.cli.scan",
     "gaitbot.cli.upload",

@@ -21,6 +21,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--robot", required=True, metavar="ROBOT", help="the robot file (TOML)")
     p.add_argument("--calibration", metavar="FILE",
                    help="calibration file (default: NAME.calibration.toml beside the robot file)")
+    p.add_argument("--ramp-ms", type=int, default=None, metavar="MS",
+                   help="on play, move from the present pose to pose 0 over MS ms (default 1000; 0: none; "
+                        "the board skips the ramp when a servo does not answer its read)")
     p.add_argument("--play", action="store_true", help="start playing right after the upload")
     p.add_argument("--timeout", type=float, default=1.0, metavar="S", help="seconds to wait for each reply")
     p.add_argument("--boot-wait", type=float, default=0.0, metavar="S",
@@ -30,15 +33,16 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from gaitbot.board import Board, table_from_calibration
+    from gaitbot.board import DEFAULT_RAMP_MS, Board, table_from_calibration
     from gaitbot.gait import Gait
     from gaitbot.robot import load_robot_and_calibration
 
     gait = Gait.load(args.gait)
     cal = load_robot_and_calibration(args.robot, args.calibration)
-    table = table_from_calibration(gait, cal)
+    table = table_from_calibration(gait, cal, ramp_ms=DEFAULT_RAMP_MS if args.ramp_ms is None else args.ramp_ms)
     print(f"gait table: {table.n_joints} servos {list(table.servo_ids)} × {table.n_poses} poses of "
-          f"{table.pose_ms} ms, {len(table.to_bytes())} bytes, protocol {table.protocol}, {table.baud} bit/s")
+          f"{table.pose_ms} ms, ramp {table.ramp_ms} ms, {len(table.to_bytes())} bytes, protocol {table.protocol}, "
+          f"{table.baud} bit/s")
     if args.dry_run:
         for p, row in enumerate(table.ticks):
             print(f"  pose {p}: {' '.join(str(t) for t in row)}")

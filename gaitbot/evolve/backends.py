@@ -45,6 +45,7 @@ import math
 import os
 import socket
 import sys
+import time
 from pathlib import Path
 from typing import Any, Callable, Mapping, Protocol, Sequence
 
@@ -320,13 +321,17 @@ class RayBackend:
     def run_experiment(self, out: str | os.PathLike, *, generations: int | None = None,
                        plot_every: int = 25, should_stop: Callable[[], bool] | None = None,
                        on_run_done: Callable[[Mapping[str, Any]], None] | None = None,
-                       poll_s: float = 0.5) -> bool:
+                       on_progress: Callable[[int, int, int, int], None] | None = None,
+                       poll_s: float = 0.5, progress_s: float = 5.0) -> bool:
         """Run every unfinished run of the experiment in ``out``, one Ray task each.
 
         Like ``gaitbot.evolve.experiment.run_experiment`` (same folders, same results) but
         concurrent: finished runs are skipped, unfinished ones resumed from their checkpoints.
         ``should_stop`` is polled every ``poll_s``; when True, every run stops after its next
-        checkpoint. Returns True when every run is complete; the summary is redrawn at the end.
+        checkpoint. ``on_run_done(info)`` after each run's task ends (info: model, seed,
+        generations_done, interrupted); ``on_progress(runs_done, runs, generations_done,
+        generations)`` every ``progress_s`` seconds, read from the runs' checkpoints. Returns
+        True when every run is complete; the summary is redrawn at the end.
         """
         from gaitbot.evolve import experiment
         from gaitbot.evolve.run import CONFIG, checkpoint_generation
@@ -351,8 +356,15 @@ class RayBackend:
                 ref = self._sweep.remote(str(root.resolve()), model, int(seed), design, plot_every)
                 pending[ref] = (model, seed)
         all_done = True
+        runs = [(m, k) for k in design["seeds"] for m in design["models"]]
+        last_progress = 0.0
         try:
             while pending:
+                if on_progress is not None and time.monotonic() - last_progress >= progress_s:
+                    last_progress = time.monotonic()
+                    gens = [min(design["generations"], _done(experiment.run_dir_of(root, m, k))) for m, k in runs]
+                    on_progress(sum(g >= design["generations"] for g in gens), len(runs), sum(gens),
+                                design["generations"] * len(runs))
                 ready, _ = ray.wait(list(pending), num_returns=1, timeout=poll_s)
                 for ref in ready:
                     pending.pop(ref)
@@ -376,6 +388,15 @@ class RayBackend:
         if self._owns_ray and self._ray.is_initialized():
             self._ray.shutdown()
         self._owns_ray = False
+
+
+def _done(run_dir: Path) -> int:
+    """Generations a run folder's checkpoint holds (0 while it has none or is being written)."""
+    from gaitbot.evolve.run import checkpoint_generation
+    try:
+        return checkpoint_generation(run_dir)
+    except GaitbotError:
+        return 0
 
 
 class RayEvaluator:

@@ -152,6 +152,8 @@ def summarize(out: str | os.PathLike, *, at: int | None = None) -> dict[str, Any
             "median": statistics.median(finals), "mean": statistics.fmean(finals),
             "min": min(finals), "max": max(finals),
             "best_upright": [tops[s].get("upright") for s in used],
+            "generation0_best": [float(used[s][0]["best"]) for s in used],   # best of 15 random gaits
+            "non_physics_share": [_non_physics_share(used[s]) for s in used],
             "generations_done": {str(s): len(r) for s, r in runs.items()},
             "left_out_short": [s for s in runs if s not in used]}
     ranking = sorted(per_model, key=lambda m: -per_model[m]["median"])
@@ -165,6 +167,13 @@ def summarize(out: str | os.PathLike, *, at: int | None = None) -> dict[str, Any
                               f"{d['duration_s']:g} s evaluations",
                         ylabel=f"best {d['fitness']} so far (m)")
     return summary
+
+
+def _non_physics_share(rows: Sequence[dict[str, float]]) -> float | None:
+    """1 - (time inside the evaluator) / (run wall time), from history.csv's time columns."""
+    if not rows or "evaluate_s" not in rows[0] or not rows[-1]["elapsed_s"]:
+        return None
+    return 1.0 - sum(r["evaluate_s"] for r in rows) / rows[-1]["elapsed_s"]
 
 
 __all__ = ["plan", "load_design", "run_experiment", "summarize", "THESIS_MODELS", "THESIS_RANKING",

@@ -85,16 +85,18 @@ class TwinEvaluator:
         return Evaluation(np.asarray(res.fitness, dtype=float), extras)
 
     def fingerprint(self) -> dict[str, str]:
-        """What identifies the twin's behaviour for this model: the SHA-256 of the generated
-        MJCF, and of the exact fitness bits of 3 fixed genomes played for 1 s (a probe that
-        catches a change in the evaluation code too). A resume compares it (``check_fingerprint``)."""
+        """What identifies the twin's behaviour for this model.
+
+        ``probe_sha256``: SHA-256 of the exact fitness bits of 3 fixed genomes played for 1 s;
+        any change to the physics or the evaluation code changes it. ``mjcf_sha256``: SHA-256
+        of the generated MJCF, for the record (it also changes with cosmetic edits such as
+        colours, so a resume compares only the probe; see ``check_fingerprint``).
+        """
         import hashlib
 
-        from gaitbot.twin import to_mjcf
+        from gaitbot.twin import evaluate, to_mjcf
 
         probe = np.random.default_rng(0).integers(0, 2, size=(3, self.genome_bits), dtype=np.uint8)
-        from gaitbot.twin import evaluate
-
         res = evaluate(self.morphology, self.angles_deg(probe), duration_s=1.0, pose_s=self.pose_s,
                        fitness=self.fitness, nthread=1)
         bits = np.asarray(res.fitness, dtype="<f8").tobytes()
@@ -102,16 +104,14 @@ class TwinEvaluator:
                 "probe_sha256": hashlib.sha256(bits).hexdigest()}
 
     def check_fingerprint(self, recorded: Mapping[str, str] | None) -> None:
-        """Refuse to go on with a twin that behaves differently from the one the run began with."""
-        if not recorded:
+        """Refuse to go on with a twin that scores differently from the one the run began with."""
+        if not recorded or "probe_sha256" not in recorded:
             return
-        now = self.fingerprint()
-        changed = [k for k in recorded if now.get(k) != recorded[k]]
-        if changed:
+        if self.fingerprint()["probe_sha256"] != recorded["probe_sha256"]:
             raise RunFolderError(
-                f"the twin changed since this run began ({', '.join(changed)} differ): resumed generations "
-                "would not match the ones before; resume with the gaitbot version that started the run, "
-                "or start a new run")
+                "the twin changed since this run began (probe_sha256 differs: the same gaits score "
+                "differently): resumed generations would not match the ones before; resume with the "
+                "gaitbot version that started the run, or start a new run")
 
     def description(self) -> dict[str, Any]:
         """Plain data for config.json; ``from_description`` rebuilds this evaluator."""

@@ -8,8 +8,11 @@ in lockstep and as fast as the CPU allows. A client that does not drive the cloc
 frozen world: only clients that accept an injected ``clock`` / ``sleep`` (the Python API:
 ``gaitbot.deploy.play(..., clock=c.now, sleep=c.sleep)``, ``gaitbot.hil.identify``) can use it.
 
-Ordering: the client writes the clock before it sends a packet and the emulator reads it
-after it received that packet; the pty's write/read pair orders the two.
+Ordering: a packet is handled at the clock's time when the emulator reads it. A reply
+proves its request was handled, but a sync write gets none: a client that wrote one and
+then moved the clock on could have it handled late. ``Lockstep`` closes that gap: before
+it moves the clock after a sync write it pings a servo, and the ping's reply (the stream
+is in order) proves every earlier packet was handled at the earlier time.
 """
 
 from __future__ import annotations
@@ -64,3 +67,46 @@ class SharedClock:
 def wall_clock() -> float:
     """The system's monotonic clock, seconds (the same base in every process on Linux)."""
     return time.monotonic()
+
+
+class Lockstep:
+    """A client's side of the virtual clock: ``now``, ``sleep`` and ``open_bus`` for
+    ``gaitbot.deploy.session.deploy(..., open_bus=ls.open_bus, clock=ls.now, sleep=ls.sleep)``.
+
+    ``sleep`` pings a servo first when a sync write went out since the last sleep (see the
+    module doc), then moves the clock on.
+    """
+
+    def __init__(self, clock: SharedClock) -> None:
+        self.clock = clock
+        self.bus = None
+        self._ping_id: int | None = None
+        self._dirty = False
+
+    def now(self) -> float:
+        return self.clock.now()
+
+    def open_bus(self, *args, **kwargs):
+        """``gaitbot.servo.bus.open_bus``, with the bus's sync writes noted for ``sleep``."""
+        from gaitbot.servo.bus import open_bus
+
+        bus = open_bus(*args, **kwargs)
+        self.attach(bus, min(kwargs.get("servos") or {1: None}))
+        return bus
+
+    def attach(self, bus, ping_id: int) -> None:
+        """Note ``bus``'s sync writes; ``ping_id`` answers the barrier pings."""
+        inner = bus.sync_write
+
+        def sync_write(*a, **kw):
+            self._dirty = True
+            return inner(*a, **kw)
+
+        bus.sync_write = sync_write
+        self.bus, self._ping_id = bus, ping_id
+
+    def sleep(self, dt_s: float) -> None:
+        if self._dirty and self.bus is not None:
+            self._dirty = False
+            self.bus.ping(self._ping_id)
+        self.clock.sleep(dt_s)

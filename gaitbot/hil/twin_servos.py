@@ -76,6 +76,13 @@ def robot_morphology(robot: Robot) -> Morphology:
     return load_model(src)
 
 
+def servo_temperature_c(temperature_c, load_frac, dt_s: float):
+    """Temperature (°C) after ``dt_s`` seconds at ``load_frac`` of stall torque (arrays alike):
+    first order toward ``ROOM_C + THERMAL_RISE_C × load_frac²`` with time constant ``THERMAL_TAU_S``."""
+    target = ROOM_C + THERMAL_RISE_C * np.square(load_frac)
+    return temperature_c + (target - temperature_c) * (1.0 - math.exp(-dt_s / THERMAL_TAU_S))
+
+
 class _TwinMotion:
     """The emulator's motion model for every servo: steps the shared twin to the clock's time."""
 
@@ -153,6 +160,7 @@ class TwinServos:
         self.lock = self.emulator.lock
         self.temperature_c = np.full(n, ROOM_C)
         self.t_start: float | None = None  # clock time the world started (first torque on)
+        self._last_now: float | None = None
         self.steps = 0
         self.start_pos_m = self._torso()[0].copy()
         self.trace: list[tuple[float, ...]] = []  # (clock s, x m, y m, z m, up_z, yaw rad)
@@ -212,17 +220,22 @@ class TwinServos:
 
     # --- time ----------------------------------------------------------------------------
     def sync(self) -> None:
-        """Step the twin up to the clock's time and push the servos' sensed state."""
+        """Step the twin up to the clock's time and push the servos' sensed state.
+
+        Called by every servo's motion model before each packet; does nothing when the clock
+        has not moved since the last call (the other servos of the same packet)."""
         now = self.clock()
-        if self.t_start is not None:
-            target = int(math.floor((now - self.t_start) / self.dt_s + 1e-9))
-            n = target - self.steps
-            if n > 0:
-                mujoco.mj_step(self.model, self.data, nstep=n)
-                self.steps = target
-                self._heat(n * self.dt_s)
-                self._record()
-        self._push_state()
+        if now == self._last_now or self.t_start is None:
+            return
+        self._last_now = now
+        target = int(math.floor((now - self.t_start) / self.dt_s + 1e-9))
+        n = target - self.steps
+        if n > 0:
+            mujoco.mj_step(self.model, self.data, nstep=n)
+            self.steps = target
+            self._heat(n * self.dt_s)
+            self._record()
+            self._push_state()
 
     def _run_wall(self) -> None:
         while not self._stop.wait(WALL_STEP_PERIOD_S):
@@ -247,8 +260,7 @@ class TwinServos:
 
     def _heat(self, dt_s: float) -> None:
         frac = self.data.actuator_force[self._act] / self._stall
-        target = ROOM_C + THERMAL_RISE_C * frac * frac
-        self.temperature_c += (target - self.temperature_c) * (1.0 - math.exp(-dt_s / THERMAL_TAU_S))
+        self.temperature_c = servo_temperature_c(self.temperature_c, frac, dt_s)
 
     def _push_state(self) -> None:
         ticks = self._present_ticks()

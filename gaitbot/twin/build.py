@@ -21,6 +21,10 @@ a real hobby servo"): each joint is driven by a position actuator
 * armature (reflected rotor inertia) = b × time constant (20 ms by default),
 * commanded range exactly 110°–250° (``ctrlrange = ±70°``); a joint stop at ±135° from
   straight stands in for a segment meeting its parent.
+
+These figures live in a default class named after the servo (``<default class="xl430-w250">``
+in the exported MJCF, as Menagerie's models keep servo limits), which every hinge and
+actuator uses. Contacts are explicit floor pairs (``gaitbot.twin.physics``).
 """
 
 from __future__ import annotations

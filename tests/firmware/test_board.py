@@ -100,7 +100,7 @@ def test_repeated_nak_is_reported_with_the_reason():
 
 
 def test_status_describes_an_empty_board():
-    raw = bytes([0, 0]) + bytes(26)
+    raw = bytes([0, 0]) + bytes(27)
     s = Status.parse(raw)
     assert s.stored == "none" and s.state == "idle"
     assert "no gait stored" in s.describe()

@@ -20,6 +20,10 @@ from gaitbot.robot import load_robot_and_calibration
 
 ROOT = Path(__file__).resolve().parents[2]
 ROBOT = ROOT / "calibration" / "thesis-1-xl430.robot.toml"
+CHAINS = [  # robot file, servo model, protocol family, table protocol, torque register
+    ("thesis-1-xl430", "xl430-w250", "dynamixel2", 2, 64),
+    ("thesis-1-sts3215", "sts3215", "feetech", 3, 40),
+]
 
 
 def _gait(cal, seed: int) -> Gait:
@@ -29,27 +33,34 @@ def _gait(cal, seed: int) -> Gait:
     return Gait.from_genome(genome, model=r.model, joints=r.joint_names)
 
 
-def _bus_packets(log: Path) -> list[tuple[int, bytes]]:
-    """gaitsim's --bus-log as (first-byte cycle, packet) split by Dynamixel 2.0 framing."""
+def _bus_packets(log: Path, protocol: int) -> list[tuple[int, bytes]]:
+    """gaitsim's --bus-log as (first-byte cycle, packet), split by the protocol's framing."""
     rows = [tuple(int(x) for x in line.split()) for line in log.read_text().splitlines() if line.strip()]
     assert all(d == 1 for _, _, d in rows), "a bus byte went out with the direction pin low"
     data = bytes(b for _, b, _ in rows)
     out, i = [], 0
     while i < len(data):
-        assert data[i:i + 4] == b"\xff\xff\xfd\x00", f"byte {i} starts no Dynamixel 2.0 packet"
-        n = 7 + int.from_bytes(data[i + 5:i + 7], "little")
+        if protocol == 2:
+            assert data[i:i + 4] == b"\xff\xff\xfd\x00", f"byte {i} starts no Dynamixel 2.0 packet"
+            n = 7 + int.from_bytes(data[i + 5:i + 7], "little")
+        else:
+            assert data[i:i + 2] == b"\xff\xff", f"byte {i} starts no Protocol 1.0 packet"
+            n = 4 + data[i + 3]
         out.append((rows[i][0], data[i:i + n]))
         i += n
     return out
 
 
-def test_upload_reboot_playback_through_the_emulator(tmp_path, sim_board, vectors_module, capsys):
+@pytest.mark.parametrize("robot_name, model, family, protocol, torque_reg", CHAINS, ids=[c[0] for c in CHAINS])
+def test_upload_reboot_playback_through_the_emulator(tmp_path, sim_board, vectors_module, capsys, robot_name,
+                                                     model, family, protocol, torque_reg):
     from gaitbot.servo.emulator import EmulatedServo, Emulator
 
-    cal = load_robot_and_calibration(ROBOT)
+    robot_path = ROOT / "calibration" / f"{robot_name}.robot.toml"
+    cal = load_robot_and_calibration(robot_path)
     gait = _gait(cal, seed=7)
     gait_path = gait.save(tmp_path / "walk.json")
-    table = table_from_calibration(gait, cal)
+    table = table_from_calibration(gait, cal, ramp_ms=0)  # the pty emulator's reply time is wall-clock
     eeprom = tmp_path / "board.eeprom"
 
     # 1. a new board: nothing stored, says so
@@ -57,7 +68,8 @@ def test_upload_reboot_playback_through_the_emulator(tmp_path, sim_board, vector
     assert gaitbot_main(["board", "--port", board.port, "status"]) == 1
     assert "no gait stored" in capsys.readouterr().out
     # 2. the real command uploads, commits and verifies
-    assert gaitbot_main(["upload", str(gait_path), "--port", board.port, "--robot", str(ROBOT)]) == 0
+    assert gaitbot_main(["upload", str(gait_path), "--port", board.port, "--robot", str(robot_path),
+                         "--ramp-ms", "0"]) == 0
     out = capsys.readouterr().out
     assert "committed:" in out and "8 joints × 8 poses of 333 ms" in out
     assert board.stop() == 0
@@ -65,11 +77,11 @@ def test_upload_reboot_playback_through_the_emulator(tmp_path, sim_board, vector
 
     # 3. power on again, bus wired to the emulated servos
     got: dict[int, list[int]] = {sid: [] for sid in table.servo_ids}
-    servos = [EmulatedServo(sid, "xl430-w250", motion=None) for sid in table.servo_ids]
+    servos = [EmulatedServo(sid, model, motion=None) for sid in table.servo_ids]
     for s in servos:
         s.listeners.append(lambda servo, reg, value: got[servo.servo_id].append(value)
                            if reg.value == "goal_position" else None)
-    emu = Emulator("dynamixel2", servos, baud=table.baud)
+    emu = Emulator(family, servos, baud=table.baud)
     log = tmp_path / "bus.log"
     try:
         pty = emu.start_pty()
@@ -82,13 +94,14 @@ def test_upload_reboot_playback_through_the_emulator(tmp_path, sim_board, vector
         emu.stop()
 
     # torque on first, then every pose byte-identical to the SDK's sync write, on schedule
-    packets = _bus_packets(log)
-    torque, _ = vectors_module.expected_packet(2, 64, 1, table.servo_ids, [1] * 8)
+    packets = _bus_packets(log, protocol)
+    torque, _ = vectors_module.expected_packet(protocol, torque_reg, 1, table.servo_ids, [1] * 8)
     assert packets[0][1] == torque
     packets = packets[1:]
     assert len(packets) == 8  # pose 0 a few ms after boot, then every 333 ms of a 2500 ms run
     for k, (cycle, pkt) in enumerate(packets):
-        want, _ = vectors_module.expected_packet(2, 116, 4, table.servo_ids, table.ticks[k % 8])
+        want, _ = vectors_module.expected_packet(protocol, table.goal_address, table.goal_size, table.servo_ids,
+                                                 table.ticks[k % 8], big_endian=table.big_endian)
         assert pkt == want, f"packet {k}"
         err_us = (cycle - packets[0][0] - k * 333 * 16_000) / 16
         assert abs(err_us) <= 1000, f"pose switch {k} is {err_us:.0f} us off schedule"

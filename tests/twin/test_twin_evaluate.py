@@ -149,3 +149,19 @@ def test_bad_options_are_refused():
     wrong = Gait(model="thesis-3", joints=load_model("thesis-3").joint_names, angles_deg=np.full((8, 6), 190.0))
     with pytest.raises(GaitbotError, match="do not match model 'thesis-1' joints"):
         evaluate("thesis-1", [wrong])
+
+
+def test_an_unstable_body_is_flagged_and_scored_zero():
+    # a strong servo with no inertia behind it on feather-light segments blows up explicitly
+    d = load_model("thesis-1").to_dict()
+    d["servo"] = "xm430-w350"
+    d["servo_model"] = {"saturation_deg": 0.01, "time_constant_s": 1e-7}
+    for leg in d["legs"]:
+        for seg in leg["segments"]:
+            seg["mass_kg"] = 1e-4
+    from gaitbot.twin import Morphology
+    angles = random_angles(np.random.default_rng(0), 3, 8)
+    res = evaluate(Morphology.from_dict(d), angles, duration_s=2.0)
+    assert not res.ok.any()
+    np.testing.assert_array_equal(res.fitness, 0.0)
+    assert not res.upright.any()

@@ -1,0 +1,72 @@
+"""End to end: a gait deployed over a pty to the twin-driven emulator walks as the twin evaluated it.
+
+The emulator runs as a subprocess (``python -m gaitbot.hil ROBOT --faster``) on a virtual
+clock that the player drives (``Lockstep``), so 6 s of walking take a few seconds of wall
+time and every run is the same. See ``gaitbot.hil.agreement`` for how the two distances are
+made comparable and for the tolerance.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from gaitbot.deploy.session import deploy, prepare
+from gaitbot.gait import Gait
+from gaitbot.hil.agreement import GaitMismatch, check_agreement
+from gaitbot.hil.clock import Lockstep
+from gaitbot.hil.twin_servos import displacement_between, travel_between
+from gaitbot.twin import evaluate
+
+from hil_helpers import DATA, LATENCY_MS, EmulatorProcess, copy_robot, mirrored_calibration
+
+DURATION_S = 6.0
+
+
+def walk_on_the_bus(robot, gait_path, tmp_path, *, host_calibration=None):
+    """Deploy ``gait_path`` to the twin of ``robot`` for DURATION_S; (PlayResult, emulator exit info)."""
+    emu = EmulatorProcess(robot, tmp=tmp_path)
+    try:
+        plan = prepare(gait_path, robot, calibration_path=host_calibration, duration_s=DURATION_S)
+        ls = Lockstep(emu.clock)
+        result = deploy(plan, emu.port, telemetry_path=tmp_path / "telemetry.csv", latency_ms=LATENCY_MS,
+                        say=lambda s: None, clock=ls.now, sleep=ls.sleep, open_bus=ls.open_bus)
+        out = emu.stop()
+    finally:
+        emu.kill()
+    assert result.reason == "finished", result.message
+    assert out["returncode"] == 0, out["stderr"]
+    return result, out
+
+
+@pytest.mark.parametrize("robot_name", ["thesis-1-xl430", "thesis-2-xl430", "thesis-3-xl430"])
+def test_deployed_gait_walks_as_evaluated(robot_name, tmp_path):
+    model = robot_name.rsplit("-", 1)[0]
+    gait_path = DATA / f"{model}.gait.json"
+    robot = copy_robot(robot_name, tmp_path)
+    twin = evaluate(model, [Gait.load(gait_path)], duration_s=DURATION_S, nthread=1)
+    assert twin.fitness[0] > 0.2  # a walker, so the comparison means something
+
+    result, out = walk_on_the_bus(robot, gait_path, tmp_path)
+
+    trace = out["trace"]
+    bus_m = displacement_between(trace, result.t0_s, result.t0_s + DURATION_S)
+    check_agreement(bus_m, twin.final_pos_m[0, :2])
+    # the exit lines: travel from where the world started (ramp, play, stop, relax) and upright
+    whole = travel_between(trace, trace[0, 0], trace[-1, 0])
+    assert out["travelled_m"] == pytest.approx(whole, abs=0.006)
+    assert out["upright"] is True
+
+
+def test_mirrored_uncalibrated_joint_fails_loudly(tmp_path):
+    """fr_hip's servo is mounted mirrored (the twin's calibration says direction −1), but the host's
+    calibration was never redone (direction +1): every tick goes the wrong way on that joint."""
+    gait_path = DATA / "thesis-1.gait.json"
+    robot = copy_robot("thesis-1-xl430", tmp_path)
+    wrong = mirrored_calibration(robot, "fr_hip", tmp_path / "uncalibrated.calibration.toml")
+    twin = evaluate("thesis-1", [Gait.load(gait_path)], duration_s=DURATION_S, nthread=1)
+
+    result, out = walk_on_the_bus(robot, gait_path, tmp_path, host_calibration=wrong)
+
+    bus_m = displacement_between(out["trace"], result.t0_s, result.t0_s + DURATION_S)
+    with pytest.raises(GaitMismatch, match="mirrored servo"):
+        check_agreement(bus_m, twin.final_pos_m[0, :2])
