@@ -113,14 +113,24 @@ def evaluate_chunk(key: str, description: Mapping[str, Any],
     """Score one chunk on this worker: (fitness (m,), extras {name: (m,)}, versions).
 
     Builds the evaluator (and so the MuJoCo model) from ``description`` the first time this
-    process sees ``key`` and keeps it; one thread per task (Ray gives each task one CPU).
+    process sees ``key``, checks that it behaves as the driver's (the description's twin
+    fingerprint: the generated MJCF and a probe's exact fitness bits), and keeps it; one
+    thread per task (Ray gives each task one CPU).
     """
     evaluator = _EVALUATORS.get(key)
     if evaluator is None:
         from gaitbot.evolve.twin_backend import TwinEvaluator
+        evaluator = TwinEvaluator.from_description(description, nthread=1)
+        recorded = description.get("twin_fingerprint")
+        if recorded:
+            now = evaluator.fingerprint()
+            changed = sorted(k for k in recorded if now.get(k) != recorded[k])
+            if changed:
+                raise BackendError(f"the twin on Ray worker {socket.gethostname()} behaves differently from the "
+                                   f"driver's ({', '.join(changed)} differ); install the driver's gaitbot on every node")
         if len(_EVALUATORS) >= 16:
             _EVALUATORS.clear()
-        evaluator = _EVALUATORS[key] = TwinEvaluator.from_description(description, nthread=1)
+        _EVALUATORS[key] = evaluator
     ev = evaluator(genomes)
     return np.asarray(ev.fitness), {k: np.asarray(v) for k, v in ev.extras.items()}, worker_versions()
 
@@ -156,8 +166,7 @@ def sweep_run(out: str, model: str, seed: int, design: Mapping[str, Any], plot_e
             interrupted = False
     else:
         if rd.exists() and any(rd.iterdir()):
-            raise RunFolderError(f"{rd}: not empty and holds no run; remove it and resume the "
-                                            "experiment")
+            raise RunFolderError(f"{rd}: not empty and holds no run; remove it and resume the experiment")
         result = twin_backend.evolve(model, out=rd, seed=seed, generations=target, fitness=design["fitness"],
                                      duration_s=design["duration_s"], pose_s=design["pose_s"], nthread=1,
                                      should_stop=should_stop, plot_every=plot_every)
@@ -172,7 +181,7 @@ def _import_ray(address: str | None):
     """Import Ray, keeping a loopback cluster on loopback (see the module docstring)."""
     if _is_loopback(address):
         os.environ.setdefault(_RAY_LOOPBACK_ENV, "0")
-        if "ray" in sys.modules:  # imported before we could set the variable
+        if sys.modules.get("ray") is not None:  # imported before we could set the variable
             from ray._private import ray_constants
             ray_constants.ENABLE_RAY_CLUSTER = os.environ[_RAY_LOOPBACK_ENV] not in ("0", "false", "False")
     try:
@@ -223,8 +232,9 @@ def _check_reachable(address: str, timeout_s: float) -> None:
             pass
     except OSError as exc:
         reason = exc.strerror or type(exc).__name__
-        raise BackendError(f"Ray cluster at {address}: cannot connect ({reason}); start one with "
-                           f"'bash scripts/ray-cluster.sh start' or 'ray start --head --port {port}', "
+        how = (f"'bash scripts/ray-cluster.sh start --port {port}'" if _is_loopback(address)
+               else f"'ray start --head --port {port}' on {host}")
+        raise BackendError(f"Ray cluster at {address}: cannot connect ({reason}); start one with {how}, "
                            "or fix --address") from None
 
 

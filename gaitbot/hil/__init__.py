@@ -7,13 +7,17 @@ Modules: ``twin_servos`` (the emulator's servos joined to a MuJoCo twin of the r
 ``serve`` (``serve_robot``: that on a pty until Ctrl-C), ``clock`` (wall clock or a virtual
 clock shared with the client), ``servo_params`` (measured servo parameters: file and model),
 ``compare`` (a telemetry log replayed in the twin: the reality gap per joint), ``identify``
-(step responses on one joint → fitted servo parameters). Imports servo, twin and robot only.
+(step responses on one joint → fitted servo parameters), ``agreement`` (a deployed walk
+against the twin's evaluation). Imports servo, twin and robot only (``compare`` and
+``identify`` are imported by name, not here, to keep matplotlib out of ``import gaitbot.hil``).
 """
 
-from gaitbot.hil.clock import SharedClock
+from gaitbot.hil.agreement import Agreement, GaitMismatch, agreement, check_agreement
+from gaitbot.hil.clock import Lockstep, SharedClock
 from gaitbot.hil.serve import serve_robot
 from gaitbot.hil.servo_params import ServoParams, load_servo_params, save_servo_params
-from gaitbot.hil.twin_servos import TwinServos, read_trace, travel_between
+from gaitbot.hil.twin_servos import TwinServos, displacement_between, read_trace, travel_between
 
-__all__ = ["SharedClock", "serve_robot", "ServoParams", "load_servo_params", "save_servo_params", "TwinServos",
+__all__ = ["Agreement", "GaitMismatch", "agreement", "check_agreement", "Lockstep", "SharedClock", "serve_robot",
+           "ServoParams", "load_servo_params", "save_servo_params", "TwinServos", "displacement_between",
            "read_trace", "travel_between"]

@@ -15,8 +15,7 @@ The replay (our reading of "replays the commanded angles in the twin"):
 2. Pose switch i happens at ``t0 + i × pose_s``; switch i is the log's rows with
    ``cycle × n_poses + pose = i``; its command is their ``cmd_*_deg``, turned into ticks and
    back through the calibration like every goal the host sends. ``pose_s`` is the gait's
-   period, read off the log (the smallest ``t_s / i`` of each switch's first row: the first
-   read follows a switch closely) unless given.
+   period, read off the log (see ``infer_pose_s``) unless given (the log does not record it).
 3. At each row's ``t_s`` the twin's joint angles are sampled; the error is the logged
    ``present_*_deg`` minus the twin's.
 
@@ -45,6 +44,8 @@ RAMP_MIN_S = 2.0
 RAMP_STEP_S = 0.02
 #: t0 follows the end of the ramp by this much in the player (``run_schedule``).
 T0_DELAY_S = 0.01
+#: ``Comparison.table`` marks the worst joint only above this RMS, degrees.
+MARK_DEG = 0.5
 
 
 class CompareError(GaitbotError):
@@ -68,12 +69,13 @@ class Comparison:
     source: str = ""
 
     def table(self) -> str:
-        """One line per joint: RMS and max tracking error, degrees; worst joint marked."""
+        """One line per joint: RMS and max tracking error, degrees; the worst joint marked when
+        its RMS is above ``MARK_DEG`` (below that the gap is tick-sized noise)."""
         worst = int(np.nanargmax(self.rms_deg)) if len(self.joints) else -1
         w = max(len("joint"), *(len(j) for j in self.joints))
         lines = [f"{'joint':<{w}}  rms_deg  max_deg"]
         for k, j in enumerate(self.joints):
-            mark = "  <- largest gap" if k == worst and self.rms_deg[k] > 0 else ""
+            mark = "  <- largest gap" if k == worst and self.rms_deg[k] > MARK_DEG else ""
             lines.append(f"{j:<{w}}  {self.rms_deg[k]:7.3f}  {self.max_deg[k]:7.3f}{mark}")
         return "\n".join(lines)
 
@@ -106,6 +108,9 @@ def read_log(path: str | os.PathLike, joints) -> tuple[np.ndarray, np.ndarray, n
         if not line.strip():
             continue
         cells = line.split(",")
+        if len(cells) != len(header):
+            raise CompareError(f"{path}: line {n} has {len(cells)} cells, the header {len(header)}: "
+                               "is not a row of numbers (a cut-off log? delete that line)")
         try:
             rows.append([float(cells[col[c]]) for c in need])
         except (ValueError, IndexError):
@@ -120,7 +125,13 @@ def read_log(path: str | os.PathLike, joints) -> tuple[np.ndarray, np.ndarray, n
 
 
 def infer_pose_s(t_s: np.ndarray, switch: np.ndarray) -> float:
-    """The pose period: the smallest ``t_s / i`` over each switch i ≥ 1's first row."""
+    """The pose period, seconds: the smallest ``t_s / i`` over each switch i ≥ 1's first row.
+
+    Switch i is written at ``i × period`` and its first read follows after a delay δ ≥ 0, so
+    each ratio is ``period + δ / i`` ≥ period: the smallest is the tightest bound, off by
+    δ / i_max (lockstep: exact; real time, δ ≈ 2 ms over 18 switches: +0.1 ms). (A least-squares
+    slope was tried and is worse: δ varies from switch to switch on a loaded machine.)
+    """
     best = math.inf
     for i in np.unique(switch):
         if i >= 1:
@@ -149,17 +160,7 @@ def compare_telemetry(path: str | os.PathLike, calibration: Calibration, *, pose
     cmd_of = {}
     for i in np.unique(switch):
         cmd_of[int(i)] = calibration.angles_to_ticks(cmd[switch == i][0], check=False)
-    first = cmd_of[int(switch.min())]
-    twin.set_torque(True)
-    start = np.asarray(twin._goal_ticks, dtype=float)
-    tpd = np.abs(twin._ticks_per_deg)
-    duration = max(RAMP_MIN_S, float(np.max(np.abs(first - start) / tpd)) / RAMP_SPEED_DEG_S)
-    k = max(1, math.ceil(duration / RAMP_STEP_S - 1e-9))
-    for s in range(1, k + 1):
-        clock.t = (s - 1) * RAMP_STEP_S  # the player writes step s at (s − 1) × step after the start
-        row = start + np.rint(s / k * (first - start))
-        twin.set_goals(first if s == k else row)
-    t0 = k * RAMP_STEP_S + T0_DELAY_S
+    t0 = ramp_in(twin, clock, cmd_of[int(switch.min())])
     events = [(t0 + i * pose_s, 0, i) for i in cmd_of] + [(t0 + t, 1, n) for n, t in enumerate(t_s)]
     events.sort()
     twin_deg = np.empty_like(logged)
@@ -183,6 +184,22 @@ class _Clock:
 
     def now(self) -> float:
         return self.t
+
+
+def ramp_in(twin, clock: _Clock, first_ticks) -> float:
+    """Torque on at ``clock.t = 0`` and the player's default ramp from where the servos are to
+    ``first_ticks`` (n_joints,); returns t0, the time of the first pose switch."""
+    clock.t = 0.0
+    twin.set_torque(True)
+    start = np.array(twin.goal_ticks, dtype=float)  # a copy: set_goals changes the goals
+    first = np.asarray(first_ticks, dtype=float)
+    tpd = np.abs(twin.ticks_per_deg)
+    duration = max(RAMP_MIN_S, float(np.max(np.abs(first - start) / tpd)) / RAMP_SPEED_DEG_S)
+    k = max(1, math.ceil(duration / RAMP_STEP_S - 1e-9))
+    for s in range(1, k + 1):
+        clock.t = (s - 1) * RAMP_STEP_S  # the player writes step s at (s − 1) × step after the start
+        twin.set_goals(first if s == k else start + np.rint(s / k * (first - start)))
+    return k * RAMP_STEP_S + T0_DELAY_S
 
 
 def plot_comparison(res: Comparison, path: str | os.PathLike, *, title: str | None = None) -> Path:

@@ -207,6 +207,18 @@ class TwinServos:
             for k, t in enumerate(np.asarray(ticks, dtype=float).reshape(self.n_joints)):
                 self._set_goal(k, t)
 
+    @property
+    def goal_ticks(self) -> np.ndarray:
+        """Every joint's goal (n_joints,) ticks, as last written (a read-only view)."""
+        v = self._goal_ticks.view()
+        v.setflags(write=False)
+        return v
+
+    @property
+    def ticks_per_deg(self) -> np.ndarray:
+        """Signed ticks per degree (n_joints,) of the calibration (negative: a mirrored servo)."""
+        return self._ticks_per_deg.copy()
+
     def set_torque(self, on: bool) -> None:
         """Torque on or off on every joint at the clock's time, as a host's write would (no bus)."""
         with self.lock:

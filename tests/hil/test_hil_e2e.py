@@ -70,3 +70,30 @@ def test_mirrored_uncalibrated_joint_fails_loudly(tmp_path):
     bus_m = displacement_between(out["trace"], result.t0_s, result.t0_s + DURATION_S)
     with pytest.raises(GaitMismatch, match="mirrored servo"):
         check_agreement(bus_m, twin.final_pos_m[0, :2])
+
+
+def test_gaitbot_deploy_walks_the_twin_in_real_time(tmp_path):
+    """The user's path, unchanged: ``gaitbot deploy`` (wall clock) against the emulator on the wall clock."""
+    import subprocess
+    import sys
+
+    from gaitbot.hil.compare import compare_telemetry
+    from gaitbot.robot import load_robot_and_calibration
+
+    robot = copy_robot("thesis-1-xl430", tmp_path)
+    emu = EmulatorProcess(robot, tmp=tmp_path, faster=False)
+    try:
+        run = subprocess.run([sys.executable, "-m", "gaitbot", "deploy", str(DATA / "thesis-1.gait.json"),
+                              "--port", emu.port, "--robot", str(robot), "--duration", "2",
+                              "--telemetry", str(tmp_path / "tel.csv"), "--latency-ms", str(LATENCY_MS)],
+                             capture_output=True, text=True, timeout=60)
+        out = emu.stop()
+    finally:
+        emu.kill()
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "stopped: finished" in run.stdout
+    assert out["travelled_m"] > 0.05 and out["upright"] is True
+    res = compare_telemetry(tmp_path / "tel.csv", load_robot_and_calibration(robot))
+    # real time on a shared machine: the pty and the scheduler delay goals by a few ms, which at
+    # ~300°/s is a few degrees; a broken mapping would be tens of degrees everywhere
+    assert res.rms_deg.max() < 8.0, res.table()

@@ -8,6 +8,7 @@ worker processes) is started once for the module and stopped at the end. Skipped
 when Ray is not installed (``pip install 'gaitbot[ray]'``); CI installs it.
 """
 
+import json
 import os
 import signal
 import subprocess
@@ -165,7 +166,12 @@ def test_a_sweep_runs_each_run_as_a_task_and_resumes(backend, tmp_path):
     for model in design["models"]:
         assert deterministic_part(experiment.run_dir_of(out, model, 0)) == \
             deterministic_part(experiment.run_dir_of(ref, model, 0)), model
-    assert (out / "summary.json").read_text() == (ref / "summary.json").read_text()
+    def scores(summary_path):  # the summary's deterministic part (it also holds wall-time shares)
+        summary = json.loads(summary_path.read_text())
+        return summary["ranking_by_median"], {m: (v["best_at_compared"], v["best_upright"], v["generations_done"])
+                                              for m, v in summary["models"].items()}
+
+    assert scores(out / "summary.json") == scores(ref / "summary.json")
     assert not (out / backends.STOP_FILE).exists()
 
 
@@ -184,3 +190,28 @@ def test_bad_backend_arguments_are_refused_with_the_fix():
         backends.get_backend("local", address="127.0.0.1:6379")
     with pytest.raises(BackendError, match="HOST:PORT"):
         RayBackend(address="127.0.0.1:notaport")
+
+
+def test_a_sweep_task_killed_mid_run_is_retried_and_resumes(backend, cluster, tmp_path):
+    design = dict(models=("thesis-3",), seeds=(2,), generations=6, duration_s=DURATION_S)
+    ref = tmp_path / "ref"
+    experiment.plan(ref, **design)
+    assert experiment.run_experiment(ref, nthread=1, plot_every=0)
+    out = tmp_path / "sweep"
+    experiment.plan(out, **design)
+    rd = experiment.run_dir_of(out, "thesis-3", 2)
+    done = {}
+    t = threading.Thread(target=lambda: done.update(ok=backend.run_experiment(out, plot_every=0)))
+    t.start()
+    killed = []
+    deadline = time.monotonic() + 240
+    while t.is_alive() and not killed and time.monotonic() < deadline:
+        if 2 <= len(read_history(rd)) < 6:
+            for pid in busy_workers(cluster["dir"], "sweep_run"):
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+        time.sleep(0.005)
+    t.join(timeout=300)
+    assert killed, "no busy sweep task was seen to kill; the run ended first"
+    assert done["ok"]
+    assert deterministic_part(rd) == deterministic_part(experiment.run_dir_of(ref, "thesis-3", 2))
