@@ -3,7 +3,9 @@
     nice -n 10 .venv/bin/python benchmarks/bench_beyond.py walk    [--generations 60]
     nice -n 10 .venv/bin/python benchmarks/bench_beyond.py robust  [--generations 40]
     nice -n 10 .venv/bin/python benchmarks/bench_beyond.py damage  [--generations 60]
+    nice -n 10 .venv/bin/python benchmarks/bench_beyond.py noise   --model thesis-1 --generations 40
     nice -n 10 .venv/bin/python benchmarks/bench_beyond.py figures
+    nice -n 10 .venv/bin/python benchmarks/bench_beyond.py render  [--repeats 20]
 
 Each experiment runs the thesis GA (15 agents, 7 elites, thesis operators) through
 ``gaitbot.evolve.run`` with an evaluator from ``gaitbot.twin.trials``, into run folders under
@@ -145,6 +147,57 @@ def cmd_damage(a):
     write_json_atomic(a.runs / "damage.json", out)
 
 
+def cmd_noise(a):
+    """The thesis's accident: with noisy evaluation, elites are re-scored and can be culled."""
+    noise = Randomize(latency_s=(0.0, 0.02), jitter_deg=2.0)
+    out = {"command": " ".join(sys.argv), "model": a.model, "seed": a.seed, "generations": a.generations,
+           "duration_s": a.duration, "randomize": noise.to_dict()}
+    for name, kw in (("deterministic", {}), ("noise", dict(randomize=noise, common=False))):
+        run = evolve_one(a.runs / f"noise-{name}", a.model, seed=a.seed, generations=a.generations,
+                         duration_s=a.duration, nthread=a.threads, **kw)
+        lineage = [json.loads(x) for x in (a.runs / f"noise-{name}" / "lineage.jsonl").read_text().splitlines()]
+        best = [g["agents"][0]["fitness"] for g in lineage]
+        lost = 0
+        for prev, cur in zip(lineage[:-1], lineage[1:]):
+            champion = prev["agents"][0]["genome"]
+            ranks = [ag["rank"] for ag in cur["agents"] if ag["genome"] == champion]
+            lost += (not ranks) or min(ranks) > 7
+        run.update(best_of_generation=best, champion_culled=int(lost))
+        out[name] = run
+    write_json_atomic(a.runs / "noise.json", out)
+
+
+def cmd_render(a):
+    """Median ms per 640×480 frame: the render module's scene vs the same with shadows and 4× multisampling."""
+    import statistics
+
+    import mujoco
+
+    from gaitbot.twin import render
+
+    rows = {}
+    for label, shadows, samples in (("gaitbot scene (no shadows, no multisampling)", False, 0),
+                                    ("baseline: shadows + 4x multisampling", True, 4)):
+        spec = render.scene_spec(a.model, width=640, height=480)
+        spec.light("sun").castshadow = shadows
+        spec.visual.quality.offsamples = samples
+        m = spec.compile()
+        d = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, d, 0)
+        times = []
+        with render.FrameRenderer(m, width=640, height=480) as fr:
+            fr.render(d)
+            for _ in range(a.repeats):
+                t = time.perf_counter()
+                fr.render(d, text="time\t1.00 s")
+                times.append(time.perf_counter() - t)
+        rows[label] = statistics.median(times) * 1000
+    base = rows["baseline: shadows + 4x multisampling"]
+    for label, ms in rows.items():
+        print(f"{label:48s} {ms:7.1f} ms/frame  ({base / ms:.2f}x the baseline's speed)")
+    print(f"MUJOCO_GL={render.gl_backend()}; median of {a.repeats}; cores shared with other work: noisy")
+
+
 def _fig(w, h):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -195,6 +248,9 @@ def cmd_figures(a):
         for k, arr in enumerate(data, 1):
             ax.scatter(np.full(arr.size, k) + np.random.default_rng(k).uniform(-0.12, 0.12, arr.size), arr,
                        s=6, alpha=0.45, color=f"C{k - 1}")
+        ax.scatter([1, 2], [d["plain"]["nominal_m"], d["robust"]["nominal_m"]], marker="x", s=70, color="k",
+                   zorder=5, label="the same gait in the nominal twin")
+        ax.legend(fontsize=8, frameon=False, loc="lower center")
         ax.set_ylabel("distance in 100 randomized trials (m)")
         ax.set_title(f"{d['model']}: best gait of each run, the same 100 randomized worlds", fontsize=9)
         ax.grid(alpha=0.3)
@@ -206,10 +262,12 @@ def cmd_figures(a):
         ax = fig.add_subplot(1, 1, 1)
         for name, color, label in (("intact", "C0", "intact body"),
                                    ("damaged", "C3", f"damaged: {', '.join(d['damage']['disabled'])} limp")):
-            ax.plot(np.array(d[name]["wall_s"]) / 60, d[name]["best_so_far"], color=color, label=label)
+            wall = d[name]["wall_s"][-1]
+            ax.plot(np.arange(1, len(d[name]["best_so_far"]) + 1), d[name]["best_so_far"], color=color,
+                    label=f"{label} ({len(d[name]['best_so_far'])} generations in {wall / 60:.1f} min)")
         ax.axhline(d["intact_gait_on_damaged_m"], color="C0", ls=":", lw=1,
                    label="intact body's best gait, on the damaged body")
-        ax.set_xlabel("wall time on this machine (min; 2 shared cores)")
+        ax.set_xlabel("generation (wall times: this machine, 2 cores shared with other work)")
         ax.set_ylabel("best distance so far (m)")
         ax.legend(fontsize=8, frameon=False)
         ax.grid(alpha=0.3)
@@ -218,7 +276,23 @@ def cmd_figures(a):
         gait = Gait.from_dict(d["damaged"]["best_gait"])
         # strip of the limping gait on the damaged body (rendered on the damaged model)
         render.render_strip(d["model"], gait, FIGS / "damaged-strip.png", n=6, duration_s=4.0,
-                            width=240, height=180)
+                            width=240, height=180, damage=Damage.parse(disable=d["damage"]["disabled"]))
+    if (a.runs / "noise.json").exists():
+        d = json.loads((a.runs / "noise.json").read_text())
+        fig = _fig(7, 3.6)
+        ax = fig.add_subplot(1, 1, 1)
+        for name, color in (("deterministic", "C0"), ("noise", "C3")):
+            g = np.arange(len(d[name]["best_of_generation"]))
+            ax.plot(g, d[name]["best_of_generation"], color=color, lw=1.1,
+                    label=f"{name}: best of generation (champion culled {d[name]['champion_culled']}×)")
+            ax.plot(g, d[name]["best_so_far"], color=color, lw=0.8, ls=":")
+        ax.set_xlabel("generation")
+        ax.set_ylabel("distance (m); dotted: best so far")
+        ax.set_title(f"{d['model']}: the thesis's accident, elites re-scored under noise", fontsize=9)
+        ax.legend(fontsize=8, frameon=False)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(FIGS / "noise.png")
     for model in ("hexapod", "quad-3seg"):
         from gaitbot.twin import load_model
         m = load_model(model)
@@ -229,7 +303,8 @@ def cmd_figures(a):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("what", choices=("walk", "robust", "damage", "figures"))
+    p.add_argument("what", choices=("walk", "robust", "damage", "noise", "figures", "render"))
+    p.add_argument("--repeats", type=int, default=20, help="render: frames timed")
     p.add_argument("--model", default="thesis-2")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--generations", type=int, default=40)
@@ -240,7 +315,8 @@ def main():
     p.add_argument("--runs", type=Path, default=Path("/tmp/gaitbot-beyond"))
     a = p.parse_args()
     a.runs.mkdir(parents=True, exist_ok=True)
-    {"walk": cmd_walk, "robust": cmd_robust, "damage": cmd_damage, "figures": cmd_figures}[a.what](a)
+    {"walk": cmd_walk, "robust": cmd_robust, "damage": cmd_damage, "noise": cmd_noise,
+     "figures": cmd_figures, "render": cmd_render}[a.what](a)
 
 
 if __name__ == "__main__":

@@ -243,7 +243,7 @@ def _angle_table(gait) -> str:
     return f"<table>{head}{rows}</table>"
 
 
-def _video_html(run_dir: Path, gait, morph, *, video: bool, video_s: float) -> str:
+def _video_html(run_dir: Path, gait, morph, *, video: bool, video_s: float, damage=None) -> str:
     for name in VIDEO_NAMES:
         path = run_dir / name
         if path.exists():
@@ -262,7 +262,7 @@ def _video_html(run_dir: Path, gait, morph, *, video: bool, video_s: float) -> s
 
     suffix = ".mp4" if shutil.which("ffmpeg") else ".gif"
     with tempfile.TemporaryDirectory() as tmp:
-        out = render.render_gait(morph, gait, Path(tmp) / f"best{suffix}", duration_s=video_s)
+        out = render.render_gait(morph, gait, Path(tmp) / f"best{suffix}", duration_s=video_s, damage=damage)
         data = out.read_bytes()
     return _embed_video(data, suffix, f"rendered for this report, first {video_s:g} s of best.json")
 
@@ -302,6 +302,12 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
     if "morphology" in evaluation:
         from gaitbot.twin.morphology import Morphology
         morph = Morphology.from_dict(evaluation["morphology"], source="config.json morphology")
+    damage = None
+    if isinstance(evaluation.get("damage"), Mapping) and morph is not None:
+        from gaitbot.twin.trials import Damage
+        damage = Damage(disabled=tuple(evaluation["damage"].get("disabled", ())),
+                        locked=dict(evaluation["damage"].get("locked", {})))
+        damage = damage if damage.active else None
 
     kind = evaluation.get("fitness", "fitness")
     version = evaluation.get("fitness_version", "")
@@ -320,13 +326,18 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
 
     parts.append("<h2>Fitness per generation</h2>")
     if rows:
-        ylabel = {"distance": "distance travelled (m)", "forward": "forward distance (m)"}.get(kind, str(kind))
+        ylabel = {"distance": "distance travelled (m)", "forward": "forward distance (m)",
+                  "walk": "walk score (m)"}.get(kind, str(kind))
         parts.append(f'<img alt="fitness per generation" src="{fitness_figure(rows, ylabel=ylabel)}">')
     else:
         parts.append("<p class=muted>no generation finished yet</p>")
 
     parts.append("<h2>Best gait</h2>")
-    parts.append(_video_html(run_dir, gait, morph, video=video, video_s=video_s))
+    if damage is not None:
+        parts.append(f"<p>Evolved on a damaged body: disabled {_e(', '.join(damage.disabled) or 'none')}, "
+                     f"locked {_e(', '.join(f'{j}={a:g}°' for j, a in damage.locked.items()) or 'none')}; "
+                     "the video and the torso figure replay it on that body.</p>")
+    parts.append(_video_html(run_dir, gait, morph, video=video, video_s=video_s, damage=damage))
     if gait is not None:
         parts.append("<h3>Fitness terms</h3>")
         terms = {("fitness kind" if k == "fitness" else k): v for k, v in gait.provenance.items()
@@ -336,7 +347,7 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
             from gaitbot.twin.render import trace
 
             duration = float(evaluation.get("duration_s", 20.0))
-            tr = trace(morph, gait, duration_s=duration)
+            tr = trace(morph, gait, duration_s=duration, damage=damage)
             parts.append("<h3>Torso over the evaluation (replayed in the twin)</h3>")
             parts.append(f'<img alt="torso height and pitch" src="{trace_figure(tr)}">')
             parts.append(f"<p class=muted>lowest torso {tr.height_m.min():.3f} m, largest tilt "

@@ -24,6 +24,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=".png only: frames in the strip, evenly over --duration (default 6)")
     p.add_argument("--model", help="play on this model (built-in name or .toml) instead of the gait's own")
     p.add_argument("--no-overlay", action="store_true", help="leave out the time/distance text")
+    p.add_argument("--disable", action="append", default=[], metavar="JOINT",
+                   help="play on a body whose JOINT servo is limp (repeatable)")
+    p.add_argument("--lock", action="append", default=[], metavar="JOINT=ANGLE",
+                   help="play on a body whose JOINT servo is stuck at ANGLE degrees (repeatable)")
     p.set_defaults(func=run)
 
 
@@ -47,6 +51,7 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.gait import Gait
     from gaitbot.twin import render
     from gaitbot.twin.morphology import load_model
+    from gaitbot.twin.trials import Damage
 
     out = Path(args.out)
     suffix = out.suffix.lower()
@@ -57,6 +62,8 @@ def run(args: argparse.Namespace) -> int:
     width, height = parse_size(args.size)
     gait = Gait.load(args.gait)
     morph = load_model(args.model or gait.model)
+    damage = Damage.parse(disable=args.disable, lock=args.lock)
+    damage.check(morph)
     problem = render.gl_problem()
     if problem:
         raise GaitbotError(problem)
@@ -65,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
         if args.frames < 1:
             raise GaitbotError(f"--frames: {args.frames}; need at least 1")
         render.render_strip(morph, gait, out, n=args.frames, duration_s=args.duration,
-                            width=width or 320, height=height or 240)
+                            width=width or 320, height=height or 240, damage=damage)
     else:
         tty = sys.stderr.isatty()
 
@@ -79,6 +86,6 @@ def run(args: argparse.Namespace) -> int:
             sys.stderr.flush()
 
         render.render_gait(morph, gait, out, duration_s=args.duration, fps=args.fps, width=width,
-                           height=height, overlay=not args.no_overlay, on_frame=progress)
+                           height=height, overlay=not args.no_overlay, on_frame=progress, damage=damage)
     print(out)
     return 0

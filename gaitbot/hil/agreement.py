@@ -1,29 +1,33 @@
-"""Does the gait walk the same on the bus as in the twin's own evaluation? One check, one number.
+"""Does the gait walk on the bus as in the twin? Two checks, one tight, one loose.
 
 ``gaitbot evolve`` scores a gait with ``gaitbot.twin.evaluate``: the creature starts standing
 straight (every joint 180°), pose 0 is commanded at t = 0 as a step, and the fitness is the
 torso's planar displacement after ``duration_s``. ``gaitbot deploy`` against the twin-driven
-emulator plays the same poses through the whole real path: calibration → ticks → packets →
-inverse calibration → the same twin. It differs in three ways, and this is how we make the
-two comparable (our reading):
+emulator plays the same poses through the whole real path (calibration → ticks → packets →
+inverse calibration → the same twin), with three differences:
 
 * **Ramp-in.** The player ramps slowly (≥ 2 s, ≤ 30°/s) from where the servos are to pose 0
-  and then switches. The body shuffles a few cm during the ramp, and its heading may turn,
-  so we measure the HIL run *from the first pose switch* (t0, ``PlayResult.t0_s``) to
-  ``t0 + duration_s``, in the torso's heading frame at t0, against ``evaluate``'s
-  displacement over ``[0, duration_s]`` (its creature starts facing +x). What remains is
-  the start itself: the twin's creature leaps from 180° into pose 0 during its first pose,
-  the robot is already in pose 0 and at rest. That transient is the bulk of the gap and
-  shrinks, relative to the distance, as the run gets longer.
+  and then switches; the body shuffles a few cm during the ramp and its heading may turn.
+  So the bus run is measured *from the first pose switch* t0 (``PlayResult.t0_s``) to
+  ``t0 + duration_s``, in the torso's heading frame at t0.
 * **Bus timing.** A goal takes effect from the physics step in force when its packet arrives:
-  with the virtual clock (``--faster``), exactly at the switch, rounded down to the 1/450 s
-  step grid (the player's t0 is 10 ms after the ramp, off the grid by half a step); on the
-  wall clock, plus the pty's and the OS's latency.
+  with the virtual clock (``--faster``), exactly at the player's time, on the 1/450 s grid;
+  on the wall clock, later by the pty's and the OS's latency.
 * **Ticks.** Angles go through ticks and back (±0.5 tick: ±0.04° on a 4096-tick servo).
 
-The check: the HIL displacement vector (2,) lies within ``max(TOL_ABS_M, TOL_REL × |twin's|)``
-of the twin's. Comparing the vector, not only its length, is what catches a mirrored joint:
-a robot that walks as far but veers off sideways is not walking the evolved gait.
+1. **The bridge check** (tight, lockstep): ``predict_deploy`` runs the twin through the
+   deploy's own timeline (torque on, the player's ramp, switches every ``pose_s / tempo``)
+   with each pose's angles applied *as intended*, through the twin's own calibration. A
+   correct bridge reproduces it to the tick: the displacement from t0 agrees within
+   ``BRIDGE_TOL_M`` (measured: 0.000 m on every built-in robot). A mirrored servo left at
+   direction +1, a neutral tick off, joints in the wrong order: the robot walks another gait
+   and the check fails by tens of cm. (Distance alone would not do: on our thesis-1 gait a
+   mirrored fr_hip still walks 0.29 m against 0.28 m, only sideways.)
+2. **The fitness check** (loose, any clock): the distance from t0 against ``evaluate``'s
+   fitness for the same duration, within ``FITNESS_TOL_REL``. What differs here is the start:
+   the twin's creature leaps from 180° into pose 0, the robot stands in pose 0 at rest. The
+   gait's sensitivity to its start decides the gap: measured 1–31 % on our gaits (6 s and
+   20 s, docs/hil.md), so 35 % (our choice).
 """
 
 from __future__ import annotations
@@ -35,8 +39,8 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 
-TOL_REL = 0.35
-TOL_ABS_M = 0.05
+BRIDGE_TOL_M = 0.01
+FITNESS_TOL_REL = 0.35
 
 
 class GaitMismatch(GaitbotError):
@@ -45,9 +49,10 @@ class GaitMismatch(GaitbotError):
 
 @dataclass(frozen=True)
 class Agreement:
-    """``bus_m``: HIL displacement (2,) m in the heading frame at t0; ``twin_m``: ``evaluate``'s
-    (2,) m; ``gap_m`` the distance between them; ``tolerance_m`` what the check allows."""
+    """``bus_m``: displacement (2,) m on the bus, heading frame at t0; ``twin_m``: the twin's
+    (2,) m; ``gap_m``: what the check measured; ``tolerance_m``: what it allows."""
 
+    kind: str
     bus_m: np.ndarray
     twin_m: np.ndarray
     gap_m: float
@@ -59,24 +64,56 @@ class Agreement:
 
     def message(self) -> str:
         b, t = self.bus_m, self.twin_m
+        what = {"bridge": "the twin's prediction of this deploy", "fitness": "the twin's evaluation"}[self.kind]
         return (f"on the bus the torso went {math.hypot(*b):.3f} m (forward {b[0]:+.3f}, left {b[1]:+.3f}); "
-                f"the twin's evaluation {math.hypot(*t):.3f} m (forward {t[0]:+.3f}, left {t[1]:+.3f}); "
-                f"gap {self.gap_m:.3f} m, allowed {self.tolerance_m:.3f} m")
+                f"{what} {math.hypot(*t):.3f} m (forward {t[0]:+.3f}, left {t[1]:+.3f}); "
+                f"{self.kind} gap {self.gap_m:.3f} m, allowed {self.tolerance_m:.3f} m")
 
 
-def agreement(bus_m, twin_m, *, tol_rel: float = TOL_REL, tol_abs_m: float = TOL_ABS_M) -> Agreement:
-    """Compare two planar displacements (2,) metres (see module doc)."""
-    b = np.asarray(bus_m, dtype=float).reshape(2)
-    t = np.asarray(twin_m, dtype=float).reshape(2)
-    return Agreement(bus_m=b, twin_m=t, gap_m=float(np.hypot(*(b - t))),
-                     tolerance_m=max(tol_abs_m, tol_rel * float(np.hypot(*t))))
+def bridge_agreement(bus_m, predicted_m, *, tol_m: float = BRIDGE_TOL_M) -> Agreement:
+    """Check 1: the distance (m) between the two displacement vectors (2,)."""
+    b, p = _vec(bus_m), _vec(predicted_m)
+    return Agreement("bridge", b, p, float(np.hypot(*(b - p))), tol_m)
 
 
-def check_agreement(bus_m, twin_m, **kw) -> Agreement:
-    """``agreement``, raising ``GaitMismatch`` (one line: both displacements, the gap, the
-    likely causes) when they disagree."""
-    a = agreement(bus_m, twin_m, **kw)
+def fitness_agreement(bus_m, twin_m, *, tol_rel: float = FITNESS_TOL_REL) -> Agreement:
+    """Check 2: the difference of the two distances (m), against ``tol_rel`` × the twin's."""
+    b, t = _vec(bus_m), _vec(twin_m)
+    d = float(np.hypot(*t))
+    return Agreement("fitness", b, t, abs(float(np.hypot(*b)) - d), tol_rel * d)
+
+
+def check(a: Agreement) -> Agreement:
+    """``a``, or ``GaitMismatch`` (one line: both displacements, the gap, the likely causes)."""
     if not a.ok:
         raise GaitMismatch(a.message() + " — the gait on the bus is not the evolved one: check the calibration "
                            "(a mirrored servo with direction +1, a wrong neutral tick) and the joint order")
     return a
+
+
+def _vec(x) -> np.ndarray:
+    return np.asarray(x, dtype=float).reshape(2)
+
+
+def predict_deploy(calibration, gait, *, duration_s: float, tempo: float = 1.0, servo_params=None) -> np.ndarray:
+    """What the twin predicts ``gaitbot deploy`` of ``gait`` (``duration_s``, ``tempo``) does on the
+    robot ``calibration`` describes: the torso's displacement (2,) m from the first pose switch
+    to ``duration_s`` after it, in its heading frame at that switch (see module doc)."""
+    from gaitbot.hil.compare import _Clock, ramp_in
+    from gaitbot.hil.twin_servos import TwinServos, displacement_between
+
+    calibration.robot.check_gait(gait)
+    period = gait.pose_s / float(tempo)
+    n = max(1, math.ceil(duration_s / period - 1e-9))
+    ticks = calibration.angles_to_ticks(gait.angles_deg)
+    clock = _Clock()
+    twin = TwinServos(calibration, clock=clock.now, servo_params=servo_params, background=False)
+    t0 = ramp_in(twin, clock, ticks[0])
+    for i in range(n):
+        clock.t = t0 + i * period
+        twin.set_goals(ticks[i % gait.n_poses])
+    clock.t = t0 + duration_s
+    with twin.lock:
+        twin.sync()
+    twin.close()
+    return displacement_between(np.array(twin.trace), t0, t0 + duration_s)

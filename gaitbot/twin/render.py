@@ -238,15 +238,18 @@ def _leg_contacts(mj_model, data, floor_id: int, torso_id: int) -> int:
 
 
 def trace(model: Morphology | str | os.PathLike, gait, *, duration_s: float = 20.0,
-          pose_s: float | None = None, sample_s: float = 1.0 / 30.0) -> Trace:
-    """Replay ``gait`` on ``model`` and sample the torso every ``sample_s`` seconds."""
+          pose_s: float | None = None, sample_s: float = 1.0 / 30.0, damage=None) -> Trace:
+    """Replay ``gait`` on ``model`` and sample the torso every ``sample_s`` seconds.
+
+    ``damage``: a ``gaitbot.twin.trials.Damage`` (limp / stuck joints) to replay on.
+    """
     import mujoco
 
     from gaitbot.twin.evaluate import compiled_model
 
     morph = as_morphology(model)
     ctrl, pose_s = _controls(morph, gait, pose_s)
-    mj_model = compiled_model(morph)
+    mj_model = _damaged(compiled_model(morph), morph, damage)
     torso = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_BODY, "torso")
     floor = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
     rows = []
@@ -261,6 +264,16 @@ def trace(model: Morphology | str | os.PathLike, gait, *, duration_s: float = 20
                  pitch_deg=np.array([r[2] for r in rows]), roll_deg=np.array([r[3] for r in rows]),
                  tilt_deg=np.array([r[4] for r in rows]), distance_m=np.array([r[5] for r in rows]),
                  feet_down=np.array([r[6] for r in rows], dtype=int))
+
+
+def _damaged(mj_model, morph: Morphology, damage):
+    """``mj_model`` with ``damage`` (a ``gaitbot.twin.trials.Damage``) applied, or as it is."""
+    if damage is None or not damage.active:
+        return mj_model
+    from gaitbot.twin.trials import damaged_model
+
+    damage.check(morph)
+    return damaged_model(mj_model, morph, damage)
 
 
 # --- OpenGL ----------------------------------------------------------------------------
@@ -379,13 +392,16 @@ class FrameRenderer:
 
 def frames(model: Morphology | str | os.PathLike, gait, *, duration_s: float = 10.0, fps: float = 30.0,
            width: int = 640, height: int = 480, pose_s: float | None = None,
-           overlay: bool = True) -> Iterator[np.ndarray]:
-    """Frames (height, width, 3) uint8 of ``gait`` played on ``model``, ``fps`` per second."""
+           overlay: bool = True, damage=None) -> Iterator[np.ndarray]:
+    """Frames (height, width, 3) uint8 of ``gait`` played on ``model``, ``fps`` per second.
+
+    ``damage``: a ``gaitbot.twin.trials.Damage`` to play the gait on a damaged body.
+    """
     morph = as_morphology(model)
     if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not 0 < fps <= 120:
         raise RenderError(f"fps: {fps!r}, expected a frame rate above 0 and at most 120")
     ctrl, pose_s = _controls(morph, gait, pose_s)
-    mj_model = scene_model(morph, width=width, height=height)
+    mj_model = _damaged(scene_model(morph, width=width, height=height), morph, damage)
     with FrameRenderer(mj_model, width=width, height=height, overlay=overlay) as fr:
         start = None
         for t, data in replay(mj_model, ctrl, pose_s=pose_s, duration_s=duration_s, frame_s=1.0 / fps):
@@ -484,7 +500,7 @@ def write_png(image: np.ndarray, path: str | os.PathLike) -> Path:
 def render_gait(model: Morphology | str | os.PathLike, gait, out: str | os.PathLike, *,
                 duration_s: float = 10.0, fps: float | None = None, width: int | None = None,
                 height: int | None = None, pose_s: float | None = None, overlay: bool = True,
-                on_frame: Callable[[int, int], None] | None = None) -> Path:
+                on_frame: Callable[[int, int], None] | None = None, damage=None) -> Path:
     """Render ``gait`` on ``model`` into ``out`` (.mp4 or .gif); returns the path.
 
     ``fps``/``width``/``height`` default by format: mp4 30 fps 640×480, gif 20 fps 480×360.
@@ -497,7 +513,7 @@ def render_gait(model: Morphology | str | os.PathLike, gait, out: str | os.PathL
     fps = DEFAULT_FPS[suffix] if fps is None else fps
     w, h = DEFAULT_SIZE[suffix]
     it = frames(model, gait, duration_s=duration_s, fps=fps, width=width or w, height=height or h,
-                pose_s=pose_s, overlay=overlay)
+                pose_s=pose_s, overlay=overlay, damage=damage)
     if on_frame is not None:
         it = _counted(it, int(duration_s * fps + 1e-9) + 1, on_frame)
     return write_video(it, out, fps=fps)
@@ -511,7 +527,7 @@ def _counted(it: Iterable[np.ndarray], total: int, on_frame: Callable[[int, int]
 
 def strip(model: Morphology | str | os.PathLike, gait, *, times_s: Sequence[float] | None = None,
           n: int = 6, duration_s: float | None = None, width: int = 320, height: int = 240,
-          pose_s: float | None = None) -> np.ndarray:
+          pose_s: float | None = None, damage=None) -> np.ndarray:
     """Frames at ``times_s`` (default: ``n`` evenly over one gait cycle) side by side, (height, n·width, 3).
 
     Times are rounded to the nearest multiple of the twin's timestep.
@@ -524,7 +540,7 @@ def strip(model: Morphology | str | os.PathLike, gait, *, times_s: Sequence[floa
     times = sorted(float(t) for t in times_s)
     if not times or times[0] < 0:
         raise RenderError(f"times_s: {times_s!r}, expected one or more times ≥ 0 s")
-    mj_model = scene_model(morph, width=width, height=height)
+    mj_model = _damaged(scene_model(morph, width=width, height=height), morph, damage)
     step = float(mj_model.opt.timestep)
     wanted = [int(round(t / step)) for t in times]
     picture = []

@@ -157,3 +157,14 @@ def test_cli_render_and_its_errors(tmp_path, capsys):
     assert main(["render", str(tmp_path / "none.json"), "--out", str(tmp_path / "n.gif")]) == 2
     err = capsys.readouterr().err
     assert "WIDTHxHEIGHT" in err and ".mp4, .gif or .png" in err and "no such gait file" in err
+
+
+def test_a_damaged_replay_ends_where_the_damaged_evaluation_says():
+    from gaitbot.twin.trials import Damage, evaluate_trials
+
+    m, g = random_gait(seed=8)
+    damage = Damage(disabled=("fl_knee",), locked={"rr_hip": 150.0})
+    res = evaluate_trials(m, [g], duration_s=2.0, damage=damage, nthread=1)
+    tr = render.trace(m, g, duration_s=2.0, damage=damage)
+    assert tr.distance_m[-1] == res.fitness[0]
+    assert tr.distance_m[-1] != render.trace(m, g, duration_s=2.0).distance_m[-1]

@@ -77,3 +77,24 @@ def test_cli_report(run_dir, tmp_path, capsys):
     assert main(["report", str(run_dir), "--out", str(out), "--no-video"]) == 0
     assert out.read_text(encoding="utf-8").startswith("<!doctype html>")
     assert str(out) in capsys.readouterr().out
+
+
+def test_a_damaged_run_is_replayed_on_its_damaged_body(run_dir, tmp_path):
+    import json
+    import shutil
+
+    from gaitbot.twin.render import trace
+    from gaitbot.twin.trials import Damage
+
+    hurt = tmp_path / "hurt"
+    shutil.copytree(run_dir, hurt)
+    cfg = json.loads((hurt / "config.json").read_text())
+    cfg["evaluation"]["damage"] = {"disabled": ["fl_knee"], "locked": {}}
+    (hurt / "config.json").write_text(json.dumps(cfg))
+    page = build_report(hurt, video=False)
+    assert "Evolved on a damaged body: disabled fl_knee" in page
+    gait = Gait.load(hurt / "best.json")
+    limp = trace("thesis-3", gait, duration_s=1.0, damage=Damage(disabled=("fl_knee",)))
+    intact = trace("thesis-3", gait, duration_s=1.0)
+    assert f"{intact.distance_m[-1]:.3f}" != f"{limp.distance_m[-1]:.3f}"  # the check can fail
+    assert f"planar distance {limp.distance_m[-1]:.3f} m" in page

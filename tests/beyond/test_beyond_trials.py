@@ -209,3 +209,30 @@ def test_bad_settings_name_the_problem():
     with pytest.raises(TrialError, match="known kinds"):
         evaluate_trials(M, STAND, fitness="run")
     assert Randomize.parse("friction=0.5:1,jitter=3") == Randomize(friction=(0.5, 1.0), jitter_deg=3.0)
+    docs = "friction=0.5:1.1,mass=0.85:1.15,torque=0.75:1,speed=0.75:1,latency=0:0.04,jitter=5"
+    assert Randomize.parse(docs) == Randomize.default() == Randomize.parse("default")
+
+
+def test_a_ga_run_with_randomized_trials_resumes_to_the_same_bytes(tmp_path):
+    from gaitbot.evolve.ga import GAConfig
+    from gaitbot.evolve.run import Evaluation, create_run, deterministic_history, run_generations
+    from gaitbot.evolve.twin_backend import TwinEvaluator
+
+    codec = TwinEvaluator("thesis-3", duration_s=0.5)
+
+    def trials(genomes):
+        res = evaluate_trials(codec.morphology, codec.angles_deg(genomes), duration_s=0.5, trials=2,
+                              randomize=Randomize.default(), rank="q25", seed=5, nthread=1)
+        return Evaluation(res.fitness, {k: v for k, v in res.terms.items()})
+
+    ga = GAConfig.from_dict({**GAConfig().to_dict(), "generations": 3})
+    runs = []
+    for name, stops in (("straight", None), ("resumed", 2)):
+        d = tmp_path / name
+        create_run(d, genome_bits=codec.genome_bits, seed=5, config=ga)
+        if stops:
+            run_generations(d, trials, generations=stops, plot_every=0)  # as if stopped after 2
+        run_generations(d, trials, generations=3, plot_every=0)
+        runs.append(((d / "lineage.jsonl").read_bytes(), deterministic_history(d)))
+    assert runs[0] == runs[1] and runs[0][0].count(b"\n") == 3
+    assert b'"energy_j"' in runs[0][0] and b'"flipped"' in runs[0][0]  # every term in the lineage

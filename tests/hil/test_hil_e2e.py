@@ -12,9 +12,10 @@ import pytest
 
 from gaitbot.deploy.session import deploy, prepare
 from gaitbot.gait import Gait
-from gaitbot.hil.agreement import GaitMismatch, check_agreement
+from gaitbot.hil.agreement import GaitMismatch, bridge_agreement, check, fitness_agreement, predict_deploy
 from gaitbot.hil.clock import Lockstep
 from gaitbot.hil.twin_servos import displacement_between, travel_between
+from gaitbot.robot import load_robot_and_calibration
 from gaitbot.twin import evaluate
 
 from hil_helpers import DATA, LATENCY_MS, EmulatorProcess, copy_robot, mirrored_calibration
@@ -50,26 +51,34 @@ def test_deployed_gait_walks_as_evaluated(robot_name, tmp_path):
 
     trace = out["trace"]
     bus_m = displacement_between(trace, result.t0_s, result.t0_s + DURATION_S)
-    check_agreement(bus_m, twin.final_pos_m[0, :2])
+    # 1. the bridge is exact: the walk on the bus is the twin's own prediction of this deploy
+    predicted = predict_deploy(load_robot_and_calibration(robot), Gait.load(gait_path), duration_s=DURATION_S)
+    assert check(bridge_agreement(bus_m, predicted)).gap_m < 0.002
+    # 2. and the distance from the first pose switch is the recorded fitness, within the start's effect
+    check(fitness_agreement(bus_m, twin.final_pos_m[0, :2]))
     # the exit lines: travel from where the world started (ramp, play, stop, relax) and upright
     whole = travel_between(trace, trace[0, 0], trace[-1, 0])
     assert out["travelled_m"] == pytest.approx(whole, abs=0.006)
     assert out["upright"] is True
 
 
-def test_mirrored_uncalibrated_joint_fails_loudly(tmp_path):
+@pytest.mark.parametrize("robot_name", ["thesis-1-xl430", "thesis-3-xl430"])
+def test_mirrored_uncalibrated_joint_fails_loudly(robot_name, tmp_path):
     """fr_hip's servo is mounted mirrored (the twin's calibration says direction −1), but the host's
-    calibration was never redone (direction +1): every tick goes the wrong way on that joint."""
-    gait_path = DATA / "thesis-1.gait.json"
-    robot = copy_robot("thesis-1-xl430", tmp_path)
+    calibration was never redone (direction +1): every tick goes the wrong way on that joint.
+    The telemetry cannot show it (the host reads its own ticks back through the same mistake)."""
+    model = robot_name.rsplit("-", 1)[0]
+    gait_path = DATA / f"{model}.gait.json"
+    robot = copy_robot(robot_name, tmp_path)
     wrong = mirrored_calibration(robot, "fr_hip", tmp_path / "uncalibrated.calibration.toml")
-    twin = evaluate("thesis-1", [Gait.load(gait_path)], duration_s=DURATION_S, nthread=1)
 
     result, out = walk_on_the_bus(robot, gait_path, tmp_path, host_calibration=wrong)
 
     bus_m = displacement_between(out["trace"], result.t0_s, result.t0_s + DURATION_S)
-    with pytest.raises(GaitMismatch, match="mirrored servo"):
-        check_agreement(bus_m, twin.final_pos_m[0, :2])
+    predicted = predict_deploy(load_robot_and_calibration(robot), Gait.load(gait_path), duration_s=DURATION_S)
+    with pytest.raises(GaitMismatch, match="mirrored servo") as err:
+        check(bridge_agreement(bus_m, predicted))
+    assert bridge_agreement(bus_m, predicted).gap_m > 0.1  # not a near miss: tens of centimetres
 
 
 def test_gaitbot_deploy_walks_the_twin_in_real_time(tmp_path):
