@@ -4,6 +4,7 @@ The first line of stdout is the device path (``/dev/pts/N``), flushed, so a scri
 it and connect::
 
     gaitbot emulate --servo xl430-w250:1-8 --baud 1000000
+    gaitbot emulate --robot calibration/thesis-1-xl430.robot.toml   # servos moved by the MuJoCo twin
 """
 
 from __future__ import annotations
@@ -15,10 +16,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("emulate", help="serve emulated servos on a pty (prints its path first)",
                        description="Serve emulated servos on a pseudo-terminal; the first line "
                                    "of output is its path. Ctrl-C stops.")
-    p.add_argument("--servo", action="append", required=True, metavar="MODEL:IDS",
+    p.add_argument("--servo", action="append", metavar="MODEL:IDS",
                    help="catalog model and ids, e.g. xl430-w250:1-8 or sts3215:11,12 "
                         "(repeatable; one protocol family)")
-    p.add_argument("--baud", type=int, default=1_000_000, help="baud rate (default 1000000)")
+    p.add_argument("--baud", type=int, default=None,
+                   help="baud rate (default 1000000, or the robot file's with --robot)")
+    p.add_argument("--robot", metavar="ROBOT",
+                   help="serve this robot file's servos, moved by its MuJoCo twin in real time")
+    p.add_argument("--calibration", metavar="FILE",
+                   help="with --robot: how the twin's servos are mounted (default: beside the robot file)")
+    p.add_argument("--faster", action="store_true",
+                   help="with --robot: a virtual clock that the client advances (lockstep, for tests)")
+    p.add_argument("--held", action="store_true",
+                   help="with --robot: the robot held in the air (for gaitbot identify)")
+    p.add_argument("--trace", metavar="FILE", help="with --robot: write the torso trace CSV on exit")
     p.set_defaults(func=run)
 
 
@@ -26,6 +37,18 @@ def run(args: argparse.Namespace) -> int:
     import signal
     import sys
     import threading
+
+    if args.robot:
+        if args.servo:
+            from gaitbot.errors import GaitbotError
+            raise GaitbotError("--servo and --robot: give one; --robot takes its servos from the robot file")
+        from gaitbot.hil import serve_robot
+        return serve_robot(args.robot, calibration=args.calibration, faster=args.faster, held=args.held,
+                           baud=args.baud, trace_path=args.trace)
+    if not args.servo:
+        from gaitbot.errors import GaitbotError
+        raise GaitbotError("--servo or --robot: give servos (e.g. --servo xl430-w250:1-8) or a robot file")
+    args.baud = args.baud or 1_000_000
 
     from gaitbot.servo.emulator import EmulatedServo, Emulator
     from gaitbot.servo.emulator.cli_spec import parse_servo_specs

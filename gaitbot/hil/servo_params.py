@@ -16,10 +16,12 @@ The stall torque ``τs`` stays the catalog's figure: a servo swinging a leg in t
 works near stall, so its position log cannot tell a stronger servo from a less damped one
 (both divide out of the motion). Report it against a loaded test if you need it.
 
-Where they live: a ``[servo_params.JOINT]`` table per joint in the robot file, once
-``gaitbot.robot`` accepts that table; until then (it refuses unknown fields) in a side file
-beside it, ``NAME.servo.toml`` (``format = "gaitbot.servo_params/1"``), so the robot file
-stays loadable by every other command. Both are written atomically; both are read here.
+Where they live: a ``[servo_params.JOINT]`` table per joint in the robot file (which
+``gaitbot.robot`` accepts and keeps as plain data, ``Robot.servo_params``; its fields are
+checked here). Should a ``gaitbot.robot`` refuse the table (an older one refuses unknown
+fields), they go to a side file beside it instead, ``NAME.servo.toml`` (``format =
+"gaitbot.servo_params/1"``), so the robot file stays loadable by every other command. Both
+are written atomically; both are read here.
 """
 
 from __future__ import annotations

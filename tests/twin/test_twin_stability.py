@@ -3,7 +3,8 @@
 No NaN, no MuJoCo warning, no body thrown higher or faster than servos can throw it, and no
 energy gain: once the gait stops (the last pose held), the total mechanical energy — kinetic,
 gravity, and the servos' spring-like potential — never rises, and the creature comes to rest.
-This is the slowest test of the twin (~1 min on 2 cores): it is the claim the GA relies on.
+This is the slowest test of the twin (5.4 M steps for the thesis models, ~2 min of CPU): it is
+the claim the GA relies on.
 """
 
 import copy
