@@ -12,8 +12,9 @@
 # stop: ends exactly the processes this script started (the process group it recorded in
 #   DIR/pgids, and their children), never every Ray on the machine (unlike 'ray stop'):
 #   SIGTERM, then SIGKILL after S seconds (default 30: Ray drains for up to 30 s).
-# DIR (default $GAITBOT_RAY_DIR or /tmp/gaitbot-ray-$UID) holds logs, Ray's temp files and
-# the process group. Ray keeps a loopback node on loopback only on one machine; for a
+# DIR (default $GAITBOT_RAY_DIR or /tmp/gaitbot-ray-$UID) holds the head's log and the
+# process group; Ray's own temp files and logs go in /tmp/gbray-XXXXXX (named in
+# DIR/ray-temp-dir; Ray's socket paths must stay short), kept after stop for the logs. Ray keeps a loopback node on loopback only on one machine; for a
 # cluster of several machines see docs/ray.md.
 set -euo pipefail
 
@@ -86,19 +87,22 @@ case "$cmd" in
       echo "ray-cluster.sh: a cluster is already recorded in $dir; stop it first: bash $0 stop --dir $dir" >&2
       exit 2
     fi
-    mkdir -p "$dir/tmp"
+    mkdir -p "$dir"
+    # Ray's own files go in a short folder: its socket paths must stay under 107 bytes
+    ray_tmp="$(mktemp -d /tmp/gbray-XXXXXX)"
+    echo "$ray_tmp" > "$dir/ray-temp-dir"
     if [ -z "${RAY_AUTH_TOKEN:-}" ] && [ -z "${RAY_AUTH_TOKEN_PATH:-}" ] && [ ! -s "$HOME/.ray/auth_token" ]; then
       "$ray_bin" get-auth-token --generate >/dev/null
     fi
     cpus=(); [ -n "$num_cpus" ] && cpus=(--num-cpus "$num_cpus")
     : > "$dir/pgids"
     setsid "$ray_bin" start --head --port "$port" --node-ip-address 127.0.0.1 "${cpus[@]}" \
-      --include-dashboard=false --disable-usage-stats --temp-dir "$dir/tmp" --block \
+      --include-dashboard=false --disable-usage-stats --temp-dir "$ray_tmp" --block \
       > "$dir/head.log" 2>&1 < /dev/null &
     head=$!
     echo "$head" >> "$dir/pgids"
     wait_for "$head" "$dir/head.log" 180 || { grace=5 stop_cluster; exit 1; }
-    echo "ray cluster on 127.0.0.1:$port (${num_cpus:-all} CPU(s)); logs in $dir"
+    echo "ray cluster on 127.0.0.1:$port (${num_cpus:-all} CPU(s)); logs in $dir and $ray_tmp"
     echo "use it: gaitbot evolve --backend ray --address 127.0.0.1:$port ..."
     echo "stop it: bash $0 stop --dir $dir"
     ;;

@@ -88,7 +88,8 @@ def plot_experiment(curves: Mapping[str, np.ndarray], path: str | os.PathLike, *
         g = np.arange(arr.shape[1])
         color = f"C{k}"
         ax.plot(g, np.median(arr, axis=0), color=color, lw=1.5,
-                label=f"{model} (median of {arr.shape[0]} seed{'s' if arr.shape[0] != 1 else ''})")
+                label=f"{model}: median of {arr.shape[0]} seed{'s' if arr.shape[0] != 1 else ''}"
+                      + (", band lowest–highest" if arr.shape[0] > 1 else ""))
         if arr.shape[0] > 1:
             ax.fill_between(g, arr.min(axis=0), arr.max(axis=0), color=color, alpha=0.18, lw=0)
     ax.set_xlabel("generation")

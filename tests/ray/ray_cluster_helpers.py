@@ -41,9 +41,17 @@ def start_cluster(dir_: Path, port: int, num_cpus: int, env: dict[str, str], tim
     return f"127.0.0.1:{port}"
 
 
-def stop_cluster(dir_: Path, env: dict[str, str]) -> None:
+def stop_cluster(dir_: Path, env: dict[str, str], *, remove_ray_temp: bool = True) -> None:
+    """Stop the cluster; remove Ray's temp folder too (its logs), unless told not to."""
+    import shutil
+
     subprocess.run(["bash", str(SCRIPT), "stop", "--dir", str(dir_), "--grace", "10"], env=env,
                    capture_output=True, text=True, timeout=120)
+    marker = Path(dir_) / "ray-temp-dir"
+    if remove_ray_temp and marker.exists():
+        ray_tmp = Path(marker.read_text().strip())
+        if ray_tmp.name.startswith("gbray-") and ray_tmp.parent == Path("/tmp"):
+            shutil.rmtree(ray_tmp, ignore_errors=True)
 
 
 def _cmdline(pid: int) -> str:
@@ -60,14 +68,22 @@ def _ppid(pid: int) -> int:
         return -1
 
 
+def _pgid(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[2]
+    except (OSError, IndexError):
+        return ""
+
+
 def busy_workers(dir_: Path, task_name: str) -> list[int]:
     """Pids of this cluster's Ray worker processes now running ``task_name``.
 
-    A worker is a child of the cluster's raylet (found by the cluster's own temp folder in
-    its command line); Ray titles a busy worker ``ray::<task name>``.
+    A worker is a child of the cluster's raylet (the raylet in the process group that
+    ray-cluster.sh recorded); Ray titles a busy worker ``ray::<task name>``.
     """
+    groups = set((Path(dir_) / "pgids").read_text().split())
     pids = [int(p.name) for p in Path("/proc").iterdir() if p.name.isdigit()]
-    raylets = {p for p in pids if "raylet/raylet" in _cmdline(p) and str(dir_) in _cmdline(p)}
+    raylets = {p for p in pids if "raylet/raylet" in _cmdline(p) and _pgid(p) in groups}
     return [p for p in pids if _ppid(p) in raylets and _cmdline(p).startswith(f"ray::{task_name}")]
 
 
