@@ -420,6 +420,11 @@ class RayEvaluator:
         self.backend = backend
         self.local = local
         self.evaluation = local.description()  # plain data, as config.json's "evaluation"
+        if int(self.evaluation.get("trials", 1) or 1) > 1 or self.evaluation.get("randomize"):
+            # trials' conditions are drawn from all the genomes of a call (twin.trials.conditions_seed),
+            # so a chunk would be scored under other conditions: refuse rather than differ
+            raise BackendError("the ray backend cannot split randomized trials bit-identically yet; "
+                               "use --backend local for --trials / --randomize")
         self.key = description_key(self.evaluation)
         self._desc_ref = backend._ray.put(self.evaluation)
         self._checked = False
