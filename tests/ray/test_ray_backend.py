@@ -215,3 +215,12 @@ def test_a_sweep_task_killed_mid_run_is_retried_and_resumes(backend, cluster, tm
     assert killed, "no busy sweep task was seen to kill; the run ended first"
     assert done["ok"]
     assert deterministic_part(rd) == deterministic_part(experiment.run_dir_of(ref, "thesis-3", 2))
+
+
+def test_randomized_trials_are_refused_rather_than_scored_differently(backend):
+    class WithTrials:  # an evaluator whose description asks for K randomized trials
+        def description(self):
+            return {"kind": "twin", "trials": 8, "randomize": {"friction": [0.5, 1.0]}}
+
+    with pytest.raises(BackendError, match="--backend local"):
+        backend.evaluator(WithTrials())
