@@ -88,3 +88,11 @@ def test_load_errors_are_one_line(tmp_path):
     bad.write_text("{not json")
     with pytest.raises(GaitError, match="not valid JSON"):
         Gait.load(bad)
+
+
+def test_atomic_write_gives_the_usual_file_mode(tmp_path):
+    import os
+    path = Gait.from_genome("0" * 192, model="m", joints=JOINTS).save(tmp_path / "g.json")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~mask

@@ -25,6 +25,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--pose-s", type=float, default=None, metavar="S",
                    help="seconds per pose (default 1/3, the thesis's)")
     p.add_argument("--threads", type=int, default=None, help="simulation threads (default: one per core)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="where evaluations run: local (this machine's threads, default) or ray (a Ray "
+                        "cluster; same results bit for bit; pip install 'gaitbot[ray]')")
+    p.add_argument("--address", default=None, metavar="HOST:PORT",
+                   help="with --backend ray: the cluster's head (e.g. 127.0.0.1:6379; default $RAY_ADDRESS, "
+                        "else a private Ray on this machine)")
     p.add_argument("--plot-every", type=int, default=10, metavar="N",
                    help="redraw fitness.png every N generations (default 10; 0: never)")
     where = p.add_mutually_exclusive_group()
@@ -89,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from gaitbot.errors import GaitbotError
-    from gaitbot.evolve import twin_backend
+    from gaitbot.evolve import backends
     from gaitbot.gait import THESIS_POSE_S
 
     if args.generations is not None and args.generations < 1:
@@ -105,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
         print("\ngaitbot evolve: stopping after this generation's checkpoint (Ctrl-C again to stop now)",
               file=sys.stderr)
 
+    backend = backends.get_backend(args.backend, address=args.address)  # an unreachable cluster fails here
     progress = Progress(sys.stderr)
     previous = signal.signal(signal.SIGINT, on_sigint)
     if args.resume:
@@ -114,12 +121,12 @@ def run(args: argparse.Namespace) -> int:
         run_dir = Path(args.out or f"runs/{model_tag}-s{args.seed}")
     try:
         if args.resume:
-            result = twin_backend.resume(run_dir, generations=args.generations, nthread=args.threads,
+            result = backends.resume(run_dir, backend=backend, generations=args.generations, nthread=args.threads,
                                          on_generation=progress.update, should_stop=lambda: stop["asked"],
                                          plot_every=args.plot_every)
         else:
-            result = twin_backend.evolve(
-                args.model, out=run_dir, seed=args.seed,
+            result = backends.evolve(
+                args.model, out=run_dir, backend=backend, seed=args.seed,
                 generations=500 if args.generations is None else args.generations,
                 fitness=args.fitness, duration_s=args.duration,
                 pose_s=THESIS_POSE_S if args.pose_s is None else args.pose_s, nthread=args.threads,
@@ -132,6 +139,7 @@ def run(args: argparse.Namespace) -> int:
         return 130
     finally:
         signal.signal(signal.SIGINT, previous)
+        backend.close()
     progress.finish()
     if result.interrupted:
         print(f"gaitbot evolve: stopped after generation {result.generations_done - 1} "

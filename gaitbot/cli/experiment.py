@@ -22,6 +22,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float, default=20.0, metavar="S",
                    help="simulated seconds per evaluation (default 20)")
     p.add_argument("--threads", type=int, default=None, help="simulation threads (default: one per core)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="where runs go: local (one after another here, default) or ray (each run a Ray task on "
+                        "a cluster; same results bit for bit; pip install 'gaitbot[ray]')")
+    p.add_argument("--address", default=None, metavar="HOST:PORT",
+                   help="with --backend ray: the cluster's head (e.g. 127.0.0.1:6379; default $RAY_ADDRESS, "
+                        "else a private Ray on this machine)")
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--out", metavar="DIR", help="new experiment folder (refused if not empty)")
     where.add_argument("--resume", metavar="DIR", help="continue the experiment in DIR")
@@ -45,7 +51,10 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if (args.generations is not None and args.generations < 1) or args.seeds < 1:
         raise GaitbotError("--generations and --seeds: need at least 1 each")
-    out = args.resume or args.out
+    from gaitbot.evolve import backends
+
+    backend = backends.get_backend(args.backend, address=args.address)  # an unreachable cluster fails here,
+    out = args.resume or args.out                                         # before a folder is made
     if args.out:
         models = [m.strip() for m in args.models.split(",") if m.strip()]
         experiment.plan(args.out, models=models, seeds=range(args.seeds),
@@ -69,15 +78,28 @@ def run(args: argparse.Namespace) -> int:
             bars[key] = Progress(sys.stderr, every=25, label=f"{model} seed {seed}: ")
         bars[key].update(stats)
 
+    def on_run_done(info):
+        print(f"{info['model']} seed {info['seed']}: {'stopped' if info['interrupted'] else 'done'} at "
+              f"{info['generations_done']} generations", file=sys.stderr)
+
+    def on_progress(runs_done, runs, gens_done, gens):
+        print(f"runs done {runs_done}/{runs}, generations {gens_done}/{gens}", file=sys.stderr)
+
     previous = signal.signal(signal.SIGINT, on_sigint)
     try:
-        done = experiment.run_experiment(out, generations=args.generations if args.resume else None,
-                                         nthread=args.threads, on_generation=on_generation,
-                                         should_stop=lambda: stop["asked"])
+        if backend.name == "ray":
+            done = backend.run_experiment(out, generations=args.generations if args.resume else None,
+                                          should_stop=lambda: stop["asked"], on_run_done=on_run_done,
+                                          on_progress=on_progress)
+        else:
+            done = experiment.run_experiment(out, generations=args.generations if args.resume else None,
+                                             nthread=args.threads, on_generation=on_generation,
+                                             should_stop=lambda: stop["asked"])
     except KeyboardInterrupt:
         done = False
     finally:
         signal.signal(signal.SIGINT, previous)
+        backend.close()
         for bar in bars.values():
             bar.finish()
     if not done:

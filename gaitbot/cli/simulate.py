@@ -10,10 +10,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Play a gait file on its model in the twin (the same evaluation the "
                                    "GA uses) and print the fitness and whether it ended upright.")
     p.add_argument("gait", help="a gait file (gaitbot.gait/1 JSON)")
-    p.add_argument("--duration", type=float, default=20.0, metavar="S",
-                   help="simulated seconds (default 20, the thesis)")
-    p.add_argument("--fitness", choices=("distance", "forward"), default="distance",
-                   help="distance: planar displacement (thesis, default); forward: along the start heading")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="simulated seconds (default: the gait file's provenance.duration_s, else 20, the thesis)")
+    p.add_argument("--fitness", choices=("distance", "forward"), default=None,
+                   help="distance: planar displacement (thesis); forward: along the start heading "
+                        "(default: the gait file's provenance.fitness, else distance)")
     p.add_argument("--model", help="evaluate on this model (built-in name or .toml) instead of the "
                                    "gait file's model")
     p.add_argument("--json", action="store_true", help="print the full result as JSON")
@@ -32,6 +33,11 @@ def run(args: argparse.Namespace) -> int:
     if args.model is None and model not in list_models() and gait.provenance.get("model_file"):
         model = gait.provenance["model_file"]  # a gait evolved for a body described in a .toml file
     morph = load_model(model)
+    # Replay a gait the way it was scored: a run's best.json records its settings.
+    if args.duration is None:
+        args.duration = float(gait.provenance.get("duration_s", 20.0))
+    if args.fitness is None:
+        args.fitness = str(gait.provenance.get("fitness", "distance"))
     res = evaluate(morph, [gait], duration_s=args.duration, fitness=args.fitness)
     row = res.row(0)
     if args.json:

@@ -224,3 +224,29 @@ def test_randomized_trials_are_refused_rather_than_scored_differently(backend):
 
     with pytest.raises(BackendError, match="--backend local"):
         backend.evaluator(WithTrials())
+
+
+def gaitbot_cli(*args, env):
+    return subprocess.run([sys.executable, "-m", "gaitbot", *map(str, args)], capture_output=True, text=True,
+                          env=env, timeout=300)
+
+
+def test_the_command_line_gives_the_local_history_on_ray(cluster, tmp_path):
+    common = ("evolve", "--model", "thesis-1", "--generations", "3", "--duration", DURATION_S, "--seed", 4,
+              "--plot-every", 0)
+    on_ray = gaitbot_cli(*common, "--backend", "ray", "--address", cluster["address"], "--out", tmp_path / "ray",
+                         env=cluster["env"])
+    assert on_ray.returncode == 0, on_ray.stderr
+    local = gaitbot_cli(*common, "--threads", 1, "--out", tmp_path / "local", env=cluster["env"])
+    assert local.returncode == 0, local.stderr
+    assert deterministic_part(tmp_path / "ray") == deterministic_part(tmp_path / "local")
+
+
+def test_the_command_line_names_an_unreachable_address_and_makes_no_folder(cluster, tmp_path):
+    address = f"127.0.0.1:{free_port()}"
+    out = gaitbot_cli("evolve", "--backend", "ray", "--address", address, "--out", tmp_path / "run",
+                      env=cluster["env"])
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and address in lines[0] and "cannot connect" in lines[0]
+    assert not (tmp_path / "run").exists()
