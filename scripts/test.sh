@@ -18,10 +18,10 @@ if [ -n "$missing" ]; then
   fi
 fi
 
-# Python: a venv with gaitbot and its test extra.
+# Python: a venv with gaitbot, its test extra and Ray (for the cluster tests of tests/ray).
 [ -x .venv/bin/python ] || python3 -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null
-.venv/bin/python -m pip install -q -e '.[test]'
+.venv/bin/python -m pip install -q -e '.[test,ray]'
 
 # Firmware host tests, AVR build and simavr tests (skipped with a message if firmware/ has no build yet).
 if [ -f firmware/Makefile ]; then

@@ -18,8 +18,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="generations to evaluate in total (default 500, the thesis's; with --resume: "
                         "the run's own, a larger number extends it)")
     p.add_argument("--seed", type=int, default=0, help="seed of every random choice (default 0)")
-    p.add_argument("--fitness", choices=("distance", "forward"), default="distance",
-                   help="distance: planar displacement (thesis); forward: along the start heading")
+    p.add_argument("--fitness", choices=("distance", "forward", "walk"), default="distance",
+                   help="distance: planar displacement (thesis); forward: along the start heading; "
+                        "walk: forward progress less posture, drift, jumping and energy penalties "
+                        "(walk-v1, docs/beyond.md)")
     p.add_argument("--duration", type=float, default=20.0, metavar="S",
                    help="simulated seconds per evaluation (default 20, the thesis's)")
     p.add_argument("--pose-s", type=float, default=None, metavar="S",
@@ -33,6 +35,23 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "else a private Ray on this machine)")
     p.add_argument("--plot-every", type=int, default=10, metavar="N",
                    help="redraw fitness.png every N generations (default 10; 0: never)")
+    b = p.add_argument_group("past the thesis (docs/beyond.md); fixed at the start of a run")
+    b.add_argument("--trials", type=int, default=1, metavar="K",
+                   help="simulations per agent per generation, ranked by --rank (default 1)")
+    b.add_argument("--randomize", default=None, metavar="SPEC",
+                   help="'default' or friction=LO:HI,mass=LO:HI,torque=LO:HI,speed=LO:HI,latency=LO:HI,jitter=DEG")
+    b.add_argument("--rank", choices=("mean", "q25", "min"), default="mean",
+                   help="how an agent's trials combine (default mean; q25: lower quartile)")
+    b.add_argument("--noise", action="store_true",
+                   help="each agent draws its own conditions every generation (the thesis's accident)")
+    b.add_argument("--disable", action="append", default=[], metavar="JOINT",
+                   help="evolve for a body whose JOINT servo is limp (repeatable)")
+    b.add_argument("--lock", action="append", default=[], metavar="JOINT=ANGLE",
+                   help="evolve for a body whose JOINT servo is stuck at ANGLE degrees (repeatable)")
+    p.add_argument("--no-render", action="store_true",
+                   help="do not render best.mp4 (or .gif) into the run folder at the end")
+    p.add_argument("--strip-every", type=int, default=0, metavar="N",
+                   help="every N generations, draw the generation's best agent to strips/gen-NNNN.png")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--out", metavar="DIR", help="new run folder (default runs/MODEL-sSEED); "
                                                      "refused if it already holds anything")
@@ -102,6 +121,20 @@ def run(args: argparse.Namespace) -> int:
         raise GaitbotError(f"--generations: {args.generations}; need at least 1")
     if args.plot_every < 0:
         raise GaitbotError(f"--plot-every: {args.plot_every}; need 0 or more")
+    if args.strip_every < 0:
+        raise GaitbotError(f"--strip-every: {args.strip_every}; need 0 or more")
+    beyond = {"trials": args.trials != 1, "randomize": args.randomize is not None, "rank": args.rank != "mean",
+              "noise": args.noise, "disable": bool(args.disable), "lock": bool(args.lock)}
+    if args.resume and any(beyond.values()):
+        given = ", ".join(f"--{k}" for k, v in beyond.items() if v)
+        raise GaitbotError(f"{given}: fixed when a run starts; --resume continues with the run's own settings")
+    past_thesis = any(beyond.values()) or args.fitness == "walk"
+    if past_thesis and args.backend != "local":
+        raise GaitbotError("--fitness walk, --trials, --randomize, --rank, --noise, --disable and --lock run "
+                           "on --backend local only, for now")
+    from gaitbot.evolve import twin_backend
+    from gaitbot.twin.trials import Damage
+    damage = Damage.parse(disable=args.disable, lock=args.lock)
     stop = {"asked": False}
 
     def on_sigint(signum, frame):  # first Ctrl-C: finish this generation's checkpoint, then stop
@@ -113,6 +146,15 @@ def run(args: argparse.Namespace) -> int:
 
     backend = backends.get_backend(args.backend, address=args.address)  # an unreachable cluster fails here
     progress = Progress(sys.stderr)
+    on_generation = progress.update
+    if args.strip_every:
+        def on_generation(s, _update=progress.update):  # noqa: E306
+            _update(s)
+            if (s.generation + 1) % args.strip_every == 0:
+                try:
+                    twin_backend.render_generation_strip(run_dir, s.generation)
+                except GaitbotError as exc:
+                    print(f"\ngaitbot evolve: no strip ({exc})", file=sys.stderr)
     previous = signal.signal(signal.SIGINT, on_sigint)
     if args.resume:
         run_dir = Path(args.resume)
@@ -121,16 +163,31 @@ def run(args: argparse.Namespace) -> int:
         run_dir = Path(args.out or f"runs/{model_tag}-s{args.seed}")
     try:
         if args.resume:
+            if args.backend != "local":
+                from gaitbot.evolve.run import load_config
+                ev = load_config(run_dir).get("evaluation", {})
+                if ev.get("fitness") == "walk" or "trials_seed" in ev:
+                    raise GaitbotError("this run uses walk/trials/noise/damage settings, which run on "
+                                       "--backend local only, for now")
             result = backends.resume(run_dir, backend=backend, generations=args.generations, nthread=args.threads,
-                                         on_generation=progress.update, should_stop=lambda: stop["asked"],
-                                         plot_every=args.plot_every)
+                                     on_generation=on_generation, should_stop=lambda: stop["asked"],
+                                     plot_every=args.plot_every)
+        elif past_thesis:
+            result = twin_backend.evolve(
+                args.model, out=run_dir, seed=args.seed,
+                generations=500 if args.generations is None else args.generations,
+                fitness=args.fitness, duration_s=args.duration,
+                pose_s=THESIS_POSE_S if args.pose_s is None else args.pose_s, nthread=args.threads,
+                on_generation=on_generation, should_stop=lambda: stop["asked"],
+                plot_every=args.plot_every, trials=args.trials, randomize=args.randomize, rank=args.rank,
+                noise=args.noise, damage=damage)
         else:
             result = backends.evolve(
                 args.model, out=run_dir, backend=backend, seed=args.seed,
                 generations=500 if args.generations is None else args.generations,
                 fitness=args.fitness, duration_s=args.duration,
                 pose_s=THESIS_POSE_S if args.pose_s is None else args.pose_s, nthread=args.threads,
-                on_generation=progress.update, should_stop=lambda: stop["asked"],
+                on_generation=on_generation, should_stop=lambda: stop["asked"],
                 plot_every=args.plot_every)
     except KeyboardInterrupt:
         progress.finish()
@@ -148,5 +205,10 @@ def run(args: argparse.Namespace) -> int:
         return 130
     print(f"best fitness {result.best_fitness:.4f} m (generation {result.best_generation}) "
           f"-> {run_dir / 'best.json'}")
+    if not args.no_render:
+        try:
+            print(f"video: {twin_backend.render_best(run_dir)}")
+        except GaitbotError as exc:
+            print(f"gaitbot evolve: no video ({exc}); the run is complete", file=sys.stderr)
     print(f"run folder: {run_dir}  (history.csv, lineage.jsonl, fitness.png)")
     return 0

@@ -26,8 +26,11 @@ from gaitbot.evolve.run import (BEST, Evaluation, GenerationStats, RunFolderErro
                                 create_run, load_config, run_generations)
 from gaitbot.gait import THESIS_LEVELS, THESIS_POSE_S, THESIS_POSES, Gait, decode_genome, genome_length
 
-FITNESS_KINDS = ("distance", "forward")
+FITNESS_KINDS = ("distance", "forward", "walk")
 EXTRAS = ("distance_m", "forward_m", "upright", "min_height_m", "ok")
+# --noise with no --randomize: small per-agent perturbations, the thesis's own nondeterminism
+NOISE_RANDOMIZE = "latency=0:0.02,jitter=2"
+VIDEO_S = 10.0  # at most this much of the best gait is rendered at the end of a run
 
 
 class TwinEvaluator:
@@ -35,16 +38,25 @@ class TwinEvaluator:
 
     ``model``: a built-in name, a .toml path or a ``Morphology``. ``fitness``: "distance"
     (planar torso displacement after ``duration_s``, the thesis) or "forward" (along the
-    start heading), in metres. ``pose_s``: seconds per pose (thesis 1/3). ``nthread``:
-    threads for the batch (None: the twin's default, one per core).
+    start heading), in metres, or "walk" (``gaitbot.twin.trials``, walk-v1). ``pose_s``:
+    seconds per pose (thesis 1/3). ``nthread``: threads for the batch (None: the twin's
+    default, one per core).
+
+    Past the thesis (docs/beyond.md): ``trials`` simulations per agent under ``randomize``
+    (a ``Randomize`` or its text form), combined by ``rank`` ("mean", "q25", "min");
+    ``noise``: each agent draws its own conditions (the thesis's accident); ``damage``: a
+    ``Damage`` (limp / stuck joints); ``seed``: the run seed the conditions are drawn from.
+    With the defaults the evaluation is ``gaitbot.twin.evaluate``'s, bit for bit.
     """
 
     def __init__(self, model: Any, *, fitness: str = "distance", duration_s: float = 20.0,
                  pose_s: float = THESIS_POSE_S, n_poses: int = THESIS_POSES,
                  n_levels: int = THESIS_LEVELS, nthread: int | None = None,
-                 model_file: str | None = None) -> None:
+                 model_file: str | None = None, trials: int = 1, randomize: Any = None,
+                 rank: str = "mean", noise: bool = False, damage: Any = None, seed: int = 0) -> None:
         from gaitbot.twin import load_model
         from gaitbot.twin.morphology import Morphology
+        from gaitbot.twin.trials import RANKS, Damage, Randomize
 
         if fitness not in FITNESS_KINDS:
             raise GaitbotError(f"fitness: {fitness!r} is not a fitness kind; choose one of {', '.join(FITNESS_KINDS)}")
@@ -67,6 +79,35 @@ class TwinEvaluator:
         self.n_levels = int(n_levels)
         self.nthread = nthread
         self.genome_bits = genome_length(self.morphology.n_joints, self.n_poses, self.n_levels)
+        if isinstance(trials, bool) or not isinstance(trials, int) or not 1 <= trials <= 1000:
+            raise GaitbotError(f"trials: {trials!r}; expected a whole number from 1 to 1000")
+        if rank not in RANKS:
+            raise GaitbotError(f"rank: {rank!r}; expected one of {', '.join(RANKS)}")
+        if isinstance(randomize, (str, type(None))):
+            randomize = Randomize.parse(randomize)
+        elif isinstance(randomize, Mapping):
+            randomize = Randomize(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in randomize.items()})
+        if noise and not randomize.active:
+            randomize = Randomize.parse(NOISE_RANDOMIZE)
+        randomize.check()
+        if damage is None:
+            damage = Damage()
+        elif isinstance(damage, Mapping):
+            damage = Damage(disabled=tuple(damage.get("disabled", ())), locked=dict(damage.get("locked", {})))
+        damage.check(self.morphology)
+        self.trials, self.randomize, self.rank, self.noise, self.damage = trials, randomize, rank, bool(noise), damage
+        self.seed = int(seed)
+
+    @property
+    def plain(self) -> bool:
+        """The thesis's evaluation (one nominal trial, an intact body, distance or forward)."""
+        return (self.fitness in ("distance", "forward") and self.trials == 1 and not self.noise
+                and not self.randomize.active and not self.damage.active)
+
+    @property
+    def fitness_version(self) -> str:
+        from gaitbot.twin.trials import TRIAL_FITNESS
+        return TRIAL_FITNESS[self.fitness]
 
     def angles_deg(self, genomes: np.ndarray) -> np.ndarray:
         """Decode genomes (n, L) to angle tables (n, n_poses, n_joints) in degrees."""
@@ -79,9 +120,23 @@ class TwinEvaluator:
     def __call__(self, genomes: np.ndarray) -> Evaluation:
         from gaitbot.twin import evaluate
 
+        if not self.plain:
+            return self._trials(self.angles_deg(genomes), self.duration_s)
         res = evaluate(self.morphology, self.angles_deg(genomes), duration_s=self.duration_s,
                        pose_s=self.pose_s, fitness=self.fitness, nthread=self.nthread)
         extras = {k: np.asarray(getattr(res, k)) for k in EXTRAS if hasattr(res, k)}
+        return Evaluation(np.asarray(res.fitness, dtype=float), extras)
+
+    def _trials(self, angles: np.ndarray, duration_s: float) -> Evaluation:
+        from gaitbot.twin.trials import evaluate_trials
+
+        res = evaluate_trials(self.morphology, angles, duration_s=duration_s, pose_s=self.pose_s,
+                              fitness=self.fitness, trials=self.trials, randomize=self.randomize,
+                              damage=self.damage, rank=self.rank, common=not self.noise, seed=self.seed,
+                              nthread=self.nthread)
+        extras = {k: np.asarray(v, dtype=float) for k, v in res.terms.items()}
+        extras["fitness_sd"] = res.per_trial.std(axis=1)
+        extras["ok"] = res.ok
         return Evaluation(np.asarray(res.fitness, dtype=float), extras)
 
     def fingerprint(self) -> dict[str, str]:
@@ -97,9 +152,13 @@ class TwinEvaluator:
         from gaitbot.twin import evaluate, to_mjcf
 
         probe = np.random.default_rng(0).integers(0, 2, size=(3, self.genome_bits), dtype=np.uint8)
-        res = evaluate(self.morphology, self.angles_deg(probe), duration_s=1.0, pose_s=self.pose_s,
-                       fitness=self.fitness, nthread=1)
-        bits = np.asarray(res.fitness, dtype="<f8").tobytes()
+        if self.plain:
+            res = evaluate(self.morphology, self.angles_deg(probe), duration_s=1.0, pose_s=self.pose_s,
+                           fitness=self.fitness, nthread=1)
+            fit = res.fitness
+        else:
+            fit = self._trials(self.angles_deg(probe), 1.0).fitness
+        bits = np.asarray(fit, dtype="<f8").tobytes()
         return {"mjcf_sha256": hashlib.sha256(to_mjcf(self.morphology).encode("utf-8")).hexdigest(),
                 "probe_sha256": hashlib.sha256(bits).hexdigest()}
 
@@ -118,11 +177,29 @@ class TwinEvaluator:
         from gaitbot.twin import FITNESS_VERSIONS
 
         d = {"kind": "twin", "model": self.morphology.name, "morphology": self.morphology.to_dict(),
-             "fitness": self.fitness, "fitness_version": FITNESS_VERSIONS[self.fitness],
+             "fitness": self.fitness, "fitness_version": self.fitness_version,
              "duration_s": self.duration_s, "pose_s": self.pose_s,
              "n_poses": self.n_poses, "n_levels": self.n_levels, "twin_fingerprint": self.fingerprint()}
         if self.model_file:
             d["model_file"] = self.model_file
+        d.update(self.beyond())
+        return d
+
+    def beyond(self) -> dict[str, Any]:
+        """The past-the-thesis settings that differ from the defaults (none for a thesis run)."""
+        d: dict[str, Any] = {}
+        if self.trials != 1:
+            d["trials"] = self.trials
+        if self.randomize.active:
+            d["randomize"] = self.randomize.to_dict()
+        if self.rank != "mean":
+            d["rank"] = self.rank
+        if self.noise:
+            d["noise"] = True
+        if self.damage.active:
+            d["damage"] = self.damage.to_dict()
+        if not self.plain:
+            d["trials_seed"] = self.seed
         return d
 
     @classmethod
@@ -135,7 +212,9 @@ class TwinEvaluator:
         morph = Morphology.from_dict(d["morphology"], source="config.json morphology")
         return cls(morph, fitness=d["fitness"], duration_s=d["duration_s"], pose_s=d["pose_s"],
                    n_poses=d["n_poses"], n_levels=d["n_levels"], nthread=nthread,
-                   model_file=d.get("model_file"))
+                   model_file=d.get("model_file"), trials=int(d.get("trials", 1)),
+                   randomize=d.get("randomize"), rank=d.get("rank", "mean"), noise=bool(d.get("noise", False)),
+                   damage=d.get("damage"), seed=int(d.get("trials_seed", 0)))
 
     def gait(self, genome: str, *, fitness: float | None = None,
              provenance: Mapping[str, Any] | None = None) -> Gait:
@@ -146,9 +225,7 @@ class TwinEvaluator:
 
 
 def _best_writer(run_dir: Path, evaluator: TwinEvaluator, seed: int) -> Callable[[Mapping[str, Any]], None]:
-    from gaitbot.twin import FITNESS_VERSIONS
-
-    version = FITNESS_VERSIONS[evaluator.fitness]
+    version = evaluator.fitness_version
 
     def write(best: Mapping[str, Any]) -> None:
         prov: dict[str, Any] = {"run": run_dir.name, "generation": int(best["generation"]), "seed": seed,
@@ -157,6 +234,7 @@ def _best_writer(run_dir: Path, evaluator: TwinEvaluator, seed: int) -> Callable
                                 "pose_s": evaluator.pose_s, "model": evaluator.morphology.name}
         if evaluator.model_file:
             prov["model_file"] = evaluator.model_file
+        prov.update(evaluator.beyond())
         prov.update(best.get("extras") or {})
         evaluator.gait(best["genome"], fitness=float(best["fitness"]), provenance=prov).save(run_dir / BEST)
     return write
@@ -166,13 +244,18 @@ def evolve(model: Any, *, out: str | os.PathLike, seed: int = 0, generations: in
            fitness: str = "distance", duration_s: float = 20.0, pose_s: float = THESIS_POSE_S,
            config: GAConfig | None = None, nthread: int | None = None,
            on_generation: Callable[[GenerationStats], None] | None = None,
-           should_stop: Callable[[], bool] | None = None, plot_every: int = 10) -> RunResult:
+           should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
+           trials: int = 1, randomize: Any = None, rank: str = "mean", noise: bool = False,
+           damage: Any = None) -> RunResult:
     """Start a new run of the thesis GA on ``model`` in the new folder ``out``.
 
     ``config``: GA settings (default: the thesis's, with ``generations``). Returns when the
     run is complete or ``should_stop`` said stop (then ``resume(out)`` goes on exactly).
+    ``trials``, ``randomize``, ``rank``, ``noise``, ``damage``: see ``TwinEvaluator``.
     """
-    evaluator = TwinEvaluator(model, fitness=fitness, duration_s=duration_s, pose_s=pose_s, nthread=nthread)
+    evaluator = TwinEvaluator(model, fitness=fitness, duration_s=duration_s, pose_s=pose_s, nthread=nthread,
+                              trials=trials, randomize=randomize, rank=rank, noise=noise, damage=damage,
+                              seed=seed)
     ga = GAConfig.from_dict({**(config or GAConfig()).to_dict(), "generations": int(generations)})
     run_dir = create_run(out, genome_bits=evaluator.genome_bits, seed=seed, config=ga,
                          evaluation=evaluator.description())
@@ -194,7 +277,51 @@ def _go(run_dir: Path, evaluator: TwinEvaluator, seed: int, generations: int | N
         on_generation: Any, should_stop: Any, plot_every: int) -> RunResult:
     title = (f"{evaluator.morphology.name}, seed {seed}, fitness {evaluator.fitness} "
              f"over {evaluator.duration_s:g} s")
-    ylabel = {"distance": "distance travelled (m)", "forward": "forward distance (m)"}[evaluator.fitness]
+    ylabel = {"distance": "distance travelled (m)", "forward": "forward distance (m)",
+              "walk": "walk score (m)"}[evaluator.fitness]
     return run_generations(run_dir, evaluator, generations=generations, should_stop=should_stop,
                            on_generation=on_generation, on_best=_best_writer(run_dir, evaluator, seed),
                            plot_every=plot_every, plot_title=title, plot_ylabel=ylabel)
+
+
+def render_best(run_dir: str | os.PathLike, *, duration_s: float | None = None) -> Path:
+    """Render a run's best.json into ``RUN/best.mp4`` (``.gif`` without ffmpeg); returns the path.
+
+    Plays at most ``VIDEO_S`` seconds (default: the run's evaluation time, capped), on the
+    run's body, damaged as the run's was. Raises ``RenderError`` when there is no OpenGL.
+    """
+    import shutil
+
+    from gaitbot.twin import render
+
+    run_dir = Path(run_dir)
+    evaluator = TwinEvaluator.from_description(load_config(run_dir)["evaluation"], nthread=1)
+    problem = render.gl_problem()
+    if problem:
+        raise render.RenderError(problem)
+    gait = Gait.load(run_dir / BEST)
+    out = run_dir / ("best.mp4" if shutil.which("ffmpeg") else "best.gif")
+    return render.render_gait(evaluator.morphology, gait, out, damage=evaluator.damage,
+                              duration_s=min(duration_s or evaluator.duration_s, VIDEO_S))
+
+
+def render_generation_strip(run_dir: str | os.PathLike, generation: int, *, n: int = 6) -> Path:
+    """``RUN/strips/gen-NNNN.png``: the best agent of ``generation``, ``n`` frames over one cycle."""
+    import json
+
+    from gaitbot.evolve.run import LINEAGE
+    from gaitbot.twin import render
+
+    run_dir = Path(run_dir)
+    evaluator = TwinEvaluator.from_description(load_config(run_dir)["evaluation"], nthread=1)
+    genome = None
+    for line in (run_dir / LINEAGE).read_text(encoding="utf-8").splitlines()[::-1]:
+        rec = json.loads(line)
+        if rec["generation"] == generation:
+            genome = rec["agents"][0]["genome"]
+            break
+    if genome is None:
+        raise RunFolderError(f"{run_dir / LINEAGE}: no generation {generation}")
+    gait = evaluator.gait(genome)
+    return render.render_strip(evaluator.morphology, gait, run_dir / "strips" / f"gen-{generation:04d}.png",
+                               n=n, damage=evaluator.damage)
