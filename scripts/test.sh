@@ -10,12 +10,12 @@ APT_PKGS="gcc-avr avr-libc binutils-avr simavr libsimavr-dev libelf-dev cmake li
 missing=""
 for p in $APT_PKGS; do dpkg -s "$p" >/dev/null 2>&1 || missing="$missing $p"; done
 if [ -n "$missing" ]; then
-  if [ "$(id -u)" = 0 ]; then
-    echo "installing Debian packages:$missing"
-    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $missing >/dev/null
-  else
-    echo "warning: missing Debian packages:$missing (run as root or: sudo apt-get install$missing)" >&2
+  if [ "$(id -u)" = 0 ]; then sudo=""; elif command -v sudo >/dev/null; then sudo="sudo"; else
+    echo "error: missing Debian packages:$missing; install them as root: apt-get install$missing" >&2
+    exit 1
   fi
+  echo "installing Debian packages:$missing"
+  $sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq $missing >/dev/null
 fi
 
 # Python: a venv with gaitbot, its test extra and Ray (for the cluster tests of tests/ray).

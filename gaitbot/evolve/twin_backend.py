@@ -137,7 +137,18 @@ class TwinEvaluator:
         extras = {k: np.asarray(v, dtype=float) for k, v in res.terms.items()}
         extras["fitness_sd"] = res.per_trial.std(axis=1)
         extras["ok"] = res.ok
+        if self.randomize.active:
+            # what seeded this call's conditions (with the run seed): best.json keeps it, so
+            # ``gaitbot simulate`` redraws the same conditions and replays the same number
+            extras["conditions_key"] = np.full(angles.shape[0], self.conditions_key(angles), dtype=np.int64)
         return Evaluation(np.asarray(res.fitness, dtype=float), extras)
+
+    def conditions_key(self, angles: np.ndarray) -> int:
+        """``twin.trials.conditions_key`` of a call scoring ``angles`` (n, n_poses, n_joints) deg."""
+        from gaitbot.twin.evaluate import gait_controls
+        from gaitbot.twin.trials import conditions_key
+
+        return conditions_key(gait_controls(self.morphology, angles, pose_s=self.pose_s)[0])
 
     def fingerprint(self) -> dict[str, str]:
         """What identifies the twin's behaviour for this model.

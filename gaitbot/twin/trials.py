@@ -308,10 +308,19 @@ class TrialResult:
     ok: np.ndarray
 
 
-def conditions_seed(seed: int, genomes_or_angles: np.ndarray) -> np.random.Generator:
-    """The generator of a call's conditions: a function of the run seed and what is scored."""
-    digest = zlib.crc32(np.ascontiguousarray(genomes_or_angles).tobytes())
-    return np.random.default_rng([int(seed), digest])
+def conditions_key(genomes_or_angles: np.ndarray) -> int:
+    """CRC-32 of what a call scores (its control table): with the run seed, it seeds the call's conditions."""
+    return zlib.crc32(np.ascontiguousarray(genomes_or_angles).tobytes())
+
+
+def conditions_seed(seed: int, genomes_or_angles: np.ndarray | int) -> np.random.Generator:
+    """The generator of a call's conditions: a function of the run seed and what is scored.
+
+    ``genomes_or_angles``: the call's control table, or its ``conditions_key`` (an int, as a
+    run records it per agent so ``gaitbot simulate`` can redraw the same conditions).
+    """
+    key = genomes_or_angles if isinstance(genomes_or_angles, (int, np.integer)) else conditions_key(genomes_or_angles)
+    return np.random.default_rng([int(seed), int(key)])
 
 
 def _rank(per_trial: np.ndarray, rank: str) -> np.ndarray:

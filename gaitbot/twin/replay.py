@@ -1,0 +1,162 @@
+"""Replay a saved gait the way the run that made it scored it (``gaitbot simulate``).
+
+A run's best.json records in its ``provenance`` how its fitness was measured: the fitness
+kind, ``duration_s``, ``pose_s``, the model, and past the thesis (docs/beyond.md) ``trials``,
+``randomize``, ``rank``, ``noise``, ``damage``, ``trials_seed`` and — for randomized trials —
+``conditions_key``, the CRC-32 of the control table of the generation that scored it (with
+the seed it redraws that generation's conditions, ``twin.trials.conditions_seed``). With
+those, ``replay`` plays the one gait under the same K conditions (common to every agent of a
+generation) and gets the run's number bit for bit.
+
+Not exactly replayable (``Replay.exact`` False, ``Replay.note`` says why, the score printed
+is the nominal one: no randomization, one trial, the run's fitness kind and damage):
+``noise`` runs (each agent drew its own conditions from its whole generation, and the walk
+terms were sampled at all of that generation's latencies), and randomized runs whose
+best.json predates ``conditions_key``.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from gaitbot.gait import Gait
+
+NOISE_NOTE = ("this run used --noise: each agent's conditions were drawn from its whole generation, "
+              "which one gait cannot redraw; printing the nominal score (no randomization, one trial)")
+NO_KEY_NOTE = ("this gait file records randomized trials but no conditions_key (made before gaitbot "
+               "recorded it); printing the nominal score (no randomization, one trial)")
+
+
+@dataclass(frozen=True)
+class Replay:
+    """What ``replay`` measured.
+
+    ``row``: plain data (fitness, distance_m, forward_m, upright, min_height_m, ok, …).
+    ``exact``: the evaluation is the one the run used for that gait (its provenance's
+    settings, no override, and for randomized trials the same conditions). ``note``: why a
+    replay could not be exact, or None.
+    """
+
+    row: Mapping[str, Any]
+    model: str
+    fitness: str
+    fitness_version: str
+    duration_s: float
+    trials: int
+    rank: str
+    randomized: bool
+    damaged: bool
+    exact: bool
+    note: str | None
+
+    @property
+    def how(self) -> str:
+        parts = []
+        if self.trials > 1 or self.randomized:
+            parts.append(f"{self.trials} trial{'s' if self.trials > 1 else ''}"
+                         f"{' randomized' if self.randomized else ''}, {self.rank}")
+        if self.damaged:
+            parts.append("damaged")
+        return "; ".join(parts) or "nominal"
+
+    @property
+    def how_text(self) -> str:
+        return "" if self.how == "nominal" else f", {self.how}"
+
+
+def _run_morphology(path: Path, gait: Gait):
+    """The run's own body from config.json beside best.json (exact even if the model file changed)."""
+    import json
+
+    from gaitbot.twin.morphology import Morphology
+
+    cfg_path = path.parent / "config.json"
+    if gait.provenance.get("run") != path.parent.name or not cfg_path.is_file():
+        return None
+    try:
+        ev = json.loads(cfg_path.read_text(encoding="utf-8")).get("evaluation") or {}
+        if ev.get("kind") != "twin" or ev.get("model") != gait.model:
+            return None
+        return Morphology.from_dict(ev["morphology"], source=f"{cfg_path} morphology")
+    except (ValueError, KeyError, TypeError, AttributeError):
+        return None  # not a twin run's config: fall back to the gait's model
+
+
+def replay(gait: Gait | str | os.PathLike, *, model: Any = None, duration_s: float | None = None,
+           fitness: str | None = None, damage: Any = None, nthread: int | None = None) -> Replay:
+    """Play ``gait`` (a ``Gait`` or a gait file) as its run scored it; options override the run's.
+
+    ``model``: a built-in name, .toml path or ``Morphology`` (default: the run's body from
+    config.json beside the file, else the gait's model / ``provenance.model_file``).
+    ``duration_s``, ``fitness`` ("distance", "forward", "walk"): default the provenance's
+    (else 20 s, distance). ``damage``: a ``twin.trials.Damage`` replacing the run's.
+    """
+    from gaitbot.evolve.twin_backend import NOISE_RANDOMIZE
+    from gaitbot.twin.evaluate import evaluate
+    from gaitbot.twin.morphology import Morphology, list_models, load_model
+    from gaitbot.twin.trials import TRIAL_FITNESS, Damage, Randomize, TrialError, conditions_seed, evaluate_trials
+
+    overridden = duration_s is not None or fitness is not None or damage is not None or model is not None
+    path = None
+    if not isinstance(gait, Gait):
+        path = Path(gait)
+        gait = Gait.load(path)
+    prov = gait.provenance
+    if isinstance(model, Morphology):
+        morph = model
+    elif model is not None:
+        morph = load_model(model)
+    else:
+        morph = _run_morphology(path, gait) if path is not None else None
+        if morph is None:
+            name = gait.model
+            if name not in list_models() and prov.get("model_file"):
+                name = prov["model_file"]  # a gait evolved for a body described in a .toml file
+            morph = load_model(name)
+    duration_s = float(prov.get("duration_s", 20.0)) if duration_s is None else float(duration_s)
+    fitness = str(prov.get("fitness", "distance")) if fitness is None else fitness
+    if fitness not in TRIAL_FITNESS:
+        raise TrialError(f"fitness: unknown kind {fitness!r}; known kinds: {', '.join(TRIAL_FITNESS)}")
+    if damage is None:
+        d = prov.get("damage") or {}
+        damage = Damage(disabled=tuple(d.get("disabled", ())), locked=dict(d.get("locked", {})))
+    trials = int(prov.get("trials", 1))
+    rank = str(prov.get("rank", "mean"))
+    noise = bool(prov.get("noise", False))
+    r = prov.get("randomize")
+    randomize = (Randomize(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in r.items()})
+                 if isinstance(r, Mapping) else Randomize())
+    if noise and not randomize.active:
+        randomize = Randomize.parse(NOISE_RANDOMIZE)
+    seed = int(prov.get("trials_seed", prov.get("seed", 0)))
+    key = prov.get("conditions_key")
+    note = None
+    if randomize.active and (noise or key is None):
+        note = NOISE_NOTE if noise else NO_KEY_NOTE
+        trials, randomize = 1, Randomize()
+    exact = note is None and not overridden
+
+    if fitness in ("distance", "forward") and trials == 1 and not randomize.active and not damage.active:
+        res = evaluate(morph, [gait], duration_s=duration_s, fitness=fitness, nthread=nthread)
+        row = dict(res.row(0))
+        version = res.fitness_version
+    else:
+        rng = conditions_seed(seed, int(key)) if randomize.active else None
+        res = evaluate_trials(morph, [gait], duration_s=duration_s, fitness=fitness, trials=trials,
+                              randomize=randomize, damage=damage, rank=rank, common=True, seed=seed,
+                              rng=rng, nthread=nthread)
+        terms = {k: float(v[0]) for k, v in res.terms.items()}
+        row = {"fitness": float(res.fitness[0]), "fitness_kind": fitness, "fitness_version": res.fitness_version,
+               **terms, "upright": bool(terms["upright"] >= 0.5), "ok": bool(res.ok[0]),
+               "fitness_sd": float(res.per_trial[0].std()),
+               "per_trial": [float(x) for x in res.per_trial[0]], "trials": trials, "rank": rank,
+               "duration_s": duration_s}
+        version = res.fitness_version
+    return Replay(row=row, model=morph.name, fitness=fitness, fitness_version=version, duration_s=duration_s,
+                  trials=trials, rank=rank, randomized=randomize.active, damaged=damage.active,
+                  exact=exact, note=note)
