@@ -15,7 +15,7 @@ if [ -n "$missing" ]; then
     exit 1
   fi
   echo "installing Debian packages:$missing"
-  $sudo apt-get update -qq && DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq $missing >/dev/null
+  $sudo apt-get update -qq && $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $missing >/dev/null
 fi
 
 # Python: a venv with gaitbot, its test extra and Ray (for the cluster tests of tests/ray).
