@@ -14,30 +14,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-
-
-def _write_bytes(path: str | os.PathLike, data: bytes) -> Path:
-    """Write bytes atomically (temp file beside the target, fsync, rename), like gaitbot.files."""
-    import tempfile
-
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a figure is for everyone to read
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
+from gaitbot.files import write_bytes_atomic
 
 
 def _figure(width_in: float = 7.0, height_in: float = 4.0):
@@ -52,7 +29,7 @@ def _figure(width_in: float = 7.0, height_in: float = 4.0):
 def _save(fig, path: str | os.PathLike) -> Path:
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
-    return _write_bytes(path, buf.getvalue())
+    return write_bytes_atomic(path, buf.getvalue())
 
 
 def plot_run(rows: Sequence[Mapping[str, float]], path: str | os.PathLike, *, title: str = "",

@@ -336,7 +336,9 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
                     randomize: Randomize | None = None, damage: Damage | None = None, seed: int = 0,
                     common: bool = True, rank: str = "mean", weights: WalkWeights = WalkWeights(),
                     nthread: int | None = None, rng: np.random.Generator | None = None,
-                    start_qpos: np.ndarray | None = None, start_qvel: np.ndarray | None = None) -> TrialResult:
+                    start_qpos: np.ndarray | None = None, start_qvel: np.ndarray | None = None,
+                    conditions: Mapping[str, np.ndarray] | None = None,
+                    sample_latency_s: np.ndarray | None = None) -> TrialResult:
     """Play every gait ``trials`` times under drawn conditions; score and rank each.
 
     Args:
@@ -351,6 +353,13 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
       nthread: threads (None: one per core).
       start_qpos, start_qvel: (nq,) / (nv,) a start state for every simulation instead of
         standing still at ``home`` (a creature dropped, thrown or upside down).
+      conditions: the drawn conditions to use instead of drawing them (``trial_conditions``'s
+        output: rows (K, …) when ``common``, (n·K, …) otherwise); ``rng`` and ``seed`` are then
+        unused. With ``draw_conditions`` of a whole population, a chunk of it is scored under
+        the conditions the whole call would have drawn (the Ray backend).
+      sample_latency_s: latencies (s) whose delayed pose switches are also sampling instants
+        of the walk terms (default: this call's own). A chunk passes the whole call's
+        (``draw_conditions(...)["latency_s"]``) so its terms equal the whole call's bit for bit.
     """
     import mujoco
     import mujoco.batch
@@ -376,7 +385,14 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
     nsim = n * k
     if rng is None:
         rng = conditions_seed(seed, ctrl_table)
-    if randomize.active:
+    if conditions is not None:
+        draws = {name: np.asarray(v) for name, v in conditions.items()}
+        rows = k if common else nsim
+        if set(draws) != set(_CONDITION_NAMES) or any(v.shape[:1] != (rows,) for v in draws.values()):
+            raise TrialError(f"conditions: expected {', '.join(_CONDITION_NAMES)} with {rows} rows each "
+                             f"({'trials' if common else 'gaits × trials'}), as trial_conditions draws them")
+        cond = {name: (np.tile(v, (n,) + (1,) * (v.ndim - 1)) if common else v) for name, v in draws.items()}
+    elif randomize.active:
         draws = trial_conditions(morph, k if common else nsim, rng, randomize)
         cond = {name: (np.tile(v, (n,) + (1,) * (v.ndim - 1)) if common else v) for name, v in draws.items()}
     else:
@@ -426,7 +442,9 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
     gait_of = np.repeat(np.arange(n), k)
     edges = {0, total}
     edges.update(range(0, total, SAMPLE_STEPS))
-    for d in np.unique(delay):
+    all_delays = delay if sample_latency_s is None else np.concatenate(
+        [delay, np.round(np.asarray(sample_latency_s, dtype=float).ravel() / timestep).astype(int)])
+    for d in np.unique(all_delays):
         edges.update(s + int(d) for s in switch if s + int(d) < total)
     edges = sorted(e for e in edges if 0 <= e <= total)
     switch_arr = np.asarray(switch)
