@@ -486,15 +486,15 @@ def write_png(image: np.ndarray, path: str | os.PathLike) -> Path:
     """Write an RGB array (height, width, 3) uint8 as a PNG, atomically."""
     from PIL import Image
 
+    import io
+
+    from gaitbot.files import write_bytes_atomic
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _temp_beside(path)
-    try:
-        Image.fromarray(np.asarray(image, dtype=np.uint8)).save(tmp, format="PNG")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+    buf = io.BytesIO()
+    Image.fromarray(np.asarray(image, dtype=np.uint8)).save(buf, format="PNG")
+    return write_bytes_atomic(path, buf.getvalue())
 
 
 def render_gait(model: Morphology | str | os.PathLike, gait, out: str | os.PathLike, *,

@@ -323,6 +323,35 @@ def conditions_seed(seed: int, genomes_or_angles: np.ndarray | int) -> np.random
     return np.random.default_rng([int(seed), int(key)])
 
 
+_CONDITION_NAMES = ("friction", "mass", "torque", "speed", "latency_s", "jitter_deg")
+
+
+def draw_conditions(model: Morphology | str | os.PathLike, gaits, *, trials: int, randomize: Randomize,
+                    seed: int, common: bool = True, pose_s: float | None = None) -> dict[str, Any]:
+    """The conditions ``evaluate_trials`` would draw for a whole call, to ship with its chunks.
+
+    Returns ``{"key": int, "common": bool, "trials": K, "draws": {name: (K or n·K, …)}}``:
+    ``key`` is the call's ``conditions_key``; ``draws`` what ``trial_conditions`` drew from
+    ``conditions_seed(seed, key)``. ``chunk_conditions`` cuts it for gaits ``a:b``.
+    """
+    from gaitbot.twin.evaluate import gait_controls
+
+    morph = as_morphology(model)
+    ctrl_table, _ = gait_controls(morph, gaits, pose_s=pose_s)
+    key = conditions_key(ctrl_table)
+    n = ctrl_table.shape[0]
+    draws = trial_conditions(morph, trials if common else n * trials, conditions_seed(seed, key), randomize)
+    return {"key": key, "common": bool(common), "trials": int(trials), "draws": draws}
+
+
+def chunk_conditions(shipment: Mapping[str, Any], a: int, b: int) -> dict[str, Any]:
+    """Keyword arguments of ``evaluate_trials`` that score gaits ``a:b`` of a ``draw_conditions`` call
+    exactly as the whole call does: ``conditions`` (their rows) and ``sample_latency_s`` (all the call's)."""
+    draws, k = shipment["draws"], int(shipment["trials"])
+    rows = draws if shipment["common"] else {name: v[a * k:b * k] for name, v in draws.items()}
+    return {"conditions": rows, "sample_latency_s": np.asarray(draws["latency_s"])}
+
+
 def _rank(per_trial: np.ndarray, rank: str) -> np.ndarray:
     if rank == "mean":
         return per_trial.mean(axis=1)
