@@ -128,10 +128,6 @@ def run(args: argparse.Namespace) -> int:
     if args.resume and any(beyond.values()):
         given = ", ".join(f"--{k}" for k, v in beyond.items() if v)
         raise GaitbotError(f"{given}: fixed when a run starts; --resume continues with the run's own settings")
-    past_thesis = any(beyond.values()) or args.fitness == "walk"
-    if past_thesis and args.backend != "local":
-        raise GaitbotError("--fitness walk, --trials, --randomize, --rank, --noise, --disable and --lock run "
-                           "on --backend local only, for now")
     from gaitbot.evolve import twin_backend
     from gaitbot.twin.trials import Damage
     damage = Damage.parse(disable=args.disable, lock=args.lock)
@@ -163,32 +159,18 @@ def run(args: argparse.Namespace) -> int:
         run_dir = Path(args.out or f"runs/{model_tag}-s{args.seed}")
     try:
         if args.resume:
-            if args.backend != "local":
-                from gaitbot.evolve.run import load_config
-                ev = load_config(run_dir).get("evaluation", {})
-                if ev.get("fitness") == "walk" or "trials_seed" in ev:
-                    raise GaitbotError("this run uses walk/trials/noise/damage settings, which run on "
-                                       "--backend local only, for now")
             result = backends.resume(run_dir, backend=backend, generations=args.generations, nthread=args.threads,
                                      on_generation=on_generation, should_stop=lambda: stop["asked"],
                                      plot_every=args.plot_every)
-        elif past_thesis:
-            result = twin_backend.evolve(
-                args.model, out=run_dir, seed=args.seed,
-                generations=500 if args.generations is None else args.generations,
-                fitness=args.fitness, duration_s=args.duration,
-                pose_s=THESIS_POSE_S if args.pose_s is None else args.pose_s, nthread=args.threads,
-                on_generation=on_generation, should_stop=lambda: stop["asked"],
-                plot_every=args.plot_every, trials=args.trials, randomize=args.randomize, rank=args.rank,
-                noise=args.noise, damage=damage)
-        else:
+        else:  # past-the-thesis settings run on either backend (ray: bit-identical to local)
             result = backends.evolve(
                 args.model, out=run_dir, backend=backend, seed=args.seed,
                 generations=500 if args.generations is None else args.generations,
                 fitness=args.fitness, duration_s=args.duration,
                 pose_s=THESIS_POSE_S if args.pose_s is None else args.pose_s, nthread=args.threads,
                 on_generation=on_generation, should_stop=lambda: stop["asked"],
-                plot_every=args.plot_every)
+                plot_every=args.plot_every, trials=args.trials, randomize=args.randomize, rank=args.rank,
+                noise=args.noise, damage=damage)
     except KeyboardInterrupt:
         progress.finish()
         print(f"gaitbot evolve: interrupted; the last checkpoint is intact. "

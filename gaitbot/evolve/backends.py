@@ -108,9 +108,14 @@ def worker_versions() -> dict[str, str]:
     return dict(_VERSIONS)
 
 
-def evaluate_chunk(key: str, description: Mapping[str, Any],
-                   genomes: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, str]]:
+def evaluate_chunk(key: str, description: Mapping[str, Any], genomes: np.ndarray,
+                   conditions: Mapping[str, Any] | None = None,
+                   ) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, str]]:
     """Score one chunk on this worker: (fitness (m,), extras {name: (m,)}, versions).
+
+    ``conditions``: the chunk's share of the whole generation's randomized trial conditions,
+    drawn on the driver (``TwinEvaluator.population_conditions`` / ``chunk_conditions``), so
+    the chunk is scored as the whole population would be locally; None without randomization.
 
     Builds the evaluator (and so the MuJoCo model) from ``description`` the first time this
     process sees ``key``, checks that it behaves as the driver's (the description's twin
@@ -131,7 +136,7 @@ def evaluate_chunk(key: str, description: Mapping[str, Any],
         if len(_EVALUATORS) >= 16:
             _EVALUATORS.clear()
         _EVALUATORS[key] = evaluator
-    ev = evaluator(genomes)
+    ev = evaluator(genomes, conditions=conditions) if conditions is not None else evaluator(genomes)
     return np.asarray(ev.fitness), {k: np.asarray(v) for k, v in ev.extras.items()}, worker_versions()
 
 
@@ -420,11 +425,6 @@ class RayEvaluator:
         self.backend = backend
         self.local = local
         self.evaluation = local.description()  # plain data, as config.json's "evaluation"
-        if int(self.evaluation.get("trials", 1) or 1) > 1 or self.evaluation.get("randomize"):
-            # trials' conditions are drawn from all the genomes of a call (twin.trials.conditions_seed),
-            # so a chunk would be scored under other conditions: refuse rather than differ
-            raise BackendError("the ray backend cannot split randomized trials bit-identically yet; "
-                               "use --backend local for --trials / --randomize")
         self.key = description_key(self.evaluation)
         self._desc_ref = backend._ray.put(self.evaluation)
         self._checked = False
@@ -439,7 +439,11 @@ class RayEvaluator:
         if genomes.ndim != 2 or genomes.shape[1] != self.local.genome_bits:
             raise ValueError(f"genomes: expected shape (n, {self.local.genome_bits}), got {genomes.shape}")
         spans = self.backend.chunks(genomes.shape[0])
-        refs = [self.backend._chunk.remote(self.key, self._desc_ref, genomes[a:b]) for a, b in spans]
+        # randomized trials: the whole generation's conditions, drawn here once (they depend on
+        # every genome of the call, twin.trials.conditions_seed) and cut per chunk
+        shipment = self.local.population_conditions(genomes)
+        refs = [self.backend._chunk.remote(self.key, self._desc_ref, genomes[a:b],
+                                           self.local.chunk_conditions(shipment, a, b)) for a, b in spans]
         parts = self.backend._get(refs)
         if not self._checked:
             self.backend.check_versions([p[2] for p in parts])
@@ -467,8 +471,15 @@ def evolve(model: Any, *, out: str | os.PathLike, backend: Any = None, seed: int
            fitness: str = "distance", duration_s: float = 20.0, pose_s: float | None = None,
            config: Any = None, nthread: int | None = None,
            on_generation: Callable[[GenerationStats], None] | None = None,
-           should_stop: Callable[[], bool] | None = None, plot_every: int = 10) -> RunResult:
-    """``twin_backend.evolve`` with the evaluations on ``backend`` (None or local: unchanged)."""
+           should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
+           trials: int = 1, randomize: Any = None, rank: str = "mean", noise: bool = False,
+           damage: Any = None) -> RunResult:
+    """``twin_backend.evolve`` with the evaluations on ``backend`` (None or local: unchanged).
+
+    ``trials``, ``randomize``, ``rank``, ``noise``, ``damage``: as ``twin_backend.evolve``; on
+    Ray the randomized conditions are drawn on the driver from the whole generation and
+    shipped with each chunk, so the results equal the local backend's bit for bit.
+    """
     from gaitbot.evolve import twin_backend
     from gaitbot.evolve.ga import GAConfig
     from gaitbot.evolve.run import create_run
@@ -478,14 +489,17 @@ def evolve(model: Any, *, out: str | os.PathLike, backend: Any = None, seed: int
     if backend is None or backend.name == "local":
         return twin_backend.evolve(model, out=out, seed=seed, generations=generations, fitness=fitness,
                                    duration_s=duration_s, pose_s=pose_s, config=config, nthread=nthread,
-                                   on_generation=on_generation, should_stop=should_stop, plot_every=plot_every)
+                                   on_generation=on_generation, should_stop=should_stop, plot_every=plot_every,
+                                   trials=trials, randomize=randomize, rank=rank, noise=noise, damage=damage)
     local = twin_backend.TwinEvaluator(model, fitness=fitness, duration_s=duration_s, pose_s=pose_s,
-                                       nthread=nthread)
+                                       nthread=nthread, trials=trials, randomize=randomize, rank=rank,
+                                       noise=noise, damage=damage, seed=seed)
     ga = GAConfig.from_dict({**(config or GAConfig()).to_dict(), "generations": int(generations)})
     remote = backend.evaluator(local)
     run_dir = create_run(out, genome_bits=local.genome_bits, seed=seed, config=ga,
                          evaluation=remote.evaluation)
-    return twin_backend._go(run_dir, remote, seed, None, on_generation, should_stop, plot_every)
+    return twin_backend.run_with_evaluator(run_dir, remote, seed, on_generation=on_generation,
+                                           should_stop=should_stop, plot_every=plot_every)
 
 
 def resume(run_dir: str | os.PathLike, *, backend: Any = None, generations: int | None = None,
@@ -502,8 +516,9 @@ def resume(run_dir: str | os.PathLike, *, backend: Any = None, generations: int 
     cfg = load_config(run_dir)
     local = twin_backend.TwinEvaluator.from_description(cfg["evaluation"], nthread=nthread)
     local.check_fingerprint(cfg["evaluation"].get("twin_fingerprint"))
-    return twin_backend._go(run_dir, backend.evaluator(local), int(cfg["seed"]), generations,
-                            on_generation, should_stop, plot_every)
+    return twin_backend.run_with_evaluator(run_dir, backend.evaluator(local), int(cfg["seed"]),
+                                           generations=generations, on_generation=on_generation,
+                                           should_stop=should_stop, plot_every=plot_every)
 
 
 __all__ = ["BACKENDS", "Backend", "BackendError", "LocalBackend", "RayBackend", "RayEvaluator",

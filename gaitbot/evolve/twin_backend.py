@@ -9,7 +9,10 @@ rebuilds the identical evaluator on resume, even if the model file changed or is
 best.json is a ``gaitbot.gait/1`` file whose ``provenance`` holds everything needed to
 replay it to the same number (``gaitbot simulate best.json``): ``fitness`` (the kind),
 ``duration_s``, ``pose_s``, ``model`` / ``model_file``, plus ``run`` (the run folder's
-name), ``generation`` and ``seed``. Its top-level ``fitness`` is the score the run saw.
+name), ``generation`` and ``seed``, and past the thesis ``trials``, ``randomize``, ``rank``,
+``noise``, ``damage``, ``trials_seed`` and (randomized runs) ``conditions_key``, from which
+``gaitbot.twin.replay`` redraws the generation's conditions. Its top-level ``fitness`` is the
+score the run saw.
 """
 
 from __future__ import annotations
@@ -117,30 +120,56 @@ class TwinEvaluator:
         nj = self.morphology.n_joints
         return np.stack([decode_genome(g, nj, self.n_poses, self.n_levels) for g in genomes])
 
-    def __call__(self, genomes: np.ndarray) -> Evaluation:
+    def __call__(self, genomes: np.ndarray, *, conditions: Mapping[str, Any] | None = None) -> Evaluation:
+        """Score genomes (n, L) uint8. ``conditions``: for a chunk of a larger call, its share of
+        the whole call's randomized conditions, ``chunk_conditions(population_conditions(all), a, b)``
+        (None: draw them from these genomes, the local backend)."""
         from gaitbot.twin import evaluate
 
         if not self.plain:
-            return self._trials(self.angles_deg(genomes), self.duration_s)
+            return self._trials(self.angles_deg(genomes), self.duration_s, conditions)
         res = evaluate(self.morphology, self.angles_deg(genomes), duration_s=self.duration_s,
                        pose_s=self.pose_s, fitness=self.fitness, nthread=self.nthread)
         extras = {k: np.asarray(getattr(res, k)) for k in EXTRAS if hasattr(res, k)}
         return Evaluation(np.asarray(res.fitness, dtype=float), extras)
 
-    def _trials(self, angles: np.ndarray, duration_s: float) -> Evaluation:
+    def population_conditions(self, genomes: np.ndarray) -> dict[str, Any] | None:
+        """The randomized conditions of a call scoring all ``genomes`` (``twin.trials.draw_conditions``),
+        drawn once on the driver and cut per chunk with ``chunk_conditions``; None when nothing is randomized."""
+        from gaitbot.twin.trials import draw_conditions
+
+        if self.plain or not self.randomize.active:
+            return None
+        return draw_conditions(self.morphology, self.angles_deg(genomes), trials=self.trials,
+                               randomize=self.randomize, seed=self.seed, common=not self.noise, pose_s=self.pose_s)
+
+    @staticmethod
+    def chunk_conditions(shipment: Mapping[str, Any] | None, a: int, b: int) -> dict[str, Any] | None:
+        """Agents ``a:b``'s share of ``population_conditions`` (plain data, for ``__call__(conditions=)``)."""
+        from gaitbot.twin.trials import chunk_conditions
+
+        if shipment is None:
+            return None
+        return {"key": int(shipment["key"]), **chunk_conditions(shipment, a, b)}
+
+    def _trials(self, angles: np.ndarray, duration_s: float,
+                conditions: Mapping[str, Any] | None = None) -> Evaluation:
         from gaitbot.twin.trials import evaluate_trials
 
+        given = {} if conditions is None else {"conditions": conditions["conditions"],
+                                               "sample_latency_s": conditions["sample_latency_s"]}
         res = evaluate_trials(self.morphology, angles, duration_s=duration_s, pose_s=self.pose_s,
                               fitness=self.fitness, trials=self.trials, randomize=self.randomize,
                               damage=self.damage, rank=self.rank, common=not self.noise, seed=self.seed,
-                              nthread=self.nthread)
+                              nthread=self.nthread, **given)
         extras = {k: np.asarray(v, dtype=float) for k, v in res.terms.items()}
         extras["fitness_sd"] = res.per_trial.std(axis=1)
         extras["ok"] = res.ok
         if self.randomize.active:
             # what seeded this call's conditions (with the run seed): best.json keeps it, so
             # ``gaitbot simulate`` redraws the same conditions and replays the same number
-            extras["conditions_key"] = np.full(angles.shape[0], self.conditions_key(angles), dtype=np.int64)
+            key = self.conditions_key(angles) if conditions is None else int(conditions["key"])
+            extras["conditions_key"] = np.full(angles.shape[0], key, dtype=np.int64)
         return Evaluation(np.asarray(res.fitness, dtype=float), extras)
 
     def conditions_key(self, angles: np.ndarray) -> int:
@@ -282,6 +311,19 @@ def resume(run_dir: str | os.PathLike, *, generations: int | None = None, nthrea
     evaluator = TwinEvaluator.from_description(cfg["evaluation"], nthread=nthread)
     evaluator.check_fingerprint(cfg["evaluation"].get("twin_fingerprint"))
     return _go(run_dir, evaluator, int(cfg["seed"]), generations, on_generation, should_stop, plot_every)
+
+
+def run_with_evaluator(run_dir: str | os.PathLike, evaluator: Any, seed: int, *,
+                       generations: int | None = None,
+                       on_generation: Callable[[GenerationStats], None] | None = None,
+                       should_stop: Callable[[], bool] | None = None, plot_every: int = 10) -> RunResult:
+    """Run (or resume) the created run folder ``run_dir`` scoring with ``evaluator``.
+
+    ``evaluator``: a ``TwinEvaluator`` or one that behaves as one (same attributes, same
+    results; the Ray backend's ``RayEvaluator``). best.json, fitness.png and the plot titles
+    come from it as for ``evolve`` / ``resume``.
+    """
+    return _go(Path(run_dir), evaluator, int(seed), generations, on_generation, should_stop, plot_every)
 
 
 def _go(run_dir: Path, evaluator: TwinEvaluator, seed: int, generations: int | None,

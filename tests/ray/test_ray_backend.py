@@ -217,13 +217,40 @@ def test_a_sweep_task_killed_mid_run_is_retried_and_resumes(backend, cluster, tm
     assert deterministic_part(rd) == deterministic_part(experiment.run_dir_of(ref, "thesis-3", 2))
 
 
-def test_randomized_trials_are_refused_rather_than_scored_differently(backend):
-    class WithTrials:  # an evaluator whose description asks for K randomized trials
-        def description(self):
-            return {"kind": "twin", "trials": 8, "randomize": {"friction": [0.5, 1.0]}}
+TRIALS = dict(fitness="walk", trials=3, randomize="default", rank="q25", damage={"disabled": ["fl_knee"]})
 
-    with pytest.raises(BackendError, match="--backend local"):
-        backend.evaluator(WithTrials())
+
+def test_randomized_trials_on_ray_equal_the_local_backend_whatever_the_chunking(backend, tmp_path):
+    # the conditions depend on every genome of a generation: the driver draws them once and
+    # ships each chunk its share, so any chunking gives the local run, bit for bit
+    local = tmp_path / "local"
+    twin_backend.evolve("thesis-2", out=local, seed=5, generations=3, duration_s=DURATION_S, nthread=2,
+                        plot_every=0, **TRIALS)
+    ref = deterministic_part(local)
+    assert '"conditions_key"' in ref["lineage"].decode()
+    for chunk in (2, 7):
+        backend.chunk_agents = chunk
+        d = tmp_path / f"chunk{chunk}"
+        r = backends.evolve("thesis-2", out=d, backend=backend, seed=5, generations=3, duration_s=DURATION_S,
+                            plot_every=0, **TRIALS)
+        assert r.complete
+        assert deterministic_part(d) == ref, f"chunk_agents={chunk}"
+    # resumed on ray (extended by a generation) = resumed locally
+    twin_backend.resume(local, generations=4, nthread=2, plot_every=0)
+    backends.resume(tmp_path / "chunk7", backend=backend, generations=4, plot_every=0)
+    assert deterministic_part(tmp_path / "chunk7") == deterministic_part(local)
+    backend.chunk_agents = 2
+    # --noise: each agent's own conditions (and the walk terms sampled at all of them)
+    noisy = dict(fitness="walk", trials=2, noise=True)
+    twin_backend.evolve("thesis-2", out=tmp_path / "nl", seed=5, generations=2, duration_s=DURATION_S,
+                        nthread=2, plot_every=0, **noisy)
+    backends.evolve("thesis-2", out=tmp_path / "nr", backend=backend, seed=5, generations=2,
+                    duration_s=DURATION_S, plot_every=0, **noisy)
+    assert deterministic_part(tmp_path / "nr") == deterministic_part(tmp_path / "nl")
+    # the comparison can fail: other conditions (another seed) give another run
+    backends.evolve("thesis-2", out=tmp_path / "other", backend=backend, seed=6, generations=3,
+                    duration_s=DURATION_S, plot_every=0, **TRIALS)
+    assert deterministic_part(tmp_path / "other")["lineage"] != ref["lineage"]
 
 
 def gaitbot_cli(*args, env):
@@ -240,6 +267,21 @@ def test_the_command_line_gives_the_local_history_on_ray(cluster, tmp_path):
     local = gaitbot_cli(*common, "--threads", 1, "--out", tmp_path / "local", env=cluster["env"])
     assert local.returncode == 0, local.stderr
     assert deterministic_part(tmp_path / "ray") == deterministic_part(tmp_path / "local")
+
+
+def test_the_command_line_runs_randomized_trials_on_ray(cluster, tmp_path):
+    common = ("evolve", "--model", "thesis-1", "--generations", "2", "--duration", DURATION_S, "--seed", 4,
+              "--plot-every", 0, "--no-render", "--trials", 2, "--randomize", "default", "--lock", "fl_knee=200")
+    on_ray = gaitbot_cli(*common, "--backend", "ray", "--address", cluster["address"], "--out", tmp_path / "ray",
+                         env=cluster["env"])
+    assert on_ray.returncode == 0, on_ray.stderr
+    local = gaitbot_cli(*common, "--threads", 1, "--out", tmp_path / "local", env=cluster["env"])
+    assert local.returncode == 0, local.stderr
+    assert deterministic_part(tmp_path / "ray") == deterministic_part(tmp_path / "local")
+    # and the ray run's best.json replays to its recorded fitness
+    sim = gaitbot_cli("simulate", tmp_path / "ray" / "best.json", "--json", env=cluster["env"])
+    assert sim.returncode == 0, sim.stderr
+    assert json.loads(sim.stdout)["fitness"] == json.loads((tmp_path / "ray" / "best.json").read_text())["fitness"]
 
 
 def test_the_command_line_names_an_unreachable_address_and_makes_no_folder(cluster, tmp_path):
