@@ -12,8 +12,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "7 elites, 8 children per generation). Writes a run folder (config.json, "
                     "history.csv, lineage.jsonl, checkpoint.json, best.json, fitness.png). "
                     "Ctrl-C (or kill -9) loses nothing: --resume DIR continues exactly.")
-    p.add_argument("--model", default="thesis-1",
-                   help="built-in model name or a .toml body description (default thesis-1)")
+    p.add_argument("--model", default=None,
+                   help="built-in model name or a .toml body description (default thesis-1, or with "
+                        "--robot the robot file's model)")
+    p.add_argument("--robot", default=None, metavar="ROBOT",
+                   help="a robot file: evolve with the servos measured by gaitbot identify "
+                        "([servo_params.JOINT] tables) for those joints")
     p.add_argument("--generations", type=int, default=None,
                    help="generations to evaluate in total (default 500, the thesis's; with --resume: "
                         "the run's own, a larger number extends it)")
@@ -125,6 +129,25 @@ def run(args: argparse.Namespace) -> int:
         raise GaitbotError(f"--strip-every: {args.strip_every}; need 0 or more")
     beyond = {"trials": args.trials != 1, "randomize": args.randomize is not None, "rank": args.rank != "mean",
               "noise": args.noise, "disable": bool(args.disable), "lock": bool(args.lock)}
+    if args.resume and args.robot:
+        raise GaitbotError("--robot: fixed when a run starts; --resume continues with the run's own servos")
+    servo_params = None
+    if args.robot:
+        from gaitbot.hil.servo_params import as_plain, load_servo_params
+        from gaitbot.robot import load_robot
+
+        robot = load_robot(args.robot)
+        if args.model is None:
+            src = robot.model_source or robot.model
+            args.model = str(Path(args.robot).parent / src) if src.endswith(".toml") else src
+        servo_params = as_plain(load_servo_params(args.robot, robot.joint_names)) or None
+        for joint, entry in (servo_params or {}).items():  # the stall torque is the joint's own servo's
+            entry["servo"] = robot.joint(joint).servo
+        if servo_params is None:
+            print(f"gaitbot evolve: {args.robot} has no measured servos (run gaitbot identify); "
+                  "evolving with the catalog's", file=sys.stderr)
+    if args.model is None:
+        args.model = "thesis-1"
     if args.resume and any(beyond.values()):
         given = ", ".join(f"--{k}" for k, v in beyond.items() if v)
         raise GaitbotError(f"{given}: fixed when a run starts; --resume continues with the run's own settings")
@@ -170,7 +193,7 @@ def run(args: argparse.Namespace) -> int:
                 pose_s=THESIS_POSE_S if args.pose_s is None else args.pose_s, nthread=args.threads,
                 on_generation=on_generation, should_stop=lambda: stop["asked"],
                 plot_every=args.plot_every, trials=args.trials, randomize=args.randomize, rank=args.rank,
-                noise=args.noise, damage=damage)
+                noise=args.noise, damage=damage, servo_params=servo_params)
     except KeyboardInterrupt:
         progress.finish()
         print(f"gaitbot evolve: interrupted; the last checkpoint is intact. "

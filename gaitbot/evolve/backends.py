@@ -473,7 +473,7 @@ def evolve(model: Any, *, out: str | os.PathLike, backend: Any = None, seed: int
            on_generation: Callable[[GenerationStats], None] | None = None,
            should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
            trials: int = 1, randomize: Any = None, rank: str = "mean", noise: bool = False,
-           damage: Any = None) -> RunResult:
+           damage: Any = None, servo_params: Any = None) -> RunResult:
     """``twin_backend.evolve`` with the evaluations on ``backend`` (None or local: unchanged).
 
     ``trials``, ``randomize``, ``rank``, ``noise``, ``damage``: as ``twin_backend.evolve``; on
@@ -490,10 +490,11 @@ def evolve(model: Any, *, out: str | os.PathLike, backend: Any = None, seed: int
         return twin_backend.evolve(model, out=out, seed=seed, generations=generations, fitness=fitness,
                                    duration_s=duration_s, pose_s=pose_s, config=config, nthread=nthread,
                                    on_generation=on_generation, should_stop=should_stop, plot_every=plot_every,
-                                   trials=trials, randomize=randomize, rank=rank, noise=noise, damage=damage)
+                                   trials=trials, randomize=randomize, rank=rank, noise=noise, damage=damage,
+                                   servo_params=servo_params)
     local = twin_backend.TwinEvaluator(model, fitness=fitness, duration_s=duration_s, pose_s=pose_s,
                                        nthread=nthread, trials=trials, randomize=randomize, rank=rank,
-                                       noise=noise, damage=damage, seed=seed)
+                                       noise=noise, damage=damage, seed=seed, servo_params=servo_params)
     ga = GAConfig.from_dict({**(config or GAConfig()).to_dict(), "generations": int(generations)})
     remote = backend.evaluator(local)
     run_dir = create_run(out, genome_bits=local.genome_bits, seed=seed, config=ga,

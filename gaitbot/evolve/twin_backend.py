@@ -49,6 +49,8 @@ class TwinEvaluator:
     (a ``Randomize`` or its text form), combined by ``rank`` ("mean", "q25", "min");
     ``noise``: each agent draws its own conditions (the thesis's accident); ``damage``: a
     ``Damage`` (limp / stuck joints); ``seed``: the run seed the conditions are drawn from.
+    ``servo_params``: measured servos by joint (``gaitbot.twin.evaluate``'s plain data, what
+    ``gaitbot identify`` writes into a robot file); recorded in config.json when given.
     With the defaults the evaluation is ``gaitbot.twin.evaluate``'s, bit for bit.
     """
 
@@ -56,8 +58,10 @@ class TwinEvaluator:
                  pose_s: float = THESIS_POSE_S, n_poses: int = THESIS_POSES,
                  n_levels: int = THESIS_LEVELS, nthread: int | None = None,
                  model_file: str | None = None, trials: int = 1, randomize: Any = None,
-                 rank: str = "mean", noise: bool = False, damage: Any = None, seed: int = 0) -> None:
+                 rank: str = "mean", noise: bool = False, damage: Any = None, seed: int = 0,
+                 servo_params: Mapping[str, Mapping[str, float]] | None = None) -> None:
         from gaitbot.twin import load_model
+        from gaitbot.twin.build import check_servo_params
         from gaitbot.twin.morphology import Morphology
         from gaitbot.twin.trials import RANKS, Damage, Randomize
 
@@ -100,6 +104,7 @@ class TwinEvaluator:
         damage.check(self.morphology)
         self.trials, self.randomize, self.rank, self.noise, self.damage = trials, randomize, rank, bool(noise), damage
         self.seed = int(seed)
+        self.servo_params = check_servo_params(self.morphology, servo_params)
 
     @property
     def plain(self) -> bool:
@@ -129,7 +134,8 @@ class TwinEvaluator:
         if not self.plain:
             return self._trials(self.angles_deg(genomes), self.duration_s, conditions)
         res = evaluate(self.morphology, self.angles_deg(genomes), duration_s=self.duration_s,
-                       pose_s=self.pose_s, fitness=self.fitness, nthread=self.nthread)
+                       pose_s=self.pose_s, fitness=self.fitness, nthread=self.nthread,
+                       servo_params=self.servo_params or None)
         extras = {k: np.asarray(getattr(res, k)) for k in EXTRAS if hasattr(res, k)}
         return Evaluation(np.asarray(res.fitness, dtype=float), extras)
 
@@ -161,7 +167,7 @@ class TwinEvaluator:
         res = evaluate_trials(self.morphology, angles, duration_s=duration_s, pose_s=self.pose_s,
                               fitness=self.fitness, trials=self.trials, randomize=self.randomize,
                               damage=self.damage, rank=self.rank, common=not self.noise, seed=self.seed,
-                              nthread=self.nthread, **given)
+                              nthread=self.nthread, servo_params=self.servo_params or None, **given)
         extras = {k: np.asarray(v, dtype=float) for k, v in res.terms.items()}
         extras["fitness_sd"] = res.per_trial.std(axis=1)
         extras["ok"] = res.ok
@@ -194,12 +200,13 @@ class TwinEvaluator:
         probe = np.random.default_rng(0).integers(0, 2, size=(3, self.genome_bits), dtype=np.uint8)
         if self.plain:
             res = evaluate(self.morphology, self.angles_deg(probe), duration_s=1.0, pose_s=self.pose_s,
-                           fitness=self.fitness, nthread=1)
+                           fitness=self.fitness, nthread=1, servo_params=self.servo_params or None)
             fit = res.fitness
         else:
             fit = self._trials(self.angles_deg(probe), 1.0).fitness
         bits = np.asarray(fit, dtype="<f8").tobytes()
-        return {"mjcf_sha256": hashlib.sha256(to_mjcf(self.morphology).encode("utf-8")).hexdigest(),
+        mjcf = to_mjcf(self.morphology, servo_params=self.servo_params or None)
+        return {"mjcf_sha256": hashlib.sha256(mjcf.encode("utf-8")).hexdigest(),
                 "probe_sha256": hashlib.sha256(bits).hexdigest()}
 
     def check_fingerprint(self, recorded: Mapping[str, str] | None) -> None:
@@ -240,6 +247,8 @@ class TwinEvaluator:
             d["damage"] = self.damage.to_dict()
         if not self.plain:
             d["trials_seed"] = self.seed
+        if self.servo_params:
+            d["servo_params"] = {j: dict(v) for j, v in self.servo_params.items()}
         return d
 
     @classmethod
@@ -254,7 +263,8 @@ class TwinEvaluator:
                    n_poses=d["n_poses"], n_levels=d["n_levels"], nthread=nthread,
                    model_file=d.get("model_file"), trials=int(d.get("trials", 1)),
                    randomize=d.get("randomize"), rank=d.get("rank", "mean"), noise=bool(d.get("noise", False)),
-                   damage=d.get("damage"), seed=int(d.get("trials_seed", 0)))
+                   damage=d.get("damage"), seed=int(d.get("trials_seed", 0)),
+                   servo_params=d.get("servo_params"))
 
     def gait(self, genome: str, *, fitness: float | None = None,
              provenance: Mapping[str, Any] | None = None) -> Gait:
@@ -286,16 +296,16 @@ def evolve(model: Any, *, out: str | os.PathLike, seed: int = 0, generations: in
            on_generation: Callable[[GenerationStats], None] | None = None,
            should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
            trials: int = 1, randomize: Any = None, rank: str = "mean", noise: bool = False,
-           damage: Any = None) -> RunResult:
+           damage: Any = None, servo_params: Mapping[str, Mapping[str, float]] | None = None) -> RunResult:
     """Start a new run of the thesis GA on ``model`` in the new folder ``out``.
 
     ``config``: GA settings (default: the thesis's, with ``generations``). Returns when the
     run is complete or ``should_stop`` said stop (then ``resume(out)`` goes on exactly).
-    ``trials``, ``randomize``, ``rank``, ``noise``, ``damage``: see ``TwinEvaluator``.
+    ``trials``, ``randomize``, ``rank``, ``noise``, ``damage``, ``servo_params``: see ``TwinEvaluator``.
     """
     evaluator = TwinEvaluator(model, fitness=fitness, duration_s=duration_s, pose_s=pose_s, nthread=nthread,
                               trials=trials, randomize=randomize, rank=rank, noise=noise, damage=damage,
-                              seed=seed)
+                              seed=seed, servo_params=servo_params)
     ga = GAConfig.from_dict({**(config or GAConfig()).to_dict(), "generations": int(generations)})
     run_dir = create_run(out, genome_bits=evaluator.genome_bits, seed=seed, config=ga,
                          evaluation=evaluator.description())

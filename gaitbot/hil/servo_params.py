@@ -63,12 +63,16 @@ class ServoParams:
                 raise ServoParamsError(f"{name}: {v!r} must be a positive number")
 
     def gains(self, stall_torque_nm: float) -> dict[str, float]:
-        """The twin's figures: kp (N·m/rad), force limit (N·m), damping (N·m·s/rad), armature (kg·m²)."""
-        damping = stall_torque_nm / math.radians(self.speed_limit_deg_s)
-        return {"kp_nm_per_rad": stall_torque_nm / math.radians(self.saturation_deg),
-                "force_limit_nm": stall_torque_nm,
-                "damping_nm_s_per_rad": damping,
-                "armature_kg_m2": damping * self.time_constant_s}
+        """The twin's figures: kp (N·m/rad), force limit (N·m), damping (N·m·s/rad), armature (kg·m²).
+
+        The twin's own formula (``gaitbot.twin.build.measured_gains``), the one evolution uses."""
+        from gaitbot.twin.build import measured_gains
+
+        return measured_gains(stall_torque_nm, self.to_dict())
+
+    def to_dict(self) -> dict[str, float]:
+        """Plain data, the twin's ``servo_params`` entry for one joint."""
+        return {f: float(getattr(self, f)) for f in FIELDS}
 
     def as_array(self) -> np.ndarray:
         return np.array([getattr(self, f) for f in FIELDS], dtype=float)
@@ -89,6 +93,11 @@ def default_params(morph, servo_name: str | None = None) -> ServoParams:
     return ServoParams(saturation_deg=morph.servo_response.saturation_deg,
                        speed_limit_deg_s=math.degrees(servo.no_load_speed_rad_s),
                        time_constant_s=morph.servo_response.time_constant_s)
+
+
+def as_plain(params: Mapping[str, ServoParams]) -> dict[str, dict[str, float]]:
+    """joint → ``ServoParams`` as the twin's plain ``servo_params`` (``gaitbot.twin.evaluate``)."""
+    return {joint: p.to_dict() for joint, p in params.items()}
 
 
 def apply_to_model(mj_model, joint: str, params: ServoParams, stall_torque_nm: float) -> None:

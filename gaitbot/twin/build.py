@@ -22,6 +22,11 @@ a real hobby servo"): each joint is driven by a position actuator
 * commanded range exactly 110°–250° (``ctrlrange = ±70°``); a joint stop at ±135° from
   straight stands in for a segment meeting its parent.
 
+Measured servos (``servo_params``, what ``gaitbot identify`` writes into a robot file):
+plain data ``{joint: {"saturation_deg": …, "speed_limit_deg_s": …, "time_constant_s": …}}``
+overrides those joints' figures by the same formula (``gains_from``), with the speed limit in
+place of the catalog's no-load speed; the force range stays ±τs of the catalog's servo.
+
 These figures live in a default class named after the servo (``<default class="xl430-w250">``
 in the exported MJCF, as Menagerie's models keep servo limits), which every hinge and
 actuator uses. Contacts are explicit floor pairs (``gaitbot.twin.physics``).
@@ -31,15 +36,18 @@ from __future__ import annotations
 
 import math
 import os
+from typing import Any, Mapping
 
 import mujoco
 import numpy as np
 
+from gaitbot.errors import GaitbotError
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, STRAIGHT_DOWN_DEG
 from gaitbot.servo.catalog import ServoModel, get_servo
 from gaitbot.twin import physics
 from gaitbot.twin.morphology import Morphology, ServoResponse, as_morphology
 
+SERVO_FIELDS = ("saturation_deg", "speed_limit_deg_s", "time_constant_s")
 JOINT_STOP_DEG = 135.0  # hinge limit, from straight down (our reading: a segment meets its parent)
 HOME_KEY = "home"
 
@@ -54,16 +62,74 @@ def qpos_to_angle_deg(qpos_rad):
     return np.rad2deg(np.asarray(qpos_rad, dtype=float)) + STRAIGHT_DOWN_DEG
 
 
+def gains_from(stall_torque_nm: float, *, saturation_rad: float, speed_rad_s: float,
+               time_constant_s: float) -> dict[str, float]:
+    """The one servo formula: kp (N·m/rad), force limit (N·m), damping (N·m·s/rad), armature (kg·m²).
+
+    kp = τs / saturation, force limit = τs, damping b = τs / speed, armature = b × time constant.
+    """
+    damping = stall_torque_nm / speed_rad_s
+    return {
+        "kp_nm_per_rad": stall_torque_nm / saturation_rad,
+        "force_limit_nm": stall_torque_nm,
+        "damping_nm_s_per_rad": damping,
+        "armature_kg_m2": damping * time_constant_s,
+    }
+
+
 def servo_gains(servo: ServoModel, response: ServoResponse) -> dict[str, float]:
     """The twin's figures for one servo: kp (N·m/rad), force limit (N·m), damping (N·m·s/rad), armature (kg·m²)."""
-    stall = servo.stall_torque_nm
-    damping = stall / servo.no_load_speed_rad_s
-    return {
-        "kp_nm_per_rad": stall / math.radians(response.saturation_deg),
-        "force_limit_nm": stall,
-        "damping_nm_s_per_rad": damping,
-        "armature_kg_m2": damping * response.time_constant_s,
-    }
+    return gains_from(servo.stall_torque_nm, saturation_rad=math.radians(response.saturation_deg),
+                      speed_rad_s=servo.no_load_speed_rad_s, time_constant_s=response.time_constant_s)
+
+
+def measured_gains(stall_torque_nm: float, params: Mapping[str, float]) -> dict[str, float]:
+    """The twin's figures for a measured servo, ``params`` holding ``SERVO_FIELDS`` (deg, deg/s, s)."""
+    return gains_from(stall_torque_nm, saturation_rad=math.radians(params["saturation_deg"]),
+                      speed_rad_s=math.radians(params["speed_limit_deg_s"]),
+                      time_constant_s=params["time_constant_s"])
+
+
+def check_servo_params(morph: Morphology, servo_params: Mapping[str, Mapping[str, Any]] | None
+                       ) -> dict[str, dict[str, float]]:
+    """Validated plain copy of a per-joint servo override, in the model's joint order ({} for None).
+
+    An entry may name its ``servo`` (a catalog model, default the morphology's): the stall
+    torque τs, and so the force range, is that servo's.
+
+    Raises ``GaitbotError`` (one line) for an unknown joint (listing the model's joints), a
+    missing field or a value that is not a positive finite number.
+    """
+    if not servo_params:
+        return {}
+    if not isinstance(servo_params, Mapping):
+        raise GaitbotError(f"servo_params: expected {{joint: {{{', '.join(SERVO_FIELDS)}}}}}, "
+                           f"got {type(servo_params).__name__}")
+    names = morph.joint_names
+    unknown = [j for j in servo_params if j not in names]
+    if unknown:
+        raise GaitbotError(f"servo_params: model {morph.name!r} has no joint {unknown[0]!r}; "
+                           f"its joints: {', '.join(names)}")
+    out: dict[str, dict[str, float]] = {}
+    for joint in names:
+        if joint not in servo_params:
+            continue
+        entry = servo_params[joint]
+        if not isinstance(entry, Mapping) or not set(SERVO_FIELDS) <= set(entry) <= {*SERVO_FIELDS, "servo"}:
+            raise GaitbotError(f"servo_params.{joint}: expected the fields {', '.join(SERVO_FIELDS)} "
+                               "(and optionally servo, a catalog name)")
+        row: dict[str, Any] = {}
+        for f in SERVO_FIELDS:
+            v = entry[f]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise GaitbotError(f"servo_params.{joint}.{f}: {v!r} must be a positive number")
+            row[f] = float(v)
+        if "servo" in entry:
+            if not isinstance(entry["servo"], str):
+                raise GaitbotError(f"servo_params.{joint}.servo: {entry['servo']!r}, expected a catalog model name")
+            row["servo"] = get_servo(entry["servo"]).name  # an unknown name fails, listing the catalog
+        out[joint] = row
+    return out
 
 
 def servo_class(spec: mujoco.MjSpec, servo: ServoModel, response: ServoResponse) -> mujoco.MjsDefault:
@@ -92,6 +158,16 @@ def add_servo_joint(spec: mujoco.MjSpec, body: mujoco.MjsBody, name: str, servo_
     spec.add_actuator(servo_cls, name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
 
 
+def set_joint_servo(spec: mujoco.MjSpec, name: str, gains: Mapping[str, float]) -> None:
+    """Give joint ``name``'s hinge and actuator their own servo figures (``gains_from``'s keys)."""
+    joint, act = spec.joint(name), spec.actuator(name)
+    kp = gains["kp_nm_per_rad"]
+    joint.damping = [gains["damping_nm_s_per_rad"], 0.0, 0.0]
+    joint.armature = gains["armature_kg_m2"]
+    act.set_to_position(kp=kp)
+    act.forcerange = [-gains["force_limit_nm"], gains["force_limit_nm"]]
+
+
 def add_floor_pair(spec: mujoco.MjSpec, geom_name: str, restitution: float) -> None:
     """The one contact a body geom has: with the floor, thesis friction and combined restitution."""
     e = physics.combined_restitution(restitution, physics.RESTITUTION_FLOOR)
@@ -113,12 +189,16 @@ def _box(body: mujoco.MjsBody, name: str, size_m, mass_kg: float, pos, rgba) -> 
                   mass=mass_kg, contype=0, conaffinity=0, rgba=rgba)
 
 
-def build_spec(model: Morphology | str | os.PathLike, *, fixed_base: bool = False) -> mujoco.MjSpec:
+def build_spec(model: Morphology | str | os.PathLike, *, fixed_base: bool = False,
+               servo_params: Mapping[str, Mapping[str, Any]] | None = None) -> mujoco.MjSpec:
     """The MjSpec of a body on the thesis floor.
 
     ``fixed_base``: the torso is welded in the air, legs clear of the floor (a bench test rig).
+    ``servo_params``: measured servos, ``{joint: {saturation_deg, speed_limit_deg_s,
+    time_constant_s[, servo]}}`` (see ``check_servo_params``); None or {}: every joint the catalog's.
     """
     morph = as_morphology(model)
+    override = check_servo_params(morph, servo_params)
     spec = mujoco.MjSpec()
     spec.modelname = morph.name
     spec.compiler.degree = False  # every angle below is in radians
@@ -139,6 +219,9 @@ def build_spec(model: Morphology | str | os.PathLike, *, fixed_base: bool = Fals
             name = f"{leg.name}_{seg.name}"
             body = parent.add_body(name=name, pos=list(pos))
             add_servo_joint(spec, body, name, servo_cls)
+            if name in override:
+                servo = get_servo(override[name].get("servo", morph.servo))
+                set_joint_servo(spec, name, measured_gains(servo.stall_torque_nm, override[name]))
             _box(body, name, seg.size_m, seg.mass_kg, (0, 0, -seg.length_m / 2), [0.3, 0.45, 0.7, 1.0])
             add_floor_pair(spec, name, physics.RESTITUTION_LEG)
             parent, pos = body, (0.0, 0.0, -seg.length_m)
@@ -150,13 +233,18 @@ def build_spec(model: Morphology | str | os.PathLike, *, fixed_base: bool = Fals
     return spec
 
 
-def build_model(model: Morphology | str | os.PathLike, *, fixed_base: bool = False) -> mujoco.MjModel:
-    """Compile a body into an ``MjModel``: standing straight (every joint 180°) at key ``home``."""
-    return build_spec(model, fixed_base=fixed_base).compile()
+def build_model(model: Morphology | str | os.PathLike, *, fixed_base: bool = False,
+                servo_params: Mapping[str, Mapping[str, Any]] | None = None) -> mujoco.MjModel:
+    """Compile a body into an ``MjModel``: standing straight (every joint 180°) at key ``home``.
+
+    ``servo_params``: per-joint measured servos, as ``build_spec``.
+    """
+    return build_spec(model, fixed_base=fixed_base, servo_params=servo_params).compile()
 
 
-def to_mjcf(model: Morphology | str | os.PathLike) -> str:
+def to_mjcf(model: Morphology | str | os.PathLike, *,
+            servo_params: Mapping[str, Mapping[str, Any]] | None = None) -> str:
     """The generated model as MJCF text, to open in MuJoCo's own viewer (``python -m mujoco.viewer``)."""
-    spec = build_spec(model)
+    spec = build_spec(model, servo_params=servo_params)
     spec.compile()
     return spec.to_xml()

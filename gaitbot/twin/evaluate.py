@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Mapping, Sequence
 
 import mujoco
 import mujoco.batch
@@ -29,7 +29,7 @@ import numpy as np
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, THESIS_POSE_S, Gait
 from gaitbot.twin import fitness as fitness_mod
-from gaitbot.twin.build import HOME_KEY, angle_to_qpos_rad, build_model
+from gaitbot.twin.build import HOME_KEY, angle_to_qpos_rad, build_model, check_servo_params
 from gaitbot.twin.morphology import Morphology, as_morphology
 
 SAMPLE_S = 1.0 / 30.0  # torso sampling period for min_height_m, seconds
@@ -158,14 +158,19 @@ def schedule(duration_s: float, pose_s: float, timestep_s: float, n_poses: int, 
 _MODEL_CACHE: dict[str, mujoco.MjModel] = {}
 
 
-def compiled_model(morph: Morphology) -> mujoco.MjModel:
-    """The compiled model of ``morph``, cached by its description (do not modify it)."""
+def compiled_model(morph: Morphology, servo_params: Mapping[str, Mapping[str, Any]] | None = None
+                   ) -> mujoco.MjModel:
+    """The compiled model of ``morph`` (with ``servo_params``, per-joint measured servos, see
+    ``gaitbot.twin.build``), cached by both descriptions (do not modify it)."""
+    override = check_servo_params(morph, servo_params)
     key = json.dumps(morph.to_dict(), sort_keys=True)
+    if override:
+        key += json.dumps(override, sort_keys=True)
     model = _MODEL_CACHE.get(key)
     if model is None:
         if len(_MODEL_CACHE) >= 16:
             _MODEL_CACHE.clear()
-        model = _MODEL_CACHE[key] = build_model(morph)
+        model = _MODEL_CACHE[key] = build_model(morph, servo_params=override)
     return model
 
 
@@ -179,7 +184,8 @@ def default_nthread() -> int:
 
 def evaluate(model: Morphology | str | os.PathLike, gaits, *, duration_s: float = 20.0,
              pose_s: float | None = None, fitness: str = "distance",
-             nthread: int | None = None) -> EvalResult:
+             nthread: int | None = None,
+             servo_params: Mapping[str, Mapping[str, Any]] | None = None) -> EvalResult:
     """Play every gait on its own copy of the creature for ``duration_s`` seconds; score each.
 
     Args:
@@ -190,6 +196,8 @@ def evaluate(model: Morphology | str | os.PathLike, gaits, *, duration_s: float 
       pose_s: seconds per pose; None: the gaits' own, or 1/3 for an array.
       fitness: ``"distance"`` (thesis) or ``"forward"``; see ``gaitbot.twin.fitness``.
       nthread: threads; None: one per core (capped at n_gaits).
+      servo_params: measured servos by joint, ``{joint: {"saturation_deg", "speed_limit_deg_s",
+        "time_constant_s"}}`` (what ``gaitbot identify`` fits); None: the catalog's servos.
 
     Returns:
       An ``EvalResult`` with (n_gaits,) arrays. Deterministic: the same gait gives the same
@@ -202,7 +210,7 @@ def evaluate(model: Morphology | str | os.PathLike, gaits, *, duration_s: float 
         nthread = default_nthread()
     if isinstance(nthread, bool) or not isinstance(nthread, int) or nthread < 1:
         raise GaitbotError(f"nthread: {nthread!r}, expected a positive number of threads")
-    mj_model = compiled_model(morph)
+    mj_model = compiled_model(morph, servo_params)
     timestep = float(mj_model.opt.timestep)
     blocks = schedule(duration_s, pose_s, timestep, ctrl_table.shape[1])
     n = ctrl_table.shape[0]

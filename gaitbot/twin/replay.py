@@ -69,8 +69,8 @@ class Replay:
         return "" if self.how == "nominal" else f", {self.how}"
 
 
-def _run_morphology(path: Path, gait: Gait):
-    """The run's own body from config.json beside best.json (exact even if the model file changed)."""
+def _run_evaluation(path: Path, gait: Gait) -> Mapping[str, Any] | None:
+    """The twin run's ``evaluation`` from config.json beside best.json, or None."""
     import json
 
     from gaitbot.twin.morphology import Morphology
@@ -82,9 +82,18 @@ def _run_morphology(path: Path, gait: Gait):
         ev = json.loads(cfg_path.read_text(encoding="utf-8")).get("evaluation") or {}
         if ev.get("kind") != "twin" or ev.get("model") != gait.model:
             return None
-        return Morphology.from_dict(ev["morphology"], source=f"{cfg_path} morphology")
+        Morphology.from_dict(ev["morphology"], source=f"{cfg_path} morphology")  # a body we can build
+        return ev
     except (ValueError, KeyError, TypeError, AttributeError):
         return None  # not a twin run's config: fall back to the gait's model
+
+
+def _run_morphology(path: Path, gait: Gait):
+    """The run's own body from config.json beside best.json (exact even if the model file changed)."""
+    from gaitbot.twin.morphology import Morphology
+
+    ev = _run_evaluation(path, gait)
+    return None if ev is None else Morphology.from_dict(ev["morphology"], source="config.json morphology")
 
 
 def replay(gait: Gait | str | os.PathLike, *, model: Any = None, duration_s: float | None = None,
@@ -94,7 +103,9 @@ def replay(gait: Gait | str | os.PathLike, *, model: Any = None, duration_s: flo
     ``model``: a built-in name, .toml path or ``Morphology`` (default: the run's body from
     config.json beside the file, else the gait's model / ``provenance.model_file``).
     ``duration_s``, ``fitness`` ("distance", "forward", "walk"): default the provenance's
-    (else 20 s, distance). ``damage``: a ``twin.trials.Damage`` replacing the run's.
+    (else 20 s, distance). ``damage``: a ``twin.trials.Damage`` replacing the run's. The run's
+    measured servos (``servo_params`` in config.json, else in the provenance) are used unless
+    ``model`` is given.
     """
     from gaitbot.evolve.twin_backend import NOISE_RANDOMIZE
     from gaitbot.twin.evaluate import evaluate
@@ -107,12 +118,19 @@ def replay(gait: Gait | str | os.PathLike, *, model: Any = None, duration_s: flo
         path = Path(gait)
         gait = Gait.load(path)
     prov = gait.provenance
+    servo_params = None
     if isinstance(model, Morphology):
         morph = model
     elif model is not None:
         morph = load_model(model)
     else:
-        morph = _run_morphology(path, gait) if path is not None else None
+        ev = _run_evaluation(path, gait) if path is not None else None
+        morph = None
+        if ev is not None:
+            morph = Morphology.from_dict(ev["morphology"], source=f"{path.parent / 'config.json'} morphology")
+            servo_params = ev.get("servo_params")
+        else:
+            servo_params = prov.get("servo_params")
         if morph is None:
             name = gait.model
             if name not in list_models() and prov.get("model_file"):
@@ -142,14 +160,15 @@ def replay(gait: Gait | str | os.PathLike, *, model: Any = None, duration_s: flo
     exact = note is None and not overridden
 
     if fitness in ("distance", "forward") and trials == 1 and not randomize.active and not damage.active:
-        res = evaluate(morph, [gait], duration_s=duration_s, fitness=fitness, nthread=nthread)
+        res = evaluate(morph, [gait], duration_s=duration_s, fitness=fitness, nthread=nthread,
+                       servo_params=servo_params)
         row = dict(res.row(0))
         version = res.fitness_version
     else:
         rng = conditions_seed(seed, int(key)) if randomize.active else None
         res = evaluate_trials(morph, [gait], duration_s=duration_s, fitness=fitness, trials=trials,
                               randomize=randomize, damage=damage, rank=rank, common=True, seed=seed,
-                              rng=rng, nthread=nthread)
+                              rng=rng, nthread=nthread, servo_params=servo_params)
         terms = {k: float(v[0]) for k, v in res.terms.items()}
         row = {"fitness": float(res.fitness[0]), "fitness_kind": fitness, "fitness_version": res.fitness_version,
                **terms, "upright": bool(terms["upright"] >= 0.5), "ok": bool(res.ok[0]),

@@ -367,7 +367,8 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
                     nthread: int | None = None, rng: np.random.Generator | None = None,
                     start_qpos: np.ndarray | None = None, start_qvel: np.ndarray | None = None,
                     conditions: Mapping[str, np.ndarray] | None = None,
-                    sample_latency_s: np.ndarray | None = None) -> TrialResult:
+                    sample_latency_s: np.ndarray | None = None,
+                    servo_params: Mapping[str, Mapping[str, Any]] | None = None) -> TrialResult:
     """Play every gait ``trials`` times under drawn conditions; score and rank each.
 
     Args:
@@ -380,6 +381,7 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
       common: one set of K conditions shared by every gait (True) or drawn per gait.
       rank: "mean", "q25" (lower quartile) or "min" over the trials.
       nthread: threads (None: one per core).
+      servo_params: measured servos by joint, as ``gaitbot.twin.evaluate.evaluate``.
       start_qpos, start_qvel: (nq,) / (nv,) a start state for every simulation instead of
         standing still at ``home`` (a creature dropped, thrown or upside down).
       conditions: the drawn conditions to use instead of drawing them (``trial_conditions``'s
@@ -408,7 +410,7 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
     damage.check(morph)
     ctrl_table, pose_s = gait_controls(morph, gaits, pose_s=pose_s)
     n, k = ctrl_table.shape[0], trials
-    base = compiled_model(morph)
+    base = compiled_model(morph, servo_params)
     if damage.active:
         base = damaged_model(base, morph, damage)
     nsim = n * k

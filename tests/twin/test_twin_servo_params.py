@@ -1,0 +1,90 @@
+"""Measured servos (``servo_params``, what ``gaitbot identify`` fits) reach the twin and evolution."""
+
+import json
+
+import mujoco
+import numpy as np
+import pytest
+
+from gaitbot.cli import main
+from gaitbot.errors import GaitbotError
+from gaitbot.hil.servo_params import ServoParams, apply_to_model
+from gaitbot.servo.catalog import get_servo
+from gaitbot.twin import build_model, evaluate, load_model
+from gaitbot.twin.evaluate import schedule, gait_controls, _run
+
+MEASURED = {"fl_hip": {"saturation_deg": 14.0, "speed_limit_deg_s": 250.0, "time_constant_s": 0.03},
+            "rr_knee": {"saturation_deg": 6.5, "speed_limit_deg_s": 420.0, "time_constant_s": 0.012}}
+SERVO_ARRAYS = ("actuator_gainprm", "actuator_biasprm", "actuator_forcerange", "dof_damping", "dof_armature")
+
+
+def _gaits(n=3):
+    return np.random.default_rng(7).uniform(110.0, 250.0, size=(n, 4, 8))
+
+
+def test_measured_servos_change_the_score_and_agree_with_apply_to_model():
+    morph = load_model("thesis-1")
+    angles = _gaits()
+    base = evaluate(morph, angles, duration_s=1.0, nthread=1)
+    measured = evaluate(morph, angles, duration_s=1.0, nthread=1, servo_params=MEASURED)
+    assert not np.array_equal(base.fitness, measured.fitness)
+    assert np.array_equal(base.fitness, evaluate(morph, angles, duration_s=1.0, nthread=1).fitness)
+
+    # the other path: the catalog model, its joints set in place by gaitbot.hil (the emulator's way)
+    built = build_model(morph, servo_params=MEASURED)
+    patched = build_model(morph)
+    stall = get_servo(morph.servo).stall_torque_nm
+    for joint, p in MEASURED.items():
+        apply_to_model(patched, joint, ServoParams(**p), stall)
+    for name in SERVO_ARRAYS:
+        assert np.array_equal(getattr(built, name), getattr(patched, name)), name
+    mujoco.mj_setConst(patched, mujoco.MjData(patched))  # derived constants, as the compiler sets them
+    ctrl, pose_s = gait_controls(morph, angles)
+    blocks = schedule(1.0, pose_s, float(patched.opt.timestep), ctrl.shape[1])
+    end = _run(patched, ctrl, blocks, nthread=1)["end_pos"]
+    assert np.allclose(end, measured.final_pos_m, rtol=0, atol=1e-9)
+
+
+def test_an_unknown_joint_is_refused_in_one_line_listing_the_joints():
+    with pytest.raises(GaitbotError) as exc:
+        evaluate("thesis-1", _gaits(1), duration_s=1.0, servo_params={"nose": MEASURED["fl_hip"]})
+    msg = str(exc.value)
+    assert "\n" not in msg and "'nose'" in msg and "fl_hip" in msg and "rr_knee" in msg
+    with pytest.raises(GaitbotError, match="saturation_deg"):
+        build_model("thesis-1", servo_params={"fl_hip": {**MEASURED["fl_hip"], "saturation_deg": -1.0}})
+
+
+def test_evolve_with_a_robot_file_records_its_servos_and_simulate_replays_them(tmp_path, capsys):
+    robot = tmp_path / "bot.robot.toml"
+    text = open("calibration/thesis-1-xl430.robot.toml", encoding="utf-8").read()
+    robot.write_text(text + "\n[servo_params.fl_hip]\nsaturation_deg = 14.0\nspeed_limit_deg_s = 250.0\n"
+                            "time_constant_s = 0.03\n", encoding="utf-8")
+    common = ["--generations", "1", "--duration", "1", "--no-render", "--threads", "1", "--plot-every", "0"]
+    assert main(["evolve", "--robot", str(robot), "--out", str(tmp_path / "run"), *common]) == 0
+    assert main(["evolve", "--out", str(tmp_path / "plain"), *common]) == 0
+    cfg = json.loads((tmp_path / "run" / "config.json").read_text(encoding="utf-8"))["evaluation"]
+    assert cfg["model"] == "thesis-1"
+    assert cfg["servo_params"] == {"fl_hip": {**MEASURED["fl_hip"], "servo": "xl430-w250"}}
+    plain = json.loads((tmp_path / "plain" / "config.json").read_text(encoding="utf-8"))["evaluation"]
+    assert "servo_params" not in plain
+    assert cfg["twin_fingerprint"]["probe_sha256"] != plain["twin_fingerprint"]["probe_sha256"]
+    capsys.readouterr()
+
+    best = json.loads((tmp_path / "run" / "best.json").read_text(encoding="utf-8"))
+    assert main(["simulate", str(tmp_path / "run" / "best.json"), "--json"]) == 0
+    row = json.loads(capsys.readouterr().out)
+    assert row["fitness"] == best["fitness"] and row["exact"]
+    # the same gait on the catalog's servos scores differently: the replay did use the measured ones
+    assert main(["simulate", str(tmp_path / "run" / "best.json"), "--json", "--model", "thesis-1"]) == 0
+    assert json.loads(capsys.readouterr().out)["fitness"] != best["fitness"]
+
+
+def test_the_evaluator_carries_the_servos_through_its_description():
+    from gaitbot.evolve.twin_backend import TwinEvaluator
+
+    ev = TwinEvaluator("thesis-1", duration_s=1.0, nthread=1, servo_params=MEASURED)
+    d = ev.description()
+    again = TwinEvaluator.from_description(json.loads(json.dumps(d)), nthread=1)
+    assert again.servo_params == ev.servo_params == MEASURED
+    assert again.fingerprint() == d["twin_fingerprint"]
+    assert "servo_params" not in TwinEvaluator("thesis-1", duration_s=1.0, nthread=1).description()
