@@ -105,8 +105,8 @@ def p1_packet(servo_id: int, instruction: int, params: bytes = b"") -> bytes:
     return b"\xff\xff" + body + bytes([~sum(body) & 0xFF])
 
 
-class P2Parser:
-    """Byte stream -> Protocol 2.0 ``Instruction``s. ``dropped``: bytes thrown away."""
+class _Parser:
+    """The buffer both parsers share. ``dropped``: bytes thrown away."""
 
     def __init__(self) -> None:
         self._buf = bytearray()
@@ -116,6 +116,15 @@ class P2Parser:
         """Forget a packet cut short (after an idle gap on the wire)."""
         self.dropped += len(self._buf)
         self._buf.clear()
+
+    def _drop_one(self) -> None:
+        """Skip one byte: a false start, or a packet whose checksum failed."""
+        self.dropped += 1
+        del self._buf[:1]
+
+
+class P2Parser(_Parser):
+    """Byte stream -> Protocol 2.0 ``Instruction``s. ``dropped``: bytes thrown away."""
 
     def feed(self, data: bytes) -> list[Instruction]:
         self._buf += data
@@ -149,21 +158,9 @@ class P2Parser:
             out.append(Instruction(buf[4], payload[0], payload[1:]))
             del buf[:total]
 
-    def _drop_one(self) -> None:
-        self.dropped += 1
-        del self._buf[:1]
 
-
-class P1Parser:
+class P1Parser(_Parser):
     """Byte stream -> Protocol 1.0 / Feetech ``Instruction``s. ``dropped``: bytes thrown away."""
-
-    def __init__(self) -> None:
-        self._buf = bytearray()
-        self.dropped = 0
-
-    def reset(self) -> None:
-        self.dropped += len(self._buf)
-        self._buf.clear()
 
     def feed(self, data: bytes) -> list[Instruction]:
         self._buf += data
@@ -183,15 +180,13 @@ class P1Parser:
                 return out
             servo_id, length = buf[2], buf[3]
             if servo_id == 0xFF or length < 2:
-                self.dropped += 1
-                del buf[:1]
+                self._drop_one()
                 continue
             total = 4 + length
             if len(buf) < total:
                 return out
             if (~sum(buf[2:total - 1]) & 0xFF) != buf[total - 1]:
-                self.dropped += 1
-                del buf[:1]
+                self._drop_one()
                 continue
             out.append(Instruction(servo_id, buf[4], bytes(buf[5:total - 1])))
             del buf[:total]
