@@ -9,7 +9,7 @@ from gaitbot.servo.bus import Health, ServoError, open_bus
 from gaitbot.servo.catalog import SERVOS, CatalogError, Protocol, Reg
 from gaitbot.servo.emulator import EmulatedServo, Emulator
 
-from conftest import ALL_MODELS, IDS, VirtualClock, make
+from servo_helpers import ALL_MODELS, IDS, VirtualClock, make
 
 
 @pytest.mark.parametrize("model", ALL_MODELS)

@@ -10,7 +10,7 @@ import scservo_sdk as scs
 from gaitbot.servo.catalog import SERVOS, Protocol, Reg
 from gaitbot.servo.emulator import EmulatedServo, Emulator
 
-from conftest import IDS, VirtualClock
+from servo_helpers import IDS, VirtualClock
 
 MODELS = ["xl430-w250", "xm430-w350", "ax-12a", "xl-320", "sts3215", "scs0009"]
 

@@ -7,7 +7,7 @@ from gaitbot.servo.bus import ServoError, open_bus
 from gaitbot.servo.catalog import SERVOS, Reg
 from gaitbot.servo.emulator import EmulatedServo, Emulator
 
-from conftest import IDS
+from servo_helpers import IDS
 
 MODELS = ["xl430-w250", "ax-12a", "sts3215", "scs0009"]
 NO_REPLY = ("There is no status packet", "powered and cabled")

@@ -15,7 +15,7 @@ from gaitbot.servo.catalog import Reg
 from gaitbot.servo.emulator import EmulatedServo, Emulator
 from gaitbot.servo.wire import GuardedPort
 
-from conftest import IDS, make
+from servo_helpers import IDS, make
 
 
 def test_reply_timeout_comes_from_port_handler_latency_timer_not_the_package_root(monkeypatch):
