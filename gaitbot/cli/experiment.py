@@ -15,7 +15,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("name", choices=("thesis",), help="the experiment (only: thesis)")
     p.add_argument("--generations", type=int, default=None,
                    help="generations per run (default 500; with --resume: change the design's target)")
-    p.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1 per model (default 3)")
+    p.add_argument("--seeds", type=int, default=None,
+                   help="seeds 0..N-1 per model (default 3); with --resume, grow the experiment to N seeds")
     p.add_argument("--models", default="thesis-1,thesis-2,thesis-3",
                    help="comma-separated models (default thesis-1,thesis-2,thesis-3)")
     p.add_argument("--fitness", choices=("distance", "forward"), default="distance")
@@ -49,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     if args.summarize:
         _print_summary(experiment.summarize(args.summarize, at=args.at))
         return 0
-    if (args.generations is not None and args.generations < 1) or args.seeds < 1:
+    if (args.generations is not None and args.generations < 1) or (args.seeds is not None and args.seeds < 1):
         raise GaitbotError("--generations and --seeds: need at least 1 each")
     from gaitbot.evolve import backends
 
@@ -57,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     out = args.resume or args.out                                         # before a folder is made
     if args.out:
         models = [m.strip() for m in args.models.split(",") if m.strip()]
-        experiment.plan(args.out, models=models, seeds=range(args.seeds),
+        experiment.plan(args.out, models=models, seeds=range(3 if args.seeds is None else args.seeds),
                         generations=500 if args.generations is None else args.generations,
                         fitness=args.fitness, duration_s=args.duration)
     stop = {"asked": False}
@@ -89,10 +90,12 @@ def run(args: argparse.Namespace) -> int:
     try:
         if backend.name == "ray":
             done = backend.run_experiment(out, generations=args.generations if args.resume else None,
+                                          seeds=args.seeds if args.resume else None,
                                           should_stop=lambda: stop["asked"], on_run_done=on_run_done,
                                           on_progress=on_progress)
         else:
             done = experiment.run_experiment(out, generations=args.generations if args.resume else None,
+                                             seeds=args.seeds if args.resume else None,
                                              nthread=args.threads, on_generation=on_generation,
                                              should_stop=lambda: stop["asked"])
     except KeyboardInterrupt:

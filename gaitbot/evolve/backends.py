@@ -334,7 +334,7 @@ class RayBackend:
     # --- sweeps ---
 
     def run_experiment(self, out: str | os.PathLike, *, generations: int | None = None,
-                       plot_every: int = 25, should_stop: Callable[[], bool] | None = None,
+                       seeds: int | None = None, plot_every: int = 25, should_stop: Callable[[], bool] | None = None,
                        on_run_done: Callable[[Mapping[str, Any]], None] | None = None,
                        on_progress: Callable[[int, int, int, int], None] | None = None,
                        poll_s: float = 0.5, progress_s: float = 5.0) -> bool:
@@ -350,15 +350,9 @@ class RayBackend:
         """
         from gaitbot.evolve import experiment
         from gaitbot.evolve.run import CONFIG, checkpoint_generation
-        from gaitbot.files import write_json_atomic
 
         root = Path(out)
-        design = experiment.load_design(root)
-        if generations is not None and generations != design["generations"]:
-            if generations < 1:
-                raise GaitbotError(f"generations: {generations}; need at least 1")
-            design["generations"] = int(generations)
-            write_json_atomic(root / "experiment.json", design)
+        design = experiment.update_design(root, generations=generations, seeds=seeds)
         stop = root / STOP_FILE
         stop.unlink(missing_ok=True)
         ray = self._ray

@@ -68,25 +68,51 @@ def load_design(out: str | os.PathLike) -> dict[str, Any]:
     return d
 
 
-def run_experiment(out: str | os.PathLike, *, generations: int | None = None, nthread: int | None = None,
+def update_design(out: str | os.PathLike, *, generations: int | None = None,
+                  seeds: int | None = None) -> dict[str, Any]:
+    """Change an experiment's target: ``generations`` per run, and/or grow to ``seeds`` seeds.
+
+    New seeds are the lowest integers not yet in the design (0, 1, 2, … for a design made by
+    ``plan``). Returns the (rewritten, if changed) design. Seeds are only ever added: the runs
+    already made stay part of the experiment, so asking for fewer seeds than it has is refused.
+    """
+    out = Path(out)
+    d = load_design(out)
+    changed = False
+    if generations is not None and generations != d["generations"]:
+        if generations < 1:
+            raise GaitbotError(f"generations: {generations}; need at least 1")
+        d["generations"] = int(generations)
+        changed = True
+    if seeds is not None:
+        if seeds < len(d["seeds"]):
+            raise GaitbotError(f"seeds: {seeds}; this experiment already has {len(d['seeds'])} "
+                               f"({d['seeds']}), and seeds are only added, never dropped")
+        added = [k for k in range(seeds) if k not in d["seeds"]][: seeds - len(d["seeds"])]
+        if added:
+            d["seeds"] = d["seeds"] + added
+            changed = True
+    if changed:
+        write_json_atomic(out / "experiment.json", d)
+    return d
+
+
+def run_experiment(out: str | os.PathLike, *, generations: int | None = None, seeds: int | None = None,
+                   nthread: int | None = None,
                    on_generation: Callable[[str, int, GenerationStats], None] | None = None,
                    should_stop: Callable[[], bool] | None = None, plot_every: int = 25) -> bool:
     """Run (or continue) every run of the design in ``out``; returns True when all are done.
 
     Each run is started or resumed exactly (see ``gaitbot.evolve.run``); the figure and the
-    summary are redrawn after each run. ``generations`` changes the design's target (a run
-    already past a smaller target keeps its generations; summaries compare the first
-    ``generations``). ``on_generation(model, seed, stats)`` reports progress.
+    summary are redrawn after each run. ``generations`` and ``seeds`` change the design's
+    target (see ``update_design``; a run already past a smaller target keeps its generations;
+    summaries compare the first ``generations``). ``on_generation(model, seed, stats)`` reports
+    progress.
     """
     from gaitbot.evolve import twin_backend
 
     out = Path(out)
-    d = load_design(out)
-    if generations is not None and generations != d["generations"]:
-        if generations < 1:
-            raise GaitbotError(f"generations: {generations}; need at least 1")
-        d["generations"] = int(generations)
-        write_json_atomic(out / "experiment.json", d)
+    d = update_design(out, generations=generations, seeds=seeds)
     for seed in d["seeds"]:
         for model in d["models"]:
             rd = run_dir_of(out, model, seed)

@@ -10,6 +10,7 @@ import time
 import numpy as np
 import pytest
 
+from gaitbot.errors import GaitbotError
 from gaitbot.evolve import read_lineage
 from gaitbot.evolve.ga import genomes_from_strs
 from gaitbot.evolve.twin_backend import TwinEvaluator, evolve, resume
@@ -241,6 +242,15 @@ def test_thesis_experiment_runs_resumes_and_summarizes(tmp_path):
     s1 = experiment.summarize(out, at=1)
     assert s1["models"]["thesis-3"]["best_at_compared"] == [
         read_lineage(out / "thesis-3" / f"seed{s}")[0]["agents"][0]["fitness"] for s in (0, 1)]
+    # more seeds later: the new seed's runs are made, the old ones untouched; never fewer seeds
+    before = (out / "thesis-1" / "seed0" / "lineage.jsonl").read_bytes()
+    with pytest.raises(GaitbotError, match="seeds: 1; this experiment already has 2"):
+        experiment.update_design(out, seeds=1)
+    assert experiment.run_experiment(out, seeds=3, nthread=1)
+    assert json.loads((out / "experiment.json").read_text())["seeds"] == [0, 1, 2]
+    assert (out / "thesis-1" / "seed0" / "lineage.jsonl").read_bytes() == before
+    assert all(len(read_lineage(out / m / "seed2")) == 3 for m in ("thesis-1", "thesis-3"))
+    assert json.loads((out / "summary.json").read_text())["models"]["thesis-1"]["seeds"] == [0, 1, 2]
 
 
 def read_history_last(run_dir):
@@ -262,3 +272,20 @@ def test_a_model_file_is_recorded_whole_and_replays(tmp_path):
     toml.unlink()   # the run carries the whole morphology: it still resumes
     r = resume(d, generations=2, plot_every=0)
     assert r.generations_done == 2
+
+
+def test_experiment_command_grows_seeds_on_resume(tmp_path, capsys):
+    from gaitbot.cli import main
+
+    out = tmp_path / "exp"
+    common = ["experiment", "thesis", "--threads", "1"]
+    assert main(common + ["--out", str(out), "--models", "thesis-3", "--generations", "1", "--seeds", "1",
+                          "--duration", "0.3"]) == 0
+    assert "thesis-3: best distance after 1 generations over 1 seed(s)" in capsys.readouterr().out
+    assert main(common + ["--resume", str(out), "--seeds", "2", "--generations", "2"]) == 0
+    assert "over 2 seed(s)" in capsys.readouterr().out
+    assert json.loads((out / "experiment.json").read_text())["seeds"] == [0, 1]
+    assert [len(read_lineage(out / "thesis-3" / f"seed{s}")) for s in (0, 1)] == [2, 2]
+    assert main(common + ["--resume", str(out), "--seeds", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "seeds are only added, never dropped" in err
