@@ -120,3 +120,7 @@ def _print_summary(summary: dict) -> None:
               f"{len(m['seeds'])} seed(s): median {m['median']:.3f} m, min {m['min']:.3f}, max {m['max']:.3f}")
     print("ranking (by median): " + " > ".join(summary["ranking_by_median"])
           + "   thesis: " + " > ".join(summary["thesis_ranking"]))
+    for pair in summary.get("pairwise", []):
+        p = "n/a" if pair["p_value"] is None else f"{pair['p_value']:.3f}"
+        print(f"  {pair['ahead']} vs {pair['behind']}: further in {pair['share_of_seed_pairs_won']:.0%} of seed pairs, "
+              f"exact permutation p = {p}")

@@ -17,7 +17,9 @@ compare against: model 2 > model 3 > model 1.
 
 from __future__ import annotations
 
+import itertools
 import json
+import math
 import os
 import statistics
 from pathlib import Path
@@ -183,8 +185,12 @@ def summarize(out: str | os.PathLike, *, at: int | None = None) -> dict[str, Any
             "generations_done": {str(s): len(r) for s, r in runs.items()},
             "left_out_short": [s for s in runs if s not in used]}
     ranking = sorted(per_model, key=lambda m: -per_model[m]["median"])
+    pairs = []
+    for a, b in itertools.combinations(ranking, 2):
+        share, p_value = compare_seeds(per_model[a]["best_at_compared"], per_model[b]["best_at_compared"])
+        pairs.append({"ahead": a, "behind": b, "share_of_seed_pairs_won": share, "p_value": p_value})
     summary = {"design": d, "generations_compared": at, "models": per_model, "ranking_by_median": ranking,
-               "thesis_ranking": list(THESIS_RANKING),
+               "pairwise": pairs, "thesis_ranking": list(THESIS_RANKING),
                "agrees_with_thesis": ranking == list(THESIS_RANKING) if len(ranking) == 3 else None}
     write_json_atomic(out / "summary.json", summary)
     if curves:
@@ -195,6 +201,45 @@ def summarize(out: str | os.PathLike, *, at: int | None = None) -> dict[str, Any
     return summary
 
 
+EXACT_TEST_MAX_SPLITS = 200_000
+
+
+def compare_seeds(a: Sequence[float], b: Sequence[float]) -> tuple[float, float | None]:
+    """How clearly the runs ``a`` beat the runs ``b`` (final best distances, one per seed).
+
+    Returns ``(share, p_value)``: ``share`` is the fraction of (seed of a, seed of b) pairs in
+    which a's run went further (a tie counts half; the Mann-Whitney U over n·m); ``p_value`` is
+    the exact two-sided permutation p of that U: the fraction of all ways to split the pooled
+    runs into groups of len(a) and len(b) whose U is at least as far from n·m/2. With 3 seeds
+    against 3 the smallest possible p is 0.1, with 5 against 5 it is 0.008. ``None`` when the
+    splits exceed ``EXACT_TEST_MAX_SPLITS`` (no approximation is offered instead).
+    """
+    n, m = len(a), len(b)
+    if not n or not m:
+        raise GaitbotError("compare_seeds: both groups need at least one run")
+    u = sum(1.0 if x > y else 0.5 if x == y else 0.0 for x in a for y in b)
+    if math.comb(n + m, n) > EXACT_TEST_MAX_SPLITS:
+        return u / (n * m), None
+    pooled = [*a, *b]
+    order = sorted(range(n + m), key=lambda i: pooled[i])
+    ranks = [0.0] * (n + m)                       # mid-ranks, so ties give U's half points
+    i = 0
+    while i < n + m:
+        j = i
+        while j + 1 < n + m and pooled[order[j + 1]] == pooled[order[i]]:
+            j += 1
+        for k in range(i, j + 1):
+            ranks[order[k]] = (i + j) / 2 + 1
+        i = j + 1
+    centre, offset = n * m / 2, n * (n + 1) / 2
+    far = abs(u - centre) - 1e-9
+    hits = total = 0
+    for group in itertools.combinations(range(n + m), n):
+        total += 1
+        hits += abs(sum(ranks[g] for g in group) - offset - centre) >= far
+    return u / (n * m), hits / total
+
+
 def _non_physics_share(rows: Sequence[dict[str, float]]) -> float | None:
     """1 - (time inside the evaluator) / (run wall time), from history.csv's time columns."""
     if not rows or "evaluate_s" not in rows[0] or not rows[-1]["elapsed_s"]:
@@ -202,5 +247,5 @@ def _non_physics_share(rows: Sequence[dict[str, float]]) -> float | None:
     return 1.0 - sum(r["evaluate_s"] for r in rows) / rows[-1]["elapsed_s"]
 
 
-__all__ = ["plan", "load_design", "run_experiment", "summarize", "THESIS_MODELS", "THESIS_RANKING",
+__all__ = ["plan", "load_design", "update_design", "run_experiment", "summarize", "compare_seeds", "THESIS_MODELS", "THESIS_RANKING",
            "run_dir_of"]

@@ -233,6 +233,11 @@ def test_thesis_experiment_runs_resumes_and_summarizes(tmp_path):
         assert m["best_at_compared"] == finals and m["median"] == float(np.median(finals))
     assert summary["generations_compared"] == 2
     assert summary["ranking_by_median"] == sorted(summary["models"], key=lambda k: -summary["models"][k]["median"])
+    (pair,) = summary["pairwise"]
+    ahead, behind = summary["ranking_by_median"]
+    assert (pair["ahead"], pair["behind"]) == (ahead, behind)
+    assert pair["share_of_seed_pairs_won"] == experiment.compare_seeds(
+        summary["models"][ahead]["best_at_compared"], summary["models"][behind]["best_at_compared"])[0]
     assert (out / "experiment.png").read_bytes()[:4] == b"\x89PNG"
     # a longer target resumes every run exactly where it stopped
     assert experiment.run_experiment(out, generations=3, nthread=1)
