@@ -243,7 +243,8 @@ def _angle_table(gait) -> str:
     return f"<table>{head}{rows}</table>"
 
 
-def _video_html(run_dir: Path, gait, morph, *, video: bool, video_s: float, damage=None) -> str:
+def _video_html(run_dir: Path, gait, morph, *, video: bool, video_s: float, damage=None,
+                servo_params=None) -> str:
     for name in VIDEO_NAMES:
         path = run_dir / name
         if path.exists():
@@ -262,7 +263,8 @@ def _video_html(run_dir: Path, gait, morph, *, video: bool, video_s: float, dama
 
     suffix = ".mp4" if shutil.which("ffmpeg") else ".gif"
     with tempfile.TemporaryDirectory() as tmp:
-        out = render.render_gait(morph, gait, Path(tmp) / f"best{suffix}", duration_s=video_s, damage=damage)
+        out = render.render_gait(morph, gait, Path(tmp) / f"best{suffix}", duration_s=video_s, damage=damage,
+                                 servo_params=servo_params)
         data = out.read_bytes()
     return _embed_video(data, suffix, f"rendered for this report, first {video_s:g} s of best.json")
 
@@ -337,7 +339,9 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
         parts.append(f"<p>Evolved on a damaged body: disabled {_e(', '.join(damage.disabled) or 'none')}, "
                      f"locked {_e(', '.join(f'{j}={a:g}°' for j, a in damage.locked.items()) or 'none')}; "
                      "the video and the torso figure replay it on that body.</p>")
-    parts.append(_video_html(run_dir, gait, morph, video=video, video_s=video_s, damage=damage))
+    servo_params = evaluation.get("servo_params")   # measured servos (evolve --robot), else catalog ones
+    parts.append(_video_html(run_dir, gait, morph, video=video, video_s=video_s, damage=damage,
+                             servo_params=servo_params))
     if gait is not None:
         parts.append("<h3>Fitness terms</h3>")
         terms = {("fitness kind" if k == "fitness" else k): v for k, v in gait.provenance.items()
@@ -347,7 +351,7 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
             from gaitbot.twin.render import trace
 
             duration = float(evaluation.get("duration_s", 20.0))
-            tr = trace(morph, gait, duration_s=duration, damage=damage)
+            tr = trace(morph, gait, duration_s=duration, damage=damage, servo_params=servo_params)
             parts.append("<h3>Torso over the evaluation (replayed in the twin)</h3>")
             parts.append(f'<img alt="torso height and pitch" src="{trace_figure(tr)}">')
             parts.append(f"<p class=muted>lowest torso {tr.height_m.min():.3f} m, largest tilt "

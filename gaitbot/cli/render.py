@@ -22,7 +22,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="frame size in pixels (default 640x480 .mp4, 480x360 .gif, 320x240 per .png frame)")
     p.add_argument("--frames", type=int, default=6, metavar="N",
                    help=".png only: frames in the strip, evenly over --duration (default 6)")
-    p.add_argument("--model", help="play on this model (built-in name or .toml) instead of the gait's own")
+    p.add_argument("--model", help="play on this model (built-in name or .toml, catalog servos) instead of the "
+                                   "gait's own body (a run's best.json: its body and measured servos)")
     p.add_argument("--no-overlay", action="store_true", help="leave out the time/distance text")
     p.add_argument("--disable", action="append", default=[], metavar="JOINT",
                    help="play on a body whose JOINT servo is limp (repeatable)")
@@ -50,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.errors import GaitbotError
     from gaitbot.gait import Gait
     from gaitbot.twin import render
-    from gaitbot.twin.morphology import load_model
+    from gaitbot.twin.replay import gait_body
     from gaitbot.twin.trials import Damage
 
     out = Path(args.out)
@@ -61,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
         raise GaitbotError(f"--duration: {args.duration:g}; need a positive number of seconds")
     width, height = parse_size(args.size)
     gait = Gait.load(args.gait)
-    morph = load_model(args.model or gait.model)
+    morph, servo_params = gait_body(gait, path=args.gait, model=args.model)
     damage = Damage.parse(disable=args.disable, lock=args.lock)
     damage.check(morph)
     problem = render.gl_problem()
@@ -72,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
         if args.frames < 1:
             raise GaitbotError(f"--frames: {args.frames}; need at least 1")
         render.render_strip(morph, gait, out, n=args.frames, duration_s=args.duration,
-                            width=width or 320, height=height or 240, damage=damage)
+                            width=width or 320, height=height or 240, damage=damage, servo_params=servo_params)
     else:
         tty = sys.stderr.isatty()
 
@@ -86,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
             sys.stderr.flush()
 
         render.render_gait(morph, gait, out, duration_s=args.duration, fps=args.fps, width=width,
-                           height=height, overlay=not args.no_overlay, on_frame=progress, damage=damage)
+                           height=height, overlay=not args.no_overlay, on_frame=progress, damage=damage,
+                           servo_params=servo_params)
     print(out)
     return 0

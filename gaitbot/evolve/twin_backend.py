@@ -365,6 +365,7 @@ def render_best(run_dir: str | os.PathLike, *, duration_s: float | None = None) 
     gait = Gait.load(run_dir / BEST)
     out = run_dir / ("best.mp4" if shutil.which("ffmpeg") else "best.gif")
     return render.render_gait(evaluator.morphology, gait, out, damage=evaluator.damage,
+                              servo_params=evaluator.servo_params or None,
                               duration_s=min(duration_s or evaluator.duration_s, VIDEO_S))
 
 
@@ -387,4 +388,4 @@ def render_generation_strip(run_dir: str | os.PathLike, generation: int, *, n: i
         raise RunFolderError(f"{run_dir / LINEAGE}: no generation {generation}")
     gait = evaluator.gait(genome)
     return render.render_strip(evaluator.morphology, gait, run_dir / "strips" / f"gen-{generation:04d}.png",
-                               n=n, damage=evaluator.damage)
+                               n=n, damage=evaluator.damage, servo_params=evaluator.servo_params or None)

@@ -37,7 +37,7 @@ import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable, Iterator, Sequence
+from typing import Any, Callable, Iterable, Iterator, Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -52,6 +52,7 @@ GRID_M = 0.1            # floor grid square, metres
 VIDEO_SUFFIXES = (".mp4", ".gif")
 DEFAULT_FPS = {".mp4": 30.0, ".gif": 20.0}
 DEFAULT_SIZE = {".mp4": (640, 480), ".gif": (480, 360), ".png": (320, 240)}
+ServoParams = Optional[Mapping[str, Mapping[str, Any]]]   # measured servos by joint, or None
 SEGMENT_RGBA = ([0.22, 0.4, 0.72, 1.0], [0.35, 0.62, 0.85, 1.0], [0.2, 0.55, 0.5, 1.0])
 
 
@@ -61,11 +62,14 @@ class RenderError(GaitbotError):
 
 # --- the scene -------------------------------------------------------------------------
 
-def scene_spec(model: Morphology | str | os.PathLike, *, width: int = 640, height: int = 480):
+def scene_spec(model: Morphology | str | os.PathLike, *, width: int = 640, height: int = 480,
+               servo_params: ServoParams = None):
     """The twin's ``MjSpec`` of ``model`` with a grid floor, sky, sun and the ``follow`` camera.
 
     Only visual elements are added (textures, a material, colours, a light, a camera, the
     offscreen buffer size), so the compiled model steps exactly like ``build_model``'s.
+    ``servo_params``: measured servos by joint, as ``gaitbot.twin.build`` takes them (the
+    render functions below pass theirs here, so a video shows the servos a run scored with).
     """
     import mujoco
 
@@ -73,7 +77,7 @@ def scene_spec(model: Morphology | str | os.PathLike, *, width: int = 640, heigh
 
     morph = as_morphology(model)
     _check_size(width, height)
-    spec = build_spec(morph)
+    spec = build_spec(morph, servo_params=servo_params)
     spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D,
                      builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, width=512, height=512,
                      rgb1=[0.86, 0.87, 0.88], rgb2=[0.80, 0.81, 0.83],
@@ -105,9 +109,10 @@ def scene_spec(model: Morphology | str | os.PathLike, *, width: int = 640, heigh
     return spec
 
 
-def scene_model(model: Morphology | str | os.PathLike, *, width: int = 640, height: int = 480):
+def scene_model(model: Morphology | str | os.PathLike, *, width: int = 640, height: int = 480,
+                servo_params: ServoParams = None):
     """``scene_spec`` compiled: an ``MjModel`` with the same physics as ``build_model``."""
-    return scene_spec(model, width=width, height=height).compile()
+    return scene_spec(model, width=width, height=height, servo_params=servo_params).compile()
 
 
 def _camera_pose(morph: Morphology) -> tuple[list[float], list[float]]:
@@ -238,10 +243,12 @@ def _leg_contacts(mj_model, data, floor_id: int, torso_id: int) -> int:
 
 
 def trace(model: Morphology | str | os.PathLike, gait, *, duration_s: float = 20.0,
-          pose_s: float | None = None, sample_s: float = 1.0 / 30.0, damage=None) -> Trace:
+          pose_s: float | None = None, sample_s: float = 1.0 / 30.0, damage=None,
+          servo_params: ServoParams = None) -> Trace:
     """Replay ``gait`` on ``model`` and sample the torso every ``sample_s`` seconds.
 
     ``damage``: a ``gaitbot.twin.trials.Damage`` (limp / stuck joints) to replay on.
+    ``servo_params``: measured servos by joint (see ``scene_spec``).
     """
     import mujoco
 
@@ -249,7 +256,7 @@ def trace(model: Morphology | str | os.PathLike, gait, *, duration_s: float = 20
 
     morph = as_morphology(model)
     ctrl, pose_s = _controls(morph, gait, pose_s)
-    mj_model = _damaged(compiled_model(morph), morph, damage)
+    mj_model = _damaged(compiled_model(morph, servo_params), morph, damage)
     torso = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_BODY, "torso")
     floor = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
     rows = []
@@ -392,16 +399,17 @@ class FrameRenderer:
 
 def frames(model: Morphology | str | os.PathLike, gait, *, duration_s: float = 10.0, fps: float = 30.0,
            width: int = 640, height: int = 480, pose_s: float | None = None,
-           overlay: bool = True, damage=None) -> Iterator[np.ndarray]:
+           overlay: bool = True, damage=None, servo_params: ServoParams = None) -> Iterator[np.ndarray]:
     """Frames (height, width, 3) uint8 of ``gait`` played on ``model``, ``fps`` per second.
 
     ``damage``: a ``gaitbot.twin.trials.Damage`` to play the gait on a damaged body.
+    ``servo_params``: measured servos by joint (see ``scene_spec``).
     """
     morph = as_morphology(model)
     if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not 0 < fps <= 120:
         raise RenderError(f"fps: {fps!r}, expected a frame rate above 0 and at most 120")
     ctrl, pose_s = _controls(morph, gait, pose_s)
-    mj_model = _damaged(scene_model(morph, width=width, height=height), morph, damage)
+    mj_model = _damaged(scene_model(morph, width=width, height=height, servo_params=servo_params), morph, damage)
     with FrameRenderer(mj_model, width=width, height=height, overlay=overlay) as fr:
         start = None
         for t, data in replay(mj_model, ctrl, pose_s=pose_s, duration_s=duration_s, frame_s=1.0 / fps):
@@ -500,7 +508,8 @@ def write_png(image: np.ndarray, path: str | os.PathLike) -> Path:
 def render_gait(model: Morphology | str | os.PathLike, gait, out: str | os.PathLike, *,
                 duration_s: float = 10.0, fps: float | None = None, width: int | None = None,
                 height: int | None = None, pose_s: float | None = None, overlay: bool = True,
-                on_frame: Callable[[int, int], None] | None = None, damage=None) -> Path:
+                on_frame: Callable[[int, int], None] | None = None, damage=None,
+                servo_params: ServoParams = None) -> Path:
     """Render ``gait`` on ``model`` into ``out`` (.mp4 or .gif); returns the path.
 
     ``fps``/``width``/``height`` default by format: mp4 30 fps 640×480, gif 20 fps 480×360.
@@ -513,7 +522,7 @@ def render_gait(model: Morphology | str | os.PathLike, gait, out: str | os.PathL
     fps = DEFAULT_FPS[suffix] if fps is None else fps
     w, h = DEFAULT_SIZE[suffix]
     it = frames(model, gait, duration_s=duration_s, fps=fps, width=width or w, height=height or h,
-                pose_s=pose_s, overlay=overlay, damage=damage)
+                pose_s=pose_s, overlay=overlay, damage=damage, servo_params=servo_params)
     if on_frame is not None:
         it = _counted(it, int(duration_s * fps + 1e-9) + 1, on_frame)
     return write_video(it, out, fps=fps)
@@ -527,7 +536,7 @@ def _counted(it: Iterable[np.ndarray], total: int, on_frame: Callable[[int, int]
 
 def strip(model: Morphology | str | os.PathLike, gait, *, times_s: Sequence[float] | None = None,
           n: int = 6, duration_s: float | None = None, width: int = 320, height: int = 240,
-          pose_s: float | None = None, damage=None) -> np.ndarray:
+          pose_s: float | None = None, damage=None, servo_params: ServoParams = None) -> np.ndarray:
     """Frames at ``times_s`` (default: ``n`` evenly over one gait cycle) side by side, (height, n·width, 3).
 
     Times are rounded to the nearest multiple of the twin's timestep.
@@ -540,7 +549,7 @@ def strip(model: Morphology | str | os.PathLike, gait, *, times_s: Sequence[floa
     times = sorted(float(t) for t in times_s)
     if not times or times[0] < 0:
         raise RenderError(f"times_s: {times_s!r}, expected one or more times ≥ 0 s")
-    mj_model = _damaged(scene_model(morph, width=width, height=height), morph, damage)
+    mj_model = _damaged(scene_model(morph, width=width, height=height, servo_params=servo_params), morph, damage)
     step = float(mj_model.opt.timestep)
     wanted = [int(round(t / step)) for t in times]
     picture = []

@@ -88,12 +88,31 @@ def _run_evaluation(path: Path, gait: Gait) -> Mapping[str, Any] | None:
         return None  # not a twin run's config: fall back to the gait's model
 
 
-def _run_morphology(path: Path, gait: Gait):
-    """The run's own body from config.json beside best.json (exact even if the model file changed)."""
-    from gaitbot.twin.morphology import Morphology
+def gait_body(gait: Gait, *, path: str | os.PathLike | None = None, model: Any = None
+              ) -> tuple[Any, Mapping[str, Mapping[str, float]] | None]:
+    """The body a gait was scored on: ``(Morphology, servo_params or None)``.
 
-    ev = _run_evaluation(path, gait)
-    return None if ev is None else Morphology.from_dict(ev["morphology"], source="config.json morphology")
+    ``model`` (a built-in name, .toml path or ``Morphology``) overrides it, with catalog servos.
+    Otherwise: the run's body and measured servos from config.json beside ``path`` (the gait
+    file), else the gait's model (or ``provenance.model_file``) with the provenance's
+    ``servo_params``. Replays, videos and torso traces all use this, so they show the servos
+    the fitness was measured with.
+    """
+    from gaitbot.twin.morphology import Morphology, list_models, load_model
+
+    if isinstance(model, Morphology):
+        return model, None
+    if model is not None:
+        return load_model(model), None
+    prov = gait.provenance
+    ev = _run_evaluation(Path(path), gait) if path is not None else None
+    if ev is not None:
+        morph = Morphology.from_dict(ev["morphology"], source=f"{Path(path).parent / 'config.json'} morphology")
+        return morph, ev.get("servo_params")
+    name = gait.model
+    if name not in list_models() and prov.get("model_file"):
+        name = prov["model_file"]  # a gait evolved for a body described in a .toml file
+    return load_model(name), prov.get("servo_params")
 
 
 def replay(gait: Gait | str | os.PathLike, *, model: Any = None, duration_s: float | None = None,
@@ -109,7 +128,6 @@ def replay(gait: Gait | str | os.PathLike, *, model: Any = None, duration_s: flo
     """
     from gaitbot.evolve.twin_backend import NOISE_RANDOMIZE
     from gaitbot.twin.evaluate import evaluate
-    from gaitbot.twin.morphology import Morphology, list_models, load_model
     from gaitbot.twin.trials import TRIAL_FITNESS, Damage, Randomize, TrialError, conditions_seed, evaluate_trials
 
     overridden = duration_s is not None or fitness is not None or damage is not None or model is not None
@@ -118,24 +136,7 @@ def replay(gait: Gait | str | os.PathLike, *, model: Any = None, duration_s: flo
         path = Path(gait)
         gait = Gait.load(path)
     prov = gait.provenance
-    servo_params = None
-    if isinstance(model, Morphology):
-        morph = model
-    elif model is not None:
-        morph = load_model(model)
-    else:
-        ev = _run_evaluation(path, gait) if path is not None else None
-        morph = None
-        if ev is not None:
-            morph = Morphology.from_dict(ev["morphology"], source=f"{path.parent / 'config.json'} morphology")
-            servo_params = ev.get("servo_params")
-        else:
-            servo_params = prov.get("servo_params")
-        if morph is None:
-            name = gait.model
-            if name not in list_models() and prov.get("model_file"):
-                name = prov["model_file"]  # a gait evolved for a body described in a .toml file
-            morph = load_model(name)
+    morph, servo_params = gait_body(gait, path=path, model=model)
     duration_s = float(prov.get("duration_s", 20.0)) if duration_s is None else float(duration_s)
     fitness = str(prov.get("fitness", "distance")) if fitness is None else fitness
     if fitness not in TRIAL_FITNESS:

@@ -88,3 +88,39 @@ def test_the_evaluator_carries_the_servos_through_its_description():
     assert again.servo_params == ev.servo_params == MEASURED
     assert again.fingerprint() == d["twin_fingerprint"]
     assert "servo_params" not in TwinEvaluator("thesis-1", duration_s=1.0, nthread=1).description()
+
+
+def test_videos_and_traces_play_on_the_measured_servos():
+    from gaitbot.gait import Gait
+    from gaitbot.twin import render
+
+    morph = load_model("thesis-1")
+    angles = np.random.default_rng(3).choice(np.linspace(110.0, 250.0, 8), size=(8, 8))
+    gait = Gait(model="thesis-1", joints=morph.joint_names, angles_deg=angles)
+    measured = evaluate(morph, [gait], duration_s=2.0, nthread=1, servo_params=MEASURED)
+    catalog = evaluate(morph, [gait], duration_s=2.0, nthread=1)
+    assert not np.array_equal(measured.final_pos_m, catalog.final_pos_m)
+    tr = render.trace(morph, gait, duration_s=2.0, servo_params=MEASURED)
+    assert np.array_equal(tr.pos_m[-1], measured.final_pos_m[0])
+    # the video's scene model (what render_gait / render_strip draw) steps like the measured twin
+    ctrl, pose_s = render._controls(morph, gait, None)
+    scene = render.scene_model(morph, width=64, height=48, servo_params=MEASURED)
+    for _, data in render.replay(scene, ctrl, pose_s=pose_s, duration_s=2.0, frame_s=1.0):
+        pass
+    assert np.array_equal(data.qpos[0:3], measured.final_pos_m[0])
+
+
+def test_the_body_of_a_robot_run_is_its_measured_one(tmp_path):
+    from gaitbot.gait import Gait
+    from gaitbot.twin.replay import gait_body
+
+    robot = tmp_path / "bot.robot.toml"
+    text = open("calibration/thesis-1-xl430.robot.toml", encoding="utf-8").read()
+    robot.write_text(text + "\n[servo_params.fl_hip]\nsaturation_deg = 14.0\nspeed_limit_deg_s = 250.0\n"
+                            "time_constant_s = 0.03\n", encoding="utf-8")
+    assert main(["evolve", "--robot", str(robot), "--out", str(tmp_path / "run"), "--generations", "1",
+                 "--duration", "0.5", "--no-render", "--threads", "1", "--plot-every", "0"]) == 0
+    best = tmp_path / "run" / "best.json"
+    morph, params = gait_body(Gait.load(best), path=best)
+    assert morph.name == "thesis-1" and params == {"fl_hip": {**MEASURED["fl_hip"], "servo": "xl430-w250"}}
+    assert gait_body(Gait.load(best), path=best, model="thesis-1")[1] is None    # --model: catalog servos
