@@ -4,9 +4,9 @@
                                              [--trials 1,8] [--model thesis-1]
 
 Without --address it starts a loopback cluster with 2 CPUs (scripts/ray-cluster.sh) and
-stops it at the end. One "generation" is 15 agents × K trials. Robust evaluation (K
-randomized trials per agent) is not in the twin yet, so K trials are emulated as 15·K
-distinct agents: the same work, the same number of simulations per generation.
+stops it at the end. One "generation" is 15 agents × K trials: for K > 1 the twin's robust
+evaluation (``TwinEvaluator(trials=K, randomize="default")``, docs/beyond.md), K randomized
+simulations per agent, 15·K per generation; K = 1 is the thesis's plain evaluation.
 
 Measured per configuration (median of --repeats, runs interleaved so drifting load hits
 all alike): the local backend on 1 and 2 threads (one batch, in a process of its own session, see
@@ -37,7 +37,9 @@ REPO = Path(__file__).resolve().parents[1]
 LOCAL_SERVER = """
 import sys, time, numpy as np
 from gaitbot.evolve.twin_backend import TwinEvaluator
-ev = TwinEvaluator(sys.argv[1], duration_s=float(sys.argv[2]), nthread=int(sys.argv[3]))
+k = int(sys.argv[4])
+ev = TwinEvaluator(sys.argv[1], duration_s=float(sys.argv[2]), nthread=int(sys.argv[3]), trials=k,
+                   randomize="default" if k > 1 else None)
 for line in sys.stdin:
     n, seed = map(int, line.split())
     g = np.random.default_rng(seed).integers(0, 2, size=(n, ev.genome_bits), dtype=np.uint8)
@@ -81,9 +83,10 @@ class LocalInSession:
     alone moved the comparison by 25 %.
     """
 
-    def __init__(self, model: str, duration_s: float, nthread: int) -> None:
+    def __init__(self, model: str, duration_s: float, nthread: int, trials: int) -> None:
         import subprocess
-        self.p = subprocess.Popen([sys.executable, "-c", LOCAL_SERVER, model, str(duration_s), str(nthread)],
+        self.p = subprocess.Popen([sys.executable, "-c", LOCAL_SERVER, model, str(duration_s), str(nthread),
+                                   str(trials)],
                                   stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, start_new_session=True)
 
     def __call__(self, n: int, seed: int) -> tuple[float, float, bytes]:
@@ -144,15 +147,16 @@ def main(argv=None) -> int:
         t = time.perf_counter()
         backend = RayBackend(address=address)
         print(f"driver joined in {time.perf_counter() - t:.2f} s; cluster CPUs: {backend.cluster_cpus()}")
-        local1 = TwinEvaluator(args.model, duration_s=args.duration, nthread=1)
-        remote = backend.evaluator(local1)
-        configs = {"local 1": LocalInSession(args.model, args.duration, 1),
-                   "ray 1": RayTimed(remote, backend, 1, cluster_dir),
-                   "local 2": LocalInSession(args.model, args.duration, 2),
-                   "ray 2": RayTimed(remote, backend, 2, cluster_dir)}
         rows = []
         for k in (int(x) for x in args.trials.split(",")):
-            n = 15 * k
+            local1 = TwinEvaluator(args.model, duration_s=args.duration, nthread=1, trials=k,
+                                   randomize="default" if k > 1 else None)
+            remote = backend.evaluator(local1)
+            configs = {"local 1": LocalInSession(args.model, args.duration, 1, k),
+                       "ray 1": RayTimed(remote, backend, 1, cluster_dir),
+                       "local 2": LocalInSession(args.model, args.duration, 2, k),
+                       "ray 2": RayTimed(remote, backend, 2, cluster_dir)}
+            n, sims = 15, 15 * k       # agents; simulations per generation
             cold = {}
             for name, fn in configs.items():  # warm-up: the workers build their model here (once)
                 cold[name], _, bits = fn(n, k)
@@ -169,24 +173,24 @@ def main(argv=None) -> int:
                     cpus[name].append(cpu)
             med = {name: statistics.median(v) for name, v in times.items()}
             cpu = {name: statistics.median(v) for name, v in cpus.items()}
-            print(f"\nK={k}: {n} evaluations of {args.duration:g} s per generation "
+            print(f"\nK={k}: {n} agents x {k} trial(s) = {sims} simulations of {args.duration:g} s per generation "
                   f"(median of {args.repeats}; first call: "
                   + ", ".join(f"{name} {cold[name]:.2f} s" for name in configs) + ")")
-            print(f"  {'backend':<10}{'s/gen':>9}{'evals/s':>10}{'wall vs local':>24}"
+            print(f"  {'backend':<10}{'s/gen':>9}{'sims/s':>10}{'wall vs local':>24}"
                   f"{'CPU s/gen':>11}{'CPU vs local':>24}")
             for name in configs:
                 cores = name.split()[1]
                 lw, lc = med[f"local {cores}"], cpu[f"local {cores}"]
                 wall = f"{(med[name] / lw - 1) * 100:+.1f} % ({med[name] - lw:+.3f} s)" if name[0] == "r" else ""
                 cpux = f"{(cpu[name] / lc - 1) * 100:+.1f} % ({cpu[name] - lc:+.3f} s)" if name[0] == "r" else ""
-                print(f"  {name:<10}{med[name]:>9.3f}{n / med[name]:>10.1f}{wall:>24}{cpu[name]:>11.3f}{cpux:>24}")
+                print(f"  {name:<10}{med[name]:>9.3f}{sims / med[name]:>10.1f}{wall:>24}{cpu[name]:>11.3f}{cpux:>24}")
             for kind in ("local", "ray"):
                 print(f"  {kind}: 2 cores / 1 core speed-up ×{med[f'{kind} 1'] / med[f'{kind} 2']:.2f}")
-            rows.append((k, n, med))
+            rows.append((k, sims, med))
+            for fn in configs.values():
+                if isinstance(fn, LocalInSession):
+                    fn.close()
         print("\nresults identical bit for bit across all backends and worker counts: yes (checked above)")
-        for fn in configs.values():
-            if isinstance(fn, LocalInSession):
-                fn.close()
         backend.close()
     finally:
         if cluster_dir is not None:
