@@ -221,16 +221,8 @@ def compare_seeds(a: Sequence[float], b: Sequence[float]) -> tuple[float, float 
     if math.comb(n + m, n) > EXACT_TEST_MAX_SPLITS:
         return u / (n * m), None
     pooled = [*a, *b]
-    order = sorted(range(n + m), key=lambda i: pooled[i])
-    ranks = [0.0] * (n + m)                       # mid-ranks, so ties give U's half points
-    i = 0
-    while i < n + m:
-        j = i
-        while j + 1 < n + m and pooled[order[j + 1]] == pooled[order[i]]:
-            j += 1
-        for k in range(i, j + 1):
-            ranks[order[k]] = (i + j) / 2 + 1
-        i = j + 1
+    # mid-ranks (1-based), so ties give U's half points: U = rank sum of a's group - n(n+1)/2
+    ranks = [sum(y < x for y in pooled) + (sum(y == x for y in pooled) + 1) / 2 for x in pooled]
     centre, offset = n * m / 2, n * (n + 1) / 2
     far = abs(u - centre) - 1e-9
     hits = total = 0
@@ -247,5 +239,5 @@ def _non_physics_share(rows: Sequence[dict[str, float]]) -> float | None:
     return 1.0 - sum(r["evaluate_s"] for r in rows) / rows[-1]["elapsed_s"]
 
 
-__all__ = ["plan", "load_design", "update_design", "run_experiment", "summarize", "compare_seeds", "THESIS_MODELS", "THESIS_RANKING",
-           "run_dir_of"]
+__all__ = ["plan", "load_design", "update_design", "run_experiment", "summarize", "compare_seeds",
+           "THESIS_MODELS", "THESIS_RANKING", "run_dir_of"]

@@ -65,13 +65,20 @@ MAX_ID = 252  # ids 0..252; 253 reserved, 254 broadcast
 DEFAULT_LATENCY_MS = 16.0  # FTDI's default latency timer; the SDKs' LATENCY_TIMER
 
 
-def _one_line(servo_id: int | None, operation: str, sdk_message: str, fix: str) -> str:
-    who = "bus" if servo_id is None else f"servo {servo_id}"
-    said = f": {sdk_message}" if sdk_message else ""
-    return f"{who}: {operation} failed{said}; fix: {fix}"
+class _FailedTransaction:
+    """What ``ServoError`` and ``PortError`` share: their attributes and one-line message."""
+
+    def __init__(self, servo_id: int | None, operation: str, sdk_message: str, fix: str) -> None:
+        self.servo_id = servo_id
+        self.operation = operation
+        self.sdk_message = sdk_message
+        self.fix = fix
+        who = "bus" if servo_id is None else f"servo {servo_id}"
+        said = f": {sdk_message}" if sdk_message else ""
+        super().__init__(f"{who}: {operation} failed{said}; fix: {fix}")
 
 
-class ServoError(GaitbotError):
+class ServoError(_FailedTransaction, GaitbotError):
     """A servo transaction failed. ``str()`` is one line: servo, what was asked, SDK message, fix.
 
     Attributes: ``servo_id`` (None for the bus as a whole: open, sync write), ``operation``
@@ -79,26 +86,12 @@ class ServoError(GaitbotError):
     SDK was not called), ``fix`` (what to do about it).
     """
 
-    def __init__(self, servo_id: int | None, operation: str, sdk_message: str, fix: str) -> None:
-        self.servo_id = servo_id
-        self.operation = operation
-        self.sdk_message = sdk_message
-        self.fix = fix
-        super().__init__(_one_line(servo_id, operation, sdk_message, fix))
 
-
-class PortError(GaitbotError, OSError):
+class PortError(_FailedTransaction, GaitbotError, OSError):
     """The port itself failed mid-transaction (adapter unplugged, device gone). An
     ``OSError`` (not a ``ServoError``: no servo is to blame), so ``except OSError`` tells a
     lost port from a silent servo; a ``GaitbotError``, so the command line prints one line.
     Same attributes as ``ServoError``."""
-
-    def __init__(self, servo_id: int | None, operation: str, sdk_message: str, fix: str) -> None:
-        self.servo_id = servo_id
-        self.operation = operation
-        self.sdk_message = sdk_message
-        self.fix = fix
-        super().__init__(_one_line(servo_id, operation, sdk_message, fix))
 
     def __str__(self) -> str:  # OSError would format errno/strerror
         return str(self.args[0])

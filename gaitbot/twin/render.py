@@ -37,7 +37,7 @@ import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator, Mapping, Optional, Sequence
+from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -52,7 +52,6 @@ GRID_M = 0.1            # floor grid square, metres
 VIDEO_SUFFIXES = (".mp4", ".gif")
 DEFAULT_FPS = {".mp4": 30.0, ".gif": 20.0}
 DEFAULT_SIZE = {".mp4": (640, 480), ".gif": (480, 360), ".png": (320, 240)}
-ServoParams = Optional[Mapping[str, Mapping[str, Any]]]   # measured servos by joint, or None
 SEGMENT_RGBA = ([0.22, 0.4, 0.72, 1.0], [0.35, 0.62, 0.85, 1.0], [0.2, 0.55, 0.5, 1.0])
 
 
@@ -63,7 +62,7 @@ class RenderError(GaitbotError):
 # --- the scene -------------------------------------------------------------------------
 
 def scene_spec(model: Morphology | str | os.PathLike, *, width: int = 640, height: int = 480,
-               servo_params: ServoParams = None):
+               servo_params: Mapping[str, Mapping[str, Any]] | None = None):
     """The twin's ``MjSpec`` of ``model`` with a grid floor, sky, sun and the ``follow`` camera.
 
     Only visual elements are added (textures, a material, colours, a light, a camera, the
@@ -110,7 +109,7 @@ def scene_spec(model: Morphology | str | os.PathLike, *, width: int = 640, heigh
 
 
 def scene_model(model: Morphology | str | os.PathLike, *, width: int = 640, height: int = 480,
-                servo_params: ServoParams = None):
+                servo_params: Mapping[str, Mapping[str, Any]] | None = None):
     """``scene_spec`` compiled: an ``MjModel`` with the same physics as ``build_model``."""
     return scene_spec(model, width=width, height=height, servo_params=servo_params).compile()
 
@@ -244,7 +243,7 @@ def _leg_contacts(mj_model, data, floor_id: int, torso_id: int) -> int:
 
 def trace(model: Morphology | str | os.PathLike, gait, *, duration_s: float = 20.0,
           pose_s: float | None = None, sample_s: float = 1.0 / 30.0, damage=None,
-          servo_params: ServoParams = None) -> Trace:
+          servo_params: Mapping[str, Mapping[str, Any]] | None = None) -> Trace:
     """Replay ``gait`` on ``model`` and sample the torso every ``sample_s`` seconds.
 
     ``damage``: a ``gaitbot.twin.trials.Damage`` (limp / stuck joints) to replay on.
@@ -399,7 +398,7 @@ class FrameRenderer:
 
 def frames(model: Morphology | str | os.PathLike, gait, *, duration_s: float = 10.0, fps: float = 30.0,
            width: int = 640, height: int = 480, pose_s: float | None = None,
-           overlay: bool = True, damage=None, servo_params: ServoParams = None) -> Iterator[np.ndarray]:
+           overlay: bool = True, damage=None, servo_params: Mapping[str, Mapping[str, Any]] | None = None) -> Iterator[np.ndarray]:
     """Frames (height, width, 3) uint8 of ``gait`` played on ``model``, ``fps`` per second.
 
     ``damage``: a ``gaitbot.twin.trials.Damage`` to play the gait on a damaged body.
@@ -509,7 +508,7 @@ def render_gait(model: Morphology | str | os.PathLike, gait, out: str | os.PathL
                 duration_s: float = 10.0, fps: float | None = None, width: int | None = None,
                 height: int | None = None, pose_s: float | None = None, overlay: bool = True,
                 on_frame: Callable[[int, int], None] | None = None, damage=None,
-                servo_params: ServoParams = None) -> Path:
+                servo_params: Mapping[str, Mapping[str, Any]] | None = None) -> Path:
     """Render ``gait`` on ``model`` into ``out`` (.mp4 or .gif); returns the path.
 
     ``fps``/``width``/``height`` default by format: mp4 30 fps 640×480, gif 20 fps 480×360.
@@ -536,7 +535,7 @@ def _counted(it: Iterable[np.ndarray], total: int, on_frame: Callable[[int, int]
 
 def strip(model: Morphology | str | os.PathLike, gait, *, times_s: Sequence[float] | None = None,
           n: int = 6, duration_s: float | None = None, width: int = 320, height: int = 240,
-          pose_s: float | None = None, damage=None, servo_params: ServoParams = None) -> np.ndarray:
+          pose_s: float | None = None, damage=None, servo_params: Mapping[str, Mapping[str, Any]] | None = None) -> np.ndarray:
     """Frames at ``times_s`` (default: ``n`` evenly over one gait cycle) side by side, (height, n·width, 3).
 
     Times are rounded to the nearest multiple of the twin's timestep.

@@ -69,8 +69,8 @@ class Replay:
         return "" if self.how == "nominal" else f", {self.how}"
 
 
-def _run_evaluation(path: Path, gait: Gait) -> Mapping[str, Any] | None:
-    """The twin run's ``evaluation`` from config.json beside best.json, or None."""
+def _run_evaluation(path: Path, gait: Gait) -> tuple[Mapping[str, Any], Any] | None:
+    """The twin run's ``(evaluation, Morphology)`` from config.json beside best.json, or None."""
     import json
 
     from gaitbot.twin.morphology import Morphology
@@ -82,8 +82,7 @@ def _run_evaluation(path: Path, gait: Gait) -> Mapping[str, Any] | None:
         ev = json.loads(cfg_path.read_text(encoding="utf-8")).get("evaluation") or {}
         if ev.get("kind") != "twin" or ev.get("model") != gait.model:
             return None
-        Morphology.from_dict(ev["morphology"], source=f"{cfg_path} morphology")  # a body we can build
-        return ev
+        return ev, Morphology.from_dict(ev["morphology"], source=f"{cfg_path} morphology")
     except (ValueError, KeyError, TypeError, AttributeError):
         return None  # not a twin run's config: fall back to the gait's model
 
@@ -105,9 +104,9 @@ def gait_body(gait: Gait, *, path: str | os.PathLike | None = None, model: Any =
     if model is not None:
         return load_model(model), None
     prov = gait.provenance
-    ev = _run_evaluation(Path(path), gait) if path is not None else None
-    if ev is not None:
-        morph = Morphology.from_dict(ev["morphology"], source=f"{Path(path).parent / 'config.json'} morphology")
+    run = _run_evaluation(Path(path), gait) if path is not None else None
+    if run is not None:
+        ev, morph = run
         return morph, ev.get("servo_params")
     name = gait.model
     if name not in list_models() and prov.get("model_file"):
