@@ -18,10 +18,9 @@ if [ -n "$missing" ]; then
   $sudo apt-get update -qq && $sudo env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $missing >/dev/null
 fi
 
-# Python: a venv with gaitbot, its test extra and Ray (for the cluster tests of tests/ray).
-[ -x .venv/bin/python ] || python3 -m venv .venv
-.venv/bin/python -m pip install -q --upgrade pip >/dev/null
-.venv/bin/python -m pip install -q -e '.[test,ray]'
+# Python: .venv from requirements.lock (exact, hash-checked versions: the ones the committed
+# results were recorded with), gaitbot editable on top.
+bash scripts/install.sh
 
 # Firmware host tests, AVR build and simavr tests (skipped with a message if firmware/ has no build yet).
 if [ -f firmware/Makefile ]; then
