@@ -323,6 +323,10 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
     if gait is not None and gait.fitness is not None:
         summary["best fitness"] = f"{gait.fitness:.4f} (generation {gait.provenance.get('generation', '?')})"
     summary.update({f"{k} version": v for k, v in (config.get("versions") or {}).items()})
+    if gait is not None and morph is not None:
+        from gaitbot.twin.replay import recorded_note
+        summary["replay"] = (recorded_note(gait, run_dir / "best.json")
+                             or "same versions and twin as recorded: replays exactly")
     summary["created"] = config.get("created_utc", "")
     parts.append(_kv_table(summary))
 
@@ -361,6 +365,7 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
         parts.append(f'<img alt="angle table chart" src="{angles_figure(gait.angles_deg, gait.joints, gait.pose_s)}">')
         parts.append(_angle_table(gait))
         parts.append(f"<p class=muted>each pose held {gait.pose_s:.4g} s; genome {_e(gait.genome)}</p>")
+    parts.append(_transfer_html(run_dir))
     if best_rows:
         skip = {"generation", "rank", "genome", "origin", "previous_rank", "parents", "crossover", "side",
                 "flipped"}
@@ -382,6 +387,27 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
                  f"{_e(json.dumps(config, indent=2))}</pre></details>")
     parts.append("<p class=muted>made by gaitbot report</p></body></html>\n")
     return "".join(parts)
+
+
+def _transfer_html(run_dir: Path) -> str:
+    """The transfer figure of the best gait, when ``gaitbot transfer`` wrote one beside it."""
+    path = run_dir / "transfer.json"
+    if not path.is_file():
+        return ("<h3>Transfer</h3><p class=muted>not measured: run <code>gaitbot transfer "
+                f"{_e(str(run_dir / 'best.json'))}</code> (docs/transfer.md)</p>")
+    data = _read_json(path, "transfer.json")
+    if not isinstance(data, dict) or "summary" not in data:
+        return "<h3>Transfer</h3><p class=muted>transfer.json is not a gaitbot transfer file</p>"
+    s = data["summary"]
+    out = [f"<h3>Transfer ({_e(str(data.get('suite')))}, nominal {float(data['nominal_m']):.3f} m)</h3>",
+           _kv_table({"median kept": f"{s['median_kept']:.2f}", "10th percentile kept": f"{s['p10_kept']:.2f}",
+                      "joint samples keeping ≥ 80 %": f"{s['share_keeping_80']:.0%}",
+                      "joint samples ending upright": f"{s['share_upright']:.0%}"})]
+    png = run_dir / "transfer.png"
+    if png.is_file():
+        b64 = base64.b64encode(png.read_bytes()).decode("ascii")
+        out.append(f'<img alt="distance kept per factor and over the joint samples" src="data:image/png;base64,{b64}">')
+    return "".join(out)
 
 
 def write_report(run_dir: str | os.PathLike, out: str | os.PathLike | None = None, *, video: bool = True,

@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.errors import GaitbotError
     from gaitbot.gait import Gait
     from gaitbot.twin import render
-    from gaitbot.twin.replay import gait_body
+    from gaitbot.twin.replay import gait_body, recorded_note
     from gaitbot.twin.trials import Damage
 
     out = Path(args.out)
@@ -63,6 +63,9 @@ def run(args: argparse.Namespace) -> int:
     width, height = parse_size(args.size)
     gait = Gait.load(args.gait)
     morph, servo_params = gait_body(gait, path=args.gait, model=args.model)
+    note = recorded_note(gait, args.gait)
+    if note:
+        print(f"note: {note}", file=sys.stderr)
     damage = Damage.parse(disable=args.disable, lock=args.lock)
     damage.check(morph)
     problem = render.gl_problem()

@@ -23,12 +23,24 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import sys
 
+    from pathlib import Path
+
     from gaitbot.errors import GaitbotError
+    from gaitbot.gait import Gait
     from gaitbot.report import write_report
+    from gaitbot.twin.replay import recorded_note
 
     if not args.video_s > 0:
         raise GaitbotError(f"--video-s: {args.video_s:g}; need a positive number of seconds")
     print(f"reporting on {args.run_dir} ...", file=sys.stderr)
+    best = Path(args.run_dir) / "best.json"
+    if best.is_file():
+        try:
+            note = recorded_note(Gait.load(best), best)
+        except GaitbotError:
+            note = None  # a broken best.json: write_report names the problem
+        if note:
+            print(f"note: {note}", file=sys.stderr)
     path = write_report(args.run_dir, args.out, video=not args.no_video, video_s=args.video_s)
     print(path)
     return 0

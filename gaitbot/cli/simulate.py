@@ -41,12 +41,17 @@ def run(args: argparse.Namespace) -> int:
     r = replay(args.gait, model=args.model, duration_s=args.duration, fitness=args.fitness, damage=damage)
     row = r.row
     if args.json:
-        print(json.dumps({"gait": str(args.gait), "model": r.model, "exact": r.exact, "how": r.how, **row}))
+        print(json.dumps({"gait": str(args.gait), "model": r.model, "exact": r.exact, "how": r.how,
+                          "version_note": r.version_note, **row}))
         return 0
+    if r.version_note:
+        print(f"note: {r.version_note}")
     if r.note:
         print(f"note: {r.note}")
     print(f"model: {r.model}")
     print(f"fitness: {row['fitness']!r}  ({r.fitness}, m, {r.fitness_version}, {r.duration_s:g} s{r.how_text})")
+    if r.recorded_fitness is not None and r.recorded_fitness != row["fitness"]:
+        print(f"recorded: {r.recorded_fitness!r}  (the gait file's fitness)")
     print(f"upright: {'yes' if row['upright'] else 'no'}")
     print(f"distance_m: {row['distance_m']!r}  forward_m: {row['forward_m']!r}  "
           f"min_height_m: {row['min_height_m']:.4f}")

@@ -80,3 +80,37 @@ def plot_experiment(curves: Mapping[str, np.ndarray], path: str | os.PathLike, *
     ax.legend(loc="upper left", fontsize=8, frameon=False)
     fig.tight_layout()
     return _save(fig, path)
+
+
+def plot_transfer(result: Mapping, path: str | os.PathLike, *, title: str = "") -> Path:
+    """Draw a transfer figure (``twin.transfer.TransferResult.to_dict()``): distance kept per
+    factor at both ends of its range, and the distribution over the joint samples."""
+    fig = _figure(9.0, 4.0)
+    ax, hist = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
+    factors = result["factors"]
+    y = np.arange(len(factors))
+    low = [f["kept_low"] for f in factors]
+    high = [np.nan if f["kept_high"] is None else f["kept_high"] for f in factors]
+    ax.barh(y - 0.2, low, height=0.4, color="#4477aa", label="low end")
+    ax.barh(y + 0.2, high, height=0.4, color="#ee7733", label="high end")
+    ax.set_yticks(y, [f"{f['name']} ({f['low']:g}" + ("" if f["high"] is None else f"…{f['high']:g}") + ")"
+                      for f in factors], fontsize=8)
+    ax.invert_yaxis()
+    ax.axvline(1.0, color="0.3", lw=0.8)
+    ax.axvline(0.8, color="0.3", lw=0.8, ls=":")
+    ax.set_xlabel("distance kept (perturbed ÷ nominal)")
+    ax.set_title("one factor at a time", fontsize=9)
+    ax.set_xlim(0.0, max(1.35, np.nanmax([*low, *high]) + 0.1))
+    ax.legend(fontsize=7, loc="lower right")
+    kept = [s["kept"] for s in result["samples"]]
+    hist.hist(kept, bins=min(30, max(5, len(kept) // 3)), color="#4477aa")
+    hist.axvline(0.8, color="0.3", lw=0.8, ls=":")
+    hist.set_title(f"{len(kept)} joint samples: median {np.median(kept):.2f}, "
+                   f"p10 {np.percentile(kept, 10):.2f}", fontsize=9)
+    hist.set_xlabel("distance kept")
+    hist.set_ylabel("samples")
+    s = result["summary"]
+    fig.suptitle(f"{title or result['suite']}: nominal {result['nominal_m']:.2f} m; all conditions: "
+                 f"median kept {s['median_kept']:.2f}, p10 {s['p10_kept']:.2f}", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)

@@ -35,7 +35,6 @@ import csv
 import json
 import math
 import os
-import platform
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -46,6 +45,7 @@ import numpy as np
 from gaitbot.errors import GaitbotError
 from gaitbot.evolve.ga import (GAConfig, Origin, breed, genome_to_str, genomes_from_strs,
                                random_population, rank_order)
+from gaitbot.evolve.versions import running_versions
 from gaitbot.files import write_json_atomic
 
 RUN_FORMAT = "gaitbot.run/1"
@@ -114,15 +114,8 @@ class RunResult:
 # --- creating and reading a run folder ---------------------------------------------------
 
 def versions() -> dict[str, str]:
-    """Versions that make a run reproducible."""
-    from gaitbot import __version__
-    out = {"gaitbot": __version__, "numpy": np.__version__, "python": platform.python_version()}
-    try:
-        import mujoco
-        out["mujoco"] = mujoco.__version__
-    except ImportError:  # pragma: no cover - mujoco is a dependency
-        out["mujoco"] = "absent"
-    return out
+    """Versions that make a run reproducible (``gaitbot.evolve.versions.running_versions``)."""
+    return running_versions()
 
 
 def check_new_run_dir(out_dir: str | os.PathLike) -> Path:

@@ -27,6 +27,7 @@ from gaitbot.errors import GaitbotError
 from gaitbot.evolve.ga import GAConfig
 from gaitbot.evolve.run import (BEST, Evaluation, GenerationStats, RunFolderError, RunResult,
                                 create_run, load_config, run_generations)
+from gaitbot.evolve.versions import running_versions
 from gaitbot.gait import THESIS_LEVELS, THESIS_POSE_S, THESIS_POSES, Gait, decode_genome, genome_length
 
 FITNESS_KINDS = ("distance", "forward", "walk")
@@ -286,6 +287,7 @@ def _best_writer(run_dir: Path, evaluator: TwinEvaluator, seed: int) -> Callable
             prov["model_file"] = evaluator.model_file
         prov.update(evaluator.beyond())
         prov.update(best.get("extras") or {})
+        prov["versions"] = running_versions()  # what a replay compares with (evolve.versions)
         evaluator.gait(best["genome"], fitness=float(best["fitness"]), provenance=prov).save(run_dir / BEST)
     return write
 

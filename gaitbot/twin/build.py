@@ -244,7 +244,11 @@ def build_model(model: Morphology | str | os.PathLike, *, fixed_base: bool = Fal
 
 def to_mjcf(model: Morphology | str | os.PathLike, *,
             servo_params: Mapping[str, Mapping[str, Any]] | None = None) -> str:
-    """The generated model as MJCF text, to open in MuJoCo's own viewer (``python -m mujoco.viewer``)."""
-    spec = build_spec(model, servo_params=servo_params)
-    spec.compile()
-    return spec.to_xml()
+    """The generated model as MJCF text, to open in MuJoCo's own viewer (``python -m mujoco.viewer``).
+
+    Every real number is written in full (``twin.mjcf.exact_xml``): the file compiles to the
+    very model ``build_model`` gives, so a gait replayed from it goes the same distance.
+    """
+    from gaitbot.twin.mjcf import exact_xml
+
+    return exact_xml(build_spec(model, servo_params=servo_params))

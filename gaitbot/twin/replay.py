@@ -24,6 +24,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from gaitbot.errors import GaitbotError
 from gaitbot.gait import Gait
 
 NOISE_NOTE = ("this run used --noise: each agent's conditions were drawn from its whole generation, "
@@ -38,8 +39,11 @@ class Replay:
 
     ``row``: plain data (fitness, distance_m, forward_m, upright, min_height_m, ok, …).
     ``exact``: the evaluation is the one the run used for that gait (its provenance's
-    settings, no override, and for randomized trials the same conditions). ``note``: why a
-    replay could not be exact, or None.
+    settings, no override, and for randomized trials the same conditions) under the versions
+    and twin that recorded it. ``note``: why the evaluation could not be the run's, or None.
+    ``version_note``: the one line saying that other versions (or another twin) run now, so
+    the number will differ from the recorded one; None when they are the same.
+    ``recorded_fitness``: the gait file's own fitness, or None.
     """
 
     row: Mapping[str, Any]
@@ -53,6 +57,8 @@ class Replay:
     damaged: bool
     exact: bool
     note: str | None
+    version_note: str | None = None
+    recorded_fitness: float | None = None
 
     @property
     def how(self) -> str:
@@ -71,20 +77,49 @@ class Replay:
 
 def _run_evaluation(path: Path, gait: Gait) -> tuple[Mapping[str, Any], Any] | None:
     """The twin run's ``(evaluation, Morphology)`` from config.json beside best.json, or None."""
-    import json
-
+    from gaitbot.evolve.versions import run_config_beside
     from gaitbot.twin.morphology import Morphology
 
-    cfg_path = path.parent / "config.json"
-    if gait.provenance.get("run") != path.parent.name or not cfg_path.is_file():
+    cfg = run_config_beside(path, gait.provenance.get("run"))
+    if cfg is None:
         return None
     try:
-        ev = json.loads(cfg_path.read_text(encoding="utf-8")).get("evaluation") or {}
+        ev = cfg.get("evaluation") or {}
         if ev.get("kind") != "twin" or ev.get("model") != gait.model:
             return None
-        return ev, Morphology.from_dict(ev["morphology"], source=f"{cfg_path} morphology")
+        return ev, Morphology.from_dict(ev["morphology"], source=f"{path.parent / 'config.json'} morphology")
     except (ValueError, KeyError, TypeError, AttributeError):
         return None  # not a twin run's config: fall back to the gait's model
+
+
+def recorded_note(gait: Gait, path: str | os.PathLike | None) -> str | None:
+    """The one line a replay of ``gait`` (read from ``path``) prints when it cannot promise the
+    recorded number: other MuJoCo / numpy, or another twin (``evolve.versions.version_note``).
+
+    The twin fingerprint is compared (a 1 s probe) when the run's config.json is beside the file.
+    """
+    from gaitbot.evolve.twin_backend import TwinEvaluator
+    from gaitbot.evolve.versions import recorded_versions, run_config_beside, running_versions, version_note
+
+    cfg = run_config_beside(path, gait.provenance.get("run")) if path is not None else None
+    running = running_versions()
+    recorded = recorded_versions(gait.provenance, cfg)
+    for versions in recorded:  # another MuJoCo / numpy, in either record, says it all
+        note = version_note(versions, running)
+        if note is not None and "will differ" in note:
+            return note
+    if not recorded:
+        return None
+    twin_changed = None
+    ev = (cfg or {}).get("evaluation") or {}
+    fingerprint = ev.get("twin_fingerprint") or {}
+    if "probe_sha256" in fingerprint:
+        try:
+            now = TwinEvaluator.from_description(ev, nthread=1).fingerprint()
+            twin_changed = now["probe_sha256"] != fingerprint["probe_sha256"]
+        except GaitbotError:
+            twin_changed = None  # a config this gaitbot cannot rebuild: say what the versions say
+    return version_note(recorded[0], running, twin_changed=twin_changed)
 
 
 def gait_body(gait: Gait, *, path: str | os.PathLike | None = None, model: Any = None
@@ -157,7 +192,8 @@ def replay(gait: Gait | str | os.PathLike, *, model: Any = None, duration_s: flo
     if randomize.active and (noise or key is None):
         note = NOISE_NOTE if noise else NO_KEY_NOTE
         trials, randomize = 1, Randomize()
-    exact = note is None and not overridden
+    version_note = recorded_note(gait, path)
+    exact = note is None and not overridden and version_note is None
 
     if fitness in ("distance", "forward") and trials == 1 and not randomize.active and not damage.active:
         res = evaluate(morph, [gait], duration_s=duration_s, fitness=fitness, nthread=nthread,
@@ -178,4 +214,5 @@ def replay(gait: Gait | str | os.PathLike, *, model: Any = None, duration_s: flo
         version = res.fitness_version
     return Replay(row=row, model=morph.name, fitness=fitness, fitness_version=version, duration_s=duration_s,
                   trials=trials, rank=rank, randomized=randomize.active, damaged=damage.active,
-                  exact=exact, note=note)
+                  exact=exact, note=note, version_note=version_note,
+                  recorded_fitness=gait.fitness)

@@ -275,14 +275,21 @@ def condition_model(base, cond: Mapping[str, np.ndarray], i: int):
     f_mass = cond["mass"][i]
     m.body_mass[1:] = base.body_mass[1:] * f_mass
     m.body_inertia[1:] = base.body_inertia[1:] * f_mass[:, None]
-    k, s = cond["torque"][i], cond["speed"][i]
-    m.actuator_forcerange[:] = base.actuator_forcerange * k[:, None]
-    m.actuator_gainprm[:, 0] = base.actuator_gainprm[:, 0] * k
-    m.actuator_biasprm[:, 1] = base.actuator_biasprm[:, 1] * k
+    scale_servos(m, base, torque=cond["torque"][i], speed=cond["speed"][i])
+    return m
+
+
+def scale_servos(m, base, *, torque, speed, kp=1.0) -> None:
+    """Write into ``m`` the servos of ``base`` with stall torque × ``torque`` (gain alike, so the
+    saturation angle is kept), no-load speed × ``speed`` (damping and armature × torque/speed)
+    and position stiffness × ``kp`` (torque limit kept). Factors: scalars or (nu,) per servo."""
+    k, s = np.asarray(torque, dtype=float), np.asarray(speed, dtype=float)
+    m.actuator_forcerange[:] = base.actuator_forcerange * k[..., None]
+    m.actuator_gainprm[:, 0] = base.actuator_gainprm[:, 0] * k * kp
+    m.actuator_biasprm[:, 1] = base.actuator_biasprm[:, 1] * k * kp
     dofs = m.jnt_dofadr[m.actuator_trnid[:, 0]]
     m.dof_damping[dofs] = base.dof_damping[dofs] * k / s
     m.dof_armature[dofs] = base.dof_armature[dofs] * k / s
-    return m
 
 
 # --- the run ---------------------------------------------------------------------------
@@ -368,7 +375,8 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
                     start_qpos: np.ndarray | None = None, start_qvel: np.ndarray | None = None,
                     conditions: Mapping[str, np.ndarray] | None = None,
                     sample_latency_s: np.ndarray | None = None,
-                    servo_params: Mapping[str, Mapping[str, Any]] | None = None) -> TrialResult:
+                    servo_params: Mapping[str, Mapping[str, Any]] | None = None,
+                    models: Sequence[Any] | None = None) -> TrialResult:
     """Play every gait ``trials`` times under drawn conditions; score and rank each.
 
     Args:
@@ -391,6 +399,11 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
       sample_latency_s: latencies (s) whose delayed pose switches are also sampling instants
         of the walk terms (default: this call's own). A chunk passes the whole call's
         (``draw_conditions(...)["latency_s"]``) so its terms equal the whole call's bit for bit.
+      models: K compiled models, one per trial and shared by every gait, instead of the twin
+        under ``randomize``'s physical factors (``gaitbot.twin.transfer`` perturbs the world
+        in ways ``Randomize`` does not). Same structure and timestep as the twin of
+        ``model``; ``damage`` is not applied to them. Latency and jitter still come from
+        ``conditions`` / ``randomize``.
     """
     import mujoco
     import mujoco.batch
@@ -430,7 +443,12 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
         cond = trial_conditions(morph, nsim, rng, Randomize())
     physical = randomize.active and any(getattr(randomize, a) is not None
                                         for a in ("friction", "mass", "torque", "speed"))
-    if physical:
+    if models is not None:
+        if len(models) != k:
+            raise TrialError(f"models: {len(models)} given, expected one per trial ({k})")
+        base = models[0]
+        models = [models[i % k] for i in range(nsim)]
+    elif physical:
         cache: dict[int, Any] = {}
         models = []
         for i in range(nsim):

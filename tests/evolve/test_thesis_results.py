@@ -3,7 +3,8 @@
 The README and docs/evolve.md quote these 15 runs' final best distances. Each best.json,
 with its run's config.json beside it, must replay in today's twin to the very fitness the run
 recorded, and summary.json must hold those numbers; if the twin's physics changes, this fails
-and the quoted figures must be remade (``gaitbot experiment thesis``).
+and the quoted figures must be remade: ``gaitbot rerecord docs/results`` after a version bump
+(docs/DEVELOPING.md), ``gaitbot experiment thesis`` to redo the experiment.
 """
 
 import json
@@ -33,4 +34,6 @@ def test_each_best_gait_replays_to_its_recorded_distance(model, seed):
     m = SUMMARY["models"][model]
     assert gait.fitness == m["best_at_compared"][m["seeds"].index(seed)]
     r = replay(path, nthread=1)
+    assert r.version_note is None, (f"{r.version_note}: install from requirements.lock "
+                                    "(bash scripts/install.sh) or, after bumping it, gaitbot rerecord docs/results")
     assert r.exact and r.row["fitness"] == gait.fitness

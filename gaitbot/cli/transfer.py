@@ -1,0 +1,62 @@
+"""``gaitbot transfer GAIT.json``: how much of its distance a gait keeps in worlds near the twin."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("transfer", help="measure how much of its distance a gait keeps under "
+                                        "perturbations of the world, the servos and the integrator",
+                       description="Replay a gait (on the body and servos its run scored it on) under the "
+                                   "versioned perturbation suite transfer-v1: each factor alone at both ends "
+                                   "of its range, then --samples worlds with every factor drawn at once. "
+                                   "Prints the distance kept (perturbed / nominal) per factor and the summary; "
+                                   "writes transfer.json and transfer.png beside the gait file. The suite's "
+                                   "factors and why each range is what it is: docs/transfer.md.")
+    p.add_argument("gait", help="a gait file (gaitbot.gait/1), e.g. a run's best.json")
+    p.add_argument("--samples", type=int, default=64, metavar="N",
+                   help="joint random samples (default 64)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the joint samples (default 0)")
+    p.add_argument("--out", metavar="DIR", help="folder for transfer.json and transfer.png "
+                                                "(default: the gait file's folder)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import sys
+    from pathlib import Path
+
+    from gaitbot.errors import GaitbotError
+    from gaitbot.evolve.plot import plot_transfer
+    from gaitbot.files import write_json_atomic
+    from gaitbot.gait import Gait
+    from gaitbot.twin.replay import recorded_note
+    from gaitbot.twin.transfer import SUITE_VERSION as TRANSFER_SUITE
+    from gaitbot.twin.transfer import transfer
+
+    gait = Gait.load(args.gait)
+    out = Path(args.out) if args.out else Path(args.gait).parent
+    if not out.is_dir():
+        raise GaitbotError(f"--out {out}: no such folder; create it or choose another")
+    note = recorded_note(gait, args.gait)
+    if note:
+        print(f"note: {note}")
+    print(f"replaying {args.gait} under {TRANSFER_SUITE} and {args.samples} joint samples ...", file=sys.stderr)
+    r = transfer(args.gait, samples=args.samples, seed=args.seed)
+    print(f"{r.suite}: nominal {r.nominal_m:.3f} m in {r.duration_s:g} s"
+          f"{'' if r.nominal_upright else ' (ends fallen over)'}")
+    print(f"{'factor':<12} {'low':>9} {'high':>9} {'kept low':>9} {'kept high':>9}")
+    for f in r.factors:
+        high = "" if f["high"] is None else f"{f['high']:g}"
+        kept_high = "" if f["kept_high"] is None else f"{f['kept_high']:.2f}"
+        print(f"{f['name']:<12} {f['low']:>9g} {high:>9} {f['kept_low']:>9.2f} {kept_high:>9}")
+    s = r.summary()
+    print(f"median kept {s['median_kept']:.2f}, 10th percentile kept {s['p10_kept']:.2f}, "
+          f"{s['share_keeping_80']:.0%} of {len(r.samples)} samples keep ≥ 80 %, "
+          f"{s['share_upright']:.0%} end upright")
+    data = r.to_dict()
+    path = write_json_atomic(out / "transfer.json", data)
+    fig = plot_transfer(data, out / "transfer.png", title=f"{args.gait} ({r.suite})")
+    print(f"wrote {path} and {fig}")
+    return 0
