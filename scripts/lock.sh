@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Regenerate requirements.lock, the exact dependency set the README, CI and the committed
-# results use, from pyproject.toml (dependencies, the test and ray extras, and the build
+# results use, from pyproject.toml (dependencies, every extra, and the build
 # backend of [build-system]), with a hash for every file of every pinned version.
 #
 #   bash scripts/lock.sh                         # re-resolve, keeping every pin that still fits
@@ -24,7 +24,7 @@ with open("pyproject.toml", "rb") as f:
     print("\n".join(tomllib.load(f)["build-system"]["requires"]))
 PY
 "$tools/bin/uv" pip compile pyproject.toml build/lock-build-system.in \
-  --extra test --extra ray --generate-hashes \
+  --all-extras --generate-hashes \
   --python-version 3.11 --python-platform x86_64-unknown-linux-gnu \
   --custom-compile-command "bash scripts/lock.sh" \
   --quiet -o requirements.lock "$@"

@@ -21,7 +21,6 @@ from packaging.utils import canonicalize_name
 ROOT = Path(__file__).resolve().parents[1]
 LOCK = ROOT / "requirements.lock"
 PIN = re.compile(r"^([A-Za-z0-9_.\-]+)==([^\s;\\]+)")
-LOCKED_EXTRAS = ("test", "ray")
 # where the lock is made for (scripts/lock.sh: --python-version 3.11 --python-platform x86_64-linux)
 LOCK_ENV = {"python_version": "3.11", "python_full_version": "3.11.7", "sys_platform": "linux",
             "platform_system": "Linux", "platform_machine": "x86_64", "os_name": "posix",
@@ -42,7 +41,7 @@ def _requirements() -> list[Requirement]:
         py = tomllib.load(f)
     extras = py["project"]["optional-dependencies"]
     texts = [*py["project"]["dependencies"], *py["build-system"]["requires"],
-             *(r for e in LOCKED_EXTRAS for r in extras[e])]
+             *(r for reqs in extras.values() for r in reqs)]  # scripts/lock.sh: --all-extras
     return [Requirement(t) for t in texts]
 
 
