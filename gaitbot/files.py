@@ -43,7 +43,7 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
-        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the file the usual mode
+        give_usual_mode(tmp)
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -51,6 +51,40 @@ def write_bytes_atomic(path: str | os.PathLike, data: bytes) -> Path:
         except FileNotFoundError:
             pass
         raise
+    return path
+
+
+def give_usual_mode(path: str | os.PathLike) -> None:
+    """mkstemp makes 0600; give a temp file the mode an ordinary new file gets (0666 less the umask)."""
+    os.chmod(path, 0o666 & ~_UMASK)
+
+
+def check_writable(path: str | os.PathLike, flag: str, *, folder: bool = False) -> Path:
+    """Refuse, before any work, an output path that cannot be written: one line naming it and the fix.
+
+    ``path``: the file (or, with ``folder``, the folder) a command will write; ``flag``: the option
+    that named it (``--out``), for the message. Folders that do not exist yet are fine (the
+    command makes them) when the nearest one that does exist is a folder we can write in. The
+    test is a real one (a temp file made and removed there), since permission bits say nothing
+    for root and nothing about read-only mounts or /proc.
+    """
+    path = Path(path)
+    if not folder and path.is_dir():
+        raise GaitbotError(f"{flag} {path}: is a folder; give a file name (in it or elsewhere)")
+    if folder and path.exists() and not path.is_dir():
+        raise GaitbotError(f"{flag} {path}: exists and is not a folder; choose another {flag}")
+    where = path if folder else path.parent
+    while not where.exists() and where != where.parent:
+        where = where.parent
+    if not where.is_dir():
+        raise GaitbotError(f"{flag} {path}: {where} is a file, not a folder; choose another {flag}")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".gaitbot-write-check.", dir=where)
+    except OSError as exc:
+        raise GaitbotError(f"{flag} {path}: {where} is not writable ({exc.strerror}); "
+                           f"choose a {flag} in a folder you can write to") from None
+    os.close(fd)
+    os.unlink(tmp)
     return path
 
 

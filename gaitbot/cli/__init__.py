@@ -8,12 +8,18 @@ Each subcommand lives in its own module here with two functions::
 Command modules import only ``argparse`` (and this package) at the top and the library
 inside ``run``, so ``gaitbot --help`` stays fast. Errors a user can cause are
 ``GaitbotError``: printed as one line, exit code 2. Ctrl-C exits 130.
+
+A closed standard output (``gaitbot simulate best.json | head -1``) ends the command quietly
+with exit code 141, what a shell reports for a Unix tool that SIGPIPE stopped (128 + 13):
+no traceback, and nothing more is written. Files being written are left as their atomic
+writers leave them (the old file or the new one).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 # One line per command module, in the order ``gaitbot --help`` lists them.
@@ -51,10 +57,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, as a shell reports `yes | head -1`'s yes
+
+
 def main(argv: list[str] | None = None) -> int:
+    try:
+        try:
+            return _main(argv)
+        finally:  # also after --help's SystemExit: a pipe closed early fails here, not at exit
+            sys.stdout.flush()
+    except BrokenPipeError:
+        return _stdout_closed()
+
+
+def _main(argv: list[str] | None) -> int:
     from gaitbot.errors import GaitbotError
 
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(argv)  # --help writes here too
     try:
         return int(args.func(args) or 0)
     except GaitbotError as exc:
@@ -63,6 +82,17 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"gaitbot {args.command}: interrupted", file=sys.stderr)
         return 130
+
+
+def _stdout_closed() -> int:
+    """The reader of stdout went away: point stdout at /dev/null (so the flush at exit is quiet)."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):
+        pass
+    return EXIT_BROKEN_PIPE
 
 
 if __name__ == "__main__":  # pragma: no cover
