@@ -27,7 +27,9 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.servo.bus import open_bus
 
     robot = load_robot(args.robot)
-    out = args.out or robot.calibration_path()
+    from gaitbot.files import check_writable
+
+    out = check_writable(args.out or robot.calibration_path(), "--out")
     with open_bus(args.port, protocol=robot.protocol, baud=robot.baud, servos=robot.servos,
                   latency_ms=args.latency_ms) as bus:
         calibrate(bus, robot, out)

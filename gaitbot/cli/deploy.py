@@ -54,6 +54,9 @@ def run(args: argparse.Namespace) -> int:
         raise GaitbotError("--port: missing; give the servo adapter's port (e.g. /dev/ttyUSB0; "
                            "`gaitbot ports` lists them) or use --dry-run")
     telemetry = None if args.no_telemetry else (args.telemetry or default_telemetry_path(args.gait))
+    if telemetry is not None:
+        from gaitbot.files import check_writable
+        check_writable(telemetry, "--telemetry")
 
     def say(line: str) -> None:
         print(line, flush=True)

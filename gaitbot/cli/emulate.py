@@ -42,6 +42,9 @@ def run(args: argparse.Namespace) -> int:
         if args.servo:
             from gaitbot.errors import GaitbotError
             raise GaitbotError("--servo and --robot: give one; --robot takes its servos from the robot file")
+        if args.trace:
+            from gaitbot.files import check_writable
+            check_writable(args.trace, "--trace")
         from gaitbot.hil import serve_robot
         return serve_robot(args.robot, calibration=args.calibration, faster=args.faster, held=args.held,
                            baud=args.baud, trace_path=args.trace)

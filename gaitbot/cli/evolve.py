@@ -21,12 +21,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--generations", type=int, default=None,
                    help="generations to evaluate in total (default 500, the thesis's; with --resume: "
                         "the run's own, a larger number extends it)")
-    p.add_argument("--seed", type=int, default=0, help="seed of every random choice (default 0)")
-    p.add_argument("--fitness", choices=("distance", "forward", "walk"), default="distance",
+    # Defaults are None here and filled in by run(): a flag given with --resume must be told apart
+    # from one left out (see FIXED and gaitbot/cli/settings.py).
+    p.add_argument("--seed", type=int, default=None, help="seed of every random choice (default 0)")
+    p.add_argument("--fitness", choices=("distance", "forward", "walk"), default=None,
                    help="distance: planar displacement (thesis); forward: along the start heading; "
                         "walk: forward progress less posture, drift, jumping and energy penalties "
                         "(walk-v1, docs/beyond.md)")
-    p.add_argument("--duration", type=float, default=20.0, metavar="S",
+    p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="simulated seconds per evaluation (default 20, the thesis's)")
     p.add_argument("--pose-s", type=float, default=None, metavar="S",
                    help="seconds per pose (default 1/3, the thesis's)")
@@ -40,17 +42,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plot-every", type=int, default=10, metavar="N",
                    help="redraw fitness.png every N generations (default 10; 0: never)")
     b = p.add_argument_group("past the thesis (docs/beyond.md); fixed at the start of a run")
-    b.add_argument("--trials", type=int, default=1, metavar="K",
+    b.add_argument("--trials", type=int, default=None, metavar="K",
                    help="simulations per agent per generation, ranked by --rank (default 1)")
     b.add_argument("--randomize", default=None, metavar="SPEC",
                    help="'default' or friction=LO:HI,mass=LO:HI,torque=LO:HI,speed=LO:HI,latency=LO:HI,jitter=DEG")
-    b.add_argument("--rank", choices=("mean", "q25", "min"), default="mean",
+    b.add_argument("--rank", choices=("mean", "q25", "min"), default=None,
                    help="how an agent's trials combine (default mean; q25: lower quartile)")
-    b.add_argument("--noise", action="store_true",
+    b.add_argument("--noise", action="store_const", const=True, default=None,
                    help="each agent draws its own conditions every generation (the thesis's accident)")
-    b.add_argument("--disable", action="append", default=[], metavar="JOINT",
+    b.add_argument("--disable", action="append", default=None, metavar="JOINT",
                    help="evolve for a body whose JOINT servo is limp (repeatable)")
-    b.add_argument("--lock", action="append", default=[], metavar="JOINT=ANGLE",
+    b.add_argument("--lock", action="append", default=None, metavar="JOINT=ANGLE",
                    help="evolve for a body whose JOINT servo is stuck at ANGLE degrees (repeatable)")
     p.add_argument("--no-render", action="store_true",
                    help="do not render best.mp4 (or .gif) into the run folder at the end")
@@ -59,7 +61,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     where = p.add_mutually_exclusive_group()
     where.add_argument("--out", metavar="DIR", help="new run folder (default runs/MODEL-sSEED); "
                                                      "refused if it already holds anything")
-    where.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint")
+    where.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint; the "
+                                                        "run's settings are fixed (a flag given again must "
+                                                        "have the recorded value), --generations may only grow")
     p.set_defaults(func=run)
 
 
@@ -112,48 +116,153 @@ def _duration(seconds: float) -> str:
     return f"{h}h{m:02d}m" if h else f"{m}m{s:02d}s"
 
 
+def _ev(key: str, default=None):
+    """A reader of config.json's evaluation[key] (absent: ``default``, what the run started with)."""
+    return lambda cfg: cfg["evaluation"].get(key, default)
+
+
+def _model_given(text: str) -> str:
+    from pathlib import Path
+    return str(Path(text).resolve()) if text.endswith(".toml") else text
+
+
+def _randomize_given(text: str):
+    from gaitbot.twin.trials import Randomize
+    r = Randomize.parse(text)
+    return r.to_dict() if r.active else None
+
+
+def _disabled_given(joints: list[str]) -> list[str]:
+    return sorted(j.strip() for j in joints)
+
+
+def _locked_given(items: list[str]) -> dict:
+    from gaitbot.twin.trials import Damage
+    return Damage.parse(lock=items).to_dict()["locked"]
+
+
+def _robot_given(path: str):
+    model, servo_params = robot_servos(path)
+    return {"model": model, "servo_params": servo_params}
+
+
+# The flags fixed for a run's life, and where config.json records each (gaitbot/cli/settings.py
+# has the rule). Every other flag only says how this call runs. A new fixed flag: one more row.
+def _fixed_table():
+    from gaitbot.cli.settings import Fixed
+    return (
+        Fixed("--model", "model", lambda c: c["evaluation"].get("model_file") or c["evaluation"]["model"],
+              _model_given),
+        Fixed("--robot", "robot", lambda c: {"model": c["evaluation"]["model"],
+                                             "servo_params": c["evaluation"].get("servo_params")}, _robot_given,
+              lambda v: f"for model {v['model']} with " + (f"measured servos for {', '.join(v['servo_params'])}"
+                                                           if v["servo_params"] else "the catalog's servos")),
+        Fixed("--seed", "seed", lambda c: c["seed"]),
+        Fixed("--fitness", "fitness", _ev("fitness")),
+        Fixed("--duration", "duration", _ev("duration_s")),
+        Fixed("--pose-s", "pose_s", _ev("pose_s")),
+        Fixed("--trials", "trials", _ev("trials", 1)),
+        Fixed("--randomize", "randomize", _ev("randomize"), _randomize_given,
+              lambda v: f"with --randomize {v}" if v else "without --randomize"),
+        Fixed("--rank", "rank", _ev("rank", "mean")),
+        Fixed("--noise", "noise", _ev("noise", False), shown=lambda v: "with --noise" if v else "without --noise"),
+        Fixed("--disable", "disable", lambda c: sorted((c["evaluation"].get("damage") or {}).get("disabled", [])),
+              _disabled_given),
+        Fixed("--lock", "lock", lambda c: (c["evaluation"].get("damage") or {}).get("locked", {}), _locked_given,
+              lambda v: "with --lock " + " --lock ".join(f"{j}={a:g}" for j, a in v.items()) if v
+              else "without --lock"),
+    )
+
+
+def robot_servos(robot_path: str) -> tuple[str, dict | None]:
+    """A robot file's model (a name, or its .toml resolved beside the robot file) and its measured servos."""
+    from pathlib import Path
+
+    from gaitbot.hil.servo_params import as_plain, load_servo_params
+    from gaitbot.robot import load_robot
+
+    robot = load_robot(robot_path)
+    src = robot.model_source or robot.model
+    model = str((Path(robot_path).parent / src).resolve()) if src.endswith(".toml") else src
+    servo_params = as_plain(load_servo_params(robot_path, robot.joint_names)) or None
+    for joint, entry in (servo_params or {}).items():  # the stall torque is the joint's own servo's
+        entry["servo"] = robot.joint(joint).servo
+    return model, servo_params
+
+
+def _check_model_matches_robot(model: str, robot_path: str, robot_model: str) -> None:
+    """``--model`` with ``--robot``: the same body, or refused (the robot file names its model)."""
+    from pathlib import Path
+
+    from gaitbot.errors import GaitbotError
+    from gaitbot.twin.morphology import load_model
+
+    def name(m: str) -> str:
+        return load_model(m).name if m.endswith(".toml") else m
+
+    if name(model) != name(robot_model):
+        raise GaitbotError(f"--model {model}: the robot file {robot_path} is for model {name(robot_model)}; "
+                           f"leave --model out (the robot file names its model) or give a robot file for "
+                           f"{Path(model).stem if model.endswith('.toml') else model}")
+
+
+def _check_resume(args: argparse.Namespace, run_dir) -> bool:
+    """Refuse what --resume cannot do; True when the run is already complete (nothing to do)."""
+    import sys
+
+    from gaitbot.cli.settings import check_fixed, check_grows
+    from gaitbot.evolve.run import checkpoint_generation, load_config
+    from gaitbot.files import check_writable
+
+    cfg = load_config(run_dir)
+    check_fixed(_fixed_table(), args, cfg)
+    target = int(cfg["ga"]["generations"])
+    check_grows("--generations", args.generations, target, "the run's target")
+    check_writable(run_dir, "--resume", folder=True)
+    done = checkpoint_generation(run_dir)
+    if done >= max(target, args.generations or 0):
+        print(f"gaitbot evolve: {run_dir} is complete ({done} of {target} generations); nothing to do. "
+              f"Extend it with: gaitbot evolve --resume {run_dir} --generations N (N > {target})", file=sys.stderr)
+        return True
+    return False
+
+
 def run(args: argparse.Namespace) -> int:
     import signal
     import sys
     from pathlib import Path
 
+    from gaitbot.cli.settings import at_least
     from gaitbot.errors import GaitbotError
     from gaitbot.evolve import backends
+    from gaitbot.files import check_writable
     from gaitbot.gait import THESIS_POSE_S
 
-    if args.generations is not None and args.generations < 1:
-        raise GaitbotError(f"--generations: {args.generations}; need at least 1")
-    if args.plot_every < 0:
-        raise GaitbotError(f"--plot-every: {args.plot_every}; need 0 or more")
-    if args.strip_every < 0:
-        raise GaitbotError(f"--strip-every: {args.strip_every}; need 0 or more")
-    beyond = {"trials": args.trials != 1, "randomize": args.randomize is not None, "rank": args.rank != "mean",
-              "noise": args.noise, "disable": bool(args.disable), "lock": bool(args.lock)}
-    if args.resume and args.robot:
-        raise GaitbotError("--robot: fixed when a run starts; --resume continues with the run's own servos")
+    at_least("--generations", args.generations, 1)
+    at_least("--threads", args.threads, 1, "one per core")
+    at_least("--plot-every", args.plot_every, 0)
+    at_least("--strip-every", args.strip_every, 0)
+    if args.resume:
+        run_dir = Path(args.resume)
+        if _check_resume(args, run_dir):
+            return 0
     servo_params = None
-    if args.robot:
-        from gaitbot.hil.servo_params import as_plain, load_servo_params
-        from gaitbot.robot import load_robot
-
-        robot = load_robot(args.robot)
-        if args.model is None:
-            src = robot.model_source or robot.model
-            args.model = str(Path(args.robot).parent / src) if src.endswith(".toml") else src
-        servo_params = as_plain(load_servo_params(args.robot, robot.joint_names)) or None
-        for joint, entry in (servo_params or {}).items():  # the stall torque is the joint's own servo's
-            entry["servo"] = robot.joint(joint).servo
+    if args.robot and not args.resume:
+        robot_model, servo_params = robot_servos(args.robot)
+        if args.model is not None:
+            _check_model_matches_robot(args.model, args.robot, robot_model)
+        args.model = robot_model
         if servo_params is None:
             print(f"gaitbot evolve: {args.robot} has no measured servos (run gaitbot identify); "
                   "evolving with the catalog's", file=sys.stderr)
-    if args.model is None:
-        args.model = "thesis-1"
-    if args.resume and any(beyond.values()):
-        given = ", ".join(f"--{k}" for k, v in beyond.items() if v)
-        raise GaitbotError(f"{given}: fixed when a run starts; --resume continues with the run's own settings")
+    if not args.resume:
+        model = args.model or "thesis-1"
+        seed = 0 if args.seed is None else args.seed
+        model_tag = Path(model).stem if model.endswith(".toml") else model
+        run_dir = check_writable(args.out or f"runs/{model_tag}-s{seed}", "--out", folder=True)
     from gaitbot.evolve import twin_backend
     from gaitbot.twin.trials import Damage
-    damage = Damage.parse(disable=args.disable, lock=args.lock)
+    damage = Damage.parse(disable=args.disable or (), lock=args.lock or ())
     stop = {"asked": False}
 
     def on_sigint(signum, frame):  # first Ctrl-C: finish this generation's checkpoint, then stop
@@ -175,11 +284,6 @@ def run(args: argparse.Namespace) -> int:
                 except GaitbotError as exc:
                     print(f"\ngaitbot evolve: no strip ({exc})", file=sys.stderr)
     previous = signal.signal(signal.SIGINT, on_sigint)
-    if args.resume:
-        run_dir = Path(args.resume)
-    else:
-        model_tag = Path(args.model).stem if args.model.endswith(".toml") else args.model
-        run_dir = Path(args.out or f"runs/{model_tag}-s{args.seed}")
     try:
         if args.resume:
             result = backends.resume(run_dir, backend=backend, generations=args.generations, nthread=args.threads,
@@ -187,13 +291,14 @@ def run(args: argparse.Namespace) -> int:
                                      plot_every=args.plot_every)
         else:  # past-the-thesis settings run on either backend (ray: bit-identical to local)
             result = backends.evolve(
-                args.model, out=run_dir, backend=backend, seed=args.seed,
+                model, out=run_dir, backend=backend, seed=seed,
                 generations=500 if args.generations is None else args.generations,
-                fitness=args.fitness, duration_s=args.duration,
+                fitness=args.fitness or "distance", duration_s=20.0 if args.duration is None else args.duration,
                 pose_s=THESIS_POSE_S if args.pose_s is None else args.pose_s, nthread=args.threads,
                 on_generation=on_generation, should_stop=lambda: stop["asked"],
-                plot_every=args.plot_every, trials=args.trials, randomize=args.randomize, rank=args.rank,
-                noise=args.noise, damage=damage, servo_params=servo_params)
+                plot_every=args.plot_every, trials=1 if args.trials is None else args.trials,
+                randomize=args.randomize, rank=args.rank or "mean", noise=bool(args.noise), damage=damage,
+                servo_params=servo_params)
     except KeyboardInterrupt:
         progress.finish()
         print(f"gaitbot evolve: interrupted; the last checkpoint is intact. "
@@ -204,12 +309,11 @@ def run(args: argparse.Namespace) -> int:
         backend.close()
     progress.finish()
     if result.interrupted:
-        print(f"gaitbot evolve: stopped after generation {result.generations_done - 1} "
-              f"({result.generations_done}/{result.generations} done), checkpoint saved. "
-              f"Resume with: gaitbot evolve --resume {run_dir}", file=sys.stderr)
+        print(f"gaitbot evolve: stopped after generation {result.generations_done} of {result.generations}, "
+              f"checkpoint saved. Resume with: gaitbot evolve --resume {run_dir}", file=sys.stderr)
         return 130
-    print(f"best fitness {result.best_fitness:.4f} m (generation {result.best_generation}) "
-          f"-> {run_dir / 'best.json'}")
+    print(f"best fitness {result.best_fitness:.4f} m (generation {result.best_generation + 1} of "
+          f"{result.generations}) -> {run_dir / 'best.json'}")
     if not args.no_render:
         try:
             print(f"video: {twin_backend.render_best(run_dir)}")

@@ -14,13 +14,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "and write summary.json with the ranking. Resumable like gaitbot evolve.")
     p.add_argument("name", choices=("thesis",), help="the experiment (only: thesis)")
     p.add_argument("--generations", type=int, default=None,
-                   help="generations per run (default 500; with --resume: change the design's target)")
+                   help="generations per run (default 500; with --resume: a larger number extends every run)")
     p.add_argument("--seeds", type=int, default=None,
                    help="seeds 0..N-1 per model (default 3); with --resume, grow the experiment to N seeds")
-    p.add_argument("--models", default="thesis-1,thesis-2,thesis-3",
+    # Defaults None, filled in by run(): with --resume a given flag must match the design (FIXED)
+    p.add_argument("--models", default=None,
                    help="comma-separated models (default thesis-1,thesis-2,thesis-3)")
-    p.add_argument("--fitness", choices=("distance", "forward"), default="distance")
-    p.add_argument("--duration", type=float, default=20.0, metavar="S",
+    p.add_argument("--fitness", choices=("distance", "forward"), default=None, help="(default distance)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="simulated seconds per evaluation (default 20)")
     p.add_argument("--threads", type=int, default=None, help="simulation threads (default: one per core)")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
@@ -31,7 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "else a private Ray on this machine)")
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--out", metavar="DIR", help="new experiment folder (refused if not empty)")
-    where.add_argument("--resume", metavar="DIR", help="continue the experiment in DIR")
+    where.add_argument("--resume", metavar="DIR", help="continue the experiment in DIR (its design is fixed: "
+                                                        "--generations and --seeds may only grow)")
     where.add_argument("--summarize", metavar="DIR", help="only redraw the figure and summary of DIR")
     p.add_argument("--at", type=int, default=None, metavar="N",
                    help="with --summarize: compare the models after N generations (default: the design's, "
@@ -39,28 +41,49 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _models(text: str) -> list[str]:
+    return [m.strip() for m in text.split(",") if m.strip()]
+
+
+def _fixed_table():
+    """The design's fixed flags and where experiment.json records them (gaitbot/cli/settings.py)."""
+    from gaitbot.cli.settings import Fixed
+    return (
+        Fixed("--models", "models", lambda d: d["models"], _models),
+        Fixed("--fitness", "fitness", lambda d: d["fitness"]),
+        Fixed("--duration", "duration", lambda d: d["duration_s"]),
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     import signal
     import sys
 
     from gaitbot.cli.evolve import Progress
-    from gaitbot.errors import GaitbotError
+    from gaitbot.cli.settings import at_least, check_fixed, check_grows
+    from gaitbot.files import check_writable
     from gaitbot.evolve import experiment
 
     if args.summarize:
         _print_summary(experiment.summarize(args.summarize, at=args.at))
         return 0
-    if (args.generations is not None and args.generations < 1) or (args.seeds is not None and args.seeds < 1):
-        raise GaitbotError("--generations and --seeds: need at least 1 each")
+    at_least("--generations", args.generations, 1)
+    at_least("--seeds", args.seeds, 1)
+    at_least("--threads", args.threads, 1, "one per core")
+    out = args.resume or args.out
+    if args.resume:
+        design = experiment.load_design(args.resume)
+        check_fixed(_fixed_table(), args, design, what="experiment")
+        check_grows("--generations", args.generations, int(design["generations"]), "the experiment's target")
+    check_writable(out, "--resume" if args.resume else "--out", folder=True)
     from gaitbot.evolve import backends
 
     backend = backends.get_backend(args.backend, address=args.address)  # an unreachable cluster fails here,
-    out = args.resume or args.out                                         # before a folder is made
-    if args.out:
-        models = [m.strip() for m in args.models.split(",") if m.strip()]
-        experiment.plan(args.out, models=models, seeds=range(3 if args.seeds is None else args.seeds),
+    if args.out:                                                          # before a folder is made
+        experiment.plan(args.out, models=_models(args.models or ",".join(experiment.THESIS_MODELS)),
+                        seeds=range(3 if args.seeds is None else args.seeds),
                         generations=500 if args.generations is None else args.generations,
-                        fitness=args.fitness, duration_s=args.duration)
+                        fitness=args.fitness or "distance", duration_s=20.0 if args.duration is None else args.duration)
     stop = {"asked": False}
 
     def on_sigint(signum, frame):

@@ -36,6 +36,9 @@ def run(args: argparse.Namespace) -> int:
     robot = cal.robot
     js = robot.joint(args.joint)  # a wrong name fails here, listing the joints, before the port opens
     stored = load_servo_params(args.robot, robot.joint_names)
+    if not args.no_write:  # the fit goes into the robot file's folder: refuse now, not after the steps
+        from gaitbot.files import check_writable
+        check_writable(args.robot, "--robot")
 
     def say(line: str) -> None:
         print(line, flush=True)

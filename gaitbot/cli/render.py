@@ -49,6 +49,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from gaitbot.errors import GaitbotError
+    from gaitbot.files import check_writable
     from gaitbot.gait import Gait
     from gaitbot.twin import render
     from gaitbot.twin.replay import gait_body
@@ -61,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.duration > 0:
         raise GaitbotError(f"--duration: {args.duration:g}; need a positive number of seconds")
     width, height = parse_size(args.size)
+    check_writable(out, "--out")
     gait = Gait.load(args.gait)
     morph, servo_params = gait_body(gait, path=args.gait, model=args.model)
     damage = Damage.parse(disable=args.disable, lock=args.lock)

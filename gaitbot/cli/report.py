@@ -23,11 +23,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import sys
 
+    from pathlib import Path
+
     from gaitbot.errors import GaitbotError
-    from gaitbot.report import write_report
+    from gaitbot.files import check_writable
+    from gaitbot.report import REPORT, write_report
 
     if not args.video_s > 0:
         raise GaitbotError(f"--video-s: {args.video_s:g}; need a positive number of seconds")
+    check_writable(args.out or Path(args.run_dir) / REPORT, "--out")
     print(f"reporting on {args.run_dir} ...", file=sys.stderr)
     path = write_report(args.run_dir, args.out, video=not args.no_video, video_s=args.video_s)
     print(path)

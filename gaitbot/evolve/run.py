@@ -249,7 +249,12 @@ def _write_checkpoint(run_dir: Path, s: _State) -> None:
 def _read_checkpoint(run_dir: Path, config: dict[str, Any]) -> _State:
     path = run_dir / CHECKPOINT
     ga = GAConfig.from_dict(config["ga"])
-    if not path.exists():  # a crash during create_run: generation 0 is a function of the seed
+    if not path.exists():
+        logged = _logged_generations(run_dir)
+        if logged:  # starting again from generation 0 would silently throw those away
+            raise RunFolderError(f"{path}: missing, but the logs hold {logged} generation(s), so the run cannot "
+                                 "be resumed exactly; restore checkpoint.json, or start a new run with --out")
+        # nothing logged (a crash during create_run): generation 0 is a function of the seed
         return _initial_state(int(config["seed"]), int(config["genome_bits"]), ga)
     try:
         d = json.loads(path.read_text(encoding="utf-8"))
@@ -267,6 +272,14 @@ def _read_checkpoint(run_dir: Path, config: dict[str, Any]) -> _State:
     except (ValueError, KeyError, TypeError, AttributeError, GaitbotError) as exc:
         raise RunFolderError(f"{path}: damaged checkpoint ({exc}); the run cannot be resumed exactly, "
                              "start a new one") from None
+
+
+def _logged_generations(run_dir: Path) -> int:
+    """Generations lineage.jsonl holds (0 when it is absent)."""
+    try:
+        return sum(1 for line in (run_dir / LINEAGE).read_text(encoding="utf-8").splitlines() if line)
+    except FileNotFoundError:
+        return 0
 
 
 def _truncate_log(path: Path, length: int, header: str = "") -> None:
@@ -353,6 +366,7 @@ def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
     run_dir = Path(run_dir)
     config = load_config(run_dir)
     ga = GAConfig.from_dict(config["ga"])
+    state = _read_checkpoint(run_dir, config)  # refuses a run it cannot continue before anything is written
     if generations is not None:
         if generations < 1:
             raise RunFolderError(f"generations: {generations}; need at least 1")
@@ -360,7 +374,6 @@ def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
             ga = GAConfig.from_dict({**config["ga"], "generations": int(generations)})
             config["ga"] = ga.to_dict()
             write_json_atomic(run_dir / CONFIG, config)
-    state = _read_checkpoint(run_dir, config)
     _sweep_temps(run_dir)
     _truncate_log(run_dir / HISTORY, state.history_bytes, _header())
     _truncate_log(run_dir / LINEAGE, state.lineage_bytes)
