@@ -121,8 +121,8 @@ def angles_to_levels(angles_deg: np.ndarray, levels_deg: Sequence[float] = THESI
     off = np.abs(grid[idx] - angles) > 1e-6
     if off.any():
         p, j = (int(v) for v in np.argwhere(off)[0])
-        raise GaitError(f"angles_deg[{p}][{j}]: {angles[p, j]:g}° is off the angle grid "
-                        f"{[round(g, 6) for g in grid]}")
+        raise GaitError(f"angles_deg[{p}][{j}]: {angles[p, j]:g}° is off the angle grid; use one of "
+                        f"{', '.join(f'{float(g):g}' for g in grid)}°")
     return idx
 
 

@@ -108,7 +108,7 @@ def fitness_figure(rows: Sequence[Mapping[str, float]], *, ylabel: str) -> str:
 
     fig = _figure(7.5, 3.6)
     ax = fig.add_subplot(1, 1, 1)
-    g = [r["generation"] for r in rows]
+    g = [r["generation"] + 1 for r in rows]  # shown 1-based, as every user-facing generation number
     for key, label, style in (("best", "best of generation", dict(lw=1.3, color="C0")),
                               ("mean", "mean of generation", dict(lw=0.9, color="C1", alpha=0.8)),
                               ("best_so_far", "best so far", dict(lw=0.9, ls="--", color="0.35"))):
@@ -178,7 +178,7 @@ def terms_figure(best_rows: Sequence[Mapping[str, Any]], keys: Sequence[str]) ->
     cols = 2
     rows = math.ceil(len(keys) / cols)
     fig = _figure(7.5, 1.6 * rows + 0.4)
-    g = [r["generation"] for r in best_rows]
+    g = [r["generation"] + 1 for r in best_rows]
     for k, key in enumerate(keys):
         ax = fig.add_subplot(rows, cols, k + 1)
         y = [r.get(key) if isinstance(r.get(key), (int, float)) else np.nan for r in best_rows]
@@ -199,7 +199,7 @@ h1{font-size:1.5rem;margin-bottom:.2rem} h2{font-size:1.15rem;margin-top:2rem;bo
 table{border-collapse:collapse;font-size:.88rem;margin:.5rem 0} td,th{border:1px solid #ddd;padding:.2rem .5rem;
 text-align:left} th{background:#f4f4f4} td.n{text-align:right;font-variant-numeric:tabular-nums}
 pre{background:#f7f7f7;padding:.6rem;overflow:auto;font-size:.78rem} img,video{max-width:100%}
-.muted{color:#777;font-size:.85rem}
+.muted{color:#777;font-size:.85rem} .genome{font-family:monospace;overflow-wrap:anywhere;word-break:break-all}
 """
 
 
@@ -321,7 +321,8 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
     summary = {"model": evaluation.get("model", "?"), "seed": config.get("seed"),
                "generations": f"{done} of {target}", "fitness": f"{kind} ({version})" if version else kind}
     if gait is not None and gait.fitness is not None:
-        summary["best fitness"] = f"{gait.fitness:.4f} (generation {gait.provenance.get('generation', '?')})"
+        g = gait.provenance.get("generation")
+        summary["best fitness"] = f"{gait.fitness:.4f} (generation {'?' if g is None else g + 1} of {target})"
     summary.update({f"{k} version": v for k, v in (config.get("versions") or {}).items()})
     summary["created"] = config.get("created_utc", "")
     parts.append(_kv_table(summary))
@@ -360,7 +361,7 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
         parts.append("<h3>Angle table</h3>")
         parts.append(f'<img alt="angle table chart" src="{angles_figure(gait.angles_deg, gait.joints, gait.pose_s)}">')
         parts.append(_angle_table(gait))
-        parts.append(f"<p class=muted>each pose held {gait.pose_s:.4g} s; genome {_e(gait.genome)}</p>")
+        parts.append(f"<p class=muted>each pose held {gait.pose_s:.4g} s; genome <span class=genome>{_e(gait.genome)}</span></p>")
     if best_rows:
         skip = {"generation", "rank", "genome", "origin", "previous_rank", "parents", "crossover", "side",
                 "flipped"}

@@ -51,6 +51,12 @@ def run(args: argparse.Namespace) -> int:
     if not args.servo:
         from gaitbot.errors import GaitbotError
         raise GaitbotError("--servo or --robot: give servos (e.g. --servo xl430-w250:1-8) or a robot file")
+    given = [f for f, on in (("--faster", args.faster), ("--held", args.held), ("--calibration", args.calibration),
+                             ("--trace", args.trace)) if on]
+    if given:  # these move a twin, which only --robot has
+        from gaitbot.errors import GaitbotError
+        raise GaitbotError(f"{given[0]}: only with --robot (the servos moved by the robot's twin); "
+                           f"add --robot ROBOT or leave {given[0]} out")
     args.baud = args.baud or 1_000_000
 
     from gaitbot.servo.emulator import EmulatedServo, Emulator

@@ -167,7 +167,7 @@ def _fixed_table():
         Fixed("--rank", "rank", _ev("rank", "mean")),
         Fixed("--noise", "noise", _ev("noise", False), shown=lambda v: "with --noise" if v else "without --noise"),
         Fixed("--disable", "disable", lambda c: sorted((c["evaluation"].get("damage") or {}).get("disabled", [])),
-              _disabled_given),
+              _disabled_given, lambda v: "with --disable " + " --disable ".join(v) if v else "without --disable"),
         Fixed("--lock", "lock", lambda c: (c["evaluation"].get("damage") or {}).get("locked", {}), _locked_given,
               lambda v: "with --lock " + " --lock ".join(f"{j}={a:g}" for j, a in v.items()) if v
               else "without --lock"),

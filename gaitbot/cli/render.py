@@ -39,8 +39,8 @@ def parse_size(text: str | None) -> tuple[int | None, int | None]:
     if text is None:
         return None, None
     w, sep, h = text.lower().partition("x")
-    if not sep or not w.isdigit() or not h.isdigit():
-        raise GaitbotError(f"--size: {text!r}, expected WIDTHxHEIGHT in pixels, e.g. 640x480")
+    if not sep or not w.isdigit() or not h.isdigit() or int(w) < 1 or int(h) < 1:
+        raise GaitbotError(f"--size: {text!r}, expected WIDTHxHEIGHT in pixels, each at least 1, e.g. 640x480")
     return int(w), int(h)
 
 

@@ -26,6 +26,15 @@ def _figure(width_in: float = 7.0, height_in: float = 4.0):
     return fig
 
 
+def _generation_axis(ax) -> None:
+    """x: generations 1, 2, … (history.csv counts from 0; figures count as people do), whole ticks only."""
+    from matplotlib.ticker import MaxNLocator
+
+    ax.set_xlabel("generation")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlim(left=1)
+
+
 def _save(fig, path: str | os.PathLike) -> Path:
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
@@ -37,18 +46,17 @@ def plot_run(rows: Sequence[Mapping[str, float]], path: str | os.PathLike, *, ti
     """Draw best, mean and best-so-far per generation from history rows; returns the path."""
     fig = _figure()
     ax = fig.add_subplot(1, 1, 1)
-    g = np.array([r["generation"] for r in rows], dtype=float)
+    g = np.array([r["generation"] for r in rows], dtype=float) + 1
     if rows:
         ax.plot(g, [r["best"] for r in rows], lw=1.2, color="C0", label="best of generation")
         ax.plot(g, [r["mean"] for r in rows], lw=0.9, color="C1", alpha=0.8, label="mean of generation")
         if any(r["best_so_far"] != r["best"] for r in rows):  # equal when re-evaluation is deterministic
             ax.plot(g, [r["best_so_far"] for r in rows], lw=0.8, ls="--", color="0.4", label="best so far")
         ax.legend(loc="upper left", fontsize=8, frameon=False)
-    ax.set_xlabel("generation")
+    _generation_axis(ax)
     ax.set_ylabel(ylabel)
     ax.set_title(title or "gaitbot evolve", fontsize=10)
     ax.grid(alpha=0.3)
-    ax.set_xlim(left=0)
     fig.tight_layout()
     return _save(fig, path)
 
@@ -65,18 +73,17 @@ def plot_experiment(curves: Mapping[str, np.ndarray], path: str | os.PathLike, *
         arr = np.asarray(arr, dtype=float)
         if arr.ndim != 2 or arr.shape[1] == 0:
             continue
-        g = np.arange(arr.shape[1])
+        g = np.arange(arr.shape[1]) + 1
         color = f"C{k}"
         ax.plot(g, np.median(arr, axis=0), color=color, lw=1.5,
                 label=f"{model}: median of {arr.shape[0]} seed{'s' if arr.shape[0] != 1 else ''}"
                       + (", band lowest–highest" if arr.shape[0] > 1 else ""))
         if arr.shape[0] > 1:
             ax.fill_between(g, arr.min(axis=0), arr.max(axis=0), color=color, alpha=0.18, lw=0)
-    ax.set_xlabel("generation")
+    _generation_axis(ax)
     ax.set_ylabel(ylabel)
     ax.set_title(title or "thesis experiment", fontsize=10)
     ax.grid(alpha=0.3)
-    ax.set_xlim(left=0)
     ax.legend(loc="upper left", fontsize=8, frameon=False)
     fig.tight_layout()
     return _save(fig, path)

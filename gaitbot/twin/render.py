@@ -435,12 +435,15 @@ def write_video(frame_iter: Iterable[np.ndarray], path: str | os.PathLike, *, fp
     if suffix == ".mp4" and shutil.which("ffmpeg") is None:
         raise RenderError("ffmpeg not found for .mp4; install it (Debian: apt-get install ffmpeg) "
                           "or write a .gif instead")
+    from gaitbot.files import give_usual_mode
+
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = _temp_beside(path)
     try:
         n = _write_mp4(frame_iter, tmp, fps) if suffix == ".mp4" else _write_gif(frame_iter, tmp, fps)
         if n == 0:
             raise RenderError(f"{path}: no frames to write")
+        give_usual_mode(tmp)  # as write_bytes_atomic does: 0644 with the usual umask, not mkstemp's 0600
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)

@@ -24,6 +24,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from gaitbot.errors import GaitbotError
 from gaitbot.gait import Gait
 
 NOISE_NOTE = ("this run used --noise: each agent's conditions were drawn from its whole generation, "
@@ -97,6 +98,21 @@ def gait_body(gait: Gait, *, path: str | os.PathLike | None = None, model: Any =
     ``servo_params``. Replays, videos and torso traces all use this, so they show the servos
     the fitness was measured with.
     """
+    morph, servo_params = _body(gait, path, model)
+    if gait.joints != morph.joint_names:  # named here, where the file's name is known
+        where = f"{path}: " if path is not None else ""
+        if gait.model != morph.name:
+            raise GaitbotError(f"{where}a gait for model {gait.model} ({', '.join(gait.joints)}) does not fit "
+                               f"model {morph.name} ({', '.join(morph.joint_names)}); play it on {gait.model}")
+        unknown = [j for j in gait.joints if j not in morph.joint_names]
+        problem = (f"joint {unknown[0]!r} is not a joint of model {morph.name}" if unknown else
+                   f"joints {', '.join(gait.joints)} are not model {morph.name}'s, in its order")
+        raise GaitbotError(f"{where}{problem} ({', '.join(morph.joint_names)}); fix the joints in the file "
+                           "or choose the model with --model")
+    return morph, servo_params
+
+
+def _body(gait: Gait, path: str | os.PathLike | None, model: Any):
     from gaitbot.twin.morphology import Morphology, list_models, load_model
 
     if isinstance(model, Morphology):

@@ -77,7 +77,8 @@ def test_simulate_json(gait_file, capsys):
 def test_simulate_on_a_model_the_gait_does_not_fit(gait_file, capsys):
     _, path = gait_file
     assert main(["simulate", str(path), "--model", "thesis-3", "--duration", "1"]) == 2
-    assert "do not match model 'thesis-3'" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f"{path}: a gait for model thesis-1" in err and "does not fit model thesis-3" in err
 
 
 def test_simulate_bad_file(tmp_path, capsys):

@@ -1,0 +1,129 @@
+"""`--resume` keeps a run's settings: the same value is accepted, another refused in one line.
+
+Also: --generations only grows, a complete run says so, a lost checkpoint is refused, --robot
+with another --model is refused, and count flags are checked (issue 17).
+"""
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from gaitbot.cli import main
+
+ROBOT = str(Path(__file__).resolve().parents[2] / "calibration" / "thesis-1-xl430.robot.toml")
+START = ["--model", "thesis-1", "--generations", "2", "--duration", "0.3", "--seed", "7", "--threads", "1",
+         "--plot-every", "0", "--no-render"]
+
+
+def folder_bytes(d):
+    return {p.name: p.read_bytes() for p in sorted(d.iterdir())}
+
+
+@pytest.fixture(scope="module")
+def run2(tmp_path_factory):
+    d = tmp_path_factory.mktemp("resume") / "A2"
+    assert main(["evolve", *START, "--out", str(d)]) == 0
+    return d
+
+
+@pytest.fixture
+def run_copy(run2, tmp_path):
+    d = tmp_path / "A2"
+    shutil.copytree(run2, d)
+    return d
+
+
+def one_line_error(capsys) -> str:
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    return err
+
+
+@pytest.mark.parametrize("flags, recorded", [
+    (["--seed", "3"], "with --seed 7"),
+    (["--seed", "0"], "with --seed 7"),               # the default, given explicitly, is still a value
+    (["--fitness", "walk"], "with --fitness distance"),
+    (["--duration", "5"], "with --duration 0.3"),
+    (["--pose-s", "0.25"], "with --pose-s 0.333333"),
+    (["--model", "thesis-2"], "with --model thesis-1"),
+    (["--trials", "4"], "with --trials 1"),
+    (["--rank", "q25"], "with --rank mean"),
+    (["--randomize", "default"], "without --randomize"),
+    (["--noise"], "without --noise"),
+    (["--disable", "fl_knee"], "without --disable"),
+    (["--lock", "fl_knee=190"], "without --lock"),
+    (["--generations", "9", "--fitness", "walk"], "with --fitness distance"),
+])
+def test_a_different_setting_is_refused_naming_the_flag_and_the_recorded_value(run2, capsys, flags, recorded):
+    before = folder_bytes(run2)
+    assert main(["evolve", "--resume", str(run2), *flags]) == 2
+    err = one_line_error(capsys)
+    flag = recorded.split("--")[1].split()[0]
+    assert f"error: --{flag}: the run was started {recorded}," in err, err
+    assert folder_bytes(run2) == before
+
+
+def test_the_same_settings_are_accepted_and_generations_grow(run_copy, capsys):
+    assert main(["evolve", "--resume", str(run_copy), *START[:2], "--seed", "7", "--duration", "0.3",
+                 "--fitness", "distance", "--generations", "3", "--threads", "1", "--no-render"]) == 0
+    assert len((run_copy / "lineage.jsonl").read_text().splitlines()) == 3
+    assert "generation" in capsys.readouterr().out
+
+
+def test_fewer_generations_are_refused_and_a_complete_run_says_so(run2, capsys):
+    before = folder_bytes(run2)
+    assert main(["evolve", "--resume", str(run2), "--generations", "1"]) == 2
+    err = one_line_error(capsys)
+    assert "--generations 1" in err and "already 2" in err and "only grow" in err
+    assert main(["evolve", "--resume", str(run2)]) == 0
+    err = capsys.readouterr().err
+    assert "complete (2 of 2 generations)" in err and "--generations N" in err
+    assert folder_bytes(run2) == before
+
+
+def test_a_lost_checkpoint_is_refused_not_restarted(run_copy, capsys):
+    (run_copy / "checkpoint.json").unlink()
+    before = folder_bytes(run_copy)
+    assert main(["evolve", "--resume", str(run_copy), "--generations", "4"]) == 2
+    err = one_line_error(capsys)
+    assert "checkpoint.json: missing" in err and "2 generation(s)" in err
+    assert folder_bytes(run_copy) == before          # config.json's target untouched too
+
+
+def test_robot_for_another_model_is_refused(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["evolve", "--robot", ROBOT, "--model", "thesis-2", "--out", str(out)]) == 2
+    err = one_line_error(capsys)
+    assert "--model thesis-2" in err and "thesis-1" in err and ROBOT in err
+    assert not out.exists()
+
+
+def test_robot_on_resume_is_accepted_when_it_is_the_runs_body(run2, capsys):
+    # the run was thesis-1 on catalog servos: the robot file (thesis-1, nothing measured) is that body
+    assert main(["evolve", "--resume", str(run2), "--robot", ROBOT]) == 0
+    assert "complete" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("flag", ["--threads", "--generations"])
+def test_zero_counts_name_the_flag(tmp_path, capsys, flag):
+    assert main(["evolve", flag, "0", "--out", str(tmp_path / "z")]) == 2
+    err = one_line_error(capsys)
+    assert f"{flag}: 0; must be ≥ 1" in err and "nthread" not in err
+
+
+def test_experiment_design_is_fixed_on_resume(tmp_path, capsys):
+    out = tmp_path / "exp"
+    assert main(["experiment", "thesis", "--out", str(out), "--models", "thesis-3", "--generations", "1",
+                 "--seeds", "1", "--duration", "0.2", "--threads", "1"]) == 0
+    capsys.readouterr()
+    before = (out / "experiment.json").read_bytes()
+    for flags, words in ((["--duration", "5"], "--duration 0.2"), (["--models", "thesis-1"], "--models thesis-3"),
+                         (["--fitness", "forward"], "--fitness distance"),
+                         (["--generations", "0"], "--generations: 0")):
+        assert main(["experiment", "thesis", "--resume", str(out), *flags]) == 2
+        assert words in one_line_error(capsys)
+    # the same design given again is accepted (nothing left to do: it is complete)
+    assert main(["experiment", "thesis", "--resume", str(out), "--models", "thesis-3", "--duration", "0.2",
+                 "--generations", "1", "--threads", "1"]) == 0
+    assert (out / "experiment.json").read_bytes() == before
