@@ -105,6 +105,26 @@ def test_robot_on_resume_is_accepted_when_it_is_the_runs_body(run2, capsys):
     assert "complete" in capsys.readouterr().err
 
 
+def test_robot_with_measured_servos_must_be_the_same_on_resume(tmp_path, capsys):
+    for suffix in (".robot.toml", ".calibration.toml"):
+        shutil.copy(ROBOT.replace(".robot.toml", suffix), tmp_path / f"bot{suffix}")
+    robot = tmp_path / "bot.robot.toml"
+    with open(robot, "a") as fh:
+        fh.write("\n[servo_params.fl_hip]\nsaturation_deg = 12.5\nspeed_limit_deg_s = 300.0\n"
+                 "time_constant_s = 0.03\n")
+    run = tmp_path / "run"
+    assert main(["evolve", "--robot", str(robot), "--generations", "1", "--duration", "0.2", "--threads", "1",
+                 "--plot-every", "0", "--no-render", "--out", str(run)]) == 0
+    assert main(["evolve", "--resume", str(run), "--robot", str(robot)]) == 0      # the same servos
+    capsys.readouterr()
+    robot.write_text(robot.read_text().replace("12.5", "13.5"))                   # re-identified since
+    assert main(["evolve", "--resume", str(run), "--robot", str(robot), "--generations", "2"]) == 2
+    assert "--robot: the run was started for model thesis-1 with measured servos for fl_hip" in one_line_error(capsys)
+    assert main(["evolve", "--resume", str(run), "--robot", ROBOT, "--generations", "2"]) == 2   # catalog servos
+    one_line_error(capsys)
+    assert len((run / "lineage.jsonl").read_text().splitlines()) == 1
+
+
 @pytest.mark.parametrize("flag", ["--threads", "--generations"])
 def test_zero_counts_name_the_flag(tmp_path, capsys, flag):
     assert main(["evolve", flag, "0", "--out", str(tmp_path / "z")]) == 2

@@ -30,9 +30,9 @@ def one_line_error(capsys) -> str:
 ])
 def test_an_unwritable_output_is_refused_before_any_work(capsys, argv, flag):
     assert main(argv) == 2
-    line = one_line_error(capsys)
-    assert f"{flag} {UNWRITABLE}/" in line and "not writable" in line and "choose a" in line
-    assert "rendering" not in capsys.readouterr().err      # no frame drawn before the refusal
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err       # the error line only: no
+    assert f"error: {flag} {UNWRITABLE}/" in err and "not writable" in err and "choose a" in err  # "rendering"
 
 
 def test_an_output_under_a_file_is_refused(tmp_path, capsys):
