@@ -67,6 +67,9 @@ def run(args: argparse.Namespace) -> int:
     if args.summarize:
         _print_summary(experiment.summarize(args.summarize, at=args.at))
         return 0
+    if args.at is not None:
+        from gaitbot.errors import GaitbotError
+        raise GaitbotError("--at: only with --summarize DIR (it picks the generation the summary compares)")
     at_least("--generations", args.generations, 1)
     at_least("--seeds", args.seeds, 1)
     at_least("--threads", args.threads, 1, "one per core")

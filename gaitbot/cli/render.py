@@ -20,8 +20,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="frames per second (default 30 for .mp4, 20 for .gif)")
     p.add_argument("--size", default=None, metavar="WxH",
                    help="frame size in pixels (default 640x480 .mp4, 480x360 .gif, 320x240 per .png frame)")
-    p.add_argument("--frames", type=int, default=6, metavar="N",
-                   help=".png only: frames in the strip, evenly over --duration (default 6)")
+    p.add_argument("--frames", type=int, default=None, metavar="N",
+                   help=".png only (refused for a video): frames in the strip, evenly over --duration (default 6)")
     p.add_argument("--model", help="play on this model (built-in name or .toml, catalog servos) instead of the "
                                    "gait's own body (a run's best.json: its body and measured servos)")
     p.add_argument("--no-overlay", action="store_true", help="leave out the time/distance text")
@@ -62,6 +62,10 @@ def run(args: argparse.Namespace) -> int:
     if not args.duration > 0:
         raise GaitbotError(f"--duration: {args.duration:g}; need a positive number of seconds")
     width, height = parse_size(args.size)
+    if args.frames is not None and suffix != ".png":
+        raise GaitbotError(f"--frames: only for a .png strip; --out {out} is a video (its frames: --fps, --duration)")
+    if args.frames is not None and args.frames < 1:
+        raise GaitbotError(f"--frames: {args.frames}; need at least 1")
     check_writable(out, "--out")
     gait = Gait.load(args.gait)
     morph, servo_params = gait_body(gait, path=args.gait, model=args.model)
@@ -72,9 +76,7 @@ def run(args: argparse.Namespace) -> int:
         raise GaitbotError(problem)
     print(f"rendering {args.gait} on {morph.name}, {args.duration:g} s -> {out}", file=sys.stderr)
     if suffix == ".png":
-        if args.frames < 1:
-            raise GaitbotError(f"--frames: {args.frames}; need at least 1")
-        render.render_strip(morph, gait, out, n=args.frames, duration_s=args.duration,
+        render.render_strip(morph, gait, out, n=args.frames or 6, duration_s=args.duration,
                             width=width or 320, height=height or 240, damage=damage, servo_params=servo_params)
     else:
         tty = sys.stderr.isatty()

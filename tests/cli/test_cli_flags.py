@@ -1,5 +1,7 @@
 """Flags that agree across commands (issue 17): --out everywhere, twin-only flags refused alone."""
 
+from pathlib import Path
+
 import pytest
 
 from gaitbot.cli import build_parser, main
@@ -30,3 +32,15 @@ def test_emulate_twin_flags_without_robot_are_refused(capsys, flag):
     assert main(["emulate", "--servo", "xl430-w250:1", *flag]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f"error: {flag[0]}: only with --robot" in err
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["experiment", "thesis", "--out", "{tmp}/e", "--at", "3"], "--at: only with --summarize"),
+    (["render", str(Path(__file__).resolve().parents[2] / "tests/hil/data/thesis-1.gait.json"), "--out", "{tmp}/g.gif", "--frames", "4"],
+     "--frames: only for a .png strip"),
+])
+def test_a_flag_that_would_be_ignored_is_refused(tmp_path, capsys, argv, words):
+    assert main([a.replace("{tmp}", str(tmp_path)) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and words in err
+    assert list(tmp_path.iterdir()) == []
