@@ -22,7 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="generations to evaluate in total (default 500, the thesis's; with --resume: "
                         "the run's own, a larger number extends it)")
     # Defaults are None here and filled in by run(): a flag given with --resume must be told apart
-    # from one left out (see FIXED and gaitbot/cli/settings.py).
+    # from one left out (see _fixed_table() and gaitbot/cli/settings.py).
     p.add_argument("--seed", type=int, default=None, help="seed of every random choice (default 0)")
     p.add_argument("--fitness", choices=("distance", "forward", "walk"), default=None,
                    help="distance: planar displacement (thesis); forward: along the start heading; "
@@ -142,8 +142,9 @@ def _locked_given(items: list[str]) -> dict:
 
 
 def _robot_given(path: str):
+    from gaitbot.twin.morphology import load_model
     model, servo_params = robot_servos(path)
-    return {"model": model, "servo_params": servo_params}
+    return {"model": load_model(model).name if model.endswith(".toml") else model, "servo_params": servo_params}
 
 
 # The flags fixed for a run's life, and where config.json records each (gaitbot/cli/settings.py
