@@ -42,12 +42,21 @@ def run(args: argparse.Namespace) -> int:
         if args.servo:
             from gaitbot.errors import GaitbotError
             raise GaitbotError("--servo and --robot: give one; --robot takes its servos from the robot file")
+        if args.trace:
+            from gaitbot.files import check_writable
+            check_writable(args.trace, "--trace")
         from gaitbot.hil import serve_robot
         return serve_robot(args.robot, calibration=args.calibration, faster=args.faster, held=args.held,
                            baud=args.baud, trace_path=args.trace)
     if not args.servo:
         from gaitbot.errors import GaitbotError
         raise GaitbotError("--servo or --robot: give servos (e.g. --servo xl430-w250:1-8) or a robot file")
+    given = [f for f, on in (("--faster", args.faster), ("--held", args.held), ("--calibration", args.calibration),
+                             ("--trace", args.trace)) if on]
+    if given:  # these move a twin, which only --robot has
+        from gaitbot.errors import GaitbotError
+        raise GaitbotError(f"{given[0]}: only with --robot (the servos moved by the robot's twin); "
+                           f"add --robot ROBOT or leave {given[0]} out")
     args.baud = args.baud or 1_000_000
 
     from gaitbot.servo.emulator import EmulatedServo, Emulator

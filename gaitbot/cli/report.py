@@ -26,12 +26,14 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from gaitbot.errors import GaitbotError
+    from gaitbot.files import check_writable
     from gaitbot.gait import Gait
-    from gaitbot.report import write_report
+    from gaitbot.report import REPORT, write_report
     from gaitbot.twin.replay import recorded_note
 
     if not args.video_s > 0:
         raise GaitbotError(f"--video-s: {args.video_s:g}; need a positive number of seconds")
+    check_writable(args.out or Path(args.run_dir) / REPORT, "--out")
     print(f"reporting on {args.run_dir} ...", file=sys.stderr)
     best = Path(args.run_dir) / "best.json"
     if best.is_file():

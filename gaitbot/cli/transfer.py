@@ -27,18 +27,16 @@ def run(args: argparse.Namespace) -> int:
     import sys
     from pathlib import Path
 
-    from gaitbot.errors import GaitbotError
     from gaitbot.evolve.plot import plot_transfer
-    from gaitbot.files import write_json_atomic
+    from gaitbot.files import check_writable, write_json_atomic
     from gaitbot.gait import Gait
     from gaitbot.twin.replay import recorded_note
     from gaitbot.twin.transfer import SUITE_VERSION as TRANSFER_SUITE
     from gaitbot.twin.transfer import transfer
 
+    out = check_writable(Path(args.out) if args.out else Path(args.gait).parent, "--out", folder=True)
     gait = Gait.load(args.gait)
-    out = Path(args.out) if args.out else Path(args.gait).parent
-    if not out.is_dir():
-        raise GaitbotError(f"--out {out}: no such folder; create it or choose another")
+    out.mkdir(parents=True, exist_ok=True)
     note = recorded_note(gait, args.gait)
     if note:
         print(f"note: {note}")
