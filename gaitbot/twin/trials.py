@@ -120,17 +120,21 @@ class Randomize:
     speed: tuple[float, float] | None = None
     latency_s: tuple[float, float] | None = None
     jitter_deg: float = 0.0
+    nominal_trial: bool = False  # trial 1 of every K is the twin itself (factors 1, no latency or jitter)
 
     @classmethod
     def parse(cls, text: str | None) -> "Randomize":
         """``"friction=0.5:1.0,mass=0.9:1.1,torque=0.8:1,speed=0.8:1,latency=0:0.04,jitter=5"``.
 
-        ``"default"`` gives ``Randomize.default()``; "" or None nothing.
+        ``"default"`` gives ``Randomize.default()``, ``"transfer"`` ``Randomize.transfer()``;
+        "" or None nothing.
         """
         if text is None or not text.strip():
             return cls()
         if text.strip() == "default":
             return cls.default()
+        if text.strip() == "transfer":
+            return cls.transfer()
         out: dict[str, Any] = {}
         for item in text.split(","):
             key, sep, value = item.strip().partition("=")
@@ -156,6 +160,17 @@ class Randomize:
         return cls(friction=(0.5, 1.1), mass=(0.85, 1.15), torque=(0.75, 1.0), speed=(0.75, 1.0),
                    latency_s=(0.0, 0.04), jitter_deg=5.0)
 
+    @classmethod
+    def transfer(cls) -> "Randomize":
+        """The worlds a robot is evolved in (``--robot``'s default): ``transfer-v1``'s ranges of
+        the factors trials can vary (friction, mass, torque, speed, latency; centred on the
+        twin, see docs/transfer.md), with the nominal twin as the first of every K trials."""
+        from gaitbot.twin.transfer import SUITES, SUITE_VERSION
+
+        ranges = {f.name: (f.low, f.high) for f in SUITES[SUITE_VERSION]}
+        return cls(friction=ranges["friction"], mass=ranges["mass"], torque=ranges["torque"],
+                   speed=ranges["speed"], latency_s=ranges["latency_s"], nominal_trial=True)
+
     def check(self) -> None:
         for name in ("friction", "mass", "torque", "speed"):
             r = getattr(self, name)
@@ -173,7 +188,10 @@ class Randomize:
             or self.jitter_deg > 0
 
     def to_dict(self) -> dict[str, Any]:
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+        d = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
+        if not self.nominal_trial:
+            del d["nominal_trial"]  # as runs recorded it before the option existed
+        return d
 
 
 @dataclass(frozen=True)
@@ -227,12 +245,16 @@ def _uniform(rng: np.random.Generator, r: tuple[float, float] | None, size) -> n
 
 
 def trial_conditions(morph: Morphology, n: int, rng: np.random.Generator,
-                     randomize: Randomize) -> dict[str, np.ndarray]:
-    """Draw ``n`` simulations' conditions: factors, latency (s) and jitter (deg), arrays of (n, …)."""
+                     randomize: Randomize, *, trials: int | None = None) -> dict[str, np.ndarray]:
+    """Draw ``n`` simulations' conditions: factors, latency (s) and jitter (deg), arrays of (n, …).
+
+    With ``randomize.nominal_trial``, rows 0, K, 2K, … (``trials`` = K) are the nominal twin
+    (drawn all the same, then overwritten, so the other rows do not depend on the option).
+    """
     nb = 1 + sum(len(leg.segments) for leg in morph.legs)
     nj = morph.n_joints
     lat = np.zeros(n) if randomize.latency_s is None else rng.uniform(*randomize.latency_s, n)
-    return {
+    draws = {
         "friction": _uniform(rng, randomize.friction, n),
         "mass": _uniform(rng, randomize.mass, (n, nb)),
         "torque": _uniform(rng, randomize.torque, (n, nj)),
@@ -241,6 +263,11 @@ def trial_conditions(morph: Morphology, n: int, rng: np.random.Generator,
         "jitter_deg": rng.uniform(-randomize.jitter_deg, randomize.jitter_deg, (n, nj))
         if randomize.jitter_deg > 0 else np.zeros((n, nj)),
     }
+    if randomize.nominal_trial:
+        rows = slice(0, n, trials or n)
+        for name, v in draws.items():
+            v[rows] = 0.0 if name in ("latency_s", "jitter_deg") else 1.0
+    return draws
 
 
 def damaged_model(mj_model, morph: Morphology, damage: Damage):
@@ -347,7 +374,8 @@ def draw_conditions(model: Morphology | str | os.PathLike, gaits, *, trials: int
     ctrl_table, _ = gait_controls(morph, gaits, pose_s=pose_s)
     key = conditions_key(ctrl_table)
     n = ctrl_table.shape[0]
-    draws = trial_conditions(morph, trials if common else n * trials, conditions_seed(seed, key), randomize)
+    draws = trial_conditions(morph, trials if common else n * trials, conditions_seed(seed, key), randomize,
+                             trials=trials)
     return {"key": key, "common": bool(common), "trials": int(trials), "draws": draws}
 
 
@@ -437,7 +465,7 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
                              f"({'trials' if common else 'gaits × trials'}), as trial_conditions draws them")
         cond = {name: (np.tile(v, (n,) + (1,) * (v.ndim - 1)) if common else v) for name, v in draws.items()}
     elif randomize.active:
-        draws = trial_conditions(morph, k if common else nsim, rng, randomize)
+        draws = trial_conditions(morph, k if common else nsim, rng, randomize, trials=k)
         cond = {name: (np.tile(v, (n,) + (1,) * (v.ndim - 1)) if common else v) for name, v in draws.items()}
     else:
         cond = trial_conditions(morph, nsim, rng, Randomize())

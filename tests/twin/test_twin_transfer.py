@@ -93,3 +93,20 @@ def test_cli_refuses_bad_samples(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "gaitbot", "transfer", str(RUN / "best.json"), "--samples", "0"],
                           capture_output=True, text=True)
     assert proc.returncode == 2 and "--samples" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_robot_worlds_hold_the_nominal_twin_as_the_first_trial():
+    """Randomize.transfer(): trial 1 of every K is the twin itself, bit for bit; the rest vary."""
+    from gaitbot.twin.trials import Randomize, evaluate_trials
+
+    gait = Gait.load(RUN / "best.json")
+    r = Randomize.parse("transfer")
+    assert r.nominal_trial and r.torque == (0.85, 1.15)
+    res = evaluate_trials("thesis-2", [gait, gait], duration_s=3.0, trials=3, randomize=r, seed=1, nthread=1)
+    nominal = evaluate("thesis-2", [gait], duration_s=3.0, nthread=1).distance_m[0]
+    assert res.per_trial[0, 0] == res.per_trial[1, 0] == nominal
+    assert res.per_trial[0, 1] != nominal and res.per_trial[0, 2] != nominal
+    noisy = evaluate_trials("thesis-2", [gait, gait], duration_s=3.0, trials=3, randomize=r, seed=1,
+                            nthread=1, common=False)
+    assert noisy.per_trial[0, 0] == noisy.per_trial[1, 0] == nominal  # per agent, too
+    assert "nominal_trial" not in Randomize.default().to_dict()  # old runs' records unchanged
