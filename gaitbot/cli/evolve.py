@@ -43,9 +43,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="redraw fitness.png every N generations (default 10; 0: never)")
     b = p.add_argument_group("past the thesis (docs/beyond.md); fixed at the start of a run")
     b.add_argument("--trials", type=int, default=None, metavar="K",
-                   help="simulations per agent per generation, ranked by --rank (default 1)")
+                   help="simulations per agent per generation, ranked by --rank (default 1; with --robot "
+                        "6 worlds of --randomize transfer ranked by q25: docs/transfer.md)")
     b.add_argument("--randomize", default=None, metavar="SPEC",
-                   help="'default' or friction=LO:HI,mass=LO:HI,torque=LO:HI,speed=LO:HI,latency=LO:HI,jitter=DEG")
+                   help="'default', 'transfer' (docs/transfer.md) or friction=LO:HI,mass=LO:HI,torque=LO:HI,speed=LO:HI,latency=LO:HI,jitter=DEG")
     b.add_argument("--rank", choices=("mean", "q25", "min"), default=None,
                    help="how an agent's trials combine (default mean; q25: lower quartile)")
     b.add_argument("--noise", action="store_const", const=True, default=None,
@@ -256,6 +257,14 @@ def run(args: argparse.Namespace) -> int:
         if servo_params is None:
             print(f"gaitbot evolve: {args.robot} has no measured servos (run gaitbot identify); "
                   "evolving with the catalog's", file=sys.stderr)
+        if args.trials != 1:  # for a physical robot: evolve for transfer unless told otherwise
+            from gaitbot.evolve.transfer_record import ROBOT_EVALUATION
+            for flag, value in ROBOT_EVALUATION.items():
+                if getattr(args, flag) is None:
+                    setattr(args, flag, value)
+            print(f"gaitbot evolve: for a robot, each agent plays {args.trials} worlds "
+                  f"(--randomize {args.randomize}, ranked by {args.rank}); --trials 1 for the single twin",
+                  file=sys.stderr)
     if not args.resume:
         model = args.model or "thesis-1"
         seed = 0 if args.seed is None else args.seed
@@ -320,5 +329,10 @@ def run(args: argparse.Namespace) -> int:
             print(f"video: {twin_backend.render_best(run_dir)}")
         except GaitbotError as exc:
             print(f"gaitbot evolve: no video ({exc}); the run is complete", file=sys.stderr)
+    if args.robot and not args.resume:
+        from gaitbot.evolve.transfer_record import write_transfer
+        print("measuring the best gait's transfer figure (gaitbot transfer) ...", file=sys.stderr)
+        r, _, _ = write_transfer(run_dir / "best.json", nthread=args.threads)
+        print(f"transfer ({r.suite}): {r.summary_text()} -> {run_dir / 'transfer.json'}")
     print(f"run folder: {run_dir}  (history.csv, lineage.jsonl, fitness.png)")
     return 0

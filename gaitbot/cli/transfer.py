@@ -27,21 +27,19 @@ def run(args: argparse.Namespace) -> int:
     import sys
     from pathlib import Path
 
-    from gaitbot.evolve.plot import plot_transfer
-    from gaitbot.files import check_writable, write_json_atomic
+    from gaitbot.evolve.transfer_record import write_transfer
+    from gaitbot.files import check_writable
     from gaitbot.gait import Gait
     from gaitbot.twin.replay import recorded_note
     from gaitbot.twin.transfer import SUITE_VERSION as TRANSFER_SUITE
-    from gaitbot.twin.transfer import transfer
 
     out = check_writable(Path(args.out) if args.out else Path(args.gait).parent, "--out", folder=True)
     gait = Gait.load(args.gait)
-    out.mkdir(parents=True, exist_ok=True)
     note = recorded_note(gait, args.gait)
     if note:
         print(f"note: {note}")
     print(f"replaying {args.gait} under {TRANSFER_SUITE} and {args.samples} joint samples ...", file=sys.stderr)
-    r = transfer(args.gait, samples=args.samples, seed=args.seed)
+    r, path, fig = write_transfer(args.gait, out, samples=args.samples, seed=args.seed)
     print(f"{r.suite}: nominal {r.nominal_m:.3f} m in {r.duration_s:g} s"
           f"{'' if r.nominal_upright else ' (ends fallen over)'}")
     print(f"{'factor':<12} {'low':>9} {'high':>9} {'kept low':>9} {'kept high':>9}")
@@ -49,12 +47,6 @@ def run(args: argparse.Namespace) -> int:
         high = "" if f["high"] is None else f"{f['high']:g}"
         kept_high = "" if f["kept_high"] is None else f"{f['kept_high']:.2f}"
         print(f"{f['name']:<12} {f['low']:>9g} {high:>9} {f['kept_low']:>9.2f} {kept_high:>9}")
-    s = r.summary()
-    print(f"median kept {s['median_kept']:.2f}, 10th percentile kept {s['p10_kept']:.2f}, "
-          f"{s['share_keeping_80']:.0%} of {len(r.samples)} samples keep ≥ 80 %, "
-          f"{s['share_upright']:.0%} end upright")
-    data = r.to_dict()
-    path = write_json_atomic(out / "transfer.json", data)
-    fig = plot_transfer(data, out / "transfer.png", title=f"{args.gait} ({r.suite})")
+    print(r.summary_text())
     print(f"wrote {path} and {fig}")
     return 0

@@ -121,6 +121,13 @@ class TransferResult:
                 "share_keeping_80": float(np.mean(kept >= KEEP_SHARE)),
                 "share_upright": float(np.mean([s["upright"] for s in self.samples]))}
 
+    def summary_text(self) -> str:
+        """The summary as one line a person reads."""
+        s = self.summary()
+        return (f"median kept {s['median_kept']:.2f}, 10th percentile kept {s['p10_kept']:.2f}, "
+                f"{s['share_keeping_80']:.0%} of {len(self.samples)} samples keep ≥ 80 %, "
+                f"{s['share_upright']:.0%} end upright")
+
     def to_dict(self) -> dict[str, Any]:
         return {"format": "gaitbot.transfer/1", "suite": self.suite, "seed": self.seed,
                 "duration_s": self.duration_s, "nominal_m": self.nominal_m,

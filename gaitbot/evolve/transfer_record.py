@@ -1,0 +1,38 @@
+"""Write a gait's transfer figure beside it: transfer.json and transfer.png (docs/transfer.md).
+
+``gaitbot transfer`` and the end of every ``gaitbot evolve --robot`` run use this; ``gaitbot
+report`` shows it and ``gaitbot deploy`` reads its summary.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from gaitbot.evolve.plot import plot_transfer
+from gaitbot.files import write_json_atomic
+from gaitbot.twin.transfer import TransferResult, transfer
+
+TRANSFER_JSON, TRANSFER_PNG = "transfer.json", "transfer.png"
+
+# What ``gaitbot evolve --robot R`` means: "for this physical robot". Each agent is scored in
+# K = 6 worlds drawn from transfer-v1's ranges (the nominal twin always the first of them, the
+# same worlds for every agent of a generation) and ranked by the lower quartile, so a gait
+# must walk in most of its neighbourhood, not in one exact simulation. Measured (docs/transfer.md):
+# thesis-2 on XL430s, 40 generations, seed 9: plain evolution's gaits keep a median 0.33–0.97
+# of their distance under the suite; this default's best kept median 1.03, p10 0.83 at 1.26 m.
+ROBOT_EVALUATION = {"trials": 6, "randomize": "transfer", "rank": "q25"}
+
+
+def write_transfer(gait_path: str | os.PathLike, out_dir: str | os.PathLike | None = None, *,
+                   samples: int = 64, seed: int = 0, nthread: int | None = None
+                   ) -> tuple[TransferResult, Path, Path]:
+    """Measure the gait file's transfer figure; write it to ``out_dir`` (default: beside the file)."""
+    out = Path(out_dir) if out_dir is not None else Path(gait_path).parent
+    r = transfer(gait_path, samples=samples, seed=seed, nthread=nthread)
+    data = r.to_dict()
+    data["gait"] = str(gait_path)
+    out.mkdir(parents=True, exist_ok=True)
+    js = write_json_atomic(out / TRANSFER_JSON, data)
+    png = plot_transfer(data, out / TRANSFER_PNG, title=f"{gait_path} ({r.suite})")
+    return r, js, png
