@@ -37,6 +37,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--address", default=None, metavar="HOST:PORT",
                    help="with --backend ray: the cluster's head (e.g. 127.0.0.1:6379; default $RAY_ADDRESS, "
                         "else a private Ray on this machine)")
+    p.add_argument("--reevaluate", action="store_true",
+                   help="simulate every agent every generation, elites and known genomes too (the thesis's "
+                        "literal loop; same results, about twice as slow; recorded in config.json)")
     p.add_argument("--plot-every", type=int, default=10, metavar="N",
                    help="redraw fitness.png every N generations (default 10; 0: never)")
     b = p.add_argument_group("past the thesis (docs/beyond.md); fixed at the start of a run")
@@ -184,7 +187,7 @@ def run(args: argparse.Namespace) -> int:
         if args.resume:
             result = backends.resume(run_dir, backend=backend, generations=args.generations, nthread=args.threads,
                                      on_generation=on_generation, should_stop=lambda: stop["asked"],
-                                     plot_every=args.plot_every)
+                                     plot_every=args.plot_every, reevaluate=args.reevaluate or None)
         else:  # past-the-thesis settings run on either backend (ray: bit-identical to local)
             result = backends.evolve(
                 args.model, out=run_dir, backend=backend, seed=args.seed,
@@ -193,7 +196,7 @@ def run(args: argparse.Namespace) -> int:
                 pose_s=THESIS_POSE_S if args.pose_s is None else args.pose_s, nthread=args.threads,
                 on_generation=on_generation, should_stop=lambda: stop["asked"],
                 plot_every=args.plot_every, trials=args.trials, randomize=args.randomize, rank=args.rank,
-                noise=args.noise, damage=damage, servo_params=servo_params)
+                noise=args.noise, damage=damage, servo_params=servo_params, reevaluate=args.reevaluate)
     except KeyboardInterrupt:
         progress.finish()
         print(f"gaitbot evolve: interrupted; the last checkpoint is intact. "

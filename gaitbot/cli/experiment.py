@@ -23,6 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float, default=20.0, metavar="S",
                    help="simulated seconds per evaluation (default 20)")
     p.add_argument("--threads", type=int, default=None, help="simulation threads (default: one per core)")
+    p.add_argument("--reevaluate", action="store_true",
+                   help="with --out: simulate every agent every generation, known scores too (the thesis's "
+                        "literal loop; same results, about twice as slow)")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="where runs go: local (one after another here, default) or ray (each run a Ray task on "
                         "a cluster; same results bit for bit; pip install 'gaitbot[ray]')")
@@ -52,6 +55,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if (args.generations is not None and args.generations < 1) or (args.seeds is not None and args.seeds < 1):
         raise GaitbotError("--generations and --seeds: need at least 1 each")
+    if args.reevaluate and not args.out:
+        raise GaitbotError("--reevaluate: fixed when an experiment starts; give it with --out")
     from gaitbot.evolve import backends
 
     backend = backends.get_backend(args.backend, address=args.address)  # an unreachable cluster fails here,
@@ -60,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
         models = [m.strip() for m in args.models.split(",") if m.strip()]
         experiment.plan(args.out, models=models, seeds=range(3 if args.seeds is None else args.seeds),
                         generations=500 if args.generations is None else args.generations,
-                        fitness=args.fitness, duration_s=args.duration)
+                        fitness=args.fitness, duration_s=args.duration, reevaluate=args.reevaluate)
     stop = {"asked": False}
 
     def on_sigint(signum, frame):

@@ -174,7 +174,8 @@ def sweep_run(out: str, model: str, seed: int, design: Mapping[str, Any], plot_e
             raise RunFolderError(f"{rd}: not empty and holds no run; remove it and resume the experiment")
         result = twin_backend.evolve(model, out=rd, seed=seed, generations=target, fitness=design["fitness"],
                                      duration_s=design["duration_s"], pose_s=design["pose_s"], nthread=1,
-                                     should_stop=should_stop, plot_every=plot_every)
+                                     should_stop=should_stop, plot_every=plot_every,
+                                     reevaluate=bool(design.get("reevaluate", False)))
         done, interrupted = result.generations_done, result.interrupted
     return {"model": model, "seed": seed, "generations_done": done, "interrupted": interrupted,
             "versions": worker_versions()}
@@ -429,15 +430,29 @@ class RayEvaluator:
         return getattr(self.local, name)
 
     def __call__(self, genomes: np.ndarray) -> Evaluation:
-        genomes = np.ascontiguousarray(genomes, dtype=np.uint8)
-        if genomes.ndim != 2 or genomes.shape[1] != self.local.genome_bits:
-            raise ValueError(f"genomes: expected shape (n, {self.local.genome_bits}), got {genomes.shape}")
-        spans = self.backend.chunks(genomes.shape[0])
+        genomes = self._as_genomes(genomes)
         # randomized trials: the whole generation's conditions, drawn here once (they depend on
         # every genome of the call, twin.trials.conditions_seed) and cut per chunk
         shipment = self.local.population_conditions(genomes)
-        refs = [self.backend._chunk.remote(self.key, self._desc_ref, genomes[a:b],
-                                           self.local.chunk_conditions(shipment, a, b)) for a, b in spans]
+        return self._scatter(genomes, lambda a, b: self.local.chunk_conditions(shipment, a, b))
+
+    def score_rows(self, genomes: np.ndarray, rows: list[int]) -> Evaluation:
+        """``TwinEvaluator.score_rows`` on Ray: the agents not known yet, under the whole call's conditions."""
+        genomes = self._as_genomes(genomes)
+        shared = self.local.shared_conditions(genomes)
+        return self._scatter(genomes[rows], lambda a, b: shared)
+
+    def _as_genomes(self, genomes: np.ndarray) -> np.ndarray:
+        genomes = np.ascontiguousarray(genomes, dtype=np.uint8)
+        if genomes.ndim != 2 or genomes.shape[1] != self.local.genome_bits:
+            raise ValueError(f"genomes: expected shape (n, {self.local.genome_bits}), got {genomes.shape}")
+        return genomes
+
+    def _scatter(self, genomes: np.ndarray, conditions_of: Callable[[int, int], Any]) -> Evaluation:
+        """Score ``genomes`` in chunks, one Ray task each; ``conditions_of(a, b)``: chunk a:b's conditions."""
+        spans = self.backend.chunks(genomes.shape[0])
+        refs = [self.backend._chunk.remote(self.key, self._desc_ref, genomes[a:b], conditions_of(a, b))
+                for a, b in spans]
         parts = self.backend._get(refs)
         if not self._checked:
             self.backend.check_versions([p[2] for p in parts])
@@ -467,7 +482,7 @@ def evolve(model: Any, *, out: str | os.PathLike, backend: Any = None, seed: int
            on_generation: Callable[[GenerationStats], None] | None = None,
            should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
            trials: int = 1, randomize: Any = None, rank: str = "mean", noise: bool = False,
-           damage: Any = None, servo_params: Any = None) -> RunResult:
+           damage: Any = None, servo_params: Any = None, reevaluate: bool = False) -> RunResult:
     """``twin_backend.evolve`` with the evaluations on ``backend`` (None or local: unchanged).
 
     ``trials``, ``randomize``, ``rank``, ``noise``, ``damage``: as ``twin_backend.evolve``; on
@@ -485,35 +500,37 @@ def evolve(model: Any, *, out: str | os.PathLike, backend: Any = None, seed: int
                                    duration_s=duration_s, pose_s=pose_s, config=config, nthread=nthread,
                                    on_generation=on_generation, should_stop=should_stop, plot_every=plot_every,
                                    trials=trials, randomize=randomize, rank=rank, noise=noise, damage=damage,
-                                   servo_params=servo_params)
+                                   servo_params=servo_params, reevaluate=reevaluate)
     local = twin_backend.TwinEvaluator(model, fitness=fitness, duration_s=duration_s, pose_s=pose_s,
                                        nthread=nthread, trials=trials, randomize=randomize, rank=rank,
                                        noise=noise, damage=damage, seed=seed, servo_params=servo_params)
     ga = GAConfig.from_dict({**(config or GAConfig()).to_dict(), "generations": int(generations)})
     remote = backend.evaluator(local)
     run_dir = create_run(out, genome_bits=local.genome_bits, seed=seed, config=ga,
-                         evaluation=remote.evaluation)
+                         evaluation=remote.evaluation, reevaluate=reevaluate)
     return twin_backend.run_with_evaluator(run_dir, remote, seed, on_generation=on_generation,
                                            should_stop=should_stop, plot_every=plot_every)
 
 
 def resume(run_dir: str | os.PathLike, *, backend: Any = None, generations: int | None = None,
            nthread: int | None = None, on_generation: Callable[[GenerationStats], None] | None = None,
-           should_stop: Callable[[], bool] | None = None, plot_every: int = 10) -> RunResult:
+           should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
+           reevaluate: bool | None = None) -> RunResult:
     """``twin_backend.resume`` with the evaluations on ``backend`` (None or local: unchanged)."""
     from gaitbot.evolve import twin_backend
     from gaitbot.evolve.run import load_config
 
     if backend is None or backend.name == "local":
         return twin_backend.resume(run_dir, generations=generations, nthread=nthread,
-                                   on_generation=on_generation, should_stop=should_stop, plot_every=plot_every)
+                                   on_generation=on_generation, should_stop=should_stop, plot_every=plot_every,
+                                   reevaluate=reevaluate)
     run_dir = Path(run_dir)
     cfg = load_config(run_dir)
     local = twin_backend.TwinEvaluator.from_description(cfg["evaluation"], nthread=nthread)
     local.check_fingerprint(cfg["evaluation"].get("twin_fingerprint"))
     return twin_backend.run_with_evaluator(run_dir, backend.evaluator(local), int(cfg["seed"]),
                                            generations=generations, on_generation=on_generation,
-                                           should_stop=should_stop, plot_every=plot_every)
+                                           should_stop=should_stop, plot_every=plot_every, reevaluate=reevaluate)
 
 
 __all__ = ["BACKENDS", "Backend", "BackendError", "LocalBackend", "RayBackend", "RayEvaluator",

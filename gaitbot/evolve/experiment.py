@@ -2,7 +2,8 @@
 
 Layout of an experiment folder::
 
-    experiment.json          the design: models, seeds, generations, fitness, duration_s, pose_s
+    experiment.json          the design: models, seeds, generations, fitness, duration_s, pose_s,
+                             reevaluate (every agent simulated every generation; default false)
     <model>/seed<k>/         one ordinary run folder per (model, seed), resumable on its own
     experiment.png           best-so-far per generation, one line per model (median over
                              seeds), a band from the lowest to the highest seed
@@ -43,8 +44,11 @@ def run_dir_of(out: Path, model: str, seed: int) -> Path:
 
 def plan(out: str | os.PathLike, *, models: Sequence[str] = THESIS_MODELS, seeds: Sequence[int] = (0, 1, 2),
          generations: int = 500, fitness: str = "distance", duration_s: float = 20.0,
-         pose_s: float = 1.0 / 3.0) -> dict[str, Any]:
-    """Make a new experiment folder with its experiment.json; refuses a non-empty folder."""
+         pose_s: float = 1.0 / 3.0, reevaluate: bool = False) -> dict[str, Any]:
+    """Make a new experiment folder with its experiment.json; refuses a non-empty folder.
+
+    ``reevaluate``: every run simulates every agent every generation (``twin_backend.evolve``'s).
+    """
     if not models:
         raise GaitbotError("models: empty; name at least one model")
     if not seeds or len(set(seeds)) != len(seeds):
@@ -52,7 +56,7 @@ def plan(out: str | os.PathLike, *, models: Sequence[str] = THESIS_MODELS, seeds
     out = check_new_run_dir(out)
     design = {"format": EXPERIMENT_FORMAT, "models": list(models), "seeds": [int(s) for s in seeds],
               "generations": int(generations), "fitness": fitness, "duration_s": float(duration_s),
-              "pose_s": float(pose_s), "thesis_ranking": list(THESIS_RANKING)}
+              "pose_s": float(pose_s), "reevaluate": bool(reevaluate), "thesis_ranking": list(THESIS_RANKING)}
     write_json_atomic(Path(out) / "experiment.json", design)
     return design
 
@@ -131,7 +135,8 @@ def run_experiment(out: str | os.PathLike, *, generations: int | None = None, se
                 result = twin_backend.evolve(model, out=rd, seed=seed, generations=d["generations"],
                                              fitness=d["fitness"], duration_s=d["duration_s"],
                                              pose_s=d["pose_s"], nthread=nthread, on_generation=cb,
-                                             should_stop=should_stop, plot_every=plot_every)
+                                             should_stop=should_stop, plot_every=plot_every,
+                                             reevaluate=bool(d.get("reevaluate", False)))
             summarize(out)
             if result.interrupted:
                 return False

@@ -11,7 +11,8 @@ The run folder (every file written atomically or appended and fsynced)::
     lineage.jsonl    one line per generation: {"generation": g, "agents": [...]}, agents in rank
                      order after evaluation (see ``Origin`` in ga.py for the fields)
     checkpoint.json  the next generation to evaluate, its population and origins, the RNG's
-                     bit-generator state, the best so far, and the byte length of the two logs
+                     bit-generator state, the best so far, the byte length of the two logs, and
+                     the known scores of the generation just evaluated (``known``, below)
     best.json        the best gait so far (a ``gaitbot.gait/1`` file; written by the backend)
     fitness.png      best and mean fitness per generation, redrawn every few generations
 
@@ -27,6 +28,13 @@ and resumed. ``deterministic_history`` returns the comparable part.
 
 The evaluation is injected: any callable ``genomes (n, L) uint8 -> Evaluation`` (or a bare
 fitness array), so this module knows nothing of the twin.
+
+Known fitness (``gaitbot.evolve.known``): when the evaluator says its scores are reusable
+(``reuse_scope``), an agent whose genome was scored in the previous generation under the same
+scope (an elite, a child identical to a parent) is not simulated again, and duplicates within
+a generation are simulated once; the results, and so every file above, are the same as when
+everyone is simulated (``reevaluate=True``, config.json's ``"reevaluate"``, the thesis's literal
+loop).
 """
 
 from __future__ import annotations
@@ -46,6 +54,7 @@ import numpy as np
 from gaitbot.errors import GaitbotError
 from gaitbot.evolve.ga import (GAConfig, Origin, breed, genome_to_str, genomes_from_strs,
                                random_population, rank_order)
+from gaitbot.evolve.known import KnownScores, reuse_scope
 from gaitbot.files import write_json_atomic
 
 RUN_FORMAT = "gaitbot.run/1"
@@ -90,6 +99,7 @@ class GenerationStats:
     evaluate_s: float        # wall time inside the evaluator this generation
     generation_s: float      # wall time of the whole generation (evaluate + GA + logs + checkpoint)
     elapsed_s: float         # run wall time so far, across resumes
+    simulated: int = -1      # agents simulated this generation (the rest had known scores)
 
 
 @dataclass(frozen=True)
@@ -139,11 +149,14 @@ def check_new_run_dir(out_dir: str | os.PathLike) -> Path:
 
 
 def create_run(out_dir: str | os.PathLike, *, genome_bits: int, seed: int,
-               config: GAConfig = GAConfig(), evaluation: Mapping[str, Any] | None = None) -> Path:
+               config: GAConfig = GAConfig(), evaluation: Mapping[str, Any] | None = None,
+               reevaluate: bool = False) -> Path:
     """Make a new run folder: config.json, empty logs, and checkpoint 0 (the random population).
 
     ``evaluation`` is the evaluator's plain-data description (kept in config.json so a resume
-    can rebuild it). Refuses a folder that exists and is not empty.
+    can rebuild it). ``reevaluate``: simulate every agent every generation, known scores
+    or not (the thesis's literal loop; same results, slower). Refuses a folder that exists
+    and is not empty.
     """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise RunFolderError(f"seed: {seed!r} is not a whole number ≥ 0")
@@ -156,6 +169,7 @@ def create_run(out_dir: str | os.PathLike, *, genome_bits: int, seed: int,
         "genome_bits": int(genome_bits),
         "ga": config.to_dict(),
         "evaluation": dict(evaluation or {}),
+        "reevaluate": bool(reevaluate),
         "versions": versions(),
         "history_columns": list(HISTORY_COLUMNS),
         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
@@ -219,6 +233,7 @@ class _State:
     elapsed_s: float
     history_bytes: int
     lineage_bytes: int
+    known: KnownScores                 # scores of the generation just evaluated (gaitbot.evolve.known)
 
 
 def _header() -> str:
@@ -229,7 +244,7 @@ def _initial_state(seed: int, genome_bits: int, config: GAConfig) -> _State:
     rng = np.random.default_rng(seed)
     pop = random_population(rng, config.population, genome_bits)
     return _State(0, pop, [Origin("random")] * config.population, rng, None, 0.0,
-                  len(_header().encode("utf-8")), 0)
+                  len(_header().encode("utf-8")), 0, KnownScores())
 
 
 def _write_checkpoint(run_dir: Path, s: _State) -> None:
@@ -243,6 +258,7 @@ def _write_checkpoint(run_dir: Path, s: _State) -> None:
         "elapsed_s": s.elapsed_s,
         "history_bytes": s.history_bytes,
         "lineage_bytes": s.lineage_bytes,
+        "known": s.known.to_dict(),
     })
 
 
@@ -263,7 +279,8 @@ def _read_checkpoint(run_dir: Path, config: dict[str, Any]) -> _State:
             raise ValueError(f"population of shape {pop.shape}, expected "
                              f"({ga.population}, {config['genome_bits']})")
         return _State(int(d["generation"]), pop, origins, np.random.Generator(bitgen), d["best"],
-                      float(d["elapsed_s"]), int(d["history_bytes"]), int(d["lineage_bytes"]))
+                      float(d["elapsed_s"]), int(d["history_bytes"]), int(d["lineage_bytes"]),
+                      KnownScores.from_dict(d.get("known")))
     except (ValueError, KeyError, TypeError, AttributeError, GaitbotError) as exc:
         raise RunFolderError(f"{path}: damaged checkpoint ({exc}); the run cannot be resumed exactly, "
                              "start a new one") from None
@@ -328,6 +345,33 @@ def _as_evaluation(raw: Any, n: int) -> Evaluation:
     return Evaluation(fit, extras)
 
 
+def evaluate_known(evaluate: Evaluator, genomes: np.ndarray, known: KnownScores | None) -> tuple[Evaluation, int]:
+    """Score a generation, simulating only what ``known`` does not hold: (Evaluation, agents simulated).
+
+    ``known`` None (``reevaluate``) or an evaluator whose scores are not reusable (scope None,
+    e.g. ``--noise``): the whole population in one call, as the thesis. Otherwise the distinct
+    genomes unknown under the call's scope go to ``evaluate.score_rows(genomes, rows)`` in one
+    call (scored as a call on all ``genomes`` scores them: the same randomized conditions), are
+    added to ``known``, and the generation's scores are read back from it; ``known`` then keeps
+    only this generation's (see ``gaitbot.evolve.known``).
+    """
+    n = genomes.shape[0]
+    scope = None if known is None else reuse_scope(evaluate, genomes)
+    if scope is None:
+        return _as_evaluation(evaluate(genomes), n), n
+    keys = [genome_to_str(g) for g in genomes]
+    todo: dict[str, int] = {}  # unknown genome → its first row
+    for i, k in enumerate(keys):
+        if (scope, k) not in known.entries and k not in todo:
+            todo[k] = i
+    if todo:
+        fresh = _as_evaluation(evaluate.score_rows(genomes, list(todo.values())), len(todo))
+        known.add(scope, list(todo), fresh.fitness, fresh.extras)
+    fitness, extras = known.evaluation(scope, keys)
+    known.keep_only(scope, keys)
+    return Evaluation(fitness, extras), len(todo)
+
+
 # --- the loop ----------------------------------------------------------------------------
 
 def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
@@ -336,7 +380,7 @@ def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
                     on_generation: Callable[[GenerationStats], None] | None = None,
                     on_best: Callable[[dict[str, Any]], None] | None = None,
                     plot_every: int = 10, plot_title: str = "",
-                    plot_ylabel: str = "fitness") -> RunResult:
+                    plot_ylabel: str = "fitness", reevaluate: bool | None = None) -> RunResult:
     """Run (or resume) the GA in ``run_dir`` up to ``generations`` generations in total.
 
     ``evaluate``: genomes (n, L) uint8 → ``Evaluation`` or fitness (n,); it must be the one
@@ -347,7 +391,9 @@ def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
     the best so far improves (the backend writes best.json there). ``plot_every``: redraw
     fitness.png at most every this many generations, and at the end (0: never); a redraw
     also waits until the run has spent 50 times the last redraw's time since it, so the
-    figure costs at most 2 % of the run however fast the generations are.
+    figure costs at most 2 % of the run however fast the generations are. ``reevaluate``:
+    simulate every agent every generation (True) or reuse known scores (False); None keeps
+    config.json's (a change is recorded there; the results are the same either way).
     """
     t_call = time.perf_counter()
     run_dir = Path(run_dir)
@@ -360,10 +406,16 @@ def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
             ga = GAConfig.from_dict({**config["ga"], "generations": int(generations)})
             config["ga"] = ga.to_dict()
             write_json_atomic(run_dir / CONFIG, config)
+    if reevaluate is not None and bool(reevaluate) != config.get("reevaluate", False):
+        config["reevaluate"] = bool(reevaluate)
+        write_json_atomic(run_dir / CONFIG, config)
+    reuse = not config.get("reevaluate", False)  # a run made before known scores: reuse (same results)
     state = _read_checkpoint(run_dir, config)
     _sweep_temps(run_dir)
     _truncate_log(run_dir / HISTORY, state.history_bytes, _header())
     _truncate_log(run_dir / LINEAGE, state.lineage_bytes)
+    if not reuse:
+        state.known = KnownScores()  # the checkpoints of a reevaluating run hold none
     if state.best is not None and on_best is not None:
         on_best(state.best)  # idempotent: rewrites best.json as of the checkpoint
     plot_rows = read_history(run_dir) if plot_every else []
@@ -375,7 +427,7 @@ def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
     while state.generation < ga.generations:
         t0 = time.perf_counter()
         elapsed_before = state.elapsed_s
-        ev = _as_evaluation(evaluate(state.population), n)
+        ev, simulated = evaluate_known(evaluate, state.population, state.known if reuse else None)
         t_eval = time.perf_counter() - t0
         evaluate_s += t_eval
         g = state.generation
@@ -424,7 +476,7 @@ def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
         if on_generation is not None:
             on_generation(GenerationStats(g, ga.generations, stats[0], stats[1],
                                           best_so_far, n, t_eval, t_gen,
-                                          state.elapsed_s))
+                                          state.elapsed_s, simulated))
         if should_stop is not None and state.generation < ga.generations and should_stop():
             interrupted = True
             break

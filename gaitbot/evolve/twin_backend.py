@@ -139,6 +139,36 @@ class TwinEvaluator:
         extras = {k: np.asarray(getattr(res, k)) for k in EXTRAS if hasattr(res, k)}
         return Evaluation(np.asarray(res.fitness, dtype=float), extras)
 
+    def reuse_scope(self, genomes: np.ndarray) -> str | None:
+        """What an agent's score in a call on ``genomes`` depends on besides its genome, so the run
+        reuses a known score only within the same scope (``gaitbot.evolve.known``); None: never.
+
+        Without ``randomize`` the evaluation is a function of the genome alone ("nominal").
+        With it, the K trial conditions come from the run seed and the ``conditions_key`` of the
+        whole call (every genome, in order) and are common to all its agents: the scope is that
+        key, so duplicates within a generation share a simulation but a score carries over to a
+        later generation only if that generation's key is the same. With ``noise`` each agent
+        draws its own conditions from the call's key and its index: None.
+        """
+        if self.noise:
+            return None
+        if self.plain or not self.randomize.active:
+            return "nominal"
+        return f"conditions {self.conditions_key(self.angles_deg(genomes))}"
+
+    def score_rows(self, genomes: np.ndarray, rows: list[int]) -> Evaluation:
+        """Score ``genomes[rows]`` as a call on all ``genomes`` scores them (that call's conditions)."""
+        genomes = np.asarray(genomes, dtype=np.uint8)
+        return self(genomes[rows], conditions=self.shared_conditions(genomes))
+
+    def shared_conditions(self, genomes: np.ndarray) -> dict[str, Any] | None:
+        """The randomized conditions every agent of a call on ``genomes`` meets, in ``__call__(conditions=)``'s
+        form; None when nothing is randomized. Not for ``noise`` (each agent has its own)."""
+        shipment = self.population_conditions(genomes)
+        if shipment is not None and not shipment["common"]:
+            raise ValueError("noise: every agent has its own conditions, none are shared")
+        return self.chunk_conditions(shipment, 0, len(genomes))
+
     def population_conditions(self, genomes: np.ndarray) -> dict[str, Any] | None:
         """The randomized conditions of a call scoring all ``genomes`` (``twin.trials.draw_conditions``),
         drawn once on the driver and cut per chunk with ``chunk_conditions``; None when nothing is randomized."""
@@ -296,55 +326,64 @@ def evolve(model: Any, *, out: str | os.PathLike, seed: int = 0, generations: in
            on_generation: Callable[[GenerationStats], None] | None = None,
            should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
            trials: int = 1, randomize: Any = None, rank: str = "mean", noise: bool = False,
-           damage: Any = None, servo_params: Mapping[str, Mapping[str, float]] | None = None) -> RunResult:
+           damage: Any = None, servo_params: Mapping[str, Mapping[str, float]] | None = None,
+           reevaluate: bool = False) -> RunResult:
     """Start a new run of the thesis GA on ``model`` in the new folder ``out``.
 
     ``config``: GA settings (default: the thesis's, with ``generations``). Returns when the
     run is complete or ``should_stop`` said stop (then ``resume(out)`` goes on exactly).
     ``trials``, ``randomize``, ``rank``, ``noise``, ``damage``, ``servo_params``: see ``TwinEvaluator``.
+    ``reevaluate``: simulate every agent every generation, known scores too (the thesis's
+    literal loop; the same results, slower; recorded in config.json).
     """
     evaluator = TwinEvaluator(model, fitness=fitness, duration_s=duration_s, pose_s=pose_s, nthread=nthread,
                               trials=trials, randomize=randomize, rank=rank, noise=noise, damage=damage,
                               seed=seed, servo_params=servo_params)
     ga = GAConfig.from_dict({**(config or GAConfig()).to_dict(), "generations": int(generations)})
     run_dir = create_run(out, genome_bits=evaluator.genome_bits, seed=seed, config=ga,
-                         evaluation=evaluator.description())
+                         evaluation=evaluator.description(), reevaluate=reevaluate)
     return _go(run_dir, evaluator, seed, None, on_generation, should_stop, plot_every)
 
 
 def resume(run_dir: str | os.PathLike, *, generations: int | None = None, nthread: int | None = None,
            on_generation: Callable[[GenerationStats], None] | None = None,
-           should_stop: Callable[[], bool] | None = None, plot_every: int = 10) -> RunResult:
-    """Continue a twin run from its last checkpoint; ``generations`` may extend its target."""
+           should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
+           reevaluate: bool | None = None) -> RunResult:
+    """Continue a twin run from its last checkpoint; ``generations`` may extend its target;
+    ``reevaluate`` (None: the run's own) as ``evolve``'s, recorded in config.json."""
     run_dir = Path(run_dir)
     cfg = load_config(run_dir)
     evaluator = TwinEvaluator.from_description(cfg["evaluation"], nthread=nthread)
     evaluator.check_fingerprint(cfg["evaluation"].get("twin_fingerprint"))
-    return _go(run_dir, evaluator, int(cfg["seed"]), generations, on_generation, should_stop, plot_every)
+    return _go(run_dir, evaluator, int(cfg["seed"]), generations, on_generation, should_stop, plot_every,
+               reevaluate)
 
 
 def run_with_evaluator(run_dir: str | os.PathLike, evaluator: Any, seed: int, *,
                        generations: int | None = None,
                        on_generation: Callable[[GenerationStats], None] | None = None,
-                       should_stop: Callable[[], bool] | None = None, plot_every: int = 10) -> RunResult:
+                       should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
+                       reevaluate: bool | None = None) -> RunResult:
     """Run (or resume) the created run folder ``run_dir`` scoring with ``evaluator``.
 
     ``evaluator``: a ``TwinEvaluator`` or one that behaves as one (same attributes, same
     results; the Ray backend's ``RayEvaluator``). best.json, fitness.png and the plot titles
     come from it as for ``evolve`` / ``resume``.
     """
-    return _go(Path(run_dir), evaluator, int(seed), generations, on_generation, should_stop, plot_every)
+    return _go(Path(run_dir), evaluator, int(seed), generations, on_generation, should_stop, plot_every,
+               reevaluate)
 
 
 def _go(run_dir: Path, evaluator: TwinEvaluator, seed: int, generations: int | None,
-        on_generation: Any, should_stop: Any, plot_every: int) -> RunResult:
+        on_generation: Any, should_stop: Any, plot_every: int, reevaluate: bool | None = None) -> RunResult:
     title = (f"{evaluator.morphology.name}, seed {seed}, fitness {evaluator.fitness} "
              f"over {evaluator.duration_s:g} s")
     ylabel = {"distance": "distance travelled (m)", "forward": "forward distance (m)",
               "walk": "walk score (m)"}[evaluator.fitness]
     return run_generations(run_dir, evaluator, generations=generations, should_stop=should_stop,
                            on_generation=on_generation, on_best=_best_writer(run_dir, evaluator, seed),
-                           plot_every=plot_every, plot_title=title, plot_ylabel=ylabel)
+                           plot_every=plot_every, plot_title=title, plot_ylabel=ylabel,
+                           reevaluate=reevaluate)
 
 
 def render_best(run_dir: str | os.PathLike, *, duration_s: float | None = None) -> Path:
