@@ -5,7 +5,8 @@ integers so it is exact (a float dot product may round differently with the batc
 ``ones_count``: the number of 1 bits (many ties, for the tie-breaking rules).
 
 Run as a script it is a stand-in user of the library, for the kill -9 tests:
-    python evolve_synthetic.py RUN_DIR GENERATIONS SEED    (creates the run, or resumes it)
+    python evolve_synthetic.py RUN_DIR GENERATIONS SEED [known]    (creates the run, or resumes it;
+    ``known``: the fitness declared deterministic, so known scores are reused)
 """
 
 from __future__ import annotations
@@ -50,6 +51,16 @@ def snapshot(run_dir) -> dict:
             "history": deterministic_history(run_dir), "checkpoint": ck}
 
 
+def same_results(a, b) -> bool:
+    """Runs ``a`` and ``b`` gave the same results, whether or not each reused known scores: their
+    snapshots but checkpoint.json's known scores and history.csv's byte length (wall times)."""
+    sa, sb = snapshot(a), snapshot(b)
+    for s in (sa, sb):
+        s["checkpoint"].pop("known")
+        s["checkpoint"].pop("history_bytes")
+    return sa == sb
+
+
 def main(argv: list[str]) -> int:
     from gaitbot.evolve import GAConfig, create_run, run_generations
 
@@ -64,7 +75,9 @@ def main(argv: list[str]) -> int:
         time.sleep(0.002)
         return with_extras(genomes)
 
-    run_generations(run_dir, slow, plot_every=0)
+    from gaitbot.evolve.known import Deterministic
+
+    run_generations(run_dir, Deterministic(slow) if argv[3:] == ["known"] else slow, plot_every=0)
     return 0
 
 

@@ -196,16 +196,17 @@ def _rows(d):
         return 0
 
 
-def test_kill_9_anywhere_then_resume_gives_the_uninterrupted_history(tmp_path):
+@pytest.mark.parametrize("mode", ["plain", "known"])
+def test_kill_9_anywhere_then_resume_gives_the_uninterrupted_history(tmp_path, mode):
     generations = 150
     ref = tmp_path / "ref"
-    p = _script(ref, generations, 5)
+    p = _script(ref, generations, 5, mode)
     assert p.wait(timeout=120) == 0, p.stderr.read()
     d = tmp_path / "killed"
     rng = np.random.default_rng(0)
     kills = 0
     while True:
-        proc = _script(d, generations, 5)
+        proc = _script(d, generations, 5, mode)
         # wait for it to make progress, then kill -9 it a random moment later, wherever it is
         # (inside an evaluation, a log append, a checkpoint rename, or the plain exit)
         start_rows = _rows(d)

@@ -17,7 +17,7 @@ from gaitbot.evolve.twin_backend import TwinEvaluator, evolve, resume
 from gaitbot.gait import Gait
 from gaitbot.twin import evaluate
 
-from evolve_synthetic import snapshot
+from evolve_synthetic import same_results, snapshot
 
 DURATION_S = 1.0  # short simulated time keeps the suite fast; the machinery is the same
 
@@ -151,6 +151,17 @@ def test_cli_ctrl_c_checkpoints_says_how_to_resume_and_exits_130(tmp_path, cli_r
     p.communicate(timeout=300)
     assert p.returncode == 0
     assert snapshot(d) == snapshot(cli_reference)
+
+
+def test_cli_reevaluate_simulates_everyone_and_gives_the_same_run(tmp_path, cli_reference):
+    d = tmp_path / "run"
+    p = gaitbot("evolve", *CLI_ARGS, "--reevaluate", "--out", d)
+    out, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err
+    assert json.loads((d / "config.json").read_text())["reevaluate"] is True
+    assert json.loads((cli_reference / "config.json").read_text())["reevaluate"] is False
+    assert same_results(d, cli_reference)
+    assert (d / "best.json").read_bytes() == (cli_reference / "best.json").read_bytes()
 
 
 def test_cli_refuses_out_onto_an_existing_run(cli_reference):

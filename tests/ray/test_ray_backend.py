@@ -253,6 +253,24 @@ def test_randomized_trials_on_ray_equal_the_local_backend_whatever_the_chunking(
     assert deterministic_part(tmp_path / "other")["lineage"] != ref["lineage"]
 
 
+def test_known_scores_on_ray_give_the_local_reevaluating_run(backend, tmp_path):
+    # Ray simulates only the unknown agents (score_rows), plain and randomized, and the run is
+    # the one a local run that simulates everyone gives
+    backend.chunk_agents = 2
+    for name, kw in (("plain", {}), ("randomized", TRIALS)):
+        sims = []
+        backends.evolve("thesis-2", out=tmp_path / f"ray-{name}", backend=backend, seed=5, generations=4,
+                        duration_s=DURATION_S, plot_every=0, on_generation=lambda s: sims.append(s.simulated), **kw)
+        twin_backend.evolve("thesis-2", out=tmp_path / f"all-{name}", seed=5, generations=4, duration_s=DURATION_S,
+                            nthread=2, plot_every=0, reevaluate=True, **kw)
+        got, ref = (deterministic_part(tmp_path / f"{w}-{name}") for w in ("ray", "all"))
+        for part in (got, ref):
+            part["checkpoint"].pop("known")
+            part["checkpoint"].pop("history_bytes")
+        assert got == ref, name
+        assert sims[0] == 15 and min(sims) < 15, name
+
+
 def gaitbot_cli(*args, env):
     return subprocess.run([sys.executable, "-m", "gaitbot", *map(str, args)], capture_output=True, text=True,
                           env=env, timeout=300)
