@@ -121,6 +121,7 @@ def test_reevaluate_is_recorded_and_can_be_switched_on_resume(tmp_path):
 # --- the twin --------------------------------------------------------------------------
 
 TWIN = {"plain": {},
+        "walk-damaged": {"fitness": "walk", "trials": 2, "damage": {"disabled": ["fl_knee"]}},
         "randomized": {"trials": 2, "randomize": "default", "rank": "q25"},
         "noise": {"noise": True}}
 
@@ -140,7 +141,7 @@ def test_twin_runs_equal_their_reevaluating_twins(tmp_path, name):
     assert best[0] == best[1]
     assert sims[True] == [15] * 6
     distinct = [len(set(g)) for g in genome_sets(tmp_path / "False")]
-    if name == "plain":          # elites and children equal to a parent are known
+    if name in ("plain", "walk-damaged"):  # a function of the genome: elites, children equal to a parent known
         assert sims[False][0] == 15 and max(sims[False][1:]) <= 15 - 7
     elif name == "randomized":   # new conditions each generation: every distinct genome, once
         assert sims[False] == distinct and min(distinct) < 15
