@@ -53,8 +53,10 @@ def main() -> None:
         physics.append(time.perf_counter() - t)
 
         with tempfile.TemporaryDirectory() as tmp:
+            # reevaluate: all 15 agents simulated every generation, like the baseline (known
+            # scores would skip most of them: benchmarks/bench_cache.py measures that)
             r = evolve(args.model, out=Path(tmp) / "run", seed=rep, generations=args.generations,
-                       duration_s=args.duration, nthread=args.threads, plot_every=10)
+                       duration_s=args.duration, nthread=args.threads, plot_every=10, reevaluate=True)
             run_gen.append(r.wall_s / args.generations)
             run_eval.append(r.evaluate_s / args.generations)
             share.append(1.0 - r.evaluate_s / r.wall_s)
