@@ -39,7 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "else a private Ray on this machine)")
     p.add_argument("--reevaluate", action="store_true",
                    help="simulate every agent every generation, elites and known genomes too (the thesis's "
-                        "literal loop; same results, about twice as slow; recorded in config.json)")
+                        "literal loop; same results, 2–3× slower; recorded in config.json)")
     p.add_argument("--plot-every", type=int, default=10, metavar="N",
                    help="redraw fitness.png every N generations (default 10; 0: never)")
     b = p.add_argument_group("past the thesis (docs/beyond.md); fixed at the start of a run")

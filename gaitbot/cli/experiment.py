@@ -25,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--threads", type=int, default=None, help="simulation threads (default: one per core)")
     p.add_argument("--reevaluate", action="store_true",
                    help="with --out: simulate every agent every generation, known scores too (the thesis's "
-                        "literal loop; same results, about twice as slow)")
+                        "literal loop; same results, 2–3× slower)")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="where runs go: local (one after another here, default) or ray (each run a Ray task on "
                         "a cluster; same results bit for bit; pip install 'gaitbot[ray]')")
