@@ -24,6 +24,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="simulated seconds per evaluation (default 20)")
     p.add_argument("--threads", type=int, default=None, help="simulation threads (default: one per core)")
+    p.add_argument("--reevaluate", action="store_true",
+                   help="with --out: simulate every agent every generation, known scores too (the thesis's "
+                        "literal loop; same results, 2–3× slower)")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="where runs go: local (one after another here, default) or ray (each run a Ray task on "
                         "a cluster; same results bit for bit; pip install 'gaitbot[ray]')")
@@ -78,6 +81,9 @@ def run(args: argparse.Namespace) -> int:
         design = experiment.load_design(args.resume)
         check_fixed(_fixed_table(), args, design, what="experiment")
         check_grows("--generations", args.generations, int(design["generations"]), "the experiment's target")
+    if args.reevaluate and not args.out:
+        from gaitbot.errors import GaitbotError
+        raise GaitbotError("--reevaluate: fixed when an experiment starts; give it with --out")
     check_writable(out, "--resume" if args.resume else "--out", folder=True)
     from gaitbot.evolve import backends
 
@@ -86,7 +92,8 @@ def run(args: argparse.Namespace) -> int:
         experiment.plan(args.out, models=_models(args.models or ",".join(experiment.THESIS_MODELS)),
                         seeds=range(3 if args.seeds is None else args.seeds),
                         generations=500 if args.generations is None else args.generations,
-                        fitness=args.fitness or "distance", duration_s=20.0 if args.duration is None else args.duration)
+                        fitness=args.fitness or "distance", duration_s=20.0 if args.duration is None else args.duration,
+                        reevaluate=args.reevaluate)
     stop = {"asked": False}
 
     def on_sigint(signum, frame):
