@@ -31,6 +31,7 @@ COMMANDS = (
     "gaitbot.cli.emulate",
     "gaitbot.cli.compare",
     "gaitbot.cli.identify",
+    "gaitbot.cli.bench_servo",
     "gaitbot.cli.ports",
     "gaitbot.cli.scan",
     "gaitbot.cli.upload",

@@ -103,19 +103,12 @@ def as_plain(params: Mapping[str, ServoParams]) -> dict[str, dict[str, float]]:
 def apply_to_model(mj_model, joint: str, params: ServoParams, stall_torque_nm: float) -> None:
     """Set joint ``joint``'s servo in a compiled ``MjModel`` (built by ``gaitbot.twin.build``) to
     ``params``: actuator gain and bias, force range, joint damping and armature. In place."""
-    import mujoco
+    from gaitbot.twin.build import set_model_servo
 
-    g = params.gains(stall_torque_nm)
-    a = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_ACTUATOR, joint)
-    j = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_JOINT, joint)
-    if a < 0 or j < 0:
-        raise ServoParamsError(f"joint {joint!r}: not in the twin model")
-    mj_model.actuator_gainprm[a, 0] = g["kp_nm_per_rad"]
-    mj_model.actuator_biasprm[a, 1] = -g["kp_nm_per_rad"]
-    mj_model.actuator_forcerange[a] = (-g["force_limit_nm"], g["force_limit_nm"])
-    dof = mj_model.jnt_dofadr[j]
-    mj_model.dof_damping[dof] = g["damping_nm_s_per_rad"]
-    mj_model.dof_armature[dof] = g["armature_kg_m2"]
+    try:
+        set_model_servo(mj_model, joint, params.gains(stall_torque_nm))
+    except GaitbotError:
+        raise ServoParamsError(f"joint {joint!r}: not in the twin model") from None
 
 
 # --- files ----------------------------------------------------------------------------

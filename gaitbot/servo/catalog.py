@@ -11,6 +11,16 @@ raises and lists the valid names). Figures come from the makers' datasheets / e-
 cited beside each model; a figure marked in ``unconfirmed`` was taken from secondary
 sources (other projects' tables, memory) and not checked against hardware here.
 
+Physics as measured (``ServoPhysics``, issue 15): the DC motor behind the gearbox (motor
+constant kt, winding resistance R), the gear-side rotor inertia, Coulomb and viscous
+friction, and the firmware's position law (duty per radian of error per unit of the P-gain
+register, duty limit), as identified by Rhoban's BAM (Duclusaud & Passault, "Extended
+Friction Models for the Physics Simulation of Servo Actuators", 2024; github.com/Rhoban/bam,
+model "m1": friction = Kc + Kv·|ω|). Each figure cites its file there. A servo BAM has not
+identified gets ``datasheet_physics``: the same law with figures derived from its stall
+torque and no-load speed, marked ``source = "datasheet"``. The law itself lives in
+``gaitbot.servo.law``.
+
 The servo layer is a library of its own: it imports nothing of gaitbot but the error base
 class, so its errors print as one line in the command-line tool.
 """
@@ -101,6 +111,50 @@ def _ro(address: int, size: int, **kw) -> Register:
     return Register(address, size, writable=False, **kw)
 
 
+#: Where a ``ServoPhysics`` came from.
+BAM_M1 = "bam-m1"            # identified by BAM, model m1 (or derived from a richer BAM fit, see ``cite``)
+DATASHEET = "datasheet"      # derived from the datasheet's stall torque and no-load speed
+#: The datasheet fallback's readings (the datasheet-v1 twin's): full duty 10° from the goal at the
+#: factory P gain; rotor inertia as a 20 ms time constant over the back-EMF damping.
+FALLBACK_SATURATION_DEG = 10.0
+FALLBACK_TIME_CONSTANT_S = 0.02
+
+
+@dataclass(frozen=True)
+class ServoPhysics:
+    """A servo as measured: DC motor, gearbox, firmware P law (BAM's "m1" model).
+
+    Gear side, SI units. ``kt_nm_per_a`` motor constant (N·m/A = V·s/rad), ``resistance_ohm``
+    winding resistance, ``supply_v`` the supply the figures were identified at (the twin's
+    default), ``armature_kg_m2`` the reflected rotor inertia, ``friction_coulomb_nm`` Kc and
+    ``friction_viscous_nm_s_per_rad`` Kv (friction torque budget Kc + Kv·|ω|). Firmware:
+    duty = clip(kp × ``duty_per_kp_rad`` × (goal − q), ±``max_duty``), kp the P-gain register
+    (default ``ServoModel.default_kp``). ``source``: ``BAM_M1`` or ``DATASHEET``; ``cite``: where
+    each figure comes from.
+    """
+
+    kt_nm_per_a: float
+    resistance_ohm: float
+    supply_v: float
+    armature_kg_m2: float
+    friction_coulomb_nm: float
+    friction_viscous_nm_s_per_rad: float
+    duty_per_kp_rad: float
+    max_duty: float
+    source: str
+    cite: str
+
+    @property
+    def stall_torque_nm(self) -> float:
+        """Torque at full duty and standstill at ``supply_v``: kt·V·max_duty / R."""
+        return self.kt_nm_per_a * self.supply_v * self.max_duty / self.resistance_ohm
+
+    @property
+    def no_load_speed_rad_s(self) -> float:
+        """Speed at full duty with no load or friction at ``supply_v``: V·max_duty / kt."""
+        return self.supply_v * self.max_duty / self.kt_nm_per_a
+
+
 @dataclass(frozen=True)
 class ServoModel:
     """Everything gaitbot knows about one servo model.
@@ -133,6 +187,11 @@ class ServoModel:
     datasheet: str
     unconfirmed: tuple[str, ...] = field(default=())
     stall_current_a: float | None = None  # where present_load is a current (XM430), its 100 %
+    #: Factory value of the firmware's position P gain (Dynamixel Position P Gain / P gain,
+    #: Feetech P coefficient; AX-12A: its compliance slope, our reading), register units.
+    default_kp: float = 32.0
+    #: Identified physics (BAM), or None: ``physics`` derives them from the datasheet.
+    measured: ServoPhysics | None = None
 
     # --- derived figures -------------------------------------------------------------
     @property
@@ -147,6 +206,11 @@ class ServoModel:
     @property
     def no_load_speed_rad_s(self) -> float:
         return self.no_load_speed_rpm * 2.0 * math.pi / 60.0
+
+    @property
+    def physics(self) -> ServoPhysics:
+        """The servo as measured (``measured``), else derived from the datasheet (``datasheet_physics``)."""
+        return self.measured if self.measured is not None else datasheet_physics(self)
 
     def register(self, name: Reg | str) -> Register:
         """The control-table entry for ``name``; raises listing the registers this model has."""
@@ -197,6 +261,12 @@ _X_SERIES = MappingProxyType({
 _XM_SERIES = MappingProxyType({
     **_X_SERIES,
     Reg.PRESENT_LOAD: _ro(126, 2, unit="mA", scale=2.69, signed=True),
+})
+# XL330-M288: address 126 is Present Current, 1 mA a count.
+# https://emanual.robotis.com/docs/en/dxl/x/xl330-m288/#present-current
+_XL330_SERIES = MappingProxyType({
+    **_X_SERIES,
+    Reg.PRESENT_LOAD: _ro(126, 2, unit="mA", scale=1.0, signed=True),
 })
 _X_ERRORS = MappingProxyType({0: "input voltage", 2: "overheating", 3: "motor encoder",
                               4: "electrical shock", 5: "overload"})
@@ -306,7 +376,8 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
         stall_torque_nm=1.4, no_load_speed_rpm=57.0, nominal_voltage_v=11.1,
         voltage_range_v=(6.5, 12.0), max_temperature_c=72.0, mass_kg=0.0572,
         registers=_X_SERIES, error_bits=_X_ERRORS, error_register=Reg.HARDWARE_ERROR,
-        baud_codes=_X_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/x/xl430-w250/"),
+        baud_codes=_X_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/x/xl430-w250/",
+        default_kp=800.0),  # e-Manual: Position P Gain (84), initial value 800
     ServoModel(
         name="xm430-w350", maker="ROBOTIS", protocol=Protocol.DXL2, model_number=1020,
         byte_order="little", resolution=4096, span_deg=360.0,
@@ -315,7 +386,8 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
         voltage_range_v=(10.0, 14.8), max_temperature_c=80.0, mass_kg=0.082,
         registers=_XM_SERIES, error_bits=_X_ERRORS, error_register=Reg.HARDWARE_ERROR,
         baud_codes=_X_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/x/xm430-w350/",
-        stall_current_a=2.3),  # e-Manual: stall current 2.3 A at 12 V
+        stall_current_a=2.3,  # e-Manual: stall current 2.3 A at 12 V
+        default_kp=800.0),  # e-Manual: Position P Gain (84), initial value 800
     ServoModel(
         name="ax-12a", maker="ROBOTIS", protocol=Protocol.DXL1, model_number=12,
         byte_order="little", resolution=1024, span_deg=300.0,
@@ -323,7 +395,8 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
         stall_torque_nm=1.5, no_load_speed_rpm=59.0, nominal_voltage_v=12.0,
         voltage_range_v=(9.0, 12.0), max_temperature_c=70.0, mass_kg=0.0546,
         registers=_AX_SERIES, error_bits=_P1_ERRORS, error_register=None,
-        baud_codes=_AX_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/ax/ax-12a/"),
+        baud_codes=_AX_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/ax/ax-12a/",
+        default_kp=32.0),  # e-Manual: CW/CCW compliance slope, initial value 32 (its "gain", our reading)
         # Model number 12 and the control table cross-checked (not on hardware) against two
         # independent transcriptions: a Dynamixel model-number header (AX_12A 12) and
         # PyPose's / Poppy's AX-12 tables (torque 24, goal 30, present 36, load 40, V 42, °C 43).
@@ -334,7 +407,20 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
         stall_torque_nm=0.39, no_load_speed_rpm=114.0, nominal_voltage_v=7.4,
         voltage_range_v=(6.0, 8.4), max_temperature_c=65.0, mass_kg=0.0167,
         registers=_XL320, error_bits=_XL320_ERRORS, error_register=Reg.HARDWARE_ERROR,
-        baud_codes=_XL320_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/x/xl320/"),
+        baud_codes=_XL320_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/x/xl320/",
+        default_kp=32.0,  # e-Manual: P Gain (29), initial value 32; BAM's XL320Actuator kp = 32
+        measured=ServoPhysics(
+            # github.com/Rhoban/bam params/xl320/m2.json (BAM published no m1 for the XL-320; its
+            # m2 adds a Stribeck term): kt 0.9413, R 34.18 Ω, armature 1.108e-3 kg·m², viscous
+            # 0.009149 N·m·s/rad; Coulomb: m2's friction at standstill, friction_base (3e-13) +
+            # friction_stribeck (0.02989) N·m (our reading of m2 as m1).
+            # bam/dynamixel/actuator.py XL320Actuator: vin 7.5 V, error_gain 0.05048199 duty per
+            # rad per P-gain unit, max_pwm 1.0 (oscilloscope).
+            kt_nm_per_a=0.9412943898835693, resistance_ohm=34.1760764247053, supply_v=7.5,
+            armature_kg_m2=0.0011083204599469999, friction_coulomb_nm=0.029893896971168774,
+            friction_viscous_nm_s_per_rad=0.009148664963139992, duty_per_kp_rad=0.05048199,
+            max_duty=1.0, source=BAM_M1,
+            cite="Rhoban/bam params/xl320/m2.json (Coulomb = base + Stribeck), bam/dynamixel/actuator.py XL320Actuator")),
         # Specification figures from the e-Manual page; model number 350 and the control table
         # (present position 37, voltage 45, temperature 46, moving 49, hardware error 50)
         # cross-checked against DynamixelWorkbench's XL-320 model file and a table transcription.
@@ -348,7 +434,61 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
         voltage_range_v=(4.0, 8.4), max_temperature_c=70.0, mass_kg=0.055,
         registers=_STS_SERIES, error_bits=_FEETECH_ERRORS, error_register=Reg.HARDWARE_ERROR,
         baud_codes=_FEETECH_BAUDS, datasheet="https://www.feetechrc.com/ (STS3215 product page)",
-        unconfirmed=("voltage_range_v", "max_temperature_c", "baud_codes")),
+        unconfirmed=("voltage_range_v", "max_temperature_c", "baud_codes"),
+        default_kp=32.0,  # Feetech memory table: P coefficient (21), 32; BAM's STS3215Actuator kp = 32
+        measured=ServoPhysics(
+            # github.com/Rhoban/bam params/feetech_sts3215_7_4V/m1.json: kt 1.1826, R 2.7156 Ω,
+            # armature 0.02738 kg·m², friction_base 0.06787 N·m, friction_viscous 0.04463
+            # N·m·s/rad, error_gain_ratio 1.0287 (folded into the duty gain below).
+            # bam/feetech/actuator.py STS3215Actuator: vin 7.4 V, error_gain 0.166 (oscilloscope),
+            # max_pwm 0.97. Its firmware speed limit (max_velocity 5.24 rad/s) is not modelled.
+            kt_nm_per_a=1.1825652989380575, resistance_ohm=2.7155614266127666, supply_v=7.4,
+            armature_kg_m2=0.027379432207727913, friction_coulomb_nm=0.06787034393446413,
+            friction_viscous_nm_s_per_rad=0.04463218954431852,
+            duty_per_kp_rad=0.166 * 1.028665200974065, max_duty=0.97, source=BAM_M1,
+            cite="Rhoban/bam params/feetech_sts3215_7_4V/m1.json, bam/feetech/actuator.py STS3215Actuator")),
+    ServoModel(
+        name="sts3215-12v", maker="Feetech", protocol=Protocol.FEETECH, model_number=777,
+        byte_order="little", resolution=4096, span_deg=360.0,
+        # Feetech STS3215 12 V (C018): 30 kg·cm = 2.94 N·m stall at 12 V, 4–14 V; speed taken as
+        # the 7.4 V servo's 45 rpm (unconfirmed). Same firmware and model number as sts3215: a
+        # ping cannot tell them apart, the robot file must say which.
+        stall_torque_nm=2.94, no_load_speed_rpm=45.0, nominal_voltage_v=12.0,
+        voltage_range_v=(4.0, 14.0), max_temperature_c=70.0, mass_kg=0.055,
+        registers=_STS_SERIES, error_bits=_FEETECH_ERRORS, error_register=Reg.HARDWARE_ERROR,
+        baud_codes=_FEETECH_BAUDS, datasheet="https://www.feetechrc.com/ (STS3215 C018 product page)",
+        unconfirmed=("no_load_speed_rpm", "voltage_range_v", "max_temperature_c", "mass_kg", "baud_codes"),
+        default_kp=32.0,
+        measured=ServoPhysics(
+            # github.com/Rhoban/bam params/feetech_sts3215_12V/m1.json (actuator "sts321512v"):
+            # kt 1.4440, R 2.0296 Ω, armature 0.03246 kg·m², friction_base 0.1959 N·m,
+            # friction_viscous 0.03047 N·m·s/rad, error_gain_ratio 0.9755; the STS3215 firmware
+            # law of bam/feetech/actuator.py (error_gain 0.166, max_pwm 0.97) at 12 V (our reading).
+            kt_nm_per_a=1.443985897804671, resistance_ohm=2.0295624974250366, supply_v=12.0,
+            armature_kg_m2=0.03245999409626578, friction_coulomb_nm=0.1958711784097532,
+            friction_viscous_nm_s_per_rad=0.03047350651248057,
+            duty_per_kp_rad=0.166 * 0.9754522802666795, max_duty=0.97, source=BAM_M1,
+            cite="Rhoban/bam params/feetech_sts3215_12V/m1.json, bam/feetech/actuator.py STS3215Actuator")),
+    ServoModel(
+        name="xl330-m288", maker="ROBOTIS", protocol=Protocol.DXL2, model_number=1200,
+        byte_order="little", resolution=4096, span_deg=360.0,
+        # e-Manual: 0.52 N·m stall (1.47 A) and 103 rpm no-load at 5.0 V; 3.7–6 V; 18 g.
+        stall_torque_nm=0.52, no_load_speed_rpm=103.0, nominal_voltage_v=5.0,
+        voltage_range_v=(3.7, 6.0), max_temperature_c=70.0, mass_kg=0.018,
+        registers=_XL330_SERIES, error_bits=_X_ERRORS, error_register=Reg.HARDWARE_ERROR,
+        baud_codes=_X_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/x/xl330-m288/",
+        stall_current_a=1.47, default_kp=400.0,  # e-Manual: Position P Gain (84), initial value 400
+        measured=ServoPhysics(
+            # github.com/Rhoban/bam params/xl330/m1.json: kt 0.3029, R 3.368 Ω, armature
+            # 1.725e-3 kg·m², friction_base 0.02056 N·m, friction_viscous 0.007825 N·m·s/rad.
+            # bam/dynamixel/actuator.py XL330Actuator: vin 7.5 V (BAM ran it on 2S, above the
+            # datasheet's 6 V), error_gain (4096/2π)/(256·885) duty per rad per P-gain unit
+            # (KP divisor 256 "empirically observed", PWM limit 885), max_pwm 1.0.
+            kt_nm_per_a=0.30289755582162975, resistance_ohm=3.3684302037392664, supply_v=7.5,
+            armature_kg_m2=0.0017252511613451657, friction_coulomb_nm=0.02056180265843287,
+            friction_viscous_nm_s_per_rad=0.007824871088049171,
+            duty_per_kp_rad=(4096 / (2 * math.pi)) / (256 * 885), max_duty=1.0, source=BAM_M1,
+            cite="Rhoban/bam params/xl330/m1.json, bam/dynamixel/actuator.py XL330Actuator")),
     ServoModel(
         name="scs0009", maker="Feetech", protocol=Protocol.FEETECH, model_number=1284,
         byte_order="big", resolution=1024, span_deg=300.0,
@@ -357,7 +497,8 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
         voltage_range_v=(4.8, 6.6), max_temperature_c=70.0, mass_kg=0.0135,
         registers=_SCS_SERIES, error_bits=_FEETECH_ERRORS, error_register=Reg.HARDWARE_ERROR,
         baud_codes=_FEETECH_BAUDS, datasheet="https://www.feetechrc.com/ (SCS0009 product page)",
-        unconfirmed=("voltage_range_v", "max_temperature_c", "mass_kg", "baud_codes")),
+        unconfirmed=("voltage_range_v", "max_temperature_c", "mass_kg", "baud_codes", "default_kp"),
+        default_kp=32.0),
 )})
 
 DEFAULT_SERVO = "xl430-w250"
@@ -369,3 +510,22 @@ def get_servo(name: str) -> ServoModel:
         return SERVOS[name.lower()]
     except KeyError:
         raise CatalogError(f"unknown servo model {name!r}; known models: {', '.join(SERVOS)}") from None
+
+
+def datasheet_physics(servo: ServoModel) -> ServoPhysics:
+    """``ServoPhysics`` derived from the datasheet, for a servo BAM has not identified.
+
+    At full duty and ``nominal_voltage_v`` V the motor gives the stall torque τs at standstill
+    and runs at the no-load speed ω0: kt = V / ω0, R = kt·V / τs (so the back-EMF damping
+    kt²/R = τs/ω0, the datasheet-v1 twin's damping). No friction (none is published); rotor
+    inertia a 20 ms time constant over that damping; the firmware reaches full duty 10° from
+    the goal at the factory P gain (the datasheet-v1 readings, see docs/twin.md).
+    """
+    v, w0, ts = servo.nominal_voltage_v, servo.no_load_speed_rad_s, servo.stall_torque_nm
+    kt = v / w0
+    return ServoPhysics(
+        kt_nm_per_a=kt, resistance_ohm=kt * v / ts, supply_v=v,
+        armature_kg_m2=ts / w0 * FALLBACK_TIME_CONSTANT_S, friction_coulomb_nm=0.0,
+        friction_viscous_nm_s_per_rad=0.0,
+        duty_per_kp_rad=1.0 / (servo.default_kp * math.radians(FALLBACK_SATURATION_DEG)), max_duty=1.0,
+        source=DATASHEET, cite=f"derived from {servo.name}'s stall torque and no-load speed ({servo.datasheet})")

@@ -27,6 +27,14 @@ plain data ``{joint: {"saturation_deg": …, "speed_limit_deg_s": …, "time_con
 overrides those joints' figures by the same formula (``gains_from``), with the speed limit in
 place of the catalog's no-load speed; the force range stays ±τs of the catalog's servo.
 
+Servos as measured (``servo_model = "bam-m1"``, issue 15): a ``servo_params`` entry
+``{"servo_model": "bam-m1", "servo": NAME, "kp": K, "vin_v": V}`` (kp and vin_v optional:
+the catalog's factory gain and supply) gives that joint the law of ``gaitbot.servo.law``
+with the catalog's ``ServoPhysics``: position actuator gain (kt·V/R)·kp·g, force range
+±(kt·V/R)·d_max, joint damping kt²/R + Kv, frictionloss Kc, armature from the catalog
+(``gaitbot.servo.law.mujoco_figures``). An entry without ``servo_model`` is datasheet-v1,
+exactly as before, so every recorded run replays to its numbers.
+
 These figures live in a default class named after the servo (``<default class="xl430-w250">``
 in the exported MJCF, as Menagerie's models keep servo limits), which every hinge and
 actuator uses. Contacts are explicit floor pairs (``gaitbot.twin.physics``).
@@ -44,10 +52,17 @@ import numpy as np
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, STRAIGHT_DOWN_DEG
 from gaitbot.servo.catalog import ServoModel, get_servo
+from gaitbot.servo.law import BAM_M1, DATASHEET_V1, SERVO_MODELS, law_for, mujoco_figures
 from gaitbot.twin import physics
 from gaitbot.twin.morphology import Morphology, ServoResponse, as_morphology
 
 SERVO_FIELDS = ("saturation_deg", "speed_limit_deg_s", "time_constant_s")
+#: Optional fields of a ``bam-m1`` entry (besides ``servo_model`` and ``servo``).
+LAW_FIELDS = ("kp", "vin_v")
+#: Friction constraint of a measured joint (MuJoCo solref): stiffer than the default
+#: (0.02 s, 1) so that a joint held by Coulomb friction creeps < 1 mrad/s (our choice:
+#: two timesteps' time constant, MuJoCo's stable minimum).
+FRICTION_SOLREF = (2.0 * physics.TIMESTEP_S, 1.0)
 JOINT_STOP_DEG = 135.0  # hinge limit, from straight down (our reading: a segment meets its parent)
 HOME_KEY = "home"
 
@@ -115,6 +130,9 @@ def check_servo_params(morph: Morphology, servo_params: Mapping[str, Mapping[str
         if joint not in servo_params:
             continue
         entry = servo_params[joint]
+        if isinstance(entry, Mapping) and "servo_model" in entry:
+            out[joint] = _check_law_entry(joint, entry, morph.servo)
+            continue
         if not isinstance(entry, Mapping) or not set(SERVO_FIELDS) <= set(entry) <= {*SERVO_FIELDS, "servo"}:
             raise GaitbotError(f"servo_params.{joint}: expected the fields {', '.join(SERVO_FIELDS)} "
                                "(and optionally servo, a catalog name)")
@@ -132,24 +150,83 @@ def check_servo_params(morph: Morphology, servo_params: Mapping[str, Mapping[str
     return out
 
 
+def _check_law_entry(joint: str, entry: Mapping[str, Any], default_servo: str) -> dict[str, Any]:
+    """A validated ``{"servo_model": "bam-m1", "servo", "kp"?, "vin_v"?}`` entry (plain copy)."""
+    where = f"servo_params.{joint}"
+    model = entry["servo_model"]
+    if model == DATASHEET_V1:
+        raise GaitbotError(f"{where}.servo_model: datasheet-v1 is the default; leave the entry out "
+                           f"or give {', '.join(SERVO_FIELDS)}")
+    if model not in SERVO_MODELS:
+        raise GaitbotError(f"{where}.servo_model: {model!r} is not a servo model; known: {', '.join(SERVO_MODELS)}")
+    extra = sorted(set(entry) - {"servo_model", "servo", *LAW_FIELDS})
+    if extra:
+        raise GaitbotError(f"{where}.{extra[0]}: unknown field; a {BAM_M1} entry has servo, {', '.join(LAW_FIELDS)}")
+    servo = entry.get("servo", default_servo)
+    if not isinstance(servo, str):
+        raise GaitbotError(f"{where}.servo: {servo!r}, expected a catalog model name")
+    row: dict[str, Any] = {"servo_model": model, "servo": get_servo(servo).name}
+    for f in LAW_FIELDS:
+        if f in entry:
+            v = entry[f]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise GaitbotError(f"{where}.{f}: {v!r} must be a positive number")
+            row[f] = float(v)
+    return row
+
+
+def entry_figures(entry: Mapping[str, Any], default_servo: str) -> dict[str, float]:
+    """The MuJoCo figures of one checked ``servo_params`` entry: the law (``bam-m1``) or datasheet-v1."""
+    servo = get_servo(entry.get("servo", default_servo))
+    if entry.get("servo_model") == BAM_M1:
+        return mujoco_figures(law_for(servo.name, kp=entry.get("kp"), vin_v=entry.get("vin_v")))
+    return measured_gains(servo.stall_torque_nm, entry)
+
+
 def servo_class(spec: mujoco.MjSpec, servo: ServoModel, response: ServoResponse) -> mujoco.MjsDefault:
     """A default class named after the servo: its hinge and its position actuator (as Menagerie does)."""
-    g = servo_gains(servo, response)
-    stop = math.radians(JOINT_STOP_DEG)
     lo, hi = angle_to_qpos_rad([ANGLE_MIN_DEG, ANGLE_MAX_DEG])
-    cls = spec.add_default(servo.name, spec.default)
+    stop = math.radians(JOINT_STOP_DEG)
+    return figures_class(spec, servo.name, servo_gains(servo, response), ctrl_range_rad=(float(lo), float(hi)),
+                         joint_range_rad=(-stop, stop))
+
+
+def figures_class(spec: mujoco.MjSpec, name: str, g: Mapping[str, float], *, ctrl_range_rad: tuple[float, float],
+                  joint_range_rad: tuple[float, float] | None) -> mujoco.MjsDefault:
+    """A default class ``name``: a hinge about +y and a position actuator with figures ``g``
+    (``gains_from``'s keys, or ``gaitbot.servo.law.mujoco_figures``'s with frictionloss)."""
+    cls = spec.add_default(name, spec.default)
     cls.joint.type = mujoco.mjtJoint.mjJNT_HINGE
     cls.joint.axis = [0.0, 1.0, 0.0]
     cls.joint.damping = [g["damping_nm_s_per_rad"], 0.0, 0.0]  # linear term of the damping polynomial
     cls.joint.armature = g["armature_kg_m2"]
-    cls.joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE
-    cls.joint.range = [-stop, stop]
+    if g.get("frictionloss_nm", 0.0) > 0.0:
+        cls.joint.frictionloss = g["frictionloss_nm"]
+        cls.joint.solref_friction = list(FRICTION_SOLREF)
+    if joint_range_rad is not None:
+        cls.joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+        cls.joint.range = list(joint_range_rad)
     cls.actuator.set_to_position(kp=g["kp_nm_per_rad"])
     cls.actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-    cls.actuator.ctrlrange = [float(lo), float(hi)]
+    cls.actuator.ctrlrange = list(ctrl_range_rad)
     cls.actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
     cls.actuator.forcerange = [-g["force_limit_nm"], g["force_limit_nm"]]
     return cls
+
+
+def set_model_servo(mj_model: mujoco.MjModel, name: str, g: Mapping[str, float]) -> None:
+    """Give a compiled model's joint and actuator ``name`` the figures ``g`` (as ``figures_class``), in place."""
+    a = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+    j = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_JOINT, name)
+    if a < 0 or j < 0:
+        raise GaitbotError(f"joint {name!r}: not in the model")
+    mj_model.actuator_gainprm[a, 0] = g["kp_nm_per_rad"]
+    mj_model.actuator_biasprm[a, 1] = -g["kp_nm_per_rad"]
+    mj_model.actuator_forcerange[a] = (-g["force_limit_nm"], g["force_limit_nm"])
+    dof = mj_model.jnt_dofadr[j]
+    mj_model.dof_damping[dof] = g["damping_nm_s_per_rad"]
+    mj_model.dof_armature[dof] = g["armature_kg_m2"]
+    mj_model.dof_frictionloss[dof] = g.get("frictionloss_nm", 0.0)
 
 
 def add_servo_joint(spec: mujoco.MjSpec, body: mujoco.MjsBody, name: str, servo_cls: mujoco.MjsDefault) -> None:
@@ -164,6 +241,9 @@ def set_joint_servo(spec: mujoco.MjSpec, name: str, gains: Mapping[str, float]) 
     kp = gains["kp_nm_per_rad"]
     joint.damping = [gains["damping_nm_s_per_rad"], 0.0, 0.0]
     joint.armature = gains["armature_kg_m2"]
+    if gains.get("frictionloss_nm", 0.0) > 0.0:  # datasheet-v1 joints have none: their MJCF is unchanged
+        joint.frictionloss = gains["frictionloss_nm"]
+        joint.solref_friction = list(FRICTION_SOLREF)
     act.set_to_position(kp=kp)
     act.forcerange = [-gains["force_limit_nm"], gains["force_limit_nm"]]
 
@@ -220,8 +300,7 @@ def build_spec(model: Morphology | str | os.PathLike, *, fixed_base: bool = Fals
             body = parent.add_body(name=name, pos=list(pos))
             add_servo_joint(spec, body, name, servo_cls)
             if name in override:
-                servo = get_servo(override[name].get("servo", morph.servo))
-                set_joint_servo(spec, name, measured_gains(servo.stall_torque_nm, override[name]))
+                set_joint_servo(spec, name, entry_figures(override[name], morph.servo))
             _box(body, name, seg.size_m, seg.mass_kg, (0, 0, -seg.length_m / 2), [0.3, 0.45, 0.7, 1.0])
             add_floor_pair(spec, name, physics.RESTITUTION_LEG)
             parent, pos = body, (0.0, 0.0, -seg.length_m)

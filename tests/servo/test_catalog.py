@@ -25,7 +25,8 @@ def test_every_model_has_the_required_registers_without_overlap(name):
 def test_issue_model_numbers_protocols_and_byte_orders():
     want = {"xl430-w250": (Protocol.DXL2, 1060, "little"), "xm430-w350": (Protocol.DXL2, 1020, "little"),
             "ax-12a": (Protocol.DXL1, 12, "little"), "xl-320": (Protocol.DXL2, 350, "little"),
-            "sts3215": (Protocol.FEETECH, 777, "little"), "scs0009": (Protocol.FEETECH, 1284, "big")}
+            "sts3215": (Protocol.FEETECH, 777, "little"), "scs0009": (Protocol.FEETECH, 1284, "big"),
+            "sts3215-12v": (Protocol.FEETECH, 777, "little"), "xl330-m288": (Protocol.DXL2, 1200, "little")}
     got = {n: (m.protocol, m.model_number, m.byte_order) for n, m in SERVOS.items()}
     assert got == want
     assert DEFAULT_SERVO in SERVOS
@@ -57,3 +58,20 @@ def test_error_bits_decode_into_words():
     assert get_servo("xl430-w250").decode_errors(0b100100) == ["overheating", "overload"]
     assert get_servo("ax-12a").decode_errors(0x21) == ["input voltage", "overload"]
     assert get_servo("sts3215").decode_errors(0x80) == ["bit 7"]
+
+
+def test_physics_as_measured_or_from_the_datasheet():
+    # BAM identified these (github.com/Rhoban/bam params/*); the others fall back to the datasheet
+    measured = {n for n, m in SERVOS.items() if m.measured is not None}
+    assert measured == {"sts3215", "sts3215-12v", "xl330-m288", "xl-320"}
+    for name, m in SERVOS.items():
+        p = m.physics
+        assert p.source == ("bam-m1" if name in measured else "datasheet")
+        assert p.kt_nm_per_a > 0 and p.resistance_ohm > 0 and p.armature_kg_m2 > 0 and p.cite
+        assert p.friction_coulomb_nm >= 0 and p.friction_viscous_nm_s_per_rad >= 0 and 0 < p.max_duty <= 1
+        if name not in measured:  # the fallback keeps the datasheet's torque-speed line
+            assert p.stall_torque_nm == pytest.approx(m.stall_torque_nm)
+            assert p.no_load_speed_rad_s == pytest.approx(m.no_load_speed_rad_s)
+    sts = get_servo("sts3215").physics
+    assert sts.friction_coulomb_nm == pytest.approx(0.0679, abs=1e-4)  # params/feetech_sts3215_7_4V/m1.json
+    assert sts.armature_kg_m2 > 3 * (1.91 / get_servo("sts3215").no_load_speed_rad_s * 0.02)

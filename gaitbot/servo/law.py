@@ -1,0 +1,145 @@
+"""The servo law: one DC-motor servo under its firmware's position loop (BAM's model "m1").
+
+Pure numpy, no MuJoCo: the twin (``gaitbot.twin.build``) maps it onto MuJoCo joints and
+actuators, the bench (``gaitbot.twin.bench``) checks that mapping against ``integrate``
+here. Figures from the catalog (``gaitbot.servo.catalog.ServoPhysics``), per joint the
+firmware P gain ``kp`` and the supply ``vin_v`` from the robot file.
+
+Duclusaud & Passault, "Extended Friction Models for the Physics Simulation of Servo
+Actuators" (2024), §III (github.com/Rhoban/bam, ``bam/actuator.py``
+``VoltageControlledActuator``, ``bam/model.py`` m1, ``bam/simulate.py``)::
+
+    duty     = clip(kp · g · (q* − q), −d_max, +d_max)             the firmware's P law
+    τ_motor  = kt · (V · duty − kt · ω) / R                         DC motor with back-EMF
+    τ_fric   = −sign(τ_stop) · min(|τ_stop|, Kc + Kv · |ω|)         Coulomb + viscous budget
+    (I_load + armature) · dω/dt = τ_motor + τ_load + τ_fric
+
+with torque off: τ_motor = 0 (BAM's ``compute_torque`` multiplies by ``torque_enable``: the
+H-bridge is open, so no back-EMF braking either); friction and armature stay. ``τ_stop`` is
+the torque that would stop the joint within one step.
+
+In MuJoCo terms, with A = kt·V/R (torque per unit duty) the motor torque is
+A·clip(kp·g·(q* − q), ±d_max) − (kt²/R)·ω: a position actuator of gain A·kp·g and force
+range ±A·d_max, plus joint damping kt²/R + Kv, joint frictionloss Kc and armature
+(``mujoco_figures``). Exact: no approximation is made, the bench test shows the MuJoCo
+joint and ``integrate`` agree.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gaitbot.errors import GaitbotError
+from gaitbot.servo.catalog import get_servo
+
+#: The versions of the twin's servo model. ``datasheet-v1``: stall torque, no-load speed and
+#: the 10° / 20 ms readings (the thesis twin, gaitbot.twin.build.gains_from); ``bam-m1``: this law.
+DATASHEET_V1 = "datasheet-v1"
+BAM_M1 = "bam-m1"
+SERVO_MODELS = (DATASHEET_V1, BAM_M1)
+
+
+@dataclass(frozen=True)
+class ServoLaw:
+    """One servo's law, resolved for a P gain and a supply voltage. SI units, gear side."""
+
+    servo: str
+    kp: float                      # firmware P-gain register
+    vin_v: float                   # supply voltage
+    torque_per_duty_nm: float      # A = kt·V/R
+    duty_per_rad: float            # kp·g
+    max_duty: float
+    back_emf_nm_s_per_rad: float   # kt²/R
+    friction_coulomb_nm: float     # Kc
+    friction_viscous_nm_s_per_rad: float  # Kv
+    armature_kg_m2: float
+    source: str                    # catalog physics source: "bam-m1" or "datasheet"
+
+    @property
+    def stall_torque_nm(self) -> float:
+        """The most torque it gives at standstill: A·d_max."""
+        return self.torque_per_duty_nm * self.max_duty
+
+
+def _positive(name: str, v) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+        raise GaitbotError(f"{name}: {v!r} must be a positive number")
+    return float(v)
+
+
+def law_for(servo: str, *, kp: float | None = None, vin_v: float | None = None) -> ServoLaw:
+    """The law of catalog servo ``servo`` at firmware gain ``kp`` (default its factory value)
+    and supply ``vin_v`` (default the voltage its figures were identified at)."""
+    model = get_servo(servo)  # an unknown name raises, listing the catalog
+    p = model.physics
+    kp = model.default_kp if kp is None else _positive("kp", kp)
+    vin = p.supply_v if vin_v is None else _positive("vin_v", vin_v)
+    return ServoLaw(
+        servo=model.name, kp=kp, vin_v=vin,
+        torque_per_duty_nm=p.kt_nm_per_a * vin / p.resistance_ohm,
+        duty_per_rad=kp * p.duty_per_kp_rad, max_duty=p.max_duty,
+        back_emf_nm_s_per_rad=p.kt_nm_per_a ** 2 / p.resistance_ohm,
+        friction_coulomb_nm=p.friction_coulomb_nm,
+        friction_viscous_nm_s_per_rad=p.friction_viscous_nm_s_per_rad,
+        armature_kg_m2=p.armature_kg_m2, source=p.source)
+
+
+def motor_torque_nm(law: ServoLaw, goal_rad, q_rad, dq_rad_s, enabled=True):
+    """τ_motor = A·clip(kp·g·(q* − q), ±d_max) − (kt²/R)·ω, zero where torque is off."""
+    duty = np.clip(law.duty_per_rad * (np.asarray(goal_rad) - q_rad), -law.max_duty, law.max_duty)
+    tau = law.torque_per_duty_nm * duty - law.back_emf_nm_s_per_rad * np.asarray(dq_rad_s)
+    return np.where(enabled, tau, 0.0)
+
+
+def friction_budget_nm(law: ServoLaw, dq_rad_s):
+    """The most torque friction can oppose: Kc + Kv·|ω|."""
+    return law.friction_coulomb_nm + law.friction_viscous_nm_s_per_rad * np.abs(dq_rad_s)
+
+
+def mujoco_figures(law: ServoLaw, *, enabled: bool = True) -> dict[str, float]:
+    """The law as MuJoCo joint and actuator figures (see module doc).
+
+    Keys: ``kp_nm_per_rad`` (position actuator gain), ``force_limit_nm`` (force range ±),
+    ``damping_nm_s_per_rad``, ``frictionloss_nm``, ``armature_kg_m2``. Torque off: no gain, no
+    force, damping only the viscous friction (no back-EMF braking, as BAM).
+    """
+    a = law.torque_per_duty_nm
+    return {
+        "kp_nm_per_rad": a * law.duty_per_rad if enabled else 0.0,
+        "force_limit_nm": a * law.max_duty if enabled else 0.0,
+        "damping_nm_s_per_rad": law.friction_viscous_nm_s_per_rad + (law.back_emf_nm_s_per_rad if enabled else 0.0),
+        "frictionloss_nm": law.friction_coulomb_nm,
+        "armature_kg_m2": law.armature_kg_m2,
+    }
+
+
+def integrate(law: ServoLaw, *, inertia_kg_m2: float, load_torque, goal_rad, enabled, dt_s: float,
+              q0_rad: float = 0.0, dq0_rad_s: float = 0.0) -> np.ndarray:
+    """Joint angle after each of ``len(goal_rad)`` steps of ``dt_s``, by plain numpy.
+
+    ``load_torque(q, dq)`` the load's torque on the joint (N·m, e.g. gravity); ``goal_rad`` and
+    ``enabled`` per step (held over the step). Semi-implicit Euler with the back-EMF and
+    viscous damping taken implicitly (as MuJoCo's implicitfast), friction clipped to the
+    torque that stops the joint within the step.
+    """
+    goal = np.asarray(goal_rad, dtype=float)
+    on = np.broadcast_to(np.asarray(enabled, dtype=bool), goal.shape)
+    m = inertia_kg_m2 + law.armature_kg_m2
+    out = np.empty_like(goal)
+    q, dq = float(q0_rad), float(dq0_rad_s)
+    for k in range(goal.size):
+        b = law.friction_viscous_nm_s_per_rad + (law.back_emf_nm_s_per_rad if on[k] else 0.0)
+        drive = 0.0
+        if on[k]:
+            drive = law.torque_per_duty_nm * min(law.max_duty, max(-law.max_duty, law.duty_per_rad * (goal[k] - q)))
+        tau = drive + float(load_torque(q, dq))
+        mi = m + dt_s * b                      # implicit damping
+        dq_free = (m * dq + dt_s * tau) / mi   # velocity without Coulomb friction
+        limit = law.friction_coulomb_nm * dt_s / mi
+        dq = dq_free - math.copysign(min(abs(dq_free), limit), dq_free)
+        q += dq * dt_s
+        out[k] = q
+    return out
