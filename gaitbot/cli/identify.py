@@ -1,4 +1,7 @@
-"""``gaitbot identify --port PORT --robot ROBOT --joint NAME``: fit one servo's response for the twin."""
+"""``gaitbot identify --port PORT --robot ROBOT --joint NAME``: fit one servo's response for the twin.
+
+``gaitbot identify --bench SERVO --log LOG.csv ... --mass KG --arm-mass KG --length M``: fit a
+servo's physics (kt, R, armature, friction) to logged pendulum-bench runs (``gaitbot.twin.bench``)."""
 
 from __future__ import annotations
 
@@ -13,9 +16,21 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "position is logged; torque goes off at the end. The twin (held in the air too) is "
                     "fitted to the log: effective gain (saturation angle), speed limit and time constant, "
                     "written into the robot's servo parameters so later evolution and emulation use them.")
-    p.add_argument("--port", required=True, metavar="PORT", help="serial port, e.g. /dev/ttyUSB0")
-    p.add_argument("--robot", required=True, metavar="ROBOT", help="the robot file (TOML)")
-    p.add_argument("--joint", required=True, metavar="NAME", help="the joint to identify, e.g. fl_hip")
+    p.add_argument("--port", metavar="PORT", help="serial port, e.g. /dev/ttyUSB0")
+    p.add_argument("--robot", metavar="ROBOT", help="the robot file (TOML)")
+    p.add_argument("--joint", metavar="NAME", help="the joint to identify, e.g. fl_hip")
+    b = p.add_argument_group("bench identification (no robot, no port)")
+    b.add_argument("--bench", metavar="SERVO", help="fit catalog servo SERVO's physics to bench logs instead")
+    b.add_argument("--log", action="append", default=[], metavar="LOG.csv",
+                   help="a bench log, t,goal_rad,torque_enable,position_rad (repeatable; all on one bench)")
+    b.add_argument("--mass", type=float, metavar="KG", help="bench point mass")
+    b.add_argument("--arm-mass", type=float, default=0.0, metavar="KG", help="bench arm mass (default 0)")
+    b.add_argument("--length", type=float, metavar="M", help="bench arm length")
+    b.add_argument("--kp", type=float, metavar="K", help="firmware P gain of the logs (default factory)")
+    b.add_argument("--vin", type=float, metavar="V", help="supply voltage of the logs (default the catalog's)")
+    b.add_argument("--fit", default=",".join(("kt_nm_per_a", "resistance_ohm", "armature_kg_m2",
+                                              "friction_coulomb_nm", "friction_viscous_nm_s_per_rad")),
+                   metavar="FIELDS", help="comma-separated figures to fit (default: all five)")
     p.add_argument("--calibration", metavar="FILE", help="calibration file (default: beside the robot file)")
     p.add_argument("--latency-ms", type=float, default=16.0, metavar="MS",
                    help="USB adapter latency timer (default 16; set the adapter to 1 ms and pass 1 for "
@@ -26,12 +41,33 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def run_bench_fit(args: argparse.Namespace) -> int:
+    from gaitbot.errors import GaitbotError
+    from gaitbot.twin.bench import Pendulum, fit_bench, read_log_csv
+
+    if not args.log or args.mass is None or args.length is None:
+        raise GaitbotError("--bench needs --log LOG.csv (one or more), --mass KG and --length M")
+    pendulum = Pendulum(mass_kg=args.mass, arm_mass_kg=args.arm_mass, length_m=args.length)
+    logs = [read_log_csv(path, pendulum) for path in args.log]
+    fields = [f.strip() for f in args.fit.split(",") if f.strip()]
+    print(f"fitting {', '.join(fields)} of {args.bench} to {len(logs)} bench log(s) ...", flush=True)
+    fit = fit_bench(args.bench, logs, fields=fields, kp=args.kp, vin_v=args.vin)
+    print(fit.summary())
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.bench:
+        return run_bench_fit(args)
+    from gaitbot.errors import GaitbotError
     from gaitbot.hil.identify import fit_servo, run_steps
     from gaitbot.hil.servo_params import load_servo_params, save_servo_params
     from gaitbot.robot import load_robot_and_calibration
     from gaitbot.servo.bus import open_bus
 
+    missing = [f"--{n}" for n in ("port", "robot", "joint") if not getattr(args, n)]
+    if missing:
+        raise GaitbotError(f"identify needs {', '.join(missing)} (or --bench SERVO with bench logs)")
     cal = load_robot_and_calibration(args.robot, args.calibration)
     robot = cal.robot
     js = robot.joint(args.joint)  # a wrong name fails here, listing the joints, before the port opens

@@ -34,6 +34,7 @@ from gaitbot.errors import GaitbotError
 from gaitbot.hil.servo_params import FIELDS, ServoParams, apply_to_model, default_params
 from gaitbot.robot import Calibration
 from gaitbot.servo.catalog import Reg
+from gaitbot.twin.bench import nelder_mead as _nelder_mead
 from gaitbot.twin.build import angle_to_qpos_rad, build_model, qpos_to_angle_deg
 
 #: Goal angles of the steps, degrees (180° straight down): small (linear), then large both ways.
@@ -270,45 +271,6 @@ def fit_servo(log: StepLog, calibration: Calibration, *, initial: ServoParams | 
     best, fbest = _nelder_mead(f, x0, step=math.log(1.4), max_evals=max_evals, f_tol=F_TOL_DEG)
     return FitResult(joint=log.joint, params=ServoParams.from_array(np.exp(best)), initial=initial,
                      rms_deg=fbest, rms_initial_deg=f(x0), evaluations=len(cache))
-
-
-def _nelder_mead(f: Callable[[np.ndarray], float], x0: np.ndarray, *, step: float, max_evals: int,
-                 f_tol: float) -> tuple[np.ndarray, float]:
-    """Minimise ``f`` from ``x0`` (standard coefficients 1, 2, ½, ½); returns (x, f(x))."""
-    n = x0.size
-    pts = [x0.copy()] + [x0 + step * np.eye(n)[i] for i in range(n)]
-    vals = [f(p) for p in pts]
-    evals = n + 1
-    while evals < max_evals:
-        order = np.argsort(vals)
-        pts = [pts[i] for i in order]
-        vals = [vals[i] for i in order]
-        if abs(vals[-1] - vals[0]) < f_tol:
-            break
-        centroid = np.mean(pts[:-1], axis=0)
-        xr = centroid + (centroid - pts[-1])
-        fr = f(xr)
-        evals += 1
-        if fr < vals[0]:
-            xe = centroid + 2.0 * (centroid - pts[-1])
-            fe = f(xe)
-            evals += 1
-            pts[-1], vals[-1] = (xe, fe) if fe < fr else (xr, fr)
-        elif fr < vals[-2]:
-            pts[-1], vals[-1] = xr, fr
-        else:
-            xc = centroid + 0.5 * (pts[-1] - centroid)
-            fc = f(xc)
-            evals += 1
-            if fc < vals[-1]:
-                pts[-1], vals[-1] = xc, fc
-            else:
-                for i in range(1, n + 1):
-                    pts[i] = pts[0] + 0.5 * (pts[i] - pts[0])
-                    vals[i] = f(pts[i])
-                    evals += 1
-    i = int(np.argmin(vals))
-    return pts[i], vals[i]
 
 
 __all__ = ("STEPS_DEG", "StepLog", "FitResult", "IdentifyError", "run_steps", "fit_servo", "FIELDS")

@@ -410,17 +410,20 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
         baud_codes=_XL320_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/x/xl320/",
         default_kp=32.0,  # e-Manual: P Gain (29), initial value 32; BAM's XL320Actuator kp = 32
         measured=ServoPhysics(
-            # github.com/Rhoban/bam params/xl320/m2.json (BAM published no m1 for the XL-320; its
-            # m2 adds a Stribeck term): kt 0.9413, R 34.18 Ω, armature 1.108e-3 kg·m², viscous
-            # 0.009149 N·m·s/rad; Coulomb: m2's friction at standstill, friction_base (3e-13) +
-            # friction_stribeck (0.02989) N·m (our reading of m2 as m1).
-            # bam/dynamixel/actuator.py XL320Actuator: vin 7.5 V, error_gain 0.05048199 duty per
-            # rad per P-gain unit, max_pwm 1.0 (oscilloscope).
+            # github.com/Rhoban/bam params/xl320/m2.json: kt 0.9413, R 34.18 Ω. BAM published no
+            # m1 for the XL-320 (its m2 adds a Stribeck term, friction_stribeck 0.02989 N·m fading
+            # over 2.33 rad/s): armature, Coulomb and viscous friction here are m2's m1 equivalent,
+            # fitted by `gaitbot identify --bench xl-320 --fit friction_coulomb_nm,
+            # friction_viscous_nm_s_per_rad,armature_kg_m2` to BAM's m2 model playing BAM's four
+            # trajectories on a 0.05 kg + 0.01 kg, 0.1 m bench (docs/twin.md; m2: armature 1.108e-3,
+            # viscous 0.009149). bam/dynamixel/actuator.py XL320Actuator: vin 7.5 V, error_gain
+            # 0.05048199 duty per rad per P-gain unit, max_pwm 1.0 (oscilloscope).
             kt_nm_per_a=0.9412943898835693, resistance_ohm=34.1760764247053, supply_v=7.5,
-            armature_kg_m2=0.0011083204599469999, friction_coulomb_nm=0.029893896971168774,
-            friction_viscous_nm_s_per_rad=0.009148664963139992, duty_per_kp_rad=0.05048199,
+            armature_kg_m2=0.00108877, friction_coulomb_nm=0.0289598,
+            friction_viscous_nm_s_per_rad=0.00173792, duty_per_kp_rad=0.05048199,
             max_duty=1.0, source=BAM_M1,
-            cite="Rhoban/bam params/xl320/m2.json (Coulomb = base + Stribeck), bam/dynamixel/actuator.py XL320Actuator")),
+            cite="Rhoban/bam params/xl320/m2.json (kt, R; friction and armature: m1 fit to m2, docs/twin.md), "
+                 "bam/dynamixel/actuator.py XL320Actuator")),
         # Specification figures from the e-Manual page; model number 350 and the control table
         # (present position 37, voltage 45, temperature 46, moving 49, hardware error 50)
         # cross-checked against DynamixelWorkbench's XL-320 model file and a table transcription.

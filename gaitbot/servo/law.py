@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gaitbot.errors import GaitbotError
-from gaitbot.servo.catalog import get_servo
+from gaitbot.servo.catalog import ServoPhysics, get_servo
 
 #: The versions of the twin's servo model. ``datasheet-v1``: stall torque, no-load speed and
 #: the 10° / 20 ms readings (the thesis twin, gaitbot.twin.build.gains_from); ``bam-m1``: this law.
@@ -70,11 +70,13 @@ def _positive(name: str, v) -> float:
     return float(v)
 
 
-def law_for(servo: str, *, kp: float | None = None, vin_v: float | None = None) -> ServoLaw:
+def law_for(servo: str, *, kp: float | None = None, vin_v: float | None = None,
+            physics: ServoPhysics | None = None) -> ServoLaw:
     """The law of catalog servo ``servo`` at firmware gain ``kp`` (default its factory value)
-    and supply ``vin_v`` (default the voltage its figures were identified at)."""
+    and supply ``vin_v`` (default the voltage its figures were identified at); ``physics``
+    replaces the catalog's figures (a fit in progress, ``gaitbot.twin.bench.fit_bench``)."""
     model = get_servo(servo)  # an unknown name raises, listing the catalog
-    p = model.physics
+    p = model.physics if physics is None else physics
     kp = model.default_kp if kp is None else _positive("kp", kp)
     vin = p.supply_v if vin_v is None else _positive("vin_v", vin_v)
     return ServoLaw(

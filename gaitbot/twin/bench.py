@@ -12,6 +12,10 @@ with ``torque_enable = 0``): the motor gives no torque (bam-m1: no back-EMF brak
 as BAM's ``compute_torque``; datasheet-v1: the gearbox damping stays, the hil emulator's
 reading); friction and rotor inertia stay.
 
+``fit_bench`` (``gaitbot identify --bench``) fits a servo's physics to logged bench runs:
+Nelder–Mead on the logarithms of the chosen ``ServoPhysics`` figures, minimising the mean
+absolute angle error (BAM's criterion), every candidate played on this same bench.
+
 Goals are held from their time until the next row's (zero-order hold on the 1/450 s
 physics steps); the bench starts at rest at the first goal. Positions are reported at the
 goal rows' times (linear between steps).
@@ -22,7 +26,9 @@ from __future__ import annotations
 import csv
 import math
 import os
+import dataclasses
 from dataclasses import dataclass
+from typing import Callable, Sequence
 from pathlib import Path
 
 import mujoco
@@ -30,7 +36,7 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.files import write_text_atomic
-from gaitbot.servo.catalog import get_servo
+from gaitbot.servo.catalog import ServoPhysics, get_servo
 from gaitbot.servo.law import BAM_M1, DATASHEET_V1, SERVO_MODELS, law_for, mujoco_figures
 from gaitbot.twin import physics
 from gaitbot.twin.build import add_servo_joint, figures_class, gains_from, set_model_servo
@@ -142,10 +148,12 @@ def write_positions_csv(path: str | os.PathLike, t_s: np.ndarray, position_rad: 
 
 
 def servo_figures(servo: str, *, servo_model: str = BAM_M1, kp: float | None = None,
-                  vin_v: float | None = None) -> tuple[dict[str, float], dict[str, float]]:
-    """(torque on, torque off) MuJoCo figures of ``servo`` under ``servo_model``."""
+                  vin_v: float | None = None, measured: ServoPhysics | None = None
+                  ) -> tuple[dict[str, float], dict[str, float]]:
+    """(torque on, torque off) MuJoCo figures of ``servo`` under ``servo_model`` (``measured``:
+    figures in place of the catalog's, bam-m1 only)."""
     if servo_model == BAM_M1:
-        law = law_for(servo, kp=kp, vin_v=vin_v)
+        law = law_for(servo, kp=kp, vin_v=vin_v, physics=measured)
         return mujoco_figures(law), mujoco_figures(law, enabled=False)
     if servo_model != DATASHEET_V1:
         raise BenchError(f"servo model {servo_model!r}: known: {', '.join(SERVO_MODELS)}")
@@ -175,9 +183,10 @@ def bench_model(figures: dict[str, float], pendulum: Pendulum, name: str = "benc
 
 
 def run_bench(servo: str, goals: GoalLog, pendulum: Pendulum, *, servo_model: str = BAM_M1,
-              kp: float | None = None, vin_v: float | None = None, q0_rad: float | None = None) -> np.ndarray:
+              kp: float | None = None, vin_v: float | None = None, q0_rad: float | None = None,
+              measured: ServoPhysics | None = None) -> np.ndarray:
     """Play ``goals`` on the bench; the joint angle (rad) at each goal row's time."""
-    on, off = servo_figures(servo, servo_model=servo_model, kp=kp, vin_v=vin_v)
+    on, off = servo_figures(servo, servo_model=servo_model, kp=kp, vin_v=vin_v, measured=measured)
     m = bench_model(on, pendulum, name=get_servo(servo).name)
     d = mujoco.MjData(m)
     dt = float(m.opt.timestep)
@@ -196,3 +205,144 @@ def run_bench(servo: str, goals: GoalLog, pendulum: Pendulum, *, servo_model: st
     if not np.isfinite(q).all():
         raise BenchError(f"{servo}: the bench simulation diverged; check the masses and length")
     return np.interp(goals.t_s, np.append(times, times[-1] + dt), q)
+
+
+# --- identification from bench logs -------------------------------------------------------
+
+LOG_COLUMNS = GOAL_COLUMNS + ("position_rad",)
+#: ``ServoPhysics`` figures ``fit_bench`` can fit (the duty gain and supply are settings, not fitted).
+FIT_FIELDS = ("kt_nm_per_a", "resistance_ohm", "armature_kg_m2", "friction_coulomb_nm",
+              "friction_viscous_nm_s_per_rad")
+FIT_MAX_EVALS = 200
+FIT_F_TOL_RAD = 1e-6
+
+
+@dataclass(frozen=True)
+class BenchLog:
+    """A logged bench run: the goals played, the bench, and the measured angle at each goal row."""
+
+    goals: GoalLog
+    pendulum: Pendulum
+    position_rad: np.ndarray
+
+
+@dataclass(frozen=True)
+class BenchFit:
+    """``physics`` fitted from ``initial``; mean absolute error (rad) at both; simulations run."""
+
+    servo: str
+    physics: ServoPhysics
+    initial: ServoPhysics
+    fields: tuple[str, ...]
+    mae_rad: float
+    mae_initial_rad: float
+    evaluations: int
+
+    def summary(self) -> str:
+        lines = [f"{self.servo}: mean absolute error {1000 * self.mae_rad:.2f} mrad "
+                 f"(catalog figures: {1000 * self.mae_initial_rad:.2f} mrad), {self.evaluations} simulations"]
+        for f in self.fields:
+            lines.append(f"  {f:<31} {getattr(self.physics, f):.6g} (was {getattr(self.initial, f):.6g})")
+        return "\n".join(lines)
+
+
+def read_log_csv(path: str | os.PathLike, pendulum: Pendulum) -> BenchLog:
+    """A bench log: GOAL.csv's columns plus ``position_rad`` (the measured angle)."""
+    goals = read_goal_csv(path)
+    rows = list(csv.reader(Path(path).read_text(encoding="utf-8").splitlines()))
+    header = [h.strip() for h in rows[0]]
+    if "position_rad" not in header:
+        raise BenchError(f"{path}: header has no column 'position_rad'; a bench log has {','.join(LOG_COLUMNS)}")
+    c = header.index("position_rad")
+    try:
+        q = np.array([float(r[c]) for r in rows[1:] if r and any(x.strip() for x in r)])
+    except (IndexError, ValueError):
+        raise BenchError(f"{path}: a position_rad value is not a number") from None
+    if not np.isfinite(q).all():
+        raise BenchError(f"{path}: a position_rad value is not finite")
+    return BenchLog(goals=goals, pendulum=pendulum, position_rad=q)
+
+
+def bench_mae_rad(servo: str, logs: Sequence[BenchLog], *, kp: float | None = None, vin_v: float | None = None,
+                  measured: ServoPhysics | None = None) -> float:
+    """Mean over ``logs`` of each run's mean absolute angle error, the bench started where the log starts."""
+    errs = [np.mean(np.abs(run_bench(servo, log.goals, log.pendulum, kp=kp, vin_v=vin_v, measured=measured,
+                                     q0_rad=float(log.position_rad[0])) - log.position_rad)) for log in logs]
+    return float(np.mean(errs))
+
+
+def fit_bench(servo: str, logs: Sequence[BenchLog], *, fields: Sequence[str] = FIT_FIELDS,
+              kp: float | None = None, vin_v: float | None = None, max_evals: int = FIT_MAX_EVALS) -> BenchFit:
+    """Fit ``fields`` of ``servo``'s physics to bench ``logs`` (see module doc); starts from the catalog.
+
+    A figure that is 0 in the catalog (the datasheet fallback's friction) starts at 1 % of the
+    stall torque (Coulomb) or of the back-EMF damping (viscous).
+    """
+    fields = tuple(fields)
+    bad = [f for f in fields if f not in FIT_FIELDS]
+    if bad or not fields:
+        raise BenchError(f"fit: {bad[0] if bad else 'nothing'} is not a figure to fit; choose from {', '.join(FIT_FIELDS)}")
+    if not logs:
+        raise BenchError("fit: no bench log; give at least one --log")
+    start = get_servo(servo).physics
+    floor = {"friction_coulomb_nm": 0.01 * start.stall_torque_nm,
+             "friction_viscous_nm_s_per_rad": 0.01 * start.kt_nm_per_a ** 2 / start.resistance_ohm}
+    initial = dataclasses.replace(start, **{f: max(getattr(start, f), floor.get(f, 0.0)) for f in fields})
+    cache: dict[tuple, float] = {}
+
+    def candidate(x: np.ndarray) -> ServoPhysics:
+        return dataclasses.replace(initial, **dict(zip(fields, np.exp(x).tolist())), cite=f"fitted by gaitbot identify --bench from {initial.cite}")
+
+    def f(x: np.ndarray) -> float:
+        key = tuple(np.round(x, 9))
+        if key not in cache:
+            try:
+                cache[key] = bench_mae_rad(servo, logs, kp=kp, vin_v=vin_v, measured=candidate(x))
+            except BenchError:  # a diverging candidate scores badly, never stops the fit
+                cache[key] = math.inf
+        return cache[key]
+
+    x0 = np.log([getattr(initial, k) for k in fields])
+    best, fbest = nelder_mead(f, x0, step=math.log(1.5), max_evals=max_evals, f_tol=FIT_F_TOL_RAD)
+    return BenchFit(servo=get_servo(servo).name, physics=candidate(best), initial=start, fields=fields,
+                    mae_rad=fbest, mae_initial_rad=bench_mae_rad(servo, logs, kp=kp, vin_v=vin_v),
+                    evaluations=len(cache))
+
+
+def nelder_mead(f: Callable[[np.ndarray], float], x0: np.ndarray, *, step: float, max_evals: int,
+                f_tol: float) -> tuple[np.ndarray, float]:
+    """Minimise ``f`` from ``x0`` (standard coefficients 1, 2, ½, ½); returns (x, f(x))."""
+    n = x0.size
+    pts = [x0.copy()] + [x0 + step * np.eye(n)[i] for i in range(n)]
+    vals = [f(p) for p in pts]
+    evals = n + 1
+    while evals < max_evals:
+        order = np.argsort(vals)
+        pts = [pts[i] for i in order]
+        vals = [vals[i] for i in order]
+        if abs(vals[-1] - vals[0]) < f_tol:
+            break
+        centroid = np.mean(pts[:-1], axis=0)
+        xr = centroid + (centroid - pts[-1])
+        fr = f(xr)
+        evals += 1
+        if fr < vals[0]:
+            xe = centroid + 2.0 * (centroid - pts[-1])
+            fe = f(xe)
+            evals += 1
+            pts[-1], vals[-1] = (xe, fe) if fe < fr else (xr, fr)
+        elif fr < vals[-2]:
+            pts[-1], vals[-1] = xr, fr
+        else:
+            xc = centroid + 0.5 * (pts[-1] - centroid)
+            fc = f(xc)
+            evals += 1
+            if fc < vals[-1]:
+                pts[-1], vals[-1] = xc, fc
+            else:
+                for i in range(1, n + 1):
+                    pts[i] = pts[0] + 0.5 * (pts[i] - pts[0])
+                    vals[i] = f(pts[i])
+                    evals += 1
+    i = int(np.argmin(vals))
+    return pts[i], vals[i]

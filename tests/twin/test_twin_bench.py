@@ -33,6 +33,12 @@ def test_the_measured_servo_follows_bams_published_model(servo):
     assert _mae_vs_bam(servo, "bam-m1") <= MAE_GOAL_RAD
 
 
+def test_the_xl320_fit_holds_on_a_bench_it_was_not_fitted_on(monkeypatch):
+    # the XL-320's m1 friction was fitted to BAM's m2 on BENCHES["xl-320"]; twice the load:
+    monkeypatch.setitem(ref.BENCHES, "xl-320", (0.1, 0.02, 0.1))
+    assert _mae_vs_bam("xl-320", "bam-m1") <= MAE_GOAL_RAD
+
+
 @pytest.mark.parametrize("servo", ("sts3215", "xl-320", "xl330-m288"))
 def test_the_datasheet_servo_does_not(servo):
     assert _mae_vs_bam(servo, "datasheet-v1") > 2 * MAE_GOAL_RAD
@@ -185,3 +191,42 @@ def test_bench_servo_bad_input_is_one_line_and_exit_2(tmp_path, capsys, content,
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and match in err, err
     assert not (tmp_path / "o.csv").exists()
+
+
+# --- identify --bench ----------------------------------------------------------------------
+
+def test_identify_bench_recovers_the_figures_that_made_the_logs(tmp_path, capsys):
+    import dataclasses
+
+    from gaitbot.servo.catalog import get_servo
+
+    # ground truth: the STS3215 with 1.6× its Coulomb friction and 1.4× its rotor inertia
+    truth = dataclasses.replace(get_servo("sts3215").physics, friction_coulomb_nm=0.0679 * 1.6,
+                                armature_kg_m2=0.02738 * 1.4)
+    pendulum = Pendulum(0.5, 0.05, 0.15)
+    argv = ["identify", "--bench", "sts3215", "--mass", "0.5", "--arm-mass", "0.05", "--length", "0.15",
+            "--fit", "friction_coulomb_nm,armature_kg_m2"]
+    for name in ("lift_and_drop", "sin_time_square"):
+        t, g, e = ref.goal_rows(name, dt=0.01)
+        q = run_bench("sts3215", GoalLog(t, g, e), pendulum, measured=truth)
+        path = tmp_path / f"{name}.csv"
+        path.write_text("t,goal_rad,torque_enable,position_rad\n"
+                        + "".join(f"{a:.6f},{b:.9f},{int(c)},{x:.9f}\n" for a, b, c, x in zip(t, g, e, q)))
+        argv += ["--log", str(path)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    got = {line.split()[0]: float(line.split()[1]) for line in out.splitlines() if line.startswith("  ")}
+    assert got["friction_coulomb_nm"] == pytest.approx(0.0679 * 1.6, rel=0.05)
+    assert got["armature_kg_m2"] == pytest.approx(0.02738 * 1.4, rel=0.05)
+
+
+def test_identify_needs_a_robot_or_bench_logs(tmp_path, capsys):
+    assert main(["identify", "--bench", "sts3215", "--mass", "0.5", "--length", "0.1"]) == 2
+    assert "--bench needs --log" in capsys.readouterr().err
+    assert main(["identify", "--port", "/dev/null"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--robot, --joint" in err
+    log = tmp_path / "l.csv"
+    log.write_text("t,goal_rad,torque_enable\n0,0,1\n0.1,0,1\n")
+    assert main(["identify", "--bench", "sts3215", "--mass", "0.5", "--length", "0.1", "--log", str(log)]) == 2
+    assert "no column 'position_rad'" in capsys.readouterr().err
