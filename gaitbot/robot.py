@@ -16,10 +16,17 @@ The robot file (TOML) says which body the robot is and how its servos are wired:
 
     [joints]                        # one entry per joint of the model, any order
     fl_hip = { id = 1, servo = "xl430-w250" }
+    fl_knee = { id = 2, servo = "xl430-w250", kp = 640, vin_v = 12.0 }   # optional settings
     ...
 
     [servo_params.fl_hip]           # optional: measured servo response (gaitbot identify)
     ...
+
+A joint's optional ``kp`` is its servo's firmware position P gain (Dynamixel Position P
+Gain / P Gain, Feetech P coefficient; register units; default the catalog's factory value)
+and ``vin_v`` its supply voltage (default the catalog's); the twin's measured servo
+(``gaitbot.servo.law``) uses exactly these, and ``gaitbot deploy`` / ``calibrate`` must write
+``kp`` to the servo so the real one matches.
 
 Checked on load: every joint of the model has exactly one servo, ids are unique and on the
 wire's id range, servo models are in the catalog and speak the bus's protocol at its baud
@@ -91,11 +98,23 @@ class TickLimitError(RobotError):
 
 @dataclass(frozen=True)
 class JointServo:
-    """One joint's servo: its bus id and catalog model name."""
+    """One joint's servo: its bus id and catalog model name; its firmware P gain ``kp`` and
+    supply ``vin_v`` when the robot file sets them (None: the catalog's defaults)."""
 
     joint: str
     servo_id: int
     servo: str
+    kp: float | None = None
+    vin_v: float | None = None
+
+    def twin_servo(self) -> dict[str, Any]:
+        """The twin's ``bam-m1`` entry for this joint (``gaitbot.twin.build``'s servo_params)."""
+        entry: dict[str, Any] = {"servo_model": "bam-m1", "servo": self.servo}
+        if self.kp is not None:
+            entry["kp"] = self.kp
+        if self.vin_v is not None:
+            entry["vin_v"] = self.vin_v
+        return entry
 
     @property
     def servo_model(self) -> ServoModel:
@@ -235,9 +254,10 @@ class Robot:
             entry = table[jn]
             if not isinstance(entry, Mapping):
                 raise RobotError(f"joints.{jn}: expected {{ id = N, servo = \"model\" }}")
-            bad = sorted(set(entry) - {"id", "servo"})
+            bad = sorted(set(entry) - {"id", "servo", "kp", "vin_v"})
             if bad:
-                raise RobotError(f"joints.{jn}.{bad[0]}: unknown field; a joint has id and servo")
+                raise RobotError(f"joints.{jn}.{bad[0]}: unknown field; a joint has id, servo and optionally "
+                                 "kp (firmware P gain) and vin_v (supply voltage)")
             sid = entry.get("id")
             if isinstance(sid, bool) or not isinstance(sid, int):
                 raise RobotError(f"joints.{jn}.id: {sid!r} is not a servo id (an integer)")
@@ -245,7 +265,14 @@ class Robot:
             if not isinstance(servo, str) or servo.lower() not in SERVOS:
                 raise RobotError(f"joints.{jn}.servo: {servo!r} is not a known servo model; "
                                  f"known models: {', '.join(SERVOS)}")
-            joints.append(JointServo(jn, sid, servo.lower()))
+            settings = {}
+            for key, what in (("kp", "the firmware P gain, register units"), ("vin_v", "the supply, volts")):
+                if key in entry:
+                    v = entry[key]
+                    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                        raise RobotError(f"joints.{jn}.{key}: {v!r} must be a positive number ({what})")
+                    settings[key] = float(v)
+            joints.append(JointServo(jn, sid, servo.lower(), **settings))
         params = data.get("servo_params", {})
         if not isinstance(params, Mapping) or not all(isinstance(v, Mapping) for v in params.values()):
             raise RobotError("servo_params: expected a [servo_params.JOINT] table per measured joint")
@@ -262,7 +289,9 @@ class Robot:
         lines = [f'format = "{ROBOT_FORMAT}"', f"name = {_q(self.name)}",
                  f"model = {_q(self.model_source or self.model)}", "", "[bus]",
                  f'protocol = "{self.protocol.value}"', f"baud = {self.baud}", "", "[joints]"]
-        lines += [f'{j.joint} = {{ id = {j.servo_id}, servo = "{j.servo}" }}' for j in self.joints]
+        for j in self.joints:
+            extra = "".join(f", {k} = {v!r}" for k, v in (("kp", j.kp), ("vin_v", j.vin_v)) if v is not None)
+            lines.append(f'{j.joint} = {{ id = {j.servo_id}, servo = "{j.servo}"{extra} }}')
         for joint, params in self.servo_params.items():
             lines += ["", f"[servo_params.{joint}]"]
             lines += [f"{k} = {_q(v) if isinstance(v, str) else repr(v)}" for k, v in params.items()]

@@ -16,7 +16,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="built-in model name or a .toml body description (default thesis-1, or with "
                         "--robot the robot file's model)")
     p.add_argument("--robot", default=None, metavar="ROBOT",
-                   help="a robot file: evolve with the servos measured by gaitbot identify "
+                   help="a robot file: evolve with its servos as measured (servo model bam-m1, "
+                        "the robot file's kp and vin_v), or those gaitbot identify measured "
                         "([servo_params.JOINT] tables) for those joints")
     p.add_argument("--generations", type=int, default=None,
                    help="generations to evaluate in total (default 500, the thesis's; with --resume: "
@@ -140,12 +141,11 @@ def run(args: argparse.Namespace) -> int:
         if args.model is None:
             src = robot.model_source or robot.model
             args.model = str(Path(args.robot).parent / src) if src.endswith(".toml") else src
-        servo_params = as_plain(load_servo_params(args.robot, robot.joint_names)) or None
-        for joint, entry in (servo_params or {}).items():  # the stall torque is the joint's own servo's
+        measured = as_plain(load_servo_params(args.robot, robot.joint_names))
+        for joint, entry in measured.items():  # the stall torque is the joint's own servo's
             entry["servo"] = robot.joint(joint).servo
-        if servo_params is None:
-            print(f"gaitbot evolve: {args.robot} has no measured servos (run gaitbot identify); "
-                  "evolving with the catalog's", file=sys.stderr)
+        # every other joint: its servo as measured (bam-m1) with the robot file's gain and supply
+        servo_params = {js.joint: measured.get(js.joint) or js.twin_servo() for js in robot.joints}
     if args.model is None:
         args.model = "thesis-1"
     if args.resume and any(beyond.values()):

@@ -230,3 +230,56 @@ def test_identify_needs_a_robot_or_bench_logs(tmp_path, capsys):
     log.write_text("t,goal_rad,torque_enable\n0,0,1\n0.1,0,1\n")
     assert main(["identify", "--bench", "sts3215", "--mass", "0.5", "--length", "0.1", "--log", str(log)]) == 2
     assert "no column 'position_rad'" in capsys.readouterr().err
+
+
+# --- the robot file's firmware settings reach the twin -------------------------------------
+
+def _sts_robot(tmp_path, extra: str) -> "Path":
+    text = open("calibration/thesis-1-sts3215.robot.toml", encoding="utf-8").read()
+    text = text.replace('fl_hip = { id = 1, servo = "sts3215" }', f'fl_hip = {{ id = 1, servo = "sts3215"{extra} }}')
+    path = tmp_path / "bot.robot.toml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_the_robot_file_names_each_servos_gain_and_supply(tmp_path):
+    from gaitbot.robot import Robot, load_robot
+
+    robot = load_robot(_sts_robot(tmp_path, ", kp = 16, vin_v = 7.0"))
+    js = robot.joint("fl_hip")
+    assert (js.kp, js.vin_v) == (16.0, 7.0) and robot.joint("fl_knee").kp is None
+    assert js.twin_servo() == {"servo_model": "bam-m1", "servo": "sts3215", "kp": 16.0, "vin_v": 7.0}
+    assert robot.joint("fl_knee").twin_servo() == {"servo_model": "bam-m1", "servo": "sts3215"}
+    again = Robot.from_dict(__import__("tomllib").loads(robot.to_toml()), path=robot.path)
+    assert again.joints == robot.joints
+    m = build_model(load_model("thesis-1"), servo_params={j.joint: j.twin_servo() for j in robot.joints})
+    a = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, "fl_hip")
+    k = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, "fl_knee")
+    assert m.actuator_gainprm[a, 0] == pytest.approx(mujoco_figures(law_for("sts3215", kp=16, vin_v=7.0))["kp_nm_per_rad"])
+    assert m.actuator_gainprm[k, 0] == pytest.approx(mujoco_figures(law_for("sts3215"))["kp_nm_per_rad"])
+
+
+@pytest.mark.parametrize("extra, match", [(", kp = -3", "joints.fl_hip.kp: -3 must be a positive number"),
+                                          (", vin_v = \"12\"", "joints.fl_hip.vin_v: '12' must be a positive"),
+                                          (", gain = 3", "joints.fl_hip.gain: unknown field")])
+def test_bad_servo_settings_are_refused(tmp_path, extra, match):
+    from gaitbot.robot import RobotError, load_robot
+
+    with pytest.raises(RobotError, match=match):
+        load_robot(_sts_robot(tmp_path, extra))
+
+
+def test_evolve_with_a_robot_uses_the_servos_as_measured_and_replays(tmp_path, capsys):
+    import json
+
+    robot = _sts_robot(tmp_path, ", kp = 20")
+    common = ["--generations", "1", "--duration", "0.5", "--no-render", "--threads", "1", "--plot-every", "0"]
+    assert main(["evolve", "--robot", str(robot), "--out", str(tmp_path / "run"), *common]) == 0
+    cfg = json.loads((tmp_path / "run" / "config.json").read_text(encoding="utf-8"))["evaluation"]
+    assert cfg["servo_params"]["fl_hip"] == {"servo_model": "bam-m1", "servo": "sts3215", "kp": 20.0}
+    assert cfg["servo_params"]["rr_knee"] == {"servo_model": "bam-m1", "servo": "sts3215"}
+    capsys.readouterr()
+    best = json.loads((tmp_path / "run" / "best.json").read_text(encoding="utf-8"))
+    assert main(["simulate", str(tmp_path / "run" / "best.json"), "--json"]) == 0
+    row = json.loads(capsys.readouterr().out)
+    assert row["fitness"] == best["fitness"] and row["exact"]

@@ -64,7 +64,9 @@ def test_evolve_with_a_robot_file_records_its_servos_and_simulate_replays_them(t
     assert main(["evolve", "--out", str(tmp_path / "plain"), *common]) == 0
     cfg = json.loads((tmp_path / "run" / "config.json").read_text(encoding="utf-8"))["evaluation"]
     assert cfg["model"] == "thesis-1"
-    assert cfg["servo_params"] == {"fl_hip": {**MEASURED["fl_hip"], "servo": "xl430-w250"}}
+    bam = {"servo_model": "bam-m1", "servo": "xl430-w250"}  # the other joints: the servo as measured
+    assert cfg["servo_params"] == {"fl_hip": {**MEASURED["fl_hip"], "servo": "xl430-w250"},
+                                   **{j: bam for j in load_model("thesis-1").joint_names[1:]}}
     plain = json.loads((tmp_path / "plain" / "config.json").read_text(encoding="utf-8"))["evaluation"]
     assert "servo_params" not in plain
     assert cfg["twin_fingerprint"]["probe_sha256"] != plain["twin_fingerprint"]["probe_sha256"]
@@ -122,5 +124,6 @@ def test_the_body_of_a_robot_run_is_its_measured_one(tmp_path):
                  "--duration", "0.5", "--no-render", "--threads", "1", "--plot-every", "0"]) == 0
     best = tmp_path / "run" / "best.json"
     morph, params = gait_body(Gait.load(best), path=best)
-    assert morph.name == "thesis-1" and params == {"fl_hip": {**MEASURED["fl_hip"], "servo": "xl430-w250"}}
+    assert morph.name == "thesis-1" and params["fl_hip"] == {**MEASURED["fl_hip"], "servo": "xl430-w250"}
+    assert params["fr_hip"] == {"servo_model": "bam-m1", "servo": "xl430-w250"}
     assert gait_body(Gait.load(best), path=best, model="thesis-1")[1] is None    # --model: catalog servos
