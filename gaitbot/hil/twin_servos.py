@@ -15,7 +15,12 @@ What joins what (our reading of the issue, documented in docs/hil.md):
   in ``gaitbot.robot``), so a wrong neutral tick or direction in the calibration the host
   used shows up as a wrong pose in the twin, as on the robot.
 * **Torque off → limp.** Torque enable 0 zeroes that joint's actuator (gain and bias); the
-  joint keeps its damping and rotor inertia (a backdriven geared servo is not free).
+  joint keeps its rotor inertia and friction (a backdriven geared servo is not free). A servo
+  as measured by BAM loses its back-EMF damping (BAM: the H-bridge is open); a measured
+  (identify) or datasheet-derived one keeps its damping (``gaitbot.servo.law.mujoco_figures``).
+* **Servos.** A joint with a ``gaitbot identify`` table gets it; every other joint its servo
+  as measured (``bam-m1``, the robot file's ``kp`` and ``vin_v``), as ``gaitbot evolve
+  --robot`` scores it.
 * **Sensing.** Before each packet is answered, the twin is stepped up to the clock's time and
   every servo's present position (ticks, through the calibration), velocity, load (actuator
   torque over stall torque, in the register's units), temperature (a first-order model:
@@ -46,12 +51,13 @@ import mujoco
 import numpy as np
 
 from gaitbot.errors import GaitbotError
-from gaitbot.hil.servo_params import ServoParams, apply_to_model, default_params
+from gaitbot.hil.servo_params import ServoParams, apply_to_model
+from gaitbot.servo.law import law_for, mujoco_figures
 from gaitbot.robot import Calibration, Robot
 from gaitbot.servo import codec
 from gaitbot.servo.catalog import Reg
 from gaitbot.servo.emulator import EmulatedServo, Emulator
-from gaitbot.twin.build import HOME_KEY, angle_to_qpos_rad, build_model, qpos_to_angle_deg
+from gaitbot.twin.build import HOME_KEY, angle_to_qpos_rad, build_model, qpos_to_angle_deg, set_model_servo
 from gaitbot.twin.evaluate import UPRIGHT_MIN_COS
 from gaitbot.twin.morphology import Morphology, load_model
 
@@ -132,13 +138,24 @@ class TwinServos:
         unknown = sorted(set(params) - set(robot.joint_names))
         if unknown:
             raise GaitbotError(f"servo_params: no joint {unknown[0]!r}; the joints: {', '.join(robot.joint_names)}")
-        # Every joint gets its own servo's figures (the robot's servos may differ from the model's).
+        # Every joint gets its own servo's figures (the robot's servos may differ from the model's):
+        # measured by gaitbot identify (datasheet-v1 fields), else the servo as measured (bam-m1,
+        # the robot file's kp and vin_v), as gaitbot evolve --robot scores it.
         self.servo_params = {}
-        for js in robot.joints:
-            p = params.get(js.joint) or default_params(morph, js.servo)
-            apply_to_model(self.model, js.joint, p, js.servo_model.stall_torque_nm)
-            self.servo_params[js.joint] = p
+        limp_damping = self.model.dof_damping[self._vadr].copy()
+        for k, js in enumerate(robot.joints):
+            p = params.get(js.joint)
+            if p is not None:
+                apply_to_model(self.model, js.joint, p, js.servo_model.stall_torque_nm)
+                self.servo_params[js.joint] = p
+                limp_damping[k] = self.model.dof_damping[self._vadr[k]]  # the gearbox's damping stays
+            else:
+                law = law_for(js.servo, kp=js.kp, vin_v=js.vin_v)
+                set_model_servo(self.model, js.joint, mujoco_figures(law))
+                limp_damping[k] = mujoco_figures(law, enabled=False)["damping_nm_s_per_rad"]  # no back-EMF
         self._gain = self.model.actuator_gainprm[self._act, 0].copy()
+        self._damping = self.model.dof_damping[self._vadr].copy()
+        self._limp_damping = limp_damping
         # the mapping, via gaitbot.robot only: ticks ↔ angles, and its slope (ticks per degree, signed)
         neutral = calibration.angles_to_ticks(np.full(n, 180.0), check=False)
         self._ticks_per_deg = 1.0 / (calibration.ticks_to_angles(neutral + 1) - calibration.ticks_to_angles(neutral))
@@ -196,6 +213,7 @@ class TwinServos:
         g = self._gain[k] if on else 0.0
         self.model.actuator_gainprm[a, 0] = g
         self.model.actuator_biasprm[a, 1] = -g
+        self.model.dof_damping[self._vadr[k]] = self._damping[k] if on else self._limp_damping[k]
         if on and self.t_start is None:
             self.t_start = self.clock()
 
@@ -229,6 +247,7 @@ class TwinServos:
     def _set_limp_all(self) -> None:
         self.model.actuator_gainprm[self._act, 0] = 0.0
         self.model.actuator_biasprm[self._act, 1] = 0.0
+        self.model.dof_damping[self._vadr] = self._limp_damping
 
     # --- time ----------------------------------------------------------------------------
     def sync(self) -> None:

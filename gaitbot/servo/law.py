@@ -15,7 +15,8 @@ Actuators" (2024), §III (github.com/Rhoban/bam, ``bam/actuator.py``
     (I_load + armature) · dω/dt = τ_motor + τ_load + τ_fric
 
 with torque off: τ_motor = 0 (BAM's ``compute_torque`` multiplies by ``torque_enable``: the
-H-bridge is open, so no back-EMF braking either); friction and armature stay. ``τ_stop`` is
+H-bridge is open, so no back-EMF braking either); friction and armature stay. (A servo with
+datasheet-derived figures has no friction figure and keeps its back-EMF damping when limp.) ``τ_stop`` is
 the torque that would stop the joint within one step.
 
 In MuJoCo terms, with A = kt·V/R (torque per unit duty) the motor torque is
@@ -33,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gaitbot.errors import GaitbotError
-from gaitbot.servo.catalog import ServoPhysics, get_servo
+from gaitbot.servo.catalog import DATASHEET, ServoPhysics, get_servo
 
 #: The versions of the twin's servo model. ``datasheet-v1``: stall torque, no-load speed and
 #: the 10° / 20 ms readings (the thesis twin, gaitbot.twin.build.gains_from); ``bam-m1``: this law.
@@ -106,13 +107,16 @@ def mujoco_figures(law: ServoLaw, *, enabled: bool = True) -> dict[str, float]:
 
     Keys: ``kp_nm_per_rad`` (position actuator gain), ``force_limit_nm`` (force range ±),
     ``damping_nm_s_per_rad``, ``frictionloss_nm``, ``armature_kg_m2``. Torque off: no gain, no
-    force, damping only the viscous friction (no back-EMF braking, as BAM).
+    force, damping only the viscous friction (no back-EMF braking, as BAM). A datasheet
+    fallback (no friction figures) keeps its back-EMF damping when limp, as the datasheet-v1
+    twin does (our reading: a backdriven geared servo is not free).
     """
     a = law.torque_per_duty_nm
+    brake = enabled or law.source == DATASHEET
     return {
         "kp_nm_per_rad": a * law.duty_per_rad if enabled else 0.0,
         "force_limit_nm": a * law.max_duty if enabled else 0.0,
-        "damping_nm_s_per_rad": law.friction_viscous_nm_s_per_rad + (law.back_emf_nm_s_per_rad if enabled else 0.0),
+        "damping_nm_s_per_rad": law.friction_viscous_nm_s_per_rad + (law.back_emf_nm_s_per_rad if brake else 0.0),
         "frictionloss_nm": law.friction_coulomb_nm,
         "armature_kg_m2": law.armature_kg_m2,
     }
@@ -133,7 +137,7 @@ def integrate(law: ServoLaw, *, inertia_kg_m2: float, load_torque, goal_rad, ena
     out = np.empty_like(goal)
     q, dq = float(q0_rad), float(dq0_rad_s)
     for k in range(goal.size):
-        b = law.friction_viscous_nm_s_per_rad + (law.back_emf_nm_s_per_rad if on[k] else 0.0)
+        b = law.friction_viscous_nm_s_per_rad + (law.back_emf_nm_s_per_rad if on[k] or law.source == DATASHEET else 0.0)
         drive = 0.0
         if on[k]:
             drive = law.torque_per_duty_nm * min(law.max_duty, max(-law.max_duty, law.duty_per_rad * (goal[k] - q)))
