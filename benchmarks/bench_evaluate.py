@@ -14,6 +14,10 @@ gaitbot adds under 10 % to the physics) and evaluate on all cores / Python loop.
 rollout must also end every creature where ``evaluate`` does (checked, bit for bit).
 
     nice -n 10 .venv/bin/python benchmarks/bench_evaluate.py [--repeat 5] [--models thesis-1 ...]
+    nice -n 10 .venv/bin/python benchmarks/bench_evaluate.py --robot calibration/thesis-1-sts3215.robot.toml
+
+``--robot``: the robot file's model with its servos as measured (``bam-m1`` on every joint,
+as ``gaitbot evolve --robot`` scores them: friction constraints included).
 
 This machine's cores are shared with other work: numbers are noisy; read the medians.
 """
@@ -82,9 +86,9 @@ def time_python_loop(model, controls: np.ndarray) -> float:
     return time.perf_counter() - t0
 
 
-def time_evaluate(morph, angles: np.ndarray, nthread: int) -> tuple[float, np.ndarray]:
+def time_evaluate(morph, angles: np.ndarray, nthread: int, servo_params=None) -> tuple[float, np.ndarray]:
     t0 = time.perf_counter()
-    res = evaluate(morph, angles, duration_s=DURATION_S, nthread=nthread)
+    res = evaluate(morph, angles, duration_s=DURATION_S, nthread=nthread, servo_params=servo_params)
     return time.perf_counter() - t0, res.final_pos_m
 
 
@@ -94,22 +98,30 @@ def main(argv=None) -> int:
     ap.add_argument("--models", nargs="+", default=["thesis-1", "thesis-2", "thesis-3"])
     ap.add_argument("--python-loop-repeat", type=int, default=1,
                     help="repeats of the slow Python loop (default 1)")
+    ap.add_argument("--robot", help="a robot file: its model, every joint its servo as measured (bam-m1)")
     args = ap.parse_args(argv)
+    servo_params = None
+    if args.robot:
+        from gaitbot.robot import load_robot
+
+        robot = load_robot(args.robot)
+        args.models = [robot.model]
+        servo_params = {js.joint: js.twin_servo() for js in robot.joints}
     cores = default_nthread()
     print(f"{N_AGENTS} agents x {DURATION_S:g} s per generation; {cores} cores; medians of {args.repeat} runs")
     for name in args.models:
         morph = load_model(name)
-        model = compiled_model(morph)
+        model = compiled_model(morph, servo_params)
         angles = population(morph)
         controls = step_controls(model, angles)
         steps = controls.shape[0] * controls.shape[1]
-        evaluate(morph, angles[:2], duration_s=0.5)  # warm up: model cache, thread pool
+        evaluate(morph, angles[:2], duration_s=0.5, servo_params=servo_params)  # warm up: model cache, threads
         t_all, t_one, t_raw = [], [], []
         same = True
         for _ in range(args.repeat):
-            t, end_eval = time_evaluate(morph, angles, cores)
+            t, end_eval = time_evaluate(morph, angles, cores, servo_params)
             t_all.append(t)
-            t, _ = time_evaluate(morph, angles, 1)
+            t, _ = time_evaluate(morph, angles, 1, servo_params)
             t_one.append(t)
             t, end_raw = time_raw(model, controls)
             t_raw.append(t)
@@ -117,7 +129,8 @@ def main(argv=None) -> int:
         t_py = [time_python_loop(model, controls) for _ in range(args.python_loop_repeat)]
         rows = [("evaluate, all cores", t_all), ("evaluate, 1 thread", t_one),
                 ("raw MuJoCo rollout, 1 thread", t_raw), ("Python mj_step loop", t_py)]
-        print(f"\n{name} ({morph.n_joints} joints, {model.opt.timestep * 1e3:.3f} ms steps, {steps} steps)")
+        tag = f", servos as measured from {args.robot}" if servo_params else ""
+        print(f"\n{name}{tag} ({morph.n_joints} joints, {model.opt.timestep * 1e3:.3f} ms steps, {steps} steps)")
         med = {}
         for label, ts in rows:
             m = med[label] = statistics.median(ts)
