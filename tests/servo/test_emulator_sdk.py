@@ -12,7 +12,7 @@ from gaitbot.servo.emulator import EmulatedServo, Emulator
 
 from servo_helpers import IDS, VirtualClock
 
-MODELS = ["xl430-w250", "xm430-w350", "ax-12a", "xl-320", "sts3215", "scs0009"]
+MODELS = ["xl430-w250", "xm430-w350", "ax-12a", "xl-320", "sts3215", "scs0009", "xl330-m288"]
 
 
 def sdk_for(model):
