@@ -34,12 +34,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from gaitbot.errors import GaitbotError
+from gaitbot.servo.catalog import BAM_M1 as CATALOG_BAM_M1
 from gaitbot.servo.catalog import DATASHEET, ServoPhysics, get_servo
 
 #: The versions of the twin's servo model. ``datasheet-v1``: stall torque, no-load speed and
 #: the 10° / 20 ms readings (the thesis twin, gaitbot.twin.build.gains_from); ``bam-m1``: this law.
 DATASHEET_V1 = "datasheet-v1"
-BAM_M1 = "bam-m1"
+BAM_M1 = CATALOG_BAM_M1  # the catalog's figures identified by BAM, under BAM's m1 law
 SERVO_MODELS = (DATASHEET_V1, BAM_M1)
 
 

@@ -144,7 +144,10 @@ def read_goal_csv(path: str | os.PathLike) -> GoalLog:
 def write_positions_csv(path: str | os.PathLike, t_s: np.ndarray, position_rad: np.ndarray) -> Path:
     """OUT.csv: ``t,position_rad``, written atomically."""
     lines = [",".join(OUT_COLUMNS)] + [f"{t:.9g},{q:.9g}" for t, q in zip(t_s, position_rad)]
-    return write_text_atomic(Path(path), "\n".join(lines) + "\n")
+    try:
+        return write_text_atomic(Path(path), "\n".join(lines) + "\n")
+    except OSError as exc:
+        raise BenchError(f"{path}: cannot write ({exc.strerror}); choose another --out") from None
 
 
 def servo_figures(servo: str, *, servo_model: str = BAM_M1, kp: float | None = None,

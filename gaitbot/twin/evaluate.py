@@ -197,7 +197,9 @@ def evaluate(model: Morphology | str | os.PathLike, gaits, *, duration_s: float 
       fitness: ``"distance"`` (thesis) or ``"forward"``; see ``gaitbot.twin.fitness``.
       nthread: threads; None: one per core (capped at n_gaits).
       servo_params: measured servos by joint, ``{joint: {"saturation_deg", "speed_limit_deg_s",
-        "time_constant_s"}}`` (what ``gaitbot identify`` fits); None: the catalog's servos.
+        "time_constant_s"}}`` (what ``gaitbot identify`` fits) or ``{joint: {"servo_model":
+        "bam-m1", "servo", "kp"?, "vin_v"?}}`` (the servo as measured, ``gaitbot.servo.law``);
+        None: the catalog's servos, datasheet-v1.
 
     Returns:
       An ``EvalResult`` with (n_gaits,) arrays. Deterministic: the same gait gives the same
