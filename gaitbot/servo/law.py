@@ -91,16 +91,16 @@ def law_for(servo: str, *, kp: float | None = None, vin_v: float | None = None,
         armature_kg_m2=p.armature_kg_m2, source=p.source)
 
 
+def drive_torque_nm(law: ServoLaw, goal_rad, q_rad):
+    """The firmware's drive, A·clip(kp·g·(q* − q), ±d_max): the motor torque at standstill."""
+    duty = np.clip(law.duty_per_rad * (np.asarray(goal_rad, dtype=float) - q_rad), -law.max_duty, law.max_duty)
+    return law.torque_per_duty_nm * duty
+
+
 def motor_torque_nm(law: ServoLaw, goal_rad, q_rad, dq_rad_s, enabled=True):
     """τ_motor = A·clip(kp·g·(q* − q), ±d_max) − (kt²/R)·ω, zero where torque is off."""
-    duty = np.clip(law.duty_per_rad * (np.asarray(goal_rad) - q_rad), -law.max_duty, law.max_duty)
-    tau = law.torque_per_duty_nm * duty - law.back_emf_nm_s_per_rad * np.asarray(dq_rad_s)
+    tau = drive_torque_nm(law, goal_rad, q_rad) - law.back_emf_nm_s_per_rad * np.asarray(dq_rad_s)
     return np.where(enabled, tau, 0.0)
-
-
-def friction_budget_nm(law: ServoLaw, dq_rad_s):
-    """The most torque friction can oppose: Kc + Kv·|ω|."""
-    return law.friction_coulomb_nm + law.friction_viscous_nm_s_per_rad * np.abs(dq_rad_s)
 
 
 def mujoco_figures(law: ServoLaw, *, enabled: bool = True) -> dict[str, float]:
@@ -139,9 +139,7 @@ def integrate(law: ServoLaw, *, inertia_kg_m2: float, load_torque, goal_rad, ena
     q, dq = float(q0_rad), float(dq0_rad_s)
     for k in range(goal.size):
         b = law.friction_viscous_nm_s_per_rad + (law.back_emf_nm_s_per_rad if on[k] or law.source == DATASHEET else 0.0)
-        drive = 0.0
-        if on[k]:
-            drive = law.torque_per_duty_nm * min(law.max_duty, max(-law.max_duty, law.duty_per_rad * (goal[k] - q)))
+        drive = float(drive_torque_nm(law, goal[k], q)) if on[k] else 0.0
         tau = drive + float(load_torque(q, dq))
         mi = m + dt_s * b                      # implicit damping
         dq_free = (m * dq + dt_s * tau) / mi   # velocity without Coulomb friction

@@ -52,6 +52,21 @@ def _numpy_twin(servo, pendulum, log):
     return np.interp(log.t_s, np.append(times, times[-1] + physics.TIMESTEP_S), np.append(log.goal_rad[0], q))
 
 
+@pytest.mark.parametrize("servo", BAM_SERVOS + ("xl430-w250",))
+def test_mujocos_joint_torque_is_the_law_at_any_state(servo):
+    from gaitbot.servo.law import motor_torque_nm
+    from gaitbot.twin.bench import bench_model, servo_figures
+
+    law = law_for(servo)
+    m = bench_model(servo_figures(servo)[0], Pendulum(0.2, 0.05, 0.1))
+    d = mujoco.MjData(m)
+    for goal, q, dq in np.random.default_rng(0).uniform(-2.0, 2.0, size=(50, 3)):
+        d.qpos[0], d.qvel[0], d.ctrl[0] = q, dq, goal
+        mujoco.mj_forward(m, d)
+        want = motor_torque_nm(law, goal, q, dq) - law.friction_viscous_nm_s_per_rad * dq
+        assert d.qfrc_actuator[0] + d.qfrc_damper[0] == pytest.approx(want, rel=1e-12, abs=1e-12)
+
+
 @pytest.mark.parametrize("name", ref.TRAJECTORIES)
 def test_the_mujoco_joint_is_the_law_exactly_without_friction(name):
     # xl430-w250 has no BAM figures: its datasheet-derived law has no friction, so MuJoCo's
