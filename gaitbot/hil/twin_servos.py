@@ -133,7 +133,6 @@ class TwinServos:
         jids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in robot.joint_names]
         self._qadr = np.array([self.model.jnt_qposadr[j] for j in jids])
         self._vadr = np.array([self.model.jnt_dofadr[j] for j in jids])
-        self._stall = np.array([js.servo_model.stall_torque_nm for js in robot.joints])
         params = dict(servo_params or {})
         unknown = sorted(set(params) - set(robot.joint_names))
         if unknown:
@@ -154,6 +153,7 @@ class TwinServos:
                 set_model_servo(self.model, js.joint, mujoco_figures(law))
                 limp_damping[k] = mujoco_figures(law, enabled=False)["damping_nm_s_per_rad"]  # no back-EMF
         self._gain = self.model.actuator_gainprm[self._act, 0].copy()
+        self._stall = self.model.actuator_forcerange[self._act, 1].copy()  # present load's 100 %: the joint's own
         self._damping = self.model.dof_damping[self._vadr].copy()
         self._limp_damping = limp_damping
         # the mapping, via gaitbot.robot only: ticks ↔ angles, and its slope (ticks per degree, signed)
