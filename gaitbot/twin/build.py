@@ -59,10 +59,12 @@ from gaitbot.twin.morphology import Morphology, ServoResponse, as_morphology
 SERVO_FIELDS = ("saturation_deg", "speed_limit_deg_s", "time_constant_s")
 #: Optional fields of a ``bam-m1`` entry (besides ``servo_model`` and ``servo``).
 LAW_FIELDS = ("kp", "vin_v")
-#: Friction constraint of a measured joint (MuJoCo solref): stiffer than the default
-#: (0.02 s, 1) so that a joint held by Coulomb friction creeps < 1 mrad/s (our choice:
-#: two timesteps' time constant, MuJoCo's stable minimum).
+#: Friction constraint of a measured joint (MuJoCo solref, solimp): stiffer and harder than
+#: the defaults (0.02 s, 1; impedance 0.9–0.95) so that a joint held by Coulomb friction
+#: creeps < 0.25 mrad/s (our choice: two timesteps' time constant, MuJoCo's stable minimum,
+#: and impedance 0.99–0.999; measured on the bench: STS3215 0.04, XL-320 0.23 mrad/s).
 FRICTION_SOLREF = (2.0 * physics.TIMESTEP_S, 1.0)
+FRICTION_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
 JOINT_STOP_DEG = 135.0  # hinge limit, from straight down (our reading: a segment meets its parent)
 HOME_KEY = "home"
 
@@ -203,6 +205,7 @@ def figures_class(spec: mujoco.MjSpec, name: str, g: Mapping[str, float], *, ctr
     if g.get("frictionloss_nm", 0.0) > 0.0:
         cls.joint.frictionloss = g["frictionloss_nm"]
         cls.joint.solref_friction = list(FRICTION_SOLREF)
+        cls.joint.solimp_friction = list(FRICTION_SOLIMP)
     if joint_range_rad is not None:
         cls.joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE
         cls.joint.range = list(joint_range_rad)
@@ -244,6 +247,7 @@ def set_joint_servo(spec: mujoco.MjSpec, name: str, gains: Mapping[str, float]) 
     if gains.get("frictionloss_nm", 0.0) > 0.0:  # datasheet-v1 joints have none: their MJCF is unchanged
         joint.frictionloss = gains["frictionloss_nm"]
         joint.solref_friction = list(FRICTION_SOLREF)
+        joint.solimp_friction = list(FRICTION_SOLIMP)
     act.set_to_position(kp=kp)
     act.forcerange = [-gains["force_limit_nm"], gains["force_limit_nm"]]
 

@@ -79,13 +79,13 @@ def test_the_mujoco_joint_is_the_law_exactly_without_friction(name):
 
 @pytest.mark.parametrize("servo", BAM_SERVOS)
 def test_the_mujoco_joint_is_the_law_with_friction(servo):
-    # with Coulomb friction MuJoCo's soft friction constraint differs from the hard clip
-    # by at most a few mrad (measured: ≤ 3.2 mrad mean, the XL-320's lift-and-drop)
+    # with Coulomb friction MuJoCo's (stiffened) soft friction constraint differs from the hard
+    # clip by a fraction of a mrad (measured: ≤ 0.073 mrad mean, the XL-320's lift-and-drop)
     pendulum = Pendulum(*ref.BENCHES[servo])
     for name in ref.TRAJECTORIES:
         log = GoalLog(*ref.goal_rows(name))
         got = run_bench(servo, log, pendulum)
-        assert np.mean(np.abs(got - _numpy_twin(servo, pendulum, log))) < 0.005, name
+        assert np.mean(np.abs(got - _numpy_twin(servo, pendulum, log))) < 0.0005, name
 
 
 def test_the_law_from_the_catalog():
@@ -298,3 +298,11 @@ def test_evolve_with_a_robot_uses_the_servos_as_measured_and_replays(tmp_path, c
     assert main(["simulate", str(tmp_path / "run" / "best.json"), "--json"]) == 0
     row = json.loads(capsys.readouterr().out)
     assert row["fitness"] == best["fitness"] and row["exact"]
+
+
+@pytest.mark.parametrize("servo, pendulum", [("sts3215", (0.1, 0.0, 0.1)), ("xl-320", (0.03, 0.0, 0.1))])
+def test_a_limp_joint_held_by_friction_stays(servo, pendulum):
+    # torque off at 0.5 rad, gravity (0.047 / 0.014 N·m) below the Coulomb friction: it must hold
+    t = np.linspace(0.0, 3.0, 301)
+    q = run_bench(servo, GoalLog(t, np.full_like(t, 0.5), np.zeros_like(t, dtype=bool)), Pendulum(*pendulum))
+    assert abs(q[100] - q[-1]) / 2.0 < 0.0005  # rad/s, after the first second
