@@ -230,6 +230,9 @@ def set_model_servo(mj_model: mujoco.MjModel, name: str, g: Mapping[str, float])
     mj_model.dof_damping[dof] = g["damping_nm_s_per_rad"]
     mj_model.dof_armature[dof] = g["armature_kg_m2"]
     mj_model.dof_frictionloss[dof] = g.get("frictionloss_nm", 0.0)
+    if g.get("frictionloss_nm", 0.0) > 0.0:  # the friction constraint as figures_class sets it
+        mj_model.dof_solref[dof] = FRICTION_SOLREF
+        mj_model.dof_solimp[dof] = FRICTION_SOLIMP
 
 
 def add_servo_joint(spec: mujoco.MjSpec, body: mujoco.MjsBody, name: str, servo_cls: mujoco.MjsDefault) -> None:

@@ -306,3 +306,22 @@ def test_a_limp_joint_held_by_friction_stays(servo, pendulum):
     t = np.linspace(0.0, 3.0, 301)
     q = run_bench(servo, GoalLog(t, np.full_like(t, 0.5), np.zeros_like(t, dtype=bool)), Pendulum(*pendulum))
     assert abs(q[100] - q[-1]) / 2.0 < 0.0005  # rad/s, after the first second
+
+
+def test_the_emulator_runs_the_servos_evolve_scores(tmp_path):
+    # gaitbot emulate --robot and gaitbot evolve --robot: the same joints, figure for figure
+    import shutil
+
+    from gaitbot.hil.twin_servos import TwinServos
+    from gaitbot.robot import load_robot_and_calibration
+
+    robot_path = _sts_robot(tmp_path, ", kp = 20, vin_v = 7.0")
+    shutil.copy("calibration/thesis-1-sts3215.calibration.toml", tmp_path / "bot.calibration.toml")
+    cal = load_robot_and_calibration(robot_path)
+    twin = TwinServos(cal, clock=lambda: 0.0, background=False)
+    twin.set_torque(True)
+    scored = build_model(load_model("thesis-1"), servo_params={j.joint: j.twin_servo() for j in cal.robot.joints})
+    for name in ("actuator_gainprm", "actuator_biasprm", "actuator_forcerange", "dof_damping", "dof_armature",
+                 "dof_frictionloss", "dof_solref", "dof_solimp"):
+        assert np.allclose(getattr(twin.model, name), getattr(scored, name), rtol=1e-12, atol=0), name
+    twin.close()
