@@ -39,6 +39,7 @@ COMMANDS = (
     "gaitbot.cli.emulate",
     "gaitbot.cli.compare",
     "gaitbot.cli.identify",
+    "gaitbot.cli.bench_servo",
     "gaitbot.cli.ports",
     "gaitbot.cli.scan",
     "gaitbot.cli.upload",

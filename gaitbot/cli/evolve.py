@@ -16,7 +16,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="built-in model name or a .toml body description (default thesis-1, or with "
                         "--robot the robot file's model)")
     p.add_argument("--robot", default=None, metavar="ROBOT",
-                   help="a robot file: evolve with the servos measured by gaitbot identify "
+                   help="a robot file: evolve with its servos as measured (servo model bam-m1, "
+                        "the robot file's kp and vin_v), or those gaitbot identify measured "
                         "([servo_params.JOINT] tables) for those joints")
     p.add_argument("--generations", type=int, default=None,
                    help="generations to evaluate in total (default 500, the thesis's; with --resume: "
@@ -179,20 +180,11 @@ def _fixed_table():
     )
 
 
-def robot_servos(robot_path: str) -> tuple[str, dict | None]:
-    """A robot file's model (a name, or its .toml resolved beside the robot file) and its measured servos."""
-    from pathlib import Path
+def robot_servos(robot_path: str) -> tuple[str, dict]:
+    """A robot file's model and its twin servos (``hil.servo_params.robot_twin_servos``)."""
+    from gaitbot.hil.servo_params import robot_twin_servos
 
-    from gaitbot.hil.servo_params import as_plain, load_servo_params
-    from gaitbot.robot import load_robot
-
-    robot = load_robot(robot_path)
-    src = robot.model_source or robot.model
-    model = str((Path(robot_path).parent / src).resolve()) if src.endswith(".toml") else src
-    servo_params = as_plain(load_servo_params(robot_path, robot.joint_names)) or None
-    for joint, entry in (servo_params or {}).items():  # the stall torque is the joint's own servo's
-        entry["servo"] = robot.joint(joint).servo
-    return model, servo_params
+    return robot_twin_servos(robot_path)
 
 
 def _check_model_matches_robot(model: str, robot_path: str, robot_model: str) -> None:
@@ -257,9 +249,11 @@ def run(args: argparse.Namespace) -> int:
         if args.model is not None:
             _check_model_matches_robot(args.model, args.robot, robot_model)
         args.model = robot_model
-        if servo_params is None:
-            print(f"gaitbot evolve: {args.robot} has no measured servos (run gaitbot identify); "
-                  "evolving with the catalog's", file=sys.stderr)
+        unmeasured = [j for j, e in servo_params.items() if e.get("servo_model") == "bam-m1"]
+        if unmeasured:
+            print(f"gaitbot evolve: {args.robot}: {len(unmeasured)} of {len(servo_params)} joints have no "
+                  "gaitbot identify table; their servos run as the catalog measured them (bam-m1)",
+                  file=sys.stderr)
         if args.trials != 1:  # for a physical robot: evolve for transfer unless told otherwise
             from gaitbot.evolve.transfer_record import ROBOT_EVALUATION
             for flag, value in ROBOT_EVALUATION.items():

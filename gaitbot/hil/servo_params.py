@@ -31,7 +31,7 @@ import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -103,19 +103,12 @@ def as_plain(params: Mapping[str, ServoParams]) -> dict[str, dict[str, float]]:
 def apply_to_model(mj_model, joint: str, params: ServoParams, stall_torque_nm: float) -> None:
     """Set joint ``joint``'s servo in a compiled ``MjModel`` (built by ``gaitbot.twin.build``) to
     ``params``: actuator gain and bias, force range, joint damping and armature. In place."""
-    import mujoco
+    from gaitbot.twin.build import set_model_servo
 
-    g = params.gains(stall_torque_nm)
-    a = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_ACTUATOR, joint)
-    j = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_JOINT, joint)
-    if a < 0 or j < 0:
-        raise ServoParamsError(f"joint {joint!r}: not in the twin model")
-    mj_model.actuator_gainprm[a, 0] = g["kp_nm_per_rad"]
-    mj_model.actuator_biasprm[a, 1] = -g["kp_nm_per_rad"]
-    mj_model.actuator_forcerange[a] = (-g["force_limit_nm"], g["force_limit_nm"])
-    dof = mj_model.jnt_dofadr[j]
-    mj_model.dof_damping[dof] = g["damping_nm_s_per_rad"]
-    mj_model.dof_armature[dof] = g["armature_kg_m2"]
+    try:
+        set_model_servo(mj_model, joint, params.gains(stall_torque_nm))
+    except GaitbotError:
+        raise ServoParamsError(f"joint {joint!r}: not in the twin model") from None
 
 
 # --- files ----------------------------------------------------------------------------
@@ -230,3 +223,19 @@ def save_servo_params(robot_path: str | os.PathLike, joint_names: Sequence[str],
             f'format = "{SIDE_FORMAT}"\n\n' + _table_text(merged, notes))
     write_text_atomic(side, text)
     return side
+
+
+def robot_twin_servos(robot_path: str | os.PathLike) -> tuple[str, dict[str, dict[str, Any]]]:
+    """What ``gaitbot evolve --robot`` evolves on: the robot file's model (a name, or its .toml
+    resolved beside the robot file) and a twin servo entry per joint: the ``gaitbot identify``
+    table where the file has one (its stall torque the joint's own servo's), else the joint's
+    servo as the catalog measured it (``bam-m1``, with the file's gain and supply)."""
+    from gaitbot.robot import load_robot
+
+    robot = load_robot(robot_path)
+    src = robot.model_source or robot.model
+    model = str((Path(robot_path).parent / src).resolve()) if src.endswith(".toml") else src
+    measured = as_plain(load_servo_params(robot_path, robot.joint_names))
+    for joint, entry in measured.items():
+        entry["servo"] = robot.joint(joint).servo
+    return model, {js.joint: measured.get(js.joint) or js.twin_servo() for js in robot.joints}
