@@ -31,7 +31,8 @@ class ExportError(GaitbotError):
 # XML attribute -> spec attribute, where the names differ (per XML tag; "*" for every tag)
 _RENAMED = {
     "inertial": {"pos": "ipos", "quat": "iquat", "diaginertia": "inertia"},
-    "*": {},
+    "*": {"solreffriction": "solref_friction", "solimpfriction": "solimp_friction",
+          "solreflimit": "solref_limit", "solimplimit": "solimp_limit"},
 }
 # attributes that are never numbers (or are numbers the spec keeps as ints/enums)
 _NOT_REAL = {"name", "class", "type", "joint", "body", "geom", "geom1", "geom2", "site", "childclass",
@@ -87,13 +88,47 @@ def _element(spec: mujoco.MjSpec, tag: str, name: str | None, default_class: str
     return find(name) if find is not None else None
 
 
-def _rewrite(spec: mujoco.MjSpec, node: ET.Element, default_class: str | None, body: Any) -> None:
+# Attributes an element may inherit from its default class. MuJoCo's writer leaves one out
+# when it prints like the class's (6 digits), even if the values differ in the last bits;
+# those are written explicitly. Minimum count of numbers per attribute (else: up to the last
+# non-zero one).
+_INHERITED = {
+    "joint": {"damping": 1, "armature": 1, "frictionloss": 1, "stiffness": 1, "range": 2, "springref": 1,
+              "solreffriction": 2, "solimpfriction": 5, "solreflimit": 2, "solimplimit": 5, "margin": 1},
+    **{t: {"gainprm": 1, "biasprm": 1, "forcerange": 2, "ctrlrange": 2, "gear": 1} for t in _ACTUATOR_TAGS},
+}
+
+
+def _write_inherited(spec: mujoco.MjSpec, node: ET.Element, target: Any, childclass: str | None) -> None:
+    """Set the attributes ``node`` leaves to its class but whose exact values differ from it."""
+    names = _INHERITED.get(node.tag)
+    cls = spec.find_default(node.get("class") or childclass or "main") if names else None
+    if cls is None:
+        return
+    default = cls.joint if node.tag == "joint" else cls.actuator
+    for attr, least in names.items():
+        field = _RENAMED["*"].get(attr, attr)
+        if attr in node.attrib or not hasattr(target, field):
+            continue
+        value = np.atleast_1d(np.asarray(getattr(target, field), dtype=float))
+        if np.array_equal(value, np.atleast_1d(np.asarray(getattr(default, field), dtype=float))):
+            continue
+        nonzero = np.flatnonzero(value)
+        count = max(least, int(nonzero[-1]) + 1 if nonzero.size else 0)
+        node.set(attr, " ".join(repr(float(v)) for v in value[:count]))
+
+
+def _rewrite(spec: mujoco.MjSpec, node: ET.Element, default_class: str | None, body: Any,
+             childclass: str | None = None) -> None:
     if node.tag == "default":
         default_class = node.get("class", default_class)
     elif node.tag == "body":
         body = spec.body(node.get("name")) if node.get("name") else None
+        childclass = node.get("childclass", childclass)
     target = None if node.tag in ("default", "mujoco") else _element(
         spec, node.tag, node.get("name"), default_class if node.tag != "body" else None, body)
+    if target is not None and default_class is None:
+        _write_inherited(spec, node, target, childclass)
     if target is not None:
         renamed = {**_RENAMED["*"], **_RENAMED.get(node.tag, {})}
         for attr, old in list(node.attrib.items()):
@@ -106,7 +141,7 @@ def _rewrite(spec: mujoco.MjSpec, node: ET.Element, default_class: str | None, b
             if new is not None:
                 node.set(attr, new)
     for child in node:
-        _rewrite(spec, child, default_class, body)
+        _rewrite(spec, child, default_class, body, childclass)
 
 
 def _compare(reference: mujoco.MjModel, copy: mujoco.MjModel) -> str | None:

@@ -87,3 +87,20 @@ def test_export_cli_writes_the_exact_file(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert out.read_text() == to_mjcf("thesis-2")
     assert 'timestep="0.0022222222222222222"' in out.read_text()
+
+
+ROBOTS = sorted((Path(__file__).resolve().parents[2] / "calibration").glob("*.robot.toml"))
+
+
+@pytest.mark.parametrize("robot", ROBOTS, ids=lambda p: p.stem)
+def test_a_robots_twin_exports_exactly_too(robot):
+    """Per-joint servos (bam-m1: friction, own damping) differ from their class in the last
+    bits; the export must still be the twin itself."""
+    from gaitbot.hil.servo_params import robot_twin_servos
+
+    model, servo_params = robot_twin_servos(robot)
+    angles = _gait_angles(load_model(model).name)
+    ours = evaluate(model, angles[None], duration_s=5.0, pose_s=1 / 3, nthread=1,
+                    servo_params=servo_params).distance_m[0]
+    plain = _plain_replay(to_mjcf(model, servo_params=servo_params), angles, duration_s=5.0, pose_s=1 / 3)
+    assert abs(plain - ours) <= 1e-9, (robot.name, plain, ours)
