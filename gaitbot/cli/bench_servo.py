@@ -27,9 +27,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from gaitbot.files import check_writable
     from gaitbot.servo.catalog import get_servo
     from gaitbot.twin.bench import Pendulum, read_goal_csv, run_bench, write_positions_csv
 
+    check_writable(args.out, "--out")
     servo = get_servo(args.servo).name  # an unknown name: one line listing the catalog
     pendulum = Pendulum(mass_kg=args.mass, arm_mass_kg=args.arm_mass, length_m=args.length)
     goals = read_goal_csv(args.goal)

@@ -51,6 +51,7 @@ OUTPUT_ARGS = {
     "deploy": [GAIT, "--robot", ROBOT, "--port", NOT_A_PORT],
     "emulate": ["--robot", ROBOT],
     "transfer": [GAIT],
+    "bench-servo": ["sts3215", "--goal", "goal.csv", "--mass", "0.5", "--arm-mass", "0.1", "--length", "0.1"],
 }
 
 # Long-running commands: how to start one, and the line (on stdout or stderr) that says it is
@@ -67,7 +68,7 @@ EMULATE_XFAIL = pytest.mark.xfail(
            "(another engineer's), not this one", strict=True)
 # Commands that end by themselves in seconds (or wait on hardware, which the tests do not have).
 SHORT = {"models", "export-mjcf", "simulate", "render", "report", "check-model", "calibrate", "deploy",
-         "compare", "identify", "ports", "scan", "upload", "board", "transfer", "rerecord"}
+         "compare", "identify", "ports", "scan", "upload", "board", "transfer", "rerecord", "bench-servo"}
 
 
 def gaitbot(*args, **kw) -> subprocess.CompletedProcess:
