@@ -3,6 +3,8 @@
 #   make            AVR ELF and .hex in build/avr/, with flash / RAM / EEPROM use
 #   make test       the above, then the host unit tests and the simavr tests under ctest
 #   make flash PORT=/dev/ttyACM0    upload the .hex with avrdude (Arduino bootloader)
+#   make vectors    regenerate vectors/vectors.json (Python, SDKs) and vectors/c_vectors.json (C)
+#   make protocol   regenerate core/protocol_gen.h and the Python names from protocol.toml
 #   make clean
 
 MCU      ?= atmega2560
@@ -31,7 +33,7 @@ RAM_BYTES    := 8192
 EEPROM_BYTES := 4096
 STORE_BYTES  := 1024
 
-.PHONY: all avr size test host-build clean flash vectors
+.PHONY: all avr size test host-build clean flash vectors protocol
 all: avr
 
 avr: $(HEX) size
@@ -63,8 +65,12 @@ test: avr host-build
 flash: $(HEX)
 	avrdude -p m2560 -c wiring -P $(PORT) -b 115200 -D -U flash:w:$(HEX):i
 
-vectors:
+vectors: host-build
 	../.venv/bin/python vectors/gen_vectors.py
+	$(HOST_DIR)/make_vectors vectors/c_vectors.json
+
+protocol:
+	python3 gen_protocol.py
 
 clean:
 	rm -rf $(BUILD)

@@ -11,8 +11,9 @@ commands of ``firmware/PROTOCOL.md`` and talks to the board over a serial port (
         board.upload(table)          # upload_begin, chunks, commit, then status to verify
         board.play()
 
-The constants here mirror ``firmware/core/link.h`` and ``firmware/core/gait_table.h``; the
-shared test vectors (``firmware/vectors/vectors.json``) hold frames and tables from both sides.
+The protocol's constants, codes and messages come from ``gaitbot.board_protocol``, generated
+from ``firmware/protocol.toml`` with the C header the firmware uses; the shared test vectors
+(``firmware/vectors/``) hold frames, tables and status replies made by each side for the other.
 """
 
 from __future__ import annotations
@@ -24,122 +25,39 @@ from typing import Any, Callable, Iterable, NamedTuple
 
 from gaitbot.errors import GaitbotError
 
-# --- gait table (firmware/core/gait_table.h) --------------------------------------------------
-GT_FORMAT = 1
-GT_MAX_JOINTS = 12
-GT_MAX_POSES = 8
-GT_HEADER_BYTES = 20
-GT_NO_REGISTER = 0xFFFF
-GT_MAX_BYTES = GT_HEADER_BYTES + GT_MAX_JOINTS + 4 * GT_MAX_JOINTS * GT_MAX_POSES
-GT_MIN_POSE_MS = 20
-GT_MAX_POSE_MS = 60000
-GT_FLAG_BIG_ENDIAN = 0x01
+from gaitbot.board_protocol import (GT_FEETECH_GOAL_MAX, GT_FLAG_BIG_ENDIAN, GT_FORMAT, GT_HEADER_BYTES,
+                                    GT_MAX_BYTES, GT_MAX_JOINTS, GT_MAX_POSE_MS, GT_MAX_POSES, GT_MIN_POSE_MS,
+                                    GT_NO_REGISTER, HOST_BAUD, LINK_CHUNK_MAX, LINK_MAX_PAYLOAD, LINK_NAK,
+                                    LINK_OVERHEAD, LINK_PROTOCOL_VERSION, LINK_REPLY_BIT, LINK_START,
+                                    PLAY_STATES, PROTOCOL_FAMILY, PROTOCOL_TEXT, REASON_TEXT, STATUS_FIELDS,
+                                    STORE_STATES, SUPPORTED_BAUDS, TABLE_ERRORS, Cmd, Reason, TableErr,
+                                    TableProtocol)
+from gaitbot.servo.catalog import max_servo_id
+from gaitbot.servo.emulator.packets import crc16
+
+__all__ = ["GT_MAX_BYTES", "GT_MAX_JOINTS", "GT_MAX_POSES", "LINK_CHUNK_MAX", "LINK_NAK", "LINK_REPLY_BIT",
+           "HOST_BAUD", "SUPPORTED_BAUDS", "TABLE_ERRORS", "REASON_TEXT", "Cmd", "Reason", "TableErr",
+           "TableProtocol", "crc16", "BoardError", "TableError", "GaitTable", "Board", "Status", "Hello",
+           "Frame", "FrameReader", "encode_frame", "table_from_calibration", "DEFAULT_RAMP_MS",
+           "PROTO_DXL1", "PROTO_DXL2", "PROTO_FEETECH"]
+
 DEFAULT_RAMP_MS = 1000  # ramp from the present pose to pose 0 on play (our reading: a gentle start)
-SUPPORTED_BAUDS = (9600, 19200, 38400, 57600, 115200, 200000, 250000, 400000, 500000, 1000000)
-
-
-class TableProtocol(enum.IntEnum):
-    """Protocol family byte of the gait table."""
-
-    DXL1 = 1
-    DXL2 = 2
-    FEETECH = 3
-
-
 PROTO_DXL1, PROTO_DXL2, PROTO_FEETECH = TableProtocol.DXL1, TableProtocol.DXL2, TableProtocol.FEETECH
-
-# Why the board refused a table (firmware enum gt_error), for BAD_TABLE's detail byte.
-TABLE_ERRORS = {
-    1: "byte count disagrees with joints × poses",
-    2: "unknown table format",
-    3: "unknown protocol family or flag",
-    4: "joints not in 1..12",
-    5: "poses not in 1..8",
-    6: "goal register size/address impossible for the protocol",
-    7: "pose period out of range or shorter than one packet on the wire",
-    8: "baud rate not supported",
-    9: "servo id out of range or repeated",
-    10: "a goal does not fit the goal register",
-}
-
-# --- link (firmware/core/link.h) ---------------------------------------------------------------
-LINK_START = 0xA5
-LINK_MAX_PAYLOAD = 64
-LINK_REPLY_BIT = 0x80
-LINK_NAK = 0xFF
-LINK_PROTOCOL_VERSION = 1
-LINK_CHUNK_MAX = 48
-HOST_BAUD = 115200
-
-
-class Cmd(enum.IntEnum):
-    """Host → board commands."""
-
-    HELLO = 0x01
-    UPLOAD_BEGIN = 0x02
-    UPLOAD_CHUNK = 0x03
-    COMMIT = 0x04
-    PLAY = 0x05
-    STOP = 0x06
-    STATUS = 0x07
-
-
-class Reason(enum.IntEnum):
-    """First payload byte of every reply: OK or why the board refused."""
-
-    OK = 0
-    BAD_CRC = 1
-    BAD_LENGTH = 2
-    TIMEOUT = 3
-    SEQ_GAP = 4
-    NOT_SYNCED = 5
-    UNKNOWN_CMD = 6
-    TOO_BIG = 7
-    OUT_OF_ORDER = 8
-    NO_UPLOAD = 9
-    INCOMPLETE = 10
-    TABLE_CRC = 11
-    BAD_TABLE = 12
-    STORAGE = 13
-    NO_GAIT = 14
-
-
-REASON_TEXT = {
-    Reason.BAD_CRC: "a frame arrived damaged (CRC); check the cable and the baud rate",
-    Reason.BAD_LENGTH: "a frame had the wrong length for its command; update gaitbot or the firmware",
-    Reason.TIMEOUT: "a frame was cut short; check the cable",
-    Reason.SEQ_GAP: "a frame went missing (sequence gap); retry",
-    Reason.NOT_SYNCED: "the board was not greeted first; retry",
-    Reason.UNKNOWN_CMD: "the firmware does not know this command; flash a newer firmware",
-    Reason.TOO_BIG: "the gait table is larger than the board holds (12 joints × 8 poses)",
-    Reason.OUT_OF_ORDER: "upload chunks arrived out of order; retry the upload",
-    Reason.NO_UPLOAD: "no upload in progress; upload again",
-    Reason.INCOMPLETE: "the upload is incomplete; upload again",
-    Reason.TABLE_CRC: "the uploaded table is damaged (CRC); upload again",
-    Reason.BAD_TABLE: "the board rejected the gait table",
-    Reason.STORAGE: "the board's EEPROM did not read back; the previous gait is kept — the board may be worn",
-    Reason.NO_GAIT: "the board has no valid gait stored; run `gaitbot upload` first",
-}
-
-STORE_STATES = {0: "none", 1: "ok", 2: "corrupt"}
-PLAY_STATES = {0: "idle", 1: "playing"}
 
 
 class BoardError(GaitbotError):
     """The board refused a command, did not answer, or a gait table is invalid."""
 
 
-# --- CRC and frames --------------------------------------------------------------------------
-def crc16(data: bytes | bytearray | Iterable[int], crc: int = 0) -> int:
-    """CRC-16 of Dynamixel Protocol 2.0 (poly 0x8005, init 0, MSB first): b"123456789" → 0xFEE8."""
-    for byte in bytes(data):
-        crc ^= byte << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x8005) if crc & 0x8000 else (crc << 1)
-            crc &= 0xFFFF
-    return crc
+class TableError(BoardError):
+    """A gait table the board would refuse; ``code``: the ``TableErr`` the board would send."""
+
+    def __init__(self, code: TableErr, message: str) -> None:
+        super().__init__(message)
+        self.code = TableErr(code)
 
 
+# --- frames (crc16: the one CRC-16 of Dynamixel 2.0, shared with the servo emulator) ------------
 def encode_frame(seq: int, cmd: int, payload: bytes = b"") -> bytes:
     """``A5 len seq cmd payload crc_lo crc_hi``, the CRC over len..payload."""
     if not 0 <= seq <= 255 or not 0 <= cmd <= 255:
@@ -182,7 +100,7 @@ class FrameReader:
                 self.dropped += 1
                 del self._buf[:1]
                 continue
-            if len(self._buf) < n + 6:
+            if len(self._buf) < n + LINK_OVERHEAD:
                 return out
             body = bytes(self._buf[1:4 + n])
             crc = int.from_bytes(self._buf[4 + n:6 + n], "little")
@@ -191,7 +109,7 @@ class FrameReader:
                 del self._buf[:1]
                 continue
             out.append(Frame(seq=body[1], cmd=body[2], payload=body[3:]))
-            del self._buf[:n + 6]
+            del self._buf[:n + LINK_OVERHEAD]
 
 
 # --- the gait table --------------------------------------------------------------------------
@@ -249,13 +167,20 @@ class GaitTable:
 
     @classmethod
     def from_bytes(cls, data: bytes) -> "GaitTable":
-        """Parse a serialised table; raises ``BoardError`` naming the bad field."""
-        if len(data) < GT_HEADER_BYTES or data[0] != GT_FORMAT:
-            raise BoardError(f"gait table: {len(data)} bytes without a format-{GT_FORMAT} header")
+        """Parse a serialised table; raises ``TableError`` naming the bad field, with the board's code."""
+        if len(data) < GT_HEADER_BYTES:
+            raise TableError(TableErr.LENGTH, f"gait table: {len(data)} bytes, shorter than the "
+                             f"{GT_HEADER_BYTES}-byte header")
+        if data[0] != GT_FORMAT:
+            raise TableError(TableErr.FORMAT, f"gait table: format {data[0]}, this gaitbot writes {GT_FORMAT}")
         n_j, n_p = data[3], data[4]
+        _check_shape(n_j, n_p)
         want = GT_HEADER_BYTES + n_j + 4 * n_j * n_p
         if len(data) != want:
-            raise BoardError(f"gait table: {len(data)} bytes, expected {want} for {n_j} joints × {n_p} poses")
+            raise TableError(TableErr.LENGTH, f"gait table: {len(data)} bytes, expected {want} for "
+                             f"{n_j} joints × {n_p} poses")
+        if data[2] & ~GT_FLAG_BIG_ENDIAN:
+            raise TableError(TableErr.PROTOCOL, f"gait table: flags {data[2]:#04x}; only bit 0 (big-endian) exists")
         ids = tuple(data[GT_HEADER_BYTES:GT_HEADER_BYTES + n_j])
         q = GT_HEADER_BYTES + n_j
         ticks = tuple(tuple(int.from_bytes(data[q + 4 * (p * n_j + j):q + 4 * (p * n_j + j) + 4], "little",
@@ -272,60 +197,67 @@ def _reg_or_none(address: int) -> int | None:
     return None if address == GT_NO_REGISTER else address
 
 
+def _check_shape(n_joints: int, n_poses: int) -> None:
+    """Joints and poses within what the board holds."""
+    if not 1 <= n_joints <= GT_MAX_JOINTS:
+        raise TableError(TableErr.JOINTS, f"servo_ids: {n_joints} joints; the board holds 1..{GT_MAX_JOINTS}")
+    if not 1 <= n_poses <= GT_MAX_POSES:
+        raise TableError(TableErr.POSES, f"ticks: {n_poses} poses; the board holds 1..{GT_MAX_POSES}")
+
+
 def _validate_table(t: GaitTable) -> None:
-    """The firmware's checks (gt_validate), with messages naming the field and the fix."""
+    """The firmware's checks (gt_validate, in its order and with its codes: ``TableError.code``),
+    with messages naming the field and the fix; limits from the protocol file."""
     try:
         proto = TableProtocol(t.protocol)
     except ValueError:
-        raise BoardError(f"protocol: {t.protocol!r} is not one of {[int(p) for p in TableProtocol]} "
-                         "(1 Dynamixel 1.0, 2 Dynamixel 2.0, 3 Feetech)") from None
+        known = ", ".join(f"{int(p)} {PROTOCOL_TEXT[p]}" for p in TableProtocol)
+        raise TableError(TableErr.PROTOCOL, f"protocol: {t.protocol!r} is not one of {known}") from None
     if t.big_endian and proto != TableProtocol.FEETECH:
-        raise BoardError("big_endian: only Feetech SCS servos are big-endian")
-    if not 1 <= t.n_joints <= GT_MAX_JOINTS:
-        raise BoardError(f"servo_ids: {t.n_joints} joints; the board holds 1..{GT_MAX_JOINTS}")
-    if not 1 <= t.n_poses <= GT_MAX_POSES:
-        raise BoardError(f"ticks: {t.n_poses} poses; the board holds 1..{GT_MAX_POSES}")
+        raise TableError(TableErr.PROTOCOL, "big_endian: only Feetech SCS servos are big-endian")
+    _check_shape(t.n_joints, t.n_poses)
     for p, row in enumerate(t.ticks):
         if len(row) != t.n_joints:
-            raise BoardError(f"ticks[{p}]: {len(row)} goals, expected one per servo ({t.n_joints})")
+            raise TableError(TableErr.LENGTH, f"ticks[{p}]: {len(row)} goals, expected one per servo ({t.n_joints})")
     if t.goal_size not in (2, 4) or (proto != TableProtocol.DXL2 and (t.goal_size != 2 or t.goal_address > 255)):
-        raise BoardError(f"goal register: {t.goal_size} bytes at {t.goal_address} is impossible for "
+        raise TableError(TableErr.GOAL, f"goal register: {t.goal_size} bytes at {t.goal_address} is impossible for "
                          f"{proto.name} (Protocol 1.0 framing takes 2-byte goals at addresses ≤ 255)")
     if not 0 <= t.goal_address <= 0xFFFF:
-        raise BoardError(f"goal_address: {t.goal_address} is not 0..65535")
-    top_addr = 0xFFFE if proto == TableProtocol.DXL2 else 255
+        raise TableError(TableErr.GOAL, f"goal_address: {t.goal_address} is not 0..65535")
+    top_addr = GT_NO_REGISTER - 1 if proto == TableProtocol.DXL2 else 255
     for field in ("torque_address", "present_address"):
         a = getattr(t, field)
         if a is not None and not 0 <= a <= top_addr:
-            raise BoardError(f"{field}: {a} is not a register address 0..{top_addr} for {proto.name}")
+            raise TableError(TableErr.GOAL, f"{field}: {a} is not a register address 0..{top_addr} for {proto.name}")
     if not GT_MIN_POSE_MS <= t.pose_ms <= GT_MAX_POSE_MS:
-        raise BoardError(f"pose_ms: {t.pose_ms} ms; the board plays poses of {GT_MIN_POSE_MS}..{GT_MAX_POSE_MS} ms")
+        raise TableError(TableErr.PERIOD, f"pose_ms: {t.pose_ms} ms; the board plays poses of "
+                         f"{GT_MIN_POSE_MS}..{GT_MAX_POSE_MS} ms")
     if not 0 <= t.ramp_ms <= 0xFFFF:
-        raise BoardError(f"ramp_ms: {t.ramp_ms} is not 0..65535 ms")
+        raise TableError(TableErr.PERIOD, f"ramp_ms: {t.ramp_ms} is not 0..65535 ms")
     if t.baud not in SUPPORTED_BAUDS:
-        raise BoardError(f"baud: {t.baud} bit/s is not one the board makes; use one of {list(SUPPORTED_BAUDS)}")
+        raise TableError(TableErr.BAUD, f"baud: {t.baud} bit/s is not one the board makes; "
+                         f"use one of {list(SUPPORTED_BAUDS)}")
     per = 1 + t.goal_size
     packet = (14 if proto == TableProtocol.DXL2 else 8) + per * t.n_joints
     packet_us = (packet + t.n_joints) * 10 * 1_000_000 // t.baud
     if 2 * packet_us > 1000 * t.pose_ms:
-        raise BoardError(f"pose_ms: {t.pose_ms} ms is too short for one {packet}-byte packet at {t.baud} bit/s; "
-                         "raise the baud rate or the pose period")
-    top = 252 if proto == TableProtocol.DXL2 else 253
+        raise TableError(TableErr.PERIOD, f"pose_ms: {t.pose_ms} ms is too short for one {packet}-byte packet "
+                         f"at {t.baud} bit/s; raise the baud rate or the pose period")
+    top = max_servo_id(PROTOCOL_FAMILY[proto])
     for j, sid in enumerate(t.servo_ids):
         if not 0 <= sid <= top:
-            raise BoardError(f"servo_ids[{j}]: {sid} is not a servo id 0..{top}")
+            raise TableError(TableErr.ID, f"servo_ids[{j}]: {sid} is not a servo id 0..{top} ({PROTOCOL_TEXT[proto]})")
     if len(set(t.servo_ids)) != t.n_joints:
-        raise BoardError("servo_ids: an id appears twice")
+        raise TableError(TableErr.ID, "servo_ids: an id appears twice")
     if t.goal_size == 2:
-        hi = 0x7FFF if proto == TableProtocol.FEETECH else 0xFFFF
-        lo_hi = (0, hi)
+        lo_hi = (0, GT_FEETECH_GOAL_MAX if proto == TableProtocol.FEETECH else 0xFFFF)
     else:
         lo_hi = (-(1 << 31), (1 << 31) - 1)
     for p, row in enumerate(t.ticks):
         for j, v in enumerate(row):
             if not lo_hi[0] <= v <= lo_hi[1]:
-                raise BoardError(f"ticks[{p}][{j}]: {v} does not fit the {t.goal_size}-byte goal register "
-                                 f"({lo_hi[0]}..{lo_hi[1]})")
+                raise TableError(TableErr.TICK, f"ticks[{p}][{j}]: {v} does not fit the {t.goal_size}-byte goal "
+                                 f"register ({lo_hi[0]}..{lo_hi[1]})")
 
 
 def table_from_calibration(gait: Any, calibration: Any, *, baud: int | None = None,
@@ -340,7 +272,7 @@ def table_from_calibration(gait: Any, calibration: Any, *, baud: int | None = No
     ``ramp_ms``: on play the board reads every servo's present position and moves from there to
     pose 0 over this long (0: no ramp; also none when a servo does not answer).
     """
-    from gaitbot.servo.catalog import Protocol, Reg
+    from gaitbot.servo.catalog import Reg
 
     robot = calibration.robot
     robot.check_gait(gait)
@@ -357,7 +289,7 @@ def table_from_calibration(gait: Any, calibration: Any, *, baud: int | None = No
         raise BoardError(f"robot {robot.name!r}: servos {sorted(set(regs.values()))} have different control "
                          "tables; the board drives one kind of servo per bus")
     (protocol, address, size, order, torque_address, present_address), = regs
-    proto = {Protocol.DXL1: PROTO_DXL1, Protocol.DXL2: PROTO_DXL2, Protocol.FEETECH: PROTO_FEETECH}[protocol]
+    proto = next(p for p, family in PROTOCOL_FAMILY.items() if family == protocol.value)
     pose_ms = int(round(gait.pose_s * 1000))
     return GaitTable(protocol=proto, goal_address=address, goal_size=size, baud=int(baud or robot.baud),
                      pose_ms=pose_ms, servo_ids=robot.servo_ids,
@@ -390,7 +322,7 @@ class Hello:
 
 @dataclass(frozen=True)
 class Status:
-    """The board's answer to ``status`` (layout in firmware/core/app.h)."""
+    """The board's answer to ``status`` (layout: firmware/protocol.toml ``[[status]]``)."""
 
     state: str            # "idle" or "playing"
     stored: str           # "none", "ok" or "corrupt"
@@ -410,18 +342,17 @@ class Status:
 
     @classmethod
     def parse(cls, d: bytes) -> "Status":
-        if len(d) < 28:
+        if len(d) < STATUS_FIELDS[-1][1]:
             raise BoardError(f"status: a {len(d)}-byte answer is too short; update gaitbot or the firmware")
-        u16 = lambda i: int.from_bytes(d[i:i + 2], "little")  # noqa: E731
-        u32 = lambda i: int.from_bytes(d[i:i + 4], "little")  # noqa: E731
+        raw = {name: int.from_bytes(d[at:at + size], "little") for name, at, size in STATUS_FIELDS}
         try:
-            last = Reason(d[9]).name.lower()
+            last = Reason(raw["last_error"]).name.lower()
         except ValueError:
-            last = f"code {d[9]}"
-        return cls(state=PLAY_STATES.get(d[0], f"state {d[0]}"), stored=STORE_STATES.get(d[1], f"state {d[1]}"),
-                   gait_crc=u16(2), n_joints=d[4], n_poses=d[5], pose_ms=u16(6), pose=d[8], last_error=last,
-                   uptime_ms=u32(10), switches=u32(14), staged=u16(18), stage_total=u16(20),
-                   generation=u16(22), packets_sent=u32(24), ramped=len(d) > 28 and bool(d[28]))
+            last = f"code {raw['last_error']}"
+        fields = dict(raw, state=PLAY_STATES.get(raw["state"], f"state {raw['state']}"),
+                      stored=STORE_STATES.get(raw["stored"], f"state {raw['stored']}"), last_error=last,
+                      ramped=bool(raw["ramped"]))
+        return cls(**{k: fields[k] for k in cls.__dataclass_fields__})
 
     def describe(self) -> str:
         """One line for a person."""

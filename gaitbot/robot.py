@@ -67,12 +67,12 @@ import numpy as np
 from gaitbot.errors import GaitbotError
 from gaitbot.files import load_toml, write_text_atomic
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, STRAIGHT_DOWN_DEG, Gait
-from gaitbot.servo.catalog import SERVOS, Protocol, ServoModel, get_servo
+from gaitbot.servo.catalog import SERVO_ID_MAX, SERVOS, Protocol, ServoModel, get_servo
 
 ROBOT_FORMAT = "gaitbot.robot/1"
 CALIBRATION_FORMAT = "gaitbot.calibration/1"
-#: Highest servo id a bus may use per protocol (0xFE is broadcast; Dynamixel reserves 253).
-MAX_ID = {Protocol.DXL1: 252, Protocol.DXL2: 252, Protocol.FEETECH: 253}
+#: Highest servo id a bus may use per protocol: the catalog's (from firmware/protocol.toml).
+MAX_ID = SERVO_ID_MAX
 #: Degrees of range a servo must offer to hold the thesis's 110°–250°.
 NEEDED_SPAN_DEG = ANGLE_MAX_DEG - ANGLE_MIN_DEG
 #: Default soft limits written by ``gaitbot calibrate`` and in the examples: 180° ± this.

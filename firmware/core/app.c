@@ -174,7 +174,7 @@ static int read_present(app_t *app, int32_t *present)
         if (!pkt_read_value(g->protocol, g->flags, g->ids[j], g->goal_size, rep, got, &present[j]))
             return 0;
         /* a 2-byte goal register cannot take a negative (multi-turn) start: no ramp then */
-        if (g->goal_size == 2 && (present[j] < 0 || present[j] > (g->protocol == GT_PROTO_FEETECH ? 0x7FFF : 0xFFFF)))
+        if (g->goal_size == 2 && (present[j] < 0 || present[j] > (g->protocol == GT_PROTO_FEETECH ? (int32_t)GT_FEETECH_GOAL_MAX : 0xFFFF)))
             return 0;
     }
     return 1;
@@ -242,21 +242,21 @@ static void cmd_status(app_t *app, const link_frame_t *f, uint32_t now_ms)
         reply(app, f->seq, f->cmd, R_BAD_LENGTH, 0, 0);
         return;
     }
-    d[0] = app->player.playing ? APP_PLAYING : APP_IDLE;
-    d[1] = app->store.state;
-    put_u16le(d + 2, ok ? app->store.crc : 0);
-    d[4] = ok ? app->gait.n_joints : 0;
-    d[5] = ok ? app->gait.n_poses : 0;
-    put_u16le(d + 6, ok ? app->gait.pose_ms : 0);
-    d[8] = app->player.pose;
-    d[9] = app->last_error;
-    put_u32le(d + 10, now_ms);
-    put_u32le(d + 14, app->player.switches);
-    put_u16le(d + 18, app->staged);
-    put_u16le(d + 20, app->stage_total);
-    put_u16le(d + 22, ok ? app->store.generation : 0);
-    put_u32le(d + 24, app->packets_sent);
-    d[28] = app->ramped;
+    d[ST_STATE] = app->player.playing ? APP_PLAYING : APP_IDLE;
+    d[ST_STORED] = app->store.state;
+    put_u16le(d + ST_GAIT_CRC, ok ? app->store.crc : 0);
+    d[ST_N_JOINTS] = ok ? app->gait.n_joints : 0;
+    d[ST_N_POSES] = ok ? app->gait.n_poses : 0;
+    put_u16le(d + ST_POSE_MS, ok ? app->gait.pose_ms : 0);
+    d[ST_POSE] = app->player.pose;
+    d[ST_LAST_ERROR] = app->last_error;
+    put_u32le(d + ST_UPTIME_MS, now_ms);
+    put_u32le(d + ST_SWITCHES, app->player.switches);
+    put_u16le(d + ST_STAGED, app->staged);
+    put_u16le(d + ST_STAGE_TOTAL, app->stage_total);
+    put_u16le(d + ST_GENERATION, ok ? app->store.generation : 0);
+    put_u32le(d + ST_PACKETS_SENT, app->packets_sent);
+    d[ST_RAMPED] = app->ramped;
     reply(app, f->seq, f->cmd, R_OK, d, APP_STATUS_BYTES);
 }
 

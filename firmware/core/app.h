@@ -28,8 +28,6 @@ typedef struct {
     void *ctx;
 } app_board_t;
 
-enum app_state { APP_IDLE = 0, APP_PLAYING = 1 };
-
 /* How long a servo has to answer a read (its return delay plus the reply on the wire). */
 #define APP_READ_TIMEOUT_MS 5
 
@@ -64,11 +62,6 @@ void app_host_byte(app_t *app, uint8_t b, uint32_t now_ms);
 /* Call at least once a millisecond: link timeout, pose switches. */
 void app_poll(app_t *app, uint32_t now_ms);
 
-/* Status payload layout (after the reason byte), little-endian:
- *   0 u8 state (enum app_state)   1 u8 stored (enum store_state)   2 u16 gait crc
- *   4 u8 n_joints  5 u8 n_poses  6 u16 pose_ms  8 u8 pose  9 u8 last_error
- *  10 u32 uptime_ms  14 u32 pose switches since play  18 u16 staged  20 u16 stage_total
- *  22 u16 generation  24 u32 packets sent  28 u8 ramped (the last start read the present pose) */
-#define APP_STATUS_BYTES 29
+/* The status reply's layout (ST_* offsets, APP_STATUS_BYTES) is in protocol_gen.h. */
 
 #endif

@@ -15,22 +15,23 @@ uint16_t gt_packet_bytes(const gait_table_t *t)
     return (uint16_t)(8u + per_servo * t->n_joints);      /* FF FF id len inst addr size .. chk */
 }
 
-/* Baud rates a 16 MHz ATmega makes within 2.5 % (U2X) and the servos in the catalog accept. */
+/* True for a baud rate of the protocol file's list (protocol.toml [table] bauds). */
 static int baud_supported(uint32_t baud)
 {
-    static const uint32_t rates[] = {9600ul, 19200ul, 38400ul, 57600ul, 115200ul, 200000ul,
-                                     250000ul, 400000ul, 500000ul, 1000000ul};
+    static const uint32_t rates[GT_N_BAUDS] = GT_BAUDS;
     size_t i;
-    for (i = 0; i < sizeof rates / sizeof rates[0]; i++)
+    for (i = 0; i < GT_N_BAUDS; i++)
         if (rates[i] == baud)
             return 1;
     return 0;
 }
 
-/* Largest servo id the protocol allows (0xFE is broadcast; Dynamixel 2.0 stops at 252). */
+/* Largest servo id the protocol allows (protocol.toml [[protocols]] max_id). */
 static uint8_t max_id(uint8_t protocol)
 {
-    return protocol == GT_PROTO_DXL2 ? 252 : 253;
+    if (protocol == GT_PROTO_DXL2)
+        return GT_MAX_ID_DXL2;
+    return protocol == GT_PROTO_DXL1 ? GT_MAX_ID_DXL1 : GT_MAX_ID_FEETECH;
 }
 
 enum gt_error gt_validate(const gait_table_t *t)
@@ -74,7 +75,7 @@ enum gt_error gt_validate(const gait_table_t *t)
             int32_t v = t->ticks[p][j];
             if (t->goal_size == 2) {
                 /* Feetech goals are sign-magnitude with bit 15 the sign: we send 0..32767 only. */
-                int32_t hi = t->protocol == GT_PROTO_FEETECH ? 0x7FFF : 0xFFFF;
+                int32_t hi = t->protocol == GT_PROTO_FEETECH ? (int32_t)GT_FEETECH_GOAL_MAX : 0xFFFF;
                 if (v < 0 || v > hi)
                     return GT_ERR_TICK;
             }

@@ -27,32 +27,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define GT_FORMAT 1
-#define GT_MAX_JOINTS 12
-#define GT_MAX_POSES 8
-#define GT_HEADER_BYTES 20
-#define GT_NO_REGISTER 0xFFFFu
-#define GT_MAX_BYTES (GT_HEADER_BYTES + GT_MAX_JOINTS + 4 * GT_MAX_JOINTS * GT_MAX_POSES)
-#define GT_MIN_POSE_MS 20
-#define GT_MAX_POSE_MS 60000
-
-enum gt_protocol { GT_PROTO_DXL1 = 1, GT_PROTO_DXL2 = 2, GT_PROTO_FEETECH = 3 };
-#define GT_FLAG_BIG_ENDIAN 0x01
-
-/* Why a table was refused; sent to the host as the detail byte of BAD_TABLE. */
-enum gt_error {
-    GT_OK = 0,
-    GT_ERR_LENGTH = 1,     /* byte count disagrees with n_joints / n_poses */
-    GT_ERR_FORMAT = 2,     /* unknown format number */
-    GT_ERR_PROTOCOL = 3,   /* unknown protocol family or flag */
-    GT_ERR_JOINTS = 4,     /* n_joints not in 1..12 */
-    GT_ERR_POSES = 5,      /* n_poses not in 1..8 */
-    GT_ERR_GOAL = 6,       /* goal, torque or present register impossible for the protocol */
-    GT_ERR_PERIOD = 7,     /* pose_ms out of range or shorter than one packet on the wire */
-    GT_ERR_BAUD = 8,       /* baud rate not supported */
-    GT_ERR_ID = 9,         /* servo id out of range or repeated */
-    GT_ERR_TICK = 10       /* a goal does not fit the goal register */
-};
+#include "protocol_gen.h" /* GT_* limits, enum gt_protocol, enum gt_error (why a table is refused:
+                             * BAD_TABLE's detail byte) */
 
 typedef struct {
     uint8_t protocol;

@@ -34,8 +34,6 @@ typedef struct {
     void *ctx;
 } storage_io_t;
 
-enum store_state { STORE_NONE = 0, STORE_OK = 1, STORE_CORRUPT = 2 };
-
 typedef struct {
     uint8_t state;       /* enum store_state */
     uint8_t slot;        /* slot holding the gait in force (STORE_OK) */

@@ -23,6 +23,11 @@ add_test(NAME vectors COMMAND test_vectors ${FW}/vectors/vectors.json)
 add_test(NAME player COMMAND test_player)
 add_test(NAME storage COMMAND test_storage)
 add_test(NAME app COMMAND test_app)
+# The C side's vectors for the Python tests: the committed file is what this build makes.
+add_executable(make_vectors make_vectors.c)
+target_link_libraries(make_vectors core)
+target_compile_options(make_vectors PRIVATE ${WARN})
+add_test(NAME c_vectors COMMAND make_vectors --check ${FW}/vectors/c_vectors.json)
 
 # The simavr harness and the emulator tests (need the AVR ELF: pass -DFIRMWARE_ELF=...).
 find_package(PkgConfig)

@@ -57,11 +57,11 @@ import scservo_sdk.scservo_def
 
 from gaitbot.errors import GaitbotError
 from gaitbot.servo import codec
-from gaitbot.servo.catalog import (SERVOS, CatalogError, Protocol, Reg, Register, ServoModel,
-                                   get_servo)
+from gaitbot.servo.catalog import (SERVO_ID_MAX, SERVOS, CatalogError, Protocol, Reg, Register, ServoModel,
+                                   get_servo, max_servo_id)
 from gaitbot.servo.wire import GuardedPort
 
-MAX_ID = 252  # ids 0..252; 253 reserved, 254 broadcast
+MAX_ID = max(SERVO_ID_MAX.values())  # the highest id of any protocol; each bus checks its own
 DEFAULT_LATENCY_MS = 16.0  # FTDI's default latency timer; the SDKs' LATENCY_TIMER
 
 
@@ -152,10 +152,12 @@ def _protocol(protocol: Protocol | str) -> Protocol:
         raise CatalogError(f"unknown protocol {protocol!r}; valid protocols: {names}") from None
 
 
-def _check_id(servo_id: int) -> int:
-    if isinstance(servo_id, bool) or not isinstance(servo_id, int) or not 0 <= servo_id <= MAX_ID:
+def _check_id(servo_id: int, protocol: Protocol) -> int:
+    """``servo_id`` if it is an id ``protocol`` can address (the catalog's range), else ``ServoError``."""
+    top = max_servo_id(protocol)
+    if isinstance(servo_id, bool) or not isinstance(servo_id, int) or not 0 <= servo_id <= top:
         raise ServoError(None, f"address servo {servo_id!r}", "",
-                         f"give a servo id as an int in 0..{MAX_ID}")
+                         f"give a servo id as an int in 0..{top} ({protocol.value})")
     return servo_id
 
 
@@ -201,7 +203,7 @@ class ServoBus:
     def model(self, servo_id: int) -> ServoModel:
         """The catalog model of ``servo_id``: from ``servos``, or the protocol's default model
         when the bus was opened with no ``servos``."""
-        _check_id(servo_id)
+        _check_id(servo_id, self.protocol)
         if not self.models:
             return self._default
         try:
@@ -217,7 +219,7 @@ class ServoBus:
         if m.protocol is not self.protocol:
             raise ServoError(servo_id, "set its model", "",
                              f"{m.name} speaks {m.protocol.value}, this bus {self.protocol.value}")
-        self.models[_check_id(servo_id)] = m
+        self.models[_check_id(servo_id, self.protocol)] = m
         self._plans.clear()
 
     def _common_register(self, reg: Reg | str, ids: Iterable[int]) -> tuple[Register, dict]:
@@ -311,7 +313,7 @@ class ServoBus:
 
     def read_bytes(self, servo_id: int, address: int, size: int) -> list[int]:
         """``size`` raw bytes at ``address`` of ``servo_id``'s control table (no catalog)."""
-        _check_id(servo_id)
+        _check_id(servo_id, self.protocol)
         return self._read_bytes(servo_id, f"read {size} bytes at {address}", address, size)
 
     def _read_bytes(self, servo_id: int, operation: str, address: int, size: int) -> list[int]:
@@ -325,7 +327,7 @@ class ServoBus:
     # --- the API -----------------------------------------------------------------------
     def ping(self, servo_id: int) -> int:
         """The model number ``servo_id`` answers with; ``ServoError`` if it does not answer."""
-        _check_id(servo_id)
+        _check_id(servo_id, self.protocol)
         number = self._call(servo_id, "ping", lambda: self._ph.ping(self._wire, servo_id))
         if not self._family.feetech:
             return number
@@ -340,14 +342,17 @@ class ServoBus:
                 return m.model_number
         return number
 
-    def scan(self, ids: Iterable[int] = range(MAX_ID + 1)) -> dict[int, int]:
+    def scan(self, ids: Iterable[int] | None = None) -> dict[int, int]:
         """Servo id -> model number for every id in ``ids`` that answers a ping.
 
         Protocol 2.0 asks with one broadcast ping when more than 16 ids are asked for (it
         waits out its whole window, ~0.8 s); the others ping id by id (each silent id costs
-        one reply timeout). Ids that answer garbled are skipped.
+        one reply timeout). Ids that answer garbled are skipped. ``ids`` None: every id the
+        protocol allows.
         """
-        ids = [_check_id(i) for i in ids]
+        if ids is None:
+            ids = range(max_servo_id(self.protocol) + 1)
+        ids = [_check_id(i, self.protocol) for i in ids]
         found: dict[int, int] = {}
         if self._family.has_broadcast_ping and len(ids) > 16:
             # Whatever answered, even if the window ended garbled or empty.
@@ -533,7 +538,7 @@ def open_bus(port: str | None = None, *, protocol: Protocol | str, baud: int = 1
         raise ServoError(None, "open the bus", "", f"latency_ms must be >= 0, got {latency_ms!r}")
     models: dict[int, ServoModel] = {}
     for sid, name in servos.items():
-        _check_id(sid)
+        _check_id(sid, proto)
         m = get_servo(name)
         if m.protocol is not proto:
             raise ServoError(sid, "open the bus", "",

@@ -24,6 +24,7 @@ from types import MappingProxyType
 from typing import Mapping
 
 from gaitbot.errors import GaitbotError
+from gaitbot.servo.id_ranges import MAX_SERVO_ID as _MAX_ID_BY_FAMILY
 
 
 class CatalogError(GaitbotError, KeyError, ValueError):
@@ -41,6 +42,22 @@ class Protocol(str, enum.Enum):
     DXL1 = "dynamixel1"  # Dynamixel Protocol 1.0 (dynamixel_sdk, protocol_version=1.0)
     DXL2 = "dynamixel2"  # Dynamixel Protocol 2.0 (dynamixel_sdk, protocol_version=2.0)
     FEETECH = "feetech"  # Feetech SCS/STS (scservo_sdk); Protocol-1.0 framing plus sync read
+
+
+#: Highest servo id of each protocol family; ids run 0..max (254 is broadcast everywhere,
+#: Dynamixel 2.0 also reserves 253, its header byte). The one source is firmware/protocol.toml
+#: (``[[protocols]] max_id``), generated into ``gaitbot/servo/id_ranges.py``: robot files, the
+#: servo bus and the firmware board check the same ranges.
+SERVO_ID_MAX: Mapping[Protocol, int] = MappingProxyType({p: _MAX_ID_BY_FAMILY[p.value] for p in Protocol})
+
+
+def max_servo_id(protocol: Protocol | str) -> int:
+    """Highest servo id ``protocol`` allows (``Protocol`` or its string)."""
+    try:
+        return SERVO_ID_MAX[Protocol(protocol)]
+    except ValueError:
+        names = ", ".join(p.value for p in Protocol)
+        raise CatalogError(f"unknown protocol {protocol!r}; valid protocols: {names}") from None
 
 
 class Reg(str, enum.Enum):

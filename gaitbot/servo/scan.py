@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable, Iterable
 
-from gaitbot.servo.bus import MAX_ID, ServoError, open_bus
+from gaitbot.servo.bus import ServoError, open_bus
 from gaitbot.servo.catalog import SERVOS, Protocol, Reg
 
 DYNAMIXEL_BAUDS = (57_600, 1_000_000, 115_200, 2_000_000, 3_000_000, 4_000_000, 9_600)
@@ -44,7 +44,7 @@ def model_name(protocol: Protocol, number: int) -> str | None:
 
 
 def find_servos(port: str, *, protocols: Iterable[Protocol | str] = tuple(Protocol),
-                bauds: Iterable[int] | None = None, ids: Iterable[int] = range(MAX_ID + 1),
+                bauds: Iterable[int] | None = None, ids: Iterable[int] | None = None,
                 latency_ms: float = SCAN_LATENCY_MS,
                 progress: Callable[[str], None] | None = None) -> list[FoundServo]:
     """Every servo that answers on ``port``, in the order found.
@@ -52,7 +52,7 @@ def find_servos(port: str, *, protocols: Iterable[Protocol | str] = tuple(Protoc
     ``bauds``: rates to try (default per protocol: ``DYNAMIXEL_BAUDS`` / ``FEETECH_BAUDS``).
     ``progress``: called with a short line before each (protocol, baud) is tried.
     """
-    ids = list(ids)
+    ids = None if ids is None else list(ids)  # None: every id each protocol allows
     found: list[FoundServo] = []
     seen: set[tuple[int, int, bool]] = set()  # (baud, id, p1-framed) already named
     for proto in [Protocol(p) for p in protocols]:

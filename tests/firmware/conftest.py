@@ -19,13 +19,24 @@ ELF = FIRMWARE / "build" / "avr" / "gaitbot-mega2560.elf"
 GAITSIM = FIRMWARE / "build" / "host" / "gaitsim"
 
 
-@pytest.fixture(scope="session")
-def vectors_module():
-    """firmware/vectors/gen_vectors.py, imported by path."""
-    spec = importlib.util.spec_from_file_location("gen_vectors", FIRMWARE / "vectors" / "gen_vectors.py")
+def _module(path: Path):
+    """A script of the firmware folder, imported by path."""
+    spec = importlib.util.spec_from_file_location(path.stem, path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
+
+
+@pytest.fixture(scope="session")
+def vectors_module():
+    """firmware/vectors/gen_vectors.py, imported by path."""
+    return _module(FIRMWARE / "vectors" / "gen_vectors.py")
+
+
+@pytest.fixture(scope="session")
+def protocol_module():
+    """firmware/gen_protocol.py, imported by path."""
+    return _module(FIRMWARE / "gen_protocol.py")
 
 
 @pytest.fixture(scope="session")

@@ -3,8 +3,13 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
-from gaitbot.board import FrameReader, GaitTable, encode_frame
+import pytest
+
+from gaitbot.board import FrameReader, GaitTable, Status, TableError, encode_frame
+
+C_VECTORS = Path(__file__).resolve().parents[2] / "firmware" / "vectors" / "c_vectors.json"
 
 
 def test_committed_vectors_match_a_fresh_generation(vectors_module):
@@ -43,9 +48,12 @@ def test_sdk_wire_differs_from_the_packet_only_by_stuffing(vectors_module):
 def test_tables_and_frames_round_trip(vectors_module):
     data = json.loads(vectors_module.OUT.read_text(encoding="utf-8"))
     for t in data["tables"]:
-        if t["error"]:
-            continue
         raw = bytes.fromhex(t["table"])
+        if t["error"]:
+            with pytest.raises(TableError) as e:
+                GaitTable.from_bytes(raw)
+            assert e.value.code == t["error"], f"{t['name']}: {e.value}"
+            continue
         table = GaitTable.from_bytes(raw)
         assert table.to_bytes() == raw
         assert (table.n_joints, table.n_poses, table.pose_ms) == (t["n_joints"], t["n_poses"], t["pose_ms"])
@@ -56,3 +64,41 @@ def test_tables_and_frames_round_trip(vectors_module):
                                                                for f in data["frames"]]
     for f in data["frames"]:
         assert encode_frame(f["seq"], f["cmd"], bytes.fromhex(f["payload"])).hex() == f["frame"]
+
+
+# --- vectors made by the C side (firmware/test/make_vectors.c; ctest c_vectors keeps the file fresh)
+def _c_vectors() -> dict:
+    return json.loads(C_VECTORS.read_text(encoding="utf-8"))
+
+
+def test_frames_the_firmware_encodes_decode_here():
+    data = _c_vectors()
+    frames = FrameReader().feed(b"\x13" + b"".join(bytes.fromhex(f["frame"]) for f in data["frames"]))
+    assert [(f.seq, f.cmd, f.payload.hex()) for f in frames] == [(f["seq"], f["cmd"], f["payload"])
+                                                               for f in data["frames"]]
+    for f in data["frames"]:
+        assert encode_frame(f["seq"], f["cmd"], bytes.fromhex(f["payload"])).hex() == f["frame"]
+
+
+@pytest.mark.parametrize("vector", _c_vectors()["tables"], ids=lambda v: v["name"])
+def test_tables_the_firmware_serialises_or_refuses_get_the_same_verdict_here(vector):
+    raw = bytes.fromhex(vector["table"])
+    if vector["error"]:
+        with pytest.raises(TableError) as e:
+            GaitTable.from_bytes(raw)
+        assert e.value.code == vector["error"], str(e.value)
+        return
+    t = GaitTable.from_bytes(raw)
+    assert t.to_bytes() == raw
+    got = dict(protocol=int(t.protocol), big_endian=int(t.big_endian), n_joints=t.n_joints, n_poses=t.n_poses,
+               goal_address=t.goal_address, goal_size=t.goal_size, pose_ms=t.pose_ms, ramp_ms=t.ramp_ms,
+               baud=t.baud, first_id=t.servo_ids[0], last_tick=t.ticks[-1][-1])
+    assert got == {k: vector[k] for k in got}
+
+
+def test_the_firmwares_status_reply_reads_field_by_field():
+    (v,) = _c_vectors()["status"]
+    (frame,) = FrameReader().feed(bytes.fromhex(v["frame"]))
+    assert frame.payload[0] == 0  # reason OK
+    status = Status.parse(frame.payload[1:])
+    assert {k: getattr(status, k) for k in v if k != "frame"} == {k: v[k] for k in v if k != "frame"}

@@ -93,7 +93,7 @@ def test_bad_requests_name_the_problem_and_the_fix():
         bus.read(9, "present_position")
     with pytest.raises(ValueError, match="valid registers"):
         bus.read(1, "present_positon")
-    with pytest.raises(ServoError, match="give a servo id as an int in 0..252"):
+    with pytest.raises(ServoError, match="give a servo id as an int in 0..252 \\(dynamixel2\\)"):
         bus.ping(300)
     with pytest.raises(ServoError, match="refused the instruction") as info:
         bus.write(1, "goal_position", 4096)  # beyond the max position limit

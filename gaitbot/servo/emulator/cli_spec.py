@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from gaitbot.servo.catalog import CatalogError, ServoModel, get_servo
+from gaitbot.servo.catalog import SERVO_ID_MAX, CatalogError, ServoModel, get_servo, max_servo_id
 
 
-def parse_ids(text: str) -> list[int]:
-    """``"1-3,7"`` -> ``[1, 2, 3, 7]``; ids 0..252."""
+def parse_ids(text: str, top: int = max(SERVO_ID_MAX.values())) -> list[int]:
+    """``"1-3,7"`` -> ``[1, 2, 3, 7]``; ids 0..top (default: the highest any protocol allows)."""
     ids: list[int] = []
     for part in text.split(","):
         lo, sep, hi = part.strip().partition("-")
@@ -15,8 +15,8 @@ def parse_ids(text: str) -> list[int]:
             b = int(hi) if sep else a
         except ValueError:
             raise CatalogError(f"bad servo ids {text!r}; expected e.g. 1-8 or 1,3,5") from None
-        if not 0 <= a <= b <= 252:
-            raise CatalogError(f"bad servo ids {text!r}; ids run 0..252, low-high")
+        if not 0 <= a <= b <= top:
+            raise CatalogError(f"bad servo ids {text!r}; ids run 0..{top}, low-high")
         ids.extend(range(a, b + 1))
     return ids
 
@@ -29,7 +29,7 @@ def parse_servo_specs(specs: list[str]) -> list[tuple[int, ServoModel]]:
         if not sep or not ids:
             raise CatalogError(f"bad --servo {spec!r}; expected MODEL:IDS, e.g. xl430-w250:1-8")
         model = get_servo(name.strip())
-        out.extend((i, model) for i in parse_ids(ids))
+        out.extend((i, model) for i in parse_ids(ids, max_servo_id(model.protocol)))
     families = {m.protocol for _, m in out}
     if len(families) > 1:
         raise CatalogError("one emulator holds servos of one protocol family; got "

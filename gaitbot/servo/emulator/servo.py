@@ -18,7 +18,7 @@ from __future__ import annotations
 from typing import Callable, Protocol as _TypingProtocol
 
 from gaitbot.servo import codec
-from gaitbot.servo.catalog import CatalogError, Protocol, Reg, ServoModel, get_servo
+from gaitbot.servo.catalog import CatalogError, Protocol, Reg, ServoModel, get_servo, max_servo_id
 
 # Hardware errors after which a servo drops torque and refuses to enable it until rebooted
 # (the X series' default Shutdown register, and what an AX-12A / Feetech does on overload).
@@ -80,9 +80,10 @@ class EmulatedServo:
     def __init__(self, servo_id: int, model: str = "xl430-w250", *,
                  position_tick: int | None = None,
                  motion: MotionModel | None = _SLEW) -> None:
-        if isinstance(servo_id, bool) or not isinstance(servo_id, int) or not 0 <= servo_id <= 252:
-            raise CatalogError(f"servo_id must be an int in 0..252, got {servo_id!r}")
         self.model: ServoModel = get_servo(model)
+        top = max_servo_id(self.model.protocol)
+        if isinstance(servo_id, bool) or not isinstance(servo_id, int) or not 0 <= servo_id <= top:
+            raise CatalogError(f"servo_id must be an int in 0..{top} ({self.model.protocol.value}), got {servo_id!r}")
         size = max(r.address + r.size for r in self.model.registers.values())
         self.memory = bytearray(size)
         self._regs = dict(self.model.registers)  # Reg (or its string) -> Register
