@@ -17,7 +17,7 @@ ELF      := $(AVR_DIR)/gaitbot-mega2560.elf
 HEX      := $(AVR_DIR)/gaitbot-mega2560.hex
 
 CORE_SRC := core/crc16.c core/gait_table.c core/packets.c core/player.c core/link.c \
-            core/storage.c core/servo_read.c core/app.c
+            core/storage.c core/servo_read.c core/watch.c core/app.c
 AVR_SRC  := avr/main.c
 HEADERS  := $(wildcard core/*.h)
 

@@ -180,6 +180,39 @@ static int read_present(app_t *app, int32_t *present)
     return 1;
 }
 
+/* One sync write of values to every servo's register addr (size bytes); counts the packet. */
+static void send_all(app_t *app, uint16_t addr, uint8_t size, const int32_t *values)
+{
+    const gait_table_t *g = &app->gait;
+    uint8_t pkt[PKT_MAX_BYTES];
+    uint16_t n = pkt_sync_write(g->protocol, g->flags, addr, size, g->ids, values, g->n_joints, pkt, sizeof pkt);
+    if (n) {
+        app->board->bus_write(app->board->ctx, pkt, n);
+        app->packets_sent++;
+    }
+}
+
+/* Set every servo's torque-enable register to on (1) or off (0), if the table has one. */
+static void send_torque(app_t *app, uint8_t on)
+{
+    int32_t v[GT_MAX_JOINTS];
+    uint8_t j;
+    if (app->gait.torque_addr == GT_NO_REGISTER)
+        return;
+    for (j = 0; j < GT_MAX_JOINTS; j++)
+        v[j] = on;
+    send_all(app, app->gait.torque_addr, 1, v);
+}
+
+/* Send goals to the goal register and keep them as the goals in force. */
+static void send_goals(app_t *app, const int32_t *goals)
+{
+    uint8_t j;
+    send_all(app, app->gait.goal_addr, app->gait.goal_size, goals);
+    for (j = 0; j < app->gait.n_joints; j++)
+        app->goals[j] = goals[j];
+}
+
 /* Start the gait in force from pose 0: bus baud, the present pose if the table ramps, torque
  * on for every servo, then the player. The schedule starts on the tick after all that bus
  * traffic, so every goal, the first included, goes out on a tick boundary. */
@@ -187,24 +220,40 @@ static void start_playing(app_t *app)
 {
     const gait_table_t *g = &app->gait;
     int32_t present[GT_MAX_JOINTS];
+    uint32_t start;
     app->board->bus_set_baud(app->board->ctx, g->baud);
     app->ramped = g->ramp_ms >= PLAYER_RAMP_STEP_MS && read_present(app, present);
-    if (g->torque_addr != GT_NO_REGISTER) {
-        int32_t on[GT_MAX_JOINTS];
-        uint8_t pkt[PKT_MAX_BYTES];
-        uint8_t j;
-        uint16_t n;
-        for (j = 0; j < g->n_joints; j++)
-            on[j] = 1;
-        n = pkt_sync_write(g->protocol, g->flags, g->torque_addr, 1, g->ids, on, g->n_joints, pkt, sizeof pkt);
-        if (n) {
-            app->board->bus_write(app->board->ctx, pkt, n);
-            app->packets_sent++;
-        }
-    }
-    player_start(&app->player, &app->gait, app->board->now_ms(app->board->ctx) + 1u,
-                 app->ramped ? present : 0);
+    app->torque_off_due = 0;
+    send_torque(app, 1);
+    start = app->board->now_ms(app->board->ctx) + 1u;
+    player_start(&app->player, &app->gait, start, app->ramped ? present : 0);
     player_prepare(&app->player);
+    watch_start(&app->watch, g, start);
+}
+
+/* A fault: stop the gait, send the stand pose, torque off WATCH_STAND_MS later. */
+static void fault_stop(app_t *app, uint32_t now_ms)
+{
+    player_stop(&app->player);
+    send_goals(app, app->gait.stand);
+    app->torque_off_due = 1;
+    app->torque_off_ms = now_ms + WATCH_STAND_MS;
+}
+
+/* Read the next servo's watch block and judge it; a fault stops playback. */
+static void watch_step(app_t *app)
+{
+    const gait_table_t *g = &app->gait;
+    uint8_t req[16], rep[32];
+    uint16_t n = pkt_read(g->protocol, g->ids[app->watch.next], g->watch_addr, g->watch_len, req, sizeof req);
+    uint16_t got = 0;
+    if (n && app->board->bus_read) {
+        app->board->bus_write(app->board->ctx, req, n);
+        got = app->board->bus_read(app->board->ctx, rep, pkt_read_reply_bytes(g->protocol, g->watch_len),
+                                   watch_timeout_ms(g));
+    }
+    if (watch_judge(&app->watch, g, app->goals[app->watch.next], rep, got, app->board->now_ms(app->board->ctx)))
+        fault_stop(app, app->board->now_ms(app->board->ctx));
 }
 
 static void cmd_play(app_t *app, const link_frame_t *f)
@@ -257,6 +306,8 @@ static void cmd_status(app_t *app, const link_frame_t *f, uint32_t now_ms)
     put_u16le(d + ST_GENERATION, ok ? app->store.generation : 0);
     put_u32le(d + ST_PACKETS_SENT, app->packets_sent);
     d[ST_RAMPED] = app->ramped;
+    d[ST_FAULT] = app->watch.fault;
+    d[ST_FAULT_ID] = app->watch.fault_id;
     reply(app, f->seq, f->cmd, R_OK, d, APP_STATUS_BYTES);
 }
 
@@ -323,6 +374,9 @@ void app_init(app_t *app, const app_board_t *board, uint32_t now_ms)
     app->player.ramping = 0;
     app->player.pose = 0;
     app->player.switches = 0;
+    app->watch.fault = FAULT_NONE;
+    app->watch.fault_id = 0;
+    app->torque_off_due = 0;
     (void)now_ms;
     app->store = store_load(&board->storage, &app->gait);
     app->autoplay = app->store.state == STORE_OK;
@@ -341,8 +395,6 @@ void app_poll(app_t *app, uint32_t now_ms)
 {
     int32_t goals[GT_MAX_JOINTS];
     uint8_t pose;
-    uint8_t pkt[PKT_MAX_BYTES];
-    uint16_t n;
     if (link_poll(&app->link, now_ms) == LINK_ERROR)
         refuse(app, 0, LINK_NAK & (uint8_t)~LINK_REPLY_BIT, app->link.error);
     if (app->autoplay) {
@@ -350,11 +402,13 @@ void app_poll(app_t *app, uint32_t now_ms)
         start_playing(app);
     }
     if (player_poll(&app->player, now_ms, goals, &pose)) {
-        n = pkt_pose(&app->gait, goals, pkt, sizeof pkt);
-        if (n) {
-            app->board->bus_write(app->board->ctx, pkt, n);
-            app->packets_sent++;
-        }
+        send_goals(app, goals);
         player_prepare(&app->player);
+    }
+    if (app->player.playing && watch_due(&app->watch, &app->gait, now_ms, app->player.next_ms))
+        watch_step(app);
+    if (app->torque_off_due && (int32_t)(now_ms - app->torque_off_ms) >= 0) {
+        app->torque_off_due = 0;
+        send_torque(app, 0);
     }
 }

@@ -12,6 +12,7 @@
 #include "packets.h"
 #include "player.h"
 #include "storage.h"
+#include "watch.h"
 
 /* What the board provides. bus_write blocks until the last bit is out and then releases the
  * half-duplex buffer (and drops whatever the bus receiver heard meanwhile); bus_read waits up
@@ -29,7 +30,7 @@ typedef struct {
 } app_board_t;
 
 /* How long a servo has to answer a read (its return delay plus the reply on the wire). */
-#define APP_READ_TIMEOUT_MS 5
+#define APP_READ_TIMEOUT_MS SERVO_ANSWER_MS
 
 typedef struct {
     const app_board_t *board;
@@ -50,6 +51,10 @@ typedef struct {
     uint32_t packets_sent;
     uint8_t autoplay;        /* start the stored gait at the first poll after boot */
     uint8_t ramped;          /* the last start read the present pose and ramps from it */
+    int32_t goals[GT_MAX_JOINTS]; /* the goals last sent, for the watch's position error */
+    watch_t watch;           /* the fault watch during playback (watch.h) */
+    uint8_t torque_off_due;  /* a fault sent the stand pose: torque off at torque_off_ms */
+    uint32_t torque_off_ms;
 } app_t;
 
 /* Load the stored gait; if valid it starts at the first app_poll (so the schedule begins
@@ -59,7 +64,7 @@ void app_init(app_t *app, const app_board_t *board, uint32_t now_ms);
 /* One byte from the host at now_ms. */
 void app_host_byte(app_t *app, uint8_t b, uint32_t now_ms);
 
-/* Call at least once a millisecond: link timeout, pose switches. */
+/* Call at least once a millisecond: link timeout, pose switches, the fault watch. */
 void app_poll(app_t *app, uint32_t now_ms);
 
 /* The status reply's layout (ST_* offsets, APP_STATUS_BYTES) is in protocol_gen.h. */

@@ -7,6 +7,11 @@ uint16_t gt_size(uint8_t n_joints, uint8_t n_poses)
     return (uint16_t)(GT_HEADER_BYTES + n_joints + 4u * n_joints * n_poses);
 }
 
+uint16_t gt_watch_size(uint8_t n_joints)
+{
+    return (uint16_t)(WATCH_BLOCK_BYTES + 4u * n_joints);
+}
+
 uint16_t gt_packet_bytes(const gait_table_t *t)
 {
     uint16_t per_servo = (uint16_t)(1u + t->goal_size);
@@ -32,6 +37,29 @@ static uint8_t max_id(uint8_t protocol)
     if (protocol == GT_PROTO_DXL2)
         return GT_MAX_ID_DXL2;
     return protocol == GT_PROTO_DXL1 ? GT_MAX_ID_DXL1 : GT_MAX_ID_FEETECH;
+}
+
+/* True when goal v fits the table's goal register (Feetech: sign-magnitude, 0..32767 only). */
+static int tick_fits(const gait_table_t *t, int32_t v)
+{
+    int32_t hi = t->protocol == GT_PROTO_FEETECH ? (int32_t)GT_FEETECH_GOAL_MAX : 0xFFFF;
+    return t->goal_size != 2 || (v >= 0 && v <= hi);
+}
+
+/* Check the fault-watch block: a read the protocol can frame, fields inside it, a stand pose
+ * the goal register takes. */
+static enum gt_error validate_watch(const gait_table_t *t)
+{
+    uint8_t j;
+    if (t->watch_len < 1 || t->watch_len > WATCH_MAX_READ || t->pos_off + t->goal_size > t->watch_len ||
+        (t->load_off != WATCH_NO_LOAD && t->load_off + 2u > t->watch_len) || t->load_sign > 15 ||
+        t->silent_max < 1 || t->period_ms < 1 ||
+        (t->protocol != GT_PROTO_DXL2 && t->watch_addr + t->watch_len > 256u))
+        return GT_ERR_WATCH;
+    for (j = 0; j < t->n_joints; j++)
+        if (!tick_fits(t, t->stand[j]))
+            return GT_ERR_TICK;
+    return GT_OK;
 }
 
 enum gt_error gt_validate(const gait_table_t *t)
@@ -70,18 +98,31 @@ enum gt_error gt_validate(const gait_table_t *t)
             if (t->ids[k] == t->ids[j])
                 return GT_ERR_ID;
     }
-    for (p = 0; p < t->n_poses; p++) {
-        for (j = 0; j < t->n_joints; j++) {
-            int32_t v = t->ticks[p][j];
-            if (t->goal_size == 2) {
-                /* Feetech goals are sign-magnitude with bit 15 the sign: we send 0..32767 only. */
-                int32_t hi = t->protocol == GT_PROTO_FEETECH ? (int32_t)GT_FEETECH_GOAL_MAX : 0xFFFF;
-                if (v < 0 || v > hi)
-                    return GT_ERR_TICK;
-            }
-        }
-    }
-    return GT_OK;
+    for (p = 0; p < t->n_poses; p++)
+        for (j = 0; j < t->n_joints; j++)
+            if (!tick_fits(t, t->ticks[p][j]))
+                return GT_ERR_TICK;
+    return t->watch ? validate_watch(t) : GT_OK;
+}
+
+/* Read the fault-watch block at q (present: the table is long enough to have one). */
+static void parse_watch(gait_table_t *t, const uint8_t *q, int present)
+{
+    uint8_t j;
+    t->watch = (uint8_t)(present != 0);
+    t->watch_addr = present ? get_u16le(q) : GT_NO_REGISTER;
+    t->watch_len = present ? q[2] : 0;
+    t->pos_off = present ? q[3] : 0;
+    t->load_off = present ? q[4] : WATCH_NO_LOAD;
+    t->load_sign = present ? q[5] : 15;
+    t->load_limit = present ? get_u16le(q + 6) : 0;
+    t->pos_err = present ? get_u16le(q + 8) : 0;
+    t->stall_ms = present ? get_u16le(q + 10) : 0;
+    t->silent_max = present ? q[12] : 0;
+    t->period_ms = present ? q[13] : 0;
+    t->hw_mask = present ? q[14] : 0;
+    for (j = 0; j < GT_MAX_JOINTS; j++)
+        t->stand[j] = present && j < t->n_joints ? (int32_t)get_u32le(q + WATCH_BLOCK_BYTES + 4u * j) : 0;
 }
 
 enum gt_error gt_parse(const uint8_t *buf, uint16_t n, gait_table_t *out)
@@ -109,7 +150,7 @@ enum gt_error gt_parse(const uint8_t *buf, uint16_t n, gait_table_t *out)
         return GT_ERR_JOINTS;
     if (t.n_poses < 1 || t.n_poses > GT_MAX_POSES)
         return GT_ERR_POSES;
-    if (n != gt_size(t.n_joints, t.n_poses))
+    if (n != gt_size(t.n_joints, t.n_poses) && n != gt_size(t.n_joints, t.n_poses) + gt_watch_size(t.n_joints))
         return GT_ERR_LENGTH;
     for (j = 0; j < GT_MAX_JOINTS; j++)
         t.ids[j] = j < t.n_joints ? buf[GT_HEADER_BYTES + j] : 0;
@@ -124,15 +165,35 @@ enum gt_error gt_parse(const uint8_t *buf, uint16_t n, gait_table_t *out)
             }
         }
     }
+    parse_watch(&t, q, n != gt_size(t.n_joints, t.n_poses));
     err = gt_validate(&t);
     if (err == GT_OK)
         *out = t;
     return err;
 }
 
+/* Write the fault-watch block at q. */
+static void serialise_watch(const gait_table_t *t, uint8_t *q)
+{
+    uint8_t j;
+    put_u16le(q, t->watch_addr);
+    q[2] = t->watch_len;
+    q[3] = t->pos_off;
+    q[4] = t->load_off;
+    q[5] = t->load_sign;
+    put_u16le(q + 6, t->load_limit);
+    put_u16le(q + 8, t->pos_err);
+    put_u16le(q + 10, t->stall_ms);
+    q[12] = t->silent_max;
+    q[13] = t->period_ms;
+    q[14] = t->hw_mask;
+    for (j = 0; j < t->n_joints; j++)
+        put_u32le(q + WATCH_BLOCK_BYTES + 4u * j, (uint32_t)t->stand[j]);
+}
+
 uint16_t gt_serialise(const gait_table_t *t, uint8_t *buf, uint16_t cap)
 {
-    uint16_t n = gt_size(t->n_joints, t->n_poses);
+    uint16_t n = (uint16_t)(gt_size(t->n_joints, t->n_poses) + (t->watch ? gt_watch_size(t->n_joints) : 0u));
     uint8_t p, j;
     uint8_t *q;
     if (t->n_joints > GT_MAX_JOINTS || t->n_poses > GT_MAX_POSES || cap < n)
@@ -155,5 +216,7 @@ uint16_t gt_serialise(const gait_table_t *t, uint8_t *buf, uint16_t cap)
     for (p = 0; p < t->n_poses; p++)
         for (j = 0; j < t->n_joints; j++, q += 4)
             put_u32le(q, (uint32_t)t->ticks[p][j]);
+    if (t->watch)
+        serialise_watch(t, q);
     return n;
 }

@@ -23,9 +23,22 @@
 #define GT_MAX_POSE_MS 60000
 #define GT_FLAG_BIG_ENDIAN 0x1u
 #define GT_FEETECH_GOAL_MAX 0x7FFFu
-#define GT_MAX_BYTES 416
+#define GT_MAX_BYTES 479
 #define GT_BAUDS {9600ul, 19200ul, 38400ul, 57600ul, 115200ul, 200000ul, 250000ul, 400000ul, 500000ul, 1000000ul}
 #define GT_N_BAUDS 10
+
+/* fault watch */
+#define WATCH_BLOCK_BYTES 15
+#define WATCH_MAX_READ 16
+#define WATCH_NO_LOAD 0xFFu
+#define WATCH_GUARD_MS 1
+#define WATCH_STAND_MS 1000
+enum fault_reason {
+    FAULT_NONE = 0, /* no fault */
+    FAULT_HW_ERROR = 1, /* reported a hardware error (overload, overheating, voltage...): check the servo, then power-cycle it */
+    FAULT_STALL = 2, /* stalled (far from its goal at near-limit load for too long): free the joint, check the gait */
+    FAULT_SILENT = 3 /* stopped answering (no reply several times in a row): check its cable and power */
+};
 
 enum gt_protocol {
     GT_PROTO_DXL1 = 1, /* Dynamixel 1.0 */
@@ -75,7 +88,8 @@ enum gt_error {
     GT_ERR_PERIOD = 7, /* pose period out of range or shorter than one packet on the wire */
     GT_ERR_BAUD = 8, /* baud rate not supported */
     GT_ERR_ID = 9, /* servo id out of range or repeated */
-    GT_ERR_TICK = 10 /* a goal does not fit the goal register */
+    GT_ERR_TICK = 10, /* a goal or stand tick does not fit the goal register */
+    GT_ERR_WATCH = 11 /* fault-watch block impossible (read length, offsets, load sign bit, silent count or period) */
 };
 
 enum app_state {
@@ -104,6 +118,8 @@ enum store_state {
 #define ST_GENERATION 22 /* u16 generation of the stored gait */
 #define ST_PACKETS_SENT 24 /* u32 bus packets sent since boot */
 #define ST_RAMPED 28 /* u8 1: the last start read the present pose and ramped from it */
-#define APP_STATUS_BYTES 29
+#define ST_FAULT 29 /* u8 why playback stopped by itself (faults), 0: it did not */
+#define ST_FAULT_ID 30 /* u8 the servo id the fault is about */
+#define APP_STATUS_BYTES 31
 
 #endif

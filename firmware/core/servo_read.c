@@ -37,44 +37,56 @@ uint16_t pkt_read_reply_bytes(uint8_t protocol, uint8_t size)
     return (uint16_t)(protocol == GT_PROTO_DXL2 ? 11u + size : 6u + size);
 }
 
-int pkt_read_value(uint8_t protocol, uint8_t flags, uint8_t id, uint8_t size,
-                   const uint8_t *buf, uint16_t n, int32_t *value)
+const uint8_t *pkt_read_reply(uint8_t protocol, uint8_t id, uint8_t size, const uint8_t *buf, uint16_t n,
+                              uint8_t *error)
 {
-    uint32_t u = 0;
-    uint8_t i;
-    const uint8_t *d;
-    if (size != 2 && size != 4)
-        return 0;
-    if (n != pkt_read_reply_bytes(protocol, size))
+    uint8_t i, sum = 0;
+    if (size < 1 || n != pkt_read_reply_bytes(protocol, size))
         return 0;
     if (protocol == GT_PROTO_DXL2) {
         uint16_t crc = crc16_update(0, buf, (uint16_t)(n - 2u));
         if (buf[0] != 0xFF || buf[1] != 0xFF || buf[2] != 0xFD || buf[3] != 0 || buf[4] != id ||
-            buf[5] != 4u + size || buf[6] != 0 || buf[7] != INST_STATUS || (buf[8] & 0x7F) != 0 ||
+            buf[5] != 4u + size || buf[6] != 0 || buf[7] != INST_STATUS ||
             buf[n - 2] != (uint8_t)crc || buf[n - 1] != (uint8_t)(crc >> 8))
-            return 0; /* bit 7 of the error byte is a hardware alert: the position is still good */
-        d = buf + 9;
+            return 0;
+        *error = buf[8];
+        return buf + 9;
+    }
+    for (i = 2; i < n - 1u; i++)
+        sum = (uint8_t)(sum + buf[i]);
+    sum = (uint8_t)~sum; /* the checksum */
+    if (buf[0] != 0xFF || buf[1] != 0xFF || buf[2] != id || buf[3] != size + 2u || buf[n - 1] != sum)
+        return 0;
+    *error = buf[4];
+    return buf + 5;
+}
+
+int32_t pkt_value(uint8_t protocol, uint8_t flags, uint8_t size, const uint8_t *d)
+{
+    uint32_t u = 0;
+    uint8_t i;
+    if (protocol == GT_PROTO_DXL2) {
         for (i = 0; i < size; i++)
             u |= (uint32_t)d[i] << (8 * i);
-        *value = size == 4 ? (int32_t)u : (int32_t)(uint16_t)u;
-        return 1;
-    } else {
-        uint8_t sum = 0, chk;
-        for (i = 2; i < n - 1u; i++)
-            sum = (uint8_t)(sum + buf[i]);
-        chk = (uint8_t)~sum;
-        if (buf[0] != 0xFF || buf[1] != 0xFF || buf[2] != id || buf[3] != size + 2u || buf[4] != 0 ||
-            buf[n - 1] != chk)
-            return 0;
-        d = buf + 5;
-        if (protocol == GT_PROTO_FEETECH && (flags & GT_FLAG_BIG_ENDIAN))
-            u = ((uint32_t)d[0] << 8) | d[1];
-        else
-            u = (uint32_t)d[0] | ((uint32_t)d[1] << 8);
-        if (protocol == GT_PROTO_FEETECH && (u & 0x8000u))
-            *value = -(int32_t)(u & 0x7FFFu); /* sign-magnitude */
-        else
-            *value = (int32_t)u;
-        return 1;
+        return size == 4 ? (int32_t)u : (int32_t)(uint16_t)u;
     }
+    if (protocol == GT_PROTO_FEETECH && (flags & GT_FLAG_BIG_ENDIAN))
+        u = ((uint32_t)d[0] << 8) | d[1];
+    else
+        u = (uint32_t)d[0] | ((uint32_t)d[1] << 8);
+    if (protocol == GT_PROTO_FEETECH && (u & 0x8000u))
+        return -(int32_t)(u & 0x7FFFu); /* sign-magnitude */
+    return (int32_t)u;
+}
+
+int pkt_read_value(uint8_t protocol, uint8_t flags, uint8_t id, uint8_t size,
+                   const uint8_t *buf, uint16_t n, int32_t *value)
+{
+    uint8_t error = 0;
+    const uint8_t *d = (size == 2 || size == 4) ? pkt_read_reply(protocol, id, size, buf, n, &error) : 0;
+    /* Dynamixel 2.0: bit 7 of the error byte is a hardware alert, the position is still good */
+    if (!d || (protocol == GT_PROTO_DXL2 ? (error & 0x7F) : error) != 0)
+        return 0;
+    *value = pkt_value(protocol, flags, size, d);
+    return 1;
 }

@@ -9,12 +9,12 @@ set(WARN -Wall -Wextra -Werror)
 
 add_library(core STATIC ${FW}/core/crc16.c ${FW}/core/gait_table.c ${FW}/core/packets.c
             ${FW}/core/player.c ${FW}/core/link.c ${FW}/core/storage.c ${FW}/core/servo_read.c
-            ${FW}/core/app.c)
+            ${FW}/core/watch.c ${FW}/core/app.c)
 target_include_directories(core PUBLIC ${FW}/core)
 target_compile_options(core PRIVATE ${WARN} -pedantic)
 
 enable_testing()
-foreach(t test_vectors test_player test_storage test_app)
+foreach(t test_vectors test_player test_storage test_app test_watch)
   add_executable(${t} ${t}.c json_min.c)
   target_link_libraries(${t} core)
   target_compile_options(${t} PRIVATE ${WARN})
@@ -23,6 +23,7 @@ add_test(NAME vectors COMMAND test_vectors ${FW}/vectors/vectors.json)
 add_test(NAME player COMMAND test_player)
 add_test(NAME storage COMMAND test_storage)
 add_test(NAME app COMMAND test_app)
+add_test(NAME watch COMMAND test_watch)
 # The C side's vectors for the Python tests: the committed file is what this build makes.
 add_executable(make_vectors make_vectors.c)
 target_link_libraries(make_vectors core)

@@ -10,6 +10,7 @@
 
 #define FAKE_EEPROM 4096
 #define FAKE_MAX_PACKETS 4096
+#define FAKE_KEPT 2048 /* packets kept whole */
 
 typedef struct {
     uint8_t eeprom[FAKE_EEPROM];
@@ -21,12 +22,18 @@ typedef struct {
     uint32_t baud;
     size_t packets;
     uint32_t packet_ms[FAKE_MAX_PACKETS];
-    uint8_t packet[FAKE_MAX_PACKETS > 64 ? 64 : 1][PKT_MAX_BYTES]; /* first packets kept whole */
+    uint8_t packet[FAKE_KEPT][PKT_MAX_BYTES]; /* the first FAKE_KEPT packets, whole */
     uint16_t packet_len[FAKE_MAX_PACKETS];
     uint8_t last_packet[PKT_MAX_BYTES];
     uint16_t last_len;
-    int answer_reads;       /* servos answer Dynamixel 2.0 reads of 4 bytes */
+    int answer_reads;       /* servos answer Dynamixel 2.0 reads (an X-series control table) */
     int32_t present[256];   /* present position by servo id */
+    int follow;             /* servos take every goal of a sync write at once (present = goal) */
+    uint8_t stuck[256];     /* ... except these, which keep their present position */
+    int16_t load[256];      /* present load (X series: 0.1 %, register 126) */
+    uint8_t error[256];     /* status-packet error byte (0x80: hardware alert) */
+    uint8_t mute[256];      /* 1: this servo does not answer */
+    long reads;             /* read requests seen */
     app_board_t board;
 } fake_t;
 
@@ -50,39 +57,68 @@ static void fake_host(void *ctx, const uint8_t *b, uint8_t n)
     }
 }
 
+/* Dynamixel 2.0 sync write of 4-byte goals at 116 (unstuffed): servos that follow take them. */
+static void fake_take_goals(fake_t *f, const uint8_t *b, uint16_t n)
+{
+    uint16_t i;
+    if (!f->follow || n < 14 || b[7] != 0x83 || b[8] != 116 || b[10] != 4)
+        return;
+    for (i = 12; i + 5u <= n - 2u; i += 5)
+        if (!f->stuck[b[i]])
+            f->present[b[i]] = (int32_t)((uint32_t)b[i + 1] | ((uint32_t)b[i + 2] << 8) |
+                                         ((uint32_t)b[i + 3] << 16) | ((uint32_t)b[i + 4] << 24));
+}
+
 static void fake_bus(void *ctx, const uint8_t *b, uint16_t n)
 {
     fake_t *f = ctx;
     if (f->packets < FAKE_MAX_PACKETS) {
         f->packet_ms[f->packets] = f->now_ms;
         f->packet_len[f->packets] = n;
-        if (f->packets < 64)
+        if (f->packets < FAKE_KEPT)
             memcpy(f->packet[f->packets], b, n);
     }
     memcpy(f->last_packet, b, n);
     f->last_len = n;
     f->packets++;
+    if (n == 14 && b[7] == 0x02)
+        f->reads++;
+    fake_take_goals(f, b, n);
 }
 
-/* A servo's status reply to the Dynamixel 2.0 read just sent (4 bytes), if answer_reads. */
+/* A servo's status reply to the Dynamixel 2.0 read just sent, from an X-series control table
+ * (load at 126, position at 132), if answer_reads and the servo is not mute (a mute servo
+ * costs the whole timeout, as on the wire). */
 static uint16_t fake_bus_read(void *ctx, uint8_t *buf, uint16_t n, uint16_t timeout_ms)
 {
     fake_t *f = ctx;
-    uint8_t r[15];
-    uint16_t crc, i;
+    uint8_t r[64], table[160];
+    uint16_t crc, i, addr, size;
     uint8_t id = f->last_packet[4];
     uint32_t v;
-    (void)timeout_ms;
+    if (f->answer_reads && f->last_len == 14 && f->last_packet[7] == 0x02 && f->mute[id]) {
+        f->now_ms += timeout_ms;
+        return 0;
+    }
     if (!f->answer_reads || f->last_len != 14 || f->last_packet[7] != 0x02)
         return 0;
+    addr = (uint16_t)(f->last_packet[8] | (f->last_packet[9] << 8));
+    size = f->last_packet[10];
+    if (addr + size > sizeof table || size > 40)
+        return 0;
+    memset(table, 0, sizeof table);
+    table[126] = (uint8_t)f->load[id];
+    table[127] = (uint8_t)((uint16_t)f->load[id] >> 8);
     v = (uint32_t)f->present[id];
-    r[0] = 0xFF; r[1] = 0xFF; r[2] = 0xFD; r[3] = 0; r[4] = id; r[5] = 8; r[6] = 0; r[7] = 0x55; r[8] = 0;
     for (i = 0; i < 4; i++)
-        r[9 + i] = (uint8_t)(v >> (8 * i));
-    crc = crc16_update(0, r, 13);
-    r[13] = (uint8_t)crc;
-    r[14] = (uint8_t)(crc >> 8);
-    for (i = 0; i < n && i < 15; i++)
+        table[132 + i] = (uint8_t)(v >> (8 * i));
+    r[0] = 0xFF; r[1] = 0xFF; r[2] = 0xFD; r[3] = 0; r[4] = id;
+    r[5] = (uint8_t)(size + 4); r[6] = 0; r[7] = 0x55; r[8] = f->error[id];
+    memcpy(r + 9, table + addr, size);
+    crc = crc16_update(0, r, (size_t)(9 + size));
+    r[9 + size] = (uint8_t)crc;
+    r[10 + size] = (uint8_t)(crc >> 8);
+    for (i = 0; i < n && i < 11u + size; i++)
         buf[i] = r[i];
     return i;
 }

@@ -83,8 +83,19 @@ static void make_table(int which, gait_table_t *t)
         t->torque_addr = 40; t->present_addr = 56; t->pose_ms = 40; t->baud = 500000ul;
         t->n_joints = 3; t->n_poses = 2;
     }
-    for (j = 0; j < t->n_joints; j++)
+    if (which == 0) { /* the X-series watch: load 126, velocity 128, position 132 in one read */
+        t->watch = 1; t->watch_addr = 126; t->watch_len = 10; t->pos_off = 6; t->load_off = 0; t->load_sign = 15;
+        t->load_limit = 900; t->pos_err = 227; t->stall_ms = 1000; t->silent_max = 3; t->period_ms = 10;
+        t->hw_mask = 0x80;
+    } else if (which == 1) { /* the AX-12A watch: position 36, speed 38, load 40 (sign in bit 10) */
+        t->watch = 1; t->watch_addr = 36; t->watch_len = 6; t->pos_off = 0; t->load_off = 4; t->load_sign = 10;
+        t->load_limit = 920; t->pos_err = 68; t->stall_ms = 1000; t->silent_max = 3; t->period_ms = 10;
+        t->hw_mask = 0x25;
+    }
+    for (j = 0; j < t->n_joints; j++) {
         t->ids[j] = (uint8_t)(which == 1 ? GT_MAX_ID_DXL1 - j : j + 1);
+        t->stand[j] = which == 0 ? -2048 + j : 512 + j;
+    }
     for (p = 0; p < t->n_poses; p++)
         for (j = 0; j < t->n_joints; j++)
             t->ticks[p][j] = which == 0 ? (int32_t)(p * 1000 + j * 77) - 4000
@@ -103,10 +114,12 @@ static void table_vector(const char *name, const uint8_t *b, uint16_t n, int las
     if (err == GT_OK)
         emit(", \"protocol\": %u, \"big_endian\": %u, \"n_joints\": %u, \"n_poses\": %u, \"goal_address\": %u, "
              "\"goal_size\": %u, \"pose_ms\": %u, \"ramp_ms\": %u, \"baud\": %lu, \"first_id\": %u, "
-             "\"last_tick\": %ld",
+             "\"last_tick\": %ld, \"watch\": %u, \"watch_address\": %u, \"watch_len\": %u, "
+             "\"load_limit\": %u, \"hw_mask\": %u, \"last_stand\": %ld",
              t.protocol, t.flags & GT_FLAG_BIG_ENDIAN, t.n_joints, t.n_poses, t.goal_addr, t.goal_size,
              t.pose_ms, t.ramp_ms, (unsigned long)t.baud, t.ids[0],
-             (long)t.ticks[t.n_poses - 1][t.n_joints - 1]);
+             (long)t.ticks[t.n_poses - 1][t.n_joints - 1], t.watch, t.watch ? t.watch_addr : 0u, t.watch_len,
+             t.load_limit, t.hw_mask, (long)t.stand[t.n_joints - 1]);
     emit("}%s\n", last ? "" : ",");
 }
 
@@ -140,14 +153,19 @@ static void tables(void)
     bad_vector("c_bad_id_dxl2_253", b[0], n[0], GT_HEADER_BYTES + 3, 253);
     bad_vector("c_bad_id_p1_254", b[1], n[1], GT_HEADER_BYTES, 254);
     bad_vector("c_bad_tick_feetech_sign", b[2], n[2], (uint16_t)(n[2] - 3), 0x80); /* goal 32768+ */
-    bad_vector("c_bad_tick_ax12_negative", b[1], n[1], (uint16_t)(n[1] - 1), 0xFF);
+    bad_vector("c_bad_tick_ax12_negative", b[1], n[1], (uint16_t)(gt_size(2, 3) - 1u), 0xFF);
     bad_vector("c_bad_baud", b[1], n[1], 12, 0x01);
+    bad_vector("c_bad_watch_len", b[1], n[1], gt_size(2, 3) + 2u, WATCH_MAX_READ + 1u);
+    bad_vector("c_bad_watch_load_off", b[1], n[1], gt_size(2, 3) + 4u, 5);
+    bad_vector("c_bad_watch_silent_max", b[0], n[0], gt_size(GT_MAX_JOINTS, GT_MAX_POSES) + 12u, 0);
+    bad_vector("c_bad_stand_tick", b[1], n[1], (uint16_t)(n[1] - 1), 0x80);
     table_vector("c_bad_length", b[1], (uint16_t)(n[1] - 2), 1);
     emit("  ],\n");
 }
 
 /* Drive the real app: hello, upload the full X-series table, commit, play, 1 s of playback,
- * then status; emit the status reply frame and what each field must read. */
+ * then servo 5 raises its hardware alert and the watch stops the gait; 200 ms later, status.
+ * Emit the status reply frame and what each field must read. */
 static void status(void)
 {
     static fake_t f;
@@ -158,6 +176,8 @@ static void status(void)
     uint8_t seq = 0, k;
     size_t i, start;
     fake_init(&f);
+    f.answer_reads = 1;
+    f.follow = 1;
     app_init(&app, &f.board, 0);
     make_table(0, &t);
     n = gt_serialise(&t, table, sizeof table);
@@ -177,8 +197,9 @@ static void status(void)
     put_u16le(p, crc16_update(0, table, n));
     SEND(CMD_COMMIT, p, 2);
     SEND(CMD_PLAY, p, 0);
-    for (i = 0; i < 1000; i++) {
+    for (i = 0; i < 1200; i++) {
         f.now_ms++;
+        f.error[5] = i < 1000 ? 0 : 0x80;
         app_poll(&app, f.now_ms);
     }
     start = f.host_len;
@@ -186,7 +207,10 @@ static void status(void)
 #undef SEND
     emit("  \"status\": [\n    {\"frame\": ");
     emit_hex(f.host + start, f.host_len - start);
-    emit(", \"state\": \"playing\", \"stored\": \"ok\", \"gait_crc\": %u, \"n_joints\": %u, \"n_poses\": %u, "
+    emit(", \"state\": \"%s\", \"stored\": \"ok\",", app.player.playing ? "playing" : "idle");
+    emit(" \"fault\": \"%s\", \"fault_id\": %u,", app.watch.fault == FAULT_HW_ERROR ? "hw_error" : "?",
+         app.watch.fault_id);
+    emit(" \"gait_crc\": %u, \"n_joints\": %u, \"n_poses\": %u, "
          "\"pose_ms\": %u, \"pose\": %u, \"last_error\": \"ok\", \"uptime_ms\": %lu, \"switches\": %lu, "
          "\"staged\": 0, \"stage_total\": 0, \"generation\": %u, \"packets_sent\": %lu, \"ramped\": %s}\n  ]\n",
          app.store.crc, t.n_joints, t.n_poses, t.pose_ms, app.player.pose, (unsigned long)f.now_ms,
