@@ -30,7 +30,8 @@ from gaitbot.board_protocol import (GT_FEETECH_GOAL_MAX, GT_FLAG_BIG_ENDIAN, GT_
                                     GT_NO_REGISTER, HOST_BAUD, LINK_CHUNK_MAX, LINK_MAX_PAYLOAD, LINK_NAK,
                                     LINK_OVERHEAD, LINK_PROTOCOL_VERSION, LINK_REPLY_BIT, LINK_START,
                                     PLAY_STATES, PROTOCOL_FAMILY, PROTOCOL_TEXT, REASON_TEXT, STATUS_FIELDS,
-                                    STORE_STATES, SUPPORTED_BAUDS, TABLE_ERRORS, Cmd, Reason, TableErr,
+                                    STORE_STATES, SUPPORTED_BAUDS, TABLE_ERRORS, WATCH_BLOCK_BYTES,
+                                    WATCH_MAX_READ, WATCH_NO_LOAD, FAULT_TEXT, Cmd, Fault, Reason, TableErr,
                                     TableProtocol)
 from gaitbot.servo.catalog import max_servo_id
 from gaitbot.servo.emulator.packets import crc16
@@ -39,9 +40,18 @@ __all__ = ["GT_MAX_BYTES", "GT_MAX_JOINTS", "GT_MAX_POSES", "LINK_CHUNK_MAX", "L
            "HOST_BAUD", "SUPPORTED_BAUDS", "TABLE_ERRORS", "REASON_TEXT", "Cmd", "Reason", "TableErr",
            "TableProtocol", "crc16", "BoardError", "TableError", "GaitTable", "Board", "Status", "Hello",
            "Frame", "FrameReader", "encode_frame", "table_from_calibration", "DEFAULT_RAMP_MS",
-           "PROTO_DXL1", "PROTO_DXL2", "PROTO_FEETECH"]
+           "PROTO_DXL1", "PROTO_DXL2", "PROTO_FEETECH", "FaultWatch", "Fault", "FAULT_TEXT"]
 
 DEFAULT_RAMP_MS = 1000  # ramp from the present pose to pose 0 on play (our reading: a gentle start)
+# The fault watch the host asks for (firmware/PROTOCOL.md "Fault watch"); our reading of "near
+# the limit", "far from the goal" and "several times": 90 % of full load, 20°, 3 reads.
+WATCH_PERIOD_MS = 10          # one servo read at most every 10 ms (8 servos: each every 80 ms)
+WATCH_LOAD_FRACTION = 0.9     # |load| at 90 % of the servo's full scale counts as near the limit
+WATCH_POSITION_ERROR_DEG = 20.0
+WATCH_STALL_MS = 1000         # far and loaded for longer than 1 s: a stall
+WATCH_SILENT_MAX = 3          # three reads in a row without a good reply: a silent servo
+# Status-packet error bits of Protocol 1.0 framing that report a bad command, not the servo.
+_COMMAND_ERRORS = frozenset({"angle limit", "range", "checksum", "instruction"})
 PROTO_DXL1, PROTO_DXL2, PROTO_FEETECH = TableProtocol.DXL1, TableProtocol.DXL2, TableProtocol.FEETECH
 
 
@@ -114,6 +124,56 @@ class FrameReader:
 
 # --- the gait table --------------------------------------------------------------------------
 @dataclass(frozen=True)
+class FaultWatch:
+    """The fault watch the board runs during playback (the table's optional watch block).
+
+    Every ``period_ms`` the board reads ``length`` bytes from ``address`` of one servo, in turn:
+    the present position sits at ``position_offset`` (goal-size bytes), the present load (2
+    bytes) at ``load_offset`` (None: no load register, no stall check), two's complement when
+    ``load_sign_bit`` is 15, else sign-magnitude with the sign in that bit. A status error bit of
+    ``hw_mask`` is a hardware error; ``|goal - present| > position_error`` ticks while ``|load| >=
+    load_limit`` for longer than ``stall_ms`` a stall; ``silent_max`` reads in a row without a good
+    reply a silent servo. Then it sends ``stand`` (one tick per joint), and torque off a second later.
+    """
+
+    address: int
+    length: int
+    position_offset: int
+    stand: tuple[int, ...]
+    load_offset: int | None = None
+    load_sign_bit: int = 15
+    load_limit: int = 0xFFFF
+    position_error: int = 0xFFFF
+    stall_ms: int = WATCH_STALL_MS
+    silent_max: int = WATCH_SILENT_MAX
+    period_ms: int = WATCH_PERIOD_MS
+    hw_mask: int = 0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "stand", tuple(int(t) for t in self.stand))
+
+    def to_bytes(self) -> bytes:
+        """The watch block and the stand pose, as they follow the ticks (firmware/core/gait_table.h)."""
+        load = WATCH_NO_LOAD if self.load_offset is None else self.load_offset
+        out = self.address.to_bytes(2, "little") + bytes((self.length, self.position_offset, load,
+                                                          self.load_sign_bit))
+        for v in (self.load_limit, self.position_error, self.stall_ms):
+            out += v.to_bytes(2, "little")
+        out += bytes((self.silent_max, self.period_ms, self.hw_mask))
+        return out + b"".join(t.to_bytes(4, "little", signed=True) for t in self.stand)
+
+    @classmethod
+    def from_bytes(cls, q: bytes, n_joints: int) -> "FaultWatch":
+        u16 = lambda i: int.from_bytes(q[i:i + 2], "little")  # noqa: E731
+        b = WATCH_BLOCK_BYTES
+        return cls(address=u16(0), length=q[2], position_offset=q[3],
+                   load_offset=None if q[4] == WATCH_NO_LOAD else q[4], load_sign_bit=q[5], load_limit=u16(6),
+                   position_error=u16(8), stall_ms=u16(10), silent_max=q[12], period_ms=q[13], hw_mask=q[14],
+                   stand=tuple(int.from_bytes(q[b + 4 * j:b + 4 * j + 4], "little", signed=True)
+                               for j in range(n_joints)))
+
+
+@dataclass(frozen=True)
 class GaitTable:
     """What the board plays: goal ticks ``ticks[pose][joint]`` for servos ``servo_ids[joint]``.
 
@@ -123,7 +183,8 @@ class GaitTable:
     the present pose on start (the firmware uses it only when it can read the bus).
     ``torque_address``: the 1-byte torque-enable register the board sets to 1 for every servo
     on play (None: the board sends no torque-enable); ``present_address``: the present-position
-    register (``goal_size`` bytes), for the ramp (None: none).
+    register (``goal_size`` bytes), for the ramp (None: none). ``watch``: the fault watch
+    (``FaultWatch``; None: the board does not watch the servos).
     """
 
     protocol: int
@@ -137,6 +198,7 @@ class GaitTable:
     ramp_ms: int = 0
     torque_address: int | None = None
     present_address: int | None = None
+    watch: FaultWatch | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "servo_ids", tuple(int(i) for i in self.servo_ids))
@@ -163,7 +225,7 @@ class GaitTable:
         for row in self.ticks:
             for t in row:
                 body += t.to_bytes(4, "little", signed=True)
-        return head + body
+        return head + body + (self.watch.to_bytes() if self.watch else b"")
 
     @classmethod
     def from_bytes(cls, data: bytes) -> "GaitTable":
@@ -176,9 +238,10 @@ class GaitTable:
         n_j, n_p = data[3], data[4]
         _check_shape(n_j, n_p)
         want = GT_HEADER_BYTES + n_j + 4 * n_j * n_p
-        if len(data) != want:
+        watched = want + WATCH_BLOCK_BYTES + 4 * n_j
+        if len(data) not in (want, watched):
             raise TableError(TableErr.LENGTH, f"gait table: {len(data)} bytes, expected {want} for "
-                             f"{n_j} joints × {n_p} poses")
+                             f"{n_j} joints × {n_p} poses ({watched} with the fault watch)")
         if data[2] & ~GT_FLAG_BIG_ENDIAN:
             raise TableError(TableErr.PROTOCOL, f"gait table: flags {data[2]:#04x}; only bit 0 (big-endian) exists")
         ids = tuple(data[GT_HEADER_BYTES:GT_HEADER_BYTES + n_j])
@@ -190,7 +253,8 @@ class GaitTable:
                    servo_ids=ids, ticks=ticks, big_endian=bool(data[2] & GT_FLAG_BIG_ENDIAN),
                    ramp_ms=int.from_bytes(data[10:12], "little"),
                    torque_address=_reg_or_none(int.from_bytes(data[16:18], "little")),
-                   present_address=_reg_or_none(int.from_bytes(data[18:20], "little")))
+                   present_address=_reg_or_none(int.from_bytes(data[18:20], "little")),
+                   watch=FaultWatch.from_bytes(data[want:], n_j) if len(data) == watched else None)
 
 
 def _reg_or_none(address: int) -> int | None:
@@ -258,10 +322,72 @@ def _validate_table(t: GaitTable) -> None:
             if not lo_hi[0] <= v <= lo_hi[1]:
                 raise TableError(TableErr.TICK, f"ticks[{p}][{j}]: {v} does not fit the {t.goal_size}-byte goal "
                                  f"register ({lo_hi[0]}..{lo_hi[1]})")
+    if t.watch is not None:
+        _validate_watch(t, t.watch, lo_hi)
+
+
+def _validate_watch(t: GaitTable, w: FaultWatch, lo_hi: tuple[int, int]) -> None:
+    """The firmware's checks of the watch block (validate_watch), then the stand pose's ticks."""
+    bad = []
+    if not 1 <= w.length <= WATCH_MAX_READ:
+        bad.append(f"length {w.length} is not 1..{WATCH_MAX_READ} bytes")
+    if w.position_offset + t.goal_size > w.length:
+        bad.append(f"the {t.goal_size}-byte position at {w.position_offset} is past the {w.length}-byte read")
+    if w.load_offset is not None and w.load_offset + 2 > w.length:
+        bad.append(f"the 2-byte load at {w.load_offset} is past the {w.length}-byte read")
+    if not 0 <= w.load_sign_bit <= 15:
+        bad.append(f"load_sign_bit {w.load_sign_bit} is not 0..15")
+    if w.silent_max < 1 or w.period_ms < 1:
+        bad.append("silent_max and period_ms must be at least 1")
+    if t.protocol != TableProtocol.DXL2 and w.address + w.length > 256:
+        bad.append(f"registers {w.address}..{w.address + w.length - 1} are past 255 (Protocol 1.0 framing)")
+    for name, v, top in (("address", w.address, 0xFFFF), ("load_limit", w.load_limit, 0xFFFF),
+                         ("position_error", w.position_error, 0xFFFF), ("stall_ms", w.stall_ms, 0xFFFF),
+                         ("silent_max", w.silent_max, 255), ("period_ms", w.period_ms, 255),
+                         ("hw_mask", w.hw_mask, 255)):
+        if not 0 <= v <= top:
+            bad.append(f"{name} {v} is not 0..{top}")
+    if bad:
+        raise TableError(TableErr.WATCH, "watch: " + "; ".join(bad))
+    if len(w.stand) != t.n_joints:
+        raise TableError(TableErr.LENGTH, f"watch.stand: {len(w.stand)} ticks, expected one per servo ({t.n_joints})")
+    for j, v in enumerate(w.stand):
+        if not lo_hi[0] <= v <= lo_hi[1]:
+            raise TableError(TableErr.TICK, f"watch.stand[{j}]: {v} does not fit the {t.goal_size}-byte goal "
+                             f"register ({lo_hi[0]}..{lo_hi[1]})")
+
+
+def watch_for(model: Any, stand: Iterable[int], *, with_load: bool = True) -> FaultWatch:
+    """The fault watch for servos of catalog ``model`` (a ``ServoModel``): one read that holds the
+    present position and, where it fits in one read, the present load; stop at ``stand`` (ticks)."""
+    from gaitbot.servo.catalog import Protocol, Reg
+
+    pos = model.register(Reg.PRESENT_POSITION)
+    load = model.registers.get(Reg.PRESENT_LOAD) if with_load else None
+    full = None
+    if load is not None and load.size == 2:
+        if load.unit == "%":
+            full = 100.0 / load.scale
+        elif load.unit == "mA" and model.stall_current_a:
+            full = model.stall_current_a * 1000.0 / load.scale
+    start = min(pos.address, load.address) if full else pos.address
+    end = max(pos.address + pos.size, load.address + 2) if full else pos.address + pos.size
+    if end - start > WATCH_MAX_READ:
+        start, end, full = pos.address, pos.address + pos.size, None
+    if model.protocol is Protocol.DXL2:
+        hw_mask = 0x80  # the status packet's alert bit: the hardware error register says which
+    else:
+        hw_mask = sum(1 << b for b, name in model.error_bits.items() if name not in _COMMAND_ERRORS)
+    return FaultWatch(address=start, length=end - start, position_offset=pos.address - start,
+                      load_offset=load.address - start if full else None,
+                      load_sign_bit=15 if full and load.signed else (load.sign_bit or 15) if full else 15,
+                      load_limit=int(round(WATCH_LOAD_FRACTION * full)) if full else 0xFFFF,
+                      position_error=int(round(model.ticks_per_rev * WATCH_POSITION_ERROR_DEG / 360.0)),
+                      hw_mask=hw_mask, stand=tuple(stand))
 
 
 def table_from_calibration(gait: Any, calibration: Any, *, baud: int | None = None,
-                           ramp_ms: int = DEFAULT_RAMP_MS) -> GaitTable:
+                           ramp_ms: int = DEFAULT_RAMP_MS, watch: bool = True) -> GaitTable:
     """The gait table for ``gait`` on a calibrated robot: angles → ticks through the calibration.
 
     ``gait``: a ``gaitbot.gait.Gait``; ``calibration``: a ``gaitbot.robot.Calibration``
@@ -271,6 +397,8 @@ def table_from_calibration(gait: Any, calibration: Any, *, baud: int | None = No
     ``baud``: the bus rate, the robot file's if None. ``pose_s`` is rounded to whole ms.
     ``ramp_ms``: on play the board reads every servo's present position and moves from there to
     pose 0 over this long (0: no ramp; also none when a servo does not answer).
+    ``watch``: the board watches the servos while it plays (``watch_for``; the stand pose is
+    every joint at 180°, the calibration's neutral ticks) and stops on a fault.
     """
     from gaitbot.servo.catalog import Reg
 
@@ -291,11 +419,19 @@ def table_from_calibration(gait: Any, calibration: Any, *, baud: int | None = No
     (protocol, address, size, order, torque_address, present_address), = regs
     proto = next(p for p, family in PROTOCOL_FAMILY.items() if family == protocol.value)
     pose_ms = int(round(gait.pose_s * 1000))
+    fault_watch = None
+    if watch:
+        neutral = calibration.neutral_ticks()
+        stand = [neutral[sid] for sid in robot.servo_ids]
+        blocks = {watch_for(js.servo_model, stand) for js in robot.joints}
+        # servos whose load registers differ: watch position, errors and silence only
+        fault_watch = blocks.pop() if len(blocks) == 1 else watch_for(robot.joints[0].servo_model, stand,
+                                                                      with_load=False)
     return GaitTable(protocol=proto, goal_address=address, goal_size=size, baud=int(baud or robot.baud),
                      pose_ms=pose_ms, servo_ids=robot.servo_ids,
                      ticks=tuple(tuple(int(t) for t in row) for row in ticks),
                      big_endian=(order == "big"), ramp_ms=ramp_ms, torque_address=torque_address,
-                     present_address=present_address)
+                     present_address=present_address, watch=fault_watch)
 
 
 # --- replies ---------------------------------------------------------------------------------
@@ -320,6 +456,10 @@ class Hello:
                    board=d[10:10 + d[9]].decode("ascii", "replace"))
 
 
+# Fields after "ramped" came later: an older firmware's shorter reply reads them as 0.
+_STATUS_MIN_BYTES = next(at for name, at, _ in STATUS_FIELDS if name == "ramped")
+
+
 @dataclass(frozen=True)
 class Status:
     """The board's answer to ``status`` (layout: firmware/protocol.toml ``[[status]]``)."""
@@ -339,20 +479,36 @@ class Status:
     generation: int
     packets_sent: int
     ramped: bool          # the last start read the present pose and ramped from it
+    fault: str = "none"   # why the fault watch stopped the gait: "none", "hw_error", "stall", "silent"
+    fault_id: int = 0     # the servo it is about
 
     @classmethod
     def parse(cls, d: bytes) -> "Status":
-        if len(d) < STATUS_FIELDS[-1][1]:
+        if len(d) < _STATUS_MIN_BYTES:
             raise BoardError(f"status: a {len(d)}-byte answer is too short; update gaitbot or the firmware")
         raw = {name: int.from_bytes(d[at:at + size], "little") for name, at, size in STATUS_FIELDS}
         try:
             last = Reason(raw["last_error"]).name.lower()
         except ValueError:
             last = f"code {raw['last_error']}"
-        fields = dict(raw, state=PLAY_STATES.get(raw["state"], f"state {raw['state']}"),
+        try:
+            fault = Fault(raw["fault"]).name.lower()
+        except ValueError:
+            fault = f"code {raw['fault']}"
+        fields = dict(raw, fault=fault, state=PLAY_STATES.get(raw["state"], f"state {raw['state']}"),
                       stored=STORE_STATES.get(raw["stored"], f"state {raw['stored']}"), last_error=last,
                       ramped=bool(raw["ramped"]))
         return cls(**{k: fields[k] for k in cls.__dataclass_fields__})
+
+    def fault_text(self) -> str:
+        """Why the board stopped the gait by itself, in words ("" when it did not)."""
+        if self.fault == "none":
+            return ""
+        try:
+            words = FAULT_TEXT[Fault[self.fault.upper()]]
+        except KeyError:
+            words = f"fault {self.fault}"
+        return f"servo {self.fault_id} {words}; the board sent the stand pose, then torque off"
 
     def describe(self) -> str:
         """One line for a person."""
@@ -366,6 +522,8 @@ class Status:
         play = f"playing pose {self.pose}" if self.state == "playing" else self.state
         if self.state == "playing" and self.ramped:
             play += " (ramped from the present pose)"
+        if self.fault != "none":
+            play += f"; stopped by the fault watch: {self.fault_text()}"
         return f"{play}; {gait}; up {self.uptime_ms / 1000:.1f} s, {self.packets_sent} packets sent"
 
 

@@ -29,8 +29,15 @@ GT_MIN_POSE_MS = 20
 GT_MAX_POSE_MS = 60000
 GT_FLAG_BIG_ENDIAN = 0x1
 GT_FEETECH_GOAL_MAX = 0x7FFF
-GT_MAX_BYTES = 416
+GT_MAX_BYTES = 479
 SUPPORTED_BAUDS = (9600, 19200, 38400, 57600, 115200, 200000, 250000, 400000, 500000, 1000000)
+
+# fault watch
+WATCH_BLOCK_BYTES = 15
+WATCH_MAX_READ = 16
+WATCH_NO_LOAD = 0xFF
+WATCH_GUARD_MS = 1
+WATCH_STAND_MS = 1000
 
 
 class TableProtocol(enum.IntEnum):
@@ -73,6 +80,15 @@ class Reason(enum.IntEnum):
     NO_GAIT = 14
 
 
+class Fault(enum.IntEnum):
+    """Why the board stopped playing by itself (status field fault)."""
+
+    NONE = 0
+    HW_ERROR = 1
+    STALL = 2
+    SILENT = 3
+
+
 class TableErr(enum.IntEnum):
     """Why the board refused a table: BAD_TABLE's detail byte (C: enum gt_error)."""
 
@@ -86,6 +102,7 @@ class TableErr(enum.IntEnum):
     BAUD = 8
     ID = 9
     TICK = 10
+    WATCH = 11
 
 
 #: Catalog family name of each table protocol.
@@ -119,7 +136,15 @@ TABLE_ERRORS = {
     7: 'pose period out of range or shorter than one packet on the wire',
     8: 'baud rate not supported',
     9: 'servo id out of range or repeated',
-    10: 'a goal does not fit the goal register',
+    10: 'a goal or stand tick does not fit the goal register',
+    11: 'fault-watch block impossible (read length, offsets, load sign bit, silent count or period)',
+}
+#: A fault in words, after the servo it is about.
+FAULT_TEXT = {
+    Fault.NONE: 'no fault',
+    Fault.HW_ERROR: 'reported a hardware error (overload, overheating, voltage...): check the servo, then power-cycle it',
+    Fault.STALL: 'stalled (far from its goal at near-limit load for too long): free the joint, check the gait',
+    Fault.SILENT: 'stopped answering (no reply several times in a row): check its cable and power',
 }
 PLAY_STATES = {0: 'idle', 1: 'playing'}
 STORE_STATES = {0: 'none', 1: 'ok', 2: 'corrupt'}
@@ -140,5 +165,7 @@ STATUS_FIELDS = (
     ('generation', 22, 2),  # generation of the stored gait
     ('packets_sent', 24, 4),  # bus packets sent since boot
     ('ramped', 28, 1),  # 1: the last start read the present pose and ramped from it
+    ('fault', 29, 1),  # why playback stopped by itself (faults), 0: it did not
+    ('fault_id', 30, 1),  # the servo id the fault is about
 )
-STATUS_BYTES = 29
+STATUS_BYTES = 31

@@ -48,6 +48,36 @@ static void test_sync_writes(const jnode *v)
     }
 }
 
+/* The fault-watch block Python wrote (null: none) is the one gt_parse read. */
+static void check_watch(const jnode *w, const gait_table_t *t, const char *name)
+{
+    size_t j;
+    const jnode *load;
+    CHECK(w != NULL);
+    if (!w || w->type == J_NULL) {
+        CHECK_EQ(t->watch, 0);
+        return;
+    }
+    if (!t->watch)
+        fprintf(stderr, "table %s: no watch block parsed\n", name);
+    CHECK_EQ(t->watch, 1);
+    CHECK_EQ(t->watch_addr, json_get(w, "address")->num);
+    CHECK_EQ(t->watch_len, json_get(w, "length")->num);
+    CHECK_EQ(t->pos_off, json_get(w, "position_offset")->num);
+    load = json_get(w, "load_offset");
+    CHECK_EQ(t->load_off, load->type == J_NULL ? WATCH_NO_LOAD : (unsigned)load->num);
+    CHECK_EQ(t->load_sign, json_get(w, "load_sign_bit")->num);
+    CHECK_EQ(t->load_limit, json_get(w, "load_limit")->num);
+    CHECK_EQ(t->pos_err, json_get(w, "position_error")->num);
+    CHECK_EQ(t->stall_ms, json_get(w, "stall_ms")->num);
+    CHECK_EQ(t->silent_max, json_get(w, "silent_max")->num);
+    CHECK_EQ(t->period_ms, json_get(w, "period_ms")->num);
+    CHECK_EQ(t->hw_mask, json_get(w, "hw_mask")->num);
+    CHECK_EQ(json_len(json_get(w, "stand")), t->n_joints);
+    for (j = 0; j < t->n_joints; j++)
+        CHECK_EQ(t->stand[j], json_at(json_get(w, "stand"), j)->num);
+}
+
 static void test_tables(const jnode *v)
 {
     size_t i, p;
@@ -85,6 +115,7 @@ static void test_tables(const jnode *v)
             CHECK_EQ(g, w);
             CHECK_MEM(got, want, (size_t)w, "torque packet");
         }
+        check_watch(json_get(c, "watch"), &t, name);
         CHECK_EQ(json_len(json_get(c, "pose_packets")), t.n_poses);
         for (p = 0; p < t.n_poses; p++) {
             uint8_t want[PKT_MAX_BYTES], got[PKT_MAX_BYTES];

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -203,6 +204,12 @@ TABLES = [
     ("scs_big_endian", dict(protocol=3, goal_address=42, goal_size=2, baud=500_000, pose_ms=40, big_endian=True,
                             torque_address=40, present_address=56,
                             servo_ids=(1, 2, 3), ticks=((300, 500, 700), (700, 500, 300)))),
+    ("sts_watched", dict(protocol=3, goal_address=42, goal_size=2, baud=1_000_000, pose_ms=200,
+                         torque_address=40, present_address=56, servo_ids=(1, 2, 3, 4),
+                         ticks=((1800, 2000, 2200, 2400), (2400, 2200, 2000, 1800)),
+                         watch=dict(address=56, length=6, position_offset=0, load_offset=4, load_sign_bit=10,
+                                    load_limit=900, position_error=228, hw_mask=0x2F,
+                                    stand=(2048, 2049, 2050, 2051)))),
 ]
 
 # Tables the firmware must refuse, as serialised bytes edited from a good table, with the
@@ -229,9 +236,32 @@ def _bad_tables(good: bytes) -> list[tuple[str, bytes, int]]:
 
 
 def _p1_good() -> bytes:
-    from gaitbot.board import GaitTable
+    return _table(TABLES[1][1]).to_bytes()
 
-    return GaitTable(**TABLES[1][1]).to_bytes()
+
+def _table(fields: dict[str, Any]) -> Any:
+    """The GaitTable of one TABLES entry (its watch, if any, a FaultWatch)."""
+    sys.path.insert(0, str(HERE.parents[1]))
+    from gaitbot.board import FaultWatch, GaitTable
+
+    fields = dict(fields)
+    if "watch" in fields:
+        fields["watch"] = FaultWatch(**fields["watch"])
+    return GaitTable(**fields)
+
+
+def _bad_watched(good: bytes) -> list[tuple[str, bytes, int]]:
+    """Tables with a fault-watch block the firmware must refuse, edited from a good one."""
+    at = len(good) - 15 - 4 * 4  # the watch block of the 4-joint table
+
+    def edit(off: int, value: int) -> bytes:
+        b = bytearray(good)
+        b[at + off] = value
+        return bytes(b)
+
+    return [("watch_length", edit(2, 0), 11), ("watch_load_past_read", edit(4, 5), 11),
+            ("watch_sign_bit", edit(5, 16), 11), ("watch_period", edit(13, 0), 11),
+            ("watch_stand_tick", edit(15 + 3, 0x80), 10), ("watch_cut_short", good[:-4], 1)]
 
 
 def _table_vectors() -> list[dict[str, Any]]:
@@ -240,7 +270,7 @@ def _table_vectors() -> list[dict[str, Any]]:
 
     out = []
     for name, fields in TABLES:
-        t = GaitTable(**fields)
+        t = _table(fields)
         packets = [expected_packet(int(t.protocol), t.goal_address, t.goal_size, t.servo_ids, row,
                                    big_endian=t.big_endian)[0].hex() for row in t.ticks]
         torque = expected_packet(int(t.protocol), t.torque_address, 1, t.servo_ids, [1] * t.n_joints,
@@ -249,9 +279,11 @@ def _table_vectors() -> list[dict[str, Any]]:
                     "protocol": int(TableProtocol(t.protocol)), "n_joints": t.n_joints, "n_poses": t.n_poses,
                     "pose_ms": t.pose_ms, "ramp_ms": t.ramp_ms, "baud": t.baud,
                     "torque_address": t.torque_address, "present_address": t.present_address,
-                    "torque_packet": torque, "pose_packets": packets})
+                    "torque_packet": torque, "pose_packets": packets,
+                    "watch": None if t.watch is None else {**asdict(t.watch), "stand": list(t.watch.stand)}})
     good = GaitTable(**TABLES[0][1]).to_bytes()
-    for name, data, err in _bad_tables(good):
+    watched = _table(dict(TABLES)["sts_watched"]).to_bytes()
+    for name, data, err in _bad_tables(good) + _bad_watched(watched):
         out.append({"name": f"bad_{name}", "table": data.hex(), "error": err})
     return out
 

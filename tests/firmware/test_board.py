@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from gaitbot.board import (GT_MAX_BYTES, LINK_NAK, Board, BoardError, Cmd, FrameReader, GaitTable, Reason,
+from gaitbot.board import (GT_MAX_BYTES, FaultWatch, LINK_NAK, Board, BoardError, Cmd, FrameReader, GaitTable, Reason,
                            Status, crc16, encode_frame)
 
 
@@ -21,7 +21,11 @@ def test_crc16_check_value():
 
 def test_largest_table_fits_the_board():
     t = _table(servo_ids=tuple(range(1, 13)), ticks=tuple(tuple(range(12)) for _ in range(8)))
-    assert len(t.to_bytes()) == GT_MAX_BYTES == 416
+    assert len(t.to_bytes()) == 416
+    watched = _table(servo_ids=tuple(range(1, 13)), ticks=tuple(tuple(range(12)) for _ in range(8)),
+                     watch=FaultWatch(address=126, length=10, position_offset=6, stand=(2048,) * 12))
+    assert len(watched.to_bytes()) == GT_MAX_BYTES == 479
+    assert GaitTable.from_bytes(watched.to_bytes()) == watched
 
 
 @pytest.mark.parametrize("kw, words", [
@@ -97,6 +101,29 @@ def test_no_answer_is_a_one_line_error():
 def test_repeated_nak_is_reported_with_the_reason():
     with pytest.raises(BoardError, match="refused 2 times: a frame arrived damaged"):
         Board(_NakPort(), timeout_s=0.05, retries=1).hello()
+
+
+@pytest.mark.parametrize("kw, words", [
+    (dict(length=17), "length 17"),
+    (dict(position_offset=8), "past the 10-byte read"),
+    (dict(load_offset=9), "load at 9"),
+    (dict(silent_max=0), "at least 1"),
+    (dict(stand=(2048, 2048)), r"watch.stand: 2 ticks"),
+])
+def test_bad_watch_blocks_name_the_field(kw, words):
+    base = dict(address=126, length=10, position_offset=6, load_offset=0, stand=(2048, 2048, 2048))
+    base.update(kw)
+    with pytest.raises(BoardError, match=words):
+        _table(watch=FaultWatch(**base))
+
+
+def test_status_names_the_fault_and_the_servo():
+    raw = bytearray(31)
+    raw[0], raw[1], raw[29], raw[30] = 0, 1, 2, 7
+    s = Status.parse(bytes(raw))
+    assert (s.fault, s.fault_id) == ("stall", 7)
+    assert "stopped by the fault watch: servo 7 stalled" in s.describe()
+    assert Status.parse(bytes(raw[:29])).fault == "none"  # an older firmware: no fault fields
 
 
 def test_status_describes_an_empty_board():

@@ -51,6 +51,17 @@ def _bus_packets(log: Path, protocol: int) -> list[tuple[int, bytes]]:
     return out
 
 
+def _log_bytes(log: Path) -> bytes:
+    """The bus bytes of gaitsim's --bus-log so far (whole lines only: it is still being written)."""
+    lines = log.read_text().split("\n")[:-1] if log.exists() else []
+    return bytes(int(line.split()[1]) for line in lines if line.strip())
+
+
+def _instruction_at(protocol: int) -> int:
+    """Index of the instruction byte in a packet of the protocol."""
+    return 7 if protocol == 2 else 4
+
+
 @pytest.mark.parametrize("robot_name, model, family, protocol, torque_reg", CHAINS, ids=[c[0] for c in CHAINS])
 def test_upload_reboot_playback_through_the_emulator(tmp_path, sim_board, vectors_module, capsys, robot_name,
                                                      model, family, protocol, torque_reg):
@@ -93,8 +104,12 @@ def test_upload_reboot_playback_through_the_emulator(tmp_path, sim_board, vector
     finally:
         emu.stop()
 
-    # torque on first, then every pose byte-identical to the SDK's sync write, on schedule
+    # torque on first, then every pose byte-identical to the SDK's sync write, on schedule; between
+    # them the fault watch's reads (instruction 02), one servo at a time
     packets = _bus_packets(log, protocol)
+    reads = [pkt for _, pkt in packets if pkt[_instruction_at(protocol)] == 0x02]
+    assert reads, "the fault watch read no servo"
+    packets = [(c, pkt) for c, pkt in packets if pkt[_instruction_at(protocol)] != 0x02]
     torque, _ = vectors_module.expected_packet(protocol, torque_reg, 1, table.servo_ids, [1] * 8)
     assert packets[0][1] == torque
     packets = packets[1:]
@@ -115,10 +130,11 @@ def test_board_commands_and_a_refused_table(tmp_path, sim_board):
     cal = load_robot_and_calibration(ROBOT)
     eeprom = tmp_path / "board.eeprom"
     board = sim_board(eeprom)
-    table = table_from_calibration(_gait(cal, seed=1), cal)
+    # no servos on this board's bus: without watch=False the fault watch would stop it (silent servos)
+    table = table_from_calibration(_gait(cal, seed=1), cal, watch=False)
     with Board(board.port, timeout_s=1.0) as b:
         hello = b.hello()
-        assert (hello.board, hello.max_joints, hello.max_poses, hello.max_table_bytes) == ("mega2560", 12, 8, 416)
+        assert (hello.board, hello.max_joints, hello.max_poses, hello.max_table_bytes) == ("mega2560", 12, 8, 479)
         with pytest.raises(BoardError, match="no valid gait stored"):
             b.play()
         status = b.upload(table)
@@ -141,3 +157,51 @@ def test_board_commands_and_a_refused_table(tmp_path, sim_board):
         b.stop()
         assert b.status().state == "idle"
     assert gaitbot_main(["board", "--port", board.port, "play"]) == 0
+
+
+@pytest.mark.parametrize("fault, words", [("hw_error", "reported a hardware error"),
+                                          ("silent", "stopped answering"), ("stall", "stalled")])
+def test_a_servo_fault_stops_the_board_with_its_reason(tmp_path, sim_board, vectors_module, capsys, fault, words):
+    """The emulated servos are told to fail; the board sends the stand pose, then torque off, and
+    `gaitbot board status` says which servo and why."""
+    from gaitbot.servo.emulator import EmulatedServo, Emulator
+
+    cal = load_robot_and_calibration(ROBOT)
+    gait_path = _gait(cal, seed=3).save(tmp_path / "walk.json")
+    eeprom = tmp_path / "board.eeprom"
+    board = sim_board(eeprom)
+    assert gaitbot_main(["upload", str(gait_path), "--port", board.port, "--robot", str(ROBOT), "--ramp-ms", "0"]) == 0
+    assert board.stop() == 0
+    ids = cal.robot.servo_ids
+    servos = [EmulatedServo(sid, "xl430-w250", motion=None) for sid in ids]
+    bad = servos[2]
+    if fault == "hw_error":
+        bad.inject_error("overload")
+    elif fault == "silent":
+        bad.set_absent()
+    else:
+        bad.set_present(position_tick=0, load=950)  # far from every goal, at 95 % load
+    emu = Emulator("dynamixel2", servos, baud=1_000_000)
+    log = tmp_path / "bus.log"
+    neutral = cal.neutral_ticks()
+    stand, _ = vectors_module.expected_packet(2, 116, 4, ids, [neutral[sid] for sid in ids])
+    off, _ = vectors_module.expected_packet(2, 64, 1, ids, [0] * len(ids))
+    try:
+        board = sim_board(eeprom, "--bus-tty", emu.start_pty(), "--bus-log", str(log))
+        deadline = time.monotonic() + 20
+        with Board(board.port, timeout_s=1.0) as b:
+            while time.monotonic() < deadline and b.status().fault == "none":
+                time.sleep(0.2)
+        while time.monotonic() < deadline and off not in _log_bytes(log):
+            time.sleep(0.2)  # the torque off follows the stand pose a second later
+        capsys.readouterr()
+        assert gaitbot_main(["board", "--port", board.port, "status"]) == 0
+        out = capsys.readouterr().out
+    finally:
+        board.stop()
+        emu.stop()
+    assert f"stopped by the fault watch: servo {bad.servo_id} {words}" in out, out
+    assert out.split(": ", 1)[1].startswith("idle")
+    writes = [pkt for _, pkt in _bus_packets(log, 2) if pkt[7] == 0x83]
+    assert writes[-2:] == [stand, off]
+    assert not any(s.torque_enabled for s in servos)

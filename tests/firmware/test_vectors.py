@@ -92,7 +92,10 @@ def test_tables_the_firmware_serialises_or_refuses_get_the_same_verdict_here(vec
     assert t.to_bytes() == raw
     got = dict(protocol=int(t.protocol), big_endian=int(t.big_endian), n_joints=t.n_joints, n_poses=t.n_poses,
                goal_address=t.goal_address, goal_size=t.goal_size, pose_ms=t.pose_ms, ramp_ms=t.ramp_ms,
-               baud=t.baud, first_id=t.servo_ids[0], last_tick=t.ticks[-1][-1])
+               baud=t.baud, first_id=t.servo_ids[0], last_tick=t.ticks[-1][-1], watch=int(t.watch is not None))
+    if t.watch:
+        got.update(watch_address=t.watch.address, watch_len=t.watch.length, load_limit=t.watch.load_limit,
+                   hw_mask=t.watch.hw_mask, last_stand=t.watch.stand[-1])
     assert got == {k: vector[k] for k in got}
 
 
@@ -102,3 +105,4 @@ def test_the_firmwares_status_reply_reads_field_by_field():
     assert frame.payload[0] == 0  # reason OK
     status = Status.parse(frame.payload[1:])
     assert {k: getattr(status, k) for k in v if k != "frame"} == {k: v[k] for k in v if k != "frame"}
+    assert status.fault == "hw_error" and "servo 5 reported a hardware error" in status.describe()
