@@ -59,7 +59,7 @@ test: avr host-build
 	cd $(HOST_DIR) && ctest --output-on-failure
 	@grep -q "^FIGURE" $(HOST_DIR)/Testing/Temporary/LastTest.log || \
 	  { echo "make test: the simavr tests did not run (install simavr libsimavr-dev libelf-dev)"; exit 1; }
-	@echo "simavr figures:"; grep -h "^FIGURE\|^xl430_quadruped\|^power cut\|^ramp:" \
+	@echo "simavr figures:"; grep -h "^FIGURE\|^xl430_quadruped\|^power cut\|^ramp:\|^fault watch:" \
 	  $(HOST_DIR)/Testing/Temporary/LastTest.log | sed 's/^/  /'
 
 flash: $(HEX)

@@ -13,6 +13,7 @@
 #include "crc16.h"
 #include "gait_table.h"
 #include "link.h"
+#include "packets.h"
 #include "storage.h"
 
 static const char *ELF;
@@ -22,15 +23,28 @@ static size_t stack_peak; /* deepest stack over the commits (upload, commit, pla
 
 typedef struct { int ok; uint8_t cmd, reason, len; uint8_t data[LINK_MAX_PAYLOAD]; } reply_t;
 
-/* Servos on the bus that answer reads of their present position after a 500 us return delay. */
+/* Servos on the bus that answer reads after a 500 us return delay: their present position (at
+ * the read's first bytes) and, in Protocol 1.0 framing, a load at bytes 4..5 and an error byte;
+ * a mute servo answers nothing. */
 typedef struct {
     sim_t *s;
     int protocol;
     uint8_t flags;
     int32_t present[256];
+    uint16_t load[256];
+    uint8_t error[256];
+    uint8_t mute[256];
     uint8_t win[14];
     long reads;
+    long reply_bytes;
 } responder_t;
+
+/* A 2-byte register value in the table's byte order. */
+static void put_value(uint8_t *d, uint16_t v, uint8_t flags)
+{
+    d[(flags & GT_FLAG_BIG_ENDIAN) ? 1 : 0] = (uint8_t)v;
+    d[(flags & GT_FLAG_BIG_ENDIAN) ? 0 : 1] = (uint8_t)(v >> 8);
+}
 
 static void respond(void *ctx, const sim_byte_t *b)
 {
@@ -63,21 +77,23 @@ static void respond(void *ctx, const sim_byte_t *b)
             return;
         id = w[2];
         size = w[6];
-        rep[0] = 0xFF; rep[1] = 0xFF; rep[2] = id; rep[3] = (uint8_t)(size + 2); rep[4] = 0;
-        if (r->flags & GT_FLAG_BIG_ENDIAN) {
-            rep[5] = (uint8_t)(r->present[id] >> 8);
-            rep[6] = (uint8_t)r->present[id];
-        } else {
-            rep[5] = (uint8_t)r->present[id];
-            rep[6] = (uint8_t)(r->present[id] >> 8);
-        }
+        if (size < 2 || size > 16)
+            return;
+        memset(rep, 0, sizeof rep);
+        rep[0] = 0xFF; rep[1] = 0xFF; rep[2] = id; rep[3] = (uint8_t)(size + 2); rep[4] = r->error[id];
+        put_value(rep + 5, (uint16_t)r->present[id], r->flags);
+        if (size >= 6)
+            put_value(rep + 9, r->load[id], r->flags);
         sum = 0;
-        for (i = 2; i < 7; i++)
+        for (i = 2; i < 5 + size; i++)
             sum = (uint8_t)(sum + rep[i]);
-        rep[7] = (uint8_t)~sum;
-        n = 8;
+        rep[5 + size] = (uint8_t)~sum;
+        n = (uint16_t)(6 + size);
     }
     r->reads++;
+    if (r->mute[id])
+        return;
+    r->reply_bytes += n;
     sim_bus_reply(r->s, rep, n, sim_frequency(r->s) / 2000u);
 }
 
@@ -530,6 +546,112 @@ static void test_ramp_from_present_pose(void)
     free(img);
 }
 
+/* A Protocol 1.0-framed packet of span p: its instruction and first parameter. */
+static int p1_is(const sim_byte_t *b, const span_t *p, uint8_t inst, uint8_t addr)
+{
+    return p->n >= 8 && b[p->first + 4].byte == inst && b[p->first + 5].byte == addr;
+}
+
+/* Whether span p holds exactly the n bytes of want. */
+static int span_is(const sim_byte_t *b, const span_t *p, const uint8_t *want, size_t n)
+{
+    size_t i;
+    if (p->n != n)
+        return 0;
+    for (i = 0; i < n; i++)
+        if (b[p->first + i].byte != want[i])
+            return 0;
+    return 1;
+}
+
+/* The fault watch on the real ELF (the Python-made table "sts_watched": 4 Feetech servos, one
+ * read every 10 ms): 20 s of healthy servos, every pose on time; then servo 3 reports an
+ * overload: stand pose, torque off 1 s later, the reason in status. */
+static void test_fault_watch(void)
+{
+    static span_t sp[8192];
+    static responder_t r;
+    const jnode *tv = table_named("sts_watched");
+    uint8_t t[GT_MAX_BYTES], want[PKT_MAX_BYTES];
+    long n = json_hex(json_get(tv, "table"), t, sizeof t);
+    gait_table_t g;
+    size_t size, nb, np, k, j, goals = 0, reads = 0, last_goal = 0, off = 0;
+    uint8_t *img = commit_image(tv, &size);
+    sim_t *s = sim_open(ELF, img, size);
+    const sim_byte_t *b;
+    uint32_t hz = sim_frequency(s);
+    uint64_t t0 = 0;
+    double worst_us = 0, read_us = 0;
+    int32_t zero[GT_MAX_JOINTS] = {0};
+    reply_t st;
+    CHECK_EQ(gt_parse(t, (uint16_t)n, &g), GT_OK);
+    CHECK_EQ(g.watch, 1);
+    memset(&r, 0, sizeof r);
+    r.s = s;
+    r.protocol = g.protocol;
+    r.flags = g.flags;
+    for (j = 0; j < g.n_joints; j++)
+        r.present[g.ids[j]] = g.ticks[0][j];
+    sim_on_bus_byte(s, respond, &r);
+    CHECK_EQ(sim_run_ms(s, 20000 + g.pose_ms / 2), 0);
+    b = sim_bus(s, &nb);
+    np = packets(b, nb, sp, 8192, g.protocol);
+    for (k = 0; k < np; k++) {
+        if (p1_is(b, &sp[k], 0x02, (uint8_t)g.watch_addr)) {
+            reads++;
+        } else if (p1_is(b, &sp[k], 0x83, (uint8_t)g.goal_addr)) {
+            double err_us;
+            if (!goals)
+                t0 = b[sp[k].first].cycle;
+            err_us = ((double)b[sp[k].first].cycle - (double)t0 - (double)goals * g.pose_ms * (hz / 1000)) * 1e6 / hz;
+            if ((err_us < 0 ? -err_us : err_us) > worst_us)
+                worst_us = err_us < 0 ? -err_us : err_us;
+            goals++;
+        }
+    }
+    /* a read on the wire: request, the servo's 500 us, reply (simavr: 11 bits a byte) */
+    read_us = (double)reads * 500.0 + (double)(reads * 8 + (size_t)r.reply_bytes) * 11e6 / g.baud;
+    CHECK_EQ(goals, 20000 / g.pose_ms + 1);
+    CHECK(worst_us <= 1000.0);
+    CHECK(reads >= 20000u / g.period_ms / 2u && reads <= (20000u + g.pose_ms / 2u) / g.period_ms + 1u);
+    hello(s);
+    st = transact(s, CMD_STATUS, 0, 0);
+    CHECK_EQ(st.data[ST_STATE], APP_PLAYING);
+    CHECK_EQ(st.data[ST_FAULT], FAULT_NONE);
+    printf("fault watch: %zu reads in 20 s (%.0f a second), %.1f %% of the bus; %zu poses, worst switch error %.1f us\n",
+           reads, reads / 20.0, read_us / 200000.0, goals, worst_us);
+    printf("FIGURE pose_switch_worst_error_watched_us %.1f\n", worst_us);
+    printf("FIGURE watch_bus_percent %.1f\n", read_us / 200000.0);
+    /* servo 3 latches an overload: the stand pose, torque off a second later, the reason */
+    r.error[3] = 0x20;
+    sim_bus_clear(s);
+    CHECK_EQ(sim_run_ms(s, 1500), 0);
+    b = sim_bus(s, &nb);
+    np = packets(b, nb, sp, 8192, g.protocol);
+    for (k = 0; k < np; k++) {
+        if (p1_is(b, &sp[k], 0x83, (uint8_t)g.goal_addr))
+            last_goal = k;
+        if (p1_is(b, &sp[k], 0x83, (uint8_t)g.torque_addr))
+            off = k;
+    }
+    n = pkt_sync_write(g.protocol, g.flags, g.goal_addr, g.goal_size, g.ids, g.stand, g.n_joints, want, sizeof want);
+    CHECK(span_is(b, &sp[last_goal], want, (size_t)n));
+    n = pkt_sync_write(g.protocol, g.flags, g.torque_addr, 1, g.ids, zero, g.n_joints, want, sizeof want);
+    CHECK(off > last_goal && span_is(b, &sp[off], want, (size_t)n));
+    CHECK_EQ(off + 1, np);
+    CHECK(llabs((long long)(b[sp[off].first].cycle - b[sp[last_goal].first].cycle) -
+                (long long)WATCH_STAND_MS * (hz / 1000)) < (long long)hz / 1000);
+    st = transact(s, CMD_STATUS, 0, 0);
+    CHECK_EQ(st.data[ST_STATE], APP_IDLE);
+    CHECK_EQ(st.data[ST_FAULT], FAULT_HW_ERROR);
+    CHECK_EQ(st.data[ST_FAULT_ID], 3);
+    printf("fault watch: servo 3's overload -> stand pose, torque off %.1f ms later, status fault %u servo %u\n",
+           (double)(b[sp[off].first].cycle - b[sp[last_goal].first].cycle) * 1000.0 / hz, st.data[ST_FAULT],
+           st.data[ST_FAULT_ID]);
+    sim_close(s);
+    free(img);
+}
+
 int main(int argc, char **argv)
 {
     jnode *root;
@@ -548,6 +670,7 @@ int main(int argc, char **argv)
     test_refused_uploads();
     test_power_cut_mid_commit();
     test_ramp_from_present_pose();
+    test_fault_watch();
     printf("FIGURE stack_peak_after_commit_bytes %zu\n", stack_peak);
     return check_report("test_sim");
 }
