@@ -377,7 +377,7 @@ def watch_for(model: Any, stand: Iterable[int], *, with_load: bool = True) -> Fa
         hw_mask = sum(1 << b for b, name in model.error_bits.items() if name not in _COMMAND_ERRORS)
     return FaultWatch(address=start, length=end - start, position_offset=pos.address - start,
                       load_offset=load.address - start if full else None,
-                      load_sign_bit=15 if full and load.signed else (load.sign_bit or 15) if full else 15,
+                      load_sign_bit=15 if not full or load.signed or load.sign_bit is None else load.sign_bit,
                       load_limit=int(round(WATCH_LOAD_FRACTION * full)) if full else 0xFFFF,
                       position_error=int(round(model.ticks_per_rev * WATCH_POSITION_ERROR_DEG / 360.0)),
                       hw_mask=hw_mask, stand=tuple(stand))

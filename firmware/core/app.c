@@ -247,7 +247,7 @@ static void watch_step(app_t *app)
     uint8_t req[16], rep[32];
     uint16_t n = pkt_read(g->protocol, g->ids[app->watch.next], g->watch_addr, g->watch_len, req, sizeof req);
     uint16_t got = 0;
-    if (n && app->board->bus_read) {
+    if (n) {
         app->board->bus_write(app->board->ctx, req, n);
         got = app->board->bus_read(app->board->ctx, rep, pkt_read_reply_bytes(g->protocol, g->watch_len),
                                    watch_timeout_ms(g));
@@ -405,7 +405,8 @@ void app_poll(app_t *app, uint32_t now_ms)
         send_goals(app, goals);
         player_prepare(&app->player);
     }
-    if (app->player.playing && watch_due(&app->watch, &app->gait, now_ms, app->player.next_ms))
+    if (app->player.playing && app->board->bus_read &&
+        watch_due(&app->watch, &app->gait, now_ms, app->player.next_ms))
         watch_step(app);
     if (app->torque_off_due && (int32_t)(now_ms - app->torque_off_ms) >= 0) {
         app->torque_off_due = 0;
