@@ -3,6 +3,8 @@
 #   make            AVR ELF and .hex in build/avr/, with flash / RAM / EEPROM use
 #   make test       the above, then the host unit tests and the simavr tests under ctest
 #   make flash PORT=/dev/ttyACM0    upload the .hex with avrdude (Arduino bootloader)
+#   make vectors    regenerate vectors/vectors.json (Python, SDKs) and vectors/c_vectors.json (C)
+#   make protocol   regenerate core/protocol_gen.h and the Python names from protocol.toml
 #   make clean
 
 MCU      ?= atmega2560
@@ -15,7 +17,7 @@ ELF      := $(AVR_DIR)/gaitbot-mega2560.elf
 HEX      := $(AVR_DIR)/gaitbot-mega2560.hex
 
 CORE_SRC := core/crc16.c core/gait_table.c core/packets.c core/player.c core/link.c \
-            core/storage.c core/servo_read.c core/app.c
+            core/storage.c core/servo_read.c core/watch.c core/app.c
 AVR_SRC  := avr/main.c
 HEADERS  := $(wildcard core/*.h)
 
@@ -31,7 +33,7 @@ RAM_BYTES    := 8192
 EEPROM_BYTES := 4096
 STORE_BYTES  := 1024
 
-.PHONY: all avr size test host-build clean flash vectors
+.PHONY: all avr size test host-build clean flash vectors protocol
 all: avr
 
 avr: $(HEX) size
@@ -57,14 +59,18 @@ test: avr host-build
 	cd $(HOST_DIR) && ctest --output-on-failure
 	@grep -q "^FIGURE" $(HOST_DIR)/Testing/Temporary/LastTest.log || \
 	  { echo "make test: the simavr tests did not run (install simavr libsimavr-dev libelf-dev)"; exit 1; }
-	@echo "simavr figures:"; grep -h "^FIGURE\|^xl430_quadruped\|^power cut\|^ramp:" \
+	@echo "simavr figures:"; grep -h "^FIGURE\|^xl430_quadruped\|^power cut\|^ramp:\|^fault watch:" \
 	  $(HOST_DIR)/Testing/Temporary/LastTest.log | sed 's/^/  /'
 
 flash: $(HEX)
 	avrdude -p m2560 -c wiring -P $(PORT) -b 115200 -D -U flash:w:$(HEX):i
 
-vectors:
+vectors: host-build
 	../.venv/bin/python vectors/gen_vectors.py
+	$(HOST_DIR)/make_vectors vectors/c_vectors.json
+
+protocol:
+	python3 gen_protocol.py
 
 clean:
 	rm -rf $(BUILD)

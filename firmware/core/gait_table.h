@@ -20,6 +20,19 @@
  *  18  u16  present_addr  present-position register (goal_size bytes), for the ramp; GT_NO_REGISTER
  *  20  u8   ids[n_joints]
  *  20+n_joints  i32 ticks[n_poses][n_joints]  goal ticks, pose-major
+ * then, optionally (a table WATCH_BLOCK_BYTES + 4 x n_joints bytes longer), the fault watch:
+ *  +0  u16  watch_addr    first register of the block each watch read fetches
+ *  +2  u8   watch_len     bytes read, 1..WATCH_MAX_READ
+ *  +3  u8   pos_off       offset of the present position (goal_size bytes) in that block
+ *  +4  u8   load_off      offset of the present load (2 bytes), WATCH_NO_LOAD: none
+ *  +5  u8   load_sign     15: two's complement; else sign-magnitude, the sign in this bit
+ *  +6  u16  load_limit    |load| at or above this is "near the limit" (raw units)
+ *  +8  u16  pos_err       |goal - present| above this many ticks is "far from the goal"
+ * +10  u16  stall_ms      both for longer than this: a stall
+ * +12  u8   silent_max    this many reads in a row without a good reply: a silent servo
+ * +13  u8   period_ms     one servo read at most every period_ms, servos in turn
+ * +14  u8   hw_mask       status-packet error bits that mean a hardware error
+ * +15  i32  stand[n_joints]  the stand pose a fault sends before torque off
  */
 #ifndef GB_GAIT_TABLE_H
 #define GB_GAIT_TABLE_H
@@ -27,32 +40,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define GT_FORMAT 1
-#define GT_MAX_JOINTS 12
-#define GT_MAX_POSES 8
-#define GT_HEADER_BYTES 20
-#define GT_NO_REGISTER 0xFFFFu
-#define GT_MAX_BYTES (GT_HEADER_BYTES + GT_MAX_JOINTS + 4 * GT_MAX_JOINTS * GT_MAX_POSES)
-#define GT_MIN_POSE_MS 20
-#define GT_MAX_POSE_MS 60000
-
-enum gt_protocol { GT_PROTO_DXL1 = 1, GT_PROTO_DXL2 = 2, GT_PROTO_FEETECH = 3 };
-#define GT_FLAG_BIG_ENDIAN 0x01
-
-/* Why a table was refused; sent to the host as the detail byte of BAD_TABLE. */
-enum gt_error {
-    GT_OK = 0,
-    GT_ERR_LENGTH = 1,     /* byte count disagrees with n_joints / n_poses */
-    GT_ERR_FORMAT = 2,     /* unknown format number */
-    GT_ERR_PROTOCOL = 3,   /* unknown protocol family or flag */
-    GT_ERR_JOINTS = 4,     /* n_joints not in 1..12 */
-    GT_ERR_POSES = 5,      /* n_poses not in 1..8 */
-    GT_ERR_GOAL = 6,       /* goal, torque or present register impossible for the protocol */
-    GT_ERR_PERIOD = 7,     /* pose_ms out of range or shorter than one packet on the wire */
-    GT_ERR_BAUD = 8,       /* baud rate not supported */
-    GT_ERR_ID = 9,         /* servo id out of range or repeated */
-    GT_ERR_TICK = 10       /* a goal does not fit the goal register */
-};
+#include "protocol_gen.h" /* GT_* limits, enum gt_protocol, enum gt_error (why a table is refused:
+                             * BAD_TABLE's detail byte) */
 
 typedef struct {
     uint8_t protocol;
@@ -68,10 +57,26 @@ typedef struct {
     uint16_t present_addr;
     uint8_t ids[GT_MAX_JOINTS];
     int32_t ticks[GT_MAX_POSES][GT_MAX_JOINTS];
+    uint8_t watch;         /* 1: the table has the fault-watch block below */
+    uint16_t watch_addr;
+    uint8_t watch_len;
+    uint8_t pos_off;
+    uint8_t load_off;
+    uint8_t load_sign;
+    uint16_t load_limit;
+    uint16_t pos_err;
+    uint16_t stall_ms;
+    uint8_t silent_max;
+    uint8_t period_ms;
+    uint8_t hw_mask;
+    int32_t stand[GT_MAX_JOINTS];
 } gait_table_t;
 
-/* Bytes of a serialised table with this shape. */
+/* Bytes of a serialised table with this shape, without the fault-watch block. */
 uint16_t gt_size(uint8_t n_joints, uint8_t n_poses);
+
+/* Bytes the fault-watch block adds (with the stand pose). */
+uint16_t gt_watch_size(uint8_t n_joints);
 
 /* Parse and validate n serialised bytes into *out; returns GT_OK or the first problem.
  * *out is written only when the table is valid. */
