@@ -1,7 +1,7 @@
 """The transfer figure of the committed thesis gaits, and how long ``gaitbot transfer`` takes.
 
 For every committed best.json under docs/results/thesis (15 gaits: 3 models × 5 seeds),
-``twin.transfer.transfer`` with ``--samples`` joint samples (default 64): prints per gait the
+``evolve.transfer_record.measure_transfer`` with ``--samples`` joint samples (default 64): prints per gait the
 nominal distance, median / 10th percentile kept and the share of samples keeping ≥ 80 %, the
 wall time of each (the "under 30 s on 2 cores" goal of issue 14), and the medians over gaits.
 ``--json FILE`` writes every figure.
@@ -17,7 +17,7 @@ import statistics
 import time
 from pathlib import Path
 
-from gaitbot.twin.transfer import transfer
+from gaitbot.evolve.transfer_record import measure_transfer
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results" / "thesis"
 
@@ -31,7 +31,7 @@ def main() -> None:
     rows = []
     for path in sorted(RESULTS.glob("thesis-*/seed*/best.json"))[: args.limit]:
         t0 = time.perf_counter()
-        r = transfer(path, samples=args.samples)
+        r = measure_transfer(path, samples=args.samples)
         wall = time.perf_counter() - t0
         s = r.summary()
         rows.append({"gait": str(path.relative_to(RESULTS)), "nominal_m": r.nominal_m, "wall_s": wall, **s,

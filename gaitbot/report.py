@@ -325,7 +325,7 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
         summary["best fitness"] = f"{gait.fitness:.4f} (generation {'?' if g is None else g + 1} of {target})"
     summary.update({f"{k} version": v for k, v in (config.get("versions") or {}).items()})
     if gait is not None and morph is not None:
-        from gaitbot.twin.replay import recorded_note
+        from gaitbot.evolve.replay import recorded_note
         summary["replay"] = (recorded_note(gait, run_dir / "best.json")
                              or "same versions and twin as recorded: replays exactly")
     summary["created"] = config.get("created_utc", "")

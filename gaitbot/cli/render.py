@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.files import check_writable
     from gaitbot.gait import Gait
     from gaitbot.twin import render
-    from gaitbot.twin.replay import gait_body, recorded_note
+    from gaitbot.evolve.replay import gait_body, recorded_note
     from gaitbot.twin.trials import Damage
 
     out = Path(args.out)

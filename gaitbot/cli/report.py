@@ -29,7 +29,7 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.files import check_writable
     from gaitbot.gait import Gait
     from gaitbot.report import REPORT, write_report
-    from gaitbot.twin.replay import recorded_note
+    from gaitbot.evolve.replay import recorded_note
 
     if not args.video_s > 0:
         raise GaitbotError(f"--video-s: {args.video_s:g}; need a positive number of seconds")

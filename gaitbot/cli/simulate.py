@@ -32,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import json
 
-    from gaitbot.twin.replay import replay
+    from gaitbot.evolve.replay import replay
 
     damage = None
     if args.disable is not None or args.lock is not None:

@@ -10,7 +10,9 @@ import os
 from pathlib import Path
 
 from gaitbot.evolve.plot import plot_transfer
+from gaitbot.evolve.replay import gait_body
 from gaitbot.files import write_json_atomic
+from gaitbot.gait import Gait
 from gaitbot.twin.transfer import TransferResult, transfer
 
 TRANSFER_JSON, TRANSFER_PNG = "transfer.json", "transfer.png"
@@ -24,12 +26,22 @@ TRANSFER_JSON, TRANSFER_PNG = "transfer.json", "transfer.png"
 ROBOT_EVALUATION = {"trials": 6, "randomize": "transfer", "rank": "q25"}
 
 
+def measure_transfer(gait_path: str | os.PathLike, *, samples: int = 64, seed: int = 0,
+                     nthread: int | None = None) -> TransferResult:
+    """The transfer figure of a gait file, on the body and servos its run scored it on
+    (``evolve.replay.gait_body``), over the gait's own duration (provenance, else 20 s)."""
+    gait = Gait.load(gait_path)
+    morph, servo_params = gait_body(gait, path=gait_path)
+    return transfer(morph, gait, servo_params=servo_params, samples=samples, seed=seed,
+                    duration_s=float(gait.provenance.get("duration_s", 20.0)), nthread=nthread)
+
+
 def write_transfer(gait_path: str | os.PathLike, out_dir: str | os.PathLike | None = None, *,
                    samples: int = 64, seed: int = 0, nthread: int | None = None
                    ) -> tuple[TransferResult, Path, Path]:
     """Measure the gait file's transfer figure; write it to ``out_dir`` (default: beside the file)."""
     out = Path(out_dir) if out_dir is not None else Path(gait_path).parent
-    r = transfer(gait_path, samples=samples, seed=seed, nthread=nthread)
+    r = measure_transfer(gait_path, samples=samples, seed=seed, nthread=nthread)
     data = r.to_dict()
     data["gait"] = str(gait_path)
     out.mkdir(parents=True, exist_ok=True)

@@ -11,7 +11,7 @@ replay it to the same number (``gaitbot simulate best.json``): ``fitness`` (the 
 ``duration_s``, ``pose_s``, ``model`` / ``model_file``, plus ``run`` (the run folder's
 name), ``generation`` and ``seed``, and past the thesis ``trials``, ``randomize``, ``rank``,
 ``noise``, ``damage``, ``trials_seed`` and (randomized runs) ``conditions_key``, from which
-``gaitbot.twin.replay`` redraws the generation's conditions. Its top-level ``fitness`` is the
+``gaitbot.evolve.replay`` redraws the generation's conditions. Its top-level ``fitness`` is the
 score the run saw.
 """
 

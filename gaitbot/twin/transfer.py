@@ -32,9 +32,7 @@ transfer.json files stay comparable by their ``suite`` field.
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
-from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping
 
@@ -150,28 +148,24 @@ def _distances(morph, gait: Gait, models, latencies, *, duration_s: float, nthre
     return res.per_trial[0], res.per_trial_terms["upright"][0] >= 0.5
 
 
-def transfer(gait: Gait | str | os.PathLike, *, samples: int = 64, seed: int = 0, suite: str = SUITE_VERSION,
-             duration_s: float | None = None, nthread: int | None = None) -> TransferResult:
-    """Replay ``gait`` (a ``Gait`` or gait file, on the body and servos its run scored it on)
-    under ``suite``: every factor alone at both ends, then ``samples`` joint draws (from ``seed``).
+def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, Any]] | None = None,
+             samples: int = 64, seed: int = 0, suite: str = SUITE_VERSION, duration_s: float = 20.0,
+             nthread: int | None = None) -> TransferResult:
+    """Replay ``gait`` on ``model`` (a ``Morphology``, name or .toml; with ``servo_params`` as
+    ``twin.evaluate.evaluate``) under ``suite``: every factor alone at both ends, then
+    ``samples`` joint draws (from ``seed``). Distance fitness over ``duration_s`` seconds.
 
-    ``duration_s``: default the gait's provenance's (else 20 s). Distance fitness throughout.
+    ``gaitbot.evolve.transfer_record.measure_transfer`` finds a gait file's body and servos.
     """
-    from gaitbot.twin.evaluate import compiled_model
     from gaitbot.twin.build import build_spec
-    from gaitbot.twin.replay import gait_body
+    from gaitbot.twin.evaluate import compiled_model
+    from gaitbot.twin.morphology import as_morphology
 
     if suite not in SUITES:
         raise TransferError(f"suite: {suite!r}; known suites: {', '.join(SUITES)}")
     if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= 10_000:
         raise TransferError(f"--samples: {samples!r}; expected a whole number from 1 to 10000")
-    path = None
-    if not isinstance(gait, Gait):
-        path = Path(gait)
-        gait = Gait.load(path)
-    morph, servo_params = gait_body(gait, path=path)
-    if duration_s is None:
-        duration_s = float(gait.provenance.get("duration_s", 20.0))
+    morph = as_morphology(model)
     base = compiled_model(morph, servo_params)
     factors = SUITES[suite]
     continuous = [f for f in factors if f.kind != "integrator"]

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from gaitbot.gait import Gait
-from gaitbot.twin.replay import replay
+from gaitbot.evolve.replay import replay
 
 RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results" / "thesis"
 SUMMARY = json.loads((RESULTS / "summary.json").read_text(encoding="utf-8"))

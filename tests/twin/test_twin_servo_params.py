@@ -114,7 +114,7 @@ def test_videos_and_traces_play_on_the_measured_servos():
 
 def test_the_body_of_a_robot_run_is_its_measured_one(tmp_path):
     from gaitbot.gait import Gait
-    from gaitbot.twin.replay import gait_body
+    from gaitbot.evolve.replay import gait_body
 
     robot = tmp_path / "bot.robot.toml"
     text = open("calibration/thesis-1-xl430.robot.toml", encoding="utf-8").read()

@@ -54,12 +54,12 @@ def test_tilt_keeps_gravity_magnitude():
 
 def test_transfer_nominal_is_the_replay_and_samples_are_seeded():
     gait = Gait.load(RUN / "best.json")
-    r = transfer(gait, samples=3, seed=5, duration_s=3.0)
+    r = transfer("thesis-2", gait, samples=3, seed=5, duration_s=3.0)
     assert r.nominal_m == evaluate("thesis-2", [gait], duration_s=3.0, nthread=1).distance_m[0]
     names = [f["name"] for f in r.factors]
     assert names == [f.name for f in SUITES[SUITE_VERSION]]
-    assert transfer(gait, samples=3, seed=5, duration_s=3.0).to_dict() == r.to_dict()
-    other = transfer(gait, samples=3, seed=6, duration_s=3.0)
+    assert transfer("thesis-2", gait, samples=3, seed=5, duration_s=3.0).to_dict() == r.to_dict()
+    other = transfer("thesis-2", gait, samples=3, seed=6, duration_s=3.0)
     assert other.samples != r.samples
     s = r.summary()
     assert 0 <= s["p10_kept"] <= s["median_kept"] and 0 <= s["share_keeping_80"] <= 1
@@ -72,7 +72,7 @@ def test_a_sample_with_a_factor_at_its_end_equals_the_one_factor_run():
     from gaitbot.twin.transfer import _distances
     d, _ = _distances(load_model("thesis-2"), gait, [perturbed_model(base, {"friction": 0.7})], [0.0],
                       duration_s=3.0, nthread=1, servo_params=None)
-    r = transfer(gait, samples=1, duration_s=3.0)
+    r = transfer("thesis-2", gait, samples=1, duration_s=3.0)
     row = next(f for f in r.factors if f["name"] == "friction")
     assert row["kept_low"] == d[0] / r.nominal_m
 
