@@ -99,10 +99,11 @@ def test_robot_for_another_model_is_refused(tmp_path, capsys):
     assert not out.exists()
 
 
-def test_robot_on_resume_is_accepted_when_it_is_the_runs_body(run2, capsys):
-    # the run was thesis-1 on catalog servos: the robot file (thesis-1, nothing measured) is that body
-    assert main(["evolve", "--resume", str(run2), "--robot", ROBOT]) == 0
-    assert "complete" in capsys.readouterr().err
+def test_robot_on_resume_is_refused_for_a_run_on_the_catalogs_servos(run2, capsys):
+    # the run was thesis-1 on the thesis twin's servos (datasheet-v1); a robot file means its
+    # servos as measured (bam-m1 per joint): another body, so refused
+    assert main(["evolve", "--resume", str(run2), "--robot", ROBOT]) == 2
+    assert "--robot" in one_line_error(capsys)
 
 
 def test_robot_with_measured_servos_must_be_the_same_on_resume(tmp_path, capsys):
