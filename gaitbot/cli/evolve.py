@@ -321,15 +321,22 @@ def run(args: argparse.Namespace) -> int:
         return 130
     print(f"best fitness {result.best_fitness:.4f} m (generation {result.best_generation + 1} of "
           f"{result.generations}) -> {run_dir / 'best.json'}")
+    from gaitbot.evolve.held_out import evolves_for_transfer, select_best
+    from gaitbot.evolve.run import load_config
+    if evolves_for_transfer(load_config(run_dir)["evaluation"]):
+        from gaitbot.evolve.transfer_record import write_transfer
+        print("choosing the best gait on held-out worlds ...", file=sys.stderr)
+        h = select_best(run_dir, nthread=args.threads)
+        print(f"best on {h['worlds']} held-out worlds: the GA's number {h['ga_rank_of_choice']} of "
+              f"{h['candidates']}, 10th percentile {h['p10_m']:.3f} m, nominal {h['nominal_m']:.3f} m -> "
+              f"{run_dir / 'best.json'}")
+        print("measuring the best gait's transfer figure (gaitbot transfer) ...", file=sys.stderr)
+        r, _, _ = write_transfer(run_dir / "best.json", nthread=args.threads)
+        print(f"transfer ({r.suite}): {r.summary_text()} -> {run_dir / 'transfer.json'}")
     if not args.no_render:
         try:
             print(f"video: {twin_backend.render_best(run_dir)}")
         except GaitbotError as exc:
             print(f"gaitbot evolve: no video ({exc}); the run is complete", file=sys.stderr)
-    if args.robot and not args.resume:
-        from gaitbot.evolve.transfer_record import write_transfer
-        print("measuring the best gait's transfer figure (gaitbot transfer) ...", file=sys.stderr)
-        r, _, _ = write_transfer(run_dir / "best.json", nthread=args.threads)
-        print(f"transfer ({r.suite}): {r.summary_text()} -> {run_dir / 'transfer.json'}")
     print(f"run folder: {run_dir}  (history.csv, lineage.jsonl, fitness.png)")
     return 0

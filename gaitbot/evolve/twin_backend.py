@@ -305,7 +305,7 @@ class TwinEvaluator:
                                 fitness=fitness, provenance=provenance)
 
 
-def _best_writer(run_dir: Path, evaluator: TwinEvaluator, seed: int) -> Callable[[Mapping[str, Any]], None]:
+def best_writer(run_dir: Path, evaluator: TwinEvaluator, seed: int) -> Callable[[Mapping[str, Any]], None]:
     version = evaluator.fitness_version
 
     def write(best: Mapping[str, Any]) -> None:
@@ -383,7 +383,7 @@ def _go(run_dir: Path, evaluator: TwinEvaluator, seed: int, generations: int | N
     ylabel = {"distance": "distance travelled (m)", "forward": "forward distance (m)",
               "walk": "walk score (m)"}[evaluator.fitness]
     return run_generations(run_dir, evaluator, generations=generations, should_stop=should_stop,
-                           on_generation=on_generation, on_best=_best_writer(run_dir, evaluator, seed),
+                           on_generation=on_generation, on_best=best_writer(run_dir, evaluator, seed),
                            plot_every=plot_every, plot_title=title, plot_ylabel=ylabel,
                            reevaluate=reevaluate)
 

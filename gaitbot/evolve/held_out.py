@@ -1,0 +1,98 @@
+"""Choose a robot run's best gait on worlds the GA never saw (issue 14: selection vs report).
+
+A run that evolves for transfer (``Randomize.transfer()``: K random worlds per generation, the
+nominal twin among them) ranks every generation under that generation's worlds. Its best so
+far is then the agent that was luckiest with its draw as much as the most robust one. So at
+the end of such a run, the ``CANDIDATES`` best distinct genomes of the whole lineage (by the
+fitness the GA gave them) are replayed in ``WORLDS`` held-out worlds: the nominal twin and
+each factor of transfer-v1 alone near both ends of its range, and joint draws from a seed the
+GA's draws never use (``held_out_models``). The candidate with the highest 10th percentile of
+distance there becomes best.json, with the held-out figures in
+its provenance (``held_out``); its own fitness and terms stay the ones the run recorded, so
+``gaitbot simulate`` replays it exactly. Deterministic: the same run gives the same choice,
+resumed or not (a resumed run re-selects at its end).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from gaitbot.evolve.run import load_config, read_lineage
+
+CANDIDATES = 12
+DRAWS = 6
+CORNER = 0.8  # one-factor selection worlds sit 80 % of the way to the ends of transfer-v1's ranges
+SEED_SALT = 0x4E1D  # held-out draws: generator seeded [run seed, SEED_SALT], never the GA's
+
+
+def evolves_for_transfer(evaluation: Mapping[str, Any]) -> bool:
+    """The run's evaluation is the robot default (randomized worlds with the nominal twin)."""
+    r = evaluation.get("randomize")
+    return isinstance(r, Mapping) and bool(r.get("nominal_trial"))
+
+
+def held_out_models(base, seed: int, draws: int = DRAWS) -> tuple[list[Any], list[float]]:
+    """The selection worlds: the nominal twin; each continuous transfer-v1 factor alone at
+    ``CORNER`` of the way from the twin to either end of its range; ``draws`` joint draws of
+    all of them (from ``seed``, salted: never the GA's draws). The report (``gaitbot
+    transfer``) uses the full ranges and its own seed, so it is not scored on these worlds."""
+    from gaitbot.twin.transfer import NOMINAL, SUITE_VERSION, SUITES, perturbed_model
+
+    rng = np.random.default_rng([int(seed), SEED_SALT])
+    factors = [f for f in SUITES[SUITE_VERSION] if f.kind != "integrator"]
+    worlds: list[dict[str, float]] = [{}]
+    for f in factors:
+        mid = NOMINAL[f.name]
+        worlds += [{f.name: mid + CORNER * (end - mid)} for end in (f.low, f.high) if end != mid]
+    worlds += [{f.name: float(rng.uniform(f.low, f.high)) for f in factors} for _ in range(draws)]
+    return [perturbed_model(base, w) for w in worlds], [w.get("latency_s", 0.0) for w in worlds]
+
+
+def select_best(run_dir: str | os.PathLike, *, candidates: int = CANDIDATES, draws: int = DRAWS,
+                nthread: int | None = None) -> dict[str, Any]:
+    """Replay the run's best distinct genomes in held-out worlds; write the winner to best.json.
+
+    Returns the ``held_out`` record (also in best.json's provenance).
+    """
+    from gaitbot.evolve.twin_backend import TwinEvaluator, best_writer
+    from gaitbot.twin.evaluate import compiled_model
+    from gaitbot.twin.trials import Randomize, evaluate_trials, trial_conditions
+
+    run_dir = Path(run_dir)
+    cfg = load_config(run_dir)
+    ev = TwinEvaluator.from_description(cfg["evaluation"], nthread=nthread)
+    seen: dict[str, tuple[int, Mapping[str, Any]]] = {}
+    for record in read_lineage(run_dir):
+        for agent in record["agents"]:
+            g = agent["genome"]
+            if g not in seen or agent["fitness"] > seen[g][1]["fitness"]:
+                seen[g] = (int(record["generation"]), agent)
+    pool = sorted(seen.items(), key=lambda kv: -kv[1][1]["fitness"])[:candidates]
+    if not pool:
+        return {}
+    genomes = [g for g, _ in pool]
+    gaits = [ev.gait(g) for g in genomes]
+    models, latency = held_out_models(compiled_model(ev.morphology, ev.servo_params or None), int(cfg["seed"]),
+                                      draws)
+    cond = trial_conditions(ev.morphology, len(models), np.random.default_rng(0), Randomize())
+    cond["latency_s"] = np.asarray(latency)
+    res = evaluate_trials(ev.morphology, gaits, duration_s=ev.duration_s, pose_s=ev.pose_s, fitness="distance",
+                          trials=len(models), conditions=cond, models=models, nthread=nthread,
+                          servo_params=ev.servo_params or None)
+    p10 = np.percentile(res.per_trial, 10, axis=1)  # a gait must walk in nearly every world
+    i = int(np.argmax(p10))
+    generation, agent = pool[i][1]
+    record = {"candidates": len(pool), "worlds": len(models), "seed": [int(cfg["seed"]), SEED_SALT],
+              "p10_m": float(p10[i]), "nominal_m": float(res.per_trial[i, 0]),
+              "median_m": float(np.median(res.per_trial[i])), "ga_rank_of_choice": i + 1}
+    lineage_only = ("rank", "genome", "fitness", "origin", "previous_rank", "parents", "crossover", "side")
+    extras = {k: v for k, v in agent.items()  # the run's extras; "flipped" is also a child's bit list
+              if k not in lineage_only and not (k == "flipped" and isinstance(v, list))}
+    best_writer(run_dir, ev, int(cfg["seed"]))({"generation": generation, "genome": genomes[i],
+                                                "fitness": agent["fitness"], "extras": {**extras, "held_out": record}})
+    return record
+
