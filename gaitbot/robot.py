@@ -67,7 +67,7 @@ import numpy as np
 from gaitbot.errors import GaitbotError
 from gaitbot.files import load_toml, write_text_atomic
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, STRAIGHT_DOWN_DEG, Gait
-from gaitbot.servo.catalog import SERVOS, Protocol, ServoModel, get_servo
+from gaitbot.servo.catalog import SERVOS, STALL_DEFAULTS, Protocol, ServoModel, StallLimits, get_servo
 
 ROBOT_FORMAT = "gaitbot.robot/1"
 CALIBRATION_FORMAT = "gaitbot.calibration/1"
@@ -120,6 +120,13 @@ class Robot:
     #: Measured servo response per joint (``gaitbot identify`` writes it, ``gaitbot.hil`` reads
     #: it); kept as plain data here, its fields checked by ``gaitbot.hil.servo_params``.
     servo_params: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    #: Stall protection (``[stall]`` in the robot file); None: the protocol family's defaults
+    #: (``gaitbot.servo.catalog.STALL_DEFAULTS``). Read ``stall_limits``.
+    stall: StallLimits | None = None
+
+    @property
+    def stall_limits(self) -> StallLimits:
+        return self.stall or STALL_DEFAULTS[self.protocol]
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "joints", tuple(self.joints))
@@ -189,7 +196,7 @@ class Robot:
         if fmt != ROBOT_FORMAT:
             raise RobotError(f"format: {fmt!r} is not a robot file format this version reads "
                              f"(expected {ROBOT_FORMAT!r})")
-        known = {"format", "name", "model", "bus", "joints", "servo_params"}
+        known = {"format", "name", "model", "bus", "joints", "servo_params", "stall"}
         unknown = sorted(set(data) - known)
         if unknown:
             raise RobotError(f"{unknown[0]}: unknown field; a robot file has: {', '.join(sorted(known))}")
@@ -255,7 +262,8 @@ class Robot:
                              f"its joints: {', '.join(joint_names)}")
         return cls(name=name, model=model_name, joints=tuple(joints), protocol=protocol, baud=baud,
                    model_source=model_src, path=path,
-                   servo_params={j: dict(v) for j, v in params.items()})
+                   servo_params={j: dict(v) for j, v in params.items()},
+                   stall=_stall_limits(data.get("stall"), protocol))
 
     def to_toml(self) -> str:
         """The robot file's text (joints in model order)."""
@@ -263,10 +271,44 @@ class Robot:
                  f"model = {_q(self.model_source or self.model)}", "", "[bus]",
                  f'protocol = "{self.protocol.value}"', f"baud = {self.baud}", "", "[joints]"]
         lines += [f'{j.joint} = {{ id = {j.servo_id}, servo = "{j.servo}" }}' for j in self.joints]
+        if self.stall is not None:
+            st = self.stall
+            lines += ["", "[stall]", f"error_deg = {st.error_deg!r}", f"load_pct = {st.load_pct!r}",
+                      f"timeout_s = {st.timeout_s!r}", f"enabled = {'true' if st.enabled else 'false'}"]
         for joint, params in self.servo_params.items():
             lines += ["", f"[servo_params.{joint}]"]
             lines += [f"{k} = {_q(v) if isinstance(v, str) else repr(v)}" for k, v in params.items()]
         return "\n".join(lines) + "\n"
+
+
+#: The ``[stall]`` fields: name -> (check, what it must be).
+_STALL_FIELDS = {
+    "error_deg": (lambda v: 0 < v <= 180, "degrees in (0, 180]"),
+    "load_pct": (lambda v: 0 < v <= 100, "percent of maximum load in (0, 100]"),
+    "timeout_s": (lambda v: 0 < v <= 10, "seconds in (0, 10]"),
+}
+
+
+def _stall_limits(table: Any, protocol: Protocol) -> StallLimits | None:
+    """``[stall]`` of a robot file over the family's defaults; None when absent."""
+    if table is None:
+        return None
+    if not isinstance(table, Mapping):
+        raise RobotError("stall: expected a table with error_deg, load_pct, timeout_s, enabled")
+    bad = sorted(set(table) - {*_STALL_FIELDS, "enabled"})
+    if bad:
+        raise RobotError(f"stall.{bad[0]}: unknown field; [stall] has error_deg, load_pct, timeout_s, enabled")
+    base = STALL_DEFAULTS[protocol]
+    values = {}
+    for name, (ok, what) in _STALL_FIELDS.items():
+        v = table.get(name, getattr(base, name))
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not ok(v):
+            raise RobotError(f"stall.{name}: {v!r} is not {what}")
+        values[name] = float(v)
+    enabled = table.get("enabled", True)
+    if not isinstance(enabled, bool):
+        raise RobotError(f"stall.enabled: {enabled!r} is not true or false")
+    return StallLimits(enabled=enabled, **values)
 
 
 def load_robot(path: str | os.PathLike, *, joint_names: Sequence[str] | None = None) -> Robot:

@@ -59,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except GaitbotError as exc:
         print(f"gaitbot {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return getattr(exc, "exit_code", 2)  # HardwareFault: 1
     except KeyboardInterrupt:
         print(f"gaitbot {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from gaitbot.cli.bus_args import add_latency_arg, latency_ms
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -16,19 +18,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", required=True, metavar="PORT", help="serial port, e.g. /dev/ttyUSB0")
     p.add_argument("--out", metavar="FILE", help="calibration file to write (default: NAME.calibration.toml "
                    "beside the robot file)")
-    p.add_argument("--latency-ms", type=float, default=16.0, metavar="MS",
-                   help="USB adapter latency timer the reply timeout allows for (default 16)")
+    add_latency_arg(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from gaitbot.deploy.calibrate import calibrate
     from gaitbot.robot import load_robot
-    from gaitbot.servo.bus import open_bus
+    from gaitbot.servo.bus import open_bus, port_loss_guard
 
     robot = load_robot(args.robot)
     out = args.out or robot.calibration_path()
-    with open_bus(args.port, protocol=robot.protocol, baud=robot.baud, servos=robot.servos,
-                  latency_ms=args.latency_ms) as bus:
+
+    def _open():
+        return open_bus(args.port, protocol=robot.protocol, baud=robot.baud, servos=robot.servos,
+                        latency_ms=latency_ms(args))
+
+    with port_loss_guard(_open, robot.servo_ids), _open() as bus:
         calibrate(bus, robot, out)
     return 0

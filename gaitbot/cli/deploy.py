@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from gaitbot.cli.bus_args import add_latency_arg, latency_ms
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -30,8 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--telemetry", metavar="FILE",
                    help="telemetry CSV (default: GAIT_STEM.telemetry-UTCTIME.csv beside the gait file)")
     t.add_argument("--no-telemetry", action="store_true", help="write no telemetry")
-    p.add_argument("--latency-ms", type=float, default=16.0, metavar="MS",
-                   help="USB adapter latency timer the reply timeout allows for (default 16, FTDI's default)")
+    add_latency_arg(p)
     p.add_argument("--no-realtime", action="store_true",
                    help="do not ask the OS for real-time (SCHED_FIFO) scheduling of the play loop")
     p.add_argument("--dry-run", action="store_true", help="print the schedule and the ticks; open no port")
@@ -60,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
 
     say(f"deploy: {p.gait.n_poses}-pose gait on {p.robot.name} at {args.port}, "
         f"{p.schedule.n_switches} switches every {p.schedule.period_s * 1000:.1f} ms")
-    result = deploy(p, args.port, on_exit=args.on_exit, telemetry_path=telemetry, latency_ms=args.latency_ms,
+    result = deploy(p, args.port, on_exit=args.on_exit, telemetry_path=telemetry, latency_ms=latency_ms(args),
                     say=say, realtime=not args.no_realtime)
     errs = result.switch_errors_s * 1000
     if errs.size:
@@ -72,9 +73,7 @@ def run(args: argparse.Namespace) -> int:
         say(f"telemetry: {result.telemetry_rows} rows in {telemetry}")
     for note in result.notes:
         say(f"note: {note}")
-    state = "torque off" if result.torque_off else ("holding the standing pose" if not any(
-        "MAY STILL BE ON" in n for n in result.notes) else "TORQUE MAY STILL BE ON")
-    line = f"stopped: {result.reason}: {result.message}; {'stood, ' if result.stood else ''}{state}"
+    line = f"stopped: {result.reason}: {result.message}; {'stood, ' if result.stood else ''}{result.torque_state}"
     if result.reason == FINISHED:
         say(line)
         return 0

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from gaitbot.cli.bus_args import add_latency_arg, latency_ms
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -17,9 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--robot", required=True, metavar="ROBOT", help="the robot file (TOML)")
     p.add_argument("--joint", required=True, metavar="NAME", help="the joint to identify, e.g. fl_hip")
     p.add_argument("--calibration", metavar="FILE", help="calibration file (default: beside the robot file)")
-    p.add_argument("--latency-ms", type=float, default=16.0, metavar="MS",
-                   help="USB adapter latency timer (default 16; set the adapter to 1 ms and pass 1 for "
-                        "dense sampling)")
+    add_latency_arg(p)
     p.add_argument("--no-write", action="store_true", help="fit and print, but write nothing")
     p.add_argument("--clock", metavar="FILE", help="drive the virtual clock of `gaitbot emulate --robot R --faster` "
                    "(lockstep with the twin-driven emulator; for tests)")
@@ -30,7 +30,7 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.hil.identify import fit_servo, run_steps
     from gaitbot.hil.servo_params import load_servo_params, save_servo_params
     from gaitbot.robot import load_robot_and_calibration
-    from gaitbot.servo.bus import open_bus
+    from gaitbot.servo.bus import open_bus, port_loss_guard
 
     cal = load_robot_and_calibration(args.robot, args.calibration)
     robot = cal.robot
@@ -41,23 +41,27 @@ def run(args: argparse.Namespace) -> int:
         print(line, flush=True)
 
     say(f"identify {args.joint} (servo {js.servo_id}) on {robot.name}: keep the robot held in the air")
-    bus = open_bus(args.port, protocol=robot.protocol, baud=robot.baud, servos=robot.servos,
-                   latency_ms=args.latency_ms)
-    clock = None
-    try:
-        kw = {}
-        if args.clock:
-            from gaitbot.hil.clock import Lockstep, SharedClock
+    def _open():
+        return open_bus(args.port, protocol=robot.protocol, baud=robot.baud, servos=robot.servos,
+                        latency_ms=latency_ms(args))
 
-            clock = SharedClock(args.clock)
-            ls = Lockstep(clock)
-            ls.attach(bus, js.servo_id)
-            kw = {"clock": ls.now, "sleep": ls.sleep}
-        log = run_steps(bus, cal, args.joint, say=say, **kw)
-    finally:
-        bus.close()
-        if clock is not None:
-            clock.close()
+    with port_loss_guard(_open, robot.servo_ids):
+        bus = _open()
+        clock = None
+        try:
+            kw = {}
+            if args.clock:
+                from gaitbot.hil.clock import Lockstep, SharedClock
+
+                clock = SharedClock(args.clock)
+                ls = Lockstep(clock)
+                ls.attach(bus, js.servo_id)
+                kw = {"clock": ls.now, "sleep": ls.sleep}
+            log = run_steps(bus, cal, args.joint, say=say, **kw)
+        finally:
+            bus.close()
+            if clock is not None:
+                clock.close()
     say(f"fitting the twin to {log.t_s.size} samples ...")
     others = {j: p for j, p in stored.items() if j != args.joint}
     fit = fit_servo(log, cal, others=others)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from gaitbot.cli.bus_args import add_latency_arg, latency_ms
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("scan", help="find every servo on a port (all protocols, common bauds)",
@@ -15,9 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--baud", action="append", type=int,
                    help="only this baud rate (repeatable; default the common ones)")
     p.add_argument("--ids", default="0-252", help="ids to try (default 0-252), e.g. 1-20")
-    p.add_argument("--latency-ms", type=float, default=None,
-                   help="USB adapter latency to wait for (default 4; use 16 for an FTDI adapter "
-                        "left at its default latency timer)")
+    add_latency_arg(p)
     p.set_defaults(func=run)
 
 
@@ -25,14 +25,14 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from gaitbot.servo.emulator.cli_spec import parse_ids
-    from gaitbot.servo.scan import SCAN_LATENCY_MS, find_servos
+    from gaitbot.servo.scan import find_servos
 
     found = find_servos(args.port, protocols=args.protocol or ("dynamixel2", "dynamixel1", "feetech"),
                         bauds=args.baud, ids=parse_ids(args.ids),
-                        latency_ms=SCAN_LATENCY_MS if args.latency_ms is None else args.latency_ms,
+                        latency_ms=latency_ms(args),
                         progress=lambda line: print(line, file=sys.stderr, flush=True))
     if not found:
-        print(f"no servos answered on {args.port}; check power, cabling, and try --latency-ms 16",
+        print(f"no servos answered on {args.port}; check power, cabling, ids and baud rates",
               file=sys.stderr)
         return 1
     print(f"{'id':>3}  {'model':<12} {'number':>6}  {'firmware':>8}  {'baud':>8}  protocol")

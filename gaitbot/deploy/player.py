@@ -39,10 +39,10 @@ import numpy as np
 from gaitbot.deploy.ramp import RAMP_MIN_S, RAMP_SPEED_DEG_S, RAMP_STEP_S, ramp_steps
 from gaitbot.deploy.schedule import Schedule, make_schedule, wait_until
 from gaitbot.deploy.telemetry import TelemetryWriter
-from gaitbot.errors import GaitbotError
+from gaitbot.errors import PORT_FAILURES, TORQUE_UNKNOWN, GaitbotError
 from gaitbot.gait import Gait
 from gaitbot.robot import Calibration, Robot
-from gaitbot.servo.catalog import Reg
+from gaitbot.servo.catalog import Reg, StallLimits
 
 #: How the play ended (``PlayResult.reason``).
 FINISHED = "finished"
@@ -50,6 +50,9 @@ INTERRUPTED = "interrupted"
 HARDWARE_ERROR = "hardware-error"
 SERVO_GONE = "servo-gone"
 PORT_LOST = "port-lost"
+STALL = "stall"
+#: Reasons after which torque always goes off (``on_exit="hold"`` is not honoured).
+FAULTS = (HARDWARE_ERROR, SERVO_GONE, PORT_LOST, STALL)
 
 ON_EXIT = ("relax", "hold")
 #: Default time between telemetry reads within a pose, seconds (50 Hz).
@@ -60,6 +63,13 @@ SWITCH_GUARD_S = 0.001
 STOP_MIN_S = 1.0
 #: Failed reads in a row after which a servo counts as gone (one lost reply is noise, not a stop).
 MAX_MISSES = 3
+#: Each telemetry / fault read is sent again this many times after a reply timeout before it
+#: counts as one miss (LeRobot's ``num_retry``): a reply late because the machine is loaded is
+#: not a fault; a servo that is really gone misses every try and is still named.
+READ_RETRIES = 1
+#: After a fault the stand takes at most this long (faster than RAMP_SPEED_DEG_S if it must),
+#: so torque is off within 3 s of the fault (detection ≤ one switch period + this + torque off).
+FAULT_STAND_MAX_S = 1.0
 
 
 class DeployError(GaitbotError):
@@ -198,6 +208,16 @@ class PlayResult:
     notes: list[str] = field(default_factory=list)
     t0_s: float | None = None  # clock time of switch 0 (telemetry's t_s = 0); None if never reached
     missed_reads: int = 0  # reads that got no reply and were skipped (fewer than MAX_MISSES in a row)
+    holding: bool = False  # torque deliberately left on (on_exit="hold" after a normal end)
+    fault_s: float | None = None  # clock time the fault that stopped the play was detected
+    torque_off_s: float | None = None  # clock time torque off was confirmed on every servo
+
+    @property
+    def torque_state(self) -> str:
+        """``torque off``, ``holding the standing pose`` or ``TORQUE_UNKNOWN``."""
+        if self.torque_off:
+            return "torque off"
+        return "holding the standing pose" if self.holding else TORQUE_UNKNOWN
 
     @property
     def ok(self) -> bool:
@@ -217,7 +237,7 @@ def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | N
          ramp_speed_deg_s: float = RAMP_SPEED_DEG_S, ramp_min_s: float = RAMP_MIN_S,
          clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep,
          say: Callable[[str], None] = lambda s: None, reopen: Callable[[], object] | None = None,
-         realtime: bool = False) -> PlayResult:
+         realtime: bool = False, stall_protection: bool = True) -> PlayResult:
     """Play ``p`` on ``bus`` and stop safely; returns a ``PlayResult`` (never leaves torque on by accident).
 
     ``reopen``: called to get a fresh bus after the port was lost, to turn torque off.
@@ -225,6 +245,9 @@ def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | N
     ``realtime``: run the calling thread under SCHED_FIFO (priority ``REALTIME_PRIORITY``)
     for the play where the OS allows it (Linux, root or an rtprio limit), else note why not.
     A loaded machine wakes an ordinary sleeper 2–3 ms late at p99; a SCHED_FIFO one ~0.05 ms.
+    ``stall_protection``: stop when a joint stalls (``robot.stall_limits``; on unless the robot
+    file's ``[stall]`` says ``enabled = false``), reading positions and load between switches
+    even without telemetry.
     """
     if on_exit not in ON_EXIT:
         raise GaitbotError(f"on_exit: {on_exit!r} is not one of {', '.join(ON_EXIT)}")
@@ -232,8 +255,10 @@ def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | N
 
     robot = p.robot
     ids = list(robot.servo_ids)
+    limits = robot.stall_limits
     runner = _Runner(p, bus, clock=clock, sleep=sleep, telemetry=telemetry, period_s=telemetry_period_s,
-                     read_load=read_load, say=say)
+                     read_load=read_load, say=say,
+                     stall=limits if stall_protection and limits.enabled else None)
     preflight(bus, robot)
     reason, message = FINISHED, ""
     rt_note = _enter_realtime() if realtime else None
@@ -255,15 +280,16 @@ def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | N
                        f"in {p.schedule.duration_s:.2f} s")
         except ServoError as exc:
             raise runner.classify(exc) from None
-        except OSError as exc:
-            raise _Stop(PORT_LOST, f"lost the port ({exc})") from None
+        except PORT_FAILURES as exc:  # the bus's PortError; termios.error if anything bypassed it
+            raise _Stop(PORT_LOST, f"lost the port ({_port_words(exc)})") from None
     except KeyboardInterrupt:
         reason, message = INTERRUPTED, "stopped by Ctrl-C"
     except _Stop as stop:
         reason, message = stop.reason, stop.message
     result = PlayResult(reason=reason, message=message, switches=runner.switches,
                         switch_errors_s=np.array(runner.switch_errors), telemetry_rows=runner.rows,
-                        t0_s=runner.t0, missed_reads=runner.missed_total)
+                        t0_s=runner.t0, missed_reads=runner.missed_total,
+                        fault_s=clock() if reason in FAULTS else None)
     if runner.missed_total:
         result.notes.append(f"{runner.missed_total} read(s) got no reply and were skipped")
     try:
@@ -304,7 +330,7 @@ def _leave_realtime(old) -> None:
 class _Runner:
     """The loop's state: last commanded ticks, timings, the telemetry writer."""
 
-    def __init__(self, p: Plan, bus, *, clock, sleep, telemetry, period_s, read_load, say):
+    def __init__(self, p: Plan, bus, *, clock, sleep, telemetry, period_s, read_load, say, stall=None):
         self.p, self.bus, self.clock, self.sleep = p, bus, clock, sleep
         self.telemetry, self.period_s, self.read_load, self.say = telemetry, period_s, read_load, say
         self.robot = p.robot
@@ -324,10 +350,13 @@ class _Runner:
         self.t0: float | None = None
         self.misses = 0  # failed reads in a row
         self.missed_total = 0
+        self.stall: StallLimits | None = stall
+        self.stall_since: list[float | None] = [None] * len(self.ids)  # when each joint began to strain
+        self.reopened = False  # the one reopen after a lost port has been tried
 
     # -- bus helpers ---------------------------------------------------------------------
-    def read_positions(self) -> np.ndarray:
-        got = self.bus.sync_read(Reg.PRESENT_POSITION, self.ids)
+    def read_positions(self, num_retry: int = 0) -> np.ndarray:
+        got = self.bus.sync_read(Reg.PRESENT_POSITION, self.ids, num_retry=num_retry)
         return np.array([got[i] for i in self.ids], dtype=np.int64)
 
     def write_goals(self, ticks: np.ndarray) -> None:
@@ -343,12 +372,12 @@ class _Runner:
         reads just returned (``bus.alerts``).
         """
         if self.error_reg_ok:
-            bits = self.tolerant(lambda: self.bus.sync_read(Reg.HARDWARE_ERROR, self.ids))
+            bits = self.tolerant(lambda: self.bus.sync_read(Reg.HARDWARE_ERROR, self.ids, num_retry=READ_RETRIES))
             if bits is None:
                 return
             bad = {i: b for i, b in bits.items() if b}
         else:  # one read per servo on Protocol 1.0, each status packet updating bus.alerts
-            if self.tolerant(lambda: self.bus.sync_read(Reg.PRESENT_POSITION, self.ids)) is None:
+            if self.tolerant(lambda: self.read_positions(READ_RETRIES)) is None:
                 return
             bad = {i: b for i, b in getattr(self.bus, "alerts", {}).items() if b and i in self.ids}
         if bad:
@@ -422,9 +451,31 @@ class _Runner:
         self._between(s.n_switches - 1, t0 + s.duration_s)
         wait_until(t0 + s.duration_s, clock=self.clock, sleep=self.sleep)
 
+    def check_stall(self, ticks: np.ndarray, load_pct: np.ndarray | None, now: float) -> None:
+        """Raise _Stop when a joint has stayed ``stall.error_deg`` from its goal while pushing at
+        ``stall.load_pct`` or more for longer than ``stall.timeout_s`` (a blocked horn: the
+        servo sets no error bit, it just pushes and heats)."""
+        st = self.stall
+        if st is None or load_pct is None or self.commanded is None:
+            return
+        err_deg = np.abs(ticks - self.commanded) / self.ticks_per_deg
+        straining = (err_deg > st.error_deg) & (np.abs(load_pct) >= st.load_pct)
+        for k, sid in enumerate(self.ids):
+            if not straining[k]:
+                self.stall_since[k] = None
+                continue
+            since = self.stall_since[k]
+            if since is None:
+                self.stall_since[k] = now
+            elif now - since > st.timeout_s:
+                joint = self.robot.joint_of_id(sid)
+                raise _Stop(STALL, f"servo {sid} ({joint}) stalled: {err_deg[k]:.0f}° from its goal at "
+                                   f"{abs(load_pct[k]):.0f} % load for {now - since:.1f} s (a blocked leg? free "
+                                   "it; limits in the robot file's [stall])")
+
     def _between(self, i: int, deadline: float) -> None:
-        """Telemetry reads while pose switch i is in force, none that could delay the next switch."""
-        if self.telemetry is None:
+        """Telemetry and stall reads while pose switch i is in force, none that could delay the next switch."""
+        if self.telemetry is None and self.stall is None:
             return
         s = self.p.schedule
         pose, cycle = s.pose(i), i // s.n_poses
@@ -436,17 +487,20 @@ class _Runner:
             now = wait_until(next_read, clock=self.clock, sleep=self.sleep)
             if now + self.read_cost_s + SWITCH_GUARD_S > deadline:
                 return
-            ticks = self.tolerant(self.read_positions)
+            ticks = self.tolerant(lambda: self.read_positions(READ_RETRIES))
             load = None
-            if ticks is not None and self.read_load:
-                got = self.tolerant(lambda: self.bus.sync_read(Reg.PRESENT_LOAD, self.ids))
+            if ticks is not None and (self.read_load or self.stall is not None):
+                got = self.tolerant(lambda: self.bus.sync_read(Reg.PRESENT_LOAD, self.ids, num_retry=READ_RETRIES))
                 if got is not None:
                     load = np.array([got[k] for k in self.ids], dtype=float) * self.load_scale
             done = self.clock()
             self._note_cost(done - now)
             if ticks is not None:
-                self.telemetry.write(now - self.t0, pose, cycle, cmd, self.cal.ticks_to_angles(ticks), load)
-                self.rows += 1
+                if self.telemetry is not None:
+                    self.telemetry.write(now - self.t0, pose, cycle, cmd, self.cal.ticks_to_angles(ticks),
+                                         load if self.read_load else None)
+                    self.rows += 1
+                self.check_stall(ticks, load, done)
             next_read = max(next_read + self.period_s, done)
 
     def _note_cost(self, cost_s: float) -> None:
@@ -458,58 +512,90 @@ class _Runner:
 
 def _safe_stop(runner: _Runner, result: PlayResult, *, on_exit: str, ramp_speed_deg_s: float,
                reopen: Callable[[], object] | None, say: Callable[[str], None]) -> None:
-    """Stand, then relax (or hold); records what happened in ``result``."""
+    """Stand, then relax (or hold); records what happened in ``result``.
+
+    After a lost port: one attempt to reopen it (``reopen``), then stand and relax through it.
+    After a fault the stand takes at most ``FAULT_STAND_MAX_S``.
+    """
     from gaitbot.servo.bus import ServoError
 
-    bus = runner.bus
-    ids = runner.ids
-    fault = result.reason in (HARDWARE_ERROR, SERVO_GONE, PORT_LOST)
-    if not runner.torque_maybe_on:
-        result.torque_off = _torque_off(bus, runner, result)
-        return
-    if result.reason != PORT_LOST:
+    fault = result.reason in FAULTS
+    port_down = result.reason == PORT_LOST
+    if port_down:
+        port_down = not _reopen_once(runner, result, reopen, say)
+    if runner.torque_maybe_on and not port_down:
         try:
             start = runner.commanded if runner.commanded is not None else runner.read_positions()
-            neutral = np.array([runner.cal.neutral_ticks()[i] for i in ids], dtype=np.int64)
+            neutral = np.array([runner.cal.neutral_ticks()[i] for i in runner.ids], dtype=np.int64)
+            speed, least = ramp_speed_deg_s, STOP_MIN_S
+            if fault:  # quick: torque must be off within seconds of the fault
+                far_deg = float(np.max(np.abs(neutral - start) / runner.ticks_per_deg, initial=0.0))
+                speed, least = max(speed, far_deg / FAULT_STAND_MAX_S), min(STOP_MIN_S, FAULT_STAND_MAX_S)
             say("moving to the standing pose (every joint 180°)")
-            runner.ramp(start, neutral, speed_deg_s=ramp_speed_deg_s, min_s=STOP_MIN_S)
+            runner.ramp(start, neutral, speed_deg_s=speed, min_s=least)
             result.stood = True
         except KeyboardInterrupt:
             result.notes.append("second Ctrl-C: skipped the move to the standing pose")
-        except (ServoError, OSError) as exc:
+        except ServoError as exc:
             result.notes.append(f"could not reach the standing pose ({exc})")
-    if on_exit == "hold" and not fault:
+        except PORT_FAILURES as exc:
+            result.notes.append(f"could not reach the standing pose: lost the port ({_port_words(exc)})")
+            port_down = True
+    if runner.torque_maybe_on and on_exit == "hold" and not fault:
         result.notes.append("torque left on, holding the standing pose (--on-exit hold)")
+        result.holding = True
         return
     with _sigint_deferred(result):
-        _relax(runner, result, reopen)
+        _relax(runner, result, reopen, say, port_down=port_down)
+    if runner.reopened and runner.bus is not None:
+        try:
+            runner.bus.close()
+        except Exception:  # noqa: BLE001 - best effort on a port that may be gone again
+            pass
 
 
-def _relax(runner: _Runner, result: PlayResult, reopen: Callable[[], object] | None) -> None:
-    """Torque off on every servo; after a lost port, through a reopened port."""
-    bus = runner.bus
-    ok = _torque_off(bus, runner, result)
-    if not ok and reopen is not None and result.reason == PORT_LOST:
-        for attempt in range(5):
-            try:
-                bus = reopen()
-                break
-            except (GaitbotError, OSError) as exc:
-                last = exc
-                runner.sleep(0.2)
-        else:
-            bus = None
-            result.notes.append(f"could not reopen the port ({last})")
-        if bus is not None:
-            runner.bus = bus
-            ok = _torque_off(bus, runner, result)
-            try:
-                bus.close()
-            except Exception:  # noqa: BLE001 - best effort on a port that may be gone again
-                pass
-    result.torque_off = ok
-    if not ok:
-        result.notes.append("TORQUE MAY STILL BE ON: cut the servos' power")
+def _reopen_once(runner: _Runner, result: PlayResult, reopen, say) -> bool:
+    """The one attempt to reopen a lost port; True when ``runner.bus`` is the reopened bus."""
+    if reopen is None or runner.reopened:
+        return False
+    runner.reopened = True
+    try:
+        runner.bus = reopen()
+    except (GaitbotError, *PORT_FAILURES) as exc:
+        runner.bus = None
+        result.notes.append(f"could not reopen the port ({_port_words(exc)})")
+        return False
+    say("reopened the port")
+    return True
+
+
+def _relax(runner: _Runner, result: PlayResult, reopen: Callable[[], object] | None, say, *,
+           port_down: bool) -> None:
+    """Torque off on every servo, read back; after a lost port through the one reopened port."""
+    from gaitbot.servo.bus import relax_confirmed
+
+    failed = {sid: "the port is gone" for sid in runner.ids} if runner.bus is None else \
+        relax_confirmed(runner.bus, runner.ids)
+    if failed and port_down and _reopen_once(runner, result, reopen, say):
+        failed = relax_confirmed(runner.bus, runner.ids)
+    if failed and len(failed) == len(runner.ids) and len(set(failed.values())) == 1:
+        result.notes.append(f"no servo confirmed torque off ({next(iter(failed.values()))})")
+    else:
+        for sid, why in failed.items():
+            result.notes.append(f"servo {sid} ({runner.robot.joint_of_id(sid)}): torque off not confirmed ({why})")
+    result.torque_off = not failed
+    if not failed:
+        result.torque_off_s = runner.clock()
+
+
+def _port_words(exc: BaseException) -> str:
+    """What failed, in a few words: the port error's own message without the bus's fix."""
+    from gaitbot.errors import describe_port_failure
+
+    sdk = getattr(exc, "sdk_message", None)
+    if sdk:
+        return f"{sdk} during {exc.operation}"
+    return describe_port_failure(exc)
 
 
 @contextlib.contextmanager
@@ -528,28 +614,5 @@ def _sigint_deferred(result: PlayResult):
             result.notes.append("Ctrl-C while turning torque off: finished turning it off first")
 
 
-def _torque_off(bus, runner: _Runner, result: PlayResult) -> bool:
-    """Torque off on every servo, one by one so one gone servo does not stop the others; verified."""
-    from gaitbot.servo.bus import ServoError
-
-    ok = True
-    try:
-        bus.set_torque(runner.ids, False)
-    except (ServoError, OSError):
-        pass
-    for sid in runner.ids:
-        try:
-            if bus.read(sid, Reg.TORQUE_ENABLE) != 0:
-                bus.set_torque([sid], False)
-                if bus.read(sid, Reg.TORQUE_ENABLE) != 0:
-                    raise OSError("torque enable still reads 1")
-        except (ServoError, OSError) as exc:
-            ok = False
-            note = f"servo {sid} ({runner.robot.joint_of_id(sid)}): torque off not confirmed ({exc})"
-            if note not in result.notes:
-                result.notes.append(note)
-    return ok
-
-
 __all__ = ("Plan", "PlayResult", "DeployError", "plan", "format_plan", "check_servos", "preflight", "play", "FINISHED",
-           "INTERRUPTED", "HARDWARE_ERROR", "SERVO_GONE", "PORT_LOST", "ON_EXIT")
+           "INTERRUPTED", "HARDWARE_ERROR", "SERVO_GONE", "PORT_LOST", "STALL", "FAULTS", "ON_EXIT")

@@ -40,7 +40,7 @@ def prepare(gait_path: str | os.PathLike, robot_path: str | os.PathLike, *,
 
 
 def deploy(p: Plan, port: str, *, on_exit: str = "relax", telemetry_path: str | os.PathLike | None = None,
-           latency_ms: float = 16.0, say: Callable[[str], None] = print, open_bus=None, **play_kw) -> PlayResult:
+           latency_ms: float | None = None, say: Callable[[str], None] = print, open_bus=None, **play_kw) -> PlayResult:
     """Open ``port`` for ``p``'s robot, play, close. ``open_bus`` defaults to ``gaitbot.servo.bus.open_bus``.
 
     ``telemetry_path`` None: no telemetry. The bus is reopened once after a lost port, only to
@@ -48,6 +48,8 @@ def deploy(p: Plan, port: str, *, on_exit: str = "relax", telemetry_path: str | 
     """
     if open_bus is None:
         from gaitbot.servo.bus import open_bus
+    if latency_ms is None:
+        from gaitbot.servo.catalog import DEFAULT_LATENCY_MS as latency_ms
     robot = p.robot
     writer = None
     if telemetry_path is not None:

@@ -46,6 +46,7 @@ Sharp edges handled here and in ``wire`` (each has a test in tests/servo/test_sh
 
 from __future__ import annotations
 
+import contextlib
 import threading
 from dataclasses import dataclass, field
 from types import ModuleType
@@ -55,14 +56,13 @@ import dynamixel_sdk
 import scservo_sdk
 import scservo_sdk.scservo_def
 
-from gaitbot.errors import GaitbotError
+from gaitbot.errors import PORT_FAILURES, TORQUE_UNKNOWN, GaitbotError, HardwareFault, describe_port_failure
 from gaitbot.servo import codec
-from gaitbot.servo.catalog import (SERVOS, CatalogError, Protocol, Reg, Register, ServoModel,
+from gaitbot.servo.catalog import (DEFAULT_LATENCY_MS, SERVOS, CatalogError, Protocol, Reg, Register, ServoModel,
                                    get_servo)
 from gaitbot.servo.wire import GuardedPort
 
 MAX_ID = 252  # ids 0..252; 253 reserved, 254 broadcast
-DEFAULT_LATENCY_MS = 16.0  # FTDI's default latency timer; the SDKs' LATENCY_TIMER
 
 
 class _FailedTransaction:
@@ -87,10 +87,12 @@ class ServoError(_FailedTransaction, GaitbotError):
     """
 
 
-class PortError(_FailedTransaction, GaitbotError, OSError):
+class PortError(_FailedTransaction, HardwareFault, OSError):
     """The port itself failed mid-transaction (adapter unplugged, device gone). An
     ``OSError`` (not a ``ServoError``: no servo is to blame), so ``except OSError`` tells a
-    lost port from a silent servo; a ``GaitbotError``, so the command line prints one line.
+    lost port from a silent servo; a ``HardwareFault``, so the command line prints one line and
+    exits 1. Raised for every way a port fails: ``OSError``, pyserial's ``SerialException``,
+    ``termios.error`` (not an ``OSError``), a write that hangs (``WRITE_TIMEOUT_S``).
     Same attributes as ``ServoError``."""
 
     def __str__(self) -> str:  # OSError would format errno/strerror
@@ -173,6 +175,7 @@ class ServoBus:
         self.baud = baud
         self.models = dict(models)
         self.alerts: dict[int, int] = {}
+        self.retries = 0  # reads sent again after a timeout (``num_retry``)
         self._family = _FAMILIES[protocol]
         self._default = get_servo(self._family.default_model)
         self._port = port
@@ -193,8 +196,11 @@ class ServoBus:
     def close(self) -> None:
         """Close the port if this bus opened it (a ``port_handler`` passed in stays open)."""
         with self._lock:
-            if not self._closed and self._owns_port:
-                self._port.closePort()
+            try:
+                if not self._closed and self._owns_port:
+                    self._port.closePort()
+            except PORT_FAILURES:  # a vanished device fails even to close; it is closed anyway
+                pass
             self._closed = True
 
     # --- lookups -------------------------------------------------------------------
@@ -255,11 +261,8 @@ class ServoBus:
                         out = fn()
                 else:
                     out = fn()
-            except OSError as exc:  # pyserial's SerialException included
-                raise PortError(servo_id, operation, str(exc).splitlines()[0] if str(exc) else
-                                type(exc).__name__,
-                                "the port went away (adapter unplugged?): plug it back in and "
-                                "open the bus again") from exc
+            except PORT_FAILURES as exc:  # OSError, SerialException, termios.error
+                raise _port_error(servo_id, operation, exc) from exc
             echoed = self._wire.echoed(status_can_match=self.protocol is not Protocol.DXL2)
         if echoed:
             raise ServoError(servo_id, operation, "the reply began with our own request",
@@ -364,12 +367,26 @@ class ServoBus:
         return found
 
 
-    def read(self, servo_id: int, reg: Reg | str) -> int:
-        """The value of register ``reg`` of ``servo_id`` (raw units, sign decoded)."""
+    def read(self, servo_id: int, reg: Reg | str, *, num_retry: int = 0) -> int:
+        """The value of register ``reg`` of ``servo_id`` (raw units, sign decoded).
+
+        ``num_retry``: send the request again up to this many times when no (or a garbled)
+        reply came within the reply timeout (LeRobot's keyword); ``retries`` counts them."""
         r = self.model(servo_id).register(reg)
         op = f"read {Reg(reg).value}"
-        data = self._read_bytes(servo_id, op, r.address, r.size)
+        data = self._retrying(num_retry, lambda: self._read_bytes(servo_id, op, r.address, r.size))
         return codec.decode(r, data, self.model(servo_id).byte_order)
+
+    def _retrying(self, num_retry: int, fn: Callable[[], object]):
+        """``fn()``, tried again up to ``num_retry`` times after a failed transaction (one the
+        SDK ran: a timeout, a garbled reply), never after a refusal of ours."""
+        for attempt in range(num_retry + 1):
+            try:
+                return fn()
+            except ServoError as exc:
+                if attempt == num_retry or not exc.sdk_message:
+                    raise
+                self.retries += 1
 
     def write(self, servo_id: int, reg: Reg | str, value: int) -> None:
         """Write ``value`` (raw units; negative where the register is signed) to ``reg``."""
@@ -449,21 +466,28 @@ class ServoBus:
         with self._lock:
             ser = getattr(self._port, "ser", None)
             if ser is not None and hasattr(ser, "flush"):
-                ser.flush()
+                try:
+                    ser.flush()
+                except PORT_FAILURES as exc:
+                    raise _port_error(None, "drain", exc) from exc
 
-    def sync_read(self, reg: Reg | str, ids: Iterable[int]) -> dict[int, int]:
+    def sync_read(self, reg: Reg | str, ids: Iterable[int], *, num_retry: int = 0) -> dict[int, int]:
         """Servo id -> value of ``reg`` for every one of ``ids``: one sync read where the
         protocol has it (Protocol 2.0, Feetech), one read per servo on Protocol 1.0.
 
         The SDK's sync read drops each servo's error byte: alerts are not seen here.
+        ``num_retry``: as in ``read``.
         """
         ids = list(dict.fromkeys(ids))
         if not ids:
             return {}
+        if not self._family.has_sync_read:
+            return {i: self.read(i, reg, num_retry=num_retry) for i in ids}
+        return self._retrying(num_retry, lambda: self._sync_read(reg, ids))
+
+    def _sync_read(self, reg: Reg | str, ids: list[int]) -> dict[int, int]:
         r, models = self._common_register(reg, ids)
         name = Reg(reg).value
-        if not self._family.has_sync_read:
-            return {i: self.read(i, reg) for i in ids}
         group = self._family.sdk.GroupSyncRead(self._wire, self._ph, r.address, r.size)
         for i in ids:
             group.addParam(i)
@@ -496,6 +520,81 @@ class ServoBus:
             bits = self.alerts.get(servo_id, 0)
         return Health(voltage_v=round(voltage_v, 3), temperature_c=round(temperature_c, 3),
                       load_pct=round(load_pct, 3), error_bits=bits, errors=m.decode_errors(bits))
+
+
+def _port_error(servo_id: int | None, operation: str, exc: BaseException) -> "PortError":
+    return PortError(servo_id, operation, describe_port_failure(exc),
+                     "the port went away (adapter unplugged, cable or power lost): plug it back in "
+                     "and open the bus again")
+
+
+def relax_confirmed(bus: "ServoBus", ids: Iterable[int]) -> dict[int, str]:
+    """Torque off on every one of ``ids``, one by one (a gone servo does not stop the others),
+    each read back. Returns servo id -> why its torque off is not confirmed (empty: all off)."""
+    ids = list(ids)
+    failed: dict[int, str] = {}
+    try:
+        bus.set_torque(ids, False)
+    except (ServoError, *PORT_FAILURES):
+        pass
+    for sid in ids:
+        try:
+            if bus.read(sid, Reg.TORQUE_ENABLE) != 0:
+                bus.write(sid, Reg.TORQUE_ENABLE, 0)
+                if bus.read(sid, Reg.TORQUE_ENABLE) != 0:
+                    failed[sid] = "torque enable still reads 1"
+        except (ServoError, *PORT_FAILURES) as exc:
+            failed[sid] = str(exc)
+    return failed
+
+
+def relax_after_port_loss(exc: BaseException, reopen: Callable[[], "ServoBus"] | None,
+                          ids: Iterable[int], *, stand: Callable[["ServoBus"], None] | None = None
+                          ) -> HardwareFault:
+    """After the port failed (``exc``): one attempt to reopen it (``reopen()``), stand
+    (``stand(bus)``, if given) and turn torque off, confirmed. Returns one ``HardwareFault``
+    whose one line says what happened and the torque state (``TORQUE_UNKNOWN`` when not every
+    servo confirmed torque off)."""
+    what = exc.sdk_message if isinstance(exc, PortError) else describe_port_failure(exc)
+    head = f"lost the port ({what})"
+    if reopen is None:
+        return HardwareFault(f"{head}; {TORQUE_UNKNOWN}")
+    try:
+        bus = reopen()
+    except (GaitbotError, *PORT_FAILURES) as again:
+        return HardwareFault(f"{head}; reopening it failed ({_first_line(again)}); {TORQUE_UNKNOWN}")
+    try:
+        stood = ""
+        if stand is not None:
+            try:
+                stand(bus)
+                stood = "stood, "
+            except (ServoError, *PORT_FAILURES):
+                pass
+        failed = relax_confirmed(bus, ids)
+    finally:
+        bus.close()
+    if failed:
+        who = ", ".join(str(i) for i in sorted(failed))
+        return HardwareFault(f"{head}; reopened it, {stood}but servo(s) {who} did not confirm torque "
+                             f"off; {TORQUE_UNKNOWN}")
+    return HardwareFault(f"{head}; reopened it: {stood}torque off on every servo")
+
+
+@contextlib.contextmanager
+def port_loss_guard(reopen: Callable[[], "ServoBus"] | None, ids: Iterable[int], *,
+                    stand: Callable[["ServoBus"], None] | None = None):
+    """Around a command's use of a bus: a port failure inside (any of ``PORT_FAILURES``)
+    becomes ``relax_after_port_loss``'s one-line ``HardwareFault`` (exit 1), after one reopen
+    to stand and turn torque off."""
+    try:
+        yield
+    except PORT_FAILURES as exc:
+        raise relax_after_port_loss(exc, reopen, ids, stand=stand) from None
+
+
+def _first_line(exc: BaseException) -> str:
+    return (str(exc).splitlines() or [type(exc).__name__])[0]
 
 
 def _load_pct(model: ServoModel, reg: Register, raw: int) -> float:
@@ -544,8 +643,8 @@ def open_bus(port: str | None = None, *, protocol: Protocol | str, baud: int = 1
     handler = family.sdk.PortHandler(port) if owns else port_handler
     try:
         opened = handler.setBaudRate(baud)
-    except (OSError, ValueError) as exc:  # SerialException is an OSError: no such port, access
-        raise ServoError(None, f"open {port or 'the port'}", str(exc).splitlines()[0],
+    except (ValueError, *PORT_FAILURES) as exc:  # SerialException is an OSError: no such port, access
+        raise ServoError(None, f"open {port or 'the port'}", describe_port_failure(exc),
                          "check the adapter is plugged in and the path is right (`gaitbot ports` "
                          "lists serial ports); on Linux join the dialout group") from None
     if not opened:

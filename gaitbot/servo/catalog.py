@@ -361,6 +361,34 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
 )})
 
 DEFAULT_SERVO = "xl430-w250"
+#: The USB adapter latency timer a reply timeout allows for by default (FTDI's default, and the
+#: SDKs' LATENCY_TIMER): every command that opens a bus uses this one default.
+DEFAULT_LATENCY_MS = 16.0
+#: The largest latency timer an adapter can be set to (FTDI: 1..255 ms), with room.
+MAX_LATENCY_MS = 1000.0
+
+
+@dataclass(frozen=True)
+class StallLimits:
+    """When a joint counts as stalled (a blocked horn): its position error stays above
+    ``error_deg`` while |present load| is at least ``load_pct`` % for longer than ``timeout_s``.
+    ``enabled`` False turns the check off."""
+
+    error_deg: float
+    load_pct: float
+    timeout_s: float
+    enabled: bool = True
+
+
+#: Stall-protection defaults per protocol family (a robot file's ``[stall]`` table overrides
+#: them). *(our reading)*: a servo pushing against a block reads its load at the limit
+#: (X series and AX: ~100 % when the output is saturated; Feetech STS reads lower under the same
+#: strain, so 80 %); a free servo crosses that only while accelerating, for well under 0.5 s.
+STALL_DEFAULTS: Mapping[Protocol, StallLimits] = MappingProxyType({
+    Protocol.DXL2: StallLimits(error_deg=10.0, load_pct=90.0, timeout_s=0.5),
+    Protocol.DXL1: StallLimits(error_deg=10.0, load_pct=90.0, timeout_s=0.5),
+    Protocol.FEETECH: StallLimits(error_deg=10.0, load_pct=80.0, timeout_s=0.5),
+})
 
 
 def get_servo(name: str) -> ServoModel:

@@ -14,12 +14,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable, Iterable
 
+from gaitbot.errors import HardwareFault
 from gaitbot.servo.bus import MAX_ID, ServoError, open_bus
-from gaitbot.servo.catalog import SERVOS, Protocol, Reg
+from gaitbot.servo.catalog import DEFAULT_LATENCY_MS, SERVOS, Protocol, Reg
 
 DYNAMIXEL_BAUDS = (57_600, 1_000_000, 115_200, 2_000_000, 3_000_000, 4_000_000, 9_600)
 FEETECH_BAUDS = (1_000_000, 500_000, 115_200, 57_600, 250_000, 38_400)
-SCAN_LATENCY_MS = 4.0  # reply timeout 10 ms: set an FTDI adapter's latency timer to 1 ms
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ def model_name(protocol: Protocol, number: int) -> str | None:
 
 def find_servos(port: str, *, protocols: Iterable[Protocol | str] = tuple(Protocol),
                 bauds: Iterable[int] | None = None, ids: Iterable[int] = range(MAX_ID + 1),
-                latency_ms: float = SCAN_LATENCY_MS,
+                latency_ms: float = DEFAULT_LATENCY_MS,
                 progress: Callable[[str], None] | None = None) -> list[FoundServo]:
     """Every servo that answers on ``port``, in the order found.
 
@@ -55,6 +55,7 @@ def find_servos(port: str, *, protocols: Iterable[Protocol | str] = tuple(Protoc
     ids = list(ids)
     found: list[FoundServo] = []
     seen: set[tuple[int, int, bool]] = set()  # (baud, id, p1-framed) already named
+    opened = False
     for proto in [Protocol(p) for p in protocols]:
         rates = list(bauds) if bauds is not None else list(
             FEETECH_BAUDS if proto is Protocol.FEETECH else DYNAMIXEL_BAUDS)
@@ -66,7 +67,11 @@ def find_servos(port: str, *, protocols: Iterable[Protocol | str] = tuple(Protoc
             except ServoError as exc:
                 if "baud" in exc.operation:
                     continue  # this SDK cannot set that rate on this port
+                if opened:  # it opened before in this scan: the adapter went away mid-scan
+                    raise HardwareFault(f"lost the port {port} mid-scan ({exc.sdk_message}); plug the "
+                                        "adapter back in and scan again (a scan writes nothing to a servo)") from None
                 raise
+            opened = True
             with bus:
                 for sid, number in bus.scan(ids).items():
                     key = (baud, sid, proto is not Protocol.DXL2)

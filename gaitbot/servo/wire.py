@@ -32,6 +32,9 @@ import select
 import time
 
 POLL_S = 0.001  # longest sleep while waiting for reply bytes
+#: A write that cannot hand its bytes to the OS for this long fails (pyserial's write_timeout):
+#: a port that hangs (device wedged, peer stopped reading) becomes an error, not a frozen loop.
+WRITE_TIMEOUT_S = 1.0
 
 
 class GuardedPort:
@@ -59,6 +62,9 @@ class GuardedPort:
         self.received.clear()
         self._writes.clear()
         self._fd = _fileno(self.port)  # setBaudRate reopens the serial: look again
+        ser = getattr(self.port, "ser", None)
+        if self._fd is not None and getattr(ser, "write_timeout", 0) is None:
+            ser.write_timeout = WRITE_TIMEOUT_S
         self.clearPort()
 
     def echoed(self, *, status_can_match: bool) -> bool:

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from gaitbot.errors import TORQUE_UNKNOWN
 from gaitbot.deploy import (FINISHED, HARDWARE_ERROR, INTERRUPTED, PORT_LOST, SERVO_GONE, DeployError, plan,
                             play, preflight)
 from gaitbot.deploy.telemetry import TelemetryWriter, read_telemetry
@@ -143,8 +144,9 @@ def test_lost_port_reopens_to_turn_torque_off(xl_cal):
 
     res = play(p, bus, clock=clock, sleep=InterruptAt(clock, 4.0, action=port.fail), reopen=reopen)
     assert res.reason == PORT_LOST and "lost the port" in res.message
-    assert reopened and res.torque_off
+    assert reopened == [1] and res.torque_off and res.stood  # one reopen, then stood and relaxed
     assert all(not on for on in _torque(emu).values())
+    assert all(s.goal_tick == 2048 for s in emu.servos.values())
 
 
 def test_lost_port_that_stays_lost_says_torque_may_be_on(xl_cal):
@@ -154,12 +156,16 @@ def test_lost_port_that_stays_lost_says_torque_may_be_on(xl_cal):
     bus = open_memory_bus(xl_cal, emu, port)
     p = plan(example_gait("thesis-1", xl_cal.robot.joint_names), xl_cal, cycles=5)
 
+    tries = []
+
     def reopen():
+        tries.append(1)
         raise OSError(2, "No such file or directory: '/dev/ttyUSB0'")
 
     res = play(p, bus, clock=clock, sleep=InterruptAt(clock, 4.0, action=port.fail), reopen=reopen)
-    assert res.reason == PORT_LOST and not res.torque_off
-    assert any("TORQUE MAY STILL BE ON" in n for n in res.notes)
+    assert res.reason == PORT_LOST and not res.torque_off and tries == [1]
+    assert res.torque_state == TORQUE_UNKNOWN
+    assert any("could not reopen the port" in n for n in res.notes)
 
 
 def test_preflight_refuses_wrong_model_low_voltage_hot_or_faulted_servo(xl_cal):
@@ -214,6 +220,14 @@ def test_other_protocols_play_exact_ticks_and_stop(robot):
 
 def test_one_lost_reply_is_skipped_not_a_stop(xl_cal):
     clock, emu, bus, p = _setup(xl_cal, cycles=3)
-    res = play(p, bus, clock=clock, sleep=InterruptAt(clock, 3.0, action=lambda: emu.servos[2].silence(2)))
+    res = play(p, bus, clock=clock, sleep=InterruptAt(clock, 3.0, action=lambda: emu.servos[2].silence(4)))
     assert res.reason == FINISHED and res.torque_off
+    # every read is sent twice before it counts as a miss: 4 lost replies are 2 misses in a row
     assert res.missed_reads == 2 and any("2 read(s) got no reply" in n for n in res.notes)
+    assert bus.retries >= 2
+
+
+def test_a_retried_read_is_not_a_miss(xl_cal):
+    clock, emu, bus, p = _setup(xl_cal, cycles=3)
+    res = play(p, bus, clock=clock, sleep=InterruptAt(clock, 3.0, action=lambda: emu.servos[2].silence(1)))
+    assert res.reason == FINISHED and res.missed_reads == 0 and bus.retries == 1

@@ -191,5 +191,24 @@ def test_a_port_that_fails_is_a_port_error_and_an_oserror():
     e = info.value
     assert isinstance(e, PortError) and isinstance(e, GaitbotError)
     assert not isinstance(e, ServoError)  # no servo is to blame: callers tell the two apart
-    assert str(e).startswith("servo 1: read present_position failed: [Errno 5] Input/output error")
+    assert str(e).startswith("servo 1: read present_position failed: OSError: [Errno 5] Input/output error")
     assert "plug it back in" in str(e) and "\n" not in str(e)
+
+
+def test_termios_error_is_a_port_error_too():
+    """tcflush on a vanished pty raises termios.error, which is not an OSError."""
+    import termios
+
+    from gaitbot.servo.bus import PortError
+
+    emu, bus = make("xl430-w250", (1,))
+
+    def vanished():
+        raise termios.error(5, "Input/output error")
+
+    bus._port.ser.reset_input_buffer = vanished
+    with pytest.raises(PortError) as info:
+        bus.read(1, "present_position")
+    assert "termios.error: [Errno 5] Input/output error" in str(info.value)
+    assert info.value.exit_code == 1
+    bus.close()  # closing a dead port does not raise either

@@ -9,7 +9,8 @@ through ``listeners`` (called after every accepted host write) or by reading ``g
 / ``torque_enabled``.
 
 Faults, per servo: ``set_absent``, ``silence(n)``, ``corrupt(n)``, ``delay(n, delay_s)``,
-``inject_error(name)`` / ``clear_errors()``. (An echoing adapter is a bus-wide fault:
+``inject_error(name)`` / ``clear_errors()``, ``block()`` (a blocked horn: position frozen,
+load at 100 % toward the goal while torque is on, no error bit). (An echoing adapter is a bus-wide fault:
 ``Emulator.echo``.)
 """
 
@@ -102,6 +103,7 @@ class EmulatedServo:
         self.corrupt_replies = 0
         self.late_replies = 0
         self.late_s = 0.1
+        self.blocked = False
         self._frac = 0.0
         self._init_table(servo_id, position_tick)
 
@@ -202,8 +204,21 @@ class EmulatedServo:
 
     def update(self, dt_s: float) -> None:
         """Advance the motion model by ``dt_s`` seconds (skipped while it is settled)."""
-        if self.motion is not None and not self.settled:
+        if self.blocked:
+            self._strain()
+        elif self.motion is not None and not self.settled:
             self.motion.update(self, dt_s)
+
+    def _strain(self) -> None:
+        """A blocked horn: position frozen; with torque on and the goal elsewhere the motor
+        pushes at its limit (present load 100 % toward the goal), as a stalled servo reads."""
+        gap = self.goal_tick - self.present_tick
+        load = 0
+        if self.torque_enabled and gap:
+            r = self.model.register(Reg.PRESENT_LOAD)
+            full = 100.0 / r.scale if r.unit == "%" else (self.model.stall_current_a or 0) * 1000 / r.scale
+            load = round(full) if gap > 0 else -round(full)
+        self.set_present(load=load, velocity=0, moving=False)
 
     # --- the host's requests -----------------------------------------------------------
     def host_read(self, address: int, length: int) -> bytes | str:
@@ -286,6 +301,13 @@ class EmulatedServo:
         """Send the next ``n`` replies ``delay_s`` late (after the host stopped waiting)."""
         self.late_replies = int(n)
         self.late_s = float(delay_s)
+
+    def block(self, blocked: bool = True) -> None:
+        """A blocked horn (a leg caught, a hand on it): the position stays where it is and, while
+        torque is on and the goal is elsewhere, present load reads 100 % toward the goal. No
+        error bit is set (a real servo sets overload only after its own, longer, time)."""
+        self.blocked = bool(blocked)
+        self.settled = False
 
     def inject_error(self, name: str) -> None:
         """Latch a hardware error by the catalog's name for it (``overload``,
