@@ -17,12 +17,13 @@ shared test vectors (``firmware/vectors/vectors.json``) hold frames and tables f
 
 from __future__ import annotations
 
+import contextlib
 import enum
 import time
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, NamedTuple
 
-from gaitbot.errors import GaitbotError
+from gaitbot.errors import PORT_FAILURES, TORQUE_UNKNOWN, GaitbotError, HardwareFault, describe_port_failure
 
 # --- gait table (firmware/core/gait_table.h) --------------------------------------------------
 GT_FORMAT = 1
@@ -127,6 +128,40 @@ PLAY_STATES = {0: "idle", 1: "playing"}
 
 class BoardError(GaitbotError):
     """The board refused a command, did not answer, or a gait table is invalid."""
+
+
+class BoardPortLost(BoardError, HardwareFault):
+    """The board's port failed mid-run (unplugged, the board reset or gone): exit 1.
+    ``what``: the port failure in a few words."""
+
+    def __init__(self, port_name: str, doing: str, exc: BaseException) -> None:
+        self.what = f"{describe_port_failure(exc)} during {doing}"
+        super().__init__(f"{port_name}: lost the board's port ({self.what}); is the board unplugged?")
+
+
+def stop_after_port_loss(exc: BoardPortLost, reopen: Callable[[], "Board"]) -> HardwareFault:
+    """After the board's port failed: one attempt to reopen it and stop the board's play (its
+    servos then hold the last pose); one ``HardwareFault`` line saying what happened and what
+    the servos do (``TORQUE_UNKNOWN`` when the board could not be reached)."""
+    head = f"lost the board's port ({exc.what})"
+    try:
+        with reopen() as board:
+            board.stop()
+            status = board.status()
+    except (GaitbotError, *PORT_FAILURES) as again:
+        return HardwareFault(f"{head}; reaching it again failed ({(str(again).splitlines() or [''])[0]}); "
+                             f"{TORQUE_UNKNOWN}")
+    return HardwareFault(f"{head}; reopened it and stopped the board ({status.describe()}): its servos hold "
+                         "the last pose, torque on")
+
+
+@contextlib.contextmanager
+def board_loss_guard(reopen: Callable[[], "Board"]):
+    """Around a command's use of a board: a lost port becomes ``stop_after_port_loss``'s line."""
+    try:
+        yield
+    except BoardPortLost as exc:
+        raise stop_after_port_loss(exc, reopen) from None
 
 
 # --- CRC and frames --------------------------------------------------------------------------
@@ -454,8 +489,8 @@ class Board:
             import serial  # pyserial
 
             try:
-                self._ser = serial.Serial(port, baudrate=baud, timeout=0.02)
-            except (serial.SerialException, OSError) as exc:
+                self._ser = serial.Serial(port, baudrate=baud, timeout=0.02, write_timeout=1.0)
+            except (ValueError, *PORT_FAILURES) as exc:
                 raise BoardError(f"{port}: cannot open the board's port ({exc}); check the cable and --port") from None
             self.port_name = port
         else:
@@ -489,16 +524,16 @@ class Board:
             self._ser.write(frame)
             if hasattr(self._ser, "flush"):
                 self._ser.flush()
-        except OSError as exc:
-            raise BoardError(f"{self.port_name}: write failed ({exc}); is the board unplugged?") from None
+        except PORT_FAILURES as exc:  # termios.error (tcdrain on a vanished device) included
+            raise BoardPortLost(self.port_name, "a write", exc) from None
 
     def _wait_reply(self, seq: int, cmd: int, timeout_s: float) -> Frame | None:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             try:
                 data = self._ser.read(256)
-            except OSError as exc:
-                raise BoardError(f"{self.port_name}: read failed ({exc}); is the board unplugged?") from None
+            except PORT_FAILURES as exc:
+                raise BoardPortLost(self.port_name, "a read", exc) from None
             for f in self._reader.feed(data or b""):
                 if f.cmd == LINK_NAK:
                     return f

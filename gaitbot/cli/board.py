@@ -18,9 +18,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from gaitbot.board import Board
+    from gaitbot.board import Board, board_loss_guard
 
-    with Board(args.port, timeout_s=args.timeout, boot_wait_s=args.boot_wait) as board:
+    def _open():
+        return Board(args.port, timeout_s=args.timeout, boot_wait_s=args.boot_wait)
+
+    with board_loss_guard(_open), _open() as board:
         hello = board.hello()
         if args.action == "play":
             board.play()

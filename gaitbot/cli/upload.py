@@ -17,7 +17,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "the gaitbot firmware (firmware/), commit it to EEPROM and verify it. The board keeps its "
                     "previous gait until the commit succeeds.")
     p.add_argument("gait", help="a gait file (gaitbot.gait/1 JSON)")
-    p.add_argument("--port", required=True, metavar="PORT", help="the board's serial port, e.g. /dev/ttyACM0")
+    p.add_argument("--port", metavar="PORT", help="the board's serial port, e.g. /dev/ttyACM0 (required unless "
+                   "--dry-run)")
     p.add_argument("--robot", required=True, metavar="ROBOT", help="the robot file (TOML)")
     p.add_argument("--calibration", metavar="FILE",
                    help="calibration file (default: NAME.calibration.toml beside the robot file)")
@@ -33,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from gaitbot.board import DEFAULT_RAMP_MS, Board, table_from_calibration
+    from gaitbot.board import DEFAULT_RAMP_MS, Board, board_loss_guard, table_from_calibration
     from gaitbot.gait import Gait
     from gaitbot.robot import load_robot_and_calibration
 
@@ -47,7 +48,15 @@ def run(args: argparse.Namespace) -> int:
         for p, row in enumerate(table.ticks):
             print(f"  pose {p}: {' '.join(str(t) for t in row)}")
         return 0
-    with Board(args.port, timeout_s=args.timeout, boot_wait_s=args.boot_wait) as board:
+    if not args.port:
+        from gaitbot.errors import GaitbotError
+
+        raise GaitbotError("--port: missing; give the board's serial port (e.g. /dev/ttyACM0; `gaitbot ports` "
+                           "lists them) or use --dry-run")
+    def _open():
+        return Board(args.port, timeout_s=args.timeout, boot_wait_s=args.boot_wait)
+
+    with board_loss_guard(_open), _open() as board:
         hello = board.hello()
         print(f"board: {hello.board}, firmware {hello.firmware}")
 
