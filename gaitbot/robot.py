@@ -377,9 +377,9 @@ def _validate_robot(r: Robot) -> None:
         if model.protocol != r.protocol:
             raise RobotError(f"joints.{j.joint}.servo: {model.name} speaks {model.protocol.value}, "
                              f"but bus.protocol is {r.protocol.value}; one bus holds one protocol family")
-        if r.baud not in model.baud_codes:
-            raise RobotError(f"bus.baud: {r.baud} bit/s is not a rate {model.name} supports; "
-                             f"it supports {', '.join(str(b) for b in sorted(model.baud_codes))}")
+        problem = model.baud_problem(r.baud)
+        if problem:
+            raise RobotError(f"bus.baud: {problem}")
         if model.span_deg < NEEDED_SPAN_DEG:
             raise RobotError(f"joints.{j.joint}.servo: {model.name} turns {model.span_deg:g}°, less than the "
                              f"{NEEDED_SPAN_DEG:g}° that 110°–250° needs")

@@ -30,6 +30,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--held", action="store_true",
                    help="with --robot: the robot held in the air (for gaitbot identify)")
     p.add_argument("--trace", metavar="FILE", help="with --robot: write the torso trace CSV on exit")
+    p.add_argument("--blocked", metavar="IDS", help="with --servo: these servos' horns are blocked (position "
+                   "frozen, load 100 %% toward the goal while torque is on), e.g. 3 or 1-2")
     p.set_defaults(func=run)
 
 
@@ -43,6 +45,14 @@ def run(args: argparse.Namespace) -> int:
             from gaitbot.errors import GaitbotError
             raise GaitbotError("--servo and --robot: give one; --robot takes its servos from the robot file")
         from gaitbot.hil import serve_robot
+
+        if args.baud is not None:
+            from gaitbot.errors import GaitbotError
+            from gaitbot.robot import load_robot
+
+            for problem in dict.fromkeys(j.servo_model.baud_problem(args.baud) for j in load_robot(args.robot).joints):
+                if problem:
+                    raise GaitbotError(f"--baud: {problem}")
         return serve_robot(args.robot, calibration=args.calibration, faster=args.faster, held=args.held,
                            baud=args.baud, trace_path=args.trace)
     if not args.servo:
@@ -50,15 +60,24 @@ def run(args: argparse.Namespace) -> int:
         raise GaitbotError("--servo or --robot: give servos (e.g. --servo xl430-w250:1-8) or a robot file")
     args.baud = args.baud or 1_000_000
 
+    from gaitbot.errors import GaitbotError
     from gaitbot.servo.emulator import EmulatedServo, Emulator
-    from gaitbot.servo.emulator.cli_spec import parse_servo_specs
+    from gaitbot.servo.emulator.cli_spec import parse_ids, parse_servo_specs
 
     specs = parse_servo_specs(args.servo)
+    for problem in dict.fromkeys(m.baud_problem(args.baud) for _, m in specs):
+        if problem:
+            raise GaitbotError(f"--baud: {problem}")
     protocol = specs[0][1].protocol
     emu = Emulator(protocol, [EmulatedServo(i, m.name) for i, m in specs], baud=args.baud)
+    for sid in parse_ids(args.blocked) if args.blocked else ():
+        if sid not in emu.servos:
+            raise GaitbotError(f"--blocked: servo {sid} is not emulated; give ids of --servo")
+        emu.servos[sid].block()
     stop = threading.Event()
     old = signal.signal(signal.SIGTERM, lambda *_: stop.set())
     path = emu.start_pty()
+    code = 0
     try:
         print(path, flush=True)
         names = ", ".join(f"{i}:{m.name}" for i, m in specs)
@@ -67,8 +86,8 @@ def run(args: argparse.Namespace) -> int:
         while not stop.wait(0.5):
             pass
     except KeyboardInterrupt:
-        pass
+        code = 130  # stopped by Ctrl-C, as every gaitbot command (SIGTERM: 0, a clean stop)
     finally:
         emu.stop()
         signal.signal(signal.SIGTERM, old)
-    return 0
+    return code

@@ -157,6 +157,16 @@ class ServoModel:
             have = ", ".join(r.value for r in self.registers)
             raise CatalogError(f"{self.name} has no register {reg.value!r}; it has: {have}") from None
 
+    def baud_problem(self, baud: object) -> str | None:
+        """Why ``baud`` (bit/s) is not a rate this model can be set to, or None: the one check
+        that robot files, ``gaitbot emulate --baud`` and the bus share."""
+        if isinstance(baud, bool) or not isinstance(baud, int) or baud <= 0:
+            return f"{baud!r} is not a baud rate in bit/s (e.g. 1000000)"
+        if baud not in self.baud_codes:
+            return (f"{baud} bit/s is not a rate {self.name} supports; it supports "
+                    f"{', '.join(str(b) for b in sorted(self.baud_codes))}")
+        return None
+
     def decode_errors(self, bits: int) -> list[str]:
         """Names of the error bits set in ``bits`` (unknown bits as ``bit N``)."""
         out = []

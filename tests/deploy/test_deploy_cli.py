@@ -172,6 +172,22 @@ def test_end_to_end_ctrl_c(emulator_pty, gait_file, tmp_path):
     assert set(torque.values()) == {0} and set(goals.values()) == {2048}
 
 
+def test_end_to_end_blocked_horn_stops_the_play(gait_file):
+    emu = _gaitbot("emulate", "--servo", "xl430-w250:1-8", "--blocked", "3")
+    try:
+        path = emu.stdout.readline().strip()
+        proc = _gaitbot("deploy", str(gait_file), "--robot", str(ROBOT), "--port", path, "--cycles", "20",
+                        "--no-telemetry")
+        out, err = proc.communicate(timeout=60)
+        assert proc.returncode == 1, out + err
+        assert "stopped: stall: servo 3 (fr_hip) stalled:" in err and err.strip().endswith("torque off")
+        torque, _ = _servo_state(path)
+        assert set(torque.values()) == {0}
+    finally:
+        emu.send_signal(signal.SIGTERM)
+        emu.wait(10)
+
+
 def _emulated_open_bus(monkeypatch, emu):
     real = bus_module.open_bus
 

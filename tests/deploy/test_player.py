@@ -6,6 +6,7 @@ import pytest
 from gaitbot.errors import TORQUE_UNKNOWN
 from gaitbot.deploy import (FINISHED, HARDWARE_ERROR, INTERRUPTED, PORT_LOST, SERVO_GONE, DeployError, plan,
                             play, preflight)
+from gaitbot.deploy.player import STALL
 from gaitbot.deploy.telemetry import TelemetryWriter, read_telemetry
 from gaitbot.robot import load_robot_and_calibration
 
@@ -117,6 +118,70 @@ def test_hardware_error_bit_stops_and_relaxes_even_with_hold(xl_cal):
     assert res.reason == HARDWARE_ERROR
     assert "servo 4 (fr_knee) reports overheating" in res.message
     assert res.torque_off and all(not on for on in _torque(emu).values())
+
+
+class TorqueOffLog:
+    """Clock time of every torque-enable = 0 a servo accepted from the wire (the servo's side)."""
+
+    def __init__(self, emu, clock):
+        self.at: dict[int, float] = {}
+        for servo in emu.servos.values():
+            servo.listeners.append(lambda sv, reg, v: reg == "torque_enable" and v == 0
+                                   and self.at.setdefault(sv.servo_id, clock()))
+
+    def all_off_s(self):
+        return max(self.at.values())
+
+
+class FaultAt(InterruptAt):
+    """InterruptAt that records when its action ran."""
+
+    def __call__(self, s):
+        was = self.fired
+        super().__call__(s)
+        if self.fired and not was:
+            self.fired_s = self.clock()
+
+
+def test_hardware_error_torque_off_within_3_s_of_the_fault(xl_cal):
+    clock, emu, bus, p = _setup(xl_cal, cycles=5)
+    sleep = FaultAt(clock, 6.0, action=lambda: emu.servos[2].inject_error("overload"))
+    log = TorqueOffLog(emu, clock)
+    res = play(p, bus, clock=clock, sleep=sleep)
+    assert res.reason == HARDWARE_ERROR and res.stood and res.torque_off
+    assert all(s.goal_tick == 2048 for sid, s in emu.servos.items() if sid != 2)  # the others stood
+    assert set(log.at) == set(emu.servos) and log.all_off_s() - sleep.fired_s <= 3.0
+
+
+@pytest.mark.parametrize("tempo", [1.0, 0.25])
+def test_blocked_horn_stalls_stands_and_relaxes_within_3_s(xl_cal, tempo):
+    clock, emu, bus, p = _setup(xl_cal, cycles=5, tempo=tempo)
+    sleep = FaultAt(clock, 6.0 / tempo, action=lambda: emu.servos[3].block())
+    log = TorqueOffLog(emu, clock)
+    res = play(p, bus, clock=clock, sleep=sleep)  # no telemetry: stall protection reads anyway
+    assert res.reason == STALL, res.message
+    assert res.message.startswith("servo 3 (fr_hip) stalled:") and "% load" in res.message
+    assert res.stood and res.torque_off and all(not on for on in _torque(emu).values())
+    assert log.all_off_s() - sleep.fired_s <= 3.0
+
+
+def test_a_servo_that_merely_lags_is_not_a_stall(xl_cal):
+    """Position error alone (load low) is not a stall: the emulator's servos lag each switch."""
+    clock, emu, bus, p = _setup(xl_cal, cycles=3, tempo=4.0)
+    res = play(p, bus, clock=clock, sleep=clock.sleep)
+    assert res.reason == FINISHED
+
+
+def test_stall_protection_off_in_the_robot_file_plays_on(xl_cal):
+    import dataclasses
+
+    from gaitbot.servo.catalog import StallLimits
+
+    robot = dataclasses.replace(xl_cal.robot, stall=StallLimits(10.0, 90.0, 0.5, enabled=False))
+    cal = dataclasses.replace(xl_cal, robot=robot)
+    clock, emu, bus, p = _setup(cal, cycles=3)
+    res = play(p, bus, clock=clock, sleep=InterruptAt(clock, 4.0, action=lambda: emu.servos[3].block()))
+    assert res.reason == FINISHED
 
 
 def test_servo_that_stops_answering(xl_cal):

@@ -124,11 +124,25 @@ def test_robot_file_good_and_ordered_by_model(tmp_path):
     (("id = 1,", "id = 254,"), "off the bus's id range"),
     (('format = "gaitbot.robot/1"', 'format = "gaitbot.robot/9"'), "format:"),
     (("[bus]", "colour = 3\n[bus]"), "colour: unknown field"),
+    (("[bus]", "[stall]\nload_pct = 150\n[bus]"), "stall.load_pct: 150 is not percent"),
+    (("[bus]", "[stall]\ntimeout = 1\n[bus]"), "stall.timeout: unknown field"),
+    (("[bus]", "[stall]\nenabled = 1\n[bus]"), "stall.enabled: 1 is not true or false"),
 ])
 def test_robot_file_bad_fields(tmp_path, edit, message):
     path = _write(tmp_path, "bot.robot.toml", ROBOT.replace(*edit))
     with pytest.raises(RobotError, match=message.replace("(", r"\(").replace(".", r"\.")):
         load_robot(path)
+
+
+def test_stall_limits_default_per_family_and_from_the_robot_file(tmp_path):
+    from gaitbot.servo.catalog import STALL_DEFAULTS, Protocol
+
+    r = load_robot(_write(tmp_path, "bot.robot.toml", ROBOT))
+    assert r.stall is None and r.stall_limits == STALL_DEFAULTS[Protocol.DXL2]
+    r = load_robot(_write(tmp_path, "bot.robot.toml", ROBOT.replace("[bus]", "[stall]\ntimeout_s = 1.5\n[bus]")))
+    assert r.stall_limits.timeout_s == 1.5 and r.stall_limits.load_pct == STALL_DEFAULTS[Protocol.DXL2].load_pct
+    again = load_robot(_write(tmp_path, "again.robot.toml", r.to_toml()))
+    assert again.stall == r.stall
 
 
 def test_robot_file_not_toml(tmp_path):

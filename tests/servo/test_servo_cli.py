@@ -40,11 +40,60 @@ def test_emulate_prints_the_pty_first_and_serves_until_sigterm():
     (["--servo", "xl999:1"], "known models: xl430-w250"),
     (["--servo", "xl430-w250:1-4", "--servo", "xm430-w350:4"], "servo id 4 given twice"),
     (["--servo", "xl430-w250:8-1"], "ids run 0..252, low-high"),
+    (["--servo", "xl430-w250:1-2", "--baud", "1234"], "--baud: 1234 bit/s is not a rate xl430-w250 supports"),
+    (["--servo", "xl430-w250:1-2", "--blocked", "5"], "--blocked: servo 5 is not emulated"),
 ])
 def test_emulate_refuses_bad_specs_in_one_line(capsys, args, message):
     assert main(["emulate", *args]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
+
+
+def test_emulate_exits_130_on_ctrl_c():
+    proc = subprocess.Popen([sys.executable, "-m", "gaitbot", "emulate", "--servo", "xl430-w250:1"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().startswith("/dev/")
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=10) == 130
+
+
+@pytest.mark.parametrize("command", [["scan", "--port", "/dev/null"],
+                                     ["calibrate", "--port", "/dev/null", "--robot", "calibration/thesis-1-xl430.robot.toml"]])
+@pytest.mark.parametrize("value", ["-5", "nan", "5000"])
+def test_latency_ms_is_validated_in_one_line(capsys, command, value):
+    assert main([*command, "--latency-ms", value]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--latency-ms:" in err and "open the bus" not in err
+
+
+def test_one_latency_default_for_every_bus_command():
+    from gaitbot.cli import build_parser
+    from gaitbot.cli.bus_args import latency_ms
+    from gaitbot.servo.catalog import DEFAULT_LATENCY_MS
+
+    parser = build_parser()
+    for cmd in (["scan", "--port", "P"], ["calibrate", "--port", "P", "--robot", "R"],
+                ["identify", "--port", "P", "--robot", "R", "--joint", "J"], ["deploy", "G", "--robot", "R"]):
+        assert latency_ms(parser.parse_args(cmd)) == DEFAULT_LATENCY_MS, cmd
+
+
+def test_blocked_horn_freezes_position_and_reads_full_load():
+    from gaitbot.servo.catalog import SERVOS
+
+    for model in ("xl430-w250", "xm430-w350", "sts3215", "ax-12a"):
+        m = SERVOS[model]
+        emu = Emulator(m.protocol, [EmulatedServo(1, model)])
+        bus = open_bus(protocol=m.protocol, servos={1: model}, port_handler=emu.memory_port(), latency_ms=1.0)
+        emu.servos[1].block()
+        start = bus.read(1, "present_position")
+        bus.set_torque([1], True)
+        bus.write(1, "goal_position", start + 100)
+        assert bus.read(1, "present_position") == start
+        assert abs(bus.read_health(1).load_pct - 100.0) < 1.0, model
+        assert bus.read_health(1).error_bits == 0  # no error bit: only the load tells
+        emu.servos[1].block(False)
+        bus.set_torque([1], False)
+        assert bus.read_health(1).load_pct == 0
 
 
 def test_scan_finds_servos_names_them_once_across_p1_and_feetech(capsys):

@@ -307,6 +307,8 @@ class EmulatedServo:
         torque is on and the goal is elsewhere, present load reads 100 % toward the goal. No
         error bit is set (a real servo sets overload only after its own, longer, time)."""
         self.blocked = bool(blocked)
+        if not self.blocked:
+            self.set_present(load=0)
         self.settled = False
 
     def inject_error(self, name: str) -> None:
