@@ -266,7 +266,7 @@ def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | N
         try:
             runner.torque_maybe_on = True  # before the write: a half-done write may have enabled some
             try:
-                bus.set_torque(ids, True)  # reads torque back; refuses a servo in alarm
+                bus.set_torque(ids, True, num_retry=READ_RETRIES)  # reads torque back; refuses a servo in alarm
             except ServoError as exc:
                 if exc.operation == "enable torque":
                     raise _Stop(HARDWARE_ERROR, f"servo {exc.servo_id} "

@@ -323,7 +323,21 @@ class ServoBus:
         if len(data) != size:
             raise ServoError(servo_id, operation, f"reply held {len(data)} bytes, not {size}",
                              "a stale or foreign packet answered; retry")
+        self._check_reply_sizes(operation, [servo_id], size)
         return data
+
+    def _check_reply_sizes(self, operation: str, ids: Iterable[int], size: int) -> None:
+        """Refuse a reply whose own length says it answered another read (a late reply to an
+        earlier request, which the SDK's slicing would pass off as this one's data)."""
+        p2 = self.protocol is Protocol.DXL2
+        sizes = self._wire.reply_sizes(p2=p2)
+        stuffed = p2 and b"\xff\xff\xfd\xfd" in self._wire.received
+        for i in ids:
+            got = sizes.get(i)
+            if got is not None and (got < size or (got > size and not stuffed)):
+                raise ServoError(i, operation, f"the reply held {got} data bytes, not {size}",
+                                 "a late reply to an earlier request answered (a loaded machine or a slow "
+                                 "adapter); retry")
 
     # --- the API -----------------------------------------------------------------------
     def ping(self, servo_id: int) -> int:
@@ -388,8 +402,9 @@ class ServoBus:
                     raise
                 self.retries += 1
 
-    def write(self, servo_id: int, reg: Reg | str, value: int) -> None:
-        """Write ``value`` (raw units; negative where the register is signed) to ``reg``."""
+    def write(self, servo_id: int, reg: Reg | str, value: int, *, num_retry: int = 0) -> None:
+        """Write ``value`` (raw units; negative where the register is signed) to ``reg``.
+        ``num_retry``: as in ``read`` (for writes that may safely be repeated)."""
         m = self.model(servo_id)
         r = m.register(reg)
         op = f"write {Reg(reg).value}={value!r}"
@@ -399,24 +414,25 @@ class ServoBus:
             data = list(codec.encode(r, value, m.byte_order))
         except ValueError as exc:
             raise ServoError(servo_id, op, "", str(exc)) from None
-        self._call(servo_id, op, lambda: (None, *self._ph.writeTxRx(self._wire, servo_id,
-                                                                      r.address, r.size, data)))
+        self._retrying(num_retry, lambda: self._call(
+            servo_id, op, lambda: (None, *self._ph.writeTxRx(self._wire, servo_id, r.address, r.size, data))))
 
-    def set_torque(self, ids: int | Iterable[int], enabled: bool) -> None:
+    def set_torque(self, ids: int | Iterable[int], enabled: bool, *, num_retry: int = 0) -> None:
         """Enable or disable torque on each of ``ids``.
 
         Disabling goes on through every servo even if one fails (so none is left driving),
         then raises the first failure. Enabling reads torque enable back and raises if a servo
         did not engage or reports a hardware alert (it would not hold position); torque is
-        then released again on the servos this call had enabled.
+        then released again on the servos this call had enabled. ``num_retry``: each write and
+        read-back is sent again up to this many times after a reply timeout.
         """
         ids = [ids] if isinstance(ids, int) else list(ids)
         first: ServoError | None = None
         for n, i in enumerate(ids):
             try:
-                self.write(i, Reg.TORQUE_ENABLE, 1 if enabled else 0)
+                self.write(i, Reg.TORQUE_ENABLE, 1 if enabled else 0, num_retry=num_retry)
                 if enabled:
-                    self._confirm_torque(i)
+                    self._confirm_torque(i, num_retry)
             except ServoError as exc:
                 if enabled:  # leave none half-enabled: release those already driving
                     for j in ids[:n + 1]:
@@ -429,8 +445,8 @@ class ServoBus:
         if first is not None:
             raise first
 
-    def _confirm_torque(self, servo_id: int) -> None:
-        engaged = self.read(servo_id, Reg.TORQUE_ENABLE)
+    def _confirm_torque(self, servo_id: int, num_retry: int = 0) -> None:
+        engaged = self.read(servo_id, Reg.TORQUE_ENABLE, num_retry=num_retry)
         if engaged and not self.alerts.get(servo_id):
             return
         health = self.read_health(servo_id)
@@ -503,6 +519,7 @@ class ServoBus:
                                  "a stale or foreign packet answered; retry")
             out[i] = codec.decode(r, data, models[i].byte_order)
         self._check(None, op, result, 0)
+        self._check_reply_sizes(op, ids, r.size)
         return out
 
     def read_health(self, servo_id: int) -> Health:
@@ -534,14 +551,14 @@ def relax_confirmed(bus: "ServoBus", ids: Iterable[int]) -> dict[int, str]:
     ids = list(ids)
     failed: dict[int, str] = {}
     try:
-        bus.set_torque(ids, False)
+        bus.set_torque(ids, False, num_retry=1)
     except (ServoError, *PORT_FAILURES):
         pass
     for sid in ids:
         try:
-            if bus.read(sid, Reg.TORQUE_ENABLE) != 0:
-                bus.write(sid, Reg.TORQUE_ENABLE, 0)
-                if bus.read(sid, Reg.TORQUE_ENABLE) != 0:
+            if bus.read(sid, Reg.TORQUE_ENABLE, num_retry=1) != 0:
+                bus.write(sid, Reg.TORQUE_ENABLE, 0, num_retry=1)
+                if bus.read(sid, Reg.TORQUE_ENABLE, num_retry=1) != 0:
                     failed[sid] = "torque enable still reads 1"
         except (ServoError, *PORT_FAILURES) as exc:
             failed[sid] = str(exc)

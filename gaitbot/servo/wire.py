@@ -22,6 +22,9 @@ compatible: the emulator's in-memory port), fixing on the way what the SDKs get 
 * **Echoing adapters.** A half-duplex adapter without direction control echoes every request
   back; the Protocol-1.0/Feetech parsers take the echo for the reply. ``echoed()`` tells the
   bus when the bytes read after a request began with that request.
+* **Scheduling is not a timeout.** The SDK checks ``isPacketTimeout`` after a read came up
+  short; if this process was descheduled past the deadline with the reply already waiting, the
+  reply is read (once per transaction) instead of failing as "no status packet".
 * **Sync write timing.** Sync write returns when the OS has the bytes; ``wire_s()`` says how
   long they take on the wire (10 bits a byte), so the caller can pace a loop.
 """
@@ -52,6 +55,7 @@ class GuardedPort:
         self.received = bytearray()  # and as read
         self._writes: list[tuple[int, bytes]] = []  # (len(received) then, packet) per write
         self._deadline = 0.0
+        self._grace = True
         self._fd = _fileno(port)
 
     # --- used by the bus -----------------------------------------------------------
@@ -88,6 +92,39 @@ class GuardedPort:
             else:
                 time.sleep(0)
         return False
+
+    def reply_sizes(self, *, p2: bool) -> dict[int, int]:
+        """Servo id -> data bytes of the first status packet from it read in this transaction,
+        by the packet's own length field. The SDKs slice a reply's data by the size *asked*
+        (a short reply lends its checksum bytes), so a late reply to an earlier, smaller read
+        passes for this one's: the bus compares these sizes with what it asked for.
+        Protocol 2.0: ``len`` − 4 (instruction, error, CRC; byte stuffing counted as sent);
+        Protocol-1.0 framing: ``len`` − 2 (error, checksum)."""
+        buf = bytes(self.received)
+        head = b"\xff\xff\xfd\x00" if p2 else b"\xff\xff"
+        out: dict[int, int] = {}
+        i = buf.find(head)
+        while 0 <= i:
+            if p2:
+                if i + 8 > len(buf):
+                    break
+                sid, length, inst = buf[i + 4], buf[i + 5] | buf[i + 6] << 8, buf[i + 7]
+                if inst != 0x55:  # not a status packet
+                    i = buf.find(head, i + 1)
+                    continue
+                out.setdefault(sid, length - 4)
+                nxt = i + 7 + length
+            else:
+                if i + 4 > len(buf):
+                    break
+                if buf[i + 2] == 0xFF:  # a run of 0xFF before the header proper
+                    i += 1
+                    continue
+                sid, length = buf[i + 2], buf[i + 3]
+                out.setdefault(sid, length - 2)
+                nxt = i + 4 + length
+            i = buf.find(head, max(nxt, i + 1))
+        return out
 
     def wire_s(self, nbytes: int | None = None) -> float:
         """Seconds ``nbytes`` (default: this transaction's bytes sent) take on the wire."""
@@ -136,9 +173,21 @@ class GuardedPort:
 
     def setPacketTimeoutMillis(self, msec: float) -> None:
         self._deadline = time.monotonic() + msec / 1000.0
+        self._grace = True
 
     def isPacketTimeout(self) -> bool:
-        return time.monotonic() > self._deadline
+        """Past the deadline, and (once per transaction) no reply bytes already waiting: a reply
+        that arrived in time but was not read because this process was not running (a loaded
+        machine) is read, not counted as a missing servo. The reply timeout is the bus's,
+        not this process's scheduling luck."""
+        now = time.monotonic()
+        if now <= self._deadline:
+            return False
+        if self._grace and self.port.getBytesAvailable():
+            self._grace = False
+            self._deadline = now + self.timeout_ms(0) / 1000.0
+            return False
+        return True
 
 
 def _fileno(port) -> int | None:

@@ -241,3 +241,22 @@ def test_default_telemetry_file_is_beside_the_gait_and_new_each_run():
 
     when = dt.datetime(2026, 12, 13, 10, 15, 0, tzinfo=dt.timezone.utc)
     assert default_telemetry_path("runs/x/best.json", now=when) == Path("runs/x/best.telemetry-20261213T101500Z.csv")
+
+
+def test_end_to_end_with_telemetry_under_cpu_load(emulator_pty, gait_file, tmp_path):
+    """Two CPU-bound busy loops compete with the player and the emulator for the 2 cores: the
+    play still finishes cleanly (late replies are retried, not counted as a gone servo)."""
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    try:
+        telemetry = tmp_path / "run.csv"
+        proc = _gaitbot("deploy", str(gait_file), "--robot", str(ROBOT), "--port", emulator_pty, "--cycles", "2",
+                        "--tempo", "2", "--telemetry", str(telemetry), "--no-realtime")
+        out, err = proc.communicate(timeout=120)
+    finally:
+        for h in hogs:
+            h.kill()
+            h.wait()
+    assert proc.returncode == 0, out + err
+    assert "stopped: finished" in out and "stopped answering" not in out + err
+    _, rows = read_telemetry(telemetry)
+    assert len(rows) >= 16

@@ -212,3 +212,62 @@ def test_termios_error_is_a_port_error_too():
     assert "termios.error: [Errno 5] Input/output error" in str(info.value)
     assert info.value.exit_code == 1
     bus.close()  # closing a dead port does not raise either
+
+
+def test_a_reply_already_waiting_past_the_deadline_is_not_a_timeout():
+    """A process descheduled past the reply deadline finds the reply waiting: read it, once."""
+    import time
+
+    from gaitbot.servo.wire import GuardedPort
+
+    class Port:  # a port with bytes waiting (the reply came while we were not running)
+        waiting = 6
+
+        def getBytesAvailable(self):
+            return self.waiting
+
+        def getBaudRate(self):
+            return 1_000_000
+
+    port = Port()
+    g = GuardedPort(port, latency_ms=0.0)
+    g.setPacketTimeoutMillis(0.0)
+    time.sleep(0.002)
+    assert not g.isPacketTimeout()  # past the deadline, but the reply is there
+    port.waiting = 0
+    deadline = time.monotonic() + 1.0
+    while not g.isPacketTimeout():  # the grace is short and given once
+        assert time.monotonic() < deadline
+    port.waiting = 6
+    assert g.isPacketTimeout()
+
+
+@pytest.mark.parametrize("model", ["xl430-w250", "sts3215", "ax-12a"])
+def test_a_late_reply_to_an_earlier_read_is_not_taken_for_this_one(model):
+    """The SDKs slice a reply's data by the size asked for (a short reply lends its checksum):
+    a late 1-byte temperature reply arriving after the input was discarded would pass for
+    a 2- or 4-byte position. The bus checks each reply's own length; a retry gets the right value."""
+    emu, bus = make(model, (1,))
+    here = emu.servos[1].get("present_position")
+    size = bus.model(1).register("present_position").size
+    bus.read(1, "present_temperature")
+    stale = bytes(bus._wire.received)  # a temperature status packet, as the servo sends it
+    ser = bus._port.ser
+    send = ser.write
+    late = [stale]
+
+    def send_and_the_late_reply_lands_first(data):
+        n = send(data)
+        if late:
+            ser._rx[:0] = late.pop()
+        return n
+
+    ser.write = send_and_the_late_reply_lands_first
+    with pytest.raises(ServoError, match=f"held (1 data bytes|3 bytes), not {size}"):  # 3: 1 + the CRC
+        bus.read(1, "present_position")
+    late.append(stale)
+    assert bus.read(1, "present_position", num_retry=1) == here and bus.retries == 1
+    if emu.protocol.value != "dynamixel1":  # a sync read checks every servo's reply too
+        late.append(stale)
+        with pytest.raises(ServoError, match="servo 1: sync read present_load.*held 1 data bytes, not 2"):
+            bus.sync_read("present_load", [1])
