@@ -371,7 +371,8 @@ def _validate_robot(r: Robot) -> None:
             raise RobotError(f"joints.{j.joint}.id: {j.servo_id} is off the bus's id range 0..{top}")
         if j.servo_id in seen:
             raise RobotError(f"joints.{j.joint}.id: id {j.servo_id} is also {seen[j.servo_id]}'s; "
-                             "ids must be unique on a bus (change one with gaitbot's bus tools)")
+                             "ids must be unique on a bus: change one, with only that servo connected, "
+                             "by `gaitbot set-id --port PORT --from OLD --to NEW`")
         seen[j.servo_id] = j.joint
         model = get_servo(j.servo)
         if model.protocol != r.protocol:

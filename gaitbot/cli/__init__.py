@@ -33,6 +33,7 @@ COMMANDS = (
     "gaitbot.cli.identify",
     "gaitbot.cli.ports",
     "gaitbot.cli.scan",
+    "gaitbot.cli.set_id",
     "gaitbot.cli.upload",
     "gaitbot.cli.board",
 )

@@ -36,10 +36,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-realtime", action="store_true",
                    help="do not ask the OS for real-time (SCHED_FIFO) scheduling of the play loop")
     p.add_argument("--dry-run", action="store_true", help="print the schedule and the ticks; open no port")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite an existing --telemetry FILE, and play a schedule beyond the limits "
+                        "(docs/hardware.md), with a warning")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    import os
     import sys
 
     from gaitbot.deploy.player import FINISHED, INTERRUPTED, format_plan
@@ -55,6 +59,8 @@ def run(args: argparse.Namespace) -> int:
         raise GaitbotError("--port: missing; give the servo adapter's port (e.g. /dev/ttyUSB0; "
                            "`gaitbot ports` lists them) or use --dry-run")
     telemetry = None if args.no_telemetry else (args.telemetry or default_telemetry_path(args.gait))
+    if args.telemetry and os.path.exists(args.telemetry) and not args.force:
+        raise GaitbotError(f"--telemetry: {args.telemetry} exists; give a new file name, or --force to overwrite it")
 
     def say(line: str) -> None:
         print(line, flush=True)

@@ -139,19 +139,29 @@ def check_servos(bus, robot: Robot) -> None:
     """Ping every servo of ``robot`` and check its model; one ``DeployError`` naming every problem."""
     from gaitbot.servo.bus import ServoError
 
+    from gaitbot.servo.scan import model_name
+
     problems: list[str] = []
+    silent: list[str] = []
+    said = ""
     for j in robot.joints:
         want = j.servo_model
         try:
             got = _twice(lambda: bus.ping(j.servo_id))
         except ServoError as exc:
-            problems.append(f"servo {j.servo_id} ({j.joint}) does not answer ({exc})")
+            silent.append(f"{j.servo_id} ({j.joint})")
+            said = said or exc.sdk_message
             continue
         if got != want.model_number:
-            problems.append(f"servo {j.servo_id} ({j.joint}) is model number {got}, expected {want.name} "
-                            f"({want.model_number})")
+            name = model_name(robot.protocol, got)
+            problems.append(f"servo {j.servo_id} ({j.joint}) is {name or 'an unknown model'} ({got}), "
+                            f"expected {want.name} ({want.model_number})")
+    if silent:
+        who = "servo " + silent[0] + " does" if len(silent) == 1 else "servos " + ", ".join(silent) + " do"
+        problems.insert(0, f"{who} not answer ({said})")
     if problems:
-        raise DeployError("; ".join(problems) + " — check wiring, power, ids and baud rate (gaitbot scan)")
+        raise DeployError("; ".join(problems) + f" — check power, cabling, ids, baud rate ({robot.baud}) and "
+                          f"protocol ({robot.protocol.value}); `gaitbot scan --port PORT` lists what answers")
 
 
 def preflight(bus, robot: Robot) -> dict[int, object]:

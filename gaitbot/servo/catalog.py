@@ -67,6 +67,7 @@ class Reg(str, enum.Enum):
     PRESENT_TEMPERATURE = "present_temperature"
     MOVING = "moving"
     HARDWARE_ERROR = "hardware_error"
+    EEPROM_LOCK = "eeprom_lock"  # Feetech "Lock": 1 = EEPROM writes not saved; write 0 first
 
     @classmethod
     def _missing_(cls, value: object) -> "Reg":
@@ -284,6 +285,7 @@ _STS_SERIES = MappingProxyType({
     Reg.MAX_VOLTAGE_LIMIT: Register(14, 1, unit="V", scale=0.1),
     Reg.MIN_VOLTAGE_LIMIT: Register(15, 1, unit="V", scale=0.1),
     Reg.TORQUE_ENABLE: Register(40, 1),
+    Reg.EEPROM_LOCK: Register(55, 1),  # STS "Lock" (LeRobot's STS table)
     Reg.GOAL_POSITION: Register(42, 2, unit="tick", sign_bit=15),
     Reg.GOAL_SPEED: Register(46, 2, unit="tick/s", sign_bit=15),
     Reg.PRESENT_POSITION: _ro(56, 2, unit="tick", sign_bit=15),
@@ -296,7 +298,8 @@ _STS_SERIES = MappingProxyType({
 })
 _SCS_SERIES = MappingProxyType({
     **{k: v for k, v in _STS_SERIES.items()
-       if k not in (Reg.GOAL_POSITION, Reg.PRESENT_POSITION, Reg.GOAL_SPEED, Reg.PRESENT_VELOCITY)},
+       if k not in (Reg.GOAL_POSITION, Reg.PRESENT_POSITION, Reg.GOAL_SPEED, Reg.PRESENT_VELOCITY,
+                    Reg.EEPROM_LOCK)},  # SCS's lock address is not confirmed here
     Reg.GOAL_POSITION: Register(42, 2, unit="tick"),
     Reg.GOAL_SPEED: Register(46, 2, unit="tick/s"),
     Reg.PRESENT_POSITION: _ro(56, 2, unit="tick"),

@@ -83,6 +83,63 @@ def find_servos(port: str, *, protocols: Iterable[Protocol | str] = tuple(Protoc
     return found
 
 
+def eeprom_unlocked(bus, servo_id: int):
+    """Context manager: torque off on ``servo_id`` and, on Feetech models with an EEPROM lock,
+    the lock opened for the writes inside and closed again after (else they are not saved)."""
+    import contextlib
+
+    @contextlib.contextmanager
+    def unlocked():
+        bus.set_torque([servo_id], False)
+        m = bus.model(servo_id)
+        lock = Reg.EEPROM_LOCK in m.registers
+        if lock:
+            bus.write(servo_id, Reg.EEPROM_LOCK, 0)
+        state = {"id": servo_id}
+        try:
+            yield state
+        finally:
+            if lock:
+                bus.write(state["id"], Reg.EEPROM_LOCK, 1)
+
+    return unlocked()
+
+
+def set_id(bus, old: int, new: int) -> str:
+    """Give the servo at id ``old`` the id ``new`` (torque off, EEPROM unlocked where the model
+    locks it), verified by pinging ``new``. Refuses when ``new`` already answers (two servos
+    would share it). Returns the servo's catalog name."""
+    from gaitbot.errors import GaitbotError
+
+    if old == new:
+        raise GaitbotError(f"--from {old} --to {new}: the same id; give the id the servo should get")
+    try:
+        number = bus.ping(old)
+    except ServoError as exc:
+        raise GaitbotError(f"--from: no servo answers at id {old} ({exc.sdk_message}); connect only that servo "
+                           "and check power, baud rate and protocol (`gaitbot scan --port PORT`)") from None
+    try:
+        taken = bus.ping(new)
+    except ServoError:
+        taken = None
+    if taken is not None:
+        other = model_name(bus.protocol, taken) or f"model {taken}"
+        raise GaitbotError(f"--to: id {new} is taken by a {other} on this bus; choose another id, or unplug "
+                           "that servo first")
+    name = model_name(bus.protocol, number)
+    if name is None:
+        raise GaitbotError(f"--from: servo {old} is model number {number}, not in the catalog; gaitbot cannot "
+                           "tell where its ID register is")
+    bus.set_model(old, name)
+    bus.set_model(new, name)
+    with eeprom_unlocked(bus, old) as state:
+        bus.write(old, Reg.ID, new)  # answered from the old id
+        state["id"] = new
+    if bus.ping(new) != number:
+        raise GaitbotError(f"servo {old} was given id {new} but id {new} answers as another model")
+    return name
+
+
 def _identify(bus, proto: Protocol, baud: int, sid: int, number: int) -> FoundServo | None:
     name = model_name(proto, number)
     if name is None and proto is not Protocol.DXL2:

@@ -230,7 +230,7 @@ def test_calibrate_command_refuses_a_wrong_model(monkeypatch, tmp_path, capsys, 
     assert main(["calibrate", "--port", "/dev/ttyFAKE", "--robot", str(ROBOT), "--out",
                  str(tmp_path / "c.toml")]) == 2
     err = capsys.readouterr().err
-    assert "servo 5 (rl_hip) is model number 1020, expected xl430-w250 (1060)" in err
+    assert "servo 5 (rl_hip) is xm430-w350 (1020), expected xl430-w250 (1060)" in err
     assert not (tmp_path / "c.toml").exists()
 
 
@@ -260,3 +260,13 @@ def test_end_to_end_with_telemetry_under_cpu_load(emulator_pty, gait_file, tmp_p
     assert "stopped: finished" in out and "stopped answering" not in out + err
     _, rows = read_telemetry(telemetry)
     assert len(rows) >= 16
+
+
+def test_an_existing_telemetry_file_is_refused_unless_forced(gait_file, tmp_path, capsys, no_port):
+    old = tmp_path / "old.csv"
+    old.write_text("precious\n")
+    assert main(["deploy", str(gait_file), "--robot", str(ROBOT), "--port", "/dev/null", "--telemetry",
+                 str(old)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--telemetry:" in err and "exists" in err and "--force" in err
+    assert old.read_text() == "precious\n" and not no_port

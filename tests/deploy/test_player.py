@@ -243,8 +243,8 @@ def test_preflight_refuses_wrong_model_low_voltage_hot_or_faulted_servo(xl_cal):
     with pytest.raises(DeployError) as info:
         preflight(bus, xl_cal.robot)
     msg = str(info.value)
-    assert "servo 2 (fl_knee) is model number 1020, expected xl430-w250" in msg
-    assert "servo 7 (rr_hip) is model number 1020" in msg and "servo 8 (rr_knee) does not answer" in msg
+    assert "servo 2 (fl_knee) is xm430-w350 (1020), expected xl430-w250 (1060)" in msg
+    assert "servo 7 (rr_hip) is xm430-w350 (1020)" in msg and "servo 8 (rr_knee) does not answer" in msg
 
     clock, emu, bus, p = _setup(xl_cal)
     emu.servos[3].set_present(voltage_v=5.0)
@@ -296,3 +296,16 @@ def test_a_retried_read_is_not_a_miss(xl_cal):
     clock, emu, bus, p = _setup(xl_cal, cycles=3)
     res = play(p, bus, clock=clock, sleep=InterruptAt(clock, 3.0, action=lambda: emu.servos[2].silence(1)))
     assert res.reason == FINISHED and res.missed_reads == 0 and bus.retries == 1
+
+
+def test_nothing_on_the_port_is_one_short_line_naming_every_missing_id(xl_cal):
+    from gaitbot.deploy import check_servos
+
+    clock, emu, bus, p = _setup(xl_cal)
+    for s in emu.servos.values():
+        s.set_absent()
+    with pytest.raises(DeployError) as info:
+        check_servos(bus, xl_cal.robot)
+    msg = str(info.value)
+    assert msg.startswith("servos 1 (fl_hip), 2 (fl_knee), 3 (fr_hip)") and "8 (rr_knee) do not answer" in msg
+    assert msg.count("gaitbot scan") == 1 and msg.count("There is no status packet") == 1 and len(msg) < 400

@@ -138,3 +138,38 @@ def test_scan_with_nothing_there_fails_with_advice(capsys):
 def test_ports_lists_or_says_none(capsys):
     assert main(["ports"]) == 0
     assert capsys.readouterr().out.strip()
+
+
+@pytest.mark.parametrize("model", ["xl430-w250", "sts3215", "ax-12a"])
+def test_set_id_renames_a_servo_and_refuses_a_taken_id(capsys, model):
+    from gaitbot.servo.catalog import SERVOS
+
+    proto = SERVOS[model].protocol.value
+    emu = Emulator(proto, [EmulatedServo(1, model), EmulatedServo(7, model)])
+    emu.servos[1].set("torque_enable", 1)
+    path = emu.start_pty()
+    try:
+        base = ["set-id", "--port", path, "--protocol", proto, "--latency-ms", "4"]
+        assert main([*base, "--from", "1", "--to", "7"]) == 2
+        err = capsys.readouterr().err
+        assert "--to: id 7 is taken by a " + model in err and err.count("\n") == 1
+        assert set(emu.servos) == {1, 7}
+        assert main([*base, "--from", "1", "--to", "3"]) == 0
+        assert f"servo 1 ({model}) is now id 3" in capsys.readouterr().out
+        assert set(emu.servos) == {3, 7} and not emu.servos[3].torque_enabled
+        if "eeprom_lock" in SERVOS[model].registers:
+            assert emu.servos[3].get("eeprom_lock") == 1  # locked again after the write
+        assert main([*base, "--from", "1", "--to", "4"]) == 2
+        assert "no servo answers at id 1" in capsys.readouterr().err
+    finally:
+        emu.stop()
+
+
+def test_duplicate_id_in_a_robot_file_points_to_set_id(tmp_path):
+    from gaitbot.robot import RobotError, load_robot
+
+    src = open("calibration/thesis-1-xl430.robot.toml").read().replace("fr_knee = { id = 4,", "fr_knee = { id = 3,")
+    path = tmp_path / "bot.robot.toml"
+    path.write_text(src)
+    with pytest.raises(RobotError, match="gaitbot set-id --port PORT --from OLD --to NEW"):
+        load_robot(path)
