@@ -61,6 +61,8 @@ def calibrate(bus, robot: Robot, out_path: str | os.PathLike, *, ask: Callable[[
                   "then press Enter: ")
         got = bus.sync_read(Reg.PRESENT_POSITION, ids)
         neutral = {j.joint: int(got[j.servo_id]) for j in robot.joints}
+        for j in robot.joints:  # a badly seated horn is told now, before any joint is swung
+            neutral[j.joint] = _seated_neutral(bus, j, neutral[j.joint], ask, say, margin_deg)
         directions = {}
         for j in robot.joints:
             tpd = j.servo_model.ticks_per_rev / 360.0
@@ -89,6 +91,27 @@ def calibrate(bus, robot: Robot, out_path: str | os.PathLike, *, ask: Callable[[
         return cal
     finally:
         _torque_off_quietly(bus, ids)
+
+
+def _seated_neutral(bus, j, tick: int, ask, say, margin_deg: float) -> int:
+    """``tick`` if the joint's horn leaves 70° each way from it; else say so at once and offer
+    to re-seat that horn and read it again (``MAX_TRIES`` times)."""
+    from gaitbot.robot import RobotError, soft_limits
+
+    m = j.servo_model
+    for attempt in range(MAX_TRIES):
+        try:
+            soft_limits(tick, m.ticks_per_rev, m.max_tick, margin_deg=margin_deg)
+            return tick
+        except RobotError as exc:
+            problem = f"joint {j.joint} (servo {j.servo_id}): {exc}"
+        if attempt == MAX_TRIES - 1:
+            break
+        say(f"  {problem}")
+        _ask(ask, f"Re-seat the horn of {j.joint} (servo {j.servo_id}), hold that leg straight down again and "
+                  "press Enter (Ctrl-C stops): ")
+        tick = int(bus.read(j.servo_id, Reg.PRESENT_POSITION))
+    raise GaitbotError(f"{problem} (still after {MAX_TRIES} tries); nothing was written")
 
 
 def _ask(ask: Callable[[str], str], prompt: str) -> str:

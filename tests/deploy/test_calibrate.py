@@ -115,3 +115,37 @@ def test_wrong_or_missing_servo_is_refused_before_any_prompt(xl_cal, tmp_path):
     with pytest.raises(GaitbotError, match=r"servo 4 \(fr_knee\) does not answer"):
         calibrate(bus, xl_cal.robot, tmp_path / "c.toml", ask=hands, say=lambda s: None)
     assert hands.prompts == []
+
+
+def test_a_badly_seated_horn_is_told_at_once_and_can_be_redone(xl_cal, tmp_path):
+    emu = make_emulator(xl_cal)
+    bus = open_memory_bus(xl_cal, emu)
+    robot = xl_cal.robot
+
+    class BadHorn(Hands):
+        def __call__(self, prompt):
+            answer = super().__call__(prompt)
+            if prompt.startswith("Torque is off. Hold every leg"):
+                emu.servos[3].set_present(position_tick=300)  # fr_hip's horn a quarter turn off
+            if prompt.startswith("Re-seat the horn of fr_hip"):
+                emu.servos[3].set_present(position_tick=NEUTRAL[2])
+            return answer
+
+    hands, lines = BadHorn(emu, robot), []
+    cal = calibrate(bus, robot, tmp_path / "a.toml", ask=hands, say=lines.append)
+    redo = next(i for i, p in enumerate(hands.prompts) if p.startswith("Re-seat the horn of fr_hip (servo 3)"))
+    assert not any(p.startswith("Swing") for p in hands.prompts[:redo])  # told before any swing
+    assert any("joint fr_hip (servo 3): neutral tick 300 leaves less than 70°" in line for line in lines)
+    assert cal.joints[2].neutral_tick == NEUTRAL[2]
+
+    class NeverFixed(Hands):
+        def __call__(self, prompt):
+            answer = super().__call__(prompt)
+            if prompt.startswith(("Torque is off", "Re-seat")):
+                emu.servos[3].set_present(position_tick=300)
+            return answer
+
+    hands = NeverFixed(emu, robot)
+    with pytest.raises(GaitbotError, match=r"fr_hip \(servo 3\).*still after 3 tries"):
+        calibrate(bus, robot, tmp_path / "b.toml", ask=hands, say=lambda s: None)
+    assert not any(p.startswith("Swing") for p in hands.prompts) and not (tmp_path / "b.toml").exists()
