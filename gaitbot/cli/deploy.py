@@ -51,7 +51,9 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.errors import GaitbotError
 
     p = prepare(args.gait, args.robot, calibration_path=args.calibration, tempo=args.tempo,
-                cycles=args.cycles, duration_s=args.duration)
+                cycles=args.cycles, duration_s=args.duration, force=args.force)
+    for warning in p.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
     if args.dry_run:
         print(format_plan(p))
         return 0

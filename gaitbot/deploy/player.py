@@ -67,6 +67,11 @@ MAX_MISSES = 3
 #: counts as one miss (LeRobot's ``num_retry``): a reply late because the machine is loaded is
 #: not a fault; a servo that is really gone misses every try and is still named.
 READ_RETRIES = 1
+#: A pose switch needs this many times its measured cost (the sync write's wire time plus the
+#: after-switch fault read, median of SWITCH_COST_SAMPLES: one slow wake on a loaded machine is
+#: not the bus's cost) of room, or the tempo is refused.
+SWITCH_COST_MARGIN = 3.0
+SWITCH_COST_SAMPLES = 5
 #: After a fault the stand takes at most this long (faster than RAMP_SPEED_DEG_S if it must),
 #: so torque is off within 3 s of the fault (detection ≤ one switch period + this + torque off).
 FAULT_STAND_MAX_S = 1.0
@@ -89,6 +94,8 @@ class Plan:
     calibration: Calibration
     schedule: Schedule
     goal_ticks: np.ndarray
+    force: bool = False  # limits overridden (schedule, measured switch cost): warn, do not refuse
+    warnings: tuple[str, ...] = ()
 
     @property
     def robot(self) -> Robot:
@@ -100,13 +107,19 @@ class Plan:
 
 
 def plan(gait: Gait, calibration: Calibration, *, tempo: float = 1.0, cycles: int | None = None,
-         duration_s: float | None = None) -> Plan:
-    """Check the gait against the robot and its calibration and build the schedule. Opens nothing."""
+         duration_s: float | None = None, force: bool = False) -> Plan:
+    """Check the gait against the robot and its calibration and build the schedule. Opens nothing.
+
+    ``force``: play beyond the limits (``schedule.MAX_PLAY_S``, ``MAX_POSES``, the bus's measured
+    switch cost) with a warning (``Plan.warnings``, and ``play``'s notes) instead of refusing."""
     calibration.robot.check_gait(gait)
-    schedule = make_schedule(gait, tempo=tempo, cycles=cycles, duration_s=duration_s)
+    warnings: list[str] = []
+    schedule = make_schedule(gait, tempo=tempo, cycles=cycles, duration_s=duration_s, force=force,
+                             warn=warnings.append)
     ticks = calibration.angles_to_ticks(gait.angles_deg)
     ticks.setflags(write=False)
-    return Plan(gait=gait, calibration=calibration, schedule=schedule, goal_ticks=ticks)
+    return Plan(gait=gait, calibration=calibration, schedule=schedule, goal_ticks=ticks, force=force,
+                warnings=tuple(warnings))
 
 
 def format_plan(p: Plan) -> str:
@@ -270,6 +283,7 @@ def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | N
                      read_load=read_load, say=say,
                      stall=limits if stall_protection and limits.enabled else None)
     preflight(bus, robot)
+    runner.check_switch_cost(say)
     reason, message = FINISHED, ""
     rt_note = _enter_realtime() if realtime else None
     try:
@@ -381,14 +395,12 @@ class _Runner:
         without (AX-12A, Protocol 1.0): the alert bits of the status packets the per-servo
         reads just returned (``bus.alerts``).
         """
+        got = self.tolerant(self.fault_read)
+        if got is None:
+            return
         if self.error_reg_ok:
-            bits = self.tolerant(lambda: self.bus.sync_read(Reg.HARDWARE_ERROR, self.ids, num_retry=READ_RETRIES))
-            if bits is None:
-                return
-            bad = {i: b for i, b in bits.items() if b}
+            bad = {i: b for i, b in got.items() if b}
         else:  # one read per servo on Protocol 1.0, each status packet updating bus.alerts
-            if self.tolerant(lambda: self.read_positions(READ_RETRIES)) is None:
-                return
             bad = {i: b for i, b in getattr(self.bus, "alerts", {}).items() if b and i in self.ids}
         if bad:
             parts = []
@@ -397,6 +409,34 @@ class _Runner:
                 parts.append(f"servo {sid} ({self.robot.joint_of_id(sid)}) reports "
                              f"{', '.join(m.decode_errors(b)) or b}")
             raise _Stop(HARDWARE_ERROR, "; ".join(parts))
+
+    def check_switch_cost(self, say) -> float:
+        """Measure what one pose switch costs on this bus (before torque is on: reads only) and
+        refuse (``DeployError``) a schedule whose period leaves less than ``SWITCH_COST_MARGIN``
+        times that, unless the plan is forced (then a note). Returns the cost, seconds."""
+        reads = []
+        for _ in range(SWITCH_COST_SAMPLES):
+            t = self.clock()
+            self.fault_read()
+            reads.append(self.clock() - t)
+        cost = float(np.median(reads)) + self.bus.sync_write_wire_s(Reg.GOAL_POSITION, self.ids)
+        period = self.p.schedule.period_s
+        if period >= SWITCH_COST_MARGIN * cost:
+            return cost
+        fastest = self.p.gait.pose_s / (SWITCH_COST_MARGIN * cost)
+        problem = (f"tempo: a switch every {period * 1000:.3g} ms, but one switch costs {cost * 1000:.2g} ms on this "
+                   f"bus (measured: sync write + fault read), and needs {SWITCH_COST_MARGIN:g}× that; the fastest "
+                   f"tempo here is about {fastest:.3g}")
+        if not self.p.force:
+            raise DeployError(f"{problem}: lower --tempo (or --force); nothing was moved")
+        say(f"warning: {problem}; playing anyway (--force): switches will be late")
+        return cost
+
+    def fault_read(self):
+        """The read ``check_faults`` does after every switch (no fault handling)."""
+        if self.error_reg_ok:
+            return self.bus.sync_read(Reg.HARDWARE_ERROR, self.ids, num_retry=READ_RETRIES)
+        return self.read_positions(READ_RETRIES)
 
     def tolerant(self, read: Callable[[], dict]):
         """Run a read; a failed one returns None, until MAX_MISSES fail in a row (then it raises)."""

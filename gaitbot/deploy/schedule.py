@@ -16,6 +16,12 @@ from gaitbot.gait import Gait
 
 #: Cycles played when neither ``cycles`` nor ``duration_s`` is given.
 DEFAULT_CYCLES = 10
+#: The longest play accepted without ``force`` (seconds): an hour. Servos heat and batteries
+#: sag over a longer run; a longer one is a deliberate choice (``--force``).
+MAX_PLAY_S = 3600.0
+#: The most poses a gait may have to be played without ``force``: evolved gaits have 8; a
+#: table of thousands is a mistake (or a recording), not a gait.
+MAX_POSES = 1000
 
 
 class ScheduleError(GaitbotError):
@@ -52,10 +58,13 @@ class Schedule:
 
 
 def make_schedule(gait: Gait, *, tempo: float = 1.0, cycles: int | None = None,
-                  duration_s: float | None = None) -> Schedule:
+                  duration_s: float | None = None, force: bool = False,
+                  warn: Callable[[str], None] | None = None) -> Schedule:
     """The schedule for playing ``gait``: ``cycles`` whole cycles, or every switch before ``duration_s``.
 
     ``tempo`` > 1 plays faster (period = pose_s / tempo). Default: ``DEFAULT_CYCLES`` cycles.
+    A play longer than ``MAX_PLAY_S`` or a gait of more than ``MAX_POSES`` poses is refused,
+    unless ``force`` (then ``warn`` is told).
     """
     if isinstance(tempo, bool) or not isinstance(tempo, (int, float)) or not math.isfinite(tempo) or tempo <= 0:
         raise ScheduleError(f"tempo: {tempo!r} must be a positive number (1 = the gait's own pose_s, 2 = twice as fast)")
@@ -71,7 +80,20 @@ def make_schedule(gait: Gait, *, tempo: float = 1.0, cycles: int | None = None,
         if isinstance(c, bool) or not isinstance(c, int) or c < 1:
             raise ScheduleError(f"cycles: {c!r} must be a whole number of cycles ≥ 1")
         n = c * gait.n_poses
-    return Schedule(n_poses=gait.n_poses, period_s=period, n_switches=n)
+    s = Schedule(n_poses=gait.n_poses, period_s=period, n_switches=n)
+    problems = []
+    if gait.n_poses > MAX_POSES:
+        problems.append(f"gait: {gait.n_poses} poses, more than the {MAX_POSES} a gait may have")
+    if s.duration_s > MAX_PLAY_S:
+        what = "duration" if duration_s is not None else "cycles"
+        problems.append(f"{what}: the play would last {s.duration_s:.4g} s, longer than the {MAX_PLAY_S:g} s "
+                        "limit; play less (--cycles/--duration)")
+    for problem in problems:
+        if not force:
+            raise ScheduleError(f"{problem}, or pass --force to play it anyway")
+        if warn is not None:
+            warn(f"{problem}; playing it anyway (--force)")
+    return s
 
 
 def wait_until(deadline_s: float, *, clock: Callable[[], float], sleep: Callable[[float], None]) -> float:

@@ -32,11 +32,11 @@ def default_telemetry_path(gait_path: str | os.PathLike, *, now: _dt.datetime | 
 
 def prepare(gait_path: str | os.PathLike, robot_path: str | os.PathLike, *,
             calibration_path: str | os.PathLike | None = None, tempo: float = 1.0,
-            cycles: int | None = None, duration_s: float | None = None) -> Plan:
+            cycles: int | None = None, duration_s: float | None = None, force: bool = False) -> Plan:
     """Load and check the gait, robot and calibration files; the plan. Opens no port."""
     gait = Gait.load(gait_path)
     cal = load_robot_and_calibration(robot_path, calibration_path)
-    return plan(gait, cal, tempo=tempo, cycles=cycles, duration_s=duration_s)
+    return plan(gait, cal, tempo=tempo, cycles=cycles, duration_s=duration_s, force=force)
 
 
 def deploy(p: Plan, port: str, *, on_exit: str = "relax", telemetry_path: str | os.PathLike | None = None,

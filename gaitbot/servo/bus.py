@@ -476,6 +476,14 @@ class ServoBus:
         self._call(None, f"sync write {name}", lambda: (None, group.txPacket(), 0))
         return self._wire.wire_s()
 
+    def sync_write_wire_s(self, reg: Reg | str, ids: Iterable[int]) -> float:
+        """Seconds a sync write of ``reg`` to ``ids`` takes on the wire (10 bits a byte), without
+        sending it: Protocol 2.0 14 + n × (1 + size) bytes, Protocol-1.0 framing 8 + n × (1 + size)."""
+        ids = list(ids)
+        r, _ = self._common_register(reg, ids)
+        head = 14 if self.protocol is Protocol.DXL2 else 8
+        return (head + len(ids) * (1 + r.size)) * 10.0 / self.baud
+
     def drain(self) -> None:
         """Wait until every byte written so far has left the computer (``tcdrain``; on a pty,
         until the emulator has read them). Sync writes queue up in the OS otherwise."""

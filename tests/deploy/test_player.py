@@ -309,3 +309,20 @@ def test_nothing_on_the_port_is_one_short_line_naming_every_missing_id(xl_cal):
     msg = str(info.value)
     assert msg.startswith("servos 1 (fl_hip), 2 (fl_knee), 3 (fr_hip)") and "8 (rr_knee) do not answer" in msg
     assert msg.count("gaitbot scan") == 1 and msg.count("There is no status packet") == 1 and len(msg) < 400
+
+
+def test_a_tempo_the_bus_cannot_sustain_is_refused_before_torque_on(xl_cal):
+    import time
+
+    emu = make_emulator(xl_cal, positions=START)
+    bus = open_memory_bus(xl_cal, emu)
+    gait = example_gait(xl_cal.robot.model, xl_cal.robot.joint_names)
+    log = GoalLog(emu, time.monotonic)
+    with pytest.raises(DeployError, match=r"tempo: a switch every .* ms, but one switch costs .* the fastest tempo"):
+        play(plan(gait, xl_cal, cycles=10, tempo=1e6), bus)  # a switch every 0.33 µs
+    assert not any(_torque(emu).values()) and log.rows == []  # nothing moved, nothing written
+    said = []
+    res = play(plan(gait, xl_cal, cycles=1, tempo=1e6, force=True), bus, say=said.append, ramp_min_s=0.1)
+    assert res.reason == FINISHED and any(s.startswith("warning: tempo:") for s in said)
+    res = play(plan(gait, xl_cal, cycles=1, tempo=4.0), bus, ramp_min_s=0.1)  # 83 ms: plenty
+    assert res.reason == FINISHED

@@ -100,3 +100,21 @@ def test_schedule_switches_poses_as_the_twin_does(xl_gait):
     s = make_schedule(xl_gait, cycles=3)
     assert [s.pose(i) for i in range(s.n_switches)] == \
         [xl_gait.pose_index_at(s.time_s(i)) for i in range(s.n_switches)]
+
+
+def test_a_play_beyond_the_limits_is_refused_unless_forced():
+    from gaitbot.deploy.schedule import MAX_PLAY_S, MAX_POSES
+
+    gait = example_gait("thesis-1", ["a", "b"])
+    with pytest.raises(ScheduleError, match=r"duration: the play would last 1e\+12 s, longer than the 3600 s limit"):
+        make_schedule(gait, duration_s=1e12)
+    with pytest.raises(ScheduleError, match="cycles: .*--force"):
+        make_schedule(gait, cycles=int(MAX_PLAY_S))
+    warned = []
+    s = make_schedule(gait, duration_s=1e12, force=True, warn=warned.append)
+    assert s.duration_s >= 1e12 and warned and "--force" in warned[0]
+    from gaitbot.gait import Gait
+
+    big = Gait(model="thesis-1", joints=("a", "b"), angles_deg=np.full((MAX_POSES + 1, 2), 170.0))
+    with pytest.raises(ScheduleError, match=f"gait: {MAX_POSES + 1} poses, more than the {MAX_POSES}"):
+        make_schedule(big, cycles=1)
