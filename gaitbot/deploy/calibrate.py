@@ -22,7 +22,7 @@ import os
 from pathlib import Path
 from typing import Callable
 
-from gaitbot.deploy.player import check_servos
+from gaitbot.deploy.player import check_servos, sync_position_limits
 from gaitbot.errors import GaitbotError
 from gaitbot.robot import (DEFAULT_SOFT_MARGIN_DEG, Calibration, Robot, calibration_from_neutrals,
                            format_joint_table)
@@ -88,6 +88,8 @@ def calibrate(bus, robot: Robot, out_path: str | os.PathLike, *, ask: Callable[[
             raise CalibrationAborted(f"calibration not written ({out_path} left as it was)")
         cal.save(out_path)
         say(f"wrote {out_path}")
+        for line in sync_position_limits(bus, cal, always=True):  # the servos refuse goals beyond them
+            say(line)
         return cal
     finally:
         _torque_off_quietly(bus, ids)

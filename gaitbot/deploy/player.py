@@ -210,6 +210,29 @@ def preflight(bus, robot: Robot) -> dict[int, object]:
     return healths
 
 
+def sync_position_limits(bus, cal: Calibration, *, always: bool = False) -> list[str]:
+    """Make every servo's own position limits (Dynamixel P2 Min/Max Position Limit, P1 CW/CCW
+    angle limits, Feetech min/max angle) the calibration's soft limits, so the servo itself
+    refuses a goal outside them whatever the host sends. Reads them first and writes only those
+    that differ (``always``: every one), with torque off and, on Feetech, the EEPROM unlocked
+    (EEPROM writes). Returns one line per servo written, saying what changed."""
+    from gaitbot.servo.scan import eeprom_unlocked
+
+    lines = []
+    for jc in cal.joints:
+        sid = jc.servo_id
+        have = (bus.read(sid, Reg.MIN_POSITION_LIMIT, num_retry=READ_RETRIES),
+                bus.read(sid, Reg.MAX_POSITION_LIMIT, num_retry=READ_RETRIES))
+        if have == (jc.min_tick, jc.max_tick) and not always:
+            continue
+        with eeprom_unlocked(bus, sid):  # torque off: EEPROM is locked while torque is on
+            bus.write(sid, Reg.MIN_POSITION_LIMIT, jc.min_tick)
+            bus.write(sid, Reg.MAX_POSITION_LIMIT, jc.max_tick)
+        lines.append(f"servo {sid} ({jc.joint}): position limits set to the soft limits "
+                     f"{jc.min_tick}..{jc.max_tick} (were {have[0]}..{have[1]}; torque off)")
+    return lines
+
+
 # --- 3.–4. play and stop -----------------------------------------------------------------
 
 @dataclass
@@ -283,6 +306,8 @@ def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | N
                      read_load=read_load, say=say,
                      stall=limits if stall_protection and limits.enabled else None)
     preflight(bus, robot)
+    for line in sync_position_limits(bus, p.calibration):
+        say(line)
     runner.check_switch_cost(say)
     reason, message = FINISHED, ""
     rt_note = _enter_realtime() if realtime else None

@@ -396,11 +396,13 @@ class StallLimits:
 #: Stall-protection defaults per protocol family (a robot file's ``[stall]`` table overrides
 #: them). *(our reading)*: a servo pushing against a block reads its load at the limit
 #: (X series and AX: ~100 % when the output is saturated; Feetech STS reads lower under the same
-#: strain, so 80 %); a free servo crosses that only while accelerating, for well under 0.5 s.
+#: strain, so 80 %). A walking robot saturates too: in the twin (thesis-1 gait, 20 s) a knee
+#: pushing the ground stays > 10° off at full load for up to 0.59 s at tempo 1 (0.36 s at 0.5),
+#: so 1 s; detection 1 s + the 1 s fault stand still turns torque off within 3 s.
 STALL_DEFAULTS: Mapping[Protocol, StallLimits] = MappingProxyType({
-    Protocol.DXL2: StallLimits(error_deg=10.0, load_pct=90.0, timeout_s=0.5),
-    Protocol.DXL1: StallLimits(error_deg=10.0, load_pct=90.0, timeout_s=0.5),
-    Protocol.FEETECH: StallLimits(error_deg=10.0, load_pct=80.0, timeout_s=0.5),
+    Protocol.DXL2: StallLimits(error_deg=10.0, load_pct=90.0, timeout_s=1.0),
+    Protocol.DXL1: StallLimits(error_deg=10.0, load_pct=90.0, timeout_s=1.0),
+    Protocol.FEETECH: StallLimits(error_deg=10.0, load_pct=80.0, timeout_s=1.0),
 })
 
 

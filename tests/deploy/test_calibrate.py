@@ -149,3 +149,14 @@ def test_a_badly_seated_horn_is_told_at_once_and_can_be_redone(xl_cal, tmp_path)
     with pytest.raises(GaitbotError, match=r"fr_hip \(servo 3\).*still after 3 tries"):
         calibrate(bus, robot, tmp_path / "b.toml", ask=hands, say=lambda s: None)
     assert not any(p.startswith("Swing") for p in hands.prompts) and not (tmp_path / "b.toml").exists()
+
+
+def test_calibrate_writes_the_soft_limits_into_every_servo(xl_cal, tmp_path):
+    emu = make_emulator(xl_cal)
+    bus = open_memory_bus(xl_cal, emu)
+    lines = []
+    cal = calibrate(bus, xl_cal.robot, tmp_path / "a.toml", ask=Hands(emu, xl_cal.robot), say=lines.append)
+    for jc in cal.joints:
+        s = emu.servos[jc.servo_id]
+        assert (s.get("min_position_limit"), s.get("max_position_limit")) == (jc.min_tick, jc.max_tick)
+    assert sum("position limits set to the soft limits" in line for line in lines) == 8

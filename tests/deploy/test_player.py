@@ -326,3 +326,21 @@ def test_a_tempo_the_bus_cannot_sustain_is_refused_before_torque_on(xl_cal):
     assert res.reason == FINISHED and any(s.startswith("warning: tempo:") for s in said)
     res = play(plan(gait, xl_cal, cycles=1, tempo=4.0), bus, ramp_min_s=0.1)  # 83 ms: plenty
     assert res.reason == FINISHED
+
+
+@pytest.mark.parametrize("robot", ["thesis-1-xl430", "thesis-1-sts3215", "thesis-1-ax12a"])
+def test_deploy_makes_the_servos_own_limits_the_soft_limits_and_says_so(robot):
+    cal = load_robot_and_calibration(CAL_DIR / f"{robot}.robot.toml")
+    clock, emu, bus, p = _setup(cal, cycles=1, positions=[j.neutral_tick for j in cal.joints])
+    said = []
+    res = play(p, bus, clock=clock, sleep=clock.sleep, say=said.append)
+    assert res.reason == FINISHED
+    assert sum("position limits set to the soft limits" in s for s in said) == len(cal.joints)
+    for jc in cal.joints:
+        s = emu.servos[jc.servo_id]
+        assert (s.get("min_position_limit"), s.get("max_position_limit")) == (jc.min_tick, jc.max_tick)
+        if "eeprom_lock" in s.model.registers:
+            assert s.get("eeprom_lock") == 1  # locked again after the write
+    said.clear()
+    res = play(p, bus, clock=clock, sleep=clock.sleep, say=said.append)
+    assert res.reason == FINISHED and not any("position limits" in s for s in said)  # already right

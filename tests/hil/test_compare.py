@@ -40,7 +40,7 @@ def telemetry_from_twin(path, *, servo_params=None, duration_s=3.0, tempo=1.0):
     with TelemetryWriter(path, cal.robot.joint_names) as w:
         r = play(plan(Gait.load(DATA / "thesis-1.gait.json"), cal, duration_s=duration_s, tempo=tempo), bus,
                  clock=clock.now, sleep=clock.sleep, telemetry=w)
-    assert r.reason == "finished" and r.telemetry_rows >= 40 * duration_s
+    assert r.reason == "finished" and r.telemetry_rows >= 40 * duration_s, r.message
     return cal
 
 
