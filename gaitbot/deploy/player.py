@@ -59,6 +59,8 @@ ON_EXIT = ("relax", "hold")
 TELEMETRY_PERIOD_S = 0.02
 #: Margin kept free before a switch: no read starts unless it should end this long before it.
 SWITCH_GUARD_S = 0.001
+#: Telemetry reads whose cost is remembered (the slowest of them is the budget).
+COST_WINDOW = 16
 #: Minimum ramp to the standing pose when stopping, seconds.
 STOP_MIN_S = 1.0
 #: Failed reads in a row after which a servo counts as gone (one lost reply is noise, not a stop).
@@ -190,7 +192,7 @@ def preflight(bus, robot: Robot) -> dict[int, object]:
     for j in robot.joints:
         m = j.servo_model
         try:
-            h = _twice(lambda: bus.read_health(j.servo_id))
+            h = _twice(lambda: bus.read_health(j.servo_id, num_retry=READ_RETRIES))
         except ServoError as exc:
             problems.append(f"servo {j.servo_id} ({j.joint}): cannot read health ({exc})")
             continue
@@ -569,7 +571,8 @@ class _Runner:
                 if got is not None:
                     load = np.array([got[k] for k in self.ids], dtype=float) * self.load_scale
             done = self.clock()
-            self._note_cost(done - now)
+            if ticks is not None:  # a read that timed out says nothing of what a read costs
+                self._note_cost(done - now)
             if ticks is not None:
                 if self.telemetry is not None:
                     self.telemetry.write(now - self.t0, pose, cycle, cmd, self.cal.ticks_to_angles(ticks),
@@ -579,8 +582,10 @@ class _Runner:
             next_read = max(next_read + self.period_s, done)
 
     def _note_cost(self, cost_s: float) -> None:
+        """The cost a read is budgeted: the slowest of the last ``COST_WINDOW`` that succeeded
+        (one slow read on a loaded machine skips reads for a few samples, not for a whole play)."""
         self._recent.append(cost_s)
-        if len(self._recent) > 64:
+        if len(self._recent) > COST_WINDOW:
             del self._recent[0]
         self.read_cost_s = max(self._recent)
 

@@ -30,7 +30,7 @@ from typing import Callable, Mapping, Sequence
 import mujoco
 import numpy as np
 
-from gaitbot.errors import GaitbotError
+from gaitbot.errors import TORQUE_UNKNOWN, GaitbotError, HardwareFault
 from gaitbot.hil.servo_params import FIELDS, ServoParams, apply_to_model, default_params
 from gaitbot.robot import Calibration
 from gaitbot.servo.catalog import Reg
@@ -101,7 +101,7 @@ def run_steps(bus, calibration: Calibration, joint: str, *, steps_deg: Sequence[
               hold_s: float = HOLD_S, sample_s: float = SAMPLE_S, clock: Callable[[], float] = time.monotonic,
               sleep: Callable[[float], None] = time.sleep, say: Callable[[str], None] = lambda s: None) -> StepLog:
     """Command the steps on ``joint`` and log its response (see module doc). Torque is off at the end."""
-    from gaitbot.servo.bus import ServoError
+    from gaitbot.servo.bus import ServoError, relax_confirmed
 
     robot = calibration.robot
     js = robot.joint(joint)  # raises listing the joints
@@ -151,13 +151,12 @@ def run_steps(bus, calibration: Calibration, joint: str, *, steps_deg: Sequence[
                 tick = bus.read(sid, Reg.PRESENT_POSITION)
                 t_log.append(clock() - t0)
                 a_log.append(jc.angle_deg(tick))
-    except ServoError as exc:
-        raise IdentifyError(f"{joint}: the bus failed during the steps ({exc})") from None
+    except ServoError as exc:  # a hardware fault mid-run: say whether torque is off, exit 1
+        failed = relax_confirmed(bus, ids)
+        raise HardwareFault(f"{joint}: the bus failed during the steps ({exc}); "
+                            f"{TORQUE_UNKNOWN if failed else 'torque off on every servo'}") from None
     finally:
-        try:
-            bus.set_torque(ids, False)
-        except Exception:  # noqa: BLE001 - best effort; the error that got us here matters more
-            pass
+        relax_confirmed(bus, ids)  # every way out: torque off, confirmed where the bus still works
     return StepLog(joint=joint, t_s=np.array(t_log), angle_deg=np.array(a_log), goal_t_s=np.array(g_t),
                    goal_deg=np.array(g_a), start_deg=float(start), hold_deg=hold)
 

@@ -530,17 +530,18 @@ class ServoBus:
         self._check_reply_sizes(op, ids, r.size)
         return out
 
-    def read_health(self, servo_id: int) -> Health:
-        """Voltage, temperature, load and hardware-error bits of ``servo_id``, decoded."""
+    def read_health(self, servo_id: int, *, num_retry: int = 0) -> Health:
+        """Voltage, temperature, load and hardware-error bits of ``servo_id``, decoded.
+        ``num_retry``: for each read, as in ``read``."""
         m = self.model(servo_id)
         volt = m.register(Reg.PRESENT_VOLTAGE)
         temp = m.register(Reg.PRESENT_TEMPERATURE)
         load = m.register(Reg.PRESENT_LOAD)
-        voltage_v = self.read(servo_id, Reg.PRESENT_VOLTAGE) * volt.scale
-        temperature_c = self.read(servo_id, Reg.PRESENT_TEMPERATURE) * temp.scale
-        load_pct = _load_pct(m, load, self.read(servo_id, Reg.PRESENT_LOAD))
+        voltage_v = self.read(servo_id, Reg.PRESENT_VOLTAGE, num_retry=num_retry) * volt.scale
+        temperature_c = self.read(servo_id, Reg.PRESENT_TEMPERATURE, num_retry=num_retry) * temp.scale
+        load_pct = _load_pct(m, load, self.read(servo_id, Reg.PRESENT_LOAD, num_retry=num_retry))
         if m.error_register is not None:
-            bits = self.read(servo_id, m.error_register)
+            bits = self.read(servo_id, m.error_register, num_retry=num_retry)
         else:  # no register (AX-12A): the status packet's hardware bits
             bits = self.alerts.get(servo_id, 0)
         return Health(voltage_v=round(voltage_v, 3), temperature_c=round(temperature_c, 3),

@@ -68,6 +68,9 @@ class Reg(str, enum.Enum):
     MOVING = "moving"
     HARDWARE_ERROR = "hardware_error"
     EEPROM_LOCK = "eeprom_lock"  # Feetech "Lock": 1 = EEPROM writes not saved; write 0 first
+    HOMING_OFFSET = "homing_offset"  # X series: present = actual + offset; Feetech "Ofs": actual − offset
+    DRIVE_MODE = "drive_mode"  # X series: bit 0 = reverse (CW positive)
+    STATUS_RETURN_LEVEL = "status_return_level"  # which instructions get a status packet
 
     @classmethod
     def _missing_(cls, value: object) -> "Reg":
@@ -135,6 +138,26 @@ class ServoModel:
     unconfirmed: tuple[str, ...] = field(default=())
     stall_current_a: float | None = None  # where present_load is a current (XM430), its 100 %
 
+    @property
+    def homing_sign(self) -> int:
+        """How the homing-offset register shifts present position: +1 on Dynamixel X
+        (present = actual + offset), −1 on Feetech STS (present = actual − offset), 0 without one."""
+        if Reg.HOMING_OFFSET not in self.registers:
+            return 0
+        return -1 if self.maker == "Feetech" else 1
+
+    @property
+    def status_levels(self) -> tuple[int, int]:
+        """(lowest status-return level at which reads are answered, lowest at which every
+        instruction is); pings are always answered. Dynamixel: 0 ping only, 1 + reads, 2 all;
+        Feetech: 0 reads and pings, 1 all."""
+        return (0, 1) if self.maker == "Feetech" else (1, 2)
+
+    @property
+    def eeprom_end(self) -> int:
+        """Addresses below this are EEPROM (saved at power-off): below torque enable."""
+        return self.registers[Reg.TORQUE_ENABLE].address
+
     # --- derived figures -------------------------------------------------------------
     @property
     def ticks_per_rev(self) -> float:
@@ -186,6 +209,8 @@ _X_SERIES = MappingProxyType({
     Reg.ID: Register(7, 1),
     Reg.BAUD_RATE: Register(8, 1),
     Reg.RETURN_DELAY: Register(9, 1, unit="us", scale=2.0),
+    Reg.DRIVE_MODE: Register(10, 1),
+    Reg.HOMING_OFFSET: Register(20, 4, unit="tick", signed=True),
     Reg.TEMPERATURE_LIMIT: Register(31, 1, unit="degC"),
     Reg.MAX_VOLTAGE_LIMIT: Register(32, 2, unit="V", scale=0.1),
     Reg.MIN_VOLTAGE_LIMIT: Register(34, 2, unit="V", scale=0.1),
@@ -193,6 +218,7 @@ _X_SERIES = MappingProxyType({
     Reg.MIN_POSITION_LIMIT: Register(52, 4, unit="tick"),
     Reg.TORQUE_ENABLE: Register(64, 1),
     Reg.LED: Register(65, 1),
+    Reg.STATUS_RETURN_LEVEL: Register(68, 1),
     Reg.HARDWARE_ERROR: _ro(70, 1),
     Reg.GOAL_SPEED: Register(112, 4, unit="rpm", scale=0.229),  # Profile Velocity
     Reg.GOAL_POSITION: Register(116, 4, unit="tick", signed=True),
@@ -226,6 +252,7 @@ _AX_SERIES = MappingProxyType({
     Reg.TEMPERATURE_LIMIT: Register(11, 1, unit="degC"),
     Reg.MIN_VOLTAGE_LIMIT: Register(12, 1, unit="V", scale=0.1),
     Reg.MAX_VOLTAGE_LIMIT: Register(13, 1, unit="V", scale=0.1),
+    Reg.STATUS_RETURN_LEVEL: Register(16, 1),
     Reg.TORQUE_ENABLE: Register(24, 1),
     Reg.LED: Register(25, 1),
     Reg.GOAL_POSITION: Register(30, 2, unit="tick"),
@@ -256,6 +283,7 @@ _XL320 = MappingProxyType({
     Reg.TEMPERATURE_LIMIT: Register(12, 1, unit="degC"),
     Reg.MIN_VOLTAGE_LIMIT: Register(13, 1, unit="V", scale=0.1),
     Reg.MAX_VOLTAGE_LIMIT: Register(14, 1, unit="V", scale=0.1),
+    Reg.STATUS_RETURN_LEVEL: Register(17, 1),
     Reg.TORQUE_ENABLE: Register(24, 1),
     Reg.LED: Register(25, 1),
     Reg.GOAL_POSITION: Register(30, 2, unit="tick"),
@@ -279,8 +307,10 @@ _STS_SERIES = MappingProxyType({
     Reg.ID: Register(5, 1),
     Reg.BAUD_RATE: Register(6, 1),
     Reg.RETURN_DELAY: Register(7, 1, unit="us", scale=2.0),
+    Reg.STATUS_RETURN_LEVEL: Register(8, 1),  # "Response status level" (LeRobot's STS table)
     Reg.MIN_POSITION_LIMIT: Register(9, 2, unit="tick"),
     Reg.MAX_POSITION_LIMIT: Register(11, 2, unit="tick"),
+    Reg.HOMING_OFFSET: Register(31, 2, unit="tick", sign_bit=11),  # "Ofs"
     Reg.TEMPERATURE_LIMIT: Register(13, 1, unit="degC"),
     Reg.MAX_VOLTAGE_LIMIT: Register(14, 1, unit="V", scale=0.1),
     Reg.MIN_VOLTAGE_LIMIT: Register(15, 1, unit="V", scale=0.1),
@@ -299,7 +329,7 @@ _STS_SERIES = MappingProxyType({
 _SCS_SERIES = MappingProxyType({
     **{k: v for k, v in _STS_SERIES.items()
        if k not in (Reg.GOAL_POSITION, Reg.PRESENT_POSITION, Reg.GOAL_SPEED, Reg.PRESENT_VELOCITY,
-                    Reg.EEPROM_LOCK)},  # SCS's lock address is not confirmed here
+                    Reg.EEPROM_LOCK, Reg.HOMING_OFFSET)},  # not confirmed for SCS here
     Reg.GOAL_POSITION: Register(42, 2, unit="tick"),
     Reg.GOAL_SPEED: Register(46, 2, unit="tick/s"),
     Reg.PRESENT_POSITION: _ro(56, 2, unit="tick"),

@@ -1,6 +1,7 @@
 """``gaitbot deploy`` and ``gaitbot calibrate`` from the command line; end to end through a pty."""
 
 import json
+import os
 import re
 import signal
 import subprocess
@@ -243,19 +244,34 @@ def test_default_telemetry_file_is_beside_the_gait_and_new_each_run():
     assert default_telemetry_path("runs/x/best.json", now=when) == Path("runs/x/best.telemetry-20261213T101500Z.csv")
 
 
-def test_end_to_end_with_telemetry_under_cpu_load(emulator_pty, gait_file, tmp_path):
-    """Two CPU-bound busy loops compete with the player and the emulator for the 2 cores: the
-    play still finishes cleanly (late replies are retried, not counted as a gone servo)."""
+def _realtime():
+    """preexec_fn: SCHED_FIFO where allowed (real servos answer whatever the host's CPU load)."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+    except (AttributeError, OSError):
+        pass
+
+
+def test_end_to_end_with_telemetry_under_cpu_load(gait_file, tmp_path):
+    """Two CPU-bound busy loops compete with the player for the 2 cores: the play still finishes
+    cleanly (late replies are read or retried, not counted as a gone servo). The emulator runs
+    under SCHED_FIFO where allowed, as servos are hardware that never waits for a CPU; the
+    player runs without (--no-realtime): its own scheduling is what is under test."""
+    emu = subprocess.Popen([sys.executable, "-m", "gaitbot", "emulate", "--servo", "xl430-w250:1-8"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_realtime)
+    path = emu.stdout.readline().strip()
     hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
     try:
         telemetry = tmp_path / "run.csv"
-        proc = _gaitbot("deploy", str(gait_file), "--robot", str(ROBOT), "--port", emulator_pty, "--cycles", "2",
+        proc = _gaitbot("deploy", str(gait_file), "--robot", str(ROBOT), "--port", path, "--cycles", "2",
                         "--tempo", "2", "--telemetry", str(telemetry), "--no-realtime")
         out, err = proc.communicate(timeout=120)
     finally:
         for h in hogs:
             h.kill()
             h.wait()
+        emu.send_signal(signal.SIGTERM)
+        emu.wait(10)
     assert proc.returncode == 0, out + err
     assert "stopped: finished" in out and "stopped answering" not in out + err
     _, rows = read_telemetry(telemetry)

@@ -108,7 +108,8 @@ def test_identify_survives_the_emulator_killed(emulator):
     time.sleep(2.0)  # ramping / stepping, torque on
     kill()
     line = _one_fault_line(*cmd.finish())
-    assert "lost the port" in line and line.endswith(TORQUE_UNKNOWN)
+    # the read in flight when the emulator died times out (a silent bus) or fails (a gone port)
+    assert ("lost the port" in line or "the bus failed" in line) and line.endswith(TORQUE_UNKNOWN)
 
 
 def test_scan_survives_the_emulator_killed(emulator):

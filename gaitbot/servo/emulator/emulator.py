@@ -31,6 +31,9 @@ from gaitbot.servo.emulator.servo import ACCESS, LIMIT, RANGE, EmulatedServo
 PING, READ, WRITE, REG_WRITE, ACTION, RESET, REBOOT = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x08
 SYNC_READ, SYNC_WRITE, BULK_READ, BULK_WRITE = 0x82, 0x83, 0x92, 0x93
 
+# Which Status Return Level an instruction's reply needs ("ping": always; "read"; "other").
+_KINDS = {PING: "ping", READ: "read", SYNC_READ: "read", BULK_READ: "read"}
+
 # Status error byte for each refusal kind, per protocol (hardware bits are added on top).
 _P2_ERRORS = {"instruction": 0x02, "length": 0x05, RANGE: 0x04, LIMIT: 0x06, ACCESS: 0x07}
 _P1_ERRORS = {"instruction": 0x40, "length": 0x40, RANGE: 0x08, LIMIT: 0x02, ACCESS: 0x08}
@@ -67,6 +70,9 @@ class Emulator:
             self.servos[s.servo_id] = s
         self.baud = int(baud)
         self.echo = False
+        #: Replies wait each servo's Return Delay Time (the pty transport sets this; in memory,
+        #: where any delay would make a reply late, it stays False).
+        self.timed = False
         self.clock = clock or time.monotonic
         self.lock = threading.RLock()
         self.late_sent = threading.Event()
@@ -132,8 +138,10 @@ class Emulator:
                 s.update(dt)
             for inst in self._parser.feed(bytes(data)):
                 self.stats["packets"] += 1
+                kind = _KINDS.get(inst.instruction, "other")
                 for servo, reply in self._handle(inst):
-                    out.extend(self._deliver(servo, reply))
+                    if servo.answers(kind):  # Status Return Level
+                        out.extend(self._deliver(servo, reply))
             return out
 
     def advance(self) -> None:
@@ -147,7 +155,8 @@ class Emulator:
         if fault == "corrupt":
             reply = reply[:-1] + bytes([reply[-1] ^ 0xFF])
         self.stats["replies"] += 1
-        return [(servo.late_s if fault == "late" else 0.0, reply)]
+        delay = servo.return_delay_s if self.timed else 0.0  # Return Delay Time, on a timed wire
+        return [(delay + (servo.late_s if fault == "late" else 0.0), reply)]
 
     # --- instructions --------------------------------------------------------------
     def _present(self, servo_id: int) -> list[EmulatedServo]:

@@ -60,8 +60,8 @@ class SlewMotion:
         else:
             new, moving = present + (whole if goal > present else -whole), True
         direction = 1 if goal > present else -1
-        servo.set_present(position_tick=new, velocity=direction * servo.speed_raw(speed),
-                          moving=moving)
+        servo.set(Reg.PRESENT_POSITION, new)  # goal and present are both in the host's frame
+        servo.set_present(velocity=direction * servo.speed_raw(speed), moving=moving)
 
 
 _SLEW = SlewMotion()  # stateless (its remainder lives on the servo): one serves all
@@ -121,10 +121,13 @@ class EmulatedServo:
             Reg.GOAL_POSITION: mid, Reg.PRESENT_POSITION: mid,
             Reg.PRESENT_VOLTAGE: round(m.nominal_voltage_v / 0.1),
             Reg.PRESENT_TEMPERATURE: int(ROOM_TEMPERATURE_C),
+            Reg.STATUS_RETURN_LEVEL: m.status_levels[1],  # answer everything (the factory value)
+            Reg.EEPROM_LOCK: 1,  # Feetech ships locked: EEPROM writes not saved until unlocked
         }
         for reg, value in defaults.items():
             if reg in m.registers:
                 self.set(reg, value)
+        self._saved = bytes(self.memory[:m.eeprom_end])  # the EEPROM as a power cycle restores it
 
     # --- registers -----------------------------------------------------------------
     def get(self, reg: Reg | str) -> int:
@@ -154,6 +157,57 @@ class EmulatedServo:
     @property
     def present_tick(self) -> int:
         return self.get(Reg.PRESENT_POSITION)
+
+    @property
+    def actual_tick(self) -> int:
+        """Where the shaft really is: present position without homing offset and drive mode."""
+        return self.actual_from_host(self.present_tick)
+
+    def _frame(self) -> tuple[int, bool]:
+        m = self.model
+        offset = m.homing_sign * self.get(Reg.HOMING_OFFSET) if m.homing_sign else 0
+        reverse = Reg.DRIVE_MODE in self._regs and bool(self.get(Reg.DRIVE_MODE) & 1)
+        return offset, reverse
+
+    def host_tick(self, actual: int) -> int:
+        """The present position the host reads for shaft position ``actual``: X series
+        ``actual + Homing_Offset`` (Drive Mode reverse: the shaft mirrored first,
+        ``(resolution − actual) mod resolution``, our reading); Feetech STS ``actual − Ofs``."""
+        offset, reverse = self._frame()
+        if reverse:
+            actual = (self.model.resolution - actual) % self.model.resolution
+        return int(actual) + offset
+
+    def actual_from_host(self, tick: int) -> int:
+        offset, reverse = self._frame()
+        actual = int(tick) - offset
+        return (self.model.resolution - actual) % self.model.resolution if reverse else actual
+
+    @property
+    def return_delay_s(self) -> float:
+        """How long the servo waits before a status packet (Return Delay Time)."""
+        r = self._regs.get(Reg.RETURN_DELAY)
+        return 0.0 if r is None else self.get(Reg.RETURN_DELAY) * r.scale * 1e-6
+
+    def answers(self, instruction_kind: str) -> bool:
+        """Whether a status packet goes back, by Status Return Level: ``"ping"`` always,
+        ``"read"`` from the model's first level, ``"other"`` (writes, actions) from the second."""
+        if instruction_kind == "ping" or Reg.STATUS_RETURN_LEVEL not in self._regs:
+            return True
+        level = self.get(Reg.STATUS_RETURN_LEVEL)
+        reads, everything = self.model.status_levels
+        return level >= (reads if instruction_kind == "read" else everything)
+
+    def power_cycle(self) -> None:
+        """Power off and on: RAM back to its defaults (torque off, goal = present, errors
+        cleared), EEPROM as last saved — on Feetech only what was written while the EEPROM
+        lock was 0."""
+        actual = self.actual_tick
+        self.memory[:len(self._saved)] = self._saved
+        if Reg.EEPROM_LOCK in self._regs:
+            self.set(Reg.EEPROM_LOCK, 1)
+        self.set(Reg.PRESENT_POSITION, self.host_tick(actual))
+        self.reboot()
 
     @property
     def torque_enabled(self) -> bool:
@@ -190,7 +244,7 @@ class EmulatedServo:
                     voltage_v: float | None = None, moving: bool | None = None) -> None:
         """Push the servo's sensed state (raw units except °C and V), e.g. from a twin."""
         if position_tick is not None:
-            self.set(Reg.PRESENT_POSITION, position_tick)
+            self.set(Reg.PRESENT_POSITION, self.host_tick(position_tick))
         if velocity is not None:
             self.set(Reg.PRESENT_VELOCITY, velocity)
         if load is not None:
@@ -240,7 +294,7 @@ class EmulatedServo:
         plan = self._write_plan.get((address, end))
         if plan is None:
             plan = self._write_plan[(address, end)] = self._plan(address, end)
-        touched, read_only, eeprom, goal = plan
+        touched, read_only, eeprom, goal, refer = plan
         if read_only:
             return ACCESS
         if eeprom and self.torque_enabled:
@@ -254,8 +308,13 @@ class EmulatedServo:
             if not self.get(Reg.MIN_POSITION_LIMIT) <= g <= self.get(Reg.MAX_POSITION_LIMIT):
                 return LIMIT
         torque = self._regs.get(Reg.TORQUE_ENABLE)
+        actual = self.actual_tick if refer else None
         self.memory[address:end] = data
         self.settled = False
+        if actual is not None:  # homing offset or drive mode changed: present moves, the shaft does not
+            self.set(Reg.PRESENT_POSITION, self.host_tick(actual))
+        if address < len(self._saved) and self._saves():
+            self._saved = bytes(self.memory[:len(self._saved)])
         if torque is not None and self.error_bits and self.error_bits & self._shutdown_mask():
             self.memory[torque.address] = 0  # latched shutdown: torque stays off
         if self.listeners:
@@ -274,8 +333,13 @@ class EmulatedServo:
             address < torque.address
         goal = self._regs.get(Reg.GOAL_POSITION)
         hits_goal = goal is not None and goal.address < end and address < goal.address + goal.size
+        refer = any(reg in (Reg.HOMING_OFFSET, Reg.DRIVE_MODE) for reg, _ in touched)
         return (touched, any(not r.writable for _, r in touched), eeprom,
-                goal if hits_goal else None)
+                goal if hits_goal else None, refer)
+
+    def _saves(self) -> bool:
+        """Whether an EEPROM write now is kept over a power cycle (Feetech: lock open)."""
+        return Reg.EEPROM_LOCK not in self._regs or self.get(Reg.EEPROM_LOCK) == 0
 
     def reboot(self) -> None:
         """What a reboot does: errors cleared, torque off, goal = present."""

@@ -143,6 +143,7 @@ class PtyServer:
 
     def __init__(self, emulator) -> None:
         self.emulator = emulator
+        emulator.timed = True  # a real-time wire: replies wait the servos' return delay
         self._master, self._slave = os.openpty()
         tty.setraw(self._slave)  # no echo, no line discipline, before any client opens it
         self.path = os.ttyname(self._slave)
