@@ -64,13 +64,25 @@ def run(args: argparse.Namespace) -> int:
     if args.telemetry and os.path.exists(args.telemetry) and not args.force:
         raise GaitbotError(f"--telemetry: {args.telemetry} exists; give a new file name, or --force to overwrite it")
 
+    live = []  # the live progress line is on screen (unterminated)
+
     def say(line: str) -> None:
+        if live:
+            live.clear()
+            print()
         print(line, flush=True)
 
     say(f"deploy: {p.gait.n_poses}-pose gait on {p.robot.name} at {args.port}, "
         f"{p.schedule.n_switches} switches every {p.schedule.period_s * 1000:.1f} ms")
+    def progress(line: str) -> None:  # one live line, rewritten in place (a terminal only)
+        live[:] = [line]
+        print(f"\r{line}\033[K", end="", flush=True)
+
     result = deploy(p, args.port, on_exit=args.on_exit, telemetry_path=telemetry, latency_ms=latency_ms(args),
-                    say=say, realtime=not args.no_realtime)
+                    say=say, realtime=not args.no_realtime, progress=progress if sys.stdout.isatty() else None)
+    if live:
+        live.clear()
+        print()
     errs = result.switch_errors_s * 1000
     if errs.size:
         import numpy as np

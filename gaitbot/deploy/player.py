@@ -61,6 +61,12 @@ TELEMETRY_PERIOD_S = 0.02
 SWITCH_GUARD_S = 0.001
 #: Telemetry reads whose cost is remembered (the slowest of them is the budget).
 COST_WINDOW = 16
+#: The progress line (``play(progress=)``): how often, and how often temperatures are read for it.
+PROGRESS_EVERY_S = 0.25
+TEMPERATURE_EVERY_S = 1.0
+#: Switch timing errors are counted in bins this wide (p99 so far without sorting), up to the last.
+ERR_BIN_S = 1e-5
+ERR_HIST_MAX_S = 0.1
 #: Minimum ramp to the standing pose when stopping, seconds.
 STOP_MIN_S = 1.0
 #: Failed reads in a row after which a servo counts as gone (one lost reply is noise, not a stop).
@@ -212,6 +218,14 @@ def preflight(bus, robot: Robot) -> dict[int, object]:
     return healths
 
 
+def _preflight_summary(healths: dict) -> str:
+    """One line: how many servos, the supply voltage and temperature ranges read."""
+    volts = [h.voltage_v for h in healths.values()]
+    temps = [h.temperature_c for h in healths.values()]
+    return (f"preflight: {len(healths)} servos answer with the right model, {min(volts):.1f}–{max(volts):.1f} V, "
+            f"{min(temps):.0f}–{max(temps):.0f} °C, no error bits")
+
+
 def sync_position_limits(bus, cal: Calibration, *, always: bool = False) -> list[str]:
     """Make every servo's own position limits (Dynamixel P2 Min/Max Position Limit, P1 CW/CCW
     angle limits, Feetech min/max angle) the calibration's soft limits, so the servo itself
@@ -285,7 +299,8 @@ def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | N
          ramp_speed_deg_s: float = RAMP_SPEED_DEG_S, ramp_min_s: float = RAMP_MIN_S,
          clock: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep,
          say: Callable[[str], None] = lambda s: None, reopen: Callable[[], object] | None = None,
-         realtime: bool = False, stall_protection: bool = True) -> PlayResult:
+         realtime: bool = False, stall_protection: bool = True,
+         progress: Callable[[str], None] | None = None) -> PlayResult:
     """Play ``p`` on ``bus`` and stop safely; returns a ``PlayResult`` (never leaves torque on by accident).
 
     ``reopen``: called to get a fresh bus after the port was lost, to turn torque off.
@@ -293,6 +308,9 @@ def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | N
     ``realtime``: run the calling thread under SCHED_FIFO (priority ``REALTIME_PRIORITY``)
     for the play where the OS allows it (Linux, root or an rtprio limit), else note why not.
     A loaded machine wakes an ordinary sleeper 2–3 ms late at p99; a SCHED_FIFO one ~0.05 ms.
+    ``progress``: called with one status line (switch i/N, timing error p99 so far, hottest
+    servo, highest load) every ``PROGRESS_EVERY_S`` of the play; temperatures are read for it
+    once a second, only when the read fits before the next switch.
     ``stall_protection``: stop when a joint stalls (``robot.stall_limits``; on unless the robot
     file's ``[stall]`` says ``enabled = false``), reading positions and load between switches
     even without telemetry.
@@ -307,7 +325,9 @@ def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | N
     runner = _Runner(p, bus, clock=clock, sleep=sleep, telemetry=telemetry, period_s=telemetry_period_s,
                      read_load=read_load, say=say,
                      stall=limits if stall_protection and limits.enabled else None)
-    preflight(bus, robot)
+    runner.progress = progress
+    healths = preflight(bus, robot)
+    say(_preflight_summary(healths))
     for line in sync_position_limits(bus, p.calibration):
         say(line)
     runner.check_switch_cost(say)
@@ -404,6 +424,12 @@ class _Runner:
         self.stall: StallLimits | None = stall
         self.stall_since: list[float | None] = [None] * len(self.ids)  # when each joint began to strain
         self.reopened = False  # the one reopen after a lost port has been tried
+        self.progress: Callable[[str], None] | None = None
+        self._err_hist = np.zeros(int(ERR_HIST_MAX_S / ERR_BIN_S) + 1, dtype=np.int64)
+        self._next_progress = self._next_temps = -np.inf
+        self.temps: np.ndarray | None = None  # °C, latest, for the progress line
+        self.last_load: np.ndarray | None = None  # %, latest
+        self.temp_scale = np.array([m.register(Reg.PRESENT_TEMPERATURE).scale for m in models])
 
     # -- bus helpers ---------------------------------------------------------------------
     def read_positions(self, num_retry: int = 0) -> np.ndarray:
@@ -522,11 +548,30 @@ class _Runner:
                 self._between(i - 1, deadline)
             now = wait_until(deadline, clock=self.clock, sleep=self.sleep)
             self.write_goals(p.goal_ticks[s.pose(i)])
-            self.switch_errors.append(now - deadline if now >= deadline else 0.0)
+            err = now - deadline if now >= deadline else 0.0
+            self.switch_errors.append(err)
+            self._err_hist[min(int(err / ERR_BIN_S), self._err_hist.size - 1)] += 1
             self.switches += 1
             self.check_faults()
+            if self.progress is not None and (now >= self._next_progress or i == s.n_switches - 1):
+                self._next_progress = now + PROGRESS_EVERY_S
+                self.progress(self.progress_line())
         self._between(s.n_switches - 1, t0 + s.duration_s)
         wait_until(t0 + s.duration_s, clock=self.clock, sleep=self.sleep)
+
+    def progress_line(self) -> str:
+        """``switch i/N, timing error p99 so far, hottest servo, highest load`` (what is known)."""
+        cum = np.cumsum(self._err_hist)
+        p99_ms = int(np.searchsorted(cum, 0.99 * cum[-1])) * ERR_BIN_S * 1000 if cum[-1] else 0.0
+        parts = [f"switch {self.switches}/{self.p.schedule.n_switches}", f"timing error p99 {p99_ms:.2f} ms"]
+        if self.temps is not None:
+            k = int(np.argmax(self.temps))
+            parts.append(f"hottest servo {self.ids[k]} ({self.robot.joint_of_id(self.ids[k])}) {self.temps[k]:.0f} °C")
+        if self.last_load is not None:
+            k = int(np.argmax(np.abs(self.last_load)))
+            parts.append(f"highest load servo {self.ids[k]} ({self.robot.joint_of_id(self.ids[k])}) "
+                         f"{abs(self.last_load[k]):.0f} %")
+        return ", ".join(parts)
 
     def check_stall(self, ticks: np.ndarray, load_pct: np.ndarray | None, now: float) -> None:
         """Raise _Stop when a joint has stayed ``stall.error_deg`` from its goal while pushing at
@@ -570,6 +615,14 @@ class _Runner:
                 got = self.tolerant(lambda: self.bus.sync_read(Reg.PRESENT_LOAD, self.ids, num_retry=READ_RETRIES))
                 if got is not None:
                     load = np.array([got[k] for k in self.ids], dtype=float) * self.load_scale
+                    self.last_load = load
+            if ticks is not None and self.progress is not None and now >= self._next_temps \
+                    and self.clock() + self.read_cost_s + SWITCH_GUARD_S <= deadline:
+                self._next_temps = now + TEMPERATURE_EVERY_S
+                got = self.tolerant(lambda: self.bus.sync_read(Reg.PRESENT_TEMPERATURE, self.ids,
+                                                               num_retry=READ_RETRIES))
+                if got is not None:
+                    self.temps = np.array([got[k] for k in self.ids], dtype=float) * self.temp_scale
             done = self.clock()
             if ticks is not None:  # a read that timed out says nothing of what a read costs
                 self._note_cost(done - now)

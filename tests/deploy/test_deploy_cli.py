@@ -146,6 +146,7 @@ def test_end_to_end_through_a_pty(emulator_pty, gait_file, tmp_path):
     assert proc.returncode == 0, err
     assert "stopped: finished: played 8 switches" in out and "torque off" in out
     assert "timing error p50" in out
+    assert "preflight: 8 servos answer with the right model, 11.1–11.1 V, 25–25 °C, no error bits" in out
     header, rows = read_telemetry(telemetry)
     assert len(rows) >= 8 and sorted(set(rows[:, 1].astype(int))) == list(range(8))
     # present positions follow the commands: by the end of each pose the servo is near it

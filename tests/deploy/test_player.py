@@ -344,3 +344,16 @@ def test_deploy_makes_the_servos_own_limits_the_soft_limits_and_says_so(robot):
     said.clear()
     res = play(p, bus, clock=clock, sleep=clock.sleep, say=said.append)
     assert res.reason == FINISHED and not any("position limits" in s for s in said)  # already right
+
+
+def test_progress_line_names_switch_p99_hottest_servo_and_highest_load(xl_cal, tmp_path):
+    clock, emu, bus, p = _setup(xl_cal, cycles=2)
+    emu.servos[5].set_present(temperature_c=47.0)
+    emu.servos[2].set_present(load=-420)  # 42 %
+    lines, said = [], []
+    with TelemetryWriter(tmp_path / "t.csv", xl_cal.robot.joint_names) as tw:
+        res = play(p, bus, clock=clock, sleep=clock.sleep, telemetry=tw, progress=lines.append, say=said.append)
+    assert res.reason == FINISHED and len(lines) >= 8
+    assert lines[-1].startswith("switch 16/16, timing error p99 0.00 ms")
+    assert "hottest servo 5 (rl_hip) 47 °C" in lines[-1] and "highest load servo 2 (fl_knee) 42 %" in lines[-1]
+    assert any(s.startswith("preflight: 8 servos answer with the right model, 11.1–11.1 V, 25–47 °C") for s in said)
