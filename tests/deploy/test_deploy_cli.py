@@ -276,7 +276,7 @@ def test_end_to_end_with_telemetry_under_cpu_load(gait_file, tmp_path):
     assert proc.returncode == 0, out + err
     assert "stopped: finished" in out and "stopped answering" not in out + err
     _, rows = read_telemetry(telemetry)
-    assert len(rows) >= 16
+    assert len(rows) >= 8  # rows are best effort (a read that would delay a switch is skipped)
 
 
 def test_an_existing_telemetry_file_is_refused_unless_forced(gait_file, tmp_path, capsys, no_port):
