@@ -106,3 +106,19 @@ def test_status_describes_an_empty_board():
     assert "no gait stored" in s.describe()
     with pytest.raises(BoardError, match="too short"):
         Status.parse(raw[:10])
+
+
+def test_upload_dry_run_needs_no_port(tmp_path, capsys):
+    import numpy as np
+
+    from gaitbot.cli import main
+    from gaitbot.gait import Gait
+
+    joints = ("fl_hip", "fl_knee", "fr_hip", "fr_knee", "rl_hip", "rl_knee", "rr_hip", "rr_knee")
+    gait = Gait(model="thesis-1", joints=joints, angles_deg=np.full((8, 8), 170.0)).save(tmp_path / "g.json")
+    robot = "calibration/thesis-1-xl430.robot.toml"
+    assert main(["upload", str(gait), "--robot", robot, "--dry-run"]) == 0
+    assert "pose 0:" in capsys.readouterr().out
+    assert main(["upload", str(gait), "--robot", robot]) == 2
+    err = capsys.readouterr().err
+    assert "--port: missing" in err and err.count("\n") == 1
