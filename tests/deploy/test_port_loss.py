@@ -121,3 +121,23 @@ def test_scan_survives_the_emulator_killed(emulator):
     assert rc == 1 and "Traceback" not in out + err, out + err
     last = err.strip().splitlines()[-1]
     assert "port" in last and ("went away" in last or "lost the port" in last), err
+
+
+def test_deploy_survives_a_hung_emulator(tmp_path):
+    """SIGSTOP: the pty stays, nothing answers, writes pile up (a wedged adapter): the play stops
+    (no servo answers), one reopen, and the torque state is said to be unknown, exit 1."""
+    proc = subprocess.Popen([sys.executable, "-m", "gaitbot", "emulate", "--servo", "xl430-w250:1-8"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        path = proc.stdout.readline().strip()
+        gait = example_gait("thesis-1", JOINTS).save(tmp_path / "g.json")
+        cmd = Proc("deploy", str(gait), "--robot", str(ROBOT), "--port", path, "--cycles", "50", "--no-telemetry")
+        cmd.wait_for("ramping")
+        time.sleep(3.0)
+        proc.send_signal(signal.SIGSTOP)
+        line = _one_fault_line(*cmd.finish(timeout=120))
+        assert "stopped: port-lost:" in line and line.endswith(TORQUE_UNKNOWN)
+    finally:
+        proc.send_signal(signal.SIGCONT)
+        proc.kill()
+        proc.wait(10)

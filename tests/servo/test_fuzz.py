@@ -24,7 +24,8 @@ def instruction(protocol):
     read = st.tuples(ids, addr, st.integers(1, 4)).map(
         lambda t: (t[0], 0x02, t[1].to_bytes(2 if p2 else 1, "little")
                    + t[2].to_bytes(2 if p2 else 1, "little")))
-    write = st.tuples(ids, st.binary(min_size=1, max_size=4)).map(
+    # (at most 3 bytes: on the X series byte 68 is Status Return Level, and 0 there silences replies)
+    write = st.tuples(ids, st.binary(min_size=1, max_size=3)).map(
         lambda t: (t[0], 0x03, (65 if p2 else 25).to_bytes(2 if p2 else 1, "little") + t[1]))
     build = packets.p2_packet if p2 else packets.p1_packet
     return st.one_of(ping, read, write).map(lambda t: build(*t))
