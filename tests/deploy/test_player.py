@@ -121,13 +121,17 @@ def test_hardware_error_bit_stops_and_relaxes_even_with_hold(xl_cal):
 
 
 class TorqueOffLog:
-    """Clock time of every torque-enable = 0 a servo accepted from the wire (the servo's side)."""
+    """Clock time of each servo's last torque-enable = 0 accepted from the wire (the servo's side)."""
 
     def __init__(self, emu, clock):
         self.at: dict[int, float] = {}
+
+        def note(sv, reg, v):
+            if reg == "torque_enable" and v == 0:
+                self.at[sv.servo_id] = clock()
+
         for servo in emu.servos.values():
-            servo.listeners.append(lambda sv, reg, v: reg == "torque_enable" and v == 0
-                                   and self.at.setdefault(sv.servo_id, clock()))
+            servo.listeners.append(note)
 
     def all_off_s(self):
         return max(self.at.values())
@@ -150,7 +154,7 @@ def test_hardware_error_torque_off_within_3_s_of_the_fault(xl_cal):
     res = play(p, bus, clock=clock, sleep=sleep)
     assert res.reason == HARDWARE_ERROR and res.stood and res.torque_off
     assert all(s.goal_tick == 2048 for sid, s in emu.servos.items() if sid != 2)  # the others stood
-    assert set(log.at) == set(emu.servos) and log.all_off_s() - sleep.fired_s <= 3.0
+    assert set(log.at) == set(emu.servos) and 0 < log.all_off_s() - sleep.fired_s <= 3.0
 
 
 @pytest.mark.parametrize("tempo", [1.0, 0.25])
@@ -162,7 +166,7 @@ def test_blocked_horn_stalls_stands_and_relaxes_within_3_s(xl_cal, tempo):
     assert res.reason == STALL, res.message
     assert res.message.startswith("servo 3 (fr_hip) stalled:") and "% load" in res.message
     assert res.stood and res.torque_off and all(not on for on in _torque(emu).values())
-    assert log.all_off_s() - sleep.fired_s <= 3.0
+    assert 0 < log.all_off_s() - sleep.fired_s <= 3.0
 
 
 def test_a_servo_that_merely_lags_is_not_a_stall(xl_cal):
