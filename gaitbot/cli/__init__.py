@@ -42,6 +42,7 @@ COMMANDS = (
     "gaitbot.cli.bench_servo",
     "gaitbot.cli.ports",
     "gaitbot.cli.scan",
+    "gaitbot.cli.set_id",
     "gaitbot.cli.upload",
     "gaitbot.cli.board",
 )
@@ -81,7 +82,7 @@ def _main(argv: list[str] | None) -> int:
         return int(args.func(args) or 0)
     except GaitbotError as exc:
         print(f"gaitbot {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return getattr(exc, "exit_code", 2)  # HardwareFault: 1
     except KeyboardInterrupt:
         print(f"gaitbot {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from gaitbot.cli.bus_args import add_latency_arg, latency_ms
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -30,15 +32,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--telemetry", metavar="FILE",
                    help="telemetry CSV (default: GAIT_STEM.telemetry-UTCTIME.csv beside the gait file)")
     t.add_argument("--no-telemetry", action="store_true", help="write no telemetry")
-    p.add_argument("--latency-ms", type=float, default=16.0, metavar="MS",
-                   help="USB adapter latency timer the reply timeout allows for (default 16, FTDI's default)")
+    add_latency_arg(p)
     p.add_argument("--no-realtime", action="store_true",
                    help="do not ask the OS for real-time (SCHED_FIFO) scheduling of the play loop")
     p.add_argument("--dry-run", action="store_true", help="print the schedule and the ticks; open no port")
+    p.add_argument("--force", action="store_true",
+                   help="overwrite an existing --telemetry FILE, and play a schedule beyond the limits "
+                        "(docs/hardware.md), with a warning")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    import os
     import sys
 
     from gaitbot.deploy.player import FINISHED, INTERRUPTED, format_plan
@@ -46,7 +51,9 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.errors import GaitbotError
 
     p = prepare(args.gait, args.robot, calibration_path=args.calibration, tempo=args.tempo,
-                cycles=args.cycles, duration_s=args.duration)
+                cycles=args.cycles, duration_s=args.duration, force=args.force)
+    for warning in p.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
     if args.dry_run:
         print(format_plan(p))
         return 0
@@ -57,14 +64,28 @@ def run(args: argparse.Namespace) -> int:
     if telemetry is not None:
         from gaitbot.files import check_writable
         check_writable(telemetry, "--telemetry")
+    if args.telemetry and os.path.exists(args.telemetry) and not args.force:
+        raise GaitbotError(f"--telemetry: {args.telemetry} exists; give a new file name, or --force to overwrite it")
+
+    live = []  # the live progress line is on screen (unterminated)
 
     def say(line: str) -> None:
+        if live:
+            live.clear()
+            print()
         print(line, flush=True)
 
     say(f"deploy: {p.gait.n_poses}-pose gait on {p.robot.name} at {args.port}, "
         f"{p.schedule.n_switches} switches every {p.schedule.period_s * 1000:.1f} ms")
-    result = deploy(p, args.port, on_exit=args.on_exit, telemetry_path=telemetry, latency_ms=args.latency_ms,
-                    say=say, realtime=not args.no_realtime)
+    def progress(line: str) -> None:  # one live line, rewritten in place (a terminal only)
+        live[:] = [line]
+        print(f"\r{line}\033[K", end="", flush=True)
+
+    result = deploy(p, args.port, on_exit=args.on_exit, telemetry_path=telemetry, latency_ms=latency_ms(args),
+                    say=say, realtime=not args.no_realtime, progress=progress if sys.stdout.isatty() else None)
+    if live:
+        live.clear()
+        print()
     errs = result.switch_errors_s * 1000
     if errs.size:
         import numpy as np
@@ -75,9 +96,7 @@ def run(args: argparse.Namespace) -> int:
         say(f"telemetry: {result.telemetry_rows} rows in {telemetry}")
     for note in result.notes:
         say(f"note: {note}")
-    state = "torque off" if result.torque_off else ("holding the standing pose" if not any(
-        "MAY STILL BE ON" in n for n in result.notes) else "TORQUE MAY STILL BE ON")
-    line = f"stopped: {result.reason}: {result.message}; {'stood, ' if result.stood else ''}{state}"
+    line = f"stopped: {result.reason}: {result.message}; {'stood, ' if result.stood else ''}{result.torque_state}"
     if result.reason == FINISHED:
         say(line)
         return 0

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import argparse
 
+from gaitbot.cli.bus_args import add_latency_arg, latency_ms
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -32,9 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                                               "friction_coulomb_nm", "friction_viscous_nm_s_per_rad")),
                    metavar="FIELDS", help="comma-separated figures to fit (default: all five)")
     p.add_argument("--calibration", metavar="FILE", help="calibration file (default: beside the robot file)")
-    p.add_argument("--latency-ms", type=float, default=16.0, metavar="MS",
-                   help="USB adapter latency timer (default 16; set the adapter to 1 ms and pass 1 for "
-                        "dense sampling)")
+    add_latency_arg(p)
     p.add_argument("--no-write", action="store_true", help="fit and print, but write nothing")
     p.add_argument("--clock", metavar="FILE", help="drive the virtual clock of `gaitbot emulate --robot R --faster` "
                    "(lockstep with the twin-driven emulator; for tests)")
@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.hil.identify import fit_servo, run_steps
     from gaitbot.hil.servo_params import load_servo_params, save_servo_params
     from gaitbot.robot import load_robot_and_calibration
-    from gaitbot.servo.bus import open_bus
+    from gaitbot.servo.bus import open_bus, port_loss_guard
 
     missing = [f"--{n}" for n in ("port", "robot", "joint") if not getattr(args, n)]
     if missing:
@@ -80,23 +80,27 @@ def run(args: argparse.Namespace) -> int:
         print(line, flush=True)
 
     say(f"identify {args.joint} (servo {js.servo_id}) on {robot.name}: keep the robot held in the air")
-    bus = open_bus(args.port, protocol=robot.protocol, baud=robot.baud, servos=robot.servos,
-                   latency_ms=args.latency_ms)
-    clock = None
-    try:
-        kw = {}
-        if args.clock:
-            from gaitbot.hil.clock import Lockstep, SharedClock
+    def _open():
+        return open_bus(args.port, protocol=robot.protocol, baud=robot.baud, servos=robot.servos,
+                        latency_ms=latency_ms(args))
 
-            clock = SharedClock(args.clock)
-            ls = Lockstep(clock)
-            ls.attach(bus, js.servo_id)
-            kw = {"clock": ls.now, "sleep": ls.sleep}
-        log = run_steps(bus, cal, args.joint, say=say, **kw)
-    finally:
-        bus.close()
-        if clock is not None:
-            clock.close()
+    with port_loss_guard(_open, robot.servo_ids):
+        bus = _open()
+        clock = None
+        try:
+            kw = {}
+            if args.clock:
+                from gaitbot.hil.clock import Lockstep, SharedClock
+
+                clock = SharedClock(args.clock)
+                ls = Lockstep(clock)
+                ls.attach(bus, js.servo_id)
+                kw = {"clock": ls.now, "sleep": ls.sleep}
+            log = run_steps(bus, cal, args.joint, say=say, **kw)
+        finally:
+            bus.close()
+            if clock is not None:
+                clock.close()
     say(f"fitting the twin to {log.t_s.size} samples ...")
     others = {j: p for j, p in stored.items() if j != args.joint}
     fit = fit_servo(log, cal, others=others)

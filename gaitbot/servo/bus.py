@@ -46,6 +46,7 @@ Sharp edges handled here and in ``wire`` (each has a test in tests/servo/test_sh
 
 from __future__ import annotations
 
+import contextlib
 import threading
 from dataclasses import dataclass, field
 from types import ModuleType
@@ -55,14 +56,13 @@ import dynamixel_sdk
 import scservo_sdk
 import scservo_sdk.scservo_def
 
-from gaitbot.errors import GaitbotError
+from gaitbot.errors import PORT_FAILURES, TORQUE_UNKNOWN, GaitbotError, HardwareFault, describe_port_failure
 from gaitbot.servo import codec
-from gaitbot.servo.catalog import (SERVO_ID_MAX, SERVOS, CatalogError, Protocol, Reg, Register, ServoModel,
-                                   get_servo, max_servo_id)
+from gaitbot.servo.catalog import (DEFAULT_LATENCY_MS, SERVO_ID_MAX, SERVOS, CatalogError, Protocol, Reg, Register,
+                                   ServoModel, get_servo, max_servo_id)
 from gaitbot.servo.wire import GuardedPort
 
 MAX_ID = max(SERVO_ID_MAX.values())  # the highest id of any protocol; each bus checks its own
-DEFAULT_LATENCY_MS = 16.0  # FTDI's default latency timer; the SDKs' LATENCY_TIMER
 
 
 class _FailedTransaction:
@@ -87,10 +87,12 @@ class ServoError(_FailedTransaction, GaitbotError):
     """
 
 
-class PortError(_FailedTransaction, GaitbotError, OSError):
+class PortError(_FailedTransaction, HardwareFault, OSError):
     """The port itself failed mid-transaction (adapter unplugged, device gone). An
     ``OSError`` (not a ``ServoError``: no servo is to blame), so ``except OSError`` tells a
-    lost port from a silent servo; a ``GaitbotError``, so the command line prints one line.
+    lost port from a silent servo; a ``HardwareFault``, so the command line prints one line and
+    exits 1. Raised for every way a port fails: ``OSError``, pyserial's ``SerialException``,
+    ``termios.error`` (not an ``OSError``), a write that hangs (``WRITE_TIMEOUT_S``).
     Same attributes as ``ServoError``."""
 
     def __str__(self) -> str:  # OSError would format errno/strerror
@@ -175,6 +177,7 @@ class ServoBus:
         self.baud = baud
         self.models = dict(models)
         self.alerts: dict[int, int] = {}
+        self.retries = 0  # reads sent again after a timeout (``num_retry``)
         self._family = _FAMILIES[protocol]
         self._default = get_servo(self._family.default_model)
         self._port = port
@@ -195,8 +198,11 @@ class ServoBus:
     def close(self) -> None:
         """Close the port if this bus opened it (a ``port_handler`` passed in stays open)."""
         with self._lock:
-            if not self._closed and self._owns_port:
-                self._port.closePort()
+            try:
+                if not self._closed and self._owns_port:
+                    self._port.closePort()
+            except PORT_FAILURES:  # a vanished device fails even to close; it is closed anyway
+                pass
             self._closed = True
 
     # --- lookups -------------------------------------------------------------------
@@ -257,11 +263,8 @@ class ServoBus:
                         out = fn()
                 else:
                     out = fn()
-            except OSError as exc:  # pyserial's SerialException included
-                raise PortError(servo_id, operation, str(exc).splitlines()[0] if str(exc) else
-                                type(exc).__name__,
-                                "the port went away (adapter unplugged?): plug it back in and "
-                                "open the bus again") from exc
+            except PORT_FAILURES as exc:  # OSError, SerialException, termios.error
+                raise _port_error(servo_id, operation, exc) from exc
             echoed = self._wire.echoed(status_can_match=self.protocol is not Protocol.DXL2)
         if echoed:
             raise ServoError(servo_id, operation, "the reply began with our own request",
@@ -322,7 +325,21 @@ class ServoBus:
         if len(data) != size:
             raise ServoError(servo_id, operation, f"reply held {len(data)} bytes, not {size}",
                              "a stale or foreign packet answered; retry")
+        self._check_reply_sizes(operation, [servo_id], size)
         return data
+
+    def _check_reply_sizes(self, operation: str, ids: Iterable[int], size: int) -> None:
+        """Refuse a reply whose own length says it answered another read (a late reply to an
+        earlier request, which the SDK's slicing would pass off as this one's data)."""
+        p2 = self.protocol is Protocol.DXL2
+        sizes = self._wire.reply_sizes(p2=p2)
+        stuffed = p2 and b"\xff\xff\xfd\xfd" in self._wire.received
+        for i in ids:
+            got = sizes.get(i)
+            if got is not None and (got < size or (got > size and not stuffed)):
+                raise ServoError(i, operation, f"the reply held {got} data bytes, not {size}",
+                                 "a late reply to an earlier request answered (a loaded machine or a slow "
+                                 "adapter); retry")
 
     # --- the API -----------------------------------------------------------------------
     def ping(self, servo_id: int) -> int:
@@ -369,15 +386,30 @@ class ServoBus:
         return found
 
 
-    def read(self, servo_id: int, reg: Reg | str) -> int:
-        """The value of register ``reg`` of ``servo_id`` (raw units, sign decoded)."""
+    def read(self, servo_id: int, reg: Reg | str, *, num_retry: int = 0) -> int:
+        """The value of register ``reg`` of ``servo_id`` (raw units, sign decoded).
+
+        ``num_retry``: send the request again up to this many times when no (or a garbled)
+        reply came within the reply timeout (LeRobot's keyword); ``retries`` counts them."""
         r = self.model(servo_id).register(reg)
         op = f"read {Reg(reg).value}"
-        data = self._read_bytes(servo_id, op, r.address, r.size)
+        data = self._retrying(num_retry, lambda: self._read_bytes(servo_id, op, r.address, r.size))
         return codec.decode(r, data, self.model(servo_id).byte_order)
 
-    def write(self, servo_id: int, reg: Reg | str, value: int) -> None:
-        """Write ``value`` (raw units; negative where the register is signed) to ``reg``."""
+    def _retrying(self, num_retry: int, fn: Callable[[], object]):
+        """``fn()``, tried again up to ``num_retry`` times after a failed transaction (one the
+        SDK ran: a timeout, a garbled reply), never after a refusal of ours."""
+        for attempt in range(num_retry + 1):
+            try:
+                return fn()
+            except ServoError as exc:
+                if attempt == num_retry or not exc.sdk_message:
+                    raise
+                self.retries += 1
+
+    def write(self, servo_id: int, reg: Reg | str, value: int, *, num_retry: int = 0) -> None:
+        """Write ``value`` (raw units; negative where the register is signed) to ``reg``.
+        ``num_retry``: as in ``read`` (for writes that may safely be repeated)."""
         m = self.model(servo_id)
         r = m.register(reg)
         op = f"write {Reg(reg).value}={value!r}"
@@ -387,24 +419,25 @@ class ServoBus:
             data = list(codec.encode(r, value, m.byte_order))
         except ValueError as exc:
             raise ServoError(servo_id, op, "", str(exc)) from None
-        self._call(servo_id, op, lambda: (None, *self._ph.writeTxRx(self._wire, servo_id,
-                                                                      r.address, r.size, data)))
+        self._retrying(num_retry, lambda: self._call(
+            servo_id, op, lambda: (None, *self._ph.writeTxRx(self._wire, servo_id, r.address, r.size, data))))
 
-    def set_torque(self, ids: int | Iterable[int], enabled: bool) -> None:
+    def set_torque(self, ids: int | Iterable[int], enabled: bool, *, num_retry: int = 0) -> None:
         """Enable or disable torque on each of ``ids``.
 
         Disabling goes on through every servo even if one fails (so none is left driving),
         then raises the first failure. Enabling reads torque enable back and raises if a servo
         did not engage or reports a hardware alert (it would not hold position); torque is
-        then released again on the servos this call had enabled.
+        then released again on the servos this call had enabled. ``num_retry``: each write and
+        read-back is sent again up to this many times after a reply timeout.
         """
         ids = [ids] if isinstance(ids, int) else list(ids)
         first: ServoError | None = None
         for n, i in enumerate(ids):
             try:
-                self.write(i, Reg.TORQUE_ENABLE, 1 if enabled else 0)
+                self.write(i, Reg.TORQUE_ENABLE, 1 if enabled else 0, num_retry=num_retry)
                 if enabled:
-                    self._confirm_torque(i)
+                    self._confirm_torque(i, num_retry)
             except ServoError as exc:
                 if enabled:  # leave none half-enabled: release those already driving
                     for j in ids[:n + 1]:
@@ -417,8 +450,8 @@ class ServoBus:
         if first is not None:
             raise first
 
-    def _confirm_torque(self, servo_id: int) -> None:
-        engaged = self.read(servo_id, Reg.TORQUE_ENABLE)
+    def _confirm_torque(self, servo_id: int, num_retry: int = 0) -> None:
+        engaged = self.read(servo_id, Reg.TORQUE_ENABLE, num_retry=num_retry)
         if engaged and not self.alerts.get(servo_id):
             return
         health = self.read_health(servo_id)
@@ -448,27 +481,42 @@ class ServoBus:
         self._call(None, f"sync write {name}", lambda: (None, group.txPacket(), 0))
         return self._wire.wire_s()
 
+    def sync_write_wire_s(self, reg: Reg | str, ids: Iterable[int]) -> float:
+        """Seconds a sync write of ``reg`` to ``ids`` takes on the wire (10 bits a byte), without
+        sending it: Protocol 2.0 14 + n × (1 + size) bytes, Protocol-1.0 framing 8 + n × (1 + size)."""
+        ids = list(ids)
+        r, _ = self._common_register(reg, ids)
+        head = 14 if self.protocol is Protocol.DXL2 else 8
+        return (head + len(ids) * (1 + r.size)) * 10.0 / self.baud
+
     def drain(self) -> None:
         """Wait until every byte written so far has left the computer (``tcdrain``; on a pty,
         until the emulator has read them). Sync writes queue up in the OS otherwise."""
         with self._lock:
             ser = getattr(self._port, "ser", None)
             if ser is not None and hasattr(ser, "flush"):
-                ser.flush()
+                try:
+                    ser.flush()
+                except PORT_FAILURES as exc:
+                    raise _port_error(None, "drain", exc) from exc
 
-    def sync_read(self, reg: Reg | str, ids: Iterable[int]) -> dict[int, int]:
+    def sync_read(self, reg: Reg | str, ids: Iterable[int], *, num_retry: int = 0) -> dict[int, int]:
         """Servo id -> value of ``reg`` for every one of ``ids``: one sync read where the
         protocol has it (Protocol 2.0, Feetech), one read per servo on Protocol 1.0.
 
         The SDK's sync read drops each servo's error byte: alerts are not seen here.
+        ``num_retry``: as in ``read``.
         """
         ids = list(dict.fromkeys(ids))
         if not ids:
             return {}
+        if not self._family.has_sync_read:
+            return {i: self.read(i, reg, num_retry=num_retry) for i in ids}
+        return self._retrying(num_retry, lambda: self._sync_read(reg, ids))
+
+    def _sync_read(self, reg: Reg | str, ids: list[int]) -> dict[int, int]:
         r, models = self._common_register(reg, ids)
         name = Reg(reg).value
-        if not self._family.has_sync_read:
-            return {i: self.read(i, reg) for i in ids}
         group = self._family.sdk.GroupSyncRead(self._wire, self._ph, r.address, r.size)
         for i in ids:
             group.addParam(i)
@@ -484,23 +532,100 @@ class ServoBus:
                                  "a stale or foreign packet answered; retry")
             out[i] = codec.decode(r, data, models[i].byte_order)
         self._check(None, op, result, 0)
+        self._check_reply_sizes(op, ids, r.size)
         return out
 
-    def read_health(self, servo_id: int) -> Health:
-        """Voltage, temperature, load and hardware-error bits of ``servo_id``, decoded."""
+    def read_health(self, servo_id: int, *, num_retry: int = 0) -> Health:
+        """Voltage, temperature, load and hardware-error bits of ``servo_id``, decoded.
+        ``num_retry``: for each read, as in ``read``."""
         m = self.model(servo_id)
         volt = m.register(Reg.PRESENT_VOLTAGE)
         temp = m.register(Reg.PRESENT_TEMPERATURE)
         load = m.register(Reg.PRESENT_LOAD)
-        voltage_v = self.read(servo_id, Reg.PRESENT_VOLTAGE) * volt.scale
-        temperature_c = self.read(servo_id, Reg.PRESENT_TEMPERATURE) * temp.scale
-        load_pct = _load_pct(m, load, self.read(servo_id, Reg.PRESENT_LOAD))
+        voltage_v = self.read(servo_id, Reg.PRESENT_VOLTAGE, num_retry=num_retry) * volt.scale
+        temperature_c = self.read(servo_id, Reg.PRESENT_TEMPERATURE, num_retry=num_retry) * temp.scale
+        load_pct = _load_pct(m, load, self.read(servo_id, Reg.PRESENT_LOAD, num_retry=num_retry))
         if m.error_register is not None:
-            bits = self.read(servo_id, m.error_register)
+            bits = self.read(servo_id, m.error_register, num_retry=num_retry)
         else:  # no register (AX-12A): the status packet's hardware bits
             bits = self.alerts.get(servo_id, 0)
         return Health(voltage_v=round(voltage_v, 3), temperature_c=round(temperature_c, 3),
                       load_pct=round(load_pct, 3), error_bits=bits, errors=m.decode_errors(bits))
+
+
+def _port_error(servo_id: int | None, operation: str, exc: BaseException) -> "PortError":
+    return PortError(servo_id, operation, describe_port_failure(exc),
+                     "the port went away (adapter unplugged, cable or power lost): plug it back in "
+                     "and open the bus again")
+
+
+def relax_confirmed(bus: "ServoBus", ids: Iterable[int]) -> dict[int, str]:
+    """Torque off on every one of ``ids``, one by one (a gone servo does not stop the others),
+    each read back. Returns servo id -> why its torque off is not confirmed (empty: all off)."""
+    ids = list(ids)
+    failed: dict[int, str] = {}
+    try:
+        bus.set_torque(ids, False, num_retry=1)
+    except (ServoError, *PORT_FAILURES):
+        pass
+    for sid in ids:
+        try:
+            if bus.read(sid, Reg.TORQUE_ENABLE, num_retry=1) != 0:
+                bus.write(sid, Reg.TORQUE_ENABLE, 0, num_retry=1)
+                if bus.read(sid, Reg.TORQUE_ENABLE, num_retry=1) != 0:
+                    failed[sid] = "torque enable still reads 1"
+        except (ServoError, *PORT_FAILURES) as exc:
+            failed[sid] = str(exc)
+    return failed
+
+
+def relax_after_port_loss(exc: BaseException, reopen: Callable[[], "ServoBus"] | None,
+                          ids: Iterable[int], *, stand: Callable[["ServoBus"], None] | None = None
+                          ) -> HardwareFault:
+    """After the port failed (``exc``): one attempt to reopen it (``reopen()``), stand
+    (``stand(bus)``, if given) and turn torque off, confirmed. Returns one ``HardwareFault``
+    whose one line says what happened and the torque state (``TORQUE_UNKNOWN`` when not every
+    servo confirmed torque off)."""
+    what = exc.sdk_message if isinstance(exc, PortError) else describe_port_failure(exc)
+    head = f"lost the port ({what})"
+    if reopen is None:
+        return HardwareFault(f"{head}; {TORQUE_UNKNOWN}")
+    try:
+        bus = reopen()
+    except (GaitbotError, *PORT_FAILURES) as again:
+        return HardwareFault(f"{head}; reopening it failed ({_first_line(again)}); {TORQUE_UNKNOWN}")
+    try:
+        stood = ""
+        if stand is not None:
+            try:
+                stand(bus)
+                stood = "stood, "
+            except (ServoError, *PORT_FAILURES):
+                pass
+        failed = relax_confirmed(bus, ids)
+    finally:
+        bus.close()
+    if failed:
+        who = ", ".join(str(i) for i in sorted(failed))
+        return HardwareFault(f"{head}; reopened it, {stood}but servo(s) {who} did not confirm torque "
+                             f"off; {TORQUE_UNKNOWN}")
+    return HardwareFault(f"{head}; reopened it: {stood}torque off on every servo")
+
+
+@contextlib.contextmanager
+def port_loss_guard(reopen: Callable[[], "ServoBus"] | None, ids: Iterable[int], *,
+                    stand: Callable[["ServoBus"], None] | None = None):
+    """Around a command's use of a bus: a port failure inside (any of ``PORT_FAILURES``)
+    becomes ``relax_after_port_loss``'s one-line ``HardwareFault`` (exit 1), after one reopen
+    to stand and turn torque off."""
+    try:
+        yield
+    except PORT_FAILURES as exc:
+        raise relax_after_port_loss(exc, reopen, ids, stand=stand) from None
+
+
+def _first_line(exc: BaseException) -> str:
+    return (str(exc).splitlines() or [type(exc).__name__])[0]
 
 
 def _load_pct(model: ServoModel, reg: Register, raw: int) -> float:
@@ -549,8 +674,8 @@ def open_bus(port: str | None = None, *, protocol: Protocol | str, baud: int = 1
     handler = family.sdk.PortHandler(port) if owns else port_handler
     try:
         opened = handler.setBaudRate(baud)
-    except (OSError, ValueError) as exc:  # SerialException is an OSError: no such port, access
-        raise ServoError(None, f"open {port or 'the port'}", str(exc).splitlines()[0],
+    except (ValueError, *PORT_FAILURES) as exc:  # SerialException is an OSError: no such port, access
+        raise ServoError(None, f"open {port or 'the port'}", describe_port_failure(exc),
                          "check the adapter is plugged in and the path is right (`gaitbot ports` "
                          "lists serial ports); on Linux join the dialout group") from None
     if not opened:

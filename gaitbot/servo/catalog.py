@@ -94,6 +94,10 @@ class Reg(str, enum.Enum):
     PRESENT_TEMPERATURE = "present_temperature"
     MOVING = "moving"
     HARDWARE_ERROR = "hardware_error"
+    EEPROM_LOCK = "eeprom_lock"  # Feetech "Lock": 1 = EEPROM writes not saved; write 0 first
+    HOMING_OFFSET = "homing_offset"  # X series: present = actual + offset; Feetech "Ofs": actual − offset
+    DRIVE_MODE = "drive_mode"  # X series: bit 0 = reverse (CW positive)
+    STATUS_RETURN_LEVEL = "status_return_level"  # which instructions get a status packet
 
     @classmethod
     def _missing_(cls, value: object) -> "Reg":
@@ -210,6 +214,26 @@ class ServoModel:
     #: Identified physics (BAM), or None: ``physics`` derives them from the datasheet.
     measured: ServoPhysics | None = None
 
+    @property
+    def homing_sign(self) -> int:
+        """How the homing-offset register shifts present position: +1 on Dynamixel X
+        (present = actual + offset), −1 on Feetech STS (present = actual − offset), 0 without one."""
+        if Reg.HOMING_OFFSET not in self.registers:
+            return 0
+        return -1 if self.maker == "Feetech" else 1
+
+    @property
+    def status_levels(self) -> tuple[int, int]:
+        """(lowest status-return level at which reads are answered, lowest at which every
+        instruction is); pings are always answered. Dynamixel: 0 ping only, 1 + reads, 2 all;
+        Feetech: 0 reads and pings, 1 all."""
+        return (0, 1) if self.maker == "Feetech" else (1, 2)
+
+    @property
+    def eeprom_end(self) -> int:
+        """Addresses below this are EEPROM (saved at power-off): below torque enable."""
+        return self.registers[Reg.TORQUE_ENABLE].address
+
     # --- derived figures -------------------------------------------------------------
     @property
     def ticks_per_rev(self) -> float:
@@ -238,6 +262,16 @@ class ServoModel:
             have = ", ".join(r.value for r in self.registers)
             raise CatalogError(f"{self.name} has no register {reg.value!r}; it has: {have}") from None
 
+    def baud_problem(self, baud: object) -> str | None:
+        """Why ``baud`` (bit/s) is not a rate this model can be set to, or None: the one check
+        that robot files, ``gaitbot emulate --baud`` and the bus share."""
+        if isinstance(baud, bool) or not isinstance(baud, int) or baud <= 0:
+            return f"{baud!r} is not a baud rate in bit/s (e.g. 1000000)"
+        if baud not in self.baud_codes:
+            return (f"{baud} bit/s is not a rate {self.name} supports; it supports "
+                    f"{', '.join(str(b) for b in sorted(self.baud_codes))}")
+        return None
+
     def decode_errors(self, bits: int) -> list[str]:
         """Names of the error bits set in ``bits`` (unknown bits as ``bit N``)."""
         out = []
@@ -256,6 +290,8 @@ _X_SERIES = MappingProxyType({
     Reg.ID: Register(7, 1),
     Reg.BAUD_RATE: Register(8, 1),
     Reg.RETURN_DELAY: Register(9, 1, unit="us", scale=2.0),
+    Reg.DRIVE_MODE: Register(10, 1),
+    Reg.HOMING_OFFSET: Register(20, 4, unit="tick", signed=True),
     Reg.TEMPERATURE_LIMIT: Register(31, 1, unit="degC"),
     Reg.MAX_VOLTAGE_LIMIT: Register(32, 2, unit="V", scale=0.1),
     Reg.MIN_VOLTAGE_LIMIT: Register(34, 2, unit="V", scale=0.1),
@@ -263,6 +299,7 @@ _X_SERIES = MappingProxyType({
     Reg.MIN_POSITION_LIMIT: Register(52, 4, unit="tick"),
     Reg.TORQUE_ENABLE: Register(64, 1),
     Reg.LED: Register(65, 1),
+    Reg.STATUS_RETURN_LEVEL: Register(68, 1),
     Reg.HARDWARE_ERROR: _ro(70, 1),
     Reg.GOAL_SPEED: Register(112, 4, unit="rpm", scale=0.229),  # Profile Velocity
     Reg.GOAL_POSITION: Register(116, 4, unit="tick", signed=True),
@@ -302,6 +339,7 @@ _AX_SERIES = MappingProxyType({
     Reg.TEMPERATURE_LIMIT: Register(11, 1, unit="degC"),
     Reg.MIN_VOLTAGE_LIMIT: Register(12, 1, unit="V", scale=0.1),
     Reg.MAX_VOLTAGE_LIMIT: Register(13, 1, unit="V", scale=0.1),
+    Reg.STATUS_RETURN_LEVEL: Register(16, 1),
     Reg.TORQUE_ENABLE: Register(24, 1),
     Reg.LED: Register(25, 1),
     Reg.GOAL_POSITION: Register(30, 2, unit="tick"),
@@ -332,6 +370,7 @@ _XL320 = MappingProxyType({
     Reg.TEMPERATURE_LIMIT: Register(12, 1, unit="degC"),
     Reg.MIN_VOLTAGE_LIMIT: Register(13, 1, unit="V", scale=0.1),
     Reg.MAX_VOLTAGE_LIMIT: Register(14, 1, unit="V", scale=0.1),
+    Reg.STATUS_RETURN_LEVEL: Register(17, 1),
     Reg.TORQUE_ENABLE: Register(24, 1),
     Reg.LED: Register(25, 1),
     Reg.GOAL_POSITION: Register(30, 2, unit="tick"),
@@ -355,12 +394,15 @@ _STS_SERIES = MappingProxyType({
     Reg.ID: Register(5, 1),
     Reg.BAUD_RATE: Register(6, 1),
     Reg.RETURN_DELAY: Register(7, 1, unit="us", scale=2.0),
+    Reg.STATUS_RETURN_LEVEL: Register(8, 1),  # "Response status level" (LeRobot's STS table)
     Reg.MIN_POSITION_LIMIT: Register(9, 2, unit="tick"),
     Reg.MAX_POSITION_LIMIT: Register(11, 2, unit="tick"),
+    Reg.HOMING_OFFSET: Register(31, 2, unit="tick", sign_bit=11),  # "Ofs"
     Reg.TEMPERATURE_LIMIT: Register(13, 1, unit="degC"),
     Reg.MAX_VOLTAGE_LIMIT: Register(14, 1, unit="V", scale=0.1),
     Reg.MIN_VOLTAGE_LIMIT: Register(15, 1, unit="V", scale=0.1),
     Reg.TORQUE_ENABLE: Register(40, 1),
+    Reg.EEPROM_LOCK: Register(55, 1),  # STS "Lock" (LeRobot's STS table)
     Reg.GOAL_POSITION: Register(42, 2, unit="tick", sign_bit=15),
     Reg.GOAL_SPEED: Register(46, 2, unit="tick/s", sign_bit=15),
     Reg.PRESENT_POSITION: _ro(56, 2, unit="tick", sign_bit=15),
@@ -373,7 +415,8 @@ _STS_SERIES = MappingProxyType({
 })
 _SCS_SERIES = MappingProxyType({
     **{k: v for k, v in _STS_SERIES.items()
-       if k not in (Reg.GOAL_POSITION, Reg.PRESENT_POSITION, Reg.GOAL_SPEED, Reg.PRESENT_VELOCITY)},
+       if k not in (Reg.GOAL_POSITION, Reg.PRESENT_POSITION, Reg.GOAL_SPEED, Reg.PRESENT_VELOCITY,
+                    Reg.EEPROM_LOCK, Reg.HOMING_OFFSET)},  # not confirmed for SCS here
     Reg.GOAL_POSITION: Register(42, 2, unit="tick"),
     Reg.GOAL_SPEED: Register(46, 2, unit="tick/s"),
     Reg.PRESENT_POSITION: _ro(56, 2, unit="tick"),
@@ -522,6 +565,36 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
 )})
 
 DEFAULT_SERVO = "xl430-w250"
+#: The USB adapter latency timer a reply timeout allows for by default (FTDI's default, and the
+#: SDKs' LATENCY_TIMER): every command that opens a bus uses this one default.
+DEFAULT_LATENCY_MS = 16.0
+#: The largest latency timer an adapter can be set to (FTDI: 1..255 ms), with room.
+MAX_LATENCY_MS = 1000.0
+
+
+@dataclass(frozen=True)
+class StallLimits:
+    """When a joint counts as stalled (a blocked horn): its position error stays above
+    ``error_deg`` while |present load| is at least ``load_pct`` % for longer than ``timeout_s``.
+    ``enabled`` False turns the check off."""
+
+    error_deg: float
+    load_pct: float
+    timeout_s: float
+    enabled: bool = True
+
+
+#: Stall-protection defaults per protocol family (a robot file's ``[stall]`` table overrides
+#: them). *(our reading)*: a servo pushing against a block reads its load at the limit
+#: (X series and AX: ~100 % when the output is saturated; Feetech STS reads lower under the same
+#: strain, so 80 %). A walking robot saturates too: in the twin (thesis-1 gait, 20 s) a knee
+#: pushing the ground stays > 10° off at full load for up to 0.59 s at tempo 1 (0.36 s at 0.5),
+#: so 1 s; detection 1 s + the 1 s fault stand still turns torque off within 3 s.
+STALL_DEFAULTS: Mapping[Protocol, StallLimits] = MappingProxyType({
+    Protocol.DXL2: StallLimits(error_deg=10.0, load_pct=90.0, timeout_s=1.0),
+    Protocol.DXL1: StallLimits(error_deg=10.0, load_pct=90.0, timeout_s=1.0),
+    Protocol.FEETECH: StallLimits(error_deg=10.0, load_pct=80.0, timeout_s=1.0),
+})
 
 
 def get_servo(name: str) -> ServoModel:

@@ -14,12 +14,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable, Iterable
 
+from gaitbot.errors import HardwareFault
 from gaitbot.servo.bus import ServoError, open_bus
-from gaitbot.servo.catalog import SERVOS, Protocol, Reg
+from gaitbot.servo.catalog import DEFAULT_LATENCY_MS, SERVOS, Protocol, Reg
 
 DYNAMIXEL_BAUDS = (57_600, 1_000_000, 115_200, 2_000_000, 3_000_000, 4_000_000, 9_600)
 FEETECH_BAUDS = (1_000_000, 500_000, 115_200, 57_600, 250_000, 38_400)
-SCAN_LATENCY_MS = 4.0  # reply timeout 10 ms: set an FTDI adapter's latency timer to 1 ms
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ def model_name(protocol: Protocol, number: int) -> str | None:
 
 def find_servos(port: str, *, protocols: Iterable[Protocol | str] = tuple(Protocol),
                 bauds: Iterable[int] | None = None, ids: Iterable[int] | None = None,
-                latency_ms: float = SCAN_LATENCY_MS,
+                latency_ms: float = DEFAULT_LATENCY_MS,
                 progress: Callable[[str], None] | None = None) -> list[FoundServo]:
     """Every servo that answers on ``port``, in the order found.
 
@@ -55,6 +55,7 @@ def find_servos(port: str, *, protocols: Iterable[Protocol | str] = tuple(Protoc
     ids = None if ids is None else list(ids)  # None: every id each protocol allows
     found: list[FoundServo] = []
     seen: set[tuple[int, int, bool]] = set()  # (baud, id, p1-framed) already named
+    opened = False
     for proto in [Protocol(p) for p in protocols]:
         rates = list(bauds) if bauds is not None else list(
             FEETECH_BAUDS if proto is Protocol.FEETECH else DYNAMIXEL_BAUDS)
@@ -66,7 +67,11 @@ def find_servos(port: str, *, protocols: Iterable[Protocol | str] = tuple(Protoc
             except ServoError as exc:
                 if "baud" in exc.operation:
                     continue  # this SDK cannot set that rate on this port
+                if opened:  # it opened before in this scan: the adapter went away mid-scan
+                    raise HardwareFault(f"lost the port {port} mid-scan ({exc.sdk_message}); plug the "
+                                        "adapter back in and scan again (a scan writes nothing to a servo)") from None
                 raise
+            opened = True
             with bus:
                 for sid, number in bus.scan(ids).items():
                     key = (baud, sid, proto is not Protocol.DXL2)
@@ -76,6 +81,63 @@ def find_servos(port: str, *, protocols: Iterable[Protocol | str] = tuple(Protoc
                     seen.add(key)
                     found.append(hit)
     return found
+
+
+def eeprom_unlocked(bus, servo_id: int):
+    """Context manager: torque off on ``servo_id`` and, on Feetech models with an EEPROM lock,
+    the lock opened for the writes inside and closed again after (else they are not saved)."""
+    import contextlib
+
+    @contextlib.contextmanager
+    def unlocked():
+        bus.set_torque([servo_id], False)
+        m = bus.model(servo_id)
+        lock = Reg.EEPROM_LOCK in m.registers
+        if lock:
+            bus.write(servo_id, Reg.EEPROM_LOCK, 0)
+        state = {"id": servo_id}
+        try:
+            yield state
+        finally:
+            if lock:
+                bus.write(state["id"], Reg.EEPROM_LOCK, 1)
+
+    return unlocked()
+
+
+def set_id(bus, old: int, new: int) -> str:
+    """Give the servo at id ``old`` the id ``new`` (torque off, EEPROM unlocked where the model
+    locks it), verified by pinging ``new``. Refuses when ``new`` already answers (two servos
+    would share it). Returns the servo's catalog name."""
+    from gaitbot.errors import GaitbotError
+
+    if old == new:
+        raise GaitbotError(f"--from {old} --to {new}: the same id; give the id the servo should get")
+    try:
+        number = bus.ping(old)
+    except ServoError as exc:
+        raise GaitbotError(f"--from: no servo answers at id {old} ({exc.sdk_message}); connect only that servo "
+                           "and check power, baud rate and protocol (`gaitbot scan --port PORT`)") from None
+    try:
+        taken = bus.ping(new)
+    except ServoError:
+        taken = None
+    if taken is not None:
+        other = model_name(bus.protocol, taken) or f"model {taken}"
+        raise GaitbotError(f"--to: id {new} is taken by a {other} on this bus; choose another id, or unplug "
+                           "that servo first")
+    name = model_name(bus.protocol, number)
+    if name is None:
+        raise GaitbotError(f"--from: servo {old} is model number {number}, not in the catalog; gaitbot cannot "
+                           "tell where its ID register is")
+    bus.set_model(old, name)
+    bus.set_model(new, name)
+    with eeprom_unlocked(bus, old) as state:
+        bus.write(old, Reg.ID, new)  # answered from the old id
+        state["id"] = new
+    if bus.ping(new) != number:
+        raise GaitbotError(f"servo {old} was given id {new} but id {new} answers as another model")
+    return name
 
 
 def _identify(bus, proto: Protocol, baud: int, sid: int, number: int) -> FoundServo | None:

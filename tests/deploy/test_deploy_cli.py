@@ -1,6 +1,7 @@
 """``gaitbot deploy`` and ``gaitbot calibrate`` from the command line; end to end through a pty."""
 
 import json
+import os
 import re
 import signal
 import subprocess
@@ -145,6 +146,7 @@ def test_end_to_end_through_a_pty(emulator_pty, gait_file, tmp_path):
     assert proc.returncode == 0, err
     assert "stopped: finished: played 8 switches" in out and "torque off" in out
     assert "timing error p50" in out
+    assert "preflight: 8 servos answer with the right model, 11.1–11.1 V, 25–25 °C, no error bits" in out
     header, rows = read_telemetry(telemetry)
     assert len(rows) >= 8 and sorted(set(rows[:, 1].astype(int))) == list(range(8))
     # present positions follow the commands: by the end of each pose the servo is near it
@@ -170,6 +172,22 @@ def test_end_to_end_ctrl_c(emulator_pty, gait_file, tmp_path):
     assert "stopped: interrupted: stopped by Ctrl-C; stood, torque off" in err
     torque, goals = _servo_state(emulator_pty)
     assert set(torque.values()) == {0} and set(goals.values()) == {2048}
+
+
+def test_end_to_end_blocked_horn_stops_the_play(gait_file):
+    emu = _gaitbot("emulate", "--servo", "xl430-w250:1-8", "--blocked", "3")
+    try:
+        path = emu.stdout.readline().strip()
+        proc = _gaitbot("deploy", str(gait_file), "--robot", str(ROBOT), "--port", path, "--cycles", "20",
+                        "--no-telemetry")
+        out, err = proc.communicate(timeout=60)
+        assert proc.returncode == 1, out + err
+        assert "stopped: stall: servo 3 (fr_hip) stalled:" in err and err.strip().endswith("torque off")
+        torque, _ = _servo_state(path)
+        assert set(torque.values()) == {0}
+    finally:
+        emu.send_signal(signal.SIGTERM)
+        emu.wait(10)
 
 
 def _emulated_open_bus(monkeypatch, emu):
@@ -214,7 +232,7 @@ def test_calibrate_command_refuses_a_wrong_model(monkeypatch, tmp_path, capsys, 
     assert main(["calibrate", "--port", "/dev/ttyFAKE", "--robot", str(ROBOT), "--out",
                  str(tmp_path / "c.toml")]) == 2
     err = capsys.readouterr().err
-    assert "servo 5 (rl_hip) is model number 1020, expected xl430-w250 (1060)" in err
+    assert "servo 5 (rl_hip) is xm430-w350 (1020), expected xl430-w250 (1060)" in err
     assert not (tmp_path / "c.toml").exists()
 
 
@@ -225,3 +243,47 @@ def test_default_telemetry_file_is_beside_the_gait_and_new_each_run():
 
     when = dt.datetime(2026, 12, 13, 10, 15, 0, tzinfo=dt.timezone.utc)
     assert default_telemetry_path("runs/x/best.json", now=when) == Path("runs/x/best.telemetry-20261213T101500Z.csv")
+
+
+def _realtime():
+    """preexec_fn: SCHED_FIFO where allowed (real servos answer whatever the host's CPU load)."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+    except (AttributeError, OSError):
+        pass
+
+
+def test_end_to_end_with_telemetry_under_cpu_load(gait_file, tmp_path):
+    """Two CPU-bound busy loops compete with the player for the 2 cores: the play still finishes
+    cleanly (late replies are read or retried, not counted as a gone servo). The emulator runs
+    under SCHED_FIFO where allowed, as servos are hardware that never waits for a CPU; the
+    player runs without (--no-realtime): its own scheduling is what is under test."""
+    emu = subprocess.Popen([sys.executable, "-m", "gaitbot", "emulate", "--servo", "xl430-w250:1-8"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_realtime)
+    path = emu.stdout.readline().strip()
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    try:
+        telemetry = tmp_path / "run.csv"
+        proc = _gaitbot("deploy", str(gait_file), "--robot", str(ROBOT), "--port", path, "--cycles", "2",
+                        "--tempo", "2", "--telemetry", str(telemetry), "--no-realtime")
+        out, err = proc.communicate(timeout=120)
+    finally:
+        for h in hogs:
+            h.kill()
+            h.wait()
+        emu.send_signal(signal.SIGTERM)
+        emu.wait(10)
+    assert proc.returncode == 0, out + err
+    assert "stopped: finished" in out and "stopped answering" not in out + err
+    _, rows = read_telemetry(telemetry)
+    assert len(rows) >= 8  # rows are best effort (a read that would delay a switch is skipped)
+
+
+def test_an_existing_telemetry_file_is_refused_unless_forced(gait_file, tmp_path, capsys, no_port):
+    old = tmp_path / "old.csv"
+    old.write_text("precious\n")
+    assert main(["deploy", str(gait_file), "--robot", str(ROBOT), "--port", "/dev/null", "--telemetry",
+                 str(old)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--telemetry:" in err and "exists" in err and "--force" in err
+    assert old.read_text() == "precious\n" and not no_port

@@ -3,8 +3,10 @@
 import numpy as np
 import pytest
 
+from gaitbot.errors import TORQUE_UNKNOWN
 from gaitbot.deploy import (FINISHED, HARDWARE_ERROR, INTERRUPTED, PORT_LOST, SERVO_GONE, DeployError, plan,
                             play, preflight)
+from gaitbot.deploy.player import STALL
 from gaitbot.deploy.telemetry import TelemetryWriter, read_telemetry
 from gaitbot.robot import load_robot_and_calibration
 
@@ -118,6 +120,74 @@ def test_hardware_error_bit_stops_and_relaxes_even_with_hold(xl_cal):
     assert res.torque_off and all(not on for on in _torque(emu).values())
 
 
+class TorqueOffLog:
+    """Clock time of each servo's last torque-enable = 0 accepted from the wire (the servo's side)."""
+
+    def __init__(self, emu, clock):
+        self.at: dict[int, float] = {}
+
+        def note(sv, reg, v):
+            if reg == "torque_enable" and v == 0:
+                self.at[sv.servo_id] = clock()
+
+        for servo in emu.servos.values():
+            servo.listeners.append(note)
+
+    def all_off_s(self):
+        return max(self.at.values())
+
+
+class FaultAt(InterruptAt):
+    """InterruptAt that records when its action ran."""
+
+    def __call__(self, s):
+        was = self.fired
+        super().__call__(s)
+        if self.fired and not was:
+            self.fired_s = self.clock()
+
+
+def test_hardware_error_torque_off_within_3_s_of_the_fault(xl_cal):
+    clock, emu, bus, p = _setup(xl_cal, cycles=5)
+    sleep = FaultAt(clock, 6.0, action=lambda: emu.servos[2].inject_error("overload"))
+    log = TorqueOffLog(emu, clock)
+    res = play(p, bus, clock=clock, sleep=sleep)
+    assert res.reason == HARDWARE_ERROR and res.stood and res.torque_off
+    assert all(s.goal_tick == 2048 for sid, s in emu.servos.items() if sid != 2)  # the others stood
+    assert set(log.at) == set(emu.servos) and 0 < log.all_off_s() - sleep.fired_s <= 3.0
+
+
+@pytest.mark.parametrize("tempo", [1.0, 0.25])
+def test_blocked_horn_stalls_stands_and_relaxes_within_3_s(xl_cal, tempo):
+    clock, emu, bus, p = _setup(xl_cal, cycles=5, tempo=tempo)
+    sleep = FaultAt(clock, 6.0 / tempo, action=lambda: emu.servos[3].block())
+    log = TorqueOffLog(emu, clock)
+    res = play(p, bus, clock=clock, sleep=sleep)  # no telemetry: stall protection reads anyway
+    assert res.reason == STALL, res.message
+    assert res.message.startswith("servo 3 (fr_hip) stalled:") and "% load" in res.message
+    assert res.stood and res.torque_off and all(not on for on in _torque(emu).values())
+    assert 0 < log.all_off_s() - sleep.fired_s <= 3.0
+
+
+def test_a_servo_that_merely_lags_is_not_a_stall(xl_cal):
+    """Position error alone (load low) is not a stall: the emulator's servos lag each switch."""
+    clock, emu, bus, p = _setup(xl_cal, cycles=3, tempo=4.0)
+    res = play(p, bus, clock=clock, sleep=clock.sleep)
+    assert res.reason == FINISHED
+
+
+def test_stall_protection_off_in_the_robot_file_plays_on(xl_cal):
+    import dataclasses
+
+    from gaitbot.servo.catalog import StallLimits
+
+    robot = dataclasses.replace(xl_cal.robot, stall=StallLimits(10.0, 90.0, 0.5, enabled=False))
+    cal = dataclasses.replace(xl_cal, robot=robot)
+    clock, emu, bus, p = _setup(cal, cycles=3)
+    res = play(p, bus, clock=clock, sleep=InterruptAt(clock, 4.0, action=lambda: emu.servos[3].block()))
+    assert res.reason == FINISHED
+
+
 def test_servo_that_stops_answering(xl_cal):
     clock, emu, bus, p = _setup(xl_cal, cycles=5)
     res = play(p, bus, clock=clock, sleep=InterruptAt(clock, 4.0, action=lambda: emu.servos[6].set_absent()))
@@ -143,8 +213,9 @@ def test_lost_port_reopens_to_turn_torque_off(xl_cal):
 
     res = play(p, bus, clock=clock, sleep=InterruptAt(clock, 4.0, action=port.fail), reopen=reopen)
     assert res.reason == PORT_LOST and "lost the port" in res.message
-    assert reopened and res.torque_off
+    assert reopened == [1] and res.torque_off and res.stood  # one reopen, then stood and relaxed
     assert all(not on for on in _torque(emu).values())
+    assert all(s.goal_tick == 2048 for s in emu.servos.values())
 
 
 def test_lost_port_that_stays_lost_says_torque_may_be_on(xl_cal):
@@ -154,12 +225,16 @@ def test_lost_port_that_stays_lost_says_torque_may_be_on(xl_cal):
     bus = open_memory_bus(xl_cal, emu, port)
     p = plan(example_gait("thesis-1", xl_cal.robot.joint_names), xl_cal, cycles=5)
 
+    tries = []
+
     def reopen():
+        tries.append(1)
         raise OSError(2, "No such file or directory: '/dev/ttyUSB0'")
 
     res = play(p, bus, clock=clock, sleep=InterruptAt(clock, 4.0, action=port.fail), reopen=reopen)
-    assert res.reason == PORT_LOST and not res.torque_off
-    assert any("TORQUE MAY STILL BE ON" in n for n in res.notes)
+    assert res.reason == PORT_LOST and not res.torque_off and tries == [1]
+    assert res.torque_state == TORQUE_UNKNOWN
+    assert any("could not reopen the port" in n for n in res.notes)
 
 
 def test_preflight_refuses_wrong_model_low_voltage_hot_or_faulted_servo(xl_cal):
@@ -172,8 +247,8 @@ def test_preflight_refuses_wrong_model_low_voltage_hot_or_faulted_servo(xl_cal):
     with pytest.raises(DeployError) as info:
         preflight(bus, xl_cal.robot)
     msg = str(info.value)
-    assert "servo 2 (fl_knee) is model number 1020, expected xl430-w250" in msg
-    assert "servo 7 (rr_hip) is model number 1020" in msg and "servo 8 (rr_knee) does not answer" in msg
+    assert "servo 2 (fl_knee) is xm430-w350 (1020), expected xl430-w250 (1060)" in msg
+    assert "servo 7 (rr_hip) is xm430-w350 (1020)" in msg and "servo 8 (rr_knee) does not answer" in msg
 
     clock, emu, bus, p = _setup(xl_cal)
     emu.servos[3].set_present(voltage_v=5.0)
@@ -214,6 +289,75 @@ def test_other_protocols_play_exact_ticks_and_stop(robot):
 
 def test_one_lost_reply_is_skipped_not_a_stop(xl_cal):
     clock, emu, bus, p = _setup(xl_cal, cycles=3)
-    res = play(p, bus, clock=clock, sleep=InterruptAt(clock, 3.0, action=lambda: emu.servos[2].silence(2)))
+    res = play(p, bus, clock=clock, sleep=InterruptAt(clock, 3.0, action=lambda: emu.servos[2].silence(4)))
     assert res.reason == FINISHED and res.torque_off
+    # every read is sent twice before it counts as a miss: 4 lost replies are 2 misses in a row
     assert res.missed_reads == 2 and any("2 read(s) got no reply" in n for n in res.notes)
+    assert bus.retries >= 2
+
+
+def test_a_retried_read_is_not_a_miss(xl_cal):
+    clock, emu, bus, p = _setup(xl_cal, cycles=3)
+    res = play(p, bus, clock=clock, sleep=InterruptAt(clock, 3.0, action=lambda: emu.servos[2].silence(1)))
+    assert res.reason == FINISHED and res.missed_reads == 0 and bus.retries == 1
+
+
+def test_nothing_on_the_port_is_one_short_line_naming_every_missing_id(xl_cal):
+    from gaitbot.deploy import check_servos
+
+    clock, emu, bus, p = _setup(xl_cal)
+    for s in emu.servos.values():
+        s.set_absent()
+    with pytest.raises(DeployError) as info:
+        check_servos(bus, xl_cal.robot)
+    msg = str(info.value)
+    assert msg.startswith("servos 1 (fl_hip), 2 (fl_knee), 3 (fr_hip)") and "8 (rr_knee) do not answer" in msg
+    assert msg.count("gaitbot scan") == 1 and msg.count("There is no status packet") == 1 and len(msg) < 400
+
+
+def test_a_tempo_the_bus_cannot_sustain_is_refused_before_torque_on(xl_cal):
+    import time
+
+    emu = make_emulator(xl_cal, positions=START)
+    bus = open_memory_bus(xl_cal, emu)
+    gait = example_gait(xl_cal.robot.model, xl_cal.robot.joint_names)
+    log = GoalLog(emu, time.monotonic)
+    with pytest.raises(DeployError, match=r"tempo: a switch every .* ms, but one switch costs .* the fastest tempo"):
+        play(plan(gait, xl_cal, cycles=10, tempo=1e6), bus)  # a switch every 0.33 µs
+    assert not any(_torque(emu).values()) and log.rows == []  # nothing moved, nothing written
+    said = []
+    res = play(plan(gait, xl_cal, cycles=1, tempo=1e6, force=True), bus, say=said.append, ramp_min_s=0.1)
+    assert res.reason == FINISHED and any(s.startswith("warning: tempo:") for s in said)
+    res = play(plan(gait, xl_cal, cycles=1, tempo=4.0), bus, ramp_min_s=0.1)  # 83 ms: plenty
+    assert res.reason == FINISHED
+
+
+@pytest.mark.parametrize("robot", ["thesis-1-xl430", "thesis-1-sts3215", "thesis-1-ax12a"])
+def test_deploy_makes_the_servos_own_limits_the_soft_limits_and_says_so(robot):
+    cal = load_robot_and_calibration(CAL_DIR / f"{robot}.robot.toml")
+    clock, emu, bus, p = _setup(cal, cycles=1, positions=[j.neutral_tick for j in cal.joints])
+    said = []
+    res = play(p, bus, clock=clock, sleep=clock.sleep, say=said.append)
+    assert res.reason == FINISHED
+    assert sum("position limits set to the soft limits" in s for s in said) == len(cal.joints)
+    for jc in cal.joints:
+        s = emu.servos[jc.servo_id]
+        assert (s.get("min_position_limit"), s.get("max_position_limit")) == (jc.min_tick, jc.max_tick)
+        if "eeprom_lock" in s.model.registers:
+            assert s.get("eeprom_lock") == 1  # locked again after the write
+    said.clear()
+    res = play(p, bus, clock=clock, sleep=clock.sleep, say=said.append)
+    assert res.reason == FINISHED and not any("position limits" in s for s in said)  # already right
+
+
+def test_progress_line_names_switch_p99_hottest_servo_and_highest_load(xl_cal, tmp_path):
+    clock, emu, bus, p = _setup(xl_cal, cycles=2)
+    emu.servos[5].set_present(temperature_c=47.0)
+    emu.servos[2].set_present(load=-420)  # 42 %
+    lines, said = [], []
+    with TelemetryWriter(tmp_path / "t.csv", xl_cal.robot.joint_names) as tw:
+        res = play(p, bus, clock=clock, sleep=clock.sleep, telemetry=tw, progress=lines.append, say=said.append)
+    assert res.reason == FINISHED and len(lines) >= 8
+    assert lines[-1].startswith("switch 16/16, timing error p99 0.00 ms")
+    assert "hottest servo 5 (rl_hip) 47 °C" in lines[-1] and "highest load servo 2 (fl_knee) 42 %" in lines[-1]
+    assert any(s.startswith("preflight: 8 servos answer with the right model, 11.1–11.1 V, 25–47 °C") for s in said)
