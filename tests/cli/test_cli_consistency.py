@@ -63,12 +63,9 @@ LONG_RUNNING = {
                     "0.2", "--threads", "1", "--out", "{tmp}/exp"], "stderr", "gen 1/1000"),
     "emulate": (["--servo", "xl430-w250:1"], "stdout", "/dev/"),
 }
-EMULATE_XFAIL = pytest.mark.xfail(
-    reason="gaitbot emulate exits 0 on Ctrl-C; its exit code is the hardware half of issue 17 "
-           "(another engineer's), not this one", strict=True)
 # Commands that end by themselves in seconds (or wait on hardware, which the tests do not have).
 SHORT = {"models", "export-mjcf", "simulate", "render", "report", "check-model", "calibrate", "deploy",
-         "compare", "identify", "ports", "scan", "upload", "board", "transfer", "rerecord", "bench-servo"}
+         "compare", "identify", "ports", "scan", "upload", "board", "transfer", "rerecord", "bench-servo", "set-id"}
 
 
 def gaitbot(*args, **kw) -> subprocess.CompletedProcess:
@@ -133,7 +130,7 @@ def test_output_into_a_closed_pipe_exits_141_without_a_traceback(args):
     assert p.stderr == "", p.stderr
 
 
-@pytest.mark.parametrize("command", [pytest.param(c, marks=EMULATE_XFAIL) if c == "emulate" else c
+@pytest.mark.parametrize("command", [c
                                      for c in sorted(LONG_RUNNING)])
 def test_ctrl_c_exits_130(command, tmp_path):
     args, stream, running = LONG_RUNNING[command]
