@@ -49,13 +49,18 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.deploy.player import FINISHED, INTERRUPTED, format_plan
     from gaitbot.deploy.session import default_telemetry_path, deploy, prepare
     from gaitbot.errors import GaitbotError
+    from gaitbot.gait_transfer import transfer_lines
 
     p = prepare(args.gait, args.robot, calibration_path=args.calibration, tempo=args.tempo,
                 cycles=args.cycles, duration_s=args.duration, force=args.force)
     for warning in p.warnings:
         print(f"warning: {warning}", file=sys.stderr)
+    transfer_line, transfer_warning = transfer_lines(args.gait)
+    if transfer_warning:
+        print(f"warning: {transfer_warning}", file=sys.stderr)
     if args.dry_run:
         print(format_plan(p))
+        print(transfer_line)
         return 0
     if not args.port:
         raise GaitbotError("--port: missing; give the servo adapter's port (e.g. /dev/ttyUSB0; "

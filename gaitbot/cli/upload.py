@@ -35,7 +35,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from gaitbot.board import DEFAULT_RAMP_MS, Board, board_loss_guard, table_from_calibration
+    import sys
+
     from gaitbot.gait import Gait
+    from gaitbot.gait_transfer import transfer_lines
     from gaitbot.robot import load_robot_and_calibration
 
     gait = Gait.load(args.gait)
@@ -44,6 +47,10 @@ def run(args: argparse.Namespace) -> int:
     print(f"gait table: {table.n_joints} servos {list(table.servo_ids)} × {table.n_poses} poses of "
           f"{table.pose_ms} ms, ramp {table.ramp_ms} ms, {len(table.to_bytes())} bytes, protocol {table.protocol}, "
           f"{table.baud} bit/s")
+    transfer_line, transfer_warning = transfer_lines(args.gait)
+    print(transfer_line)
+    if transfer_warning:
+        print(f"warning: {transfer_warning}", file=sys.stderr)
     if args.dry_run:
         for p, row in enumerate(table.ticks):
             print(f"  pose {p}: {' '.join(str(t) for t in row)}")

@@ -13,9 +13,9 @@ from gaitbot.evolve.plot import plot_transfer
 from gaitbot.evolve.replay import gait_body
 from gaitbot.files import write_json_atomic
 from gaitbot.gait import Gait
+from gaitbot.gait_transfer import TRANSFER_JSON, TRANSFER_PNG
 from gaitbot.twin.transfer import TransferResult, transfer
 
-TRANSFER_JSON, TRANSFER_PNG = "transfer.json", "transfer.png"
 
 # What ``gaitbot evolve --robot R`` means: "for this physical robot". Each agent is scored in
 # K = 6 worlds drawn from transfer-v1's ranges (the nominal twin always the first of them, the
