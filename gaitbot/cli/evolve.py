@@ -48,7 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     b = p.add_argument_group("past the thesis (docs/beyond.md); fixed at the start of a run")
     b.add_argument("--trials", type=int, default=None, metavar="K",
                    help="simulations per agent per generation, ranked by --rank (default 1; with --robot "
-                        "6 worlds of --randomize transfer ranked by q25: docs/transfer.md)")
+                        "6 worlds of --randomize transfer ranked by min: docs/transfer.md)")
     b.add_argument("--randomize", default=None, metavar="SPEC",
                    help="'default', 'transfer' (docs/transfer.md) or friction=LO:HI,mass=LO:HI,torque=LO:HI,speed=LO:HI,latency=LO:HI,jitter=DEG")
     b.add_argument("--rank", choices=("mean", "q25", "min"), default=None,

@@ -31,6 +31,8 @@ def test_a_robot_run_writes_a_held_out_best_that_replays_exactly(tmp_path, capsy
                  "--plot-every", "0", "--no-render", "--out", str(run)]) == 0
     out = capsys.readouterr().out
     assert "held-out worlds" in out and "transfer (transfer-v1)" in out
+    evaluation = json.loads((run / "config.json").read_text())["evaluation"]
+    assert (evaluation["trials"], evaluation["rank"], evaluation["randomize"]["nominal_trial"]) == (6, "min", True)
     best = Gait.load(run / "best.json")
     record = best.provenance["held_out"]
     assert record["worlds"] == 22 and 1 <= record["ga_rank_of_choice"] <= record["candidates"]
