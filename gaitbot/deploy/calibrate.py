@@ -22,7 +22,7 @@ import os
 from pathlib import Path
 from typing import Callable
 
-from gaitbot.deploy.player import check_servos, sync_position_limits
+from gaitbot.deploy.player import check_servos, sync_position_gains, sync_position_limits
 from gaitbot.errors import GaitbotError
 from gaitbot.robot import (DEFAULT_SOFT_MARGIN_DEG, Calibration, Robot, calibration_from_neutrals,
                            format_joint_table)
@@ -89,6 +89,8 @@ def calibrate(bus, robot: Robot, out_path: str | os.PathLike, *, ask: Callable[[
         cal.save(out_path)
         say(f"wrote {out_path}")
         for line in sync_position_limits(bus, cal, always=True):  # the servos refuse goals beyond them
+            say(line)
+        for line in sync_position_gains(bus, robot):  # the twin's controller, on the servo
             say(line)
         return cal
     finally:

@@ -249,6 +249,35 @@ def sync_position_limits(bus, cal: Calibration, *, always: bool = False) -> list
     return lines
 
 
+def sync_position_gains(bus, robot) -> list[str]:
+    """Make every servo's firmware position P gain the one the twin assumed: the robot file's
+    ``kp`` for that joint, else the servo's factory gain (``ServoModel.default_kp``), so the twin
+    and the bench run the same controller (docs/twin.md, "servos as measured"). Reads first,
+    writes only those that differ (torque off; Feetech's EEPROM unlocked), reads back and
+    refuses a servo that does not keep it. Servos without a P-gain register (AX-12A) are left
+    as they are. Returns one line per servo written."""
+    from gaitbot.servo.scan import eeprom_unlocked
+
+    lines = []
+    for js in robot.joints:
+        model = js.servo_model
+        if Reg.POSITION_P_GAIN not in model.registers:
+            continue
+        want = int(round(js.kp if js.kp is not None else model.default_kp))
+        have = bus.read(js.servo_id, Reg.POSITION_P_GAIN, num_retry=READ_RETRIES)
+        if have == want:
+            continue
+        with eeprom_unlocked(bus, js.servo_id):
+            bus.write(js.servo_id, Reg.POSITION_P_GAIN, want)
+        now = bus.read(js.servo_id, Reg.POSITION_P_GAIN, num_retry=READ_RETRIES)
+        if now != want:
+            raise GaitbotError(f"servo {js.servo_id} ({js.joint}): position P gain reads {now} after writing "
+                               f"{want}; the twin assumes {want}: check the servo's firmware, or set kp = {now} "
+                               "in the robot file and evolve again")
+        lines.append(f"servo {js.servo_id} ({js.joint}): position P gain set to {want} (was {have}; torque off)")
+    return lines
+
+
 # --- 3.–4. play and stop -----------------------------------------------------------------
 
 @dataclass
@@ -328,7 +357,7 @@ def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | N
     runner.progress = progress
     healths = preflight(bus, robot)
     say(_preflight_summary(healths))
-    for line in sync_position_limits(bus, p.calibration):
+    for line in sync_position_limits(bus, p.calibration) + sync_position_gains(bus, robot):
         say(line)
     runner.check_switch_cost(say)
     reason, message = FINISHED, ""

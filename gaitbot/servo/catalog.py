@@ -98,6 +98,7 @@ class Reg(str, enum.Enum):
     HOMING_OFFSET = "homing_offset"  # X series: present = actual + offset; Feetech "Ofs": actual − offset
     DRIVE_MODE = "drive_mode"  # X series: bit 0 = reverse (CW positive)
     STATUS_RETURN_LEVEL = "status_return_level"  # which instructions get a status packet
+    POSITION_P_GAIN = "position_p_gain"  # the firmware's position P gain (the twin's kp; robot file ``kp``)
 
     @classmethod
     def _missing_(cls, value: object) -> "Reg":
@@ -298,6 +299,7 @@ _X_SERIES = MappingProxyType({
     Reg.MAX_POSITION_LIMIT: Register(48, 4, unit="tick"),
     Reg.MIN_POSITION_LIMIT: Register(52, 4, unit="tick"),
     Reg.TORQUE_ENABLE: Register(64, 1),
+    Reg.POSITION_P_GAIN: Register(84, 2),  # Position P Gain (RAM)
     Reg.LED: Register(65, 1),
     Reg.STATUS_RETURN_LEVEL: Register(68, 1),
     Reg.HARDWARE_ERROR: _ro(70, 1),
@@ -373,6 +375,7 @@ _XL320 = MappingProxyType({
     Reg.STATUS_RETURN_LEVEL: Register(17, 1),
     Reg.TORQUE_ENABLE: Register(24, 1),
     Reg.LED: Register(25, 1),
+    Reg.POSITION_P_GAIN: Register(29, 1),  # P Gain (RAM)
     Reg.GOAL_POSITION: Register(30, 2, unit="tick"),
     Reg.GOAL_SPEED: Register(32, 2, unit="rpm", scale=0.111),
     Reg.PRESENT_POSITION: _ro(37, 2, unit="tick"),
@@ -397,6 +400,7 @@ _STS_SERIES = MappingProxyType({
     Reg.STATUS_RETURN_LEVEL: Register(8, 1),  # "Response status level" (LeRobot's STS table)
     Reg.MIN_POSITION_LIMIT: Register(9, 2, unit="tick"),
     Reg.MAX_POSITION_LIMIT: Register(11, 2, unit="tick"),
+    Reg.POSITION_P_GAIN: Register(21, 1),  # "P coefficient" (EEPROM)
     Reg.HOMING_OFFSET: Register(31, 2, unit="tick", sign_bit=11),  # "Ofs"
     Reg.TEMPERATURE_LIMIT: Register(13, 1, unit="degC"),
     Reg.MAX_VOLTAGE_LIMIT: Register(14, 1, unit="V", scale=0.1),

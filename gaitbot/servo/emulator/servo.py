@@ -124,6 +124,7 @@ class EmulatedServo:
             Reg.PRESENT_TEMPERATURE: int(ROOM_TEMPERATURE_C),
             Reg.STATUS_RETURN_LEVEL: m.status_levels[1],  # answer everything (the factory value)
             Reg.EEPROM_LOCK: 1,  # Feetech ships locked: EEPROM writes not saved until unlocked
+            Reg.POSITION_P_GAIN: int(round(m.default_kp)),  # the factory gain
         }
         for reg, value in defaults.items():
             if reg in m.registers:
