@@ -244,7 +244,7 @@ def cmd_figures(a):
         ax = fig.add_subplot(1, 1, 1)
         data = [np.array(d["plain"]["test_100"]), np.array(d["robust"]["test_100"])]
         ax.boxplot(data, showmeans=True)
-        ax.set_xticks([1, 2], [f"plain (1 trial, nominal twin)", f"robust ({d['trials']} randomized trials, q25)"])
+        ax.set_xticks([1, 2], ["plain (1 trial, nominal twin)", f"robust ({d['trials']} randomized trials, q25)"])
         for k, arr in enumerate(data, 1):
             ax.scatter(np.full(arr.size, k) + np.random.default_rng(k).uniform(-0.12, 0.12, arr.size), arr,
                        s=6, alpha=0.45, color=f"C{k - 1}")

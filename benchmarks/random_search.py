@@ -79,10 +79,10 @@ def _plot(distances, summary, path: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     import os
     import tempfile
+
+    import matplotlib.pyplot as plt
 
     names = list(distances)
     fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.4), sharey=True, squeeze=False)

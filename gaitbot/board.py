@@ -23,13 +23,43 @@ import time
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, NamedTuple
 
-from gaitbot.board_protocol import (FAULT_TEXT, GT_FEETECH_GOAL_MAX, GT_FLAG_BIG_ENDIAN, GT_FORMAT, GT_HEADER_BYTES,
-                                    GT_MAX_BYTES, GT_MAX_JOINTS, GT_MAX_POSE_MS, GT_MAX_POSES, GT_MIN_POSE_MS,
-                                    GT_NO_REGISTER, HOST_BAUD, LINK_CHUNK_MAX, LINK_MAX_PAYLOAD, LINK_NAK,
-                                    LINK_OVERHEAD, LINK_PROTOCOL_VERSION, LINK_REPLY_BIT, LINK_START, PLAY_STATES,
-                                    PROTOCOL_FAMILY, PROTOCOL_TEXT, REASON_TEXT, STATUS_FIELDS, STORE_STATES,
-                                    SUPPORTED_BAUDS, TABLE_ERRORS, WATCH_BLOCK_BYTES, WATCH_MAX_READ, WATCH_NO_LOAD,
-                                    Cmd, Fault, Reason, TableErr, TableProtocol)
+from gaitbot.board_protocol import (
+    FAULT_TEXT,
+    GT_FEETECH_GOAL_MAX,
+    GT_FLAG_BIG_ENDIAN,
+    GT_FORMAT,
+    GT_HEADER_BYTES,
+    GT_MAX_BYTES,
+    GT_MAX_JOINTS,
+    GT_MAX_POSE_MS,
+    GT_MAX_POSES,
+    GT_MIN_POSE_MS,
+    GT_NO_REGISTER,
+    HOST_BAUD,
+    LINK_CHUNK_MAX,
+    LINK_MAX_PAYLOAD,
+    LINK_NAK,
+    LINK_OVERHEAD,
+    LINK_PROTOCOL_VERSION,
+    LINK_REPLY_BIT,
+    LINK_START,
+    PLAY_STATES,
+    PROTOCOL_FAMILY,
+    PROTOCOL_TEXT,
+    REASON_TEXT,
+    STATUS_FIELDS,
+    STORE_STATES,
+    SUPPORTED_BAUDS,
+    TABLE_ERRORS,
+    WATCH_BLOCK_BYTES,
+    WATCH_MAX_READ,
+    WATCH_NO_LOAD,
+    Cmd,
+    Fault,
+    Reason,
+    TableErr,
+    TableProtocol,
+)
 from gaitbot.errors import PORT_FAILURES, TORQUE_UNKNOWN, GaitbotError, HardwareFault, describe_port_failure
 from gaitbot.servo.catalog import max_servo_id
 from gaitbot.servo.emulator.packets import crc16

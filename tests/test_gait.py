@@ -4,10 +4,18 @@ import json
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
-from gaitbot.gait import (THESIS_LEVELS_DEG, Gait, GaitError, angle_levels_deg, decode_genome,
-                          encode_genome, genome_length)
+from gaitbot.gait import (
+    THESIS_LEVELS_DEG,
+    Gait,
+    GaitError,
+    angle_levels_deg,
+    decode_genome,
+    encode_genome,
+    genome_length,
+)
 
 JOINTS = [f"j{i}" for i in range(8)]
 

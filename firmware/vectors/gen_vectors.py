@@ -307,9 +307,10 @@ def _sync_write_vector(name: str, protocol: int, big_endian: bool, address: int,
 
 def generate() -> dict[str, Any]:
     """The whole vectors file as plain data."""
+    from importlib.metadata import version
+
     import dynamixel_sdk
     import scservo_sdk  # noqa: F401 - imported for the version probe below
-    from importlib.metadata import version
 
     sys.path.insert(0, str(HERE.parents[1]))
     from gaitbot.board import crc16

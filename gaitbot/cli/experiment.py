@@ -64,8 +64,8 @@ def run(args: argparse.Namespace) -> int:
 
     from gaitbot.cli.evolve import Progress
     from gaitbot.cli.settings import at_least, check_fixed, check_grows
-    from gaitbot.files import check_writable
     from gaitbot.evolve import experiment
+    from gaitbot.files import check_writable
 
     if args.summarize:
         _print_summary(experiment.summarize(args.summarize, at=args.at))

@@ -49,10 +49,10 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from gaitbot.errors import GaitbotError
+    from gaitbot.evolve.replay import gait_body, recorded_note
     from gaitbot.files import check_writable
     from gaitbot.gait import Gait
     from gaitbot.twin import render
-    from gaitbot.evolve.replay import gait_body, recorded_note
     from gaitbot.twin.trials import Damage
 
     out = Path(args.out)

@@ -23,8 +23,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from gaitbot.servo.bus import MAX_ID, open_bus, port_loss_guard
     from gaitbot.errors import GaitbotError
+    from gaitbot.servo.bus import MAX_ID, open_bus, port_loss_guard
     from gaitbot.servo.scan import set_id
 
     for flag, value in (("--from", args.old), ("--to", args.new)):

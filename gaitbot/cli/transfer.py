@@ -27,10 +27,10 @@ def run(args: argparse.Namespace) -> int:
     import sys
     from pathlib import Path
 
+    from gaitbot.evolve.replay import recorded_note
     from gaitbot.evolve.transfer_record import write_transfer
     from gaitbot.files import check_writable
     from gaitbot.gait import Gait
-    from gaitbot.evolve.replay import recorded_note
     from gaitbot.twin.transfer import SUITE_VERSION as TRANSFER_SUITE
 
     out = check_writable(Path(args.out) if args.out else Path(args.gait).parent, "--out", folder=True)

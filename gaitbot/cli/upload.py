@@ -34,9 +34,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from gaitbot.board import DEFAULT_RAMP_MS, Board, board_loss_guard, table_from_calibration
     import sys
 
+    from gaitbot.board import DEFAULT_RAMP_MS, Board, board_loss_guard, table_from_calibration
     from gaitbot.gait import Gait
     from gaitbot.gait_transfer import transfer_lines
     from gaitbot.robot import load_robot_and_calibration

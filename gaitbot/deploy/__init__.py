@@ -11,9 +11,22 @@
     result = play(p, bus)                                    # PlayResult: reason, message, timings
 """
 
-from gaitbot.deploy.player import (FINISHED, HARDWARE_ERROR, INTERRUPTED, ON_EXIT, PORT_LOST, SERVO_GONE,
-                                   DeployError, Plan, PlayResult, check_servos, format_plan, plan, play,
-                                   preflight)
+from gaitbot.deploy.player import (
+                                   FINISHED,
+                                   HARDWARE_ERROR,
+                                   INTERRUPTED,
+                                   ON_EXIT,
+                                   PORT_LOST,
+                                   SERVO_GONE,
+                                   DeployError,
+                                   Plan,
+                                   PlayResult,
+                                   check_servos,
+                                   format_plan,
+                                   plan,
+                                   play,
+                                   preflight,
+)
 from gaitbot.deploy.ramp import ramp_steps
 from gaitbot.deploy.schedule import Schedule, ScheduleError, make_schedule, wait_until
 from gaitbot.deploy.telemetry import TelemetryWriter, read_telemetry

@@ -24,8 +24,7 @@ from typing import Callable
 
 from gaitbot.deploy.player import check_servos, sync_position_gains, sync_position_limits
 from gaitbot.errors import GaitbotError
-from gaitbot.robot import (DEFAULT_SOFT_MARGIN_DEG, Calibration, Robot, calibration_from_neutrals,
-                           format_joint_table)
+from gaitbot.robot import DEFAULT_SOFT_MARGIN_DEG, Calibration, Robot, calibration_from_neutrals, format_joint_table
 from gaitbot.servo.catalog import Reg
 
 #: A swing smaller than this (degrees) is too small to tell the direction; the prompt repeats.

@@ -159,7 +159,6 @@ def _twice(call):
 def check_servos(bus, robot: Robot) -> None:
     """Ping every servo of ``robot`` and check its model; one ``DeployError`` naming every problem."""
     from gaitbot.servo.bus import ServoError
-
     from gaitbot.servo.scan import model_name
 
     problems: list[str] = []

@@ -16,7 +16,7 @@ import os
 from pathlib import Path
 from typing import Callable
 
-from gaitbot.deploy.player import PlayResult, Plan, play, plan
+from gaitbot.deploy.player import Plan, PlayResult, plan, play
 from gaitbot.deploy.telemetry import TelemetryWriter
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import Gait

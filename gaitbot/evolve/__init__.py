@@ -10,8 +10,17 @@
 """
 
 from gaitbot.evolve.ga import GAConfig, GAConfigError, Origin, breed, rank_order
-from gaitbot.evolve.run import (Evaluation, GenerationStats, RunFolderError, RunResult, create_run,
-                                deterministic_history, read_history, read_lineage, run_generations)
+from gaitbot.evolve.run import (
+                                Evaluation,
+                                GenerationStats,
+                                RunFolderError,
+                                RunResult,
+                                create_run,
+                                deterministic_history,
+                                read_history,
+                                read_lineage,
+                                run_generations,
+)
 
 __all__ = ["GAConfig", "GAConfigError", "Origin", "breed", "rank_order", "Evaluation",
            "GenerationStats", "RunFolderError", "RunResult", "create_run", "deterministic_history",

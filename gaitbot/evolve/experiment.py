@@ -29,8 +29,16 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from gaitbot.errors import GaitbotError
-from gaitbot.evolve.run import (CONFIG, GenerationStats, RunFolderError, RunResult, check_new_run_dir,
-                                checkpoint_generation, read_history, read_lineage)
+from gaitbot.evolve.run import (
+    CONFIG,
+    GenerationStats,
+    RunFolderError,
+    RunResult,
+    check_new_run_dir,
+    checkpoint_generation,
+    read_history,
+    read_lineage,
+)
 from gaitbot.files import write_json_atomic
 
 EXPERIMENT_FORMAT = "gaitbot.experiment/1"

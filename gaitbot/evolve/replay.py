@@ -22,8 +22,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
-import numpy as np
-
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import Gait
 

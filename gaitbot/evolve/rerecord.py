@@ -76,8 +76,8 @@ def run_gaits(paths: Iterable[str | os.PathLike]) -> list[Path]:
 
 def rerecord_gait(path: Path, *, write: bool = True) -> Rerecorded:
     """Replay one run's best.json as the run scored it; rewrite its recorded numbers and versions."""
-    from gaitbot.evolve.twin_backend import TwinEvaluator
     from gaitbot.evolve.replay import replay
+    from gaitbot.evolve.twin_backend import TwinEvaluator
 
     gait = Gait.load(path)
     r = replay(path, nthread=1)

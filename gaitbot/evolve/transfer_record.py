@@ -16,7 +16,6 @@ from gaitbot.gait import Gait
 from gaitbot.gait_transfer import TRANSFER_JSON, TRANSFER_PNG
 from gaitbot.twin.transfer import TransferResult, transfer
 
-
 # What ``gaitbot evolve --robot R`` means: "for this physical robot". Each agent is scored in
 # K = 6 worlds drawn from transfer-v1's ranges (the nominal twin always the first of them, the
 # same worlds for every agent of a generation) and ranked by the worst of them, so a gait must

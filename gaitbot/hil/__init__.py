@@ -12,8 +12,7 @@ against the twin's evaluation). Imports servo, twin and robot only (``compare`` 
 ``identify`` are imported by name, not here, to keep matplotlib out of ``import gaitbot.hil``).
 """
 
-from gaitbot.hil.agreement import (Agreement, GaitMismatch, bridge_agreement, check, fitness_agreement,
-                                   predict_deploy)
+from gaitbot.hil.agreement import Agreement, GaitMismatch, bridge_agreement, check, fitness_agreement, predict_deploy
 from gaitbot.hil.clock import Lockstep, SharedClock
 from gaitbot.hil.serve import serve_robot
 from gaitbot.hil.servo_params import ServoParams, load_servo_params, save_servo_params

@@ -58,8 +58,18 @@ import scservo_sdk.scservo_def
 
 from gaitbot.errors import PORT_FAILURES, TORQUE_UNKNOWN, GaitbotError, HardwareFault, describe_port_failure
 from gaitbot.servo import codec
-from gaitbot.servo.catalog import (DEFAULT_LATENCY_MS, SERVO_ID_MAX, SERVOS, CatalogError, Protocol, Reg, Register,
-                                   ServoModel, get_servo, max_servo_id)
+from gaitbot.servo.catalog import (
+    DEFAULT_LATENCY_MS,
+    SERVO_ID_MAX,
+    SERVOS,
+    CatalogError,
+    Protocol,
+    Reg,
+    Register,
+    ServoModel,
+    get_servo,
+    max_servo_id,
+)
 from gaitbot.servo.wire import GuardedPort
 
 MAX_ID = max(SERVO_ID_MAX.values())  # the highest id of any protocol; each bus checks its own

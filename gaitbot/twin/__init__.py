@@ -10,12 +10,21 @@ Modules: ``morphology`` (body description, plain TOML → dataclasses, no MuJoCo
 (batched evaluation; the function of the same name is re-exported here), ``fitness``.
 """
 
-from gaitbot.twin.morphology import (Leg, Morphology, MorphologyError, Segment, ServoResponse, Torso,
-                                     list_models, load_model)
 from gaitbot.twin.build import build_model, build_spec, to_mjcf
-from gaitbot.twin.fitness import FITNESS_KINDS, FITNESS_VERSIONS
+
 # binds the name ``evaluate`` to the function, not to the submodule of the same name
 from gaitbot.twin.evaluate import EvalResult, evaluate
+from gaitbot.twin.fitness import FITNESS_KINDS, FITNESS_VERSIONS
+from gaitbot.twin.morphology import (
+                                     Leg,
+                                     Morphology,
+                                     MorphologyError,
+                                     Segment,
+                                     ServoResponse,
+                                     Torso,
+                                     list_models,
+                                     load_model,
+)
 
 __all__ = ["Leg", "Morphology", "MorphologyError", "Segment", "ServoResponse", "Torso", "list_models",
            "load_model", "build_model", "build_spec", "to_mjcf", "EvalResult", "evaluate",

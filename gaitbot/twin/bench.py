@@ -24,12 +24,12 @@ goal rows' times (linear between steps).
 from __future__ import annotations
 
 import csv
+import dataclasses
 import math
 import os
-import dataclasses
 from dataclasses import dataclass
-from typing import Callable, Sequence
 from pathlib import Path
+from typing import Callable, Sequence
 
 import mujoco
 import numpy as np

@@ -3,12 +3,10 @@
 import json
 
 import numpy as np
-import pytest
 
 from gaitbot.cli import main
 from gaitbot.evolve.twin_backend import TwinEvaluator, evolve, resume
-from gaitbot.twin import evaluate
-from gaitbot.twin import render
+from gaitbot.twin import evaluate, render
 
 GL = render.gl_problem()
 ARGS = ["--model", "thesis-3", "--generations", "3", "--duration", "0.5", "--threads", "1"]

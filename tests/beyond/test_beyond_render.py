@@ -8,8 +8,7 @@ import pytest
 
 from gaitbot.cli import main
 from gaitbot.gait import THESIS_LEVELS_DEG, Gait
-from gaitbot.twin import load_model
-from gaitbot.twin import render
+from gaitbot.twin import load_model, render
 from gaitbot.twin.evaluate import compiled_model, evaluate
 
 GL = render.gl_problem()

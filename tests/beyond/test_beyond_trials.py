@@ -10,8 +10,17 @@ from gaitbot.gait import THESIS_LEVELS_DEG
 from gaitbot.twin import load_model
 from gaitbot.twin.build import angle_to_qpos_rad, build_model
 from gaitbot.twin.evaluate import compiled_model, evaluate
-from gaitbot.twin.trials import (Damage, Randomize, TrialError, WalkWeights, condition_model, damaged_model,
-                                 evaluate_trials, pose_in_force, trial_conditions)
+from gaitbot.twin.trials import (
+    Damage,
+    Randomize,
+    TrialError,
+    WalkWeights,
+    condition_model,
+    damaged_model,
+    evaluate_trials,
+    pose_in_force,
+    trial_conditions,
+)
 
 M = load_model("thesis-1")
 STAND = np.full((1, 8, M.n_joints), 180.0)

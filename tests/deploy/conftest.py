@@ -1,10 +1,9 @@
 """Fixtures for the deploy tests: the example XL430 robot and a gait for it."""
 
 import pytest
+from deploy_helpers import CAL_DIR, example_gait
 
 from gaitbot.robot import load_robot_and_calibration
-
-from deploy_helpers import CAL_DIR, example_gait
 
 
 @pytest.fixture

@@ -1,12 +1,11 @@
 """``calibrate``: the interactive procedure driven by an injected ``ask``, against the emulator."""
 
 import pytest
+from deploy_helpers import make_emulator, open_memory_bus
 
 from gaitbot.deploy.calibrate import CalibrationAborted, calibrate
 from gaitbot.errors import GaitbotError
 from gaitbot.robot import load_calibration
-
-from deploy_helpers import make_emulator, open_memory_bus
 
 NEUTRAL = [2000, 2100, 1990, 2060, 2048, 1900, 2200, 2010]
 # How the "user" swings each joint forward: +1 moves the tick up, -1 down (mirrored servos).

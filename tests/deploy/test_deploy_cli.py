@@ -11,12 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from deploy_helpers import CAL_DIR, example_gait
 
 import gaitbot.servo.bus as bus_module
 from gaitbot.cli import main
 from gaitbot.deploy.telemetry import read_telemetry
-
-from deploy_helpers import CAL_DIR, example_gait
 
 ROBOT = CAL_DIR / "thesis-1-xl430.robot.toml"
 JOINTS = ("fl_hip", "fl_knee", "fr_hip", "fr_knee", "rl_hip", "rl_knee", "rr_hip", "rr_knee")
@@ -87,7 +86,6 @@ def test_bad_field_refused_before_the_port_is_opened(gait_file, tmp_path, capsys
     assert main(args) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1
-    import re
     assert re.search(message, err), err
     assert no_port == []
 

@@ -2,16 +2,23 @@
 
 import numpy as np
 import pytest
+from deploy_helpers import CAL_DIR, FailingPort, FakeClock, GoalLog, example_gait, make_emulator, open_memory_bus
 
-from gaitbot.errors import TORQUE_UNKNOWN
-from gaitbot.deploy import (FINISHED, HARDWARE_ERROR, INTERRUPTED, PORT_LOST, SERVO_GONE, DeployError, plan,
-                            play, preflight)
+from gaitbot.deploy import (
+    FINISHED,
+    HARDWARE_ERROR,
+    INTERRUPTED,
+    PORT_LOST,
+    SERVO_GONE,
+    DeployError,
+    plan,
+    play,
+    preflight,
+)
 from gaitbot.deploy.player import STALL
 from gaitbot.deploy.telemetry import TelemetryWriter, read_telemetry
+from gaitbot.errors import TORQUE_UNKNOWN
 from gaitbot.robot import load_robot_and_calibration
-
-from deploy_helpers import (CAL_DIR, FailingPort, FakeClock, GoalLog, example_gait, make_emulator,
-                            open_memory_bus)
 
 START = [1500, 2600, 2048, 2048, 1800, 2300, 2048, 2100]  # where the servos are before the ramp
 

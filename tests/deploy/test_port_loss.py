@@ -13,10 +13,9 @@ import threading
 import time
 
 import pytest
+from deploy_helpers import CAL_DIR, example_gait
 
 from gaitbot.errors import TORQUE_UNKNOWN
-
-from deploy_helpers import CAL_DIR, example_gait
 
 ROBOT = CAL_DIR / "thesis-1-xl430.robot.toml"
 JOINTS = ("fl_hip", "fl_knee", "fr_hip", "fr_knee", "rl_hip", "rl_knee", "rr_hip", "rr_knee")

@@ -10,8 +10,8 @@ import pytest
 from gaitbot.deploy.player import sync_position_gains
 from gaitbot.errors import GaitbotError
 from gaitbot.robot import load_robot
-from gaitbot.servo.catalog import Reg
 from gaitbot.servo.bus import open_bus
+from gaitbot.servo.catalog import Reg
 from gaitbot.servo.emulator import EmulatedServo, Emulator
 
 ROBOTS = ["calibration/thesis-1-xl430.robot.toml", "calibration/thesis-1-sts3215.robot.toml"]

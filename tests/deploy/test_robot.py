@@ -4,12 +4,22 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 from gaitbot.gait import THESIS_LEVELS_DEG, Gait
-from gaitbot.robot import (Calibration, JointCalibration, RobotError, TickLimitError, calibration_from_neutrals,
-                           default_calibration_path, load_calibration, load_robot, load_robot_and_calibration,
-                           round_half_away)
+from gaitbot.robot import (
+    Calibration,
+    JointCalibration,
+    RobotError,
+    TickLimitError,
+    calibration_from_neutrals,
+    default_calibration_path,
+    load_calibration,
+    load_robot,
+    load_robot_and_calibration,
+    round_half_away,
+)
 from gaitbot.twin.morphology import load_model
 
 CAL_DIR = Path(__file__).resolve().parents[2] / "calibration"

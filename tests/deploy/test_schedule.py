@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
+from deploy_helpers import FakeClock, example_gait
 
 from gaitbot.deploy import ScheduleError, format_plan, make_schedule, plan, ramp_steps, wait_until
 from gaitbot.robot import RobotError, TickLimitError
-
-from deploy_helpers import FakeClock, example_gait
 
 
 def test_schedule_cycles_duration_tempo(xl_gait):

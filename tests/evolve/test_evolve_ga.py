@@ -4,14 +4,26 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from evolve_synthetic import weighted_bits
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gaitbot.errors import GaitbotError
-from gaitbot.evolve.ga import (THESIS_PARENT_ODDS_PCT, GAConfig, GAConfigError, Origin, breed, crossover,
-                               draw_parents, genome_to_str, genomes_from_strs, mutate, random_population,
-                               rank_order, rebuild_child)
-
-from evolve_synthetic import weighted_bits
+from gaitbot.evolve.ga import (
+    THESIS_PARENT_ODDS_PCT,
+    GAConfig,
+    GAConfigError,
+    Origin,
+    breed,
+    crossover,
+    draw_parents,
+    genome_to_str,
+    genomes_from_strs,
+    mutate,
+    random_population,
+    rank_order,
+    rebuild_child,
+)
 
 L = 192
 

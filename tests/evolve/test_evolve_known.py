@@ -11,13 +11,12 @@ import math
 
 import numpy as np
 import pytest
+from evolve_synthetic import GENOME_BITS, same_results, snapshot, weighted_bits, with_extras
 
 from gaitbot.cli import main
 from gaitbot.evolve import Evaluation, GAConfig, create_run, read_lineage, run_generations
 from gaitbot.evolve.known import Deterministic
 from gaitbot.evolve.twin_backend import evolve, resume
-
-from evolve_synthetic import GENOME_BITS, same_results, snapshot, weighted_bits, with_extras
 
 GENERATIONS = 40
 

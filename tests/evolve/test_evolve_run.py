@@ -10,12 +10,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from gaitbot.evolve import (GAConfig, RunFolderError, create_run, read_history,
-                            read_lineage, run_generations)
-from gaitbot.evolve.ga import Origin, genomes_from_strs, rebuild_child
-
 from evolve_synthetic import GENOME_BITS, ones_count, snapshot, weighted_bits, with_extras
+
+from gaitbot.evolve import GAConfig, RunFolderError, create_run, read_history, read_lineage, run_generations
+from gaitbot.evolve.ga import Origin, genomes_from_strs, rebuild_child
 
 HERE = Path(__file__).parent
 

@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+from evolve_synthetic import same_results, snapshot
 
 from gaitbot.errors import GaitbotError
 from gaitbot.evolve import read_lineage
@@ -16,8 +17,6 @@ from gaitbot.evolve.ga import genomes_from_strs
 from gaitbot.evolve.twin_backend import TwinEvaluator, evolve, resume
 from gaitbot.gait import Gait
 from gaitbot.twin import evaluate
-
-from evolve_synthetic import same_results, snapshot
 
 DURATION_S = 1.0  # short simulated time keeps the suite fast; the machinery is the same
 

@@ -11,10 +11,10 @@ from pathlib import Path
 import mujoco
 import pytest
 
+from gaitbot.evolve.replay import replay
 from gaitbot.evolve.rerecord import rerecord
 from gaitbot.evolve.versions import running_versions, version_note
 from gaitbot.gait import Gait
-from gaitbot.evolve.replay import replay
 
 RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results" / "thesis"
 

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from gaitbot.gait import Gait
 from gaitbot.evolve.replay import replay
+from gaitbot.gait import Gait
 
 RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results" / "thesis"
 SUMMARY = json.loads((RESULTS / "summary.json").read_text(encoding="utf-8"))

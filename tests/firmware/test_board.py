@@ -4,8 +4,20 @@ from __future__ import annotations
 
 import pytest
 
-from gaitbot.board import (GT_MAX_BYTES, FaultWatch, LINK_NAK, Board, BoardError, Cmd, FrameReader, GaitTable, Reason,
-                           Status, crc16, encode_frame)
+from gaitbot.board import (
+    GT_MAX_BYTES,
+    LINK_NAK,
+    Board,
+    BoardError,
+    Cmd,
+    FaultWatch,
+    FrameReader,
+    GaitTable,
+    Reason,
+    Status,
+    crc16,
+    encode_frame,
+)
 
 
 def _table(**kw):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hil_helpers import CALIBRATION, DATA
 
 from gaitbot.cli import main
 from gaitbot.deploy import TelemetryWriter, plan, play
@@ -13,8 +14,6 @@ from gaitbot.hil.servo_params import ServoParams
 from gaitbot.hil.twin_servos import TwinServos
 from gaitbot.robot import load_robot_and_calibration
 from gaitbot.servo.bus import open_bus
-
-from hil_helpers import CALIBRATION, DATA
 
 ROBOT = CALIBRATION / "thesis-1-xl430.robot.toml"
 

@@ -9,6 +9,7 @@ made comparable and for the tolerance.
 from __future__ import annotations
 
 import pytest
+from hil_helpers import DATA, LATENCY_MS, EmulatorProcess, copy_robot, mirrored_calibration
 
 from gaitbot.deploy.session import deploy, prepare
 from gaitbot.gait import Gait
@@ -17,8 +18,6 @@ from gaitbot.hil.clock import Lockstep
 from gaitbot.hil.twin_servos import displacement_between, travel_between
 from gaitbot.robot import load_robot_and_calibration
 from gaitbot.twin import evaluate
-
-from hil_helpers import DATA, LATENCY_MS, EmulatorProcess, copy_robot, mirrored_calibration
 
 DURATION_S = 6.0
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hil_helpers import LATENCY_MS, EmulatorProcess, copy_robot
 
 from gaitbot.cli import main
 from gaitbot.hil.identify import IdentifyError, fit_servo, run_steps
@@ -11,8 +12,6 @@ from gaitbot.hil.servo_params import ServoParams, load_servo_params, save_servo_
 from gaitbot.hil.twin_servos import TwinServos
 from gaitbot.robot import load_robot, load_robot_and_calibration
 from gaitbot.servo.bus import open_bus
-
-from hil_helpers import LATENCY_MS, EmulatorProcess, copy_robot
 
 #: What the emulated servos really are: each field well away from the twin's defaults
 #: (XL430: saturation 10°, speed limit 342°/s, time constant 20 ms).

@@ -7,18 +7,23 @@ import math
 
 import numpy as np
 import pytest
+from hil_helpers import CALIBRATION, copy_robot
 
 from gaitbot.hil.clock import Lockstep, SharedClock
-from gaitbot.hil.servo_params import (ServoParams, apply_to_model, default_params, load_servo_params,
-                                      save_servo_params, side_path)
+from gaitbot.hil.servo_params import (
+    ServoParams,
+    apply_to_model,
+    default_params,
+    load_servo_params,
+    save_servo_params,
+    side_path,
+)
 from gaitbot.hil.twin_servos import THERMAL_RISE_C, THERMAL_TAU_S, TwinServos, servo_temperature_c
 from gaitbot.robot import Calibration, load_robot, load_robot_and_calibration
 from gaitbot.servo.bus import open_bus
 from gaitbot.servo.catalog import Reg, get_servo
 from gaitbot.twin import build_model, load_model
 from gaitbot.twin.build import servo_gains
-
-from hil_helpers import CALIBRATION, copy_robot
 
 ROBOT = CALIBRATION / "thesis-1-xl430.robot.toml"
 

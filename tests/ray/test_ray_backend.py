@@ -23,8 +23,7 @@ os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")  # before Ray is
 pytest.importorskip("ray", reason="Ray is not installed: pip install 'gaitbot[ray]' to test the ray backend")
 
 sys.path.insert(0, str(Path(__file__).parent))
-from ray_cluster_helpers import (busy_workers, cluster_env, deterministic_part, free_port,  # noqa: E402
-                                 start_cluster, stop_cluster)
+from ray_cluster_helpers import busy_workers, cluster_env, deterministic_part, free_port, start_cluster, stop_cluster  # noqa: E402
 
 from gaitbot.evolve import backends, experiment, read_history, twin_backend  # noqa: E402
 from gaitbot.evolve.backends import BackendError, RayBackend  # noqa: E402

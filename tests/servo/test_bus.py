@@ -3,13 +3,12 @@
 import threading
 
 import pytest
+from servo_helpers import ALL_MODELS, IDS, VirtualClock, make
 
 from gaitbot.errors import GaitbotError
 from gaitbot.servo.bus import Health, ServoError, open_bus
 from gaitbot.servo.catalog import SERVOS, CatalogError, Protocol, Reg
 from gaitbot.servo.emulator import EmulatedServo, Emulator
-
-from servo_helpers import ALL_MODELS, IDS, VirtualClock, make
 
 
 @pytest.mark.parametrize("model", ALL_MODELS)

@@ -1,7 +1,8 @@
 """Register values <-> bytes: byte order, two's complement, sign-magnitude."""
 
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given
+from hypothesis import strategies as st
 
 from gaitbot.servo import codec
 from gaitbot.servo.catalog import SERVOS, Register

@@ -2,12 +2,11 @@
 mode, status return level, return delay, Feetech's EEPROM lock, EEPROM locked by torque."""
 
 import pytest
+from servo_helpers import make
 
-from gaitbot.servo.bus import ServoError, open_bus
+from gaitbot.servo.bus import ServoError
 from gaitbot.servo.catalog import SERVOS
 from gaitbot.servo.emulator import EmulatedServo, Emulator
-
-from servo_helpers import make
 
 
 @pytest.mark.parametrize("model, sign", [("xl430-w250", +1), ("xm430-w350", +1), ("sts3215", -1)])

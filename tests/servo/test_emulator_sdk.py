@@ -6,11 +6,10 @@ import time
 import dynamixel_sdk as dxl
 import pytest
 import scservo_sdk as scs
+from servo_helpers import IDS, VirtualClock
 
 from gaitbot.servo.catalog import SERVOS, Protocol, Reg
 from gaitbot.servo.emulator import EmulatedServo, Emulator
-
-from servo_helpers import IDS, VirtualClock
 
 MODELS = ["xl430-w250", "xm430-w350", "ax-12a", "xl-320", "sts3215", "scs0009", "xl330-m288"]
 

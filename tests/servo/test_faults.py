@@ -2,12 +2,11 @@
 transaction after it succeeds, over both transports."""
 
 import pytest
+from servo_helpers import IDS
 
 from gaitbot.servo.bus import ServoError, open_bus
 from gaitbot.servo.catalog import SERVOS, Reg
 from gaitbot.servo.emulator import EmulatedServo, Emulator
-
-from servo_helpers import IDS
 
 MODELS = ["xl430-w250", "ax-12a", "sts3215", "scs0009"]
 NO_REPLY = ("There is no status packet", "powered and cabled")

@@ -1,7 +1,8 @@
 """The emulator's parsers fuzzed: random and mutated packets never raise and a corrupt
 packet never gets a reply."""
 
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from gaitbot.servo.catalog import Protocol
 from gaitbot.servo.emulator import EmulatedServo, Emulator, packets

@@ -9,13 +9,12 @@ import dynamixel_sdk.port_handler
 import pytest
 import scservo_sdk as scs
 import scservo_sdk.scservo_def
+from servo_helpers import IDS, make
 
 from gaitbot.servo.bus import ServoError, open_bus
 from gaitbot.servo.catalog import Reg
 from gaitbot.servo.emulator import EmulatedServo, Emulator
 from gaitbot.servo.wire import GuardedPort
-
-from servo_helpers import IDS, make
 
 
 def test_reply_timeout_comes_from_port_handler_latency_timer_not_the_package_root(monkeypatch):

@@ -2,11 +2,11 @@
 
 import math
 
+import bam_reference as ref
 import mujoco
 import numpy as np
 import pytest
 
-import bam_reference as ref
 from gaitbot.cli import main
 from gaitbot.errors import GaitbotError
 from gaitbot.servo.law import integrate, law_for, mujoco_figures

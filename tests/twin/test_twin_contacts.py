@@ -3,10 +3,9 @@
 import mujoco
 import numpy as np
 import pytest
+from twin_rigs import drop_box_model
 
 from gaitbot.twin import build_model, load_model, physics
-
-from twin_rigs import drop_box_model
 
 
 def _bounce_ratio(model):

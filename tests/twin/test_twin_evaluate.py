@@ -6,7 +6,7 @@ import pytest
 
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import Gait
-from gaitbot.twin import EvalResult, FITNESS_VERSIONS, build_model, evaluate, load_model
+from gaitbot.twin import FITNESS_VERSIONS, EvalResult, build_model, evaluate, load_model
 from gaitbot.twin.build import angle_to_qpos_rad
 from gaitbot.twin.evaluate import SAMPLE_S, schedule
 

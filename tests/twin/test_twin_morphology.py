@@ -99,6 +99,7 @@ def test_malformed_toml_file_is_one_line_error(tmp_path):
 def test_morphology_module_imports_no_mujoco():
     # gaitbot.robot reads joint names from it: the module itself stays plain data
     import ast
+
     import gaitbot.twin.morphology as mod
     tree = ast.parse(open(mod.__file__, encoding="utf-8").read())
     imported = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}

@@ -3,14 +3,12 @@
 import math
 
 import mujoco
-import numpy as np
 import pytest
+from twin_rigs import bench_arm
 
 from gaitbot.servo.catalog import get_servo
 from gaitbot.twin import build_model
 from gaitbot.twin.build import angle_to_qpos_rad, qpos_to_angle_deg
-
-from twin_rigs import bench_arm
 
 SERVOS = ["xl430-w250", "xm430-w350", "ax-12a", "xl-320", "sts3215", "scs0009"]
 

@@ -11,7 +11,7 @@ from gaitbot.errors import GaitbotError
 from gaitbot.hil.servo_params import ServoParams, apply_to_model
 from gaitbot.servo.catalog import get_servo
 from gaitbot.twin import build_model, evaluate, load_model
-from gaitbot.twin.evaluate import schedule, gait_controls, _run
+from gaitbot.twin.evaluate import _run, gait_controls, schedule
 
 MEASURED = {"fl_hip": {"saturation_deg": 14.0, "speed_limit_deg_s": 250.0, "time_constant_s": 0.03},
             "rr_knee": {"saturation_deg": 6.5, "speed_limit_deg_s": 420.0, "time_constant_s": 0.012}}
@@ -113,8 +113,8 @@ def test_videos_and_traces_play_on_the_measured_servos():
 
 
 def test_the_body_of_a_robot_run_is_its_measured_one(tmp_path):
-    from gaitbot.gait import Gait
     from gaitbot.evolve.replay import gait_body
+    from gaitbot.gait import Gait
 
     robot = tmp_path / "bot.robot.toml"
     text = open("calibration/thesis-1-xl430.robot.toml", encoding="utf-8").read()

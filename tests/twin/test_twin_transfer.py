@@ -14,7 +14,7 @@ import pytest
 from gaitbot.gait import Gait
 from gaitbot.twin.evaluate import compiled_model, evaluate
 from gaitbot.twin.morphology import load_model
-from gaitbot.twin.transfer import NOMINAL, SUITES, SUITE_VERSION, perturbed_model, transfer
+from gaitbot.twin.transfer import NOMINAL, SUITE_VERSION, SUITES, perturbed_model, transfer
 
 RUN = Path(__file__).resolve().parents[2] / "docs" / "results" / "thesis" / "thesis-2" / "seed4"
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import mujoco
-import numpy as np
+
 from gaitbot.twin import build, physics
 from gaitbot.twin.morphology import Morphology
 

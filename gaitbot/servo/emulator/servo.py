@@ -16,7 +16,8 @@ load at 100 % toward the goal while torque is on, no error bit). (An echoing ada
 
 from __future__ import annotations
 
-from typing import Callable, Protocol as _TypingProtocol
+from typing import Callable
+from typing import Protocol as _TypingProtocol
 
 from gaitbot.servo import codec
 from gaitbot.servo.catalog import CatalogError, Protocol, Reg, ServoModel, get_servo, max_servo_id
