@@ -15,6 +15,9 @@ The gait file is JSON::
      "joints": ["fl_hip", ...], "angles_deg": [[170, 190, ...], ...],
      "pose_s": 0.3333333333333333, "genome": "010011...",
      "levels_deg": [110, 130, ...],          # optional, the thesis grid if absent
+                                             # (or one grid per joint, a list of lists: an
+                                             # imported body's joints spread their levels
+                                             # over their own usable range, docs/import.md)
      "fitness": 1.23, "provenance": {...}}  # optional
 
 This module imports nothing else of gaitbot but its error type.
@@ -107,22 +110,39 @@ def levels_to_genome(levels: np.ndarray, n_levels: int = THESIS_LEVELS) -> str:
 
 
 def decode_genome(genome: str | Sequence[int] | np.ndarray, n_joints: int,
-                  n_poses: int = THESIS_POSES, n_levels: int = THESIS_LEVELS) -> np.ndarray:
-    """Decode a genome into angles in degrees, shape (n_poses, n_joints)."""
-    grid = np.asarray(angle_levels_deg(n_levels))
-    return grid[genome_to_levels(genome, n_joints, n_poses, n_levels)]
+                  n_poses: int = THESIS_POSES, n_levels: int = THESIS_LEVELS,
+                  levels_deg: Sequence[Any] | None = None) -> np.ndarray:
+    """Decode a genome into angles in degrees, shape (n_poses, n_joints).
+
+    ``levels_deg``: None for the thesis grid (``angle_levels_deg(n_levels)``), or one grid per
+    joint, shape (n_joints, n_levels) in degrees.
+    """
+    grid = np.asarray(angle_levels_deg(n_levels) if levels_deg is None else levels_deg, dtype=float)
+    levels = genome_to_levels(genome, n_joints, n_poses, n_levels)
+    return _grid_values(grid, levels)
 
 
-def angles_to_levels(angles_deg: np.ndarray, levels_deg: Sequence[float] = THESIS_LEVELS_DEG) -> np.ndarray:
-    """Level index of every angle; raises naming the first angle that is off the grid."""
+def _grid_values(grid: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Angles of level indices ``idx`` (poses × joints) on a shared (L,) or per-joint (J, L) grid."""
+    if grid.ndim == 1:
+        return grid[idx]
+    return grid[np.arange(grid.shape[0])[None, :], idx]
+
+
+def angles_to_levels(angles_deg: np.ndarray, levels_deg: Sequence[Any] = THESIS_LEVELS_DEG) -> np.ndarray:
+    """Level index of every angle; raises naming the first angle that is off the grid.
+
+    ``levels_deg``: a shared grid (L,) or one per joint (n_joints, L), degrees.
+    """
     angles = np.asarray(angles_deg, dtype=float)
     grid = np.asarray(levels_deg, dtype=float)
     idx = np.abs(angles[..., None] - grid).argmin(axis=-1)
-    off = np.abs(grid[idx] - angles) > 1e-6
+    off = np.abs(_grid_values(grid, idx) - angles) > 1e-6
     if off.any():
         p, j = (int(v) for v in np.argwhere(off)[0])
+        row = grid if grid.ndim == 1 else grid[j]
         raise GaitError(f"angles_deg[{p}][{j}]: {angles[p, j]:g}° is off the angle grid; use one of "
-                        f"{', '.join(f'{float(g):g}' for g in grid)}°")
+                        f"{', '.join(f'{float(g):g}' for g in row)}°")
     return idx
 
 
@@ -144,7 +164,7 @@ class Gait:
     joints: tuple[str, ...]
     angles_deg: np.ndarray
     pose_s: float = THESIS_POSE_S
-    levels_deg: tuple[float, ...] = THESIS_LEVELS_DEG
+    levels_deg: tuple[Any, ...] = THESIS_LEVELS_DEG  # shared grid, or one tuple per joint
     fitness: float | None = None
     provenance: Mapping[str, Any] = field(default_factory=dict)
 
@@ -153,7 +173,7 @@ class Gait:
         angles.setflags(write=False)
         object.__setattr__(self, "angles_deg", angles)
         object.__setattr__(self, "joints", tuple(self.joints))
-        object.__setattr__(self, "levels_deg", tuple(float(x) for x in self.levels_deg))
+        object.__setattr__(self, "levels_deg", _levels_tuple(self.levels_deg))
         _validate(self)
 
     @property
@@ -172,17 +192,24 @@ class Gait:
     @property
     def genome(self) -> str:
         """The genome string of this gait (every angle is on the grid, so it always exists)."""
-        return levels_to_genome(angles_to_levels(self.angles_deg, self.levels_deg), len(self.levels_deg))
+        return levels_to_genome(angles_to_levels(self.angles_deg, self.levels_deg), self.n_levels)
+
+    @property
+    def n_levels(self) -> int:
+        """Levels per angle (thesis: 8)."""
+        return int(np.asarray(self.levels_deg).shape[-1])
 
     @classmethod
     def from_genome(cls, genome: str | Sequence[int] | np.ndarray, *, model: str, joints: Sequence[str],
                     n_poses: int = THESIS_POSES, pose_s: float = THESIS_POSE_S,
                     n_levels: int = THESIS_LEVELS, fitness: float | None = None,
-                    provenance: Mapping[str, Any] | None = None) -> "Gait":
-        """Build the gait a genome encodes for a model with the given joint names."""
-        angles = decode_genome(genome, len(joints), n_poses, n_levels)
+                    provenance: Mapping[str, Any] | None = None,
+                    levels_deg: Sequence[Any] | None = None) -> "Gait":
+        """Build the gait a genome encodes for a model with the given joint names
+        (``levels_deg``: per-joint grids, as ``decode_genome``; None: the thesis grid)."""
+        angles = decode_genome(genome, len(joints), n_poses, n_levels, levels_deg)
         return cls(model=model, joints=tuple(joints), angles_deg=angles, pose_s=pose_s,
-                   levels_deg=angle_levels_deg(n_levels), fitness=fitness,
+                   levels_deg=angle_levels_deg(n_levels) if levels_deg is None else levels_deg, fitness=fitness,
                    provenance=dict(provenance or {}))
 
     def pose_index_at(self, t_s: float) -> int:
@@ -200,7 +227,8 @@ class Gait:
             "genome": self.genome,
         }
         if self.levels_deg != THESIS_LEVELS_DEG:
-            out["levels_deg"] = [_num(a) for a in self.levels_deg]
+            out["levels_deg"] = [[_num(a) for a in row] if isinstance(row, tuple) else _num(row)
+                                 for row in self.levels_deg]
         if self.fitness is not None:
             out["fitness"] = self.fitness
         if self.provenance:
@@ -237,9 +265,10 @@ class Gait:
         if isinstance(pose_s, bool) or not isinstance(pose_s, (int, float)):
             raise GaitError(f"pose_s: {pose_s!r} is not a number of seconds")
         levels = data.get("levels_deg", THESIS_LEVELS_DEG)
-        if not isinstance(levels, (list, tuple)) or not all(
-                isinstance(x, (int, float)) and not isinstance(x, bool) for x in levels):
-            raise GaitError("levels_deg: expected a list of angles in degrees")
+        flat = [x for row in levels for x in (row if isinstance(row, list) else [row])] \
+            if isinstance(levels, (list, tuple)) else None
+        if flat is None or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in flat):
+            raise GaitError("levels_deg: expected a list of angles in degrees (or one such list per joint)")
         fitness = data.get("fitness")
         if fitness is not None and (isinstance(fitness, bool) or not isinstance(fitness, (int, float))):
             raise GaitError(f"fitness: {fitness!r} is not a number")
@@ -298,11 +327,44 @@ def _validate(g: Gait) -> None:
         raise GaitError("joints: a joint name appears twice")
     if not (math.isfinite(g.pose_s) and g.pose_s > 0):
         raise GaitError(f"pose_s: {g.pose_s!r} must be a positive number of seconds (thesis: 1/3)")
-    n_levels = len(g.levels_deg)
+    if g.levels_deg and isinstance(g.levels_deg[0], tuple):
+        _validate_joint_grids(g)
+    else:
+        n_levels = len(g.levels_deg)
+        try:
+            expected = angle_levels_deg(n_levels)
+        except GaitError as exc:
+            raise GaitError(f"levels_deg: {exc}") from None
+        if not np.allclose(g.levels_deg, expected, atol=1e-6):
+            raise GaitError(f"levels_deg: expected {n_levels} angles evenly from 110° to 250°")
+    angles_to_levels(g.angles_deg, g.levels_deg)
+
+
+def _levels_tuple(levels: Sequence[Any]) -> tuple[Any, ...]:
+    """A grid as plain floats: a tuple of floats (shared), or a tuple of tuples (per joint)."""
+    if len(levels) and isinstance(levels[0], (list, tuple, np.ndarray)):
+        return tuple(tuple(float(x) for x in row) for row in levels)
+    return tuple(float(x) for x in levels)
+
+
+def joint_levels_deg(lo_deg: float, hi_deg: float, n_levels: int = THESIS_LEVELS) -> tuple[float, ...]:
+    """One joint's grid: ``n_levels`` angles evenly from ``lo_deg`` to ``hi_deg`` (within 110°–250°)."""
+    angle_levels_deg(n_levels)  # validates the count
+    step = (hi_deg - lo_deg) / (n_levels - 1)
+    return tuple(lo_deg + step * k for k in range(n_levels))
+
+
+def _validate_joint_grids(g: Gait) -> None:
+    """Per-joint grids: one row per joint, a power-of-two count, increasing, within 110°–250°."""
+    rows = g.levels_deg
+    if len(rows) != g.n_joints or len({len(r) for r in rows}) != 1:
+        raise GaitError(f"levels_deg: expected one grid per joint ({g.n_joints}), all of one length")
     try:
-        expected = angle_levels_deg(n_levels)
+        angle_levels_deg(len(rows[0]))
     except GaitError as exc:
         raise GaitError(f"levels_deg: {exc}") from None
-    if not np.allclose(g.levels_deg, expected, atol=1e-6):
-        raise GaitError(f"levels_deg: expected {n_levels} angles evenly from 110° to 250°")
-    angles_to_levels(g.angles_deg, g.levels_deg)
+    for j, row in enumerate(rows):
+        r = np.asarray(row)
+        if not (np.all(np.diff(r) > 0) and r[0] >= ANGLE_MIN_DEG - 1e-9 and r[-1] <= ANGLE_MAX_DEG + 1e-9):
+            raise GaitError(f"levels_deg[{j}]: expected increasing angles within "
+                            f"{ANGLE_MIN_DEG:g}°–{ANGLE_MAX_DEG:g}°")

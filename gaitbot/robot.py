@@ -630,3 +630,34 @@ def format_joint_table(cal: Calibration) -> str:
                      str(j.max_tick), f"{a:.0f}..{b:.0f}"))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     return "\n".join("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows)
+
+
+def starter_robot(name: str, model_src: str, joint_names: Sequence[str], servo: str, *,
+                  limits_deg: Mapping[str, tuple[float, float]], path: Path | None = None
+                  ) -> tuple[Robot, Calibration, list[str]]:
+    """A new robot's files for a body (``gaitbot import-robot``): servo ids 1..n in joint order,
+    ``servo`` for every joint, neutral tick mid-range, direction +1, soft limits the joint's
+    range (``limits_deg``: degrees about 180°, the body's reference pose) ∩ the servo's.
+
+    Returns the robot, its calibration and one note per limit that had to change.
+    """
+    model = get_servo(servo)
+    baud = 1_000_000 if 1_000_000 in model.baud_codes else max(model.baud_codes)
+    robot = Robot(name=name, model=model_src, joints=tuple(JointServo(j, k + 1, model.name)
+                                                           for k, j in enumerate(joint_names)),
+                  protocol=model.protocol, baud=baud, model_source=model_src, path=path)
+    neutral = (model.max_tick + 1) // 2
+    per_deg = model.ticks_per_rev / 360.0
+    notes: list[str] = []
+    joints = []
+    for js in robot.joints:
+        lo_deg, hi_deg = limits_deg[js.joint]
+        if not lo_deg <= 0.0 <= hi_deg:
+            notes.append(f"joint {js.joint}: its range {lo_deg:g}°..{hi_deg:g}° misses the reference pose; "
+                         "the soft limits are widened to hold it")
+            lo_deg, hi_deg = min(lo_deg, 0.0), max(hi_deg, 0.0)
+        # the one angle → tick rounding, so the grid's end angles are exactly the limit ticks
+        lo = max(0, neutral + int(round_half_away(lo_deg * per_deg)))
+        hi = min(model.max_tick, neutral + int(round_half_away(hi_deg * per_deg)))
+        joints.append(JointCalibration(js.joint, js.servo_id, neutral, 1, lo, hi, model.ticks_per_rev))
+    return robot, Calibration(robot=robot, joints=tuple(joints)), notes

@@ -34,6 +34,7 @@ COMMANDS = (
     "gaitbot.cli.report",
     "gaitbot.cli.transfer",
     "gaitbot.cli.check_model",
+    "gaitbot.cli.import_robot",
     "gaitbot.cli.calibrate",
     "gaitbot.cli.deploy",
     "gaitbot.cli.emulate",

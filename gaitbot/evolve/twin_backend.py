@@ -63,7 +63,7 @@ class TwinEvaluator:
                  servo_params: Mapping[str, Mapping[str, float]] | None = None) -> None:
         from gaitbot.twin import load_model
         from gaitbot.twin.build import check_servo_params
-        from gaitbot.twin.morphology import Morphology
+        from gaitbot.twin.morphology import Morphology, is_imported
         from gaitbot.twin.trials import RANKS, Damage, Randomize
 
         if fitness not in FITNESS_KINDS:
@@ -72,7 +72,7 @@ class TwinEvaluator:
             raise GaitbotError(f"duration_s: {duration_s!r} must be a positive number of seconds (thesis 20)")
         if not (isinstance(pose_s, (int, float)) and pose_s > 0):
             raise GaitbotError(f"pose_s: {pose_s!r} must be a positive number of seconds (thesis 1/3)")
-        if isinstance(model, Morphology):
+        if isinstance(model, Morphology) or is_imported(model):
             self.morphology = model
         else:
             self.morphology = load_model(model)
@@ -87,6 +87,8 @@ class TwinEvaluator:
         self.n_levels = int(n_levels)
         self.nthread = nthread
         self.genome_bits = genome_length(self.morphology.n_joints, self.n_poses, self.n_levels)
+        # An imported body spreads each joint's levels over its own range (None: the thesis grid).
+        self.levels_deg = self.morphology.levels_deg(self.n_levels) if is_imported(self.morphology) else None
         if isinstance(trials, bool) or not isinstance(trials, int) or not 1 <= trials <= 1000:
             raise GaitbotError(f"trials: {trials!r}; expected a whole number from 1 to 1000")
         if rank not in RANKS:
@@ -124,7 +126,7 @@ class TwinEvaluator:
         if genomes.ndim != 2 or genomes.shape[1] != self.genome_bits:
             raise ValueError(f"genomes: expected shape (n, {self.genome_bits}), got {genomes.shape}")
         nj = self.morphology.n_joints
-        return np.stack([decode_genome(g, nj, self.n_poses, self.n_levels) for g in genomes])
+        return np.stack([decode_genome(g, nj, self.n_poses, self.n_levels, self.levels_deg) for g in genomes])
 
     def __call__(self, genomes: np.ndarray, *, conditions: Mapping[str, Any] | None = None) -> Evaluation:
         """Score genomes (n, L) uint8. ``conditions``: for a chunk of a larger call, its share of
@@ -302,7 +304,7 @@ class TwinEvaluator:
         """The gait a genome encodes for this model."""
         return Gait.from_genome(genome, model=self.morphology.name, joints=self.morphology.joint_names,
                                 n_poses=self.n_poses, pose_s=self.pose_s, n_levels=self.n_levels,
-                                fitness=fitness, provenance=provenance)
+                                fitness=fitness, provenance=provenance, levels_deg=self.levels_deg)
 
 
 def _best_writer(run_dir: Path, evaluator: TwinEvaluator, seed: int) -> Callable[[Mapping[str, Any]], None]:

@@ -54,7 +54,7 @@ from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, STRAIGHT_DOWN_DEG
 from gaitbot.servo.catalog import ServoModel, get_servo
 from gaitbot.servo.law import BAM_M1, DATASHEET_V1, SERVO_MODELS, law_for, mujoco_figures
 from gaitbot.twin import physics
-from gaitbot.twin.morphology import Morphology, ServoResponse, as_morphology
+from gaitbot.twin.morphology import Morphology, ServoResponse, as_morphology, is_imported
 
 SERVO_FIELDS = ("saturation_deg", "speed_limit_deg_s", "time_constant_s")
 #: Optional fields of a ``bam-m1`` entry (besides ``servo_model`` and ``servo``).
@@ -285,6 +285,10 @@ def build_spec(model: Morphology | str | os.PathLike, *, fixed_base: bool = Fals
     time_constant_s[, servo]}}`` (see ``check_servo_params``); None or {}: every joint the catalog's.
     """
     morph = as_morphology(model)
+    if is_imported(morph):  # a user's MJCF/URDF, imported by gaitbot import-robot
+        from gaitbot.twin.body_build import body_spec
+
+        return body_spec(morph, fixed_base=fixed_base, servo_params=servo_params)  # type: ignore[arg-type]
     override = check_servo_params(morph, servo_params)
     spec = mujoco.MjSpec()
     spec.modelname = morph.name

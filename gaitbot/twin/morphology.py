@@ -45,6 +45,7 @@ from typing import Any, Mapping, Sequence
 from gaitbot.errors import GaitbotError
 from gaitbot.files import load_toml
 from gaitbot.servo.catalog import DEFAULT_SERVO, SERVOS
+from gaitbot.twin.body import BODY_FORMAT, ImportedBody
 
 _NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]*$")
 
@@ -130,6 +131,11 @@ class Morphology:
         return len(self.joint_names)
 
     @property
+    def n_bodies(self) -> int:
+        """Bodies of the compiled model besides the world: the torso and every segment."""
+        return 1 + sum(len(leg.segments) for leg in self.legs)
+
+    @property
     def mass_kg(self) -> float:
         """Total mass: torso and every segment."""
         return self.torso.mass_kg + sum(s.mass_kg for leg in self.legs for s in leg.segments)
@@ -160,6 +166,8 @@ class Morphology:
         where = source
         if not isinstance(data, Mapping):
             raise MorphologyError(f"{where}: expected a table of body fields")
+        if data.get("format") == BODY_FORMAT:  # an imported body (a run's config.json holds either)
+            return ImportedBody.from_dict(data, source=source)  # type: ignore[return-value]
         known = {"name", "description", "servo", "torso", "legs", "servo_model"}
         extra = sorted(set(data) - known)
         if extra:
@@ -309,15 +317,23 @@ def load_model(name_or_path: str | os.PathLike) -> Morphology:
         return Morphology.from_dict(data, source=f"built-in model {text}")
     path = Path(text)
     if path.suffix == ".toml" or path.exists():
-        return Morphology.from_dict(load_toml(path, "model file"), source=str(path))
+        data = load_toml(path, "model file")
+        if data.get("format") == BODY_FORMAT:  # what gaitbot import-robot writes
+            return ImportedBody.from_dict(data, source=str(path), base_dir=path.parent)  # type: ignore[return-value]
+        return Morphology.from_dict(data, source=str(path))
     raise MorphologyError(f"unknown model {text!r}; built-in models: {', '.join(builtins)} "
                           "(or give the path to a .toml body description)")
 
 
-def as_morphology(model: "Morphology | str | os.PathLike") -> Morphology:
-    """Accept a ``Morphology``, a built-in name or a ``.toml`` path."""
-    return model if isinstance(model, Morphology) else load_model(model)
+def as_morphology(model: "Morphology | ImportedBody | str | os.PathLike") -> Morphology:
+    """Accept a ``Morphology`` or ``ImportedBody``, a built-in name or a ``.toml`` path."""
+    return model if isinstance(model, (Morphology, ImportedBody)) else load_model(model)  # type: ignore[return-value]
+
+
+def is_imported(model: Any) -> bool:
+    """True for a body imported from MJCF/URDF (``gaitbot.twin.body``), False for box segments."""
+    return isinstance(model, ImportedBody)
 
 
 __all__: Sequence[str] = ("Morphology", "Torso", "Leg", "Segment", "ServoResponse", "MorphologyError",
-                          "load_model", "list_models", "as_morphology")
+                          "load_model", "list_models", "as_morphology", "is_imported", "ImportedBody")

@@ -66,7 +66,7 @@ import numpy as np
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG
 from gaitbot.twin.fitness import FITNESS_VERSIONS
-from gaitbot.twin.morphology import Morphology, as_morphology
+from gaitbot.twin.morphology import Morphology, as_morphology, is_imported
 
 WALK_VERSION = "walk-v1"
 TRIAL_FITNESS = MappingProxyType({**FITNESS_VERSIONS, "walk": WALK_VERSION})  # kind → version
@@ -251,7 +251,7 @@ def trial_conditions(morph: Morphology, n: int, rng: np.random.Generator,
     With ``randomize.nominal_trial``, rows 0, K, 2K, … (``trials`` = K) are the nominal twin
     (drawn all the same, then overwritten, so the other rows do not depend on the option).
     """
-    nb = 1 + sum(len(leg.segments) for leg in morph.legs)
+    nb = morph.n_bodies
     nj = morph.n_joints
     lat = np.zeros(n) if randomize.latency_s is None else rng.uniform(*randomize.latency_s, n)
     draws = {
@@ -583,9 +583,15 @@ class _Measure:
         self.half = m.geom_size.copy()
         # every box of the body: airborne means nothing touches (a torso lying on the floor is
         # scored by low_s / tilt_s / flipped, not as a jump)
-        self.feet = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "torso")] +
-                             [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{leg.name}_{s.name}")
-                              for leg in morph.legs for s in leg.segments])
+        if is_imported(morph):  # any collision geom, by its bounding box (half sizes in its frame)
+            from gaitbot.twin.importer import collision_geoms
+
+            self.half = m.geom_aabb[:, 3:].copy()
+            self.feet = np.array(collision_geoms(m))
+        else:
+            self.feet = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "torso")] +
+                                 [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{leg.name}_{s.name}")
+                                  for leg in morph.legs for s in leg.segments])
         self.low_z = w.low_frac * morph.stand_height_m
         self.cos_tilt = math.cos(math.radians(w.tilt_deg))
         z = np.zeros(nsim)

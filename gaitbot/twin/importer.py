@@ -1,0 +1,478 @@
+"""MJCF or URDF → a cleaned body for the twin (what ``gaitbot import-robot`` does first).
+
+MuJoCo's compiler reads both formats (``mujoco.MjSpec.from_file`` on a ``.urdf`` works), so
+the importer edits one ``MjSpec`` and writes it back as MJCF. What it does to a user's file,
+each change reported as one line (``ImportPlan.notes``):
+
+* URDF ``package://PKG/REL`` and relative mesh paths: resolved by looking for ``PKG/REL``
+  (and ``REL``) in the URDF's folder and each folder above it. Visuals are dropped (MuJoCo
+  discards URDF visuals; the twin simulates collisions). A collision mesh that cannot be
+  found, or that MuJoCo cannot read (only STL, OBJ, MSH), is an error naming the file.
+* Meshes (MJCF ``meshdir``, OBJ/STL): copied beside the output, ``NAME.meshes/``.
+* The world: the body's own floor, other world geoms, lights and keyframes are removed
+  (gaitbot's floor and thesis physics replace them); static extra bodies are removed.
+* One robot: exactly one top-level body that moves, the torso. Its joints (a free joint, or
+  none: a fixed-base URDF) are removed; the twin adds the free joint. Free joints deeper in
+  the tree (URDF ``floating``) weld their link.
+* Actuators are removed (the twin adds servo-matched ones); sensors on them go too, other
+  sensors, tendons, equalities and excludes are kept. Explicit contact pairs are removed.
+* Joints: every actuated hinge (MJCF with actuators: the hinges they drive; otherwise every
+  hinge) becomes a gait joint, in the body's order. Names become ``[A-Za-z0-9_-]``.
+* Masses and inertias: a moving body with no or zero mass gets its mass and inertia from
+  its collision geometry (density 1000 kg/m³); an inertia no body of its mass and size can
+  have (a principal moment above m·r², r the reach of its geoms from its centre of mass, with
+  a factor ``INERTIA_SLACK`` of slack: URDF placeholders of 100 or 1000 kg·m² on 0.1 kg
+  links) is recomputed from the collision geometry, keeping the mass.
+* Collisions: collision geoms (contype or conaffinity set) collide with the floor through
+  gaitbot's pairs and with each other (self-collision on), except parent–child links
+  (MuJoCo's parent filter) and links that already overlap in the reference pose (an
+  ``exclude``, reported). Visual geoms never collide.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+import shutil
+import tempfile
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from gaitbot.errors import GaitbotError
+from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, STRAIGHT_DOWN_DEG
+from gaitbot.servo.catalog import ServoModel
+
+#: A principal moment of inertia this many times m·r² counts as impossible (a placeholder).
+INERTIA_SLACK = 2.0
+#: Density given to geometry whose link has no mass (kg/m³): water, as MuJoCo's default.
+FILL_DENSITY_KG_M3 = 1000.0
+#: Overlap in the reference pose that counts as links grown into each other (m).
+OVERLAP_TOL_M = 0.001
+#: Collision bits of an imported body's geoms: they collide with each other, never with the floor
+#: plane by themselves (the floor's contacts are gaitbot's explicit pairs).
+SELF_BITS = 2
+MESH_FORMATS = (".stl", ".obj", ".msh")
+_NAME_BAD = re.compile(r"[^A-Za-z0-9_-]")
+
+
+class BodyImportError(GaitbotError):
+    """A body description that cannot be imported; the message names the problem and the fix."""
+
+
+@dataclass
+class ImportPlan:
+    """A cleaned body ready to write: the spec, its meshes, its joints and what was changed."""
+
+    spec: mujoco.MjSpec
+    torso: str
+    joints: list[str]
+    limits_rad: dict[str, tuple[float, float]]
+    mesh_sources: dict[str, Path]          # name in NAME.meshes/ → the user's file
+    grids_deg: dict[str, tuple[float, float]] = field(default_factory=dict)  # gait angles the levels span
+    mass_kg: float = 0.0
+    stand_height_m: float = 0.0
+    n_bodies: int = 1
+    found: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+# --- reading -------------------------------------------------------------------------
+
+def read_description(path: Path) -> tuple[mujoco.MjSpec, list[str]]:
+    """The user's MJCF or URDF as an ``MjSpec`` (URDF mesh paths resolved first), and notes."""
+    path = Path(path)
+    if not path.is_file():
+        raise BodyImportError(f"{path}: no such file; give the robot's .xml (MJCF) or .urdf")
+    notes: list[str] = []
+    suffix = path.suffix.lower()
+    if suffix == ".urdf":
+        text = _resolve_urdf(path, notes)
+        with tempfile.TemporaryDirectory() as tmp:  # absolute mesh paths: the folder does not matter
+            tmp_path = Path(tmp) / path.name
+            tmp_path.write_text(text, encoding="utf-8")
+            return _from_file(tmp_path, path), notes
+    if suffix != ".xml":
+        raise BodyImportError(f"{path}: not a .xml (MJCF) or .urdf file; give the robot's description")
+    return _from_file(path, path), notes
+
+
+def _from_file(path: Path, shown: Path) -> mujoco.MjSpec:
+    try:
+        return mujoco.MjSpec.from_file(str(path))
+    except Exception as exc:  # MuJoCo's parser error: one line, naming the file
+        msg = " ".join(str(exc).split())
+        raise BodyImportError(f"{shown}: MuJoCo cannot read it ({msg}); fix the file") from None
+
+
+def _resolve_urdf(path: Path, notes: list[str]) -> str:
+    """The URDF's text with visuals dropped and collision mesh paths made absolute."""
+    try:
+        tree = ET.parse(path)
+    except ET.ParseError as exc:
+        raise BodyImportError(f"{path}: not well-formed XML ({exc}); fix the file") from None
+    root = tree.getroot()
+    if root.tag != "robot":
+        raise BodyImportError(f"{path}: the top element is <{root.tag}>, not <robot>; is this a URDF?")
+    dropped = 0
+    for link in root.iter("link"):
+        for vis in list(link.findall("visual")):
+            link.remove(vis)
+            dropped += 1
+    if dropped:
+        notes.append(f"dropped {dropped} URDF visual(s): the twin simulates the collision geometry")
+    for mesh in root.iter("mesh"):
+        ref = mesh.get("filename", "")
+        found = _find_mesh(ref, path.parent)
+        if found is None:
+            raise BodyImportError(f"{path}: collision mesh {ref!r} not found (looked for it in {path.parent} and the "
+                               "folders above); put the package's folder beside the URDF or fix the path")
+        if found.suffix.lower() not in MESH_FORMATS:
+            raise BodyImportError(f"{path}: collision mesh {found.name}: MuJoCo reads STL, OBJ or MSH, not "
+                               f"{found.suffix}; convert it (e.g. to STL)")
+        mesh.set("filename", str(found))
+    for tag in root.findall("mujoco"):  # the user's own MuJoCo compiler hints (meshdir…) no longer apply
+        root.remove(tag)
+    return ET.tostring(root, encoding="unicode")
+
+
+def _find_mesh(ref: str, base: Path) -> Path | None:
+    """A URDF mesh reference (``package://PKG/REL``, ``file://``, relative or absolute) as a file."""
+    candidates: list[Path] = []
+    if ref.startswith("package://"):
+        pkg, _, rel = ref[len("package://"):].partition("/")
+        for folder in (base, *base.parents):
+            candidates += [folder / pkg / rel, folder / rel]
+            if folder.name == pkg:
+                candidates.append(folder / rel)
+    else:
+        p = Path(ref[len("file://"):] if ref.startswith("file://") else ref)
+        candidates.append(p if p.is_absolute() else base / p)
+    return next((c.resolve() for c in candidates if c.is_file()), None)
+
+
+# --- cleaning ------------------------------------------------------------------------
+
+def plan_import(path: str | Path, *, name: str, servo: ServoModel) -> ImportPlan:
+    """Read and clean a user's body; raises ``BodyImportError`` (one line) on what cannot be used."""
+    path = Path(path)
+    spec, notes = read_description(path)
+    spec.modelname = name
+    mesh_sources = _collect_meshes(spec, path, name)
+    _clear_world(spec, notes)
+    torso = _the_torso(spec, path, notes)
+    actuated = _drop_actuators(spec, notes)
+    joints = _gait_joints(spec, actuated, path, notes)
+    for key in list(spec.keys):  # their qpos no longer fits: the twin adds its own
+        spec.delete(key)
+    _name_collision_geoms(spec)
+    plan = ImportPlan(spec=spec, torso=torso.name, joints=joints, limits_rad={}, mesh_sources=mesh_sources,
+                      notes=notes)
+    _fix_inertias(plan, path)
+    _measure(plan, servo)
+    _exclude_overlaps(plan)
+    plan.found.append(f"found {len(joints)} actuated hinge(s): {', '.join(joints)}")
+    plan.found.append(f"torso {plan.torso!r}, total mass {plan.mass_kg:.3f} kg, "
+                      f"reference pose stands the torso {plan.stand_height_m:.3f} m high")
+    return plan
+
+
+def _collect_meshes(spec: mujoco.MjSpec, path: Path, name: str) -> dict[str, Path]:
+    """Point every mesh at its file's absolute path; return ``<k>-<file>`` (its name in
+    ``NAME.meshes/``, see ``relocate_meshes``) → that file."""
+    out: dict[str, Path] = {}
+    meshdir = Path(spec.meshdir) if spec.meshdir else Path()
+    if not meshdir.is_absolute():
+        meshdir = path.parent / meshdir
+    for k, mesh in enumerate(spec.meshes):
+        if not mesh.file:
+            continue  # vertices given inline
+        src = Path(mesh.file)
+        src = src if src.is_absolute() else meshdir / src
+        if not src.is_file():
+            raise BodyImportError(f"{path}: mesh {mesh.name or mesh.file!r}: {src} not found; check meshdir "
+                               "and the mesh's file attribute")
+        dest = f"{k:02d}-{src.name}"
+        out[dest] = src.resolve()
+        mesh.file = str(src.resolve())
+    spec.meshdir = ""
+    for tex in list(spec.textures):  # pictures do not change the physics
+        spec.delete(tex)
+    for mat in spec.materials:
+        mat.textures = [""] * len(mat.textures)
+    return out
+
+
+def _clear_world(spec: mujoco.MjSpec, notes: list[str]) -> None:
+    world = spec.worldbody
+    geoms = list(world.geoms)
+    for g in geoms:
+        spec.delete(g)
+    if geoms:
+        notes.append(f"removed {len(geoms)} world geom(s) ({', '.join(g.name or 'unnamed' for g in geoms)}): "
+                     "gaitbot's floor replaces the body's own")
+    lights = [lt for b in spec.bodies for lt in b.lights]
+    for lt in lights:
+        spec.delete(lt)
+    if lights:
+        notes.append(f"removed {len(lights)} light(s): the twin's render lights its scene")
+    pairs = list(spec.pairs)
+    for p in pairs:
+        spec.delete(p)
+    if pairs:
+        notes.append(f"removed {len(pairs)} explicit contact pair(s): gaitbot's floor pairs replace them")
+
+
+def _moves(body: mujoco.MjsBody) -> bool:
+    return bool(body.joints) or any(_moves(b) for b in body.bodies)
+
+
+def _the_torso(spec: mujoco.MjSpec, path: Path, notes: list[str]) -> mujoco.MjsBody:
+    tops = list(spec.worldbody.bodies)
+    moving = [b for b in tops if _moves(b) or b.geoms]
+    robots = [b for b in moving if b.bodies or b.joints]
+    if len(robots) != 1:
+        names = ", ".join(b.name for b in robots) or "none"
+        raise BodyImportError(f"{path}: expected one robot (one top-level body with links), found {len(robots)} "
+                           f"({names}); remove the others from the file")
+    torso = robots[0]
+    for b in tops:
+        if b is not torso:
+            spec.delete(b)
+            notes.append(f"removed static world body {b.name!r}")
+    if not torso.name:
+        torso.name = "torso"
+    for j in list(torso.joints):
+        spec.delete(j)
+        if j.type == mujoco.mjtJoint.mjJNT_FREE:
+            notes.append(f"torso {torso.name!r}: its free joint is replaced by the twin's")
+        else:
+            notes.append(f"torso {torso.name!r}: joint {j.name!r} to the world removed (the twin adds a free joint)")
+    torso.pos = [0.0, 0.0, 0.0]
+    for j in list(spec.joints):
+        if j.type == mujoco.mjtJoint.mjJNT_FREE:
+            notes.append(f"free (floating) joint {j.name!r} deeper in the body: removed, its link welded")
+            spec.delete(j)
+    return torso
+
+
+def _drop_actuators(spec: mujoco.MjSpec, notes: list[str]) -> list[str]:
+    """Delete the body's actuators (and sensors on them); the joint names they drove."""
+    acts = list(spec.actuators)
+    driven = [a.target for a in acts if a.trntype == mujoco.mjtTrn.mjTRN_JOINT]
+    names = {a.name for a in acts}
+    for s in list(spec.sensors):
+        if s.objtype == mujoco.mjtObj.mjOBJ_ACTUATOR or (s.objname and s.objname in names and names != {""}):
+            spec.delete(s)
+            notes.append(f"removed sensor {s.name or s.objname!r}: its actuator is replaced")
+    for a in acts:
+        spec.delete(a)
+    if acts:
+        notes.append(f"replaced {len(acts)} actuator(s) by servo-matched position servos")
+    kept = len(spec.sensors)
+    if kept:
+        notes.append(f"kept {kept} sensor(s)")
+    return driven
+
+
+def _gait_joints(spec: mujoco.MjSpec, actuated: list[str], path: Path, notes: list[str]) -> list[str]:
+    hinges = [j for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_HINGE]
+    chosen = [j for j in hinges if j.name in set(actuated)] if actuated else hinges
+    if not chosen:
+        raise BodyImportError(f"{path}: no actuated hinge joint (revolute/continuous) found; a gait needs "
+                           "at least one driven hinge")
+    if actuated:
+        passive = [j.name for j in hinges if j not in chosen]
+        if passive:
+            notes.append(f"left {len(passive)} unactuated hinge(s) passive: {', '.join(passive)}")
+    seen: set[str] = set()
+    out = []
+    for k, j in enumerate(chosen):
+        new = _NAME_BAD.sub("_", j.name or f"joint{k + 1}")
+        if not new[0].isalpha():
+            new = "j" + new
+        while new in seen:
+            new += "_"
+        seen.add(new)
+        if new != j.name:
+            old = j.name
+            for s in spec.sensors:
+                if s.objname == old and old:
+                    s.objname = new
+            notes.append(f"joint {old!r} renamed {new!r} (robot files use plain names)")
+            j.name = new
+        out.append(new)
+    return out
+
+
+def _name_collision_geoms(spec: mujoco.MjSpec) -> None:
+    """Every collision geom gets a name (the floor pairs name them) and self-collision bits;
+    every other geom collides with nothing."""
+    used = {g.name for g in spec.geoms if g.name}
+    for body in spec.bodies:
+        for k, g in enumerate(body.geoms):
+            if g.contype or g.conaffinity:
+                if not g.name:
+                    n = f"{body.name}-geom{k}"
+                    while n in used:
+                        n += "_"
+                    g.name = n
+                    used.add(n)
+                g.contype, g.conaffinity = SELF_BITS, SELF_BITS
+            else:
+                g.contype, g.conaffinity = 0, 0
+
+
+def collision_geoms(mj_model: mujoco.MjModel) -> list[int]:
+    """Ids of an imported body's collision geoms (those with the self-collision bits)."""
+    return [g for g in range(mj_model.ngeom) if mj_model.geom_contype[g] & SELF_BITS]
+
+
+def _compile(spec: mujoco.MjSpec, path: Path) -> mujoco.MjModel:
+    probe = spec.copy()
+    probe.body(spec.worldbody.bodies[0].name).add_freejoint()
+    try:
+        return probe.compile()
+    except Exception as exc:
+        msg = " ".join(str(exc).split())
+        raise BodyImportError(f"{path}: MuJoCo cannot compile the body ({msg}); fix the file") from None
+
+
+def _fix_inertias(plan: ImportPlan, path: Path) -> None:
+    """Fill missing masses and replace impossible inertias from the collision geometry."""
+    spec = plan.spec
+    empty = [b for b in spec.bodies[1:] if b.explicitinertial and b.mass <= 0.0]
+    for b in empty:
+        b.explicitinertial = False
+        plan.notes.append(f"link {b.name!r}: no mass given; mass and inertia from its collision geometry "
+                          f"({FILL_DENSITY_KG_M3:g} kg/m³)")
+    m = _compile(spec, path)
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    bad: list[tuple[mujoco.MjsBody, float]] = []
+    for bid in range(1, m.nbody):
+        mass = float(m.body_mass[bid])
+        geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] == bid and m.geom_contype[g]]
+        if not geoms or mass <= 0:
+            continue
+        com = d.xipos[bid]
+        r = max(float(np.linalg.norm(d.geom_xpos[g] - com)) + float(m.geom_rbound[g]) for g in geoms)
+        if float(m.body_inertia[bid].max()) > INERTIA_SLACK * mass * r * r:
+            sb = spec.body(m.body(bid).name)
+            if sb is not None:
+                bad.append((sb, mass))
+    if not bad:
+        return
+    probe = spec.copy()
+    for b, _ in bad:
+        probe.body(b.name).explicitinertial = False
+    pm = _compile(probe, path)
+    for b, mass in bad:
+        bid = mujoco.mj_name2id(pm, mujoco.mjtObj.mjOBJ_BODY, b.name)
+        old = list(b.fullinertia[:3]) if any(b.fullinertia) else list(b.inertia)
+        geo_mass = float(pm.body_mass[bid])
+        b.explicitinertial = True
+        b.mass = mass
+        b.ipos = pm.body_ipos[bid].tolist()
+        b.iquat = pm.body_iquat[bid].tolist()
+        b.fullinertia = [math.nan] + [0.0] * 5  # unset: the diagonal below applies
+        b.inertia = (pm.body_inertia[bid] * mass / geo_mass).tolist()
+        plan.notes.append(f"link {b.name!r}: inertia {max(old):g} kg·m² is impossible for {mass:g} kg of its size; "
+                          f"recomputed from its collision geometry ({max(b.inertia):.3g} kg·m²)")
+
+
+def _measure(plan: ImportPlan, servo: ServoModel) -> None:
+    """Total mass, the reference pose's stand height and each gait joint's range."""
+    m = _compile(plan.spec, Path(plan.spec.modelname))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    plan.mass_kg = float(m.body_mass.sum())
+    plan.n_bodies = int(m.nbody - 1)
+    low = min(_lowest_z(m, d, g) for g in collision_geoms(m)) if collision_geoms(m) else 0.0
+    if not low < 0.0:
+        raise BodyImportError(f"{plan.spec.modelname}: no collision geometry below the torso; mark the feet's geoms "
+                           "as collision geoms (contype/conaffinity, or URDF <collision>)")
+    plan.stand_height_m = -low
+    for name in plan.joints:
+        j = m.joint(name)
+        limited = bool(m.jnt_limited[j.id])
+        lo, hi = (float(m.jnt_range[j.id][0]), float(m.jnt_range[j.id][1])) if limited else (-math.pi, math.pi)
+        plan.limits_rad[name] = (lo, hi)
+        if not limited:
+            plan.notes.append(f"joint {name!r}: no range in the body; ±180° assumed (the servo's range still applies)")
+        grid = plan.grids_deg[name] = joint_grid_deg((lo, hi), servo)
+        if grid[1] - grid[0] < 1.0:
+            raise BodyImportError(f"joint {name!r}: its range {math.degrees(lo):.1f}°..{math.degrees(hi):.1f}° leaves "
+                                  "no room for a gait about the reference pose; widen it in the body file")
+
+
+def _lowest_z(m: mujoco.MjModel, d: mujoco.MjData, g: int) -> float:
+    """Lowest world z of geom ``g``'s bounding box (metres)."""
+    center, half = m.geom_aabb[g][:3], m.geom_aabb[g][3:]
+    rot = d.geom_xmat[g].reshape(3, 3)
+    cz = d.geom_xpos[g][2] + rot[2] @ center
+    return float(cz - np.abs(rot[2]) @ half)
+
+
+def _exclude_overlaps(plan: ImportPlan) -> None:
+    """Links (not parent–child) that already overlap in the reference pose never collide."""
+    m = _compile(plan.spec, Path(plan.spec.modelname))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    pairs: set[tuple[str, str]] = set()
+    for c in d.contact[: d.ncon]:
+        if c.dist < -OVERLAP_TOL_M:
+            a, b = m.body(m.geom_bodyid[c.geom1]).name, m.body(m.geom_bodyid[c.geom2]).name
+            pairs.add(tuple(sorted((a, b))))  # type: ignore[arg-type]
+    for a, b in sorted(pairs):
+        plan.spec.add_exclude(bodyname1=a, bodyname2=b)
+        plan.notes.append(f"links {a!r} and {b!r} overlap in the reference pose: their collision is off")
+
+
+def joint_grid_deg(limit_rad: tuple[float, float], servo: ServoModel) -> tuple[float, float]:
+    """The default gait grid of a joint: 110°–250° ∩ its range ∩ the servo's, as gait angles.
+
+    180° is the reference pose; the servo's range is taken centred on it (neutral mid-range).
+    """
+    lo = max(ANGLE_MIN_DEG, STRAIGHT_DOWN_DEG + math.degrees(limit_rad[0]), STRAIGHT_DOWN_DEG - servo.span_deg / 2)
+    hi = min(ANGLE_MAX_DEG, STRAIGHT_DOWN_DEG + math.degrees(limit_rad[1]), STRAIGHT_DOWN_DEG + servo.span_deg / 2)
+    return (round(lo, 6), round(hi, 6))
+
+
+def relocate_meshes(plan: ImportPlan, folder: Path, meshdir: str) -> None:
+    """Copy the body's meshes into ``folder`` (made fresh) and point the spec at them there
+    (``meshdir`` relative to the MJCF that will be written)."""
+    if folder.exists():
+        shutil.rmtree(folder)
+    by_src = {str(src): dest for dest, src in plan.mesh_sources.items()}
+    if plan.mesh_sources:
+        folder.mkdir(parents=True)
+    for dest, src in plan.mesh_sources.items():
+        shutil.copyfile(src, folder / dest)
+    for mesh in plan.spec.meshes:
+        if mesh.file in by_src:
+            mesh.file = by_src[mesh.file]
+    plan.spec.meshdir = meshdir
+
+
+def write_body(plan: ImportPlan, out_dir: Path, *, name: str, servo: ServoModel, source: Path):
+    """Write ``NAME.meshes/``, ``NAME.body.xml`` and ``NAME.body.toml`` into ``out_dir``; the
+    ``ImportedBody`` they describe. Each file is written atomically, the body file last."""
+    from gaitbot.files import write_text_atomic
+    from gaitbot.twin.body import BodyJoint, ImportedBody, body_toml
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    relocate_meshes(plan, out_dir / f"{name}.meshes", f"{name}.meshes")
+    xml_path = write_text_atomic(out_dir / f"{name}.body.xml", plan.spec.to_xml())
+    joints = tuple(BodyJoint(j, tuple(round(math.degrees(x), 6) for x in plan.limits_rad[j]),  # type: ignore[arg-type]
+                             plan.grids_deg[j]) for j in plan.joints)
+    body = ImportedBody(name=name, mjcf_path=str(xml_path.resolve()), torso=plan.torso, joints=joints,
+                        mass_kg=round(plan.mass_kg, 6), stand_height_m=round(plan.stand_height_m, 6),
+                        servo=servo.name, n_bodies=plan.n_bodies, description=f"imported from {source.name} by gaitbot import-robot",
+                        mjcf_sha256=hashlib.sha256(xml_path.read_bytes()).hexdigest())
+    write_text_atomic(out_dir / f"{name}.body.toml", body_toml(body, xml_path.name))
+    return body
