@@ -225,6 +225,11 @@ def _kv_table(d: Mapping[str, Any]) -> str:
 
 
 def _body_table(morph: Mapping[str, Any]) -> str:
+    if "joints" in morph:  # an imported body (gaitbot.twin.body): its joints and their gait grids
+        head = "<tr><th>joint</th><th>range about the reference pose (°)</th><th>gait grid (°)</th></tr>"
+        rows = [f"<tr><td>{_e(j['name'])}</td><td>{_e(_fmt(j['limit_deg']))}</td><td>{_e(_fmt(j['grid_deg']))}</td></tr>"
+                for j in morph["joints"]]
+        return f"<p>imported from {_e(morph.get('mjcf', ''))}</p><table>{head}{''.join(rows)}</table>"
     head = "<tr><th>leg</th><th>attach (m)</th><th>segment</th><th>size x·y·z (m)</th><th>mass (kg)</th></tr>"
     rows = [f"<tr><td>torso</td><td></td><td></td><td>{_e(_fmt(morph['torso']['size_m']))}</td>"
             f"<td class=n>{_e(_fmt(morph['torso']['mass_kg']))}</td></tr>"]

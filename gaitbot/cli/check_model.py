@@ -12,7 +12,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "each other, a leg that cannot reach the floor, a body that tips over, a servo too "
                     "weak to hold the body up standing straight or on bent legs. Exit 0: no errors "
                     "(warnings allowed); 1: errors found; 2: the file itself is malformed.")
-    p.add_argument("model", metavar="FILE", help="a .toml body description or a built-in model name")
+    p.add_argument("model", metavar="FILE", help="a .toml body description, a robot file (NAME.robot.toml: its "
+                                                 "body) or a built-in model name")
     p.add_argument("--bend", type=float, default=30.0, metavar="DEG",
                    help="fold of the bent stance: first joint DEG forward, the rest zigzag (default 30)")
     p.add_argument("--json", action="store_true", help="print the full report as JSON")
@@ -23,15 +24,15 @@ def run(args: argparse.Namespace) -> int:
     import json
 
     from gaitbot.twin.check import check_model
-    from gaitbot.twin.morphology import load_model
+    from gaitbot.twin.morphology import is_imported, load_model
 
-    morph = load_model(args.model)
+    morph = load_model(_body_of(args.model))
     report = check_model(morph, bend_deg=args.bend)
     if args.json:
         print(json.dumps(report.to_dict(), indent=2))
         return 0 if report.ok else 1
-    print(f"model {morph.name}: {len(morph.legs)} legs, {morph.n_joints} joints, {morph.mass_kg:.3f} kg, "
-          f"servo {morph.servo}")
+    parts = f"imported body, {morph.n_bodies} links" if is_imported(morph) else f"{len(morph.legs)} legs"
+    print(f"model {morph.name}: {parts}, {morph.n_joints} joints, {morph.mass_kg:.3f} kg, servo {morph.servo}")
     for label, st in report.stances.items():
         print(f"  stance {label}: torso at {st['height_m']:.3f} m, highest servo load "
               f"{st['max_load'] * 100:.0f}% of stall{', torso on the floor' if st['torso_on_floor'] else ''}")
@@ -40,3 +41,16 @@ def run(args: argparse.Namespace) -> int:
     n_err, n_warn = len(report.errors), len(report.findings) - len(report.errors)
     print(f"{'OK' if report.ok else 'FAILED'}: {n_err} error(s), {n_warn} warning(s)")
     return 0 if report.ok else 1
+
+
+def _body_of(path: str) -> str:
+    """A robot file's body (its ``model``, resolved beside it); anything else as given."""
+    from pathlib import Path
+
+    if not path.endswith(".robot.toml"):
+        return path
+    from gaitbot.robot import load_robot
+
+    robot = load_robot(path)
+    src = robot.model_source or robot.model
+    return str(Path(path).parent / src) if src.endswith(".toml") else src

@@ -20,6 +20,7 @@ parent–child links and the excluded pairs).
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any, Mapping
 
 import mujoco
@@ -43,6 +44,11 @@ def body_spec(body: ImportedBody, *, fixed_base: bool = False,
     override = check_servo_params(body, servo_params)  # type: ignore[arg-type]
     spec = mujoco.MjSpec.from_file(body.mjcf_path)
     spec.modelname = body.name
+    meshdir = Path(body.mjcf_path).parent / spec.meshdir
+    for mesh in spec.meshes:  # absolute: the model's MJCF text (export-mjcf, exact_xml) reads anywhere
+        if mesh.file and not Path(mesh.file).is_absolute():
+            mesh.file = str(meshdir / mesh.file)
+    spec.meshdir = ""
     physics.apply_options(spec)
     add_floor(spec)
     torso = spec.body(body.torso)

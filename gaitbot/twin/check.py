@@ -40,7 +40,7 @@ import numpy as np
 
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, STRAIGHT_DOWN_DEG
 from gaitbot.servo.catalog import get_servo
-from gaitbot.twin.morphology import Morphology, as_morphology
+from gaitbot.twin.morphology import Morphology, as_morphology, is_imported
 
 OVERLAP_TOL_M = 0.001   # penetration that counts as overlap
 REACH_TOL_M = 0.005     # foot clearance that counts as not reaching
@@ -216,16 +216,16 @@ def _stand(morph: Morphology, angles_deg: np.ndarray, settle_s: float) -> dict[s
     n = int(round(settle_s / m.opt.timestep))
     load = np.zeros(m.nu)
     err = np.zeros(m.nu)
-    torso_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "torso")
     floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
-    torso_down = False
+    qadr = m.jnt_qposadr[m.actuator_trnid[:, 0]]  # the servos' joints (an imported body may have passive ones)
+    torso_geoms = [int(g) for g in m.pair_geom2 if m.geom_bodyid[g] == 1]  # the torso's geoms on the floor
     for i in range(n):
         mujoco.mj_step(m, d)
         if i >= 3 * n // 4:
             load = np.maximum(load, np.abs(d.actuator_force) / limit)
-            err = np.maximum(err, np.abs(d.qpos[7:] - target))
+            err = np.maximum(err, np.abs(d.qpos[qadr] - target))
     mujoco.mj_forward(m, d)
-    torso_down = mujoco.mj_geomDistance(m, d, floor, torso_geom, 1.0, None) <= 0.0
+    torso_down = min(mujoco.mj_geomDistance(m, d, floor, g, 1.0, None) for g in torso_geoms) <= 0.0
     return {"load": load, "error_deg": np.rad2deg(err), "height_m": float(d.qpos[2]),
             "torso_on_floor": bool(torso_down)}
 
@@ -234,8 +234,9 @@ def _strength(morph: Morphology, *, bend_deg: float, settle_s: float) -> tuple[d
     servo = get_servo(morph.servo)
     sat = morph.servo_response.saturation_deg
     names = morph.joint_names
-    stances = {"straight": np.full(morph.n_joints, STRAIGHT_DOWN_DEG),
-               f"bent {bend_deg:g}°": stance_deg(morph, bend_deg)}
+    stances = {"straight": np.full(morph.n_joints, STRAIGHT_DOWN_DEG)}
+    if not is_imported(morph):  # an imported body's joints bend every which way: its reference pose only
+        stances[f"bent {bend_deg:g}°"] = stance_deg(morph, bend_deg)
     load = np.zeros(morph.n_joints)
     summary, findings = {}, []
     for label, angles in stances.items():
@@ -281,8 +282,14 @@ def check_model(model: Morphology | str | os.PathLike, *, bend_deg: float = 30.0
         raise GaitbotError(f"bend_deg: {bend_deg!r}, expected 0 to 70 degrees")
     if not settle_s > 0:
         raise GaitbotError(f"settle_s: {settle_s!r}, expected a positive number of seconds")
-    findings = _overlaps(morph)
-    clearance, reach = _reach(morph)
+    if is_imported(morph):
+        from gaitbot.twin.body_check import body_reach, self_collisions
+
+        findings = self_collisions(morph)
+        clearance, reach = body_reach(morph)
+    else:
+        findings = _overlaps(morph)
+        clearance, reach = _reach(morph)
     findings += reach
     load, stances, strength = _strength(morph, bend_deg=bend_deg, settle_s=settle_s)
     findings += strength

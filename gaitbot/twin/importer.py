@@ -137,7 +137,28 @@ def _resolve_urdf(path: Path, notes: list[str]) -> str:
         mesh.set("filename", str(found))
     for tag in root.findall("mujoco"):  # the user's own MuJoCo compiler hints (meshdir…) no longer apply
         root.remove(tag)
+    _drop_dummy_roots(root, notes)
     return ET.tostring(root, encoding="unicode")
+
+
+def _drop_dummy_roots(root: ET.Element, notes: list[str]) -> None:
+    """Remove root links with nothing in them (``world``, ``base_footprint``) fixed to one child:
+    the twin's free joint goes on the first link that has a body."""
+    while True:
+        children = {j.find("child").get("link") for j in root.iter("joint") if j.find("child") is not None}
+        links = {lk.get("name"): lk for lk in root.findall("link")}
+        tops = [n for n in links if n not in children]
+        if len(tops) != 1:
+            return
+        top = links[tops[0]]
+        out = [j for j in root.findall("joint") if j.find("parent") is not None
+               and j.find("parent").get("link") == tops[0]]
+        if (top.find("inertial") is not None or top.find("collision") is not None or len(out) != 1
+                or out[0].get("type") != "fixed"):
+            return
+        root.remove(top)
+        root.remove(out[0])
+        notes.append(f"removed empty root link {tops[0]!r} (fixed to {out[0].find('child').get('link')!r})")
 
 
 def _find_mesh(ref: str, base: Path) -> Path | None:
@@ -162,6 +183,9 @@ def plan_import(path: str | Path, *, name: str, servo: ServoModel) -> ImportPlan
     path = Path(path)
     spec, notes = read_description(path)
     spec.modelname = name
+    # The torso has no joint until the twin adds its free joint: with fusion on (URDF's default)
+    # writing the MJCF would fuse it, as a static body, into the world.
+    spec.compiler.fusestatic = False
     mesh_sources = _collect_meshes(spec, path, name)
     _clear_world(spec, notes)
     torso = _the_torso(spec, path, notes)
@@ -345,15 +369,17 @@ def _compile(spec: mujoco.MjSpec, path: Path) -> mujoco.MjModel:
 def _fix_inertias(plan: ImportPlan, path: Path) -> None:
     """Fill missing masses and replace impossible inertias from the collision geometry."""
     spec = plan.spec
+    probe = spec.copy()  # every body's mass and inertia from its geoms, for the bodies that need it
+    probe.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_TRUE
+    geo = _compile(probe, path)
     empty = [b for b in spec.bodies[1:] if b.explicitinertial and b.mass <= 0.0]
     for b in empty:
-        b.explicitinertial = False
-        plan.notes.append(f"link {b.name!r}: no mass given; mass and inertia from its collision geometry "
-                          f"({FILL_DENSITY_KG_M3:g} kg/m³)")
+        if _set_from_geometry(b, geo, None):
+            plan.notes.append(f"link {b.name!r}: no mass given; mass and inertia from its collision geometry "
+                              f"({FILL_DENSITY_KG_M3:g} kg/m³): {b.mass:.3g} kg")
     m = _compile(spec, path)
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
-    bad: list[tuple[mujoco.MjsBody, float]] = []
     for bid in range(1, m.nbody):
         mass = float(m.body_mass[bid])
         geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] == bid and m.geom_contype[g]]
@@ -361,28 +387,30 @@ def _fix_inertias(plan: ImportPlan, path: Path) -> None:
             continue
         com = d.xipos[bid]
         r = max(float(np.linalg.norm(d.geom_xpos[g] - com)) + float(m.geom_rbound[g]) for g in geoms)
-        if float(m.body_inertia[bid].max()) > INERTIA_SLACK * mass * r * r:
-            sb = spec.body(m.body(bid).name)
-            if sb is not None:
-                bad.append((sb, mass))
-    if not bad:
-        return
-    probe = spec.copy()
-    for b, _ in bad:
-        probe.body(b.name).explicitinertial = False
-    pm = _compile(probe, path)
-    for b, mass in bad:
-        bid = mujoco.mj_name2id(pm, mujoco.mjtObj.mjOBJ_BODY, b.name)
-        old = list(b.fullinertia[:3]) if any(b.fullinertia) else list(b.inertia)
-        geo_mass = float(pm.body_mass[bid])
-        b.explicitinertial = True
-        b.mass = mass
-        b.ipos = pm.body_ipos[bid].tolist()
-        b.iquat = pm.body_iquat[bid].tolist()
-        b.fullinertia = [math.nan] + [0.0] * 5  # unset: the diagonal below applies
-        b.inertia = (pm.body_inertia[bid] * mass / geo_mass).tolist()
-        plan.notes.append(f"link {b.name!r}: inertia {max(old):g} kg·m² is impossible for {mass:g} kg of its size; "
-                          f"recomputed from its collision geometry ({max(b.inertia):.3g} kg·m²)")
+        worst = float(m.body_inertia[bid].max())
+        if worst > INERTIA_SLACK * mass * r * r:
+            b = spec.body(m.body(bid).name)
+            if b is not None and _set_from_geometry(b, geo, mass):
+                plan.notes.append(f"link {b.name!r}: inertia {worst:g} kg·m² is impossible for {mass:g} kg within "
+                                  f"{r * 100:.1f} cm (a placeholder?); recomputed from its collision geometry: "
+                                  f"{max(b.inertia):.3g} kg·m²")
+
+
+def _set_from_geometry(b: mujoco.MjsBody, geo: mujoco.MjModel, mass: float | None) -> bool:
+    """Give body ``b`` the inertia its geoms have in ``geo`` (scaled to ``mass``; None: their
+    mass too). False when the body has no geometry to measure."""
+    bid = mujoco.mj_name2id(geo, mujoco.mjtObj.mjOBJ_BODY, b.name)
+    if bid < 0 or geo.body_mass[bid] <= 0:
+        return False
+    geo_mass = float(geo.body_mass[bid])
+    mass = geo_mass if mass is None else mass
+    b.explicitinertial = True
+    b.mass = mass
+    b.ipos = geo.body_ipos[bid].tolist()
+    b.iquat = geo.body_iquat[bid].tolist()
+    b.fullinertia = [math.nan] + [0.0] * 5  # unset: the principal moments below apply
+    b.inertia = (geo.body_inertia[bid] * mass / geo_mass).tolist()
+    return True
 
 
 def _measure(plan: ImportPlan, servo: ServoModel) -> None:
@@ -457,6 +485,7 @@ def relocate_meshes(plan: ImportPlan, folder: Path, meshdir: str) -> None:
         if mesh.file in by_src:
             mesh.file = by_src[mesh.file]
     plan.spec.meshdir = meshdir
+    plan.spec.modelfiledir = str(folder.parent)  # where the MJCF will be: its meshdir is relative to it
 
 
 def write_body(plan: ImportPlan, out_dir: Path, *, name: str, servo: ServoModel, source: Path):

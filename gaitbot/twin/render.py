@@ -43,7 +43,7 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import Gait
-from gaitbot.twin.morphology import Morphology, as_morphology
+from gaitbot.twin.morphology import Morphology, as_morphology, is_imported
 
 GL_BACKENDS = ("osmesa", "egl", "glfw")
 DEFAULT_GL = "osmesa"
@@ -103,7 +103,7 @@ def scene_spec(model: Morphology | str | os.PathLike, *, width: int = 640, heigh
     spec.visual.global_.offheight = max(int(height), 64)
     spec.visual.quality.offsamples = 0  # no multisampling: 2.5× faster in software GL (osmesa)
     pos, quat = _camera_pose(morph)
-    spec.body("torso").add_camera(name=CAMERA, mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM,
+    spec.body(morph.torso if is_imported(morph) else "torso").add_camera(name=CAMERA, mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM,
                                   pos=pos, quat=quat, fovy=40.0)
     return spec
 
@@ -118,8 +118,11 @@ def _camera_pose(morph: Morphology) -> tuple[list[float], list[float]]:
     """Camera offset (m, torso frame at home) and orientation: behind the left shoulder, looking at the torso."""
     import mujoco
 
-    legs_x = [leg.attach_m[0] for leg in morph.legs] + [morph.torso.size_m[0] / 2, -morph.torso.size_m[0] / 2]
-    span = max(max(legs_x) - min(legs_x), morph.torso.size_m[1], morph.stand_height_m * 2)
+    if is_imported(morph):  # no box to measure: a hobby quadruped is about 1.5× as long as it stands tall
+        span = 3.0 * morph.stand_height_m
+    else:
+        legs_x = [leg.attach_m[0] for leg in morph.legs] + [morph.torso.size_m[0] / 2, -morph.torso.size_m[0] / 2]
+        span = max(max(legs_x) - min(legs_x), morph.torso.size_m[1], morph.stand_height_m * 2)
     dist = 2.8 * span + 0.25
     direction = np.array([-0.55, 0.75, 0.38])   # from the target towards the camera (behind, left, above)
     direction /= np.linalg.norm(direction)
