@@ -26,7 +26,7 @@ import numpy as np
 
 from gaitbot.gait import STRAIGHT_DOWN_DEG
 from gaitbot.twin.body import ImportedBody
-from gaitbot.twin.check import OVERLAP_TOL_M, REACH_TOL_M, Finding
+from gaitbot.twin.check import OVERLAP_TOL_M, REACH_TOL_M, Finding, standing_at_home
 from gaitbot.twin.importer import collision_geoms
 
 
@@ -70,14 +70,7 @@ def self_collisions(body: ImportedBody) -> list[Finding]:
 
 def body_reach(body: ImportedBody) -> tuple[dict[str, float], list[Finding]]:
     """Each end link's gap to the floor standing in the reference pose (m), and findings."""
-    from gaitbot.twin.build import HOME_KEY
-    from gaitbot.twin.evaluate import compiled_model
-
-    m = compiled_model(body)
-    d = mujoco.MjData(m)
-    mujoco.mj_resetDataKeyframe(m, d, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, HOME_KEY))
-    mujoco.mj_kinematics(m, d)
-    floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    m, d, floor = standing_at_home(body)
     gap_by_body: dict[int, float] = {}
     for g in collision_geoms(m):
         b = int(m.geom_bodyid[g])

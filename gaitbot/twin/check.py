@@ -165,7 +165,8 @@ def _overlaps(morph: Morphology) -> list[Finding]:
     return findings
 
 
-def _reach(morph: Morphology) -> tuple[dict[str, float], list[Finding]]:
+def standing_at_home(morph) -> tuple[Any, Any, int]:
+    """The compiled twin posed at key ``home`` (kinematics only): (model, data, floor geom id)."""
     import mujoco
 
     from gaitbot.twin.build import HOME_KEY
@@ -175,7 +176,13 @@ def _reach(morph: Morphology) -> tuple[dict[str, float], list[Finding]]:
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, HOME_KEY))
     mujoco.mj_kinematics(m, d)
-    floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    return m, d, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+
+
+def _reach(morph: Morphology) -> tuple[dict[str, float], list[Finding]]:
+    import mujoco
+
+    m, d, floor = standing_at_home(morph)
     clearance, findings = {}, []
     for leg, geoms in _leg_geoms(m, morph).items():
         gap = min(mujoco.mj_geomDistance(m, d, floor, g, 1.0, None) for g in geoms)
