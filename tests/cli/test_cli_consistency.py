@@ -52,6 +52,7 @@ OUTPUT_ARGS = {
     "emulate": ["--robot", ROBOT],
     "transfer": [GAIT],
     "bench-servo": ["sts3215", "--goal", "goal.csv", "--mass", "0.5", "--arm-mass", "0.1", "--length", "0.1"],
+    "import-robot": [str(ROOT / "calibration" / "pupper12" / "pupper12.xml"), "--servo", "sts3215"],
 }
 
 # Long-running commands: how to start one, and the line (on stdout or stderr) that says it is
@@ -68,7 +69,8 @@ EMULATE_XFAIL = pytest.mark.xfail(
            "(another engineer's), not this one", strict=True)
 # Commands that end by themselves in seconds (or wait on hardware, which the tests do not have).
 SHORT = {"models", "export-mjcf", "simulate", "render", "report", "check-model", "calibrate", "deploy",
-         "compare", "identify", "ports", "scan", "upload", "board", "transfer", "rerecord", "bench-servo"}
+         "compare", "identify", "ports", "scan", "upload", "board", "transfer", "rerecord", "bench-servo",
+         "import-robot"}
 
 
 def gaitbot(*args, **kw) -> subprocess.CompletedProcess:

@@ -1,0 +1,186 @@
+"""gaitbot import-robot (issue 20): a user's MJCF or URDF becomes a robot gaitbot evolves and deploys.
+
+The fixtures (tests/twin/fixtures, made by make_fixtures.py) carry what real descriptions
+carry: a xacro-made URDF with package:// meshes, placeholder inertias, a zero-mass link, an
+empty root link and a fixed base; an MJCF with meshdir, OBJ and STL meshes, its own floor,
+lights, pair, keyframe, free joint, actuators and sensors.
+"""
+
+import shutil
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from gaitbot.cli import main
+from gaitbot.gait import Gait
+from gaitbot.robot import load_robot_and_calibration
+from gaitbot.servo.catalog import get_servo
+from gaitbot.twin import build_model, load_model
+from gaitbot.twin.build import servo_gains
+from gaitbot.twin.check import check_model
+
+ROOT = Path(__file__).resolve().parents[2]
+FIX = Path(__file__).resolve().parent / "fixtures"
+URDF = FIX / "xacro_bot" / "urdf" / "xacro_bot.urdf"
+MJCF = FIX / "mjcf_bot" / "mjcf_bot.xml"
+EXAMPLE = ROOT / "calibration" / "pupper12" / "pupper12.xml"
+
+
+def import_robot(body, out, *extra, servo="xl430-w250"):
+    return main(["import-robot", str(body), "--servo", servo, "--out", str(out), *extra])
+
+
+@pytest.fixture(scope="module")
+def urdf_robot(tmp_path_factory):
+    out = tmp_path_factory.mktemp("urdf")
+    assert import_robot(URDF, out) == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def mjcf_robot(tmp_path_factory):
+    out = tmp_path_factory.mktemp("mjcf")
+    assert import_robot(MJCF, out, "--name", "mbot", servo="sts3215") == 0
+    return out
+
+
+def test_urdf_import_fixes_what_xacro_left(tmp_path, capsys):
+    assert import_robot(URDF, tmp_path) == 0
+    out = capsys.readouterr().out
+    assert "found 8 actuated hinge(s)" in out
+    assert "dropped 9 URDF visual(s)" in out                 # package:// .dae visuals that do not exist
+    assert "removed empty root link 'base_footprint'" in out
+    assert "'rr_shin_link': no mass given" in out
+    assert out.count("is impossible for") == 7              # 100 and 1000 kg·m² placeholders (rr_shin refilled)
+    body = load_model(tmp_path / "xacro_bot.body.toml")
+    m = build_model(body)
+    assert m.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE       # the fixed base got its free joint
+    assert m.body(1).name == "base_link"
+    legs = [b for b in range(2, m.nbody)]
+    assert m.body_inertia[legs].max() < 1e-3                 # no placeholder left
+    assert m.body_mass[legs].min() > 0.0
+    assert (tmp_path / "xacro_bot.meshes" / "00-shin.stl").is_file()
+
+
+def test_mjcf_import_replaces_world_and_actuators_keeps_sensors(mjcf_robot):
+    body = load_model(mjcf_robot / "mbot.body.toml")
+    assert body.joint_names[:3] == ("fl_abduct", "fl_hip", "fl_knee") and body.n_joints == 12
+    m = build_model(body)
+    assert m.nlight == 0 and m.nkey == 1 and m.nu == 12
+    planes = [g for g in range(m.ngeom) if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE]
+    assert [m.geom(g).name for g in planes] == ["floor"]
+    g = servo_gains(get_servo("sts3215"), body.servo_response)
+    assert np.allclose(m.actuator_gainprm[:, 0], g["kp_nm_per_rad"])     # not the file's kp = 20
+    assert np.allclose(m.actuator_forcerange[:, 1], g["force_limit_nm"])
+    sensors = {m.sensor(i).name for i in range(m.nsensor)}
+    assert sensors == {"fl_knee_pos", "imu_quat"}          # the actuator's force sensor went with it
+    assert m.opt.timestep == pytest.approx(1 / 450)        # thesis physics, not the file's 0.005 s
+    assert sorted(p.name for p in (mjcf_robot / "mbot.meshes").iterdir()) == ["00-torso.obj", "01-shin.stl"]
+
+
+@pytest.mark.parametrize("robot", ["urdf_robot", "mjcf_robot"])
+def test_imported_robot_checks_and_its_grid_fits_its_calibration(robot, request):
+    folder = request.getfixturevalue(robot)
+    robot_file = next(folder.glob("*.robot.toml"))
+    cal = load_robot_and_calibration(robot_file)
+    body = load_model(next(folder.glob("*.body.toml")))
+    assert cal.robot.joint_names == body.joint_names and cal.robot.servo_ids == tuple(range(1, body.n_joints + 1))
+    grid = np.array(body.levels_deg()).T                   # (levels, joints): every level is a pose
+    cal.angles_to_ticks(grid)                              # raises if any is outside the soft limits
+    report = check_model(body)
+    assert report.ok, report.findings
+
+
+def test_soft_limits_are_the_joint_range_within_the_servo(mjcf_robot):
+    cal = load_robot_and_calibration(mjcf_robot / "mbot.robot.toml")
+    knee = next(j for j in cal.joints if j.joint == "fl_knee")     # range -140°..5° about the reference
+    assert knee.neutral_tick == 2048 and knee.direction == 1
+    lo, hi = knee.limits_deg
+    assert lo == pytest.approx(40.0, abs=0.1) and hi == pytest.approx(185.0, abs=0.1)
+
+
+def test_grid_spreads_eight_levels_over_each_joints_range(mjcf_robot):
+    body = load_model(mjcf_robot / "mbot.body.toml")
+    levels = dict(zip(body.joint_names, body.levels_deg()))
+    assert levels["fl_abduct"] == pytest.approx(np.linspace(150, 210, 8))   # ±30°
+    assert levels["fl_hip"] == pytest.approx(np.linspace(110, 250, 8))      # the thesis grid, ±80° clipped
+    assert levels["fl_knee"] == pytest.approx(np.linspace(110, 185, 8))     # -140°..5°, clipped at 110°
+
+
+def test_per_joint_gait_file_round_trips(tmp_path):
+    grids = [tuple(np.linspace(150, 210, 8)), tuple(np.linspace(110, 250, 8))]
+    rng = np.random.default_rng(3)
+    genome = "".join(rng.choice(["0", "1"], 2 * 8 * 3))
+    g = Gait.from_genome(genome, model="m", joints=["a", "b"], levels_deg=grids)
+    assert g.genome == genome
+    assert set(g.angles_deg[:, 0]) <= set(grids[0])
+    back = Gait.load(g.save(tmp_path / "g.json"))
+    assert back.genome == genome and np.array_equal(back.angles_deg, g.angles_deg)
+    with pytest.raises(Exception, match="off the angle grid"):
+        Gait(model="m", joints=("a", "b"), angles_deg=[[130.0, 130.0]], levels_deg=grids)
+
+
+def test_self_collision_is_on_except_parent_child_and_reported(tmp_path):
+    body_path = tmp_path / "hit.xml"
+    body_path.write_text('''<mujoco><worldbody><body name="t"><freejoint/>
+      <geom type="box" size="0.1 0.05 0.02"/>
+      <body name="leg" pos="0.1 0 -0.02"><joint name="swing" axis="0 1 0" range="-60 60"/>
+        <geom type="capsule" fromto="0 0 0 0 0 -0.1" size="0.01"/>
+        <body name="shin" pos="0 0 -0.1"><joint name="knee" axis="0 1 0" range="-150 150"/>
+          <geom type="capsule" fromto="0 0 0 0 0 -0.1" size="0.01"/></body></body>
+      <body name="back" pos="-0.1 0 -0.02"><joint name="back" axis="0 1 0" range="-60 60"/>
+        <geom type="capsule" fromto="0 0 0 0 0 -0.2" size="0.01"/></body></body></worldbody></mujoco>''')
+    assert import_robot(body_path, tmp_path / "o") == 0
+    body = load_model(tmp_path / "o" / "hit.body.toml")
+    m = build_model(body)
+    leg, shin = m.body("leg").id, m.body("shin").id
+    assert m.geom_contype[m.body_geomadr[shin]] & m.geom_conaffinity[m.body_geomadr[leg]]  # bits on
+    report = check_model(body)
+    assert any(f.code == "legs-meet" and "'shin' and 't'" in f.message for f in report.findings), report.findings
+
+
+@pytest.mark.parametrize("case, text, needle", [
+    ("nohinge.xml", "<mujoco><worldbody><body><freejoint/><geom type='box' size='.1 .1 .1'/>"
+                    "<body><geom type='box' size='.1 .1 .1'/></body></body></worldbody></mujoco>",
+     "no actuated hinge"),
+    ("broken.xml", "<mujoco><worldbody>", "MuJoCo cannot read it"),
+    ("broken.urdf", "<robot name='r'><link name='a'>", "not well-formed XML"),
+    ("nomesh.urdf", "<robot name='r'><link name='a'><collision><geometry><mesh filename='package://p/m.stl'/>"
+                    "</geometry></collision></link></robot>", "collision mesh 'package://p/m.stl' not found"),
+    ("dae.urdf", "<robot name='r'><link name='a'><collision><geometry><mesh filename='m.dae'/>"
+                 "</geometry></collision></link></robot>", "MuJoCo reads STL, OBJ or MSH"),
+])
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, case, text, needle):
+    src = tmp_path / case
+    src.write_text(text)
+    (tmp_path / "m.dae").write_text("not a mesh")
+    out = tmp_path / "out"
+    assert import_robot(src, out) == 2
+    err = capsys.readouterr().err
+    assert needle in err and err.count("\n") == 1, err
+    assert not out.exists() or list(out.iterdir()) == []
+
+
+def test_unknown_servo_is_one_line(tmp_path, capsys):
+    assert import_robot(EXAMPLE, tmp_path / "out", servo="mg996r") == 2
+    err = capsys.readouterr().err
+    assert "mg996r" in err and err.count("\n") == 1
+    assert not (tmp_path / "out").exists() or list((tmp_path / "out").iterdir()) == []
+
+
+def test_example_evolves_and_its_best_gait_deploys_dry(tmp_path, capsys):
+    shutil.copy(EXAMPLE, tmp_path / "pupper12.xml")
+    assert import_robot(tmp_path / "pupper12.xml", tmp_path / "r", servo="sts3215") == 0
+    robot = tmp_path / "r" / "pupper12.robot.toml"
+    assert main(["check-model", str(robot)]) == 0
+    run = tmp_path / "run"
+    assert main(["evolve", "--robot", str(robot), "--generations", "2", "--duration", "1", "--trials", "1",
+                 "--threads", "1", "--plot-every", "0", "--no-render", "--out", str(run)]) == 0
+    gait = Gait.load(run / "best.json")
+    body = load_model(tmp_path / "r" / "pupper12.body.toml")
+    assert gait.joints == body.joint_names and gait.levels_deg == body.levels_deg()
+    capsys.readouterr()
+    assert main(["deploy", str(run / "best.json"), "--robot", str(robot), "--dry-run"]) == 0
+    assert "stand" in capsys.readouterr().out
