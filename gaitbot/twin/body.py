@@ -177,12 +177,13 @@ def _pair(d: Mapping[str, Any], key: str, where: str) -> tuple[float, float]:
 
 
 def body_toml(body: ImportedBody, mjcf_rel: str) -> str:
-    """The body file's text (``mjcf`` written relative, as ``mjcf_rel``)."""
+    """The body file's text (``mjcf`` written relative, as ``mjcf_rel``). No ``mjcf_sha256``: the
+    user may edit the MJCF; a run's config.json records the hash (``to_dict``) and a resume checks it."""
     def q(s: str) -> str:
         return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
     lines = [f'format = "{BODY_FORMAT}"', f"name = {q(body.name)}", f"description = {q(body.description)}",
-             f"servo = {q(body.servo)}", f"mjcf = {q(mjcf_rel)}", f"mjcf_sha256 = {q(body.mjcf_sha256)}",
+             f"servo = {q(body.servo)}", f"mjcf = {q(mjcf_rel)}",
              f"torso = {q(body.torso)}", f"mass_kg = {body.mass_kg!r}",
              f"stand_height_m = {body.stand_height_m!r}", f"n_bodies = {body.n_bodies}", ""]
     for j in body.joints:

@@ -184,3 +184,23 @@ def test_example_evolves_and_its_best_gait_deploys_dry(tmp_path, capsys):
     capsys.readouterr()
     assert main(["deploy", str(run / "best.json"), "--robot", str(robot), "--dry-run"]) == 0
     assert "stand" in capsys.readouterr().out
+
+
+def test_twin_driven_emulator_moves_an_imported_robot(mjcf_robot):
+    # gaitbot emulate --robot: goals written as ticks reach the imported body's joints
+    from gaitbot.hil.twin_servos import TwinServos
+
+    cal = load_robot_and_calibration(mjcf_robot / "mbot.robot.toml")
+    now = {"t": 0.0}
+    twin = TwinServos(cal, clock=lambda: now["t"], held=True, background=False)
+    try:
+        pose = np.full(cal.robot.joint_names.__len__(), 180.0)
+        pose[cal.robot.joint_names.index("fl_knee")] = 140.0
+        pose[cal.robot.joint_names.index("rr_abduct")] = 200.0
+        twin.set_torque(True)
+        twin.set_goals(cal.angles_to_ticks(pose))
+        now["t"] = 1.0
+        twin.sync()
+        assert np.allclose(twin.joint_angles_deg(), pose, atol=2.0), twin.joint_angles_deg()
+    finally:
+        twin.close()
