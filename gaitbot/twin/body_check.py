@@ -57,7 +57,10 @@ def self_collisions(body: ImportedBody) -> list[Finding]:
         d.qpos[qadr] = np.deg2rad(pose - STRAIGHT_DOWN_DEG)
         mujoco.mj_forward(m, d)
         for c in d.contact[: d.ncon]:
-            if c.dist >= -OVERLAP_TOL_M:
+            b1, b2 = int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])
+            # held in the air the torso is welded to the world, which turns MuJoCo's parent filter off
+            # for its children: skip parent–child contacts, as the free-standing twin does
+            if c.dist >= -OVERLAP_TOL_M or m.body_parentid[b1] == b2 or m.body_parentid[b2] == b1:
                 continue
             pair = tuple(sorted((m.body(m.geom_bodyid[c.geom1]).name, m.body(m.geom_bodyid[c.geom2]).name)))
             if pair not in worst or c.dist < worst[pair][0]:

@@ -51,6 +51,9 @@ from gaitbot.servo.catalog import ServoModel
 INERTIA_SLACK = 2.0
 #: Density given to geometry whose link has no mass (kg/m³): water, as MuJoCo's default.
 FILL_DENSITY_KG_M3 = 1000.0
+#: Mass and principal moments given to a massless link with a joint and no geometry (kg, kg·m²).
+TOKEN_MASS_KG = 0.001
+TOKEN_INERTIA_KG_M2 = 1e-8
 #: Overlap in the reference pose that counts as links grown into each other (m).
 OVERLAP_TOL_M = 0.001
 #: Collision bits of an imported body's geoms: they collide with each other, never with the floor
@@ -154,11 +157,12 @@ def _drop_dummy_roots(root: ET.Element, notes: list[str]) -> None:
         out = [j for j in root.findall("joint") if j.find("parent") is not None
                and j.find("parent").get("link") == tops[0]]
         if (top.find("inertial") is not None or top.find("collision") is not None or len(out) != 1
-                or out[0].get("type") != "fixed"):
+                or out[0].get("type") not in ("fixed", "floating")):
             return
         root.remove(top)
         root.remove(out[0])
-        notes.append(f"removed empty root link {tops[0]!r} (fixed to {out[0].find('child').get('link')!r})")
+        notes.append(f"removed empty root link {tops[0]!r} ({out[0].get('type')} joint to "
+                     f"{out[0].find('child').get('link')!r})")
 
 
 def _find_mesh(ref: str, base: Path) -> Path | None:
@@ -371,12 +375,26 @@ def _fix_inertias(plan: ImportPlan, path: Path) -> None:
     spec = plan.spec
     probe = spec.copy()  # every body's mass and inertia from its geoms, for the bodies that need it
     probe.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_TRUE
+    for b in probe.bodies[1:]:
+        if b.joints and not b.geoms:  # a bead, so the probe compiles; never measured (no geometry of its own)
+            b.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.001, 0, 0], contype=1, conaffinity=0)
     geo = _compile(probe, path)
+    if path.suffix.lower() == ".urdf":  # an MJCF body without <inertial> is the norm (geom masses); a URDF link is not
+        for b in spec.bodies[1:]:
+            if not b.explicitinertial and b.geoms:
+                plan.notes.append(f"link {b.name!r}: no <inertial>; mass and inertia from its collision geometry "
+                                  f"({FILL_DENSITY_KG_M3:g} kg/m³)")
     empty = [b for b in spec.bodies[1:] if b.explicitinertial and b.mass <= 0.0]
     for b in empty:
-        if _set_from_geometry(b, geo, None):
+        if b.geoms and _set_from_geometry(b, geo, None):
             plan.notes.append(f"link {b.name!r}: no mass given; mass and inertia from its collision geometry "
                               f"({FILL_DENSITY_KG_M3:g} kg/m³): {b.mass:.3g} kg")
+        elif b.joints:  # a massless link between two joints (a URDF motor frame): MuJoCo needs some mass
+            b.mass, b.ipos, b.iquat = TOKEN_MASS_KG, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]
+            b.fullinertia = [math.nan] + [0.0] * 5
+            b.inertia = [TOKEN_INERTIA_KG_M2] * 3
+            plan.notes.append(f"link {b.name!r}: no mass and no geometry, but a joint; given {TOKEN_MASS_KG * 1000:g} g "
+                              "(add its real mass to the file)")
     m = _compile(spec, path)
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)

@@ -204,3 +204,15 @@ def test_twin_driven_emulator_moves_an_imported_robot(mjcf_robot):
         assert np.allclose(twin.joint_angles_deg(), pose, atol=2.0), twin.joint_angles_deg()
     finally:
         twin.close()
+
+
+def test_ros_leftovers_are_handled(tmp_path, capsys):
+    assert import_robot(FIX / "ros_bits" / "ros_bits.urdf", tmp_path) == 0
+    out = capsys.readouterr().out
+    assert "removed empty root link 'world' (floating joint to 'base')" in out
+    assert "link 'motor': no mass and no geometry, but a joint" in out
+    assert "link 'leg2': no <inertial>" in out
+    body = load_model(tmp_path / "ros_bits.body.toml")
+    assert body.joint_names == ("m", "j1", "j2") and body.torso == "base"
+    assert build_model(body).jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE
+    assert check_model(body).ok
