@@ -7,7 +7,8 @@ The cleaned MJCF the importer wrote gets what every twin model has:
   combined with the floor's 0.9 by product, as for box bodies);
 * a free joint ``root`` on the torso (none with ``fixed_base``: the torso held in the air);
 * a servo-matched position actuator per gait joint, named like its joint, with the figures
-  of ``build.servo_gains`` (or a ``servo_params`` entry's): kp = τs / saturation, force
+  of ``build.servo_gains`` (or a ``servo_params`` entry's; the file's own joint damping,
+  armature, friction loss and stiffness are replaced): kp = τs / saturation, force
   range ±τs, joint damping τs / ω0, armature from the time constant. Its control range is
   the joint's gait grid (``grid_deg`` − 180°, radians); the joint keeps the body's range;
 * key ``home``: the reference pose (every gait joint at 180° = qpos 0), the lowest
@@ -65,6 +66,8 @@ def body_spec(body: ImportedBody, *, fixed_base: bool = False,
             add_floor_pair(spec, g.name, e)
     gains = servo_gains(get_servo(body.servo), body.servo_response)
     for j in body.joints:
+        joint = spec.joint(j.name)  # the servo is all there is at a gait joint: the file's friction and spring go
+        joint.frictionloss, joint.stiffness = 0.0, 0.0
         lo, hi = (math.radians(a - 180.0) for a in j.grid_deg)
         act = spec.add_actuator(name=j.name, target=j.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE

@@ -75,7 +75,7 @@ class ImportPlan:
     torso: str
     joints: list[str]
     limits_rad: dict[str, tuple[float, float]]
-    mesh_sources: dict[str, Path]          # name in NAME.meshes/ → the user's file
+    mesh_sources: dict[str, bytes]         # name in NAME.meshes/ → the mesh file's bytes
     grids_deg: dict[str, tuple[float, float]] = field(default_factory=dict)  # gait angles the levels span
     mass_kg: float = 0.0
     stand_height_m: float = 0.0
@@ -209,10 +209,11 @@ def plan_import(path: str | Path, *, name: str, servo: ServoModel) -> ImportPlan
     return plan
 
 
-def _collect_meshes(spec: mujoco.MjSpec, path: Path, name: str) -> dict[str, Path]:
-    """Point every mesh at its file's absolute path; return ``<k>-<file>`` (its name in
-    ``NAME.meshes/``, see ``relocate_meshes``) → that file."""
-    out: dict[str, Path] = {}
+def _collect_meshes(spec: mujoco.MjSpec, path: Path, name: str) -> dict[str, bytes]:
+    """Read every mesh into the spec's assets as ``<k>-<file>`` (its name in ``NAME.meshes/``,
+    see ``relocate_meshes``); return those names → the bytes (ASCII STL made binary: MuJoCo
+    reads binary STL only)."""
+    out: dict[str, bytes] = {}
     meshdir = Path(spec.meshdir) if spec.meshdir else Path()
     if not meshdir.is_absolute():
         meshdir = path.parent / meshdir
@@ -225,14 +226,35 @@ def _collect_meshes(spec: mujoco.MjSpec, path: Path, name: str) -> dict[str, Pat
             raise BodyImportError(f"{path}: mesh {mesh.name or mesh.file!r}: {src} not found; check meshdir "
                                "and the mesh's file attribute")
         dest = f"{k:02d}-{src.name}"
-        out[dest] = src.resolve()
-        mesh.file = str(src.resolve())
+        data = src.read_bytes()
+        if src.suffix.lower() == ".stl" and data[:5].lower() == b"solid" and b"facet" in data[:1000]:
+            data = _binary_stl(data, src, path)
+        out[dest] = data
+        mesh.file = dest
     spec.meshdir = ""
+    spec.assets = dict(out)
     for tex in list(spec.textures):  # pictures do not change the physics
         spec.delete(tex)
     for mat in spec.materials:
         mat.textures = [""] * len(mat.textures)
     return out
+
+
+def _binary_stl(text: bytes, src: Path, path: Path) -> bytes:
+    """An ASCII STL's triangles as a binary STL."""
+    import struct
+
+    nums = re.findall(rb"vertex\s+(\S+)\s+(\S+)\s+(\S+)", text)
+    if not nums or len(nums) % 3:
+        raise BodyImportError(f"{path}: mesh {src}: an ASCII STL whose vertices do not make triangles; re-export it")
+    try:
+        v = [tuple(float(x) for x in row) for row in nums]
+    except ValueError:
+        raise BodyImportError(f"{path}: mesh {src}: a vertex is not three numbers; re-export it") from None
+    out = [b"converted from ASCII STL by gaitbot".ljust(80, b" "), struct.pack("<I", len(v) // 3)]
+    for i in range(0, len(v), 3):
+        out.append(struct.pack("<12fH", 0.0, 0.0, 0.0, *v[i], *v[i + 1], *v[i + 2], 0))
+    return b"".join(out)
 
 
 def _clear_world(spec: mujoco.MjSpec, notes: list[str]) -> None:
@@ -492,16 +514,15 @@ def joint_grid_deg(limit_rad: tuple[float, float], servo: ServoModel) -> tuple[f
 def relocate_meshes(plan: ImportPlan, folder: Path, meshdir: str) -> None:
     """Copy the body's meshes into ``folder`` (made fresh) and point the spec at them there
     (``meshdir`` relative to the MJCF that will be written)."""
+    from gaitbot.files import write_bytes_atomic
+
     if folder.exists():
         shutil.rmtree(folder)
-    by_src = {str(src): dest for dest, src in plan.mesh_sources.items()}
     if plan.mesh_sources:
         folder.mkdir(parents=True)
-    for dest, src in plan.mesh_sources.items():
-        shutil.copyfile(src, folder / dest)
-    for mesh in plan.spec.meshes:
-        if mesh.file in by_src:
-            mesh.file = by_src[mesh.file]
+    for dest, data in plan.mesh_sources.items():
+        write_bytes_atomic(folder / dest, data)
+    plan.spec.assets = {}
     plan.spec.meshdir = meshdir
     plan.spec.modelfiledir = str(folder.parent)  # where the MJCF will be: its meshdir is relative to it
 

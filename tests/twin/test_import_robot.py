@@ -61,7 +61,9 @@ def test_urdf_import_fixes_what_xacro_left(tmp_path, capsys):
     legs = [b for b in range(2, m.nbody)]
     assert m.body_inertia[legs].max() < 1e-3                 # no placeholder left
     assert m.body_mass[legs].min() > 0.0
-    assert (tmp_path / "xacro_bot.meshes" / "00-shin.stl").is_file()
+    shin = (tmp_path / "xacro_bot.meshes" / "00-shin.stl").read_bytes()
+    assert (URDF.parents[1] / "meshes" / "collision" / "shin.stl").read_bytes().startswith(b"solid")
+    assert not shin.startswith(b"solid") and len(shin) == 84 + 12 * 50   # made binary: 12 triangles
 
 
 def test_mjcf_import_replaces_world_and_actuators_keeps_sensors(mjcf_robot):
