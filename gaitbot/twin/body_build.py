@@ -67,7 +67,7 @@ def body_spec(body: ImportedBody, *, fixed_base: bool = False,
     gains = servo_gains(get_servo(body.servo), body.servo_response)
     for j in body.joints:
         joint = spec.joint(j.name)  # the servo is all there is at a gait joint: the file's friction and spring go
-        joint.frictionloss, joint.stiffness = 0.0, 0.0
+        joint.frictionloss, joint.stiffness = 0.0, [0.0, 0.0, 0.0]
         lo, hi = (math.radians(a - 180.0) for a in j.grid_deg)
         act = spec.add_actuator(name=j.name, target=j.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
