@@ -20,6 +20,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="catalog servo of every joint (edit the robot file per joint afterwards)")
     p.add_argument("--out", required=True, metavar="DIR", help="folder to write the robot's files into")
     p.add_argument("--name", metavar="NAME", help="the robot's name (default: the body file's stem)")
+    p.add_argument("--stand", action="append", default=[], metavar="JOINT=DEG",
+                   help="the stand pose, where the file's reference pose (qpos 0) does not stand: JOINT at DEG "
+                        "degrees from it (repeatable; joint names as printed). The body is re-posed so the "
+                        "stand is 180° of every gait grid and the calibration's neutral")
     p.set_defaults(func=run)
 
 
@@ -40,7 +44,14 @@ def run(args: argparse.Namespace) -> int:
     if not re.match(r"^[A-Za-z][A-Za-z0-9_.-]*$", name):
         raise GaitbotError(f"--name {name!r}: start with a letter and use letters, digits, _ . -")
     servo = get_servo(args.servo)
-    plan = plan_import(src, name=name, servo=servo)  # every problem with the body is found here
+    stand = {}
+    for item in args.stand:
+        joint, _, deg = item.partition("=")
+        try:
+            stand[joint.strip()] = float(deg)
+        except ValueError:
+            raise GaitbotError(f"--stand {item}: expected JOINT=DEG, e.g. fl_knee=-60") from None
+    plan = plan_import(src, name=name, servo=servo, stand_deg=stand)  # every problem with the body is found here
     limits = {j: tuple(round(math.degrees(x), 6) for x in plan.limits_rad[j]) for j in plan.joints}
     robot_path = out / f"{name}.robot.toml"
     robot, cal, notes = starter_robot(name, f"{name}.body.toml", plan.joints, servo.name, limits_deg=limits,

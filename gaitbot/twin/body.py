@@ -18,6 +18,7 @@ description of it, a TOML file beside it::
     name = "fl_hip"
     limit_deg = [-45.0, 45.0]         # the body's joint range about its reference pose (qpos 0)
     grid_deg = [135.0, 225.0]         # the gait grid: 8 levels evenly over these gait angles
+    stand_deg = -30.0                 # optional record: import-robot --stand re-posed the body by this
 
 Gait angles are degrees with 180° = the body's reference pose (qpos 0) for every joint, as a
 box body's 180° is straight down: a hinge's qpos is (angle − 180°) in radians. Each joint's
@@ -54,6 +55,7 @@ class BodyJoint:
     name: str
     limit_deg: tuple[float, float]
     grid_deg: tuple[float, float]
+    stand_deg: float = 0.0  # the stand pose in the user's original file, degrees from its qpos 0 (a record)
 
 
 @dataclass(frozen=True)
@@ -109,8 +111,8 @@ class ImportedBody:
         return {"format": BODY_FORMAT, "name": self.name, "description": self.description,
                 "servo": self.servo, "mjcf": self.mjcf_path, "mjcf_sha256": self.mjcf_sha256,
                 "torso": self.torso, "mass_kg": self.mass_kg, "stand_height_m": self.stand_height_m,
-                "n_bodies": self.n_bodies, "joints": [{"name": j.name, "limit_deg": list(j.limit_deg), "grid_deg": list(j.grid_deg)}
-                           for j in self.joints],
+                "n_bodies": self.n_bodies, "joints": [{"name": j.name, "limit_deg": list(j.limit_deg), "grid_deg": list(j.grid_deg),
+                            "stand_deg": j.stand_deg} for j in self.joints],
                 "servo_model": {"saturation_deg": self.servo_response.saturation_deg,
                                 "time_constant_s": self.servo_response.time_constant_s}}
 
@@ -164,7 +166,10 @@ def _joint(jd: Any, where: str) -> BodyJoint:
     """One ``[[joints]]`` table."""
     if not isinstance(jd, Mapping) or not isinstance(jd.get("name"), str):
         raise BodyError(f"{where}: expected a table with name, limit_deg, grid_deg")
-    return BodyJoint(jd["name"], _pair(jd, "limit_deg", where), _pair(jd, "grid_deg", where))
+    stand = jd.get("stand_deg", 0.0)
+    if isinstance(stand, bool) or not isinstance(stand, (int, float)) or not math.isfinite(stand):
+        raise BodyError(f"{where}: stand_deg: {stand!r} is not a number of degrees")
+    return BodyJoint(jd["name"], _pair(jd, "limit_deg", where), _pair(jd, "grid_deg", where), float(stand))
 
 
 def _pair(d: Mapping[str, Any], key: str, where: str) -> tuple[float, float]:
@@ -190,5 +195,8 @@ def body_toml(body: ImportedBody, mjcf_rel: str) -> str:
         lines += ["[[joints]]", f"name = {q(j.name)}",
                   f"limit_deg = [{j.limit_deg[0]!r}, {j.limit_deg[1]!r}]  # body's range about qpos 0",
                   f"grid_deg = [{j.grid_deg[0]!r}, {j.grid_deg[1]!r}]  # gait angles the 8 levels span "
-                  "(180 = reference pose)", ""]
+                  "(180 = reference pose)"]
+        if j.stand_deg:
+            lines.append(f"stand_deg = {j.stand_deg!r}  # import-robot --stand: the file's pose turned by this")
+        lines.append("")
     return "\n".join(lines)

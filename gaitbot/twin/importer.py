@@ -39,6 +39,7 @@ import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Mapping
 
 import mujoco
 import numpy as np
@@ -80,6 +81,7 @@ class ImportPlan:
     mass_kg: float = 0.0
     stand_height_m: float = 0.0
     n_bodies: int = 1
+    stand_deg: dict[str, float] = field(default_factory=dict)  # joint → stand angle from the file's qpos 0
     found: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
 
@@ -182,8 +184,14 @@ def _find_mesh(ref: str, base: Path) -> Path | None:
 
 # --- cleaning ------------------------------------------------------------------------
 
-def plan_import(path: str | Path, *, name: str, servo: ServoModel) -> ImportPlan:
-    """Read and clean a user's body; raises ``BodyImportError`` (one line) on what cannot be used."""
+def plan_import(path: str | Path, *, name: str, servo: ServoModel,
+                stand_deg: Mapping[str, float] | None = None) -> ImportPlan:
+    """Read and clean a user's body; raises ``BodyImportError`` (one line) on what cannot be used.
+
+    ``stand_deg``: gait joint → its angle in the stand pose, degrees from the file's qpos 0
+    (None: the file's reference pose stands). The body is re-posed so that the stand pose is
+    the new reference pose (qpos 0, gait angle 180°): each such joint's child link is turned
+    about the joint's axis and its range shifted (``_repose``)."""
     path = Path(path)
     spec, notes = read_description(path)
     spec.modelname = name
@@ -200,6 +208,8 @@ def plan_import(path: str | Path, *, name: str, servo: ServoModel) -> ImportPlan
     _name_collision_geoms(spec)
     plan = ImportPlan(spec=spec, torso=torso.name, joints=joints, limits_rad={}, mesh_sources=mesh_sources,
                       notes=notes)
+    if stand_deg:
+        _repose(plan, dict(stand_deg), path)
     _fix_inertias(plan, path)
     _measure(plan, servo)
     _exclude_overlaps(plan)
@@ -436,6 +446,40 @@ def _fix_inertias(plan: ImportPlan, path: Path) -> None:
                                   f"{max(b.inertia):.3g} kg·m²")
 
 
+def _repose(plan: ImportPlan, stand_deg: dict[str, float], path: Path) -> None:
+    """Make the stand pose the reference pose: turn each named joint's link by its stand angle
+    about the joint's axis (through the joint's position) and shift the joint's range by it."""
+    unknown = sorted(set(stand_deg) - set(plan.joints))
+    if unknown:
+        raise BodyImportError(f"--stand {unknown[0]}: no such gait joint; the joints: {', '.join(plan.joints)}")
+    m = _compile(plan.spec, path)
+    for name, deg in stand_deg.items():
+        joint = plan.spec.joint(name)
+        body = joint.parent
+        if len(body.joints) != 1:
+            raise BodyImportError(f"--stand {name}: its link {body.name!r} has {len(body.joints)} joints; "
+                                  "re-posing needs one joint per link, pose it in the file instead")
+        bid, jid = m.body(body.name).id, m.joint(name).id
+        q_turn = np.zeros(4)
+        mujoco.mju_axisAngle2Quat(q_turn, m.jnt_axis[jid], math.radians(deg))
+        quat = np.zeros(4)
+        mujoco.mju_mulQuat(quat, m.body_quat[bid], q_turn)
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, m.body_quat[bid])
+        turn = np.zeros(9)
+        mujoco.mju_quat2Mat(turn, q_turn)
+        j_pos = m.jnt_pos[jid]
+        body.pos = (m.body_pos[bid] + rot.reshape(3, 3) @ (j_pos - turn.reshape(3, 3) @ j_pos)).tolist()
+        body.alt.type = mujoco.mjtOrientation.mjORIENTATION_QUAT
+        body.quat = quat.tolist()
+        if m.jnt_limited[jid]:
+            shift = deg if plan.spec.compiler.degree else math.radians(deg)
+            joint.range = [joint.range[0] - shift, joint.range[1] - shift]
+        plan.notes.append(f"joint {name!r}: the stand pose ({deg:g}° from the file's reference) is its new "
+                          "reference pose, 180° of its gait grid")
+    plan.stand_deg = stand_deg
+
+
 def _set_from_geometry(b: mujoco.MjsBody, geo: mujoco.MjModel, mass: float | None) -> bool:
     """Give body ``b`` the inertia its geoms have in ``geo`` (scaled to ``mass``; None: their
     mass too). False when the body has no geometry to measure."""
@@ -537,7 +581,7 @@ def write_body(plan: ImportPlan, out_dir: Path, *, name: str, servo: ServoModel,
     relocate_meshes(plan, out_dir / f"{name}.meshes", f"{name}.meshes")
     xml_path = write_text_atomic(out_dir / f"{name}.body.xml", plan.spec.to_xml())
     joints = tuple(BodyJoint(j, tuple(round(math.degrees(x), 6) for x in plan.limits_rad[j]),  # type: ignore[arg-type]
-                             plan.grids_deg[j]) for j in plan.joints)
+                             plan.grids_deg[j], plan.stand_deg.get(j, 0.0)) for j in plan.joints)
     body = ImportedBody(name=name, mjcf_path=str(xml_path.resolve()), torso=plan.torso, joints=joints,
                         mass_kg=round(plan.mass_kg, 6), stand_height_m=round(plan.stand_height_m, 6),
                         servo=servo.name, n_bodies=plan.n_bodies, description=f"imported from {source.name} by gaitbot import-robot",

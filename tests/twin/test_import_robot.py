@@ -218,3 +218,24 @@ def test_ros_leftovers_are_handled(tmp_path, capsys):
     assert body.joint_names == ("m", "j1", "j2") and body.torso == "base"
     assert build_model(body).jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE
     assert check_model(body).ok
+
+
+def test_stand_pose_reposes_the_body_exactly(tmp_path, mjcf_robot):
+    # --stand: the re-posed body at its new reference pose is the original body at the stand angles
+    stand = {"fl_hip": 25.0, "fl_knee": -50.0, "rr_abduct": 10.0}
+    args = [a for j, d in stand.items() for a in ("--stand", f"{j}={d:g}")]
+    assert import_robot(MJCF, tmp_path, "--name", "mbot", *args, servo="sts3215") == 0
+    plain, posed = (load_model(f / "mbot.body.toml") for f in (mjcf_robot, tmp_path))
+    worlds = []
+    for body, qpos_deg in ((plain, stand), (posed, {})):
+        m = build_model(body, fixed_base=True)
+        d = mujoco.MjData(m)
+        for j, deg in qpos_deg.items():
+            d.qpos[m.jnt_qposadr[m.joint(j).id]] = np.deg2rad(deg)
+        mujoco.mj_kinematics(m, d)
+        worlds.append(d.geom_xpos[1:] - d.xpos[1])         # every geom but the floor, from the torso
+    assert np.allclose(worlds[0], worlds[1], atol=1e-9)
+    knee = next(j for j in posed.joints if j.name == "fl_knee")
+    assert knee.limit_deg == pytest.approx((-90.0, 55.0)) and knee.stand_deg == -50.0
+    assert main(["import-robot", str(MJCF), "--servo", "sts3215", "--out", str(tmp_path / "x"),
+                 "--stand", "nosuch=3"]) == 2
