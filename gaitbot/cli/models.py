@@ -13,7 +13,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from gaitbot.twin.morphology import list_models, load_model
+    from gaitbot.twin.morphology import is_imported, list_models, load_model
 
     if args.model is None:
         for name in list_models():
@@ -22,9 +22,15 @@ def run(args: argparse.Namespace) -> int:
                   f"servo {m.servo}: {m.description}")
         return 0
     m = load_model(args.model)
-    t = m.torso.size_m
     print(f"{m.name}: {m.description}")
     print(f"  servo {m.servo}, total mass {m.mass_kg:.3f} kg, standing torso height {m.stand_height_m:.3f} m")
+    if is_imported(m):  # gaitbot import-robot's body: links, not box legs
+        print(f"  imported body {m.mjcf_path}, torso {m.torso!r}, {m.n_bodies} links")
+        for j in m.joints:
+            print(f"  joint {j.name}: range {j.limit_deg[0]:g}°..{j.limit_deg[1]:g}° about the reference pose, "
+                  f"gait grid {j.grid_deg[0]:g}°..{j.grid_deg[1]:g}°")
+        return 0
+    t = m.torso.size_m
     print(f"  torso {t[0]:.3f} x {t[1]:.3f} x {t[2]:.3f} m, {m.torso.mass_kg:.3f} kg")
     for leg in m.legs:
         a = leg.attach_m
