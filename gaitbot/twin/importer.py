@@ -500,6 +500,9 @@ def _set_from_geometry(b: mujoco.MjsBody, geo: mujoco.MjModel, mass: float | Non
 def _measure(plan: ImportPlan, servo: ServoModel) -> None:
     """Total mass, the reference pose's stand height and each gait joint's range."""
     m = _compile(plan.spec, Path(plan.spec.modelname))
+    torso = plan.spec.body(plan.torso)  # its orientation as compiled (the file may give euler or axisangle)
+    torso.alt.type = mujoco.mjtOrientation.mjORIENTATION_QUAT
+    torso.quat = m.body_quat[1].tolist()
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
     plan.mass_kg = float(m.body_mass.sum())
