@@ -221,7 +221,7 @@ def plan_import(path: str | Path, *, name: str, servo: ServoModel,
 
 def _collect_meshes(spec: mujoco.MjSpec, path: Path, name: str) -> dict[str, bytes]:
     """Read every mesh into the spec's assets as ``<k>-<file>`` (its name in ``NAME.meshes/``,
-    see ``relocate_meshes``); return those names → the bytes (ASCII STL made binary: MuJoCo
+    see ``write_meshes``); return those names → the bytes (ASCII STL made binary: MuJoCo
     reads binary STL only)."""
     out: dict[str, bytes] = {}
     meshdir = Path(spec.meshdir) if spec.meshdir else Path()
@@ -558,9 +558,8 @@ def joint_grid_deg(limit_rad: tuple[float, float], servo: ServoModel) -> tuple[f
     return (round(lo, 6), round(hi, 6))
 
 
-def relocate_meshes(plan: ImportPlan, folder: Path, meshdir: str) -> None:
-    """Copy the body's meshes into ``folder`` (made fresh) and point the spec at them there
-    (``meshdir`` relative to the MJCF that will be written)."""
+def write_meshes(plan: ImportPlan, folder: Path) -> None:
+    """Write the body's meshes into ``folder`` (made fresh), each atomically."""
     from gaitbot.files import write_bytes_atomic
 
     if folder.exists():
@@ -569,9 +568,6 @@ def relocate_meshes(plan: ImportPlan, folder: Path, meshdir: str) -> None:
         folder.mkdir(parents=True)
     for dest, data in plan.mesh_sources.items():
         write_bytes_atomic(folder / dest, data)
-    plan.spec.assets = {}
-    plan.spec.meshdir = meshdir
-    plan.spec.modelfiledir = str(folder.parent)  # where the MJCF will be: its meshdir is relative to it
 
 
 def write_body(plan: ImportPlan, out_dir: Path, *, name: str, servo: ServoModel, source: Path):
@@ -580,9 +576,11 @@ def write_body(plan: ImportPlan, out_dir: Path, *, name: str, servo: ServoModel,
     from gaitbot.files import write_text_atomic
     from gaitbot.twin.body import BodyJoint, ImportedBody, body_toml
 
+    plan.spec.meshdir = f"{name}.meshes"  # relative to the MJCF; the meshes are still the spec's assets
+    xml = plan.spec.to_xml()                # made before anything is written: a failure leaves nothing
     out_dir.mkdir(parents=True, exist_ok=True)
-    relocate_meshes(plan, out_dir / f"{name}.meshes", f"{name}.meshes")
-    xml_path = write_text_atomic(out_dir / f"{name}.body.xml", plan.spec.to_xml())
+    write_meshes(plan, out_dir / f"{name}.meshes")
+    xml_path = write_text_atomic(out_dir / f"{name}.body.xml", xml)
     joints = tuple(BodyJoint(j, tuple(round(math.degrees(x), 6) for x in plan.limits_rad[j]),  # type: ignore[arg-type]
                              plan.grids_deg[j], plan.stand_deg.get(j, 0.0)) for j in plan.joints)
     body = ImportedBody(name=name, mjcf_path=str(xml_path.resolve()), torso=plan.torso, joints=joints,
