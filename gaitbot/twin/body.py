@@ -194,8 +194,8 @@ def body_toml(body: ImportedBody, mjcf_rel: str) -> str:
     for j in body.joints:
         lines += ["[[joints]]", f"name = {q(j.name)}",
                   f"limit_deg = [{j.limit_deg[0]!r}, {j.limit_deg[1]!r}]  # body's range about qpos 0",
-                  f"grid_deg = [{j.grid_deg[0]!r}, {j.grid_deg[1]!r}]  # gait angles the 8 levels span "
-                  "(180 = reference pose)"]
+                  (f"grid_deg = [{j.grid_deg[0]!r}, {j.grid_deg[1]!r}]  # gait angles the 8 levels span "
+                   "(180 = reference pose)")]
         if j.stand_deg:
             lines.append(f"stand_deg = {j.stand_deg!r}  # import-robot --stand: the file's pose turned by this")
         lines.append("")

@@ -79,7 +79,7 @@ def body_reach(body: ImportedBody) -> tuple[dict[str, float], list[Finding]]:
         b = int(m.geom_bodyid[g])
         gap = float(mujoco.mj_geomDistance(m, d, floor, g, 1.0, None))
         gap_by_body[b] = min(gap, gap_by_body.get(b, math.inf))
-    parents = set(int(p) for p in m.body_parentid[1:])
+    parents = {int(p) for p in m.body_parentid[1:]}
     ends = [b for b in gap_by_body if b not in parents]
     clearance = {m.body(b).name: round(max(0.0, gap_by_body[b]), 6) for b in ends}
     findings = []

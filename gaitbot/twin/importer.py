@@ -109,7 +109,7 @@ def read_description(path: Path) -> tuple[mujoco.MjSpec, list[str]]:
 def _from_file(path: Path, shown: Path) -> mujoco.MjSpec:
     try:
         return mujoco.MjSpec.from_file(str(path))
-    except Exception as exc:  # MuJoCo's parser error: one line, naming the file
+    except Exception as exc:  # noqa: BLE001 - MuJoCo's parser error (ValueError or its own): one line
         msg = " ".join(str(exc).split())
         raise BodyImportError(f"{shown}: MuJoCo cannot read it ({msg}); fix the file") from None
 
@@ -177,7 +177,7 @@ def _find_mesh(ref: str, base: Path) -> Path | None:
             if folder.name == pkg:
                 candidates.append(folder / rel)
     else:
-        p = Path(ref[len("file://"):] if ref.startswith("file://") else ref)
+        p = Path(ref.removeprefix("file://"))
         candidates.append(p if p.is_absolute() else base / p)
     return next((c.resolve() for c in candidates if c.is_file()), None)
 
@@ -397,7 +397,7 @@ def _compile(spec: mujoco.MjSpec, path: Path) -> mujoco.MjModel:
     probe.body(spec.worldbody.bodies[0].name).add_freejoint()
     try:
         return probe.compile()
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001 - MuJoCo's compiler error: one line, naming the file
         msg = " ".join(str(exc).split())
         raise BodyImportError(f"{path}: MuJoCo cannot compile the body ({msg}); fix the file") from None
 

@@ -144,15 +144,15 @@ def test_self_collision_is_on_except_parent_child_and_reported(tmp_path):
 
 
 @pytest.mark.parametrize("case, text, needle", [
-    ("nohinge.xml", "<mujoco><worldbody><body><freejoint/><geom type='box' size='.1 .1 .1'/>"
-                    "<body><geom type='box' size='.1 .1 .1'/></body></body></worldbody></mujoco>",
+    ("nohinge.xml", ("<mujoco><worldbody><body><freejoint/><geom type='box' size='.1 .1 .1'/>"
+                     "<body><geom type='box' size='.1 .1 .1'/></body></body></worldbody></mujoco>"),
      "no actuated hinge"),
     ("broken.xml", "<mujoco><worldbody>", "MuJoCo cannot read it"),
     ("broken.urdf", "<robot name='r'><link name='a'>", "not well-formed XML"),
-    ("nomesh.urdf", "<robot name='r'><link name='a'><collision><geometry><mesh filename='package://p/m.stl'/>"
-                    "</geometry></collision></link></robot>", "collision mesh 'package://p/m.stl' not found"),
-    ("dae.urdf", "<robot name='r'><link name='a'><collision><geometry><mesh filename='m.dae'/>"
-                 "</geometry></collision></link></robot>", "MuJoCo reads STL, OBJ or MSH"),
+    ("nomesh.urdf", ("<robot name='r'><link name='a'><collision><geometry><mesh filename='package://p/m.stl'/>"
+                     "</geometry></collision></link></robot>"), "collision mesh 'package://p/m.stl' not found"),
+    ("dae.urdf", ("<robot name='r'><link name='a'><collision><geometry><mesh filename='m.dae'/>"
+                  "</geometry></collision></link></robot>"), "MuJoCo reads STL, OBJ or MSH"),
 ])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, case, text, needle):
     src = tmp_path / case
