@@ -7,9 +7,9 @@ import argparse
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "evolve", help="evolve a gait with the thesis's genetic algorithm (resumable)",
+        "evolve", help="evolve a gait with the thesis's genetic algorithm, or CMA-ES (resumable)",
         description="Evolve a gait for a model in the MuJoCo twin with the thesis's GA (15 agents, "
-                    "7 elites, 8 children per generation). Writes a run folder (config.json, "
+                    "7 elites, 8 children per generation), or with --algorithm cmaes. Writes a run folder (config.json, "
                     "history.csv, lineage.jsonl, checkpoint.json, best.json, fitness.png). "
                     "Ctrl-C (or kill -9) loses nothing: --resume DIR continues exactly.")
     p.add_argument("--model", default=None,
@@ -25,6 +25,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     # Defaults are None here and filled in by run(): a flag given with --resume must be told apart
     # from one left out (see _fixed_table() and gaitbot/cli/settings.py).
     p.add_argument("--seed", type=int, default=None, help="seed of every random choice (default 0)")
+    p.add_argument("--algorithm", choices=("thesis", "cmaes"), default=None,
+                   help="thesis: the thesis's GA (default); cmaes: CMA-ES (package cma, population 15) over the "
+                        "same grid, each angle a continuous level rounded to the grid (docs/optimizers.md)")
     p.add_argument("--fitness", choices=("distance", "forward", "walk"), default=None,
                    help="distance: planar displacement (thesis); forward: along the start heading; "
                         "walk: forward progress less posture, drift, jumping and energy penalties "
@@ -164,6 +167,7 @@ def _fixed_table():
               lambda v: f"for model {v['model']} with " + (f"measured servos for {', '.join(v['servo_params'])}"
                                                            if v["servo_params"] else "the catalog's servos")),
         Fixed("--seed", "seed", lambda c: c["seed"]),
+        Fixed("--algorithm", "algorithm", lambda c: c.get("algorithm", "thesis")),
         Fixed("--fitness", "fitness", _ev("fitness")),
         Fixed("--duration", "duration", _ev("duration_s")),
         Fixed("--pose-s", "pose_s", _ev("pose_s")),
@@ -208,12 +212,12 @@ def _check_resume(args: argparse.Namespace, run_dir) -> bool:
     import sys
 
     from gaitbot.cli.settings import check_fixed, check_grows
-    from gaitbot.evolve.run import checkpoint_generation, load_config
+    from gaitbot.evolve.run import checkpoint_generation, load_config, target_generations
     from gaitbot.files import check_writable
 
     cfg = load_config(run_dir)
     check_fixed(_fixed_table(), args, cfg)
-    target = int(cfg["ga"]["generations"])
+    target = target_generations(cfg)
     check_grows("--generations", args.generations, target, "the run's target")
     check_writable(run_dir, "--resume", folder=True)
     done = checkpoint_generation(run_dir)
@@ -263,6 +267,8 @@ def run(args: argparse.Namespace) -> int:
                   f"(--randomize {args.randomize}, ranked by {args.rank}); --trials 1 for the single twin",
                   file=sys.stderr)
     if not args.resume:
+        from gaitbot.evolve.cmaes import CMAESConfig
+        search = CMAESConfig() if args.algorithm == "cmaes" else None  # None: the thesis GA
         model = args.model or "thesis-1"
         seed = 0 if args.seed is None else args.seed
         model_tag = Path(model).stem if model.endswith(".toml") else model
@@ -299,7 +305,7 @@ def run(args: argparse.Namespace) -> int:
         else:  # past-the-thesis settings run on either backend (ray: bit-identical to local)
             result = backends.evolve(
                 model, out=run_dir, backend=backend, seed=seed,
-                generations=500 if args.generations is None else args.generations,
+                generations=500 if args.generations is None else args.generations, config=search,
                 fitness=args.fitness or "distance", duration_s=20.0 if args.duration is None else args.duration,
                 pose_s=THESIS_POSE_S if args.pose_s is None else args.pose_s, nthread=args.threads,
                 on_generation=on_generation, should_stop=lambda: stop["asked"],

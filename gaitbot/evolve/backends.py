@@ -490,8 +490,7 @@ def evolve(model: Any, *, out: str | os.PathLike, backend: Any = None, seed: int
     shipped with each chunk, so the results equal the local backend's bit for bit.
     """
     from gaitbot.evolve import twin_backend
-    from gaitbot.evolve.ga import GAConfig
-    from gaitbot.evolve.run import create_run
+    from gaitbot.evolve.run import create_run, with_generations
     from gaitbot.gait import THESIS_POSE_S
 
     pose_s = THESIS_POSE_S if pose_s is None else pose_s
@@ -504,7 +503,7 @@ def evolve(model: Any, *, out: str | os.PathLike, backend: Any = None, seed: int
     local = twin_backend.TwinEvaluator(model, fitness=fitness, duration_s=duration_s, pose_s=pose_s,
                                        nthread=nthread, trials=trials, randomize=randomize, rank=rank,
                                        noise=noise, damage=damage, seed=seed, servo_params=servo_params)
-    ga = GAConfig.from_dict({**(config or GAConfig()).to_dict(), "generations": int(generations)})
+    ga = with_generations(config, generations)
     remote = backend.evaluator(local)
     run_dir = create_run(out, genome_bits=local.genome_bits, seed=seed, config=ga,
                          evaluation=remote.evaluation, reevaluate=reevaluate)

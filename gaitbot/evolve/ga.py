@@ -113,14 +113,19 @@ class GAConfig:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "GAConfig":
         """Parse ``to_dict`` output; unknown keys are refused, naming the valid ones."""
-        valid = set(cls.__dataclass_fields__)
-        unknown = sorted(set(data) - valid)
-        if unknown:
-            raise GAConfigError(f"GA config: unknown setting(s) {unknown}; valid: {sorted(valid)}")
+        refuse_unknown(cls, data, "GA config", GAConfigError)
         kw = dict(data)
         if "parent_odds_pct" in kw:
             kw["parent_odds_pct"] = tuple(kw["parent_odds_pct"])
         return cls(**kw)
+
+
+def refuse_unknown(cls: type, data: Mapping[str, Any], what: str, error: type[Exception]) -> None:
+    """Refuse keys of ``data`` that are not fields of the dataclass ``cls``, naming the valid ones."""
+    valid = set(cls.__dataclass_fields__)
+    unknown = sorted(set(data) - valid)
+    if unknown:
+        raise error(f"{what}: unknown setting(s) {unknown}; valid: {sorted(valid)}")
 
 
 def _is_int(x: Any) -> bool:
@@ -206,7 +211,8 @@ def mutate(rng: np.random.Generator, child: np.ndarray, config: GAConfig) -> tup
 class Origin:
     """Where an agent of a generation came from, for the lineage log.
 
-    ``kind`` is "random" (generation 0), "elite" (``previous_rank`` is its 1-based rank in
+    ``kind`` is "random" (generation 0), "sample" (drawn by CMA-ES, ``gaitbot.evolve.cmaes``:
+    no parents), "elite" (``previous_rank`` is its 1-based rank in
     the previous generation) or "child" (``parents`` are 1-based ranks in the previous
     generation, ``crossover`` the cut index, ``flipped`` the mutated bit positions,
     ``side`` 0 for a[:cut]+b[cut:], 1 for b[:cut]+a[cut:]).
@@ -239,9 +245,9 @@ class Origin:
             a, b = d["parents"]
             return cls("child", parents=(int(a), int(b)), crossover=int(d["crossover"]),
                        side=int(d["side"]), flipped=tuple(int(x) for x in d["flipped"]))
-        if kind == "random":
-            return cls("random")
-        raise ValueError(f"origin: unknown kind {kind!r} (expected random, elite or child)")
+        if kind in ("random", "sample"):
+            return cls(kind)
+        raise ValueError(f"origin: unknown kind {kind!r} (expected random, sample, elite or child)")
 
 
 def breed(rng: np.random.Generator, ranked: np.ndarray, config: GAConfig) -> tuple[np.ndarray, list[Origin]]:

@@ -51,6 +51,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from gaitbot.errors import GaitbotError
+from gaitbot.evolve.cmaes import CMAESConfig, CMASearch, cma_version
 from gaitbot.evolve.ga import (GAConfig, Origin, breed, genome_to_str, genomes_from_strs,
                                random_population, rank_order)
 from gaitbot.evolve.known import KnownScores, reuse_scope
@@ -142,9 +143,13 @@ def check_new_run_dir(out_dir: str | os.PathLike) -> Path:
 
 
 def create_run(out_dir: str | os.PathLike, *, genome_bits: int, seed: int,
-               config: GAConfig = GAConfig(), evaluation: Mapping[str, Any] | None = None,
+               config: GAConfig | CMAESConfig = GAConfig(), evaluation: Mapping[str, Any] | None = None,
                reevaluate: bool = False) -> Path:
     """Make a new run folder: config.json, empty logs, and checkpoint 0 (the random population).
+
+    ``config``: a ``GAConfig`` (the thesis GA, config.json's ``"ga"``) or a ``CMAESConfig``
+    (``gaitbot.evolve.cmaes``: config.json's ``"algorithm": "cmaes"``, ``"cmaes"`` and the
+    ``cma_version``; checkpoint 0 is then the ES's first sample).
 
     ``evaluation`` is the evaluator's plain-data description (kept in config.json so a resume
     can rebuild it). ``reevaluate``: simulate every agent every generation, known scores
@@ -153,14 +158,19 @@ def create_run(out_dir: str | os.PathLike, *, genome_bits: int, seed: int,
     """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise RunFolderError(f"seed: {seed!r} is not a whole number ≥ 0")
-    config.check_genome(genome_bits)
     out = check_new_run_dir(out_dir)
+    if isinstance(config, CMAESConfig):
+        CMASearch(config, int(seed), int(genome_bits))  # refuses a genome it cannot cut into angles
+        search: dict[str, Any] = {"algorithm": "cmaes", "cmaes": config.to_dict(), "cma_version": cma_version()}
+    else:
+        config.check_genome(genome_bits)
+        search = {"algorithm": "thesis", "ga": config.to_dict()}
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / CONFIG, {
         "format": RUN_FORMAT,
         "seed": int(seed),
         "genome_bits": int(genome_bits),
-        "ga": config.to_dict(),
+        **search,
         "evaluation": dict(evaluation or {}),
         "reevaluate": bool(reevaluate),
         "versions": versions(),
@@ -169,6 +179,28 @@ def create_run(out_dir: str | os.PathLike, *, genome_bits: int, seed: int,
     })
     _write_checkpoint(out, _initial_state(int(seed), int(genome_bits), config))
     return out
+
+
+def search_config(config: Mapping[str, Any]) -> GAConfig | CMAESConfig:
+    """A run's search settings from its config.json: ``GAConfig`` (``"ga"``) or ``CMAESConfig``."""
+    if config.get("algorithm", "thesis") == "cmaes":
+        return CMAESConfig.from_dict(config["cmaes"])
+    return GAConfig.from_dict(config["ga"])
+
+
+def with_generations(config: GAConfig | CMAESConfig | None, generations: int) -> GAConfig | CMAESConfig:
+    """``config`` (None: the thesis GA's) with its ``generations`` set."""
+    config = config or GAConfig()
+    return type(config).from_dict({**config.to_dict(), "generations": int(generations)})
+
+
+def target_generations(config: Mapping[str, Any]) -> int:
+    """The generations a run's config.json aims at, whichever the algorithm."""
+    return search_config(config).generations
+
+
+def _config_key(search: GAConfig | CMAESConfig) -> str:
+    return "cmaes" if isinstance(search, CMAESConfig) else "ga"
 
 
 def load_config(run_dir: str | os.PathLike) -> dict[str, Any]:
@@ -227,17 +259,33 @@ class _State:
     history_bytes: int
     lineage_bytes: int
     known: KnownScores                 # scores of the generation just evaluated (gaitbot.evolve.known)
+    search: CMASearch | None = None    # --algorithm cmaes: the ES (rng is then unused)
 
 
 def _header() -> str:
     return ",".join(HISTORY_COLUMNS) + "\n"
 
 
-def _initial_state(seed: int, genome_bits: int, config: GAConfig) -> _State:
+def _initial_state(seed: int, genome_bits: int, config: GAConfig | CMAESConfig,
+                   told: list | None = None) -> _State:
     rng = np.random.default_rng(seed)
+    if isinstance(config, CMAESConfig):
+        search = CMASearch.replay(config, seed, genome_bits, told or [])
+        return _State(len(told or []), search.ask(), [Origin("sample")] * config.population, rng, None, 0.0,
+                      len(_header().encode("utf-8")), 0, KnownScores(), search)
     pop = random_population(rng, config.population, genome_bits)
     return _State(0, pop, [Origin("random")] * config.population, rng, None, 0.0,
                   len(_header().encode("utf-8")), 0, KnownScores())
+
+
+def _next_population(s: _State, ranked: np.ndarray, fitness: np.ndarray,
+                     config: GAConfig | CMAESConfig) -> tuple[np.ndarray, list[Origin]]:
+    """Generation g+1 from generation g: the GA breeds from the ranked agents; CMA-ES is told
+    the fitness (in population order, as it asked) and asked again."""
+    if s.search is None:
+        return breed(s.rng, ranked, config)
+    s.search.tell(fitness)
+    return s.search.ask(), [Origin("sample")] * config.population
 
 
 def _write_checkpoint(run_dir: Path, s: _State) -> None:
@@ -246,7 +294,8 @@ def _write_checkpoint(run_dir: Path, s: _State) -> None:
         "generation": s.generation,
         "population": [genome_to_str(g) for g in s.population],
         "origins": [o.to_dict() for o in s.origins],
-        "rng": s.rng.bit_generator.state,
+        "rng": None if s.search else s.rng.bit_generator.state,
+        "cmaes_told": s.search.told if s.search else None,
         "best": s.best,
         "elapsed_s": s.elapsed_s,
         "history_bytes": s.history_bytes,
@@ -257,7 +306,7 @@ def _write_checkpoint(run_dir: Path, s: _State) -> None:
 
 def _read_checkpoint(run_dir: Path, config: dict[str, Any]) -> _State:
     path = run_dir / CHECKPOINT
-    ga = GAConfig.from_dict(config["ga"])
+    ga = search_config(config)
     if not path.exists():
         logged = _logged_generations(run_dir)
         if logged:  # starting again from generation 0 would silently throw those away
@@ -269,16 +318,25 @@ def _read_checkpoint(run_dir: Path, config: dict[str, Any]) -> _State:
         d = json.loads(path.read_text(encoding="utf-8"))
         if d.get("format") != CHECKPOINT_FORMAT:
             raise ValueError(f"format {d.get('format')!r}, expected {CHECKPOINT_FORMAT!r}")
-        bitgen = getattr(np.random, d["rng"]["bit_generator"])()
-        bitgen.state = d["rng"]
         pop = genomes_from_strs(d["population"])
         origins = [Origin.from_dict(o) for o in d["origins"]]
         if pop.shape != (ga.population, int(config["genome_bits"])) or len(origins) != ga.population:
             raise ValueError(f"population of shape {pop.shape}, expected "
                              f"({ga.population}, {config['genome_bits']})")
-        return _State(int(d["generation"]), pop, origins, np.random.Generator(bitgen), d["best"],
+        if isinstance(ga, CMAESConfig):
+            s = _initial_state(int(config["seed"]), int(config["genome_bits"]), ga, list(d["cmaes_told"]))
+            if s.generation != int(d["generation"]) or not np.array_equal(s.population, pop):
+                raise ValueError(f"replaying cma {cma_version()} gave another population than the "
+                                 f"checkpoint's (recorded under cma {config.get('cma_version')})")
+            rng = s.rng
+        else:
+            s = None
+            bitgen = getattr(np.random, d["rng"]["bit_generator"])()
+            bitgen.state = d["rng"]
+            rng = np.random.Generator(bitgen)
+        return _State(int(d["generation"]), pop, origins, rng, d["best"],
                       float(d["elapsed_s"]), int(d["history_bytes"]), int(d["lineage_bytes"]),
-                      KnownScores.from_dict(d.get("known")))
+                      KnownScores.from_dict(d.get("known")), s.search if s else None)
     except (ValueError, KeyError, TypeError, AttributeError, GaitbotError) as exc:
         raise RunFolderError(f"{path}: damaged checkpoint ({exc}); the run cannot be resumed exactly, "
                              "start a new one") from None
@@ -404,14 +462,15 @@ def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
     t_call = time.perf_counter()
     run_dir = Path(run_dir)
     config = load_config(run_dir)
-    ga = GAConfig.from_dict(config["ga"])
+    ga = search_config(config)
     state = _read_checkpoint(run_dir, config)  # refuses a run it cannot continue before anything is written
     if generations is not None:
         if generations < 1:
             raise RunFolderError(f"generations: {generations}; need at least 1")
         if generations != ga.generations:
-            ga = GAConfig.from_dict({**config["ga"], "generations": int(generations)})
-            config["ga"] = ga.to_dict()
+            key = _config_key(ga)
+            ga = type(ga).from_dict({**config[key], "generations": int(generations)})
+            config[key] = ga.to_dict()
             write_json_atomic(run_dir / CONFIG, config)
     if reevaluate is not None and bool(reevaluate) != config.get("reevaluate", False):
         config["reevaluate"] = bool(reevaluate)
@@ -456,7 +515,7 @@ def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
         stats = (float(fit[0]), float(finite.mean()) if finite.size else math.nan,
                  float(np.median(finite)) if finite.size else math.nan,
                  float(finite.min()) if finite.size else math.nan)
-        new_pop, new_origins = breed(state.rng, ranked, ga)
+        new_pop, new_origins = _next_population(state, ranked, ev.fitness, ga)
         elapsed = state.elapsed_s + (time.perf_counter() - t0)
         best_so_far = float(state.best["fitness"]) if state.best else math.nan
         row = [str(g)] + [repr(x) for x in stats] + [repr(best_so_far), f"{elapsed:.3f}", f"{t_eval:.4f}"]

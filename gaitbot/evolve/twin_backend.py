@@ -24,9 +24,10 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from gaitbot.errors import GaitbotError
+from gaitbot.evolve.cmaes import CMAESConfig
 from gaitbot.evolve.ga import GAConfig
 from gaitbot.evolve.run import (BEST, Evaluation, GenerationStats, RunFolderError, RunResult,
-                                create_run, load_config, run_generations)
+                                create_run, load_config, run_generations, with_generations)
 from gaitbot.evolve.versions import running_versions
 from gaitbot.gait import THESIS_LEVELS, THESIS_POSE_S, THESIS_POSES, Gait, decode_genome, genome_length
 
@@ -324,15 +325,16 @@ def _best_writer(run_dir: Path, evaluator: TwinEvaluator, seed: int) -> Callable
 
 def evolve(model: Any, *, out: str | os.PathLike, seed: int = 0, generations: int = 500,
            fitness: str = "distance", duration_s: float = 20.0, pose_s: float = THESIS_POSE_S,
-           config: GAConfig | None = None, nthread: int | None = None,
+           config: GAConfig | CMAESConfig | None = None, nthread: int | None = None,
            on_generation: Callable[[GenerationStats], None] | None = None,
            should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
            trials: int = 1, randomize: Any = None, rank: str = "mean", noise: bool = False,
            damage: Any = None, servo_params: Mapping[str, Mapping[str, float]] | None = None,
            reevaluate: bool = False) -> RunResult:
-    """Start a new run of the thesis GA on ``model`` in the new folder ``out``.
+    """Start a new run of the thesis GA (or CMA-ES) on ``model`` in the new folder ``out``.
 
-    ``config``: GA settings (default: the thesis's, with ``generations``). Returns when the
+    ``config``: GA settings (default: the thesis's, with ``generations``), or a ``CMAESConfig``
+    for ``--algorithm cmaes`` (``gaitbot.evolve.cmaes``). Returns when the
     run is complete or ``should_stop`` said stop (then ``resume(out)`` goes on exactly).
     ``trials``, ``randomize``, ``rank``, ``noise``, ``damage``, ``servo_params``: see ``TwinEvaluator``.
     ``reevaluate``: simulate every agent every generation, known scores too (the thesis's
@@ -341,7 +343,7 @@ def evolve(model: Any, *, out: str | os.PathLike, seed: int = 0, generations: in
     evaluator = TwinEvaluator(model, fitness=fitness, duration_s=duration_s, pose_s=pose_s, nthread=nthread,
                               trials=trials, randomize=randomize, rank=rank, noise=noise, damage=damage,
                               seed=seed, servo_params=servo_params)
-    ga = GAConfig.from_dict({**(config or GAConfig()).to_dict(), "generations": int(generations)})
+    ga = with_generations(config, generations)
     run_dir = create_run(out, genome_bits=evaluator.genome_bits, seed=seed, config=ga,
                          evaluation=evaluator.description(), reevaluate=reevaluate)
     return _go(run_dir, evaluator, seed, None, on_generation, should_stop, plot_every)
