@@ -28,6 +28,8 @@ COMMANDS = (
     "gaitbot.cli.export_mjcf",
     "gaitbot.cli.simulate",
     "gaitbot.cli.evolve",
+    "gaitbot.cli.repertoire",
+    "gaitbot.cli.adapt",
     "gaitbot.cli.experiment",
     "gaitbot.cli.rerecord",
     "gaitbot.cli.render",

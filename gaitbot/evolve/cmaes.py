@@ -86,6 +86,15 @@ def cma_version() -> str:
     return str(cma.__version__).split()[0]
 
 
+def grid_genomes(xs: np.ndarray, n_levels: int) -> np.ndarray:
+    """Continuous levels (n, n_vars) → genomes (n, n_vars × bits) uint8: rounded, clipped, MSB first."""
+    xs = np.asarray(xs, dtype=float)
+    b = bits_per_angle(n_levels)
+    levels = np.clip(np.rint(xs), 0, n_levels - 1).astype(np.int64)
+    shifts = np.arange(b - 1, -1, -1)
+    return ((levels[..., None] >> shifts) & 1).reshape(len(xs), -1).astype(np.uint8)
+
+
 def told_value(fitness: Sequence[float]) -> np.ndarray:
     """The values cma is told for a generation's fitness: ``-fitness``, NaN → 1 worse than the worst."""
     f = -np.asarray(fitness, dtype=float)
@@ -141,13 +150,8 @@ class CMASearch:
         if self._xs is None:
             with self._own_rng():
                 self._xs = [np.asarray(x, dtype=float) for x in self.es.ask()]
-        return self.genomes(np.array(self._xs))
+        return grid_genomes(np.array(self._xs), self.config.n_levels)
 
-    def genomes(self, xs: np.ndarray) -> np.ndarray:
-        """Continuous vectors (n, n_vars) → genomes (n, n_vars × bits) uint8: rounded levels, MSB first."""
-        levels = np.clip(np.rint(xs), 0, self.config.n_levels - 1).astype(np.int64)
-        shifts = np.arange(self.bits - 1, -1, -1)
-        return ((levels[..., None] >> shifts) & 1).reshape(len(xs), -1).astype(np.uint8)
 
     def tell(self, fitness: Sequence[float]) -> None:
         self.ask()

@@ -43,6 +43,8 @@ COMMANDS = subcommands()
 OUTPUT_ARGS = {
     "export-mjcf": ["thesis-1"],
     "evolve": ["--generations", "1"],
+    "repertoire": ["--evaluations", "10"],
+    "adapt": ["--repertoire", "runs/none"],
     "experiment": ["thesis"],
     "render": [GAIT],
     "report": ["runs/none"],
@@ -62,13 +64,15 @@ LONG_RUNNING = {
     "experiment": (["thesis", "--models", "thesis-1", "--generations", "1000", "--seeds", "1", "--duration",
                     "0.2", "--threads", "1", "--out", "{tmp}/exp"], "stderr", "gen 1/1000"),
     "emulate": (["--servo", "xl430-w250:1"], "stdout", "/dev/"),
+    "repertoire": (["--model", "thesis-1", "--evaluations", "100000", "--duration", "0.2", "--threads", "1",
+                    "--out", "{tmp}/rep"], "stderr", "batch 1/"),
 }
 EMULATE_XFAIL = pytest.mark.xfail(
     reason="gaitbot emulate exits 0 on Ctrl-C; its exit code is the hardware half of issue 17 "
            "(another engineer's), not this one", strict=True)
 # Commands that end by themselves in seconds (or wait on hardware, which the tests do not have).
 SHORT = {"models", "export-mjcf", "simulate", "render", "report", "check-model", "calibrate", "deploy",
-         "compare", "identify", "ports", "scan", "upload", "board", "transfer", "rerecord", "bench-servo"}
+         "compare", "identify", "ports", "scan", "upload", "board", "transfer", "rerecord", "bench-servo", "adapt"}
 
 
 def gaitbot(*args, **kw) -> subprocess.CompletedProcess:
@@ -94,7 +98,7 @@ def test_help_works(command):
 @pytest.mark.parametrize("command", sorted(c for c, p in COMMANDS.items() if output_flag(p)))
 def test_an_unwritable_output_is_one_line_and_exit_2(command, tmp_path):
     flag = output_flag(COMMANDS[command])
-    target = f"{UNWRITABLE}/{'out' if command in ('evolve', 'experiment') else 'out.png'}"
+    target = f"{UNWRITABLE}/{'out' if command in ('evolve', 'experiment', 'repertoire') else 'out.png'}"
     if command == "export-mjcf":
         target = f"{UNWRITABLE}/m.xml"
     p = gaitbot(command, *OUTPUT_ARGS[command], flag, target, cwd=tmp_path)

@@ -1,0 +1,55 @@
+"""``gaitbot adapt``: recover from damage by trial and error over a repertoire (IT&E's M-BOA)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "adapt", help="find a working gait for a damaged robot in a few trials, from a repertoire",
+        description="Trial and error (Cully et al. 2015): a Gaussian process over the repertoire's behaviours, "
+                    "prior = the recorded distances, picks the gait to try next; each trial plays it in the "
+                    "damaged twin. Stops when a gait reaches --alpha of the best prediction.")
+    p.add_argument("--repertoire", required=True, metavar="DIR", help="a folder gaitbot repertoire made")
+    p.add_argument("--model", default=None, help="the body (default: the repertoire's); must be the repertoire's")
+    p.add_argument("--robot", default=None, help="a robot file: its servos as measured (its model must be the "
+                                                 "repertoire's)")
+    p.add_argument("--disable", action="append", default=[], metavar="JOINT", help="JOINT's servo is limp (repeatable)")
+    p.add_argument("--lock", action="append", default=[], metavar="JOINT=ANGLE",
+                   help="JOINT's servo is stuck at ANGLE degrees (repeatable)")
+    p.add_argument("--alpha", type=float, default=0.9, help="stop at this share of the best prediction (default 0.9)")
+    p.add_argument("--max-trials", type=int, default=20, help="give up after this many trials (default 20)")
+    p.add_argument("--threads", type=int, default=None, help="simulation threads")
+    p.add_argument("--out", default=None, metavar="FILE", help="write the trials as JSON to FILE")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from dataclasses import asdict
+
+    from gaitbot.cli.settings import at_least
+    from gaitbot.evolve import adapt as ad
+    from gaitbot.files import check_writable, write_json_atomic
+
+    at_least("--max-trials", args.max_trials, 1)
+    out = check_writable(args.out, "--out") if args.out else None
+    rows, height_max, play, undamaged = ad.damaged_player(args.repertoire, model=args.model, robot=args.robot,
+                                                          disable=args.disable, lock=args.lock, nthread=args.threads)
+
+    def show(t):
+        print(f"trial {t.number}: cell {t.cell} (direction {t.direction_deg:+.0f}°, lowest torso "
+              f"{t.min_height_m:.3f} m) predicted {t.predicted_m:.3f} m, went {t.fitness_m:.3f} m "
+              f"({t.fitness_m / undamaged:.0%} of the undamaged best)", flush=True)
+
+    config = ad.AdaptConfig(alpha=args.alpha, max_trials=args.max_trials)
+    result = ad.adapt(rows, height_max, play, config=config, on_trial=show)
+    best = result.best
+    print(f"stopped: {result.stopped}; best {best.fitness_m:.3f} m (trial {best.number}, "
+          f"{best.fitness_m / undamaged:.0%} of the undamaged best {undamaged:.3f} m)")
+    if out is not None:
+        write_json_atomic(out, {"format": "gaitbot.adapt/1", "repertoire": str(args.repertoire),
+                                "disable": args.disable, "lock": args.lock, "settings": asdict(config),
+                                "undamaged_best_m": undamaged, "stopped": result.stopped,
+                                "trials": [asdict(t) for t in result.trials]})
+    return 0
