@@ -317,7 +317,9 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
     parts = [f"<!doctype html><html><head><meta charset=utf-8><title>{_e(title)}</title>"
              f"<style>{_CSS}</style></head><body><h1>{_e(title)}</h1>"]
     done = len(rows)
-    target = (config.get("ga") or {}).get("generations", "?")
+    cmaes = config.get("algorithm") == "cmaes"  # gaitbot evolve --algorithm cmaes (docs/optimizers.md)
+    search = (config.get("cmaes") if cmaes else config.get("ga")) or {}
+    target = search.get("generations", "?")
     summary = {"model": evaluation.get("model", "?"), "seed": config.get("seed"),
                "generations": f"{done} of {target}", "fitness": f"{kind} ({version})" if version else kind}
     if gait is not None and gait.fitness is not None:
@@ -377,7 +379,8 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
             parts.append(f'<img alt="terms per generation" src="{fig}">')
 
     parts.append("<h2>Configuration</h2>")
-    parts.append("<h3>Genetic algorithm</h3>" + _kv_table(config.get("ga") or {}))
+    parts.append(("<h3>CMA-ES (cma " + _e(config.get("cma_version", "?")) + ")</h3>" if cmaes
+                  else "<h3>Genetic algorithm</h3>") + _kv_table(search))
     shown = {k: v for k, v in evaluation.items() if k != "morphology"}
     parts.append("<h3>Evaluation</h3>" + _kv_table(shown))
     if morph is not None:

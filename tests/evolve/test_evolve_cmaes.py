@@ -163,3 +163,11 @@ def test_cli_resume_refuses_another_algorithm_in_one_line(cli_reference):
     _, err = p.communicate(timeout=120)
     assert p.returncode == 2
     assert "--algorithm: the run was started with --algorithm cmaes" in err and len(err.strip().splitlines()) == 1
+
+
+def test_cli_report_names_cma_es_and_its_settings(cli_reference):
+    p = gaitbot("report", cli_reference, "--no-video")
+    p.communicate(timeout=300)
+    assert p.returncode == 0
+    html = (cli_reference / "report.html").read_text()
+    assert "CMA-ES (cma " in html and "8 of 8" in html and "Genetic algorithm" not in html
