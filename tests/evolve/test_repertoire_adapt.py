@@ -104,3 +104,29 @@ def test_cli_adapt_prints_each_trial_and_refuses_a_foreign_or_empty_repertoire(t
     assert p.returncode == 2 and "holds no elites" in p.stderr and len(p.stderr.strip().splitlines()) == 1
     p = gaitbot("adapt", "--repertoire", tmp_path)
     assert p.returncode == 2 and "not a gaitbot repertoire" in p.stderr
+
+
+def test_cli_repertoire_kill_9_then_resume_equals_uninterrupted_and_settings_are_fixed(tmp_path, reference):
+    import signal
+    import time
+
+    args = ("repertoire", "--model", "thesis-2", "--evaluations", "150", "--duration", "0.5", "--seed", "3",
+            "--threads", "1")
+    d = tmp_path / "r"
+    # the CLI's default emitters (4 × 25) differ from SMALL's, so compare CLI with CLI
+    ref = tmp_path / "ref"
+    assert gaitbot(*args, "--out", ref).returncode == 0
+    p = subprocess.Popen([sys.executable, "-m", "gaitbot", *map(str, args), "--out", d],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    while p.poll() is None and not (d / "state.json").exists() or \
+            p.poll() is None and not json.loads((d / "state.json").read_text() or '{"told": []}')["told"]:
+        time.sleep(0.02)
+    p.send_signal(signal.SIGKILL)
+    p.communicate(timeout=60)
+    assert p.returncode == -signal.SIGKILL
+    assert len(json.loads((d / "state.json").read_text())["told"]) < 2     # killed before the end
+    r = gaitbot("repertoire", "--resume", d, "--seed", "4")
+    assert r.returncode == 2 and "--seed: the repertoire was started with --seed 3" in r.stderr
+    r = gaitbot("repertoire", "--resume", d, "--evaluations", "150")
+    assert r.returncode == 0, r.stderr
+    assert (d / "archive.csv").read_text() == (ref / "archive.csv").read_text()
