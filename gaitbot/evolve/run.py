@@ -12,7 +12,9 @@ The run folder (every file written atomically or appended and fsynced)::
                      order after evaluation (see ``Origin`` in ga.py for the fields)
     checkpoint.json  the next generation to evaluate, its population and origins, the RNG's
                      bit-generator state, the best so far, the byte length of the two logs, and
-                     the known scores of the generation just evaluated (``known``, below)
+                     the known scores of the generation just evaluated (``known``, below); a
+                     CMA-ES run (``--algorithm cmaes``) has ``rng`` null and ``cmaes_told``, the
+                     fitness told so far, from which ``gaitbot.evolve.cmaes`` replays the ES
     best.json        the best gait so far (a ``gaitbot.gait/1`` file; written by the backend)
     fitness.png      best and mean fitness per generation, redrawn every few generations
 
