@@ -421,3 +421,31 @@ def write_report(run_dir: str | os.PathLike, out: str | os.PathLike | None = Non
     path = Path(out) if out is not None else Path(run_dir) / REPORT
     path.parent.mkdir(parents=True, exist_ok=True)
     return write_text_atomic(path, text)
+
+
+def write_repertoire_report(folder: str | os.PathLike, out: str | os.PathLike | None = None) -> Path:
+    """FOLDER/report.html for a ``gaitbot repertoire`` folder: settings, the heat map, the 10 best elites."""
+    from gaitbot.evolve.repertoire import HEATMAP, load_meta, read_archive
+
+    folder = Path(folder)
+    meta = load_meta(folder)
+    rows = sorted(read_archive(folder), key=lambda r: -r["fitness"])
+    ev = meta["evaluation"]
+    title = f"gaitbot repertoire {folder.name}"
+    parts = [f"<!doctype html><html><head><meta charset=utf-8><title>{_e(title)}</title>"
+             f"<style>{_CSS}</style></head><body><h1>{_e(title)}</h1>",
+             _kv_table({"model": ev["model"], "seed": meta["seed"], "elites": len(rows),
+                        "duration_s": ev["duration_s"], "descriptors": ", ".join(meta["descriptors"]),
+                        **meta["settings"]})]
+    png = folder / HEATMAP
+    if png.is_file():
+        uri = "data:image/png;base64," + base64.b64encode(png.read_bytes()).decode("ascii")
+        parts.append(f'<h2>The archive</h2><img alt="archive heat map" src="{uri}">')
+    parts.append("<h2>The 10 farthest elites</h2><table><tr><th>distance (m)</th><th>direction (°)</th>"
+                 "<th>lowest torso (m)</th><th>gait file</th></tr>")
+    parts += [f"<tr><td>{r['fitness']:.3f}</td><td>{r['direction_deg']:+.0f}</td><td>{r['min_height_m']:.3f}</td>"
+              f"<td>{_e(r['gait'])}</td></tr>" for r in rows[:10]]
+    parts.append("</table></body></html>")
+    path = Path(out) if out else folder / REPORT
+    write_text_atomic(path, "\n".join(parts))
+    return path

@@ -12,7 +12,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "gait's video (the run's best.mp4/.gif, or rendered now), its angle table as a chart, "
                     "its fitness terms and its torso height and pitch over the evaluation. Everything is "
                     "inline (base64), so the page is one file.")
-    p.add_argument("run_dir", metavar="RUN", help="a run folder made by gaitbot evolve")
+    p.add_argument("run_dir", metavar="RUN", help="a run folder made by gaitbot evolve (or a gaitbot repertoire folder)")
     p.add_argument("--out", metavar="FILE", help="where to write the page (default RUN/report.html)")
     p.add_argument("--no-video", action="store_true", help="do not render a video when the run has none")
     p.add_argument("--video-s", type=float, default=10.0, metavar="S",
@@ -34,6 +34,10 @@ def run(args: argparse.Namespace) -> int:
     if not args.video_s > 0:
         raise GaitbotError(f"--video-s: {args.video_s:g}; need a positive number of seconds")
     check_writable(args.out or Path(args.run_dir) / REPORT, "--out")
+    if (Path(args.run_dir) / "repertoire.json").is_file():  # a gaitbot repertoire folder
+        from gaitbot.report import write_repertoire_report
+        print(write_repertoire_report(args.run_dir, args.out))
+        return 0
     print(f"reporting on {args.run_dir} ...", file=sys.stderr)
     best = Path(args.run_dir) / "best.json"
     if best.is_file():

@@ -130,3 +130,12 @@ def test_cli_repertoire_kill_9_then_resume_equals_uninterrupted_and_settings_are
     r = gaitbot("repertoire", "--resume", d, "--evaluations", "150")
     assert r.returncode == 0, r.stderr
     assert (d / "archive.csv").read_text() == (ref / "archive.csv").read_text()
+
+
+def test_cli_report_of_a_repertoire_shows_the_heat_map_and_the_best_elites(reference):
+    p = gaitbot("report", reference)
+    assert p.returncode == 0, p.stderr
+    page = (reference / "report.html").read_text()
+    assert "data:image/png;base64," in page and "The 10 farthest elites" in page
+    best = max(rep.read_archive(reference), key=lambda r: r["fitness"])
+    assert f"{best['fitness']:.3f}" in page and best["gait"] in page
