@@ -118,7 +118,7 @@ def main() -> None:
     print("| case | generations | sims/gen default | sims/gen --reevaluate | s/gen default | s/gen --reevaluate "
           "| ratio (median of pairs) |")
     print("|---|---|---|---|---|---|---|")
-    for name, model, gens, kw in cases:
+    for name, _model, gens, _kw in cases:
         d, r = results[name][False], results[name][True]
         ratios = [a[0] / b[0] for a, b in zip(d, r)]
         print(f"| {name} | {gens} | {med(x[1] for x in d):.2f} | {med(x[1] for x in r):.2f} | "

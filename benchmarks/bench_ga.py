@@ -65,7 +65,7 @@ def main() -> None:
             n = 200
             create_run(Path(tmp) / "free", genome_bits=ev.genome_bits, seed=rep, config=GAConfig(generations=n))
             w = rng.integers(-9, 10, size=ev.genome_bits)
-            r = run_generations(Path(tmp) / "free", lambda g: (g.astype(np.int64) @ w).astype(float),
+            r = run_generations(Path(tmp) / "free", lambda g, w=w: (g.astype(np.int64) @ w).astype(float),
                                 plot_every=10)
             machinery.append(r.wall_s / n)
         print(f"repeat {rep + 1}: physics {physics[-1]:.3f} s/gen, run {run_gen[-1]:.3f} s/gen "

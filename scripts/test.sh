@@ -27,5 +27,8 @@ if [ -f firmware/Makefile ]; then
   make -C firmware test
 fi
 
+# Lint: ruff, configured in pyproject.toml (pyflakes, pycodestyle, import order, bugbear).
+.venv/bin/ruff check gaitbot tests benchmarks firmware scripts
+
 export MUJOCO_GL="${MUJOCO_GL:-osmesa}" PYOPENGL_PLATFORM="${PYOPENGL_PLATFORM:-osmesa}"
 exec .venv/bin/python -m pytest "$@"

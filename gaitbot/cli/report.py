@@ -22,14 +22,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import sys
-
     from pathlib import Path
 
     from gaitbot.errors import GaitbotError
+    from gaitbot.evolve.replay import recorded_note
     from gaitbot.files import check_writable
     from gaitbot.gait import Gait
     from gaitbot.report import REPORT, write_report
-    from gaitbot.evolve.replay import recorded_note
 
     if not args.video_s > 0:
         raise GaitbotError(f"--video-s: {args.video_s:g}; need a positive number of seconds")

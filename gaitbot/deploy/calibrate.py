@@ -65,7 +65,7 @@ def calibrate(bus, robot: Robot, out_path: str | os.PathLike, *, ask: Callable[[
         directions = {}
         for j in robot.joints:
             tpd = j.servo_model.ticks_per_rev / 360.0
-            for attempt in range(MAX_TRIES):
+            for _attempt in range(MAX_TRIES):
                 _ask(ask, f"Swing {j.joint} (servo {j.servo_id}) forward, its lower end toward the robot's "
                           "front, by about 30°; hold it there and press Enter: ")
                 tick = int(bus.read(j.servo_id, Reg.PRESENT_POSITION))

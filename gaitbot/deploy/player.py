@@ -167,7 +167,7 @@ def check_servos(bus, robot: Robot) -> None:
     for j in robot.joints:
         want = j.servo_model
         try:
-            got = _twice(lambda: bus.ping(j.servo_id))
+            got = _twice(lambda j=j: bus.ping(j.servo_id))
         except ServoError as exc:
             silent.append(f"{j.servo_id} ({j.joint})")
             said = said or exc.sdk_message
@@ -197,7 +197,7 @@ def preflight(bus, robot: Robot) -> dict[int, object]:
     for j in robot.joints:
         m = j.servo_model
         try:
-            h = _twice(lambda: bus.read_health(j.servo_id, num_retry=READ_RETRIES))
+            h = _twice(lambda j=j: bus.read_health(j.servo_id, num_retry=READ_RETRIES))
         except ServoError as exc:
             problems.append(f"servo {j.servo_id} ({j.joint}): cannot read health ({exc})")
             continue

@@ -54,8 +54,7 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.evolve.cmaes import CMAESConfig, CMASearch, cma_version
-from gaitbot.evolve.ga import (GAConfig, Origin, breed, genome_to_str, genomes_from_strs,
-                               random_population, rank_order)
+from gaitbot.evolve.ga import GAConfig, Origin, breed, genome_to_str, genomes_from_strs, random_population, rank_order
 from gaitbot.evolve.known import KnownScores, reuse_scope
 from gaitbot.evolve.versions import running_versions
 from gaitbot.files import write_json_atomic

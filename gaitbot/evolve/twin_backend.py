@@ -26,8 +26,17 @@ import numpy as np
 from gaitbot.errors import GaitbotError
 from gaitbot.evolve.cmaes import CMAESConfig
 from gaitbot.evolve.ga import GAConfig
-from gaitbot.evolve.run import (BEST, Evaluation, GenerationStats, RunFolderError, RunResult,
-                                create_run, load_config, run_generations, with_generations)
+from gaitbot.evolve.run import (
+    BEST,
+    Evaluation,
+    GenerationStats,
+    RunFolderError,
+    RunResult,
+    create_run,
+    load_config,
+    run_generations,
+    with_generations,
+)
 from gaitbot.evolve.versions import running_versions
 from gaitbot.gait import THESIS_LEVELS, THESIS_POSE_S, THESIS_POSES, Gait, decode_genome, genome_length
 
@@ -255,7 +264,6 @@ class TwinEvaluator:
 
     def description(self) -> dict[str, Any]:
         """Plain data for config.json; ``from_description`` rebuilds this evaluator."""
-        from gaitbot.twin import FITNESS_VERSIONS
 
         d = {"kind": "twin", "model": self.morphology.name, "morphology": self.morphology.to_dict(),
              "fitness": self.fitness, "fitness_version": self.fitness_version,

@@ -39,8 +39,15 @@ HOLD_MARGIN_M = 0.05
 def body_spec(body: ImportedBody, *, fixed_base: bool = False,
               servo_params: Mapping[str, Mapping[str, Any]] | None = None) -> mujoco.MjSpec:
     """The MjSpec of an imported body on the thesis floor (see the module docstring)."""
-    from gaitbot.twin.build import (HOME_KEY, add_floor, add_floor_pair, check_servo_params, entry_figures,
-                                    servo_gains, set_joint_servo)
+    from gaitbot.twin.build import (
+        HOME_KEY,
+        add_floor,
+        add_floor_pair,
+        check_servo_params,
+        entry_figures,
+        servo_gains,
+        set_joint_servo,
+    )
 
     override = check_servo_params(body, servo_params)  # type: ignore[arg-type]
     spec = mujoco.MjSpec.from_file(body.mjcf_path)

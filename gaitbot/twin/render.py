@@ -497,9 +497,9 @@ def _write_gif(frame_iter: Iterable[np.ndarray], tmp: Path, fps: float) -> int:
 
 def write_png(image: np.ndarray, path: str | os.PathLike) -> Path:
     """Write an RGB array (height, width, 3) uint8 as a PNG, atomically."""
-    from PIL import Image
-
     import io
+
+    from PIL import Image
 
     from gaitbot.files import write_bytes_atomic
 

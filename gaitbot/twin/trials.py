@@ -165,7 +165,7 @@ class Randomize:
         """The worlds a robot is evolved in (``--robot``'s default): ``transfer-v1``'s ranges of
         the factors trials can vary (friction, mass, torque, speed, latency; centred on the
         twin, see docs/transfer.md), with the nominal twin as the first of every K trials."""
-        from gaitbot.twin.transfer import SUITES, SUITE_VERSION
+        from gaitbot.twin.transfer import SUITE_VERSION, SUITES
 
         ranges = {f.name: (f.low, f.high) for f in SUITES[SUITE_VERSION]}
         return cls(friction=ranges["friction"], mass=ranges["mass"], torque=ranges["torque"],

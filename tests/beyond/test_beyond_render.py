@@ -37,8 +37,7 @@ def test_scene_model_steps_exactly_like_the_twin_model():
     ctrl, pose_s = render._controls(m, g, None)
     ends = []
     for mj_model in (compiled_model(m), render.scene_model(m, width=64, height=48)):
-        for _, data in render.replay(mj_model, ctrl, pose_s=pose_s, duration_s=2.0, frame_s=0.5):
-            pass
+        *_, (_, data) = render.replay(mj_model, ctrl, pose_s=pose_s, duration_s=2.0, frame_s=0.5)
         ends.append(data.qpos.copy())
     assert np.array_equal(ends[0], ends[1])
     scene = render.scene_model(m)

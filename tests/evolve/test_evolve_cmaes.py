@@ -6,14 +6,13 @@ import time
 
 import numpy as np
 import pytest
+from evolve_synthetic import GENOME_BITS, snapshot, weighted_bits, with_extras
+from test_evolve_twin import gaitbot, rows
 
 from gaitbot.errors import GaitbotError
 from gaitbot.evolve import create_run, run_generations
 from gaitbot.evolve.cmaes import CMAESConfig, CMAESConfigError, CMASearch
 from gaitbot.gait import genome_to_levels
-
-from evolve_synthetic import GENOME_BITS, snapshot, weighted_bits, with_extras
-from test_evolve_twin import gaitbot, rows
 
 CFG = CMAESConfig(generations=12)
 

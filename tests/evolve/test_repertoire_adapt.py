@@ -7,7 +7,6 @@ import sys
 import numpy as np
 import pytest
 
-from gaitbot.errors import GaitbotError
 from gaitbot.evolve import adapt as ad
 from gaitbot.evolve import repertoire as rep
 from gaitbot.gait import Gait

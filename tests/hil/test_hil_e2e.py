@@ -75,7 +75,7 @@ def test_mirrored_uncalibrated_joint_fails_loudly(robot_name, tmp_path):
 
     bus_m = displacement_between(out["trace"], result.t0_s, result.t0_s + DURATION_S)
     predicted = predict_deploy(load_robot_and_calibration(robot), Gait.load(gait_path), duration_s=DURATION_S)
-    with pytest.raises(GaitMismatch, match="mirrored servo") as err:
+    with pytest.raises(GaitMismatch, match="mirrored servo"):
         check(bridge_agreement(bus_m, predicted))
     assert bridge_agreement(bus_m, predicted).gap_m > 0.1  # not a near miss: tens of centimetres
 

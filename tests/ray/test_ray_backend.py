@@ -259,7 +259,7 @@ def test_known_scores_on_ray_give_the_local_reevaluating_run(backend, tmp_path):
     for name, kw in (("plain", {}), ("randomized", TRIALS)):
         sims = []
         backends.evolve("thesis-2", out=tmp_path / f"ray-{name}", backend=backend, seed=5, generations=4,
-                        duration_s=DURATION_S, plot_every=0, on_generation=lambda s: sims.append(s.simulated), **kw)
+                        duration_s=DURATION_S, plot_every=0, on_generation=lambda s, sims=sims: sims.append(s.simulated), **kw)
         twin_backend.evolve("thesis-2", out=tmp_path / f"all-{name}", seed=5, generations=4, duration_s=DURATION_S,
                             nthread=2, plot_every=0, reevaluate=True, **kw)
         got, ref = (deterministic_part(tmp_path / f"{w}-{name}") for w in ("ray", "all"))

@@ -15,7 +15,7 @@ def test_every_model_has_the_required_registers_without_overlap(name):
     m = SERVOS[name]
     assert REQUIRED <= set(m.registers), REQUIRED - set(m.registers)
     spans = sorted((r.address, r.address + r.size, reg) for reg, r in m.registers.items())
-    for (a0, a1, r0), (b0, b1, r1) in zip(spans, spans[1:]):
+    for (_a0, a1, r0), (b0, _b1, r1) in zip(spans, spans[1:]):
         assert a1 <= b0, f"{name}: {r0} overlaps {r1}"
     assert m.register(Reg.PRESENT_POSITION).writable is False
     assert m.register(Reg.GOAL_POSITION).writable is True

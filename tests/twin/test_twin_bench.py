@@ -249,7 +249,7 @@ def test_identify_needs_a_robot_or_bench_logs(tmp_path, capsys):
 
 # --- the robot file's firmware settings reach the twin -------------------------------------
 
-def _sts_robot(tmp_path, extra: str) -> "Path":
+def _sts_robot(tmp_path, extra: str):
     text = open("calibration/thesis-1-sts3215.robot.toml", encoding="utf-8").read()
     text = text.replace('fl_hip = { id = 1, servo = "sts3215" }', f'fl_hip = {{ id = 1, servo = "sts3215"{extra} }}')
     path = tmp_path / "bot.robot.toml"

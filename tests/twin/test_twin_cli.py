@@ -58,7 +58,7 @@ def test_simulate_prints_exactly_what_evaluate_gives(gait_file, capsys, kind):
     gait, path = gait_file
     assert main(["simulate", str(path), "--duration", "2", "--fitness", kind]) == 0
     out = capsys.readouterr().out
-    line = next(l for l in out.splitlines() if l.startswith("fitness: "))
+    line = next(ln for ln in out.splitlines() if ln.startswith("fitness: "))
     printed = float(line.split()[1])
     expected = evaluate("thesis-1", [gait], duration_s=2.0, fitness=kind)
     assert printed == expected.fitness[0]  # bit-exact through repr
