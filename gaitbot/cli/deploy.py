@@ -55,12 +55,12 @@ def run(args: argparse.Namespace) -> int:
                 cycles=args.cycles, duration_s=args.duration, force=args.force)
     for warning in p.warnings:
         print(f"warning: {warning}", file=sys.stderr)
+    # the twin's promise, with the plan (stdout: a plan, not an error; see docs/transfer.md)
     transfer_line, transfer_warning = transfer_lines(args.gait)
-    if transfer_warning:
-        print(f"warning: {transfer_warning}", file=sys.stderr)
+    transfer_text = transfer_line + (f"\nwarning: {transfer_warning}" if transfer_warning else "")
     if args.dry_run:
         print(format_plan(p))
-        print(transfer_line)
+        print(transfer_text)
         return 0
     if not args.port:
         raise GaitbotError("--port: missing; give the servo adapter's port (e.g. /dev/ttyUSB0; "
@@ -80,6 +80,7 @@ def run(args: argparse.Namespace) -> int:
             print()
         print(line, flush=True)
 
+    say(transfer_text)
     say(f"deploy: {p.gait.n_poses}-pose gait on {p.robot.name} at {args.port}, "
         f"{p.schedule.n_switches} switches every {p.schedule.period_s * 1000:.1f} ms")
     def progress(line: str) -> None:  # one live line, rewritten in place (a terminal only)

@@ -34,7 +34,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import sys
 
     from gaitbot.board import DEFAULT_RAMP_MS, Board, board_loss_guard, table_from_calibration
     from gaitbot.gait import Gait
@@ -50,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     transfer_line, transfer_warning = transfer_lines(args.gait)
     print(transfer_line)
     if transfer_warning:
-        print(f"warning: {transfer_warning}", file=sys.stderr)
+        print(f"warning: {transfer_warning}")  # with the table (stdout), not an error
     if args.dry_run:
         for p, row in enumerate(table.ticks):
             print(f"  pose {p}: {' '.join(str(t) for t in row)}")

@@ -36,5 +36,6 @@ def test_the_plan_names_the_transfer_figure_and_warns(tmp_path, command, p10, wa
         assert "transfer: not measured" in proc.stdout
     else:
         assert f"10th percentile kept {p10:.2f}" in proc.stdout
-    warnings = [line for line in proc.stderr.splitlines() if line.startswith("warning:") and "transfer" in line]
+    warnings = [line for line in proc.stdout.splitlines() if line.startswith("warning:") and "transfer" in line]
+    assert "transfer" not in proc.stderr  # stderr is for errors: one line, as every command
     assert (len(warnings) == 1 and warned in warnings[0]) if warned else not warnings
