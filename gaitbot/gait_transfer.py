@@ -31,6 +31,13 @@ def read_transfer_summary(gait_path: str | os.PathLike) -> dict[str, Any] | None
     return {**data["summary"], "suite": data.get("suite"), "nominal_m": data.get("nominal_m")}
 
 
+def summary_text(summary: dict[str, Any], samples: int | None = None) -> str:
+    """A transfer summary (``TransferResult.summary()``, or transfer.json's) as one line."""
+    of = f" of {samples}" if samples is not None else ""
+    return (f"median kept {summary['median_kept']:.2f}, 10th percentile kept {summary['p10_kept']:.2f}, "
+            f"{summary['share_keeping_80']:.0%}{of} samples keep ≥ 80 %, {summary['share_upright']:.0%} end upright")
+
+
 def transfer_lines(gait_path: str | os.PathLike) -> tuple[str, str | None]:
     """(the plan's line about transfer, a one-line warning or None)."""
     s = read_transfer_summary(gait_path)
@@ -38,8 +45,7 @@ def transfer_lines(gait_path: str | os.PathLike) -> tuple[str, str | None]:
         return ("transfer: not measured",
                 f"no transfer figure for {gait_path}: how far its twin distance carries to a real bench is "
                 f"unknown; run `gaitbot transfer {gait_path}` first")
-    line = (f"transfer ({s.get('suite')}): median kept {s['median_kept']:.2f}, 10th percentile kept "
-            f"{s['p10_kept']:.2f}, {s['share_keeping_80']:.0%} of samples keep ≥ 80 %")
+    line = f"transfer ({s.get('suite')}): {summary_text(s)}"
     if s["p10_kept"] < P10_WARN:
         return line, (f"this gait keeps under {P10_WARN:.0%} of its distance in 1 of 10 nearby worlds "
                       f"(10th percentile kept {s['p10_kept']:.2f}): it may not walk on the bench; "

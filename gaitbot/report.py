@@ -26,7 +26,7 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -286,8 +286,9 @@ def _embed_video(data: bytes, suffix: str, caption: str) -> str:
 
 
 def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: float = 10.0,
-                 trace_gait: bool = True) -> str:
-    """The HTML text of the report on ``run_dir`` (see the module docstring)."""
+                 trace_gait: bool = True, on_note: Callable[[str], None] | None = None) -> str:
+    """The HTML text of the report on ``run_dir`` (see the module docstring). ``on_note``
+    gets the replay's version note (``evolve.replay.recorded_note``) when there is one."""
     from gaitbot.gait import Gait, GaitError
 
     run_dir = Path(run_dir)
@@ -333,8 +334,10 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
     summary.update({f"{k} version": v for k, v in (config.get("versions") or {}).items()})
     if gait is not None and morph is not None:
         from gaitbot.evolve.replay import recorded_note
-        summary["replay"] = (recorded_note(gait, run_dir / "best.json")
-                             or "same versions and twin as recorded: replays exactly")
+        note = recorded_note(gait, run_dir / "best.json")
+        if note and on_note is not None:
+            on_note(note)
+        summary["replay"] = note or "same versions and twin as recorded: replays exactly"
     summary["created"] = config.get("created_utc", "")
     parts.append(_kv_table(summary))
 
@@ -400,19 +403,17 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
 
 def _transfer_html(run_dir: Path) -> str:
     """The transfer figure of the best gait, when ``gaitbot transfer`` wrote one beside it."""
-    path = run_dir / "transfer.json"
-    if not path.is_file():
+    from gaitbot.gait_transfer import TRANSFER_PNG, read_transfer_summary
+
+    s = read_transfer_summary(run_dir / "best.json")
+    if s is None:
         return ("<h3>Transfer</h3><p class=muted>not measured: run <code>gaitbot transfer "
                 f"{_e(str(run_dir / 'best.json'))}</code> (docs/transfer.md)</p>")
-    data = _read_json(path, "transfer.json")
-    if not isinstance(data, dict) or "summary" not in data:
-        return "<h3>Transfer</h3><p class=muted>transfer.json is not a gaitbot transfer file</p>"
-    s = data["summary"]
-    out = [f"<h3>Transfer ({_e(str(data.get('suite')))}, nominal {float(data['nominal_m']):.3f} m)</h3>",
+    out = [f"<h3>Transfer ({_e(str(s.get('suite')))}, nominal {float(s['nominal_m']):.3f} m)</h3>",
            _kv_table({"median kept": f"{s['median_kept']:.2f}", "10th percentile kept": f"{s['p10_kept']:.2f}",
                       "joint samples keeping ≥ 80 %": f"{s['share_keeping_80']:.0%}",
                       "joint samples ending upright": f"{s['share_upright']:.0%}"})]
-    png = run_dir / "transfer.png"
+    png = run_dir / TRANSFER_PNG
     if png.is_file():
         b64 = base64.b64encode(png.read_bytes()).decode("ascii")
         out.append(f'<img alt="distance kept per factor and over the joint samples" src="data:image/png;base64,{b64}">')
@@ -420,9 +421,10 @@ def _transfer_html(run_dir: Path) -> str:
 
 
 def write_report(run_dir: str | os.PathLike, out: str | os.PathLike | None = None, *, video: bool = True,
-                 video_s: float = 10.0) -> Path:
-    """Write the report on ``run_dir`` to ``out`` (default ``RUN/report.html``) atomically; returns the path."""
-    text = build_report(run_dir, video=video, video_s=video_s)
+                 video_s: float = 10.0, on_note: Callable[[str], None] | None = None) -> Path:
+    """Write the report on ``run_dir`` to ``out`` (default ``RUN/report.html``) atomically; returns
+    the path. ``on_note``: as ``build_report``."""
+    text = build_report(run_dir, video=video, video_s=video_s, on_note=on_note)
     path = Path(out) if out is not None else Path(run_dir) / REPORT
     path.parent.mkdir(parents=True, exist_ok=True)
     return write_text_atomic(path, text)

@@ -25,9 +25,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from gaitbot.errors import GaitbotError
-    from gaitbot.evolve.replay import recorded_note
     from gaitbot.files import check_writable
-    from gaitbot.gait import Gait
     from gaitbot.report import REPORT, write_report
 
     if not args.video_s > 0:
@@ -38,14 +36,7 @@ def run(args: argparse.Namespace) -> int:
         print(write_repertoire_report(args.run_dir, args.out))
         return 0
     print(f"reporting on {args.run_dir} ...", file=sys.stderr)
-    best = Path(args.run_dir) / "best.json"
-    if best.is_file():
-        try:
-            note = recorded_note(Gait.load(best), best)
-        except GaitbotError:
-            note = None  # a broken best.json: write_report names the problem
-        if note:
-            print(f"note: {note}", file=sys.stderr)
-    path = write_report(args.run_dir, args.out, video=not args.no_video, video_s=args.video_s)
+    path = write_report(args.run_dir, args.out, video=not args.no_video, video_s=args.video_s,
+                        on_note=lambda note: print(f"note: {note}", file=sys.stderr))
     print(path)
     return 0

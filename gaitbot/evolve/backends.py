@@ -103,8 +103,8 @@ def description_key(description: Mapping[str, Any]) -> str:
 def worker_versions() -> dict[str, str]:
     """gaitbot / MuJoCo / numpy / Python versions of this process (cached)."""
     if not _VERSIONS:
-        from gaitbot.evolve.run import versions
-        _VERSIONS.update(versions())
+        from gaitbot.evolve.versions import running_versions
+        _VERSIONS.update(running_versions())
     return dict(_VERSIONS)
 
 

@@ -97,15 +97,20 @@ def recorded_note(gait: Gait, path: str | os.PathLike | None) -> str | None:
     The twin fingerprint is compared (a 1 s probe) when the run's config.json is beside the file.
     """
     from gaitbot.evolve.twin_backend import TwinEvaluator
-    from gaitbot.evolve.versions import recorded_versions, run_config_beside, running_versions, version_note
+    from gaitbot.evolve.versions import (
+        physics_differs,
+        recorded_versions,
+        run_config_beside,
+        running_versions,
+        version_note,
+    )
 
     cfg = run_config_beside(path, gait.provenance.get("run")) if path is not None else None
     running = running_versions()
     recorded = recorded_versions(gait.provenance, cfg)
     for versions in recorded:  # another MuJoCo / numpy, in either record, says it all
-        note = version_note(versions, running)
-        if note is not None and "will differ" in note:
-            return note
+        if physics_differs(versions, running):
+            return version_note(versions, running)
     if not recorded:
         return None
     twin_changed = None

@@ -125,11 +125,6 @@ class RunResult:
 
 # --- creating and reading a run folder ---------------------------------------------------
 
-def versions() -> dict[str, str]:
-    """Versions that make a run reproducible (``gaitbot.evolve.versions.running_versions``)."""
-    return running_versions()
-
-
 def check_new_run_dir(out_dir: str | os.PathLike) -> Path:
     """Refuse an ``--out`` that exists and is not empty (another run, or anything else)."""
     out = Path(out_dir)
@@ -174,7 +169,7 @@ def create_run(out_dir: str | os.PathLike, *, genome_bits: int, seed: int,
         **search,
         "evaluation": dict(evaluation or {}),
         "reevaluate": bool(reevaluate),
-        "versions": versions(),
+        "versions": running_versions(),
         "history_columns": list(HISTORY_COLUMNS),
         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     })

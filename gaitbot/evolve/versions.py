@@ -59,6 +59,11 @@ def recorded_versions(provenance: Mapping[str, Any], config: Mapping[str, Any] |
     return out
 
 
+def physics_differs(recorded: Mapping[str, str], running: Mapping[str, str]) -> list[str]:
+    """``"pkg version"`` of each recorded physics package whose running version differs."""
+    return [f"{p} {recorded[p]}" for p in PHYSICS_PACKAGES if p in recorded and recorded[p] != running.get(p)]
+
+
 def version_note(recorded: Mapping[str, str] | None, running: Mapping[str, str] | None = None, *,
                  twin_changed: bool | None = None) -> str | None:
     """One line saying why a replay will not give the recorded number, or None if it will.
@@ -70,7 +75,7 @@ def version_note(recorded: Mapping[str, str] | None, running: Mapping[str, str] 
     if not recorded:
         return None
     running = dict(running or running_versions())
-    physics = [f"{p} {recorded[p]}" for p in PHYSICS_PACKAGES if p in recorded and recorded[p] != running.get(p)]
+    physics = physics_differs(recorded, running)
     if physics:
         now = ", ".join(f"{p.split()[0]} {running.get(p.split()[0], 'absent')}" for p in physics)
         return (f"recorded under {', '.join(physics)}, this is {now}: the distance will differ "

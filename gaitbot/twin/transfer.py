@@ -41,6 +41,7 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import Gait
+from gaitbot.gait_transfer import summary_text
 from gaitbot.twin.trials import scale_servos
 
 SUITE_VERSION = "transfer-v1"
@@ -121,10 +122,7 @@ class TransferResult:
 
     def summary_text(self) -> str:
         """The summary as one line a person reads."""
-        s = self.summary()
-        return (f"median kept {s['median_kept']:.2f}, 10th percentile kept {s['p10_kept']:.2f}, "
-                f"{s['share_keeping_80']:.0%} of {len(self.samples)} samples keep ≥ 80 %, "
-                f"{s['share_upright']:.0%} end upright")
+        return summary_text(self.summary(), len(self.samples))
 
     def to_dict(self) -> dict[str, Any]:
         return {"format": "gaitbot.transfer/1", "suite": self.suite, "seed": self.seed,
