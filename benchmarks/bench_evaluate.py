@@ -34,7 +34,8 @@ import numpy as np
 
 from gaitbot.twin import evaluate, load_model
 from gaitbot.twin.build import angle_to_qpos_rad
-from gaitbot.twin.evaluate import compiled_model, default_nthread, schedule
+from gaitbot.twin.evaluate import compiled_model, default_nthread
+from gaitbot.twin.rollout import schedule
 
 N_AGENTS = 15
 DURATION_S = 20.0

@@ -31,6 +31,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from gaitbot.errors import GaitbotError
+from gaitbot.evolve.run import read_history, read_lineage
 from gaitbot.files import write_text_atomic
 
 REPORT = "report.html"
@@ -54,32 +55,16 @@ def _read_json(path: Path, what: str) -> Any:
 
 
 def _history(run_dir: Path) -> list[dict[str, float]]:
-    import csv
-
-    path = run_dir / "history.csv"
-    if not path.exists():
-        return []
-    with open(path, newline="", encoding="utf-8") as fh:
-        rows = []
-        for row in csv.DictReader(fh):
-            try:
-                rows.append({k: float(v) for k, v in row.items() if k and v not in (None, "")})
-            except ValueError:
-                continue  # a row cut short by a crash; the checkpoint will cut it on resume
-        return rows
+    return read_history(run_dir)
 
 
 def _lineage_best(run_dir: Path) -> list[dict[str, Any]]:
     """The rank-1 agent of every generation, with its generation number."""
-    path = run_dir / "lineage.jsonl"
-    if not path.exists():
-        return []
     out = []
-    for line in path.read_text(encoding="utf-8").splitlines():
+    for rec in read_lineage(run_dir):
         try:
-            rec = json.loads(line)
             out.append({"generation": rec["generation"], **rec["agents"][0]})
-        except (json.JSONDecodeError, KeyError, IndexError, TypeError):
+        except (KeyError, IndexError, TypeError):
             continue
     return out
 

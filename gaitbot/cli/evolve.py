@@ -150,8 +150,9 @@ def _locked_given(items: list[str]) -> dict:
 
 
 def _robot_given(path: str):
+    from gaitbot.hil.servo_params import robot_twin_servos
     from gaitbot.twin.morphology import load_model
-    model, servo_params = robot_servos(path)
+    model, servo_params = robot_twin_servos(path)
     return {"model": load_model(model).name if model.endswith(".toml") else model, "servo_params": servo_params}
 
 
@@ -184,29 +185,6 @@ def _fixed_table():
     )
 
 
-def robot_servos(robot_path: str) -> tuple[str, dict]:
-    """A robot file's model and its twin servos (``hil.servo_params.robot_twin_servos``)."""
-    from gaitbot.hil.servo_params import robot_twin_servos
-
-    return robot_twin_servos(robot_path)
-
-
-def _check_model_matches_robot(model: str, robot_path: str, robot_model: str) -> None:
-    """``--model`` with ``--robot``: the same body, or refused (the robot file names its model)."""
-    from pathlib import Path
-
-    from gaitbot.errors import GaitbotError
-    from gaitbot.twin.morphology import load_model
-
-    def name(m: str) -> str:
-        return load_model(m).name if m.endswith(".toml") else m
-
-    if name(model) != name(robot_model):
-        raise GaitbotError(f"--model {model}: the robot file {robot_path} is for model {name(robot_model)}; "
-                           f"leave --model out (the robot file names its model) or give a robot file for "
-                           f"{Path(model).stem if model.endswith('.toml') else model}")
-
-
 def _check_resume(args: argparse.Namespace, run_dir) -> bool:
     """Refuse what --resume cannot do; True when the run is already complete (nothing to do)."""
     import sys
@@ -237,7 +215,6 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.errors import GaitbotError
     from gaitbot.evolve import backends
     from gaitbot.files import check_writable
-    from gaitbot.gait import THESIS_POSE_S
 
     at_least("--generations", args.generations, 1)
     at_least("--threads", args.threads, 1, "one per core")
@@ -247,35 +224,18 @@ def run(args: argparse.Namespace) -> int:
         run_dir = Path(args.resume)
         if _check_resume(args, run_dir):
             return 0
-    servo_params = None
-    if args.robot and not args.resume:
-        robot_model, servo_params = robot_servos(args.robot)
-        if args.model is not None:
-            _check_model_matches_robot(args.model, args.robot, robot_model)
-        args.model = robot_model
-        unmeasured = [j for j, e in servo_params.items() if e.get("servo_model") == "bam-m1"]
-        if unmeasured:
-            print(f"gaitbot evolve: {args.robot}: {len(unmeasured)} of {len(servo_params)} joints have no "
-                  "gaitbot identify table; their servos run as the catalog measured them (bam-m1)",
-                  file=sys.stderr)
-        if args.trials != 1:  # for a physical robot: evolve for transfer unless told otherwise
-            from gaitbot.evolve.transfer_record import ROBOT_EVALUATION
-            for flag, value in ROBOT_EVALUATION.items():
-                if getattr(args, flag) is None:
-                    setattr(args, flag, value)
-            print(f"gaitbot evolve: for a robot, each agent plays {args.trials} worlds "
-                  f"(--randomize {args.randomize}, ranked by {args.rank}); --trials 1 for the single twin",
-                  file=sys.stderr)
     if not args.resume:
         from gaitbot.evolve.cmaes import CMAESConfig
+        from gaitbot.evolve.plan import plan_run
+        plan = plan_run(model=args.model, robot=args.robot, fitness=args.fitness, duration_s=args.duration,
+                        pose_s=args.pose_s, trials=args.trials, randomize=args.randomize, rank=args.rank,
+                        noise=bool(args.noise), disable=args.disable or (), lock=args.lock or ())
+        for note in plan.notes:
+            print(f"gaitbot evolve: {note}", file=sys.stderr)
         search = CMAESConfig() if args.algorithm == "cmaes" else None  # None: the thesis GA
-        model = args.model or "thesis-1"
         seed = 0 if args.seed is None else args.seed
-        model_tag = Path(model).stem if model.endswith(".toml") else model
-        run_dir = check_writable(args.out or f"runs/{model_tag}-s{seed}", "--out", folder=True)
+        run_dir = check_writable(args.out or f"runs/{plan.model_tag}-s{seed}", "--out", folder=True)
     from gaitbot.evolve import twin_backend
-    from gaitbot.twin.trials import Damage
-    damage = Damage.parse(disable=args.disable or (), lock=args.lock or ())
     stop = {"asked": False}
 
     def on_sigint(signum, frame):  # first Ctrl-C: finish this generation's checkpoint, then stop
@@ -304,14 +264,10 @@ def run(args: argparse.Namespace) -> int:
                                      plot_every=args.plot_every, reevaluate=args.reevaluate or None)
         else:  # past-the-thesis settings run on either backend (ray: bit-identical to local)
             result = backends.evolve(
-                model, out=run_dir, backend=backend, seed=seed,
+                plan.model, out=run_dir, backend=backend, spec=plan.spec, seed=seed,
                 generations=500 if args.generations is None else args.generations, config=search,
-                fitness=args.fitness or "distance", duration_s=20.0 if args.duration is None else args.duration,
-                pose_s=THESIS_POSE_S if args.pose_s is None else args.pose_s, nthread=args.threads,
-                on_generation=on_generation, should_stop=lambda: stop["asked"],
-                plot_every=args.plot_every, trials=1 if args.trials is None else args.trials,
-                randomize=args.randomize, rank=args.rank or "mean", noise=bool(args.noise), damage=damage,
-                servo_params=servo_params, reevaluate=args.reevaluate)
+                nthread=args.threads, on_generation=on_generation, should_stop=lambda: stop["asked"],
+                plot_every=args.plot_every, reevaluate=args.reevaluate)
     except KeyboardInterrupt:
         progress.finish()
         print(f"gaitbot evolve: interrupted; the last checkpoint is intact. "
@@ -327,17 +283,13 @@ def run(args: argparse.Namespace) -> int:
         return 130
     print(f"best fitness {result.best_fitness:.4f} m (generation {result.best_generation + 1} of "
           f"{result.generations}) -> {run_dir / 'best.json'}")
-    from gaitbot.evolve.held_out import evolves_for_transfer, select_best
-    from gaitbot.evolve.run import load_config
-    if evolves_for_transfer(load_config(run_dir)["evaluation"]):
-        from gaitbot.evolve.transfer_record import write_transfer
-        print("choosing the best gait on held-out worlds ...", file=sys.stderr)
-        h = select_best(run_dir, nthread=args.threads)
+    from gaitbot.evolve.plan import finish_for_transfer
+    done = finish_for_transfer(run_dir, nthread=args.threads, on_step=lambda text: print(text, file=sys.stderr))
+    if done is not None:
+        h, r = done
         print(f"best on {h['worlds']} held-out worlds: the GA's number {h['ga_rank_of_choice']} of "
               f"{h['candidates']}, 10th percentile {h['p10_m']:.3f} m, nominal {h['nominal_m']:.3f} m -> "
               f"{run_dir / 'best.json'}")
-        print("measuring the best gait's transfer figure (gaitbot transfer) ...", file=sys.stderr)
-        r, _, _ = write_transfer(run_dir / "best.json", nthread=args.threads)
         print(f"transfer ({r.suite}): {r.summary_text()} -> {run_dir / 'transfer.json'}")
     if not args.no_render:
         try:

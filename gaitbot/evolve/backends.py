@@ -476,33 +476,27 @@ def get_backend(name: str = "local", *, address: str | None = None, chunk_agents
     raise BackendError(f"backend: {name!r} is not a backend; choose one of {', '.join(BACKENDS)}")
 
 
-def evolve(model: Any, *, out: str | os.PathLike, backend: Any = None, seed: int = 0, generations: int = 500,
-           fitness: str = "distance", duration_s: float = 20.0, pose_s: float | None = None,
-           config: Any = None, nthread: int | None = None,
+def evolve(model: Any, *, out: str | os.PathLike, backend: Any = None, spec: Any = None, seed: int = 0,
+           generations: int = 500, config: Any = None, nthread: int | None = None,
            on_generation: Callable[[GenerationStats], None] | None = None,
            should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
-           trials: int = 1, randomize: Any = None, rank: str = "mean", noise: bool = False,
-           damage: Any = None, servo_params: Any = None, reevaluate: bool = False) -> RunResult:
+           reevaluate: bool = False, **settings: Any) -> RunResult:
     """``twin_backend.evolve`` with the evaluations on ``backend`` (None or local: unchanged).
 
-    ``trials``, ``randomize``, ``rank``, ``noise``, ``damage``: as ``twin_backend.evolve``; on
-    Ray the randomized conditions are drawn on the driver from the whole generation and
-    shipped with each chunk, so the results equal the local backend's bit for bit.
+    ``spec`` / ``settings``: the evaluation, as ``twin_backend.evolve``; on Ray the randomized
+    conditions are drawn on the driver from the whole generation and shipped with each chunk,
+    so the results equal the local backend's bit for bit.
     """
     from gaitbot.evolve import twin_backend
     from gaitbot.evolve.run import create_run, with_generations
-    from gaitbot.gait import THESIS_POSE_S
+    from gaitbot.twin.spec import EvaluationSpec
 
-    pose_s = THESIS_POSE_S if pose_s is None else pose_s
+    spec = EvaluationSpec.of(spec, **settings).with_(seed=seed)
     if backend is None or backend.name == "local":
-        return twin_backend.evolve(model, out=out, seed=seed, generations=generations, fitness=fitness,
-                                   duration_s=duration_s, pose_s=pose_s, config=config, nthread=nthread,
-                                   on_generation=on_generation, should_stop=should_stop, plot_every=plot_every,
-                                   trials=trials, randomize=randomize, rank=rank, noise=noise, damage=damage,
-                                   servo_params=servo_params, reevaluate=reevaluate)
-    local = twin_backend.TwinEvaluator(model, fitness=fitness, duration_s=duration_s, pose_s=pose_s,
-                                       nthread=nthread, trials=trials, randomize=randomize, rank=rank,
-                                       noise=noise, damage=damage, seed=seed, servo_params=servo_params)
+        return twin_backend.evolve(model, out=out, spec=spec, seed=seed, generations=generations, config=config,
+                                   nthread=nthread, on_generation=on_generation, should_stop=should_stop,
+                                   plot_every=plot_every, reevaluate=reevaluate)
+    local = twin_backend.TwinEvaluator(model, spec, nthread=nthread)
     ga = with_generations(config, generations)
     remote = backend.evaluator(local)
     run_dir = create_run(out, genome_bits=local.genome_bits, seed=seed, config=ga,

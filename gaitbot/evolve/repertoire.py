@@ -85,11 +85,13 @@ def start_frame(evaluator: Any) -> tuple[np.ndarray, np.ndarray]:
     """The torso's start position (3,) and heading (2,) (the twin's home keyframe, every gait's start)."""
     import mujoco
 
-    from gaitbot.twin.evaluate import HOME_KEY, _heading_xy, compiled_model
+    from gaitbot.twin.build import HOME_KEY
+    from gaitbot.twin.evaluate import compiled_model
+    from gaitbot.twin.fitness import heading_xy
 
     m = compiled_model(evaluator.morphology, evaluator.servo_params or None)
     qpos = m.key_qpos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, HOME_KEY)]
-    return np.array(qpos[:3]), _heading_xy(np.array(qpos[None, 3:7]))[0]
+    return np.array(qpos[:3]), heading_xy(np.array(qpos[None, 3:7]))[0]
 
 
 def play(evaluator: Any, genomes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -24,6 +24,8 @@ from typing import Any, Mapping
 
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import Gait
+from gaitbot.twin.spec import EvaluationSpec
+from gaitbot.twin.trials import Randomize
 
 NOISE_NOTE = ("this run used --noise: each agent's conditions were drawn from its whole generation, "
               "which one gait cannot redraw; printing the nominal score (no randomization, one trial)")
@@ -178,10 +180,6 @@ def replay(gait: Gait | str | os.PathLike, *, model: Any = None, duration_s: flo
     measured servos (``servo_params`` in config.json, else in the provenance) are used unless
     ``model`` is given.
     """
-    from gaitbot.evolve.twin_backend import NOISE_RANDOMIZE
-    from gaitbot.twin.evaluate import evaluate
-    from gaitbot.twin.trials import TRIAL_FITNESS, Damage, Randomize, TrialError, conditions_seed, evaluate_trials
-
     overridden = duration_s is not None or fitness is not None or damage is not None or model is not None
     path = None
     if not isinstance(gait, Gait):
@@ -189,47 +187,34 @@ def replay(gait: Gait | str | os.PathLike, *, model: Any = None, duration_s: flo
         gait = Gait.load(path)
     prov = gait.provenance
     morph, servo_params = gait_body(gait, path=path, model=model)
-    duration_s = float(prov.get("duration_s", 20.0)) if duration_s is None else float(duration_s)
-    fitness = str(prov.get("fitness", "distance")) if fitness is None else fitness
-    if fitness not in TRIAL_FITNESS:
-        raise TrialError(f"fitness: unknown kind {fitness!r}; known kinds: {', '.join(TRIAL_FITNESS)}")
-    if damage is None:
-        d = prov.get("damage") or {}
-        damage = Damage(disabled=tuple(d.get("disabled", ())), locked=dict(d.get("locked", {})))
-    trials = int(prov.get("trials", 1))
-    rank = str(prov.get("rank", "mean"))
-    noise = bool(prov.get("noise", False))
-    r = prov.get("randomize")
-    randomize = (Randomize(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in r.items()})
-                 if isinstance(r, Mapping) else Randomize())
-    if noise and not randomize.active:
-        randomize = Randomize.parse(NOISE_RANDOMIZE)
-    seed = int(prov.get("trials_seed", prov.get("seed", 0)))
+    spec = EvaluationSpec.from_dict(prov).with_(servo_params=servo_params)
+    if duration_s is not None:
+        spec = spec.with_(duration_s=float(duration_s))
+    if fitness is not None:
+        spec = spec.with_(fitness=fitness)
+    if damage is not None:
+        spec = spec.with_(damage=damage)
     key = prov.get("conditions_key")
     note = None
-    if randomize.active and (noise or key is None):
-        note = NOISE_NOTE if noise else NO_KEY_NOTE
-        trials, randomize = 1, Randomize()
+    if spec.randomize.active and (spec.noise or key is None):
+        note = NOISE_NOTE if spec.noise else NO_KEY_NOTE
+        spec = spec.with_(trials=1, randomize=Randomize(), noise=False)
     version_note = recorded_note(gait, path)
     exact = note is None and not overridden and version_note is None
 
-    if fitness in ("distance", "forward") and trials == 1 and not randomize.active and not damage.active:
-        res = evaluate(morph, [gait], duration_s=duration_s, fitness=fitness, nthread=nthread,
-                       servo_params=servo_params)
-        row = dict(res.row(0))
-        version = res.fitness_version
+    scores = spec.evaluate(morph, [gait], nthread=nthread, conditions_key=key)
+    if spec.plain:
+        row = dict(scores.result.row(0))
     else:
-        rng = conditions_seed(seed, int(key)) if randomize.active else None
-        res = evaluate_trials(morph, [gait], duration_s=duration_s, fitness=fitness, trials=trials,
-                              randomize=randomize, damage=damage, rank=rank, common=True, seed=seed,
-                              rng=rng, nthread=nthread, servo_params=servo_params)
-        terms = {k: float(v[0]) for k, v in res.terms.items()}
-        row = {"fitness": float(res.fitness[0]), "fitness_kind": fitness, "fitness_version": res.fitness_version,
-               **terms, "upright": bool(terms["upright"] >= 0.5), "ok": bool(res.ok[0]),
-               "fitness_sd": float(res.per_trial[0].std()),
-               "per_trial": [float(x) for x in res.per_trial[0]], "trials": trials, "rank": rank,
-               "duration_s": duration_s}
-        version = res.fitness_version
+        terms = {k: float(v[0]) for k, v in scores.extras.items() if k not in ("ok", "fitness_sd")}
+        row = {"fitness": float(scores.fitness[0]), "fitness_kind": spec.fitness,
+               "fitness_version": spec.fitness_version,
+               **terms, "upright": bool(terms["upright"] >= 0.5), "ok": bool(scores.extras["ok"][0]),
+               "fitness_sd": float(scores.extras["fitness_sd"][0]),
+               "per_trial": [float(x) for x in scores.per_trial[0]], "trials": spec.trials, "rank": spec.rank,
+               "duration_s": spec.duration_s}
+    trials, rank, randomize, damage = spec.trials, spec.rank, spec.randomize, spec.damage
+    fitness, duration_s, version = spec.fitness, spec.duration_s, spec.fitness_version
     return Replay(row=row, model=morph.name, fitness=fitness, fitness_version=version, duration_s=duration_s,
                   trials=trials, rank=rank, randomized=randomize.active, damaged=damage.active,
                   exact=exact, note=note, version_note=version_note,

@@ -215,20 +215,43 @@ def load_config(run_dir: str | os.PathLike) -> dict[str, Any]:
 
 
 def read_history(run_dir: str | os.PathLike) -> list[dict[str, float]]:
-    """history.csv as a list of rows (column → number)."""
+    """history.csv as a list of rows (column → number); a row cut short by a crash is left out
+    (the checkpoint cuts it on resume). The one reader of the file (report, experiment, plots)."""
     path = Path(run_dir) / HISTORY
     if not path.exists():
         return []
+    rows = []
     with open(path, newline="", encoding="utf-8") as fh:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(fh)]
+        for row in csv.DictReader(fh):
+            try:
+                rows.append({k: float(v) for k, v in row.items() if k and v not in (None, "")})
+            except (TypeError, ValueError):
+                continue
+    return rows
 
 
 def read_lineage(run_dir: str | os.PathLike) -> list[dict[str, Any]]:
-    """lineage.jsonl as a list of generation records."""
+    """lineage.jsonl as a list of generation records; a line cut short by a crash is left out."""
     path = Path(run_dir) / LINEAGE
     if not path.exists():
         return []
-    return [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line]
+    out = []
+    for line in path.read_text(encoding="utf-8").splitlines():
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(rec, dict):
+            out.append(rec)
+    return out
+
+
+def lineage_of(run_dir: str | os.PathLike, generation: int) -> dict[str, Any]:
+    """The lineage record of one generation (0-based), or a one-line ``RunFolderError``."""
+    for rec in reversed(read_lineage(run_dir)):
+        if rec.get("generation") == generation:
+            return rec
+    raise RunFolderError(f"{Path(run_dir) / LINEAGE}: no generation {generation}")
 
 
 def deterministic_history(run_dir: str | os.PathLike) -> str:

@@ -23,7 +23,6 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from gaitbot.errors import GaitbotError
 from gaitbot.evolve.cmaes import CMAESConfig
 from gaitbot.evolve.ga import GAConfig
 from gaitbot.evolve.run import (
@@ -38,12 +37,10 @@ from gaitbot.evolve.run import (
     with_generations,
 )
 from gaitbot.evolve.versions import running_versions
-from gaitbot.gait import THESIS_LEVELS, THESIS_POSE_S, THESIS_POSES, Gait, decode_genome, genome_length
+from gaitbot.gait import THESIS_LEVELS, THESIS_POSES, Gait, decode_genome, genome_length
+from gaitbot.twin.spec import PLAIN_EXTRAS, EvaluationSpec
 
-FITNESS_KINDS = ("distance", "forward", "walk")
-EXTRAS = ("distance_m", "forward_m", "upright", "min_height_m", "ok")
-# --noise with no --randomize: small per-agent perturbations, the thesis's own nondeterminism
-NOISE_RANDOMIZE = "latency=0:0.02,jitter=2"
+EXTRAS = PLAIN_EXTRAS  # what a plain evaluation measures per agent (twin.spec)
 VIDEO_S = 10.0  # at most this much of the best gait is rendered at the end of a run
 
 
@@ -65,23 +62,16 @@ class TwinEvaluator:
     With the defaults the evaluation is ``gaitbot.twin.evaluate``'s, bit for bit.
     """
 
-    def __init__(self, model: Any, *, fitness: str = "distance", duration_s: float = 20.0,
-                 pose_s: float = THESIS_POSE_S, n_poses: int = THESIS_POSES,
+    def __init__(self, model: Any, spec: EvaluationSpec | None = None, *, n_poses: int = THESIS_POSES,
                  n_levels: int = THESIS_LEVELS, nthread: int | None = None,
-                 model_file: str | None = None, trials: int = 1, randomize: Any = None,
-                 rank: str = "mean", noise: bool = False, damage: Any = None, seed: int = 0,
-                 servo_params: Mapping[str, Mapping[str, float]] | None = None) -> None:
+                 model_file: str | None = None, **settings: Any) -> None:
+        """``spec``: the evaluation, passed whole; or ``settings``, ``EvaluationSpec``'s fields
+        (fitness, duration_s, pose_s, trials, randomize, rank, noise, damage, seed, servo_params)."""
         from gaitbot.twin import load_model
         from gaitbot.twin.build import check_servo_params
         from gaitbot.twin.morphology import Morphology, is_imported
-        from gaitbot.twin.trials import RANKS, Damage, Randomize
 
-        if fitness not in FITNESS_KINDS:
-            raise GaitbotError(f"fitness: {fitness!r} is not a fitness kind; choose one of {', '.join(FITNESS_KINDS)}")
-        if not (isinstance(duration_s, (int, float)) and duration_s > 0):
-            raise GaitbotError(f"duration_s: {duration_s!r} must be a positive number of seconds (thesis 20)")
-        if not (isinstance(pose_s, (int, float)) and pose_s > 0):
-            raise GaitbotError(f"pose_s: {pose_s!r} must be a positive number of seconds (thesis 1/3)")
+        spec = EvaluationSpec.of(spec, **settings)
         if isinstance(model, Morphology) or is_imported(model):
             self.morphology = model
         else:
@@ -90,45 +80,28 @@ class TwinEvaluator:
             if model_file is None and text != self.morphology.name:
                 model_file = str(Path(text).resolve())
         self.model_file = model_file
-        self.fitness = fitness
-        self.duration_s = float(duration_s)
-        self.pose_s = float(pose_s)
         self.n_poses = int(n_poses)
         self.n_levels = int(n_levels)
         self.nthread = nthread
         self.genome_bits = genome_length(self.morphology.n_joints, self.n_poses, self.n_levels)
         # An imported body spreads each joint's levels over its own range (None: the thesis grid).
         self.levels_deg = self.morphology.levels_deg(self.n_levels) if is_imported(self.morphology) else None
-        if isinstance(trials, bool) or not isinstance(trials, int) or not 1 <= trials <= 1000:
-            raise GaitbotError(f"trials: {trials!r}; expected a whole number from 1 to 1000")
-        if rank not in RANKS:
-            raise GaitbotError(f"rank: {rank!r}; expected one of {', '.join(RANKS)}")
-        if isinstance(randomize, (str, type(None))):
-            randomize = Randomize.parse(randomize)
-        elif isinstance(randomize, Mapping):
-            randomize = Randomize(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in randomize.items()})
-        if noise and not randomize.active:
-            randomize = Randomize.parse(NOISE_RANDOMIZE)
-        randomize.check()
-        if damage is None:
-            damage = Damage()
-        elif isinstance(damage, Mapping):
-            damage = Damage(disabled=tuple(damage.get("disabled", ())), locked=dict(damage.get("locked", {})))
-        damage.check(self.morphology)
-        self.trials, self.randomize, self.rank, self.noise, self.damage = trials, randomize, rank, bool(noise), damage
-        self.seed = int(seed)
-        self.servo_params = check_servo_params(self.morphology, servo_params)
+        spec.damage.check(self.morphology)
+        self.spec = spec.with_(servo_params=check_servo_params(self.morphology, spec.servo_params) or None)
 
-    @property
-    def plain(self) -> bool:
-        """The thesis's evaluation (one nominal trial, an intact body, distance or forward)."""
-        return (self.fitness in ("distance", "forward") and self.trials == 1 and not self.noise
-                and not self.randomize.active and not self.damage.active)
-
-    @property
-    def fitness_version(self) -> str:
-        from gaitbot.twin.trials import TRIAL_FITNESS
-        return TRIAL_FITNESS[self.fitness]
+    # the spec's settings, read where the run uses them (plots, videos, the Ray backend)
+    fitness = property(lambda self: self.spec.fitness)
+    duration_s = property(lambda self: self.spec.duration_s)
+    pose_s = property(lambda self: self.spec.pose_s)
+    trials = property(lambda self: self.spec.trials)
+    randomize = property(lambda self: self.spec.randomize)
+    rank = property(lambda self: self.spec.rank)
+    noise = property(lambda self: self.spec.noise)
+    damage = property(lambda self: self.spec.damage)
+    seed = property(lambda self: self.spec.seed)
+    servo_params = property(lambda self: self.spec.servo_params or {})
+    plain = property(lambda self: self.spec.plain)
+    fitness_version = property(lambda self: self.spec.fitness_version)
 
     def angles_deg(self, genomes: np.ndarray) -> np.ndarray:
         """Decode genomes (n, L) to angle tables (n, n_poses, n_joints) in degrees."""
@@ -142,15 +115,18 @@ class TwinEvaluator:
         """Score genomes (n, L) uint8. ``conditions``: for a chunk of a larger call, its share of
         the whole call's randomized conditions, ``chunk_conditions(population_conditions(all), a, b)``
         (None: draw them from these genomes, the local backend)."""
-        from gaitbot.twin import evaluate
+        return self._score(self.angles_deg(genomes), self.spec, conditions)
 
-        if not self.plain:
-            return self._trials(self.angles_deg(genomes), self.duration_s, conditions)
-        res = evaluate(self.morphology, self.angles_deg(genomes), duration_s=self.duration_s,
-                       pose_s=self.pose_s, fitness=self.fitness, nthread=self.nthread,
-                       servo_params=self.servo_params or None)
-        extras = {k: np.asarray(getattr(res, k)) for k in EXTRAS if hasattr(res, k)}
-        return Evaluation(np.asarray(res.fitness, dtype=float), extras)
+    def _score(self, angles: np.ndarray, spec: EvaluationSpec,
+               conditions: Mapping[str, Any] | None = None) -> Evaluation:
+        scores = spec.evaluate(self.morphology, angles, nthread=self.nthread, conditions=conditions)
+        extras = dict(scores.extras)
+        if spec.randomized:
+            # what seeded this call's conditions (with the run seed): best.json keeps it, so
+            # ``gaitbot simulate`` redraws the same conditions and replays the same number
+            key = self.conditions_key(angles) if conditions is None else int(conditions["key"])
+            extras["conditions_key"] = np.full(angles.shape[0], key, dtype=np.int64)
+        return Evaluation(scores.fitness, extras)
 
     def reuse_scope(self, genomes: np.ndarray) -> str | None:
         """What an agent's score in a call on ``genomes`` depends on besides its genome, so the run
@@ -201,26 +177,6 @@ class TwinEvaluator:
             return None
         return {"key": int(shipment["key"]), **chunk_conditions(shipment, a, b)}
 
-    def _trials(self, angles: np.ndarray, duration_s: float,
-                conditions: Mapping[str, Any] | None = None) -> Evaluation:
-        from gaitbot.twin.trials import evaluate_trials
-
-        given = {} if conditions is None else {"conditions": conditions["conditions"],
-                                               "sample_latency_s": conditions["sample_latency_s"]}
-        res = evaluate_trials(self.morphology, angles, duration_s=duration_s, pose_s=self.pose_s,
-                              fitness=self.fitness, trials=self.trials, randomize=self.randomize,
-                              damage=self.damage, rank=self.rank, common=not self.noise, seed=self.seed,
-                              nthread=self.nthread, servo_params=self.servo_params or None, **given)
-        extras = {k: np.asarray(v, dtype=float) for k, v in res.terms.items()}
-        extras["fitness_sd"] = res.per_trial.std(axis=1)
-        extras["ok"] = res.ok
-        if self.randomize.active:
-            # what seeded this call's conditions (with the run seed): best.json keeps it, so
-            # ``gaitbot simulate`` redraws the same conditions and replays the same number
-            key = self.conditions_key(angles) if conditions is None else int(conditions["key"])
-            extras["conditions_key"] = np.full(angles.shape[0], key, dtype=np.int64)
-        return Evaluation(np.asarray(res.fitness, dtype=float), extras)
-
     def conditions_key(self, angles: np.ndarray) -> int:
         """``twin.trials.conditions_key`` of a call scoring ``angles`` (n, n_poses, n_joints) deg."""
         from gaitbot.twin.evaluate import gait_controls
@@ -238,15 +194,10 @@ class TwinEvaluator:
         """
         import hashlib
 
-        from gaitbot.twin import evaluate, to_mjcf
+        from gaitbot.twin import to_mjcf
 
         probe = np.random.default_rng(0).integers(0, 2, size=(3, self.genome_bits), dtype=np.uint8)
-        if self.plain:
-            res = evaluate(self.morphology, self.angles_deg(probe), duration_s=1.0, pose_s=self.pose_s,
-                           fitness=self.fitness, nthread=1, servo_params=self.servo_params or None)
-            fit = res.fitness
-        else:
-            fit = self._trials(self.angles_deg(probe), 1.0).fitness
+        fit = self.spec.with_(duration_s=1.0).evaluate(self.morphology, self.angles_deg(probe), nthread=1).fitness
         bits = np.asarray(fit, dtype="<f8").tobytes()
         mjcf = to_mjcf(self.morphology, servo_params=self.servo_params or None)
         return {"mjcf_sha256": hashlib.sha256(mjcf.encode("utf-8")).hexdigest(),
@@ -266,32 +217,15 @@ class TwinEvaluator:
         """Plain data for config.json; ``from_description`` rebuilds this evaluator."""
 
         d = {"kind": "twin", "model": self.morphology.name, "morphology": self.morphology.to_dict(),
-             "fitness": self.fitness, "fitness_version": self.fitness_version,
-             "duration_s": self.duration_s, "pose_s": self.pose_s,
-             "n_poses": self.n_poses, "n_levels": self.n_levels, "twin_fingerprint": self.fingerprint()}
+             **self.spec.to_dict(), "n_poses": self.n_poses, "n_levels": self.n_levels,
+             "twin_fingerprint": self.fingerprint()}
         if self.model_file:
             d["model_file"] = self.model_file
-        d.update(self.beyond())
         return d
 
     def beyond(self) -> dict[str, Any]:
-        """The past-the-thesis settings that differ from the defaults (none for a thesis run)."""
-        d: dict[str, Any] = {}
-        if self.trials != 1:
-            d["trials"] = self.trials
-        if self.randomize.active:
-            d["randomize"] = self.randomize.to_dict()
-        if self.rank != "mean":
-            d["rank"] = self.rank
-        if self.noise:
-            d["noise"] = True
-        if self.damage.active:
-            d["damage"] = self.damage.to_dict()
-        if not self.plain:
-            d["trials_seed"] = self.seed
-        if self.servo_params:
-            d["servo_params"] = {j: dict(v) for j, v in self.servo_params.items()}
-        return d
+        """The past-the-thesis settings that differ from the defaults (``EvaluationSpec.beyond``)."""
+        return self.spec.beyond()
 
     @classmethod
     def from_description(cls, d: Mapping[str, Any], *, nthread: int | None = None) -> "TwinEvaluator":
@@ -301,12 +235,8 @@ class TwinEvaluator:
             raise RunFolderError(f"evaluation kind {d.get('kind')!r}: this run was not made by the twin "
                                  "backend; resume it from Python with its own evaluator")
         morph = Morphology.from_dict(d["morphology"], source="config.json morphology")
-        return cls(morph, fitness=d["fitness"], duration_s=d["duration_s"], pose_s=d["pose_s"],
-                   n_poses=d["n_poses"], n_levels=d["n_levels"], nthread=nthread,
-                   model_file=d.get("model_file"), trials=int(d.get("trials", 1)),
-                   randomize=d.get("randomize"), rank=d.get("rank", "mean"), noise=bool(d.get("noise", False)),
-                   damage=d.get("damage"), seed=int(d.get("trials_seed", 0)),
-                   servo_params=d.get("servo_params"))
+        return cls(morph, EvaluationSpec.from_dict(d), n_poses=d["n_poses"], n_levels=d["n_levels"],
+                   nthread=nthread, model_file=d.get("model_file"))
 
     def gait(self, genome: str, *, fitness: float | None = None,
              provenance: Mapping[str, Any] | None = None) -> Gait:
@@ -333,26 +263,23 @@ def best_writer(run_dir: Path, evaluator: TwinEvaluator, seed: int) -> Callable[
     return write
 
 
-def evolve(model: Any, *, out: str | os.PathLike, seed: int = 0, generations: int = 500,
-           fitness: str = "distance", duration_s: float = 20.0, pose_s: float = THESIS_POSE_S,
-           config: GAConfig | CMAESConfig | None = None, nthread: int | None = None,
+def evolve(model: Any, *, out: str | os.PathLike, spec: EvaluationSpec | None = None, seed: int = 0,
+           generations: int = 500, config: GAConfig | CMAESConfig | None = None, nthread: int | None = None,
            on_generation: Callable[[GenerationStats], None] | None = None,
            should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
-           trials: int = 1, randomize: Any = None, rank: str = "mean", noise: bool = False,
-           damage: Any = None, servo_params: Mapping[str, Mapping[str, float]] | None = None,
-           reevaluate: bool = False) -> RunResult:
+           reevaluate: bool = False, **settings: Any) -> RunResult:
     """Start a new run of the thesis GA (or CMA-ES) on ``model`` in the new folder ``out``.
 
-    ``config``: GA settings (default: the thesis's, with ``generations``), or a ``CMAESConfig``
-    for ``--algorithm cmaes`` (``gaitbot.evolve.cmaes``). Returns when the
-    run is complete or ``should_stop`` said stop (then ``resume(out)`` goes on exactly).
-    ``trials``, ``randomize``, ``rank``, ``noise``, ``damage``, ``servo_params``: see ``TwinEvaluator``.
-    ``reevaluate``: simulate every agent every generation, known scores too (the thesis's
-    literal loop; the same results, slower; recorded in config.json).
+    ``spec``: the evaluation (``twin.spec.EvaluationSpec``; its seed becomes ``seed``), or
+    ``settings``, its fields (fitness, duration_s, pose_s, trials, randomize, rank, noise,
+    damage, servo_params). ``config``: GA settings (default: the thesis's, with
+    ``generations``), or a ``CMAESConfig`` for ``--algorithm cmaes`` (``gaitbot.evolve.cmaes``).
+    Returns when the run is complete or ``should_stop`` said stop (then ``resume(out)`` goes
+    on exactly). ``reevaluate``: simulate every agent every generation, known scores too (the
+    thesis's literal loop; the same results, slower; recorded in config.json).
     """
-    evaluator = TwinEvaluator(model, fitness=fitness, duration_s=duration_s, pose_s=pose_s, nthread=nthread,
-                              trials=trials, randomize=randomize, rank=rank, noise=noise, damage=damage,
-                              seed=seed, servo_params=servo_params)
+    spec = EvaluationSpec.of(spec, **settings).with_(seed=seed)
+    evaluator = TwinEvaluator(model, spec, nthread=nthread)
     ga = with_generations(config, generations)
     run_dir = create_run(out, genome_bits=evaluator.genome_bits, seed=seed, config=ga,
                          evaluation=evaluator.description(), reevaluate=reevaluate)
@@ -424,21 +351,12 @@ def render_best(run_dir: str | os.PathLike, *, duration_s: float | None = None) 
 
 def render_generation_strip(run_dir: str | os.PathLike, generation: int, *, n: int = 6) -> Path:
     """``RUN/strips/gen-NNNN.png``: the best agent of ``generation``, ``n`` frames over one cycle."""
-    import json
-
-    from gaitbot.evolve.run import LINEAGE
+    from gaitbot.evolve.run import lineage_of
     from gaitbot.twin import render
 
     run_dir = Path(run_dir)
     evaluator = TwinEvaluator.from_description(load_config(run_dir)["evaluation"], nthread=1)
-    genome = None
-    for line in (run_dir / LINEAGE).read_text(encoding="utf-8").splitlines()[::-1]:
-        rec = json.loads(line)
-        if rec["generation"] == generation:
-            genome = rec["agents"][0]["genome"]
-            break
-    if genome is None:
-        raise RunFolderError(f"{run_dir / LINEAGE}: no generation {generation}")
+    genome = lineage_of(run_dir, generation)["agents"][0]["genome"]
     gait = evaluator.gait(genome)
     return render.render_strip(evaluator.morphology, gait, run_dir / "strips" / f"gen-{generation:04d}.png",
                                n=n, damage=evaluator.damage, servo_params=evaluator.servo_params or None)

@@ -8,9 +8,8 @@ blocks run in C on ``nthread`` threads with the GIL released. MuJoCo's batch is 
 to a plain loop over one ``MjData`` at any thread count, and simulations never share state,
 so a gait's result does not depend on the thread count or on what else is in the batch.
 
-Schedule: the run lasts ``round(duration_s / timestep)`` steps; pose k (cycling through the
-gait's poses) starts at step ``round(k · pose_s / timestep)``, exact whenever the timestep
-divides the pose period (1/450 s: 150 steps per 1/3 s). Pose 0 is commanded from t = 0; the
+The schedule is ``gaitbot.twin.rollout``'s (the one every simulation of the twin uses): pose
+k starts at step ``round(k · pose_s / timestep)``; pose 0 is commanded from t = 0; the
 creature starts standing straight (every joint at 180°) with its lowest foot on the floor.
 The torso is sampled every ``SAMPLE_S`` (and at every pose switch) for its minimum height.
 """
@@ -20,17 +19,17 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 import mujoco
-import mujoco.batch
 import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, THESIS_POSE_S, Gait
 from gaitbot.twin import fitness as fitness_mod
-from gaitbot.twin.build import HOME_KEY, angle_to_qpos_rad, build_model, check_servo_params
+from gaitbot.twin.build import angle_to_qpos_rad, build_model, check_servo_params
 from gaitbot.twin.morphology import Morphology, as_morphology
+from gaitbot.twin.rollout import Torso, rollout
 
 SAMPLE_S = 1.0 / 30.0  # torso sampling period for min_height_m, seconds
 UPRIGHT_MIN_COS = 0.5  # upright: torso's up axis within 60° of vertical at the end
@@ -126,33 +125,6 @@ def gait_controls(morph: Morphology, gaits, *, pose_s: float | None = None) -> t
     return angle_to_qpos_rad(angles), float(pose_s)
 
 
-def schedule(duration_s: float, pose_s: float, timestep_s: float, n_poses: int, *,
-             sample_s: float = SAMPLE_S) -> list[tuple[int, int]]:
-    """Step blocks of a run: ``[(pose_index, n_steps), …]`` in order, summing to the run's steps.
-
-    A block ends at every pose switch and at every multiple of ``sample_s``; a pose keeps
-    its index over consecutive blocks.
-    """
-    if isinstance(duration_s, bool) or not isinstance(duration_s, (int, float)) or not duration_s > 0:
-        raise GaitbotError(f"duration_s: {duration_s!r}, expected a positive number of seconds")
-    total = int(round(duration_s / timestep_s))
-    if total < 1:
-        raise GaitbotError(f"duration_s: {duration_s!r} s is shorter than one timestep ({timestep_s:g} s)")
-    per_sample = max(1, int(round(sample_s / timestep_s)))
-    blocks: list[tuple[int, int]] = []
-    k, start = 0, 0
-    while start < total:
-        end = min(total, int(round((k + 1) * pose_s / timestep_s)))
-        s = start
-        while s < end:
-            e = min(end, (s // per_sample + 1) * per_sample)
-            blocks.append((k % n_poses, e - s))
-            s = e
-        start = max(start, end)
-        k += 1
-    return blocks
-
-
 # --- evaluation ------------------------------------------------------------------------
 
 _MODEL_CACHE: dict[str, mujoco.MjModel] = {}
@@ -206,7 +178,7 @@ def evaluate(model: Morphology | str | os.PathLike, gaits, *, duration_s: float 
       bits whatever ``nthread`` and whatever else is in the batch.
     """
     morph = as_morphology(model)
-    fitness_mod.check_kind(fitness)
+    fitness_mod.check_kind(fitness, fitness_mod.PLAIN_KINDS)
     ctrl_table, pose_s = gait_controls(morph, gaits, pose_s=pose_s)
     if nthread is None:
         nthread = default_nthread()
@@ -214,71 +186,17 @@ def evaluate(model: Morphology | str | os.PathLike, gaits, *, duration_s: float 
         raise GaitbotError(f"nthread: {nthread!r}, expected a positive number of threads")
     mj_model = compiled_model(morph, servo_params)
     timestep = float(mj_model.opt.timestep)
-    blocks = schedule(duration_s, pose_s, timestep, ctrl_table.shape[1])
-    n = ctrl_table.shape[0]
-    state = _run(mj_model, ctrl_table, blocks, nthread=min(nthread, n))
-
-    start, end = state["start_pos"], state["end_pos"]
-    dist = fitness_mod.planar_distance_m(start, end)
-    fwd = fitness_mod.forward_m(start, end, state["heading_xy"])
-    ok = state["ok"]
-    dist = np.where(ok, dist, 0.0)
-    fwd = np.where(ok, fwd, 0.0)
+    run = rollout(mj_model, ctrl_table, duration_s=duration_s, pose_s=pose_s,
+                  sample_steps=int(round(SAMPLE_S / timestep)), measures=[Torso()],
+                  nthread=min(nthread, ctrl_table.shape[0]))
+    state, ok = run.measured, run.ok
+    start, end = state["start_pos_m"], state["end_pos_m"]
+    dist = np.where(ok, fitness_mod.planar_distance_m(start, end), 0.0)
+    fwd = np.where(ok, fitness_mod.forward_m(start, end, state["heading_xy"]), 0.0)
     up_z = state["up_z"]
     return EvalResult(
         fitness=np.where(ok, fitness_mod.score(fitness, distance_m=dist, forward_m=fwd), 0.0),
         fitness_kind=fitness, fitness_version=fitness_mod.FITNESS_VERSIONS[fitness],
         distance_m=dist, forward_m=fwd, upright=(up_z >= UPRIGHT_MIN_COS) & ok, up_z=up_z,
-        min_height_m=state["min_z"], final_pos_m=end, ok=ok,
+        min_height_m=state["min_height_m"], final_pos_m=end, ok=ok,
         duration_s=float(duration_s), pose_s=pose_s, timestep_s=timestep)
-
-
-def _up_z(quat: np.ndarray) -> np.ndarray:
-    """z component of the body's z axis, from unit quaternions (n, 4) w, x, y, z."""
-    x, y = quat[:, 1], quat[:, 2]
-    return 1.0 - 2.0 * (x * x + y * y)
-
-
-def _heading_xy(quat: np.ndarray) -> np.ndarray:
-    """The body's +x axis projected on the floor, normalised, (n, 2)."""
-    w, x, y, z = quat.T
-    hx = 1.0 - 2.0 * (y * y + z * z)
-    hy = 2.0 * (x * y + w * z)
-    norm = np.hypot(hx, hy)
-    norm = np.where(norm > 0, norm, 1.0)
-    return np.stack([hx / norm, hy / norm], axis=1)
-
-
-def _run(mj_model: mujoco.MjModel, ctrl_table: np.ndarray, blocks: Sequence[tuple[int, int]], *,
-         nthread: int) -> dict[str, np.ndarray]:
-    """Step every simulation through the schedule; torso start/end, heading, min height, health."""
-    n = ctrl_table.shape[0]
-    key = mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_KEY, HOME_KEY)
-    batch = mujoco.batch.Batch(mj_model, n, nthread)
-    batch.reset(keyframe=key)
-    qpos = batch.bind("qpos")
-    ctrl = batch.bind("ctrl")
-    start = qpos[:, 0:3].copy()
-    heading = _heading_xy(qpos[:, 3:7])
-    min_z = start[:, 2].copy()
-    ok = np.ones(n, dtype=bool)
-    ids = None  # all simulations, until one fails
-    current = -1
-    for pose, nstep in blocks:
-        if pose != current:
-            ctrl[:] = ctrl_table[:, pose, :]
-            current = pose
-        try:
-            batch.step(ids, nstep=nstep)
-        except mujoco.batch.SimulationError as exc:
-            ok[exc.ids] = False  # simulation ids, global
-            ids = np.flatnonzero(ok)
-            if ids.size == 0:
-                break
-        np.minimum(min_z, qpos[:, 2], out=min_z)
-    end = qpos[:, 0:3].copy()
-    warned = np.asarray(batch.warning).reshape(n, -1).any(axis=1)
-    finite = np.isfinite(batch.state).all(axis=1)
-    ok &= ~warned & finite
-    return {"start_pos": start, "end_pos": end, "heading_xy": heading, "min_z": min_z,
-            "up_z": _up_z(qpos[:, 3:7]), "ok": ok}

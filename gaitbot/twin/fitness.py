@@ -7,6 +7,11 @@ are never compared. Change a definition → bump its version.
   start after the run, metres. Any motion counts: walking, running, tumbling.
 * ``forward``: displacement of the torso centre along the creature's initial heading (the
   torso's +x axis at the start, projected on the floor), metres; negative when it went back.
+* ``walk``: forward distance less penalties for posture, drift, turning and energy
+  (``gaitbot.twin.trials``, where its terms are measured during the run).
+
+``FITNESS_VERSIONS`` is the one list of kinds; ``PLAIN_KINDS`` are those measured from the
+torso's start and end alone (``gaitbot.twin.evaluate``).
 """
 
 from __future__ import annotations
@@ -21,14 +26,17 @@ from gaitbot.errors import GaitbotError
 FITNESS_VERSIONS: Mapping[str, str] = MappingProxyType({
     "distance": "distance-v1",
     "forward": "forward-v1",
+    "walk": "walk-v1",
 })
 FITNESS_KINDS = tuple(FITNESS_VERSIONS)
+PLAIN_KINDS = ("distance", "forward")
 
 
-def check_kind(kind: str) -> str:
-    """``kind`` if it is a known fitness; raises listing the known kinds."""
-    if kind not in FITNESS_VERSIONS:
-        raise GaitbotError(f"fitness: unknown kind {kind!r}; known kinds: {', '.join(FITNESS_KINDS)}")
+def check_kind(kind: str, kinds: tuple[str, ...] = FITNESS_KINDS) -> str:
+    """``kind`` if it is one of ``kinds``; raises listing them."""
+    if kind not in kinds:
+        hint = "; walk is scored during the run (gaitbot.twin.trials.evaluate_trials)" if kind == "walk" else ""
+        raise GaitbotError(f"fitness: unknown kind {kind!r}; known kinds: {', '.join(kinds)}{hint}")
     return kind
 
 
@@ -44,7 +52,24 @@ def forward_m(start_m: np.ndarray, end_m: np.ndarray, heading_xy: np.ndarray) ->
     return np.einsum("ij,ij->i", d, heading_xy)
 
 
+def up_z(quat: np.ndarray) -> np.ndarray:
+    """z component of the torso's up axis (1 upright, -1 upside down), (n,), from unit
+    quaternions (n, 4) w, x, y, z."""
+    x, y = quat[:, 1], quat[:, 2]
+    return 1.0 - 2.0 * (x * x + y * y)
+
+
+def heading_xy(quat: np.ndarray) -> np.ndarray:
+    """The torso's +x axis projected on the floor, normalised, (n, 2), from unit quaternions (n, 4)."""
+    w, x, y, z = quat.T
+    hx = 1.0 - 2.0 * (y * y + z * z)
+    hy = 2.0 * (x * y + w * z)
+    norm = np.hypot(hx, hy)
+    norm = np.where(norm > 0, norm, 1.0)
+    return np.stack([hx / norm, hy / norm], axis=1)
+
+
 def score(kind: str, *, distance_m: np.ndarray, forward_m: np.ndarray) -> np.ndarray:
     """The fitness of ``kind`` from the measured terms, (n,) float64."""
-    check_kind(kind)
+    check_kind(kind, PLAIN_KINDS)
     return np.asarray({"distance": distance_m, "forward": forward_m}[kind], dtype=np.float64).copy()

@@ -171,7 +171,7 @@ def replay(mj_model, ctrl_rad: np.ndarray, *, pose_s: float, duration_s: float,
     import mujoco
 
     from gaitbot.twin.build import HOME_KEY
-    from gaitbot.twin.evaluate import schedule
+    from gaitbot.twin.rollout import schedule
 
     timestep = float(mj_model.opt.timestep)
     if not (isinstance(frame_s, (int, float)) and frame_s >= timestep):

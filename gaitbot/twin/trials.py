@@ -58,18 +58,22 @@ import math
 import os
 import zlib
 from dataclasses import asdict, dataclass, field
-from types import MappingProxyType
 from typing import Any, Mapping, Sequence
 
+import mujoco
 import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG
-from gaitbot.twin.fitness import FITNESS_VERSIONS
+from gaitbot.twin.build import angle_to_qpos_rad
+from gaitbot.twin.evaluate import compiled_model, default_nthread, gait_controls
+from gaitbot.twin.fitness import FITNESS_VERSIONS, heading_xy, up_z
+from gaitbot.twin.importer import collision_geoms
 from gaitbot.twin.morphology import Morphology, as_morphology, is_imported
+from gaitbot.twin.rollout import Sims, rollout
 
-WALK_VERSION = "walk-v1"
-TRIAL_FITNESS = MappingProxyType({**FITNESS_VERSIONS, "walk": WALK_VERSION})  # kind → version
+WALK_VERSION = FITNESS_VERSIONS["walk"]
+TRIAL_FITNESS = FITNESS_VERSIONS  # every kind (gaitbot.twin.fitness): trials score them all
 RANKS = ("mean", "q25", "min")
 SAMPLE_STEPS = 3
 FOOT_CONTACT_M = 0.003
@@ -272,10 +276,6 @@ def trial_conditions(morph: Morphology, n: int, rng: np.random.Generator,
 
 def damaged_model(mj_model, morph: Morphology, damage: Damage):
     """A copy of the compiled twin model with ``damage`` applied (see the module docstring)."""
-    import mujoco
-
-    from gaitbot.twin.build import angle_to_qpos_rad
-
     m = mj_model.__copy__()
     for j in damage.disabled:
         a = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, j)
@@ -368,8 +368,6 @@ def draw_conditions(model: Morphology | str | os.PathLike, gaits, *, trials: int
     ``key`` is the call's ``conditions_key``; ``draws`` what ``trial_conditions`` drew from
     ``conditions_seed(seed, key)``. ``chunk_conditions`` cuts it for gaits ``a:b``.
     """
-    from gaitbot.twin.evaluate import gait_controls
-
     morph = as_morphology(model)
     ctrl_table, _ = gait_controls(morph, gaits, pose_s=pose_s)
     key = conditions_key(ctrl_table)
@@ -433,11 +431,6 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
         ``model``; ``damage`` is not applied to them. Latency and jitter still come from
         ``conditions`` / ``randomize``.
     """
-    import mujoco
-    import mujoco.batch
-
-    from gaitbot.twin.evaluate import compiled_model, default_nthread, gait_controls
-
     morph = as_morphology(model)
     if fitness not in TRIAL_FITNESS:
         raise TrialError(f"fitness: unknown kind {fitness!r}; known kinds: {', '.join(TRIAL_FITNESS)}")
@@ -489,59 +482,23 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
 
     timestep = float(base.opt.timestep)
     nthread = default_nthread() if nthread is None else nthread
-    batch = mujoco.batch.Batch(base, nsim, min(nthread, nsim))
-    if models is not None:
-        batch.set_models(models)
-    keyid = mujoco.mj_name2id(base, mujoco.mjtObj.mjOBJ_KEY, "home")
-    batch.reset(keyframe=keyid)
-    qpos, qvel, ctrl = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl")
-    if randomize.jitter_deg > 0:
+    offset = None
+    if randomize.jitter_deg > 0 and start_qpos is None:  # a given start state replaces the jitter
         locked = [base.jnt_qposadr[mujoco.mj_name2id(base, mujoco.mjtObj.mjOBJ_JOINT, j)]
                   for j in damage.locked]
         jit = np.deg2rad(cond["jitter_deg"])
         jit[:, [a - 7 for a in locked]] = 0.0
-        qpos[:, 7:] = qpos[:, 7:] + jit
-    if start_qpos is not None:
-        qpos[:] = np.asarray(start_qpos, dtype=float)[None, :]
-    if start_qvel is not None:
-        qvel[:] = np.asarray(start_qvel, dtype=float)[None, :]
-    if randomize.jitter_deg > 0 or start_qpos is not None or start_qvel is not None:
-        batch.forward()
-    measure = _Measure(base, morph, nsim, batch, weights, timestep)
-    measure.start(qpos)
-
-    total = int(round(duration_s / timestep))
-    if total < 1:
-        raise TrialError(f"duration_s: {duration_s!r}; expected at least one timestep ({timestep:g} s)")
-    n_poses = ctrl_table.shape[1]
-    switch = [int(round(p * pose_s / timestep)) for p in range(int(total * timestep / pose_s) + 2)]
+        offset = np.zeros((nsim, base.nq))
+        offset[:, 7:] = jit
     delay = np.round(cond["latency_s"] / timestep).astype(int)  # (nsim,)
-    gait_of = np.repeat(np.arange(n), k)
-    edges = {0, total}
-    edges.update(range(0, total, SAMPLE_STEPS))
-    all_delays = delay if sample_latency_s is None else np.concatenate(
-        [delay, np.round(np.asarray(sample_latency_s, dtype=float).ravel() / timestep).astype(int)])
-    for d in np.unique(all_delays):
-        edges.update(s + int(d) for s in switch if s + int(d) < total)
-    edges = sorted(e for e in edges if 0 <= e <= total)
-    switch_arr = np.asarray(switch)
-    ok = np.ones(nsim, dtype=bool)
-    ids = None
-    home = base.key_ctrl[keyid].copy() if base.nkey else np.zeros(base.nu)
-    for a, b in zip(edges[:-1], edges[1:]):
-        pose, arrived = pose_in_force(a, delay, switch_arr, n_poses)
-        ctrl[:] = np.where(arrived[:, None], ctrl_table[gait_of, pose], home[None, :])
-        try:
-            batch.step(ids, nstep=b - a)
-        except mujoco.batch.SimulationError as exc:
-            ok[exc.ids] = False
-            ids = np.flatnonzero(ok)
-            if ids.size == 0:
-                break
-        measure.sample(qpos, qvel, (b - a) * timestep)
-    warned = np.asarray(batch.warning).reshape(nsim, -1).any(axis=1)
-    ok &= ~warned & np.isfinite(batch.state).all(axis=1)
-    per = measure.finish(qpos)
+    edge_delays = None if sample_latency_s is None else np.round(
+        np.asarray(sample_latency_s, dtype=float).ravel() / timestep).astype(int)
+    run = rollout(base, ctrl_table, duration_s=duration_s, pose_s=pose_s, sample_steps=SAMPLE_STEPS,
+                  measures=[WalkMeasure(base, morph, nsim, weights)], nthread=min(nthread, nsim),
+                  gait_of=np.repeat(np.arange(n), k), models=models, delay_steps=delay,
+                  edge_delays=edge_delays, start_qpos=start_qpos, start_qvel=start_qvel, qpos_offset=offset,
+                  forward=randomize.jitter_deg > 0 or start_qpos is not None or start_qvel is not None)
+    ok, per = run.ok, dict(run.measured)
     for name in per:
         per[name] = np.where(ok, per[name], 0.0)
     score = {"distance": per["distance_m"], "forward": per["forward_m"], "walk": per["walk"]}[fitness]
@@ -554,38 +511,18 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
         ok=ok.reshape(n, k).all(axis=1))
 
 
-def pose_in_force(step: int, delay_steps: np.ndarray, switch_steps: np.ndarray,
-                  n_poses: int) -> tuple[np.ndarray, np.ndarray]:
-    """Pose index each simulation's servos hold at ``step`` when commands arrive ``delay_steps`` late.
+class WalkMeasure:
+    """The walk terms of every simulation, accumulated between a rollout's blocks (``rollout.Measure``)."""
 
-    ``switch_steps``: the steps at which poses 0, 1, 2, … are commanded. Returns (pose index,
-    arrived): ``arrived`` is False before the first command reached the servos (they hold the
-    start pose).
-    """
-    since = step - np.asarray(delay_steps)
-    count = np.searchsorted(switch_steps, since, side="right")  # commands issued by then
-    return (count - 1) % n_poses, since >= 0
-
-
-class _Measure:
-    """Accumulates the walk terms of every simulation between step blocks."""
-
-    def __init__(self, m, morph: Morphology, nsim: int, batch, w: WalkWeights, timestep: float) -> None:
-        import mujoco
-
+    def __init__(self, m, morph: Morphology, nsim: int, w: WalkWeights) -> None:
         self.w = w
         self.morph = morph
         self.nsim = nsim
         self.dof = m.jnt_dofadr[m.actuator_trnid[:, 0]]
-        self.force = batch.bind("actuator_force")
-        self.gxpos = batch.bind("geom_xpos")
-        self.gxmat = batch.bind("geom_xmat")
         self.half = m.geom_size.copy()
         # every box of the body: airborne means nothing touches (a torso lying on the floor is
         # scored by low_s / tilt_s / flipped, not as a jump)
         if is_imported(morph):  # any collision geom, by its bounding box (half sizes in its frame)
-            from gaitbot.twin.importer import collision_geoms
-
             self.half = m.geom_aabb[:, 3:].copy()
             self.feet = np.array(collision_geoms(m))
         else:
@@ -599,20 +536,20 @@ class _Measure:
         self.air_run = z.copy()
         self.min_z = None
 
-    def start(self, qpos: np.ndarray) -> None:
-        from gaitbot.twin.evaluate import _heading_xy
-
-        self.p0 = qpos[:, 0:3].copy()
-        self.h0 = _heading_xy(qpos[:, 3:7])
+    def start(self, sims: Sims) -> None:
+        self.force = sims.bind("actuator_force")
+        self.gxpos = sims.bind("geom_xpos")
+        self.gxmat = sims.bind("geom_xmat")
+        self.p0 = sims.qpos[:, 0:3].copy()
+        self.h0 = heading_xy(sims.qpos[:, 3:7])
         self.min_z = self.p0[:, 2].copy()
 
-    def sample(self, qpos: np.ndarray, qvel: np.ndarray, dt: float) -> None:
-        from gaitbot.twin.evaluate import _up_z
-
+    def sample(self, sims: Sims, dt: float) -> None:
+        qpos, qvel = sims.qpos, sims.qvel
         z = qpos[:, 2]
         np.minimum(self.min_z, z, out=self.min_z)
         self.low_s += dt * (z < self.low_z)
-        self.tilt_s += dt * (_up_z(qpos[:, 3:7]) < self.cos_tilt)
+        self.tilt_s += dt * (up_z(qpos[:, 3:7]) < self.cos_tilt)
         self.energy += dt * np.abs(self.force * qvel[:, self.dof]).sum(axis=1)
         # lowest corner of each leg box: centre z − Σ |R[2, k]| · half size k
         rz = np.abs(self.gxmat[:, self.feet, 6:9])
@@ -624,15 +561,14 @@ class _Measure:
         first = crossed & (self.air_run - dt <= self.w.airborne_max_s)
         self.air_s += np.where(first, self.air_run, np.where(crossed, dt, 0.0))
 
-    def finish(self, qpos: np.ndarray) -> dict[str, np.ndarray]:
-        from gaitbot.twin.evaluate import _heading_xy, _up_z
-
+    def finish(self, sims: Sims) -> dict[str, np.ndarray]:
+        qpos = sims.qpos
         d = qpos[:, 0:2] - self.p0[:, :2]
         fwd = np.einsum("ij,ij->i", d, self.h0)
         lat = self.h0[:, 0] * d[:, 1] - self.h0[:, 1] * d[:, 0]
-        h1 = _heading_xy(qpos[:, 3:7])
+        h1 = heading_xy(qpos[:, 3:7])
         turn = np.arctan2(self.h0[:, 0] * h1[:, 1] - self.h0[:, 1] * h1[:, 0], np.einsum("ij,ij->i", self.h0, h1))
-        up = _up_z(qpos[:, 3:7])
+        up = up_z(qpos[:, 3:7])
         flipped = (up < 0.0).astype(float)
         w = self.w
         walk = (fwd - w.low_w * self.low_s - w.tilt_w * self.tilt_s - w.flip_w * flipped - w.air_w * self.air_s

@@ -10,6 +10,7 @@ from gaitbot.gait import THESIS_LEVELS_DEG
 from gaitbot.twin import load_model
 from gaitbot.twin.build import angle_to_qpos_rad, build_model
 from gaitbot.twin.evaluate import compiled_model, evaluate
+from gaitbot.twin.rollout import pose_in_force
 from gaitbot.twin.trials import (
     Damage,
     Randomize,
@@ -18,7 +19,6 @@ from gaitbot.twin.trials import (
     condition_model,
     damaged_model,
     evaluate_trials,
-    pose_in_force,
     trial_conditions,
 )
 

@@ -8,7 +8,8 @@ from gaitbot.errors import GaitbotError
 from gaitbot.gait import Gait
 from gaitbot.twin import FITNESS_VERSIONS, EvalResult, build_model, evaluate, load_model
 from gaitbot.twin.build import angle_to_qpos_rad
-from gaitbot.twin.evaluate import SAMPLE_S, schedule
+from gaitbot.twin.evaluate import SAMPLE_S
+from gaitbot.twin.rollout import schedule
 
 
 def random_angles(rng, n, n_joints, n_poses=8):

@@ -11,7 +11,8 @@ from gaitbot.errors import GaitbotError
 from gaitbot.hil.servo_params import ServoParams, apply_to_model
 from gaitbot.servo.catalog import get_servo
 from gaitbot.twin import build_model, evaluate, load_model
-from gaitbot.twin.evaluate import _run, gait_controls, schedule
+from gaitbot.twin.evaluate import SAMPLE_S, gait_controls
+from gaitbot.twin.rollout import Torso, rollout
 
 MEASURED = {"fl_hip": {"saturation_deg": 14.0, "speed_limit_deg_s": 250.0, "time_constant_s": 0.03},
             "rr_knee": {"saturation_deg": 6.5, "speed_limit_deg_s": 420.0, "time_constant_s": 0.012}}
@@ -40,8 +41,9 @@ def test_measured_servos_change_the_score_and_agree_with_apply_to_model():
         assert np.array_equal(getattr(built, name), getattr(patched, name)), name
     mujoco.mj_setConst(patched, mujoco.MjData(patched))  # derived constants, as the compiler sets them
     ctrl, pose_s = gait_controls(morph, angles)
-    blocks = schedule(1.0, pose_s, float(patched.opt.timestep), ctrl.shape[1])
-    end = _run(patched, ctrl, blocks, nthread=1)["end_pos"]
+    run = rollout(patched, ctrl, duration_s=1.0, pose_s=pose_s, measures=[Torso()],
+                  sample_steps=int(round(SAMPLE_S / patched.opt.timestep)))
+    end = run.measured["end_pos_m"]
     assert np.allclose(end, measured.final_pos_m, rtol=0, atol=1e-9)
 
 

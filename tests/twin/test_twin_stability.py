@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from gaitbot.twin import evaluate, list_models, load_model
-from gaitbot.twin.evaluate import compiled_model, gait_controls, schedule
+from gaitbot.twin.evaluate import compiled_model, gait_controls
+from gaitbot.twin.rollout import schedule
 
 N_GAITS = 200  # per thesis model, as issue 2 asks; other built-in models get OTHER_GAITS
 OTHER_GAITS = 50

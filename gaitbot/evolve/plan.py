@@ -1,0 +1,100 @@
+"""What a new run will do: its body, its ``EvaluationSpec`` and what to tell the user first.
+
+``plan_run`` is where ``gaitbot evolve``'s options become one ``EvaluationSpec`` (built here,
+once, then passed whole to the backends, the evaluator and the run folder). ``--robot R``
+means "for this physical robot": the robot file's model, its servos as measured
+(``hil.servo_params.robot_twin_servos``), and — unless ``--trials 1`` — the robot evaluation
+of ``transfer_record.ROBOT_EVALUATION`` (6 randomized worlds of transfer-v1, ranked by the
+worst). ``finish_for_transfer`` is what such a run does at its end: choose the best gait on
+held-out worlds (``evolve.held_out``) and record its transfer figure beside it.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+from gaitbot.errors import GaitbotError
+from gaitbot.evolve.held_out import evolves_for_transfer, select_best
+from gaitbot.evolve.run import load_config
+from gaitbot.evolve.transfer_record import ROBOT_EVALUATION, write_transfer
+from gaitbot.hil.servo_params import robot_twin_servos
+from gaitbot.twin.morphology import load_model
+from gaitbot.twin.spec import EvaluationSpec
+from gaitbot.twin.transfer import TransferResult
+from gaitbot.twin.trials import Damage
+
+DEFAULT_MODEL = "thesis-1"
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """``model``: a built-in name or .toml path; ``spec``: the evaluation; ``notes``: lines for
+    the user (stderr) before the run starts."""
+
+    model: str
+    spec: EvaluationSpec
+    notes: tuple[str, ...] = ()
+
+    @property
+    def model_tag(self) -> str:
+        """The model as a folder-name part (``runs/MODEL-sSEED``)."""
+        return Path(self.model).stem if self.model.endswith(".toml") else self.model
+
+
+def _model_name(model: str) -> str:
+    return load_model(model).name if model.endswith(".toml") else model
+
+
+def plan_run(*, model: str | None = None, robot: str | os.PathLike | None = None, fitness: str | None = None,
+             duration_s: float | None = None, pose_s: float | None = None, trials: int | None = None,
+             randomize: str | None = None, rank: str | None = None, noise: bool = False,
+             disable: Sequence[str] = (), lock: Sequence[str] = ()) -> RunPlan:
+    """The plan of a new run from ``gaitbot evolve``'s options (None: the default).
+
+    ``robot``: a robot file; ``model`` must then be its model or None. ``disable`` /
+    ``lock``: ``--disable JOINT`` / ``--lock JOINT=ANGLE`` strings.
+    """
+    notes: list[str] = []
+    servo_params = None
+    if robot is not None:
+        robot_model, servo_params = robot_twin_servos(robot)
+        if model is not None and _model_name(model) != _model_name(robot_model):
+            other = Path(model).stem if model.endswith(".toml") else model
+            raise GaitbotError(f"--model {model}: the robot file {robot} is for model {_model_name(robot_model)}; "
+                               f"leave --model out (the robot file names its model) or give a robot file for "
+                               f"{other}")
+        model = robot_model
+        unmeasured = [j for j, e in servo_params.items() if e.get("servo_model") == "bam-m1"]
+        if unmeasured:
+            notes.append(f"{robot}: {len(unmeasured)} of {len(servo_params)} joints have no gaitbot identify "
+                         "table; their servos run as the catalog measured them (bam-m1)")
+        if trials != 1:  # for a physical robot: evolve for transfer unless told otherwise
+            given = {"trials": trials, "randomize": randomize, "rank": rank}
+            trials, randomize, rank = (ROBOT_EVALUATION[k] if given[k] is None else given[k] for k in given)
+            notes.append(f"for a robot, each agent plays {trials} worlds (--randomize {randomize}, ranked by "
+                         f"{rank}); --trials 1 for the single twin")
+    spec = EvaluationSpec.of(fitness=fitness, duration_s=duration_s, pose_s=pose_s, trials=trials,
+                             randomize=randomize, rank=rank, noise=bool(noise),
+                             damage=Damage.parse(disable=disable or (), lock=lock or ()),
+                             servo_params=servo_params)
+    return RunPlan(model=model or DEFAULT_MODEL, spec=spec, notes=tuple(notes))
+
+
+def finish_for_transfer(run_dir: str | os.PathLike, *, nthread: int | None = None, on_step: Any = None
+                        ) -> tuple[dict[str, Any], TransferResult] | None:
+    """The end of a run that evolves for transfer (the robot default): choose the best gait on
+    held-out worlds (rewrites best.json) and write its transfer figure beside it. None for any
+    other run. ``on_step(text)``: told before each of the two steps (they take seconds)."""
+    run_dir = Path(run_dir)
+    if not evolves_for_transfer(load_config(run_dir)["evaluation"]):
+        return None
+    if on_step:
+        on_step("choosing the best gait on held-out worlds ...")
+    held = select_best(run_dir, nthread=nthread)
+    if on_step:
+        on_step("measuring the best gait's transfer figure (gaitbot transfer) ...")
+    r, _, _ = write_transfer(run_dir / "best.json", nthread=nthread)
+    return held, r
