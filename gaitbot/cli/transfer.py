@@ -18,6 +18,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--samples", type=int, default=64, metavar="N",
                    help="joint random samples (default 64)")
     p.add_argument("--seed", type=int, default=0, help="seed of the joint samples (default 0)")
+    p.add_argument("--suite", default=None, metavar="NAME",
+                   help="the perturbation suite (default transfer-v2; transfer-v1: the first version, without "
+                        "contact damping, deadband, backlash and sensor noise)")
+    p.add_argument("--threads", type=int, default=None, help="simulation threads (default: one per core)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="where the replays run: local (this machine's threads, default) or ray (a Ray cluster; "
+                        "the same figure bit for bit)")
+    p.add_argument("--address", default=None, metavar="HOST:PORT",
+                   help="with --backend ray: the cluster's head (default $RAY_ADDRESS, else a private Ray here)")
     p.add_argument("--out", metavar="DIR", help="folder for transfer.json and transfer.png "
                                                 "(default: the gait file's folder)")
     p.set_defaults(func=run)
@@ -27,19 +36,30 @@ def run(args: argparse.Namespace) -> int:
     import sys
     from pathlib import Path
 
+    from gaitbot.cli.settings import at_least
+    from gaitbot.evolve.backends import get_backend
     from gaitbot.evolve.replay import recorded_note
     from gaitbot.evolve.transfer_record import write_transfer
     from gaitbot.files import check_writable
     from gaitbot.gait import Gait
-    from gaitbot.twin.transfer import SUITE_VERSION as TRANSFER_SUITE
+    from gaitbot.twin.transfer import SUITE_VERSION, SUITES, TransferError
 
+    at_least("--threads", args.threads, 1, "one per core")
+    suite = args.suite or SUITE_VERSION
+    if suite not in SUITES:
+        raise TransferError(f"--suite {suite}: not a suite; choose one of {', '.join(SUITES)}")
     out = check_writable(Path(args.out) if args.out else Path(args.gait).parent, "--out", folder=True)
     gait = Gait.load(args.gait)
     note = recorded_note(gait, args.gait)
     if note:
         print(f"note: {note}")
-    print(f"replaying {args.gait} under {TRANSFER_SUITE} and {args.samples} joint samples ...", file=sys.stderr)
-    r, path, fig = write_transfer(args.gait, out, samples=args.samples, seed=args.seed)
+    backend = get_backend(args.backend, address=args.address)
+    print(f"replaying {args.gait} under {suite} and {args.samples} joint samples ...", file=sys.stderr)
+    try:
+        r, path, fig = write_transfer(args.gait, out, samples=args.samples, seed=args.seed, nthread=args.threads,
+                                      suite=suite, backend=backend)
+    finally:
+        backend.close()
     print(f"{r.suite}: nominal {r.nominal_m:.3f} m in {r.duration_s:g} s"
           f"{'' if r.nominal_upright else ' (ends fallen over)'}")
     print(f"{'factor':<12} {'low':>9} {'high':>9} {'kept low':>9} {'kept high':>9}")

@@ -140,6 +140,16 @@ def evaluate_chunk(key: str, description: Mapping[str, Any], genomes: np.ndarray
     return np.asarray(ev.fitness), {k: np.asarray(v) for k, v in ev.extras.items()}, worker_versions()
 
 
+def transfer_chunk(morph: Any, gait: Any, conditions: Sequence[Mapping[str, float]], first: int,
+                   options: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray, dict[str, str]]:
+    """Score one chunk of a transfer suite on this worker (``twin.transfer.condition_distances``,
+    one thread): (distance (m,), upright (m,), versions)."""
+    from gaitbot.twin.transfer import condition_distances
+
+    dist, upright = condition_distances(morph, gait, conditions, first=first, nthread=1, **options)
+    return dist, upright, worker_versions()
+
+
 def sweep_run(out: str, model: str, seed: int, design: Mapping[str, Any], plot_every: int) -> dict[str, Any]:
     """One run of an experiment on a worker: start it, or resume it from its checkpoint.
 
@@ -291,6 +301,7 @@ class RayBackend:
             self._owns_ray = True
         self._chunk = ray.remote(num_cpus=1, max_retries=max_retries, retry_exceptions=False)(evaluate_chunk)
         self._sweep = ray.remote(num_cpus=1, max_retries=max_retries, retry_exceptions=False)(sweep_run)
+        self._transfer = ray.remote(num_cpus=1, max_retries=max_retries, retry_exceptions=False)(transfer_chunk)
 
     # --- cluster facts ---
 
@@ -331,6 +342,25 @@ class RayBackend:
                 text = ", ".join(f"{k} {w} on a worker vs {d} here" for k, (w, d) in diff.items())
                 raise BackendError(f"Ray workers run other versions ({text}); install the driver's versions "
                                    "on every node so results stay identical")
+
+    # --- transfer ---
+
+    def transfer_runner(self, morph: Any, gait: Any, *, servo_params: Any, duration_s: float,
+                        seed: int) -> Callable[..., tuple[np.ndarray, np.ndarray]]:
+        """``twin.transfer.transfer``'s ``run_chunks`` on this cluster: the suite's conditions in
+        chunks, one task each, each scored with its index in the suite (sensor-noise seeds) and
+        the whole suite's latencies (block edges), so the figure equals the local one bit for bit."""
+
+        def run(conditions: Sequence[Mapping[str, float]], *, all_latencies_s: Sequence[float]):
+            options = {"servo_params": servo_params, "duration_s": duration_s, "seed": seed,
+                       "all_latencies_s": list(all_latencies_s)}
+            refs = [self._transfer.remote(morph, gait, list(conditions[a:b]), a, options)
+                    for a, b in self.chunks(len(conditions))]
+            parts = self._get(refs)
+            self.check_versions([p[2] for p in parts])
+            return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+
+        return run
 
     # --- sweeps ---
 
@@ -527,4 +557,4 @@ def resume(run_dir: str | os.PathLike, *, backend: Any = None, generations: int 
 
 
 __all__ = ["BACKENDS", "Backend", "BackendError", "LocalBackend", "RayBackend", "RayEvaluator",
-           "description_key", "evaluate_chunk", "evolve", "get_backend", "resume", "sweep_run"]
+           "description_key", "evaluate_chunk", "evolve", "get_backend", "resume", "sweep_run", "transfer_chunk"]

@@ -40,10 +40,10 @@ def held_out_models(base, seed: int, draws: int = DRAWS) -> tuple[list[Any], lis
     ``CORNER`` of the way from the twin to either end of its range; ``draws`` joint draws of
     all of them (from ``seed``, salted: never the GA's draws). The report (``gaitbot
     transfer``) uses the full ranges and its own seed, so it is not scored on these worlds."""
-    from gaitbot.twin.transfer import NOMINAL, SUITE_VERSION, SUITES, perturbed_model
+    from gaitbot.twin.transfer import NOMINAL, SUITES, TRAINING_SUITE, perturbed_model
 
     rng = np.random.default_rng([int(seed), SEED_SALT])
-    factors = [f for f in SUITES[SUITE_VERSION] if f.kind != "integrator"]
+    factors = [f for f in SUITES[TRAINING_SUITE] if f.kind != "integrator"]
     worlds: list[dict[str, float]] = [{}]
     for f in factors:
         mid = NOMINAL[f.name]

@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any
 
 from gaitbot.evolve.plot import plot_transfer
 from gaitbot.evolve.replay import gait_body
 from gaitbot.files import write_json_atomic
 from gaitbot.gait import Gait
 from gaitbot.gait_transfer import TRANSFER_JSON, TRANSFER_PNG
-from gaitbot.twin.transfer import TransferResult, transfer
+from gaitbot.twin.transfer import SUITE_VERSION, TransferResult, transfer
 
 # What ``gaitbot evolve --robot R`` means: "for this physical robot". Each agent is scored in
 # K = 6 worlds drawn from transfer-v1's ranges (the nominal twin always the first of them, the
@@ -28,21 +29,26 @@ ROBOT_EVALUATION = {"trials": 6, "randomize": "transfer", "rank": "min"}
 
 
 def measure_transfer(gait_path: str | os.PathLike, *, samples: int = 64, seed: int = 0,
-                     nthread: int | None = None) -> TransferResult:
+                     nthread: int | None = None, suite: str = SUITE_VERSION, backend: Any = None) -> TransferResult:
     """The transfer figure of a gait file, on the body and servos its run scored it on
-    (``evolve.replay.gait_body``), over the gait's own duration (provenance, else 20 s)."""
+    (``evolve.replay.gait_body``), over the gait's own duration (provenance, else 20 s).
+    ``backend``: a ``backends.RayBackend`` to score on (None or local: here, ``nthread`` threads)."""
     gait = Gait.load(gait_path)
     morph, servo_params = gait_body(gait, path=gait_path)
-    return transfer(morph, gait, servo_params=servo_params, samples=samples, seed=seed,
-                    duration_s=float(gait.provenance.get("duration_s", 20.0)), nthread=nthread)
+    duration_s = float(gait.provenance.get("duration_s", 20.0))
+    runner = None
+    if backend is not None and backend.name != "local":
+        runner = backend.transfer_runner(morph, gait, servo_params=servo_params, duration_s=duration_s, seed=seed)
+    return transfer(morph, gait, servo_params=servo_params, samples=samples, seed=seed, suite=suite,
+                    duration_s=duration_s, nthread=nthread, run_chunks=runner)
 
 
 def write_transfer(gait_path: str | os.PathLike, out_dir: str | os.PathLike | None = None, *,
-                   samples: int = 64, seed: int = 0, nthread: int | None = None
-                   ) -> tuple[TransferResult, Path, Path]:
+                   samples: int = 64, seed: int = 0, nthread: int | None = None, suite: str = SUITE_VERSION,
+                   backend: Any = None) -> tuple[TransferResult, Path, Path]:
     """Measure the gait file's transfer figure; write it to ``out_dir`` (default: beside the file)."""
     out = Path(out_dir) if out_dir is not None else Path(gait_path).parent
-    r = measure_transfer(gait_path, samples=samples, seed=seed, nthread=nthread)
+    r = measure_transfer(gait_path, samples=samples, seed=seed, nthread=nthread, suite=suite, backend=backend)
     data = r.to_dict()
     data["gait"] = str(gait_path)
     out.mkdir(parents=True, exist_ok=True)

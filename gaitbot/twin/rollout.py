@@ -147,7 +147,7 @@ def rollout(model: mujoco.MjModel, ctrl_rad: np.ndarray, *, duration_s: float, p
             gait_of: np.ndarray | None = None, models: Sequence[mujoco.MjModel] | None = None,
             delay_steps: np.ndarray | None = None, edge_delays: np.ndarray | None = None,
             offset_rad: np.ndarray | None = None, noise_rad: np.ndarray | None = None,
-            rng: np.random.Generator | None = None, start_qpos: np.ndarray | None = None,
+            rng: np.random.Generator | Sequence[np.random.Generator] | None = None, start_qpos: np.ndarray | None = None,
             start_qvel: np.ndarray | None = None, qpos_offset: np.ndarray | None = None,
             forward: bool = False) -> RolloutResult:
     """Step simulations through the pose schedule of ``ctrl_rad`` and measure them.
@@ -168,7 +168,9 @@ def rollout(model: mujoco.MjModel, ctrl_rad: np.ndarray, *, duration_s: float, p
         samples fall where the whole call's do.
       offset_rad: (nsim, n_poses, nu) added to each pose's targets (default none).
       noise_rad: (nsim,) standard deviation of Gaussian noise on the targets, radians, drawn
-        every block from ``rng`` (required with it).
+        anew at every block edge that is a multiple of ``sample_steps`` (held in between) from
+        ``rng``: one generator for all, or a sequence of one per simulation (then a
+        simulation's noise does not depend on the others in the batch).
       start_qpos, start_qvel: (nsim, nq) / (nsim, nv) start state instead of key ``home``
         (rows broadcast). qpos_offset: (nsim, nq) added to the start positions (the initial
         jitter of randomized trials). forward: recompute derived quantities after setting them.
@@ -216,12 +218,17 @@ def rollout(model: mujoco.MjModel, ctrl_rad: np.ndarray, *, duration_s: float, p
     ok = np.ones(nsim, dtype=bool)
     ids = None  # all simulations, until one fails
     current = None
+    noise = np.zeros((nsim, nu))
+    per_sim = noise_rad is not None and not isinstance(rng, np.random.Generator)
     for a, b in zip(edges[:-1], edges[1:]):
         pose, arrived = pose_in_force(a, delay, switches, n_poses)
         held = (pose.tobytes(), arrived.tobytes())
         if noise_rad is not None:
-            target = np.where(arrived[:, None], table[rows, pose], home[None, :])
-            ctrl[:] = target + rng.standard_normal(target.shape) * np.asarray(noise_rad)[:, None]
+            if a % max(1, int(sample_steps)) == 0:
+                draw = (np.stack([g.standard_normal(nu) for g in rng]) if per_sim
+                        else rng.standard_normal((nsim, nu)))
+                noise = draw * np.asarray(noise_rad, dtype=float)[:, None]
+            ctrl[:] = np.where(arrived[:, None], table[rows, pose], home[None, :]) + noise
         elif held != current:
             ctrl[:] = np.where(arrived[:, None], table[rows, pose], home[None, :])
             current = held

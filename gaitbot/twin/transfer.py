@@ -9,7 +9,8 @@ reports the distance *kept*, perturbed ÷ nominal, per condition, and the summar
 act on: median kept, 10th percentile kept, share of samples keeping ≥ 80 %, share ending
 upright.
 
-Suite ``transfer-v1`` (ranges centred on the twin where the truth may lie either side):
+Suite ``transfer-v2`` (the default; ranges centred on the twin where the truth may lie
+either side, one-sided where the twin is the ideal and a real servo can only be worse):
 
 | factor | low | high | why this range |
 |---|---|---|---|
@@ -17,16 +18,24 @@ Suite ``transfer-v1`` (ranges centred on the twin where the truth may lie either
 | ``mass`` | 0.9 | 1.1 | every body's mass and inertia: printed parts, cables, screws |
 | ``com_x_m`` | −0.005 | 0.005 | every body's centre of mass shifted along x (m): wiring, infill |
 | ``tilt_deg`` | −3 | 3 | floor pitched about y (degrees): a bench is rarely level |
+| ``contact_damping`` | 0.5 | 1.5 | the floor contact's damping (restitution): ×0.5 bounces more, ×1.5 is deader; rubber, PLA and wood feet differ |
 | ``torque`` | 0.85 | 1.15 | stall torque per servo: supply voltage, temperature, wear (±15 %) |
 | ``speed`` | 0.85 | 1.15 | no-load speed per servo (damping and armature × 1/speed) |
 | ``kp`` | 0.7 | 1.3 | position-control stiffness: firmware gains differ from the model's |
+| ``deadband_deg`` | 0 | 0.5 | the servo does not push until its error exceeds the deadband: dry friction of kp × deadband on each servo joint |
+| ``backlash_deg`` | 0 | 1 | gear play: each pose's target lags half the play behind, against the direction the joint last moved |
+| ``noise_deg`` | 0 | 0.3 | position-sensor noise (σ, degrees): the servo acts on a target off by fresh Gaussian noise every 1/150 s |
 | ``latency_s`` | 0 | 0.03 | command latency (s): USB adapter latency timer, bus load |
 | ``timestep`` | ½ | — | the integrator at half the timestep (a numerical artefact test) |
 | ``rounded`` | 6 digits | — | the model's numbers rounded as MuJoCo's XML writer rounds them |
 
-Not yet in v1 (they need a servo controller model, not MuJoCo's ideal position actuator):
-deadband, backlash, position-sensor noise, restitution. A new suite gets a new version; old
-transfer.json files stay comparable by their ``suite`` field.
+Where the servo ranges come from (our reading, no datasheet states them): magnetic-encoder
+servos (Dynamixel X, Feetech STS) resolve 4096 ticks per turn (0.088°) and hold within a tick
+or two, so a deadband up to 0.5° and sensor noise up to 0.3° cover them and the worse
+potentiometer servos; printed-gear and cheap metal-gear hobby servos show up to about 1° of
+play at the horn. ``transfer-v1`` (the first ten rows above without contact damping,
+deadband, backlash and noise) stays available as ``suite="transfer-v1"``; a transfer.json
+records its ``suite`` so figures of different suites are never compared.
 """
 
 from __future__ import annotations
@@ -34,7 +43,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping, Sequence
 
 import mujoco
 import numpy as np
@@ -42,9 +51,15 @@ import numpy as np
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import Gait
 from gaitbot.gait_transfer import summary_text
+from gaitbot.twin.build import build_spec
+from gaitbot.twin.evaluate import UPRIGHT_MIN_COS, compiled_model, default_nthread, gait_controls
+from gaitbot.twin.fitness import planar_distance_m
+from gaitbot.twin.morphology import as_morphology
+from gaitbot.twin.rollout import Torso, rollout
 from gaitbot.twin.trials import scale_servos
 
-SUITE_VERSION = "transfer-v1"
+SUITE_VERSION = "transfer-v2"  # the default suite; also "transfer-v1"
+TRAINING_SUITE = "transfer-v1"  # the ranges --randomize transfer trains on (Randomize.transfer)
 KEEP_SHARE = 0.8  # a sample "keeps" the gait when it goes ≥ 80 % of the nominal distance
 
 
@@ -56,25 +71,34 @@ class Factor:
     low: float
     high: float
     unit: str
-    kind: str  # "model" (a changed MjModel), "latency", or "integrator" (one-at-a-time only)
+    kind: str  # "model" (a changed MjModel), "control" (latency, backlash, noise), or "integrator"
+    #            (one-at-a-time only)
 
 
+_V1 = (
+    Factor("friction", 0.7, 1.3, "×", "model"),
+    Factor("mass", 0.9, 1.1, "×", "model"),
+    Factor("com_x_m", -0.005, 0.005, "m", "model"),
+    Factor("tilt_deg", -3.0, 3.0, "°", "model"),
+    Factor("torque", 0.85, 1.15, "×", "model"),
+    Factor("speed", 0.85, 1.15, "×", "model"),
+    Factor("kp", 0.7, 1.3, "×", "model"),
+    Factor("latency_s", 0.0, 0.03, "s", "control"),
+    Factor("timestep", 0.5, 0.5, "×", "integrator"),
+    Factor("rounded", 6.0, 6.0, "digits", "integrator"),
+)
 SUITES: Mapping[str, tuple[Factor, ...]] = MappingProxyType({
-    SUITE_VERSION: (
-        Factor("friction", 0.7, 1.3, "×", "model"),
-        Factor("mass", 0.9, 1.1, "×", "model"),
-        Factor("com_x_m", -0.005, 0.005, "m", "model"),
-        Factor("tilt_deg", -3.0, 3.0, "°", "model"),
-        Factor("torque", 0.85, 1.15, "×", "model"),
-        Factor("speed", 0.85, 1.15, "×", "model"),
-        Factor("kp", 0.7, 1.3, "×", "model"),
-        Factor("latency_s", 0.0, 0.03, "s", "latency"),
-        Factor("timestep", 0.5, 0.5, "×", "integrator"),
-        Factor("rounded", 6.0, 6.0, "digits", "integrator"),
-    ),
+    "transfer-v1": _V1,
+    "transfer-v2": _V1[:4] + (Factor("contact_damping", 0.5, 1.5, "×", "model"),) + _V1[4:7] + (
+        Factor("deadband_deg", 0.0, 0.5, "°", "model"),
+        Factor("backlash_deg", 0.0, 1.0, "°", "control"),
+        Factor("noise_deg", 0.0, 0.3, "°", "control"),
+    ) + _V1[7:],
 })
-NOMINAL = MappingProxyType({"friction": 1.0, "mass": 1.0, "com_x_m": 0.0, "tilt_deg": 0.0, "torque": 1.0,
-                            "speed": 1.0, "kp": 1.0, "latency_s": 0.0})
+NOMINAL = MappingProxyType({"friction": 1.0, "mass": 1.0, "com_x_m": 0.0, "tilt_deg": 0.0, "contact_damping": 1.0,
+                            "torque": 1.0, "speed": 1.0, "kp": 1.0, "deadband_deg": 0.0, "backlash_deg": 0.0,
+                            "noise_deg": 0.0, "latency_s": 0.0})
+NOISE_STEPS = 3  # sensor noise is drawn anew every 3 steps (1/150 s at the twin's 1/450 s)
 
 
 class TransferError(GaitbotError):
@@ -92,8 +116,27 @@ def perturbed_model(base: mujoco.MjModel, values: Mapping[str, float]) -> mujoco
     g = float(np.linalg.norm(base.opt.gravity))
     t = math.radians(v["tilt_deg"])  # a floor pitched by t about y: gravity tilts the other way
     m.opt.gravity[:] = [g * math.sin(t), 0.0, -g * math.cos(t)]
+    m.pair_solref[:, 1] = base.pair_solref[:, 1] * v["contact_damping"]  # direct form: −damping
     scale_servos(m, base, torque=v["torque"], speed=v["speed"], kp=v["kp"])
+    dofs = m.jnt_dofadr[m.actuator_trnid[:, 0]]  # a deadband as dry friction: kp × deadband (N·m)
+    m.dof_frictionloss[dofs] = base.dof_frictionloss[dofs] + m.actuator_gainprm[:, 0] * math.radians(v["deadband_deg"])
     return m
+
+
+def backlash_offsets(ctrl_rad: np.ndarray, backlash_deg: float) -> np.ndarray:
+    """Target offsets (n_poses, nu) radians of gear play ``backlash_deg``: each pose's target lags
+    half the play behind, against the direction its joint last moved (cyclically through the
+    gait; a joint that never moves keeps no offset)."""
+    ctrl_rad = np.asarray(ctrl_rad, dtype=float)
+    half = math.radians(backlash_deg) / 2.0
+    step = ctrl_rad - np.roll(ctrl_rad, 1, axis=0)  # pose k minus pose k−1 (pose 0: the last)
+    side = np.zeros(ctrl_rad.shape[1])
+    out = np.zeros_like(ctrl_rad)
+    for _ in range(2):  # twice round the cycle: a hold inherits the side of the last move
+        for k in range(ctrl_rad.shape[0]):
+            side = np.where(step[k] != 0, np.sign(step[k]), side)
+            out[k] = -side * half
+    return out
 
 
 @dataclass(frozen=True)
@@ -131,40 +174,53 @@ class TransferResult:
                 "factors": self.factors, "samples": self.samples}
 
 
-def _distances(morph, gait: Gait, models, latencies, *, duration_s: float, nthread: int | None,
-               servo_params) -> tuple[np.ndarray, np.ndarray]:
-    """Distance (m) and upright flag of ``gait`` in each of ``models`` (one trial each; the
-    models share one timestep, which sets the schedule: ``trials.evaluate_trials``)."""
-    from gaitbot.twin.trials import Randomize, evaluate_trials, trial_conditions
-
-    k = len(models)
-    cond = trial_conditions(morph, k, np.random.default_rng(0), Randomize())
-    cond["latency_s"] = np.asarray(latencies, dtype=float)
-    res = evaluate_trials(morph, [gait], duration_s=duration_s, fitness="distance", trials=k,
-                          conditions=cond, models=list(models), nthread=nthread,
-                          servo_params=servo_params)
-    return res.per_trial[0], res.per_trial_terms["upright"][0] >= 0.5
+def condition_distances(model: Any, gait: Gait, conditions: Sequence[Mapping[str, float]], *,
+                        servo_params: Mapping[str, Mapping[str, Any]] | None = None, duration_s: float,
+                        seed: int, first: int = 0, all_latencies_s: Sequence[float] | None = None,
+                        nthread: int | None = None, base: mujoco.MjModel | None = None
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """Distance (m) and upright flag of ``gait`` in each condition (``NOMINAL`` keys), one
+    simulation each, through the one rollout. ``first``: the index of ``conditions[0]`` in the
+    whole suite, which seeds each condition's sensor noise, and ``all_latencies_s`` the whole
+    suite's latencies (block edges): a chunk of the suite scores exactly as the whole does.
+    ``base``: the compiled model to perturb (default: the twin of ``model`` and ``servo_params``)."""
+    morph = as_morphology(model)
+    base = compiled_model(morph, servo_params) if base is None else base
+    ctrl, pose_s = gait_controls(morph, [gait])
+    timestep = float(base.opt.timestep)
+    full = [{**NOMINAL, **c} for c in conditions]
+    delay = np.array([int(round(c["latency_s"] / timestep)) for c in full])
+    edges = None if all_latencies_s is None else np.round(np.asarray(all_latencies_s) / timestep).astype(int)
+    offsets = np.stack([backlash_offsets(ctrl[0], c["backlash_deg"]) for c in full])
+    noise = np.radians([c["noise_deg"] for c in full])
+    rngs = [np.random.default_rng([int(seed), 0x7EA5, 1, first + i]) for i in range(len(full))]
+    run = rollout(base, ctrl, duration_s=duration_s, pose_s=pose_s, sample_steps=NOISE_STEPS,
+                  measures=[Torso()], nthread=default_nthread() if nthread is None else nthread,
+                  gait_of=np.zeros(len(full), dtype=int), models=[perturbed_model(base, c) for c in full],
+                  delay_steps=delay, edge_delays=edges, offset_rad=offsets,
+                  noise_rad=noise if noise.any() else None, rng=rngs if noise.any() else None)
+    dist = np.where(run.ok, planar_distance_m(run.measured["start_pos_m"], run.measured["end_pos_m"]), 0.0)
+    return dist, (run.measured["up_z"] >= UPRIGHT_MIN_COS) & run.ok
 
 
 def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, Any]] | None = None,
              samples: int = 64, seed: int = 0, suite: str = SUITE_VERSION, duration_s: float = 20.0,
-             nthread: int | None = None) -> TransferResult:
+             nthread: int | None = None, run_chunks: Callable[..., tuple[np.ndarray, np.ndarray]] | None = None
+             ) -> TransferResult:
     """Replay ``gait`` on ``model`` (a ``Morphology``, name or .toml; with ``servo_params`` as
     ``twin.evaluate.evaluate``) under ``suite``: every factor alone at both ends, then
     ``samples`` joint draws (from ``seed``). Distance fitness over ``duration_s`` seconds.
 
+    ``run_chunks(conditions, all_latencies_s=...)``: scores the suite's conditions elsewhere
+    (the Ray backend cuts them into chunks, each scored by ``condition_distances`` with its
+    ``first`` index: the same numbers as here); None: here, on ``nthread`` threads.
     ``gaitbot.evolve.transfer_record.measure_transfer`` finds a gait file's body and servos.
     """
-    from gaitbot.twin.build import build_spec
-    from gaitbot.twin.evaluate import compiled_model
-    from gaitbot.twin.morphology import as_morphology
-
     if suite not in SUITES:
         raise TransferError(f"suite: {suite!r}; known suites: {', '.join(SUITES)}")
     if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= 10_000:
         raise TransferError(f"--samples: {samples!r}; expected a whole number from 1 to 10000")
     morph = as_morphology(model)
-    base = compiled_model(morph, servo_params)
     factors = SUITES[suite]
     continuous = [f for f in factors if f.kind != "integrator"]
 
@@ -175,10 +231,12 @@ def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, 
         conditions += [{f.name: f.low}, {f.name: f.high}]
     drawn = [{f.name: float(rng.uniform(f.low, f.high)) for f in continuous} for _ in range(samples)]
     conditions += drawn
-    models = [perturbed_model(base, c) for c in conditions]
     lat = [c.get("latency_s", 0.0) for c in conditions]
-    dist, upright = _distances(morph, gait, models, lat, duration_s=duration_s, nthread=nthread,
-                               servo_params=servo_params)
+    if run_chunks is None:
+        dist, upright = condition_distances(morph, gait, conditions, servo_params=servo_params,
+                                            duration_s=duration_s, seed=seed, all_latencies_s=lat, nthread=nthread)
+    else:
+        dist, upright = run_chunks(conditions, all_latencies_s=lat)
     nominal = float(dist[0])
     if not nominal > 0:
         raise TransferError("the gait does not move in the nominal twin (distance 0): nothing to keep")
@@ -201,8 +259,7 @@ def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, 
             other = spec.compile()
         else:  # "rounded": the model as MuJoCo's own XML writer (6 significant digits) prints it
             other = mujoco.MjModel.from_xml_string(build_spec(morph, servo_params=servo_params).to_xml())
-        d, _ = _distances(morph, gait, [other], [0.0], duration_s=duration_s, nthread=1,
-                          servo_params=servo_params)
+        d, _ = condition_distances(morph, gait, [{}], duration_s=duration_s, seed=seed, nthread=1, base=other)
         rows.append({"name": f.name, "unit": f.unit, "low": f.low, "high": None,
                      "kept_low": kept(d[0]), "kept_high": None})
     first = 1 + 2 * len(continuous)

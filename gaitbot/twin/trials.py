@@ -169,9 +169,9 @@ class Randomize:
         """The worlds a robot is evolved in (``--robot``'s default): ``transfer-v1``'s ranges of
         the factors trials can vary (friction, mass, torque, speed, latency; centred on the
         twin, see docs/transfer.md), with the nominal twin as the first of every K trials."""
-        from gaitbot.twin.transfer import SUITE_VERSION, SUITES
+        from gaitbot.twin.transfer import SUITES, TRAINING_SUITE
 
-        ranges = {f.name: (f.low, f.high) for f in SUITES[SUITE_VERSION]}
+        ranges = {f.name: (f.low, f.high) for f in SUITES[TRAINING_SUITE]}
         return cls(friction=ranges["friction"], mass=ranges["mass"], torque=ranges["torque"],
                    speed=ranges["speed"], latency_s=ranges["latency_s"], nominal_trial=True)
 

@@ -309,3 +309,15 @@ def test_the_command_line_names_an_unreachable_address_and_makes_no_folder(clust
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and address in lines[0] and "cannot connect" in lines[0]
     assert not (tmp_path / "run").exists()
+
+
+def test_transfer_on_ray_equals_the_local_figure_whatever_the_chunking(backend):
+    """``gaitbot transfer --backend ray``: the suite cut into chunks (sensor noise seeded by each
+    condition's index, block edges from the whole suite's latencies) gives the local figure."""
+    from gaitbot.evolve.transfer_record import measure_transfer
+
+    gait = Path(__file__).resolve().parents[2] / "docs" / "results" / "thesis" / "thesis-1" / "seed1" / "best.json"
+    local = measure_transfer(gait, samples=3, seed=2, nthread=2).to_dict()
+    for chunk in (4, 11):
+        backend.chunk_agents = chunk
+        assert measure_transfer(gait, samples=3, seed=2, backend=backend).to_dict() == local, chunk

@@ -14,7 +14,15 @@ import pytest
 from gaitbot.gait import Gait
 from gaitbot.twin.evaluate import compiled_model, evaluate
 from gaitbot.twin.morphology import load_model
-from gaitbot.twin.transfer import NOMINAL, SUITE_VERSION, SUITES, perturbed_model, transfer
+from gaitbot.twin.transfer import (
+    NOMINAL,
+    SUITE_VERSION,
+    SUITES,
+    backlash_offsets,
+    condition_distances,
+    perturbed_model,
+    transfer,
+)
 
 RUN = Path(__file__).resolve().parents[2] / "docs" / "results" / "thesis" / "thesis-2" / "seed4"
 
@@ -22,7 +30,7 @@ RUN = Path(__file__).resolve().parents[2] / "docs" / "results" / "thesis" / "the
 def _arrays(m):
     return {f: getattr(m, f) for f in ("pair_friction", "body_mass", "body_inertia", "body_ipos",
                                        "actuator_forcerange", "actuator_gainprm", "actuator_biasprm",
-                                       "dof_damping", "dof_armature")}
+                                       "dof_damping", "dof_armature", "pair_solref", "dof_frictionloss")}
 
 
 def test_the_nominal_condition_is_the_twin_bit_for_bit():
@@ -35,7 +43,8 @@ def test_the_nominal_condition_is_the_twin_bit_for_bit():
 
 @pytest.mark.parametrize("factor,value,field", [
     ("friction", 0.7, "pair_friction"), ("mass", 1.1, "body_mass"), ("com_x_m", 0.005, "body_ipos"),
-    ("torque", 0.85, "actuator_forcerange"), ("speed", 1.15, "dof_damping"), ("kp", 1.3, "actuator_gainprm")])
+    ("torque", 0.85, "actuator_forcerange"), ("speed", 1.15, "dof_damping"), ("kp", 1.3, "actuator_gainprm"),
+    ("contact_damping", 0.5, "pair_solref"), ("deadband_deg", 0.5, "dof_frictionloss")])
 def test_each_factor_changes_its_own_field(factor, value, field):
     base = compiled_model(load_model("thesis-2"))
     m = perturbed_model(base, {factor: value})
@@ -68,13 +77,67 @@ def test_transfer_nominal_is_the_replay_and_samples_are_seeded():
 def test_a_sample_with_a_factor_at_its_end_equals_the_one_factor_run():
     """The joint samples and the one-at-a-time rows run through the same machinery."""
     gait = Gait.load(RUN / "best.json")
-    base = compiled_model(load_model("thesis-2"))
-    from gaitbot.twin.transfer import _distances
-    d, _ = _distances(load_model("thesis-2"), gait, [perturbed_model(base, {"friction": 0.7})], [0.0],
-                      duration_s=3.0, nthread=1, servo_params=None)
+    d, _ = condition_distances("thesis-2", gait, [{"friction": 0.7}], duration_s=3.0, seed=0, nthread=1)
     r = transfer("thesis-2", gait, samples=1, duration_s=3.0)
     row = next(f for f in r.factors if f["name"] == "friction")
     assert row["kept_low"] == d[0] / r.nominal_m
+
+
+def test_deadband_is_kp_times_the_band_of_dry_friction_and_contact_damping_scales_the_floor():
+    base = compiled_model(load_model("thesis-2"))
+    m = perturbed_model(base, {"deadband_deg": 0.5})
+    dofs = base.jnt_dofadr[base.actuator_trnid[:, 0]]
+    assert np.allclose(m.dof_frictionloss[dofs], base.actuator_gainprm[:, 0] * np.radians(0.5))
+    other = np.setdiff1d(np.arange(base.nv), dofs)
+    assert np.array_equal(m.dof_frictionloss[other], base.dof_frictionloss[other])  # the free joint: none
+    c = perturbed_model(base, {"contact_damping": 0.5})
+    assert np.array_equal(c.pair_solref[:, 1], base.pair_solref[:, 1] * 0.5)
+    assert np.array_equal(c.pair_solref[:, 0], base.pair_solref[:, 0])
+
+
+def test_backlash_lags_half_the_play_against_the_last_move():
+    ctrl = np.radians([[0.0, 10.0], [20.0, 10.0], [20.0, 0.0], [5.0, 0.0]])  # 4 poses, 2 joints
+    off = np.degrees(backlash_offsets(ctrl, 1.0))
+    # joint 0: 5→0 (down, pose 0 after the last), up, hold (keeps up), down
+    assert off[:, 0].tolist() == [0.5, -0.5, -0.5, 0.5]
+    # joint 1: 0→10 at pose 0 (up), hold, down, hold (keeps down)
+    assert off[:, 1].tolist() == [-0.5, -0.5, 0.5, 0.5]
+    assert not backlash_offsets(np.zeros((3, 2)), 1.0).any()  # a joint that never moves: no offset
+
+
+def test_each_control_factor_moves_the_gait_and_its_zero_end_is_the_twin():
+    gait = Gait.load(RUN / "best.json")
+    kw = dict(duration_s=3.0, seed=0, nthread=1)
+    nominal = condition_distances("thesis-2", gait, [{}], **kw)[0][0]
+    assert nominal == evaluate("thesis-2", [gait], duration_s=3.0, nthread=1).distance_m[0]
+    for name, end in (("backlash_deg", 1.0), ("noise_deg", 0.3), ("deadband_deg", 0.5), ("contact_damping", 0.5)):
+        at_zero = condition_distances("thesis-2", gait, [{name: NOMINAL[name]}], **kw)[0][0]
+        moved = condition_distances("thesis-2", gait, [{name: end}], **kw)[0][0]
+        assert at_zero == nominal and moved != nominal, name
+
+
+def test_a_chunk_of_the_suite_scores_as_the_whole_suite_does():
+    """What the Ray backend relies on: each condition's noise is seeded by its index in the suite,
+    and every chunk uses the whole suite's latencies as block edges."""
+    gait = Gait.load(RUN / "best.json")
+    conds = [{}, {"noise_deg": 0.3}, {"latency_s": 0.02, "noise_deg": 0.2}, {"backlash_deg": 1.0, "noise_deg": 0.1}]
+    lat = [c.get("latency_s", 0.0) for c in conds]
+    kw = dict(duration_s=2.0, seed=3, all_latencies_s=lat, nthread=2)
+    whole, up = condition_distances("thesis-2", gait, conds, **kw)
+    parts = [condition_distances("thesis-2", gait, conds[a:b], first=a, **kw)[0] for a, b in ((0, 1), (1, 3), (3, 4))]
+    assert np.array_equal(np.concatenate(parts), whole)
+    again = condition_distances("thesis-2", gait, conds, **{**kw, "seed": 4})[0]
+    assert again[0] == whole[0] and not np.array_equal(again[1:], whole[1:])  # the noise follows the seed
+
+
+def test_transfer_v1_is_kept_and_v2_adds_the_servo_controller_factors():
+    v1 = [f.name for f in SUITES["transfer-v1"]]
+    v2 = [f.name for f in SUITES["transfer-v2"]]
+    assert SUITE_VERSION == "transfer-v2" and set(v1) < set(v2)
+    assert set(v2) - set(v1) == {"contact_damping", "deadband_deg", "backlash_deg", "noise_deg"}
+    gait = Gait.load(RUN / "best.json")
+    r = transfer("thesis-2", gait, samples=1, duration_s=2.0, suite="transfer-v1")
+    assert r.suite == "transfer-v1" and [f["name"] for f in r.factors] == v1
 
 
 def test_cli_prints_the_table_and_writes_json_and_figure(tmp_path):
@@ -101,7 +164,7 @@ def test_robot_worlds_hold_the_nominal_twin_as_the_first_trial():
 
     gait = Gait.load(RUN / "best.json")
     r = Randomize.parse("transfer")
-    assert r.nominal_trial and r.torque == (0.85, 1.15)
+    assert r.nominal_trial and r.torque == (0.85, 1.15)  # transfer-v1's ranges (TRAINING_SUITE)
     res = evaluate_trials("thesis-2", [gait, gait], duration_s=3.0, trials=3, randomize=r, seed=1, nthread=1)
     nominal = evaluate("thesis-2", [gait], duration_s=3.0, nthread=1).distance_m[0]
     assert res.per_trial[0, 0] == res.per_trial[1, 0] == nominal
