@@ -36,11 +36,16 @@ import os
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
+import mujoco
 import numpy as np
 
+from gaitbot.errors import GaitbotError
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, STRAIGHT_DOWN_DEG
 from gaitbot.servo.catalog import get_servo
+from gaitbot.twin.build import HOME_KEY, angle_to_qpos_rad, build_model
+from gaitbot.twin.evaluate import compiled_model
 from gaitbot.twin.morphology import Morphology, as_morphology, is_imported
+from gaitbot.twin.rollout import replay
 
 OVERLAP_TOL_M = 0.001   # penetration that counts as overlap
 REACH_TOL_M = 0.005     # foot clearance that counts as not reaching
@@ -98,15 +103,11 @@ class CheckReport:
 
 
 def _leg_geoms(mj_model, morph: Morphology) -> dict[str, list[int]]:
-    import mujoco
-
     return {leg.name: [mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_GEOM, f"{leg.name}_{s.name}")
                        for s in leg.segments] for leg in morph.legs}
 
 
 def _min_distance(mj_model, data, geoms_a: list[int], geoms_b: list[int]) -> float:
-    import mujoco
-
     return min(mujoco.mj_geomDistance(mj_model, data, a, b, 1.0, None) for a in geoms_a for b in geoms_b)
 
 
@@ -119,9 +120,6 @@ def _leg_qpos_slices(morph: Morphology, offset: int) -> dict[str, slice]:
 
 
 def _overlaps(morph: Morphology) -> list[Finding]:
-    import mujoco
-
-    from gaitbot.twin.build import angle_to_qpos_rad, build_model
 
     m = build_model(morph, fixed_base=True)  # torso welded in the air: legs swing freely
     d = mujoco.MjData(m)
@@ -167,10 +165,6 @@ def _overlaps(morph: Morphology) -> list[Finding]:
 
 def standing_at_home(morph) -> tuple[Any, Any, int]:
     """The compiled twin posed at key ``home`` (kinematics only): (model, data, floor geom id)."""
-    import mujoco
-
-    from gaitbot.twin.build import HOME_KEY
-    from gaitbot.twin.evaluate import compiled_model
 
     m = compiled_model(morph)
     d = mujoco.MjData(m)
@@ -180,8 +174,6 @@ def standing_at_home(morph) -> tuple[Any, Any, int]:
 
 
 def _reach(morph: Morphology) -> tuple[dict[str, float], list[Finding]]:
-    import mujoco
-
     m, d, floor = standing_at_home(morph)
     clearance, findings = {}, []
     for leg, geoms in _leg_geoms(m, morph).items():
@@ -209,16 +201,9 @@ def stance_deg(morph: Morphology, bend_deg: float) -> np.ndarray:
 
 def _stand(morph: Morphology, angles_deg: np.ndarray, settle_s: float) -> dict[str, Any]:
     """Stand the creature with servos at ``angles_deg`` for ``settle_s``; loads over the last quarter."""
-    import mujoco
-
-    from gaitbot.twin.build import HOME_KEY, angle_to_qpos_rad
-    from gaitbot.twin.evaluate import compiled_model
 
     m = compiled_model(morph)
-    d = mujoco.MjData(m)
-    mujoco.mj_resetDataKeyframe(m, d, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, HOME_KEY))
     target = angle_to_qpos_rad(angles_deg)
-    d.ctrl[:] = target
     limit = m.actuator_forcerange[:, 1].copy()
     n = int(round(settle_s / m.opt.timestep))
     load = np.zeros(m.nu)
@@ -226,9 +211,9 @@ def _stand(morph: Morphology, angles_deg: np.ndarray, settle_s: float) -> dict[s
     floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
     qadr = m.jnt_qposadr[m.actuator_trnid[:, 0]]  # the servos' joints (an imported body may have passive ones)
     torso_geoms = [int(g) for g in m.pair_geom2 if m.geom_bodyid[g] == 1]  # the torso's geoms on the floor
-    for i in range(n):
-        mujoco.mj_step(m, d)
-        if i >= 3 * n // 4:
+    # one pose held for the whole run, sampled after every step (the twin's one schedule)
+    for steps, d in replay(m, target[None], duration_s=settle_s, pose_s=settle_s, sample_steps=1):
+        if steps > 3 * n // 4:
             load = np.maximum(load, np.abs(d.actuator_force) / limit)
             err = np.maximum(err, np.abs(d.qpos[qadr] - target))
     mujoco.mj_forward(m, d)
@@ -282,7 +267,6 @@ def check_model(model: Morphology | str | os.PathLike, *, bend_deg: float = 30.0
     ``MorphologyError`` naming the field). ``bend_deg``: the bent stance's fold (0–70°).
     ``settle_s``: simulated seconds each stance is held.
     """
-    from gaitbot.errors import GaitbotError
 
     morph = as_morphology(model)
     if not (0.0 <= bend_deg <= 70.0):
