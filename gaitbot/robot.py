@@ -53,9 +53,11 @@ series and STS, 1228.8 for servos with 1024 ticks over 300°)::
     angle_deg = 180 + direction × (tick − neutral_tick) × 360 / ticks_per_rev
 
 ``round`` is half away from zero, applied to the offset from neutral (our reading), so a
-mirrored joint's ticks are the exact mirror of its twin's about the neutral tick. A tick
-outside a joint's soft limits is refused (:class:`TickLimitError`) naming the joint and the
-angle, before anything is sent to a servo.
+mirrored joint's ticks are the exact mirror of its twin's about the neutral tick. The
+formula lives once, in :func:`angle_to_tick`; ``Calibration.angles_to_ticks`` (a table) and
+``JointCalibration.tick`` (one joint) both call it. A tick outside a joint's soft limits is
+refused (:class:`TickLimitError`) naming the joint and the angle, before anything is sent to
+a servo.
 
 This module imports the servo catalog, the gait module and the twin's plain-data
 morphology (no MuJoCo).
@@ -423,6 +425,42 @@ def round_half_away(x: float | np.ndarray) -> np.ndarray:
     return (np.sign(x) * np.floor(np.abs(x) + 0.5)).astype(np.int64)
 
 
+def degrees_to_ticks(offset_deg: float | np.ndarray, ticks_per_rev: float | np.ndarray) -> np.ndarray:
+    """Ticks of an angle offset in degrees (from neutral, or a span), rounded half away from
+    zero: ``round(offset_deg × ticks_per_rev / 360)``, int64 of the broadcast shape.
+
+    Multiplied by ``ticks_per_rev`` first and divided by 360 last, on purpose: the offset of a
+    gait angle from 180° is exact in binary floating point, and so is its product with 4096
+    (X series, STS), leaving one rounding (the division), so an angle that is exactly half a
+    tick from neutral rounds as the exact arithmetic says. Scaling by a pre-divided
+    ``ticks_per_rev / 360`` instead (11.377…, or 3.41333… for 1024 ticks over 300°) adds a
+    second rounding that puts about one half-tick angle in five of the AX-12A, XL-320 and
+    SCS0009 one tick off (tests/test_angle_ticks.py sweeps every catalog model). No committed
+    calibration or gait lands on a half tick, so none of their ticks depends on the choice.
+    """
+    return round_half_away(np.asarray(offset_deg, dtype=float) * ticks_per_rev / 360.0)
+
+
+def angle_to_tick(angle_deg: float | np.ndarray, neutral_tick: int | np.ndarray, direction: int | np.ndarray,
+                  ticks_per_rev: float | np.ndarray) -> np.ndarray:
+    """The one angle → tick mapping: ``neutral_tick + round(direction × (angle_deg − 180) ×
+    ticks_per_rev / 360)``, halves away from zero (see ``degrees_to_ticks`` for the order).
+
+    Arguments broadcast (a table (n_poses, n_joints) against per-joint (n_joints,) figures);
+    returns int64 ticks of that shape, unchecked: ``Calibration.angles_to_ticks`` and
+    ``JointCalibration.tick`` call this and check the soft limits.
+    """
+    offset_deg = direction * (np.asarray(angle_deg, dtype=float) - STRAIGHT_DOWN_DEG)
+    return np.asarray(neutral_tick, dtype=np.int64) + degrees_to_ticks(offset_deg, ticks_per_rev)
+
+
+def tick_to_angle(tick: float | np.ndarray, neutral_tick: int | np.ndarray, direction: int | np.ndarray,
+                  ticks_per_rev: float | np.ndarray) -> np.ndarray:
+    """The inverse of ``angle_to_tick``: ``180 + direction × (tick − neutral_tick) × 360 /
+    ticks_per_rev`` degrees, float of the broadcast shape (exact for 4096 ticks a turn)."""
+    return STRAIGHT_DOWN_DEG + direction * (np.asarray(tick, dtype=float) - neutral_tick) * 360.0 / ticks_per_rev
+
+
 @dataclass(frozen=True)
 class JointCalibration:
     """One joint: the tick at 180° (``neutral_tick``), ``direction`` ±1, soft limits in ticks.
@@ -438,14 +476,30 @@ class JointCalibration:
     max_tick: int
     ticks_per_rev: float
 
-    def tick(self, angle_deg: float) -> int:
-        """The servo tick for ``angle_deg`` (no limit check; see ``Calibration.angles_to_ticks``)."""
-        return int(self.neutral_tick + round_half_away(
-            self.direction * (float(angle_deg) - STRAIGHT_DOWN_DEG) * self.ticks_per_rev / 360.0))
+    def tick(self, angle_deg: float, *, check: bool = True) -> int:
+        """The servo tick for ``angle_deg`` (the one mapping, ``angle_to_tick``).
+
+        With ``check`` (the default) a tick outside the soft limits raises ``TickLimitError``.
+        """
+        if not math.isfinite(angle_deg):
+            raise RobotError(f"joint {self.joint}: {angle_deg!r} is not a finite number of degrees")
+        tick = int(angle_to_tick(angle_deg, self.neutral_tick, self.direction, self.ticks_per_rev))
+        if check and not self.min_tick <= tick <= self.max_tick:
+            raise self.limit_error(angle_deg, tick)
+        return tick
+
+    def limit_error(self, angle_deg: float, tick: int, pose: int | None = None) -> TickLimitError:
+        """The refusal of ``angle_deg`` (in pose ``pose`` of a table), whose tick is off the soft limits."""
+        a, b = self.limits_deg
+        where = "" if pose is None else f" in pose {pose}"
+        return TickLimitError(
+            f"joint {self.joint}: {angle_deg:g}°{where} is tick {tick}, outside its soft limits "
+            f"{self.min_tick}..{self.max_tick} ticks ({a:.1f}°..{b:.1f}°); nothing was moved — "
+            "recalibrate or widen the limits in the calibration file")
 
     def angle_deg(self, tick: float) -> float:
         """The joint angle in degrees of servo tick ``tick``."""
-        return STRAIGHT_DOWN_DEG + self.direction * (float(tick) - self.neutral_tick) * 360.0 / self.ticks_per_rev
+        return float(tick_to_angle(tick, self.neutral_tick, self.direction, self.ticks_per_rev))
 
     @property
     def limits_deg(self) -> tuple[float, float]:
@@ -477,9 +531,12 @@ class Calibration:
         return np.array([j.neutral_tick for j in self.joints], dtype=np.int64)
 
     @property
-    def _scale(self) -> np.ndarray:
-        """Signed ticks per degree, per joint."""
-        return np.array([j.direction * j.ticks_per_rev / 360.0 for j in self.joints])
+    def _direction(self) -> np.ndarray:
+        return np.array([j.direction for j in self.joints], dtype=np.int64)
+
+    @property
+    def _ticks_per_rev(self) -> np.ndarray:
+        return np.array([j.ticks_per_rev for j in self.joints], dtype=float)
 
     def angles_to_ticks(self, angles_deg: np.ndarray | Sequence[float], *, check: bool = True) -> np.ndarray:
         """Ticks for joint angles: shape (..., n_joints) degrees → same shape int64 ticks.
@@ -493,21 +550,15 @@ class Calibration:
                              f"expected one per joint ({len(self.joints)})")
         if not np.isfinite(angles).all():
             raise RobotError("angles_deg: not every angle is a finite number of degrees")
-        ticks = self._neutral + round_half_away((angles - STRAIGHT_DOWN_DEG) * self._scale)
+        ticks = angle_to_tick(angles, self._neutral, self._direction, self._ticks_per_rev)
         if check:
             lo = np.array([j.min_tick for j in self.joints])
             hi = np.array([j.max_tick for j in self.joints])
             bad = (ticks < lo) | (ticks > hi)
             if bad.any():
                 where = tuple(int(v) for v in np.argwhere(bad)[0])
-                j = where[-1]
-                jc = self.joints[j]
-                pose = f" in pose {where[0]}" if len(where) == 2 else ""
-                a, b = jc.limits_deg
-                raise TickLimitError(
-                    f"joint {jc.joint}: {angles[where]:g}°{pose} is tick {int(ticks[where])}, outside its soft "
-                    f"limits {jc.min_tick}..{jc.max_tick} ticks ({a:.1f}°..{b:.1f}°); nothing was moved — "
-                    "recalibrate or widen the limits in the calibration file")
+                pose = where[0] if len(where) == 2 else None
+                raise self.joints[where[-1]].limit_error(float(angles[where]), int(ticks[where]), pose)
         return ticks
 
     def ticks_to_angles(self, ticks: np.ndarray | Sequence[float]) -> np.ndarray:
@@ -515,7 +566,7 @@ class Calibration:
         t = np.asarray(ticks, dtype=float)
         if t.shape[-1:] != (len(self.joints),):
             raise RobotError(f"ticks: last axis has {t.shape[-1:] or 'no'} entries, expected {len(self.joints)}")
-        return STRAIGHT_DOWN_DEG + (t - self._neutral) / self._scale
+        return tick_to_angle(t, self._neutral, self._direction, self._ticks_per_rev)
 
     def goal_ticks(self, pose_deg: Sequence[float]) -> dict[int, int]:
         """One pose (n_joints,) in degrees → {servo id: goal tick}, checked against the soft limits."""
@@ -632,8 +683,8 @@ def soft_limits(neutral_tick: int, ticks_per_rev: float, max_tick: int, *,
     Raises ``RobotError`` when the clamped range cannot hold 110°–250° (the horn is mounted
     too far round: re-seat it so straight down is near the middle of the servo's range).
     """
-    half = round_half_away(margin_deg * ticks_per_rev / 360.0)
-    need = int(round_half_away((STRAIGHT_DOWN_DEG - ANGLE_MIN_DEG) * ticks_per_rev / 360.0))
+    half = degrees_to_ticks(margin_deg, ticks_per_rev)
+    need = int(degrees_to_ticks(STRAIGHT_DOWN_DEG - ANGLE_MIN_DEG, ticks_per_rev))
     lo, hi = max(0, int(neutral_tick - half)), min(max_tick, int(neutral_tick + half))
     if neutral_tick - lo < need or hi - neutral_tick < need:
         raise RobotError(f"neutral tick {neutral_tick} leaves less than 70° each side on a 0..{max_tick} servo; "
@@ -690,7 +741,6 @@ def starter_robot(name: str, model_src: str, joint_names: Sequence[str], servo: 
                                                            for k, j in enumerate(joint_names)),
                   protocol=model.protocol, baud=baud, model_source=model_src, path=path)
     neutral = (model.max_tick + 1) // 2
-    per_deg = model.ticks_per_rev / 360.0
     notes: list[str] = []
     joints = []
     for js in robot.joints:
@@ -699,8 +749,8 @@ def starter_robot(name: str, model_src: str, joint_names: Sequence[str], servo: 
             notes.append(f"joint {js.joint}: its range {lo_deg:g}°..{hi_deg:g}° misses the reference pose; "
                          "the soft limits are widened to hold it")
             lo_deg, hi_deg = min(lo_deg, 0.0), max(hi_deg, 0.0)
-        # the one angle → tick rounding, so the grid's end angles are exactly the limit ticks
-        lo = max(0, neutral + int(round_half_away(lo_deg * per_deg)))
-        hi = min(model.max_tick, neutral + int(round_half_away(hi_deg * per_deg)))
+        # the one angle → tick rounding (direction +1), so the grid's end angles are the limit ticks
+        lo = max(0, neutral + int(degrees_to_ticks(lo_deg, model.ticks_per_rev)))
+        hi = min(model.max_tick, neutral + int(degrees_to_ticks(hi_deg, model.ticks_per_rev)))
         joints.append(JointCalibration(js.joint, js.servo_id, neutral, 1, lo, hi, model.ticks_per_rev))
     return robot, Calibration(robot=robot, joints=tuple(joints)), notes

@@ -109,8 +109,7 @@ def run_steps(bus, calibration: Calibration, joint: str, *, steps_deg: Sequence[
     k = robot.joint_names.index(joint)
     jc = calibration.joints[k]
     goals = [float(a) for a in steps_deg]
-    for a in goals + [180.0]:
-        calibration.angles_to_ticks(_pose(calibration, k, a))  # soft limits, before anything moves
+    goal_ticks = [jc.tick(a) for a in goals]  # the one mapping, soft limits checked before anything moves
     ids = list(robot.servo_ids)
     sid = js.servo_id
     try:
@@ -121,16 +120,17 @@ def run_steps(bus, calibration: Calibration, joint: str, *, steps_deg: Sequence[
                 raise IdentifyError(f"servo {i} ({robot.joint_of_id(i)}) is model number {got}, expected "
                                     f"{want.name}; check the robot file")
         present = bus.sync_read(Reg.PRESENT_POSITION, ids)
-        bus.sync_write(Reg.GOAL_POSITION, present)  # hold where they are
-        bus.set_torque(ids, True)
         hold = {c.joint: float(c.angle_deg(present[c.servo_id])) for c in calibration.joints if c.servo_id != sid}
         here = jc.angle_deg(present[sid])
-        say(f"{joint}: ramping from {here:.1f}° to 180° at ≤ {RAMP_DEG_S:g}°/s, every other joint holding")
         n = max(1, math.ceil(abs(180.0 - here) / RAMP_DEG_S / 0.02))
+        ramp_ticks = [jc.tick(here + (180.0 - here) * s / n) for s in range(1, n + 1)]  # checked, torque still off
+        bus.sync_write(Reg.GOAL_POSITION, present)  # hold where they are
+        bus.set_torque(ids, True)
+        say(f"{joint}: ramping from {here:.1f}° to 180° at ≤ {RAMP_DEG_S:g}°/s, every other joint holding")
         t = clock()
-        for s in range(1, n + 1):
+        for s, tick in enumerate(ramp_ticks, 1):
             _wait(t + s * 0.02, clock, sleep)
-            bus.write(sid, Reg.GOAL_POSITION, jc.tick(here + (180.0 - here) * s / n))
+            bus.write(sid, Reg.GOAL_POSITION, tick)
         _wait(clock() + SETTLE_S, clock, sleep)
         start = jc.angle_deg(bus.read(sid, Reg.PRESENT_POSITION))
         say(f"{joint}: {len(goals)} steps of {hold_s:g} s ({', '.join(f'{a:g}°' for a in goals)}), "
@@ -140,7 +140,7 @@ def run_steps(bus, calibration: Calibration, joint: str, *, steps_deg: Sequence[
         for i, a in enumerate(goals):
             due = t0 + i * hold_s
             _wait(due, clock, sleep)
-            bus.write(sid, Reg.GOAL_POSITION, jc.tick(a))
+            bus.write(sid, Reg.GOAL_POSITION, goal_ticks[i])
             g_t.append(clock() - t0)
             g_a.append(a)
             nxt = due
@@ -160,12 +160,6 @@ def run_steps(bus, calibration: Calibration, joint: str, *, steps_deg: Sequence[
         relax_confirmed(bus, ids)  # every way out: torque off, confirmed where the bus still works
     return StepLog(joint=joint, t_s=np.array(t_log), angle_deg=np.array(a_log), goal_t_s=np.array(g_t),
                    goal_deg=np.array(g_a), start_deg=float(start), hold_deg=hold)
-
-
-def _pose(cal: Calibration, k: int, angle: float) -> np.ndarray:
-    pose = np.full(len(cal.joints), 180.0)
-    pose[k] = angle
-    return pose
 
 
 def _wait(deadline: float, clock, sleep) -> None:
