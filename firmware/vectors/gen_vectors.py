@@ -266,7 +266,8 @@ def _bad_watched(good: bytes) -> list[tuple[str, bytes, int]]:
 
 def _table_vectors() -> list[dict[str, Any]]:
     sys.path.insert(0, str(HERE.parents[1]))
-    from gaitbot.board import GaitTable, TableProtocol
+    from gaitbot.board import GaitTable
+    from gaitbot.board_protocol import TableProtocol
 
     out = []
     for name, fields in TABLES:
@@ -289,7 +290,8 @@ def _table_vectors() -> list[dict[str, Any]]:
 
 
 def _frame_vectors() -> list[dict[str, Any]]:
-    from gaitbot.board import Cmd, encode_frame
+    from gaitbot.board import encode_frame
+    from gaitbot.board_protocol import Cmd
 
     cases = [(0, Cmd.HELLO, b""), (1, Cmd.UPLOAD_BEGIN, (416).to_bytes(2, "little")),
              (2, Cmd.UPLOAD_CHUNK, b"\x00\x00" + bytes(range(48))), (3, Cmd.COMMIT, b"\x34\x12"),
@@ -313,7 +315,7 @@ def generate() -> dict[str, Any]:
     import scservo_sdk  # noqa: F401 - imported for the version probe below
 
     sys.path.insert(0, str(HERE.parents[1]))
-    from gaitbot.board import crc16
+    from gaitbot.servo.emulator.packets import crc16
 
     crcs = [b"123456789", b"", bytes([0xFF, 0xFF, 0xFD, 0x00, 0xFE]), bytes(range(256))]
     return {

@@ -4,20 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from gaitbot.board import (
-    GT_MAX_BYTES,
-    LINK_NAK,
-    Board,
-    BoardError,
-    Cmd,
-    FaultWatch,
-    FrameReader,
-    GaitTable,
-    Reason,
-    Status,
-    crc16,
-    encode_frame,
-)
+from gaitbot.board import Board, BoardError, FaultWatch, FrameReader, GaitTable, Status, encode_frame
+from gaitbot.board_protocol import GT_MAX_BYTES, LINK_NAK, Cmd, Reason
+from gaitbot.servo.emulator.packets import crc16
 
 
 def _table(**kw):

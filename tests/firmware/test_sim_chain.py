@@ -149,7 +149,7 @@ def test_board_commands_and_a_refused_table(tmp_path, sim_board):
         b.transact(0x02, len(raw).to_bytes(2, "little"))
         for off in range(0, len(raw), 48):
             b.transact(0x03, off.to_bytes(2, "little") + bytes(raw[off:off + 48]))
-        from gaitbot.board import crc16
+        from gaitbot.servo.emulator.packets import crc16
         with pytest.raises(BoardError, match="baud rate not supported"):
             b.transact(0x04, crc16(bytes(raw)).to_bytes(2, "little"))
         s = b.status()

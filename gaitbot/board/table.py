@@ -1,74 +1,41 @@
-"""Host side of the firmware link: upload a gait table to the board, commit, play, stop, status.
+"""The gait table the board stores and plays: codec, the firmware's checks, the fault watch,
+and the table for a calibrated robot.
 
-The board (``firmware/``) stores a *gait table*, goal ticks already converted on the host, and
-plays it on the servo bus by itself at power-on. This module builds the table, frames the
-commands of ``firmware/PROTOCOL.md`` and talks to the board over a serial port (pyserial)::
-
-    from gaitbot.board import PROTO_DXL2, Board, GaitTable
-    table = GaitTable(protocol=PROTO_DXL2, goal_address=116, goal_size=4, baud=1_000_000,
-                      pose_ms=333, servo_ids=(1, 2), ticks=((2048, 2048), (2200, 1900)))
-    with Board("/dev/ttyACM0") as board:
-        board.upload(table)          # upload_begin, chunks, commit, then status to verify
-        board.play()
-
-The protocol's constants, codes and messages come from ``gaitbot.board_protocol``, generated
-from ``firmware/protocol.toml`` with the C header the firmware uses; the shared test vectors
-(``firmware/vectors/``) hold frames, tables and status replies made by each side for the other.
+``GaitTable`` holds goal ticks already converted on the host; ``to_bytes`` / ``from_bytes`` are
+the stored layout (``firmware/core/gait_table.h``), and every table is checked on creation
+the way the firmware's ``gt_validate`` checks it, with its codes (``TableError.code``) and the
+protocol file's limits. ``FaultWatch`` is the table's optional watch block, ``watch_for`` the
+one for a catalog servo. ``table_from_calibration`` turns a gait into a table through a
+robot's calibration (``gaitbot.robot``: the one angle → tick mapping, soft limits checked).
 """
 
 from __future__ import annotations
 
-import contextlib
-import time
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable, NamedTuple
+from typing import Any, Iterable
 
+from gaitbot.board.link import BoardError
 from gaitbot.board_protocol import (
-    FAULT_TEXT,
     GT_FEETECH_GOAL_MAX,
     GT_FLAG_BIG_ENDIAN,
     GT_FORMAT,
     GT_HEADER_BYTES,
-    GT_MAX_BYTES,
     GT_MAX_JOINTS,
     GT_MAX_POSE_MS,
     GT_MAX_POSES,
     GT_MIN_POSE_MS,
     GT_NO_REGISTER,
-    HOST_BAUD,
-    LINK_CHUNK_MAX,
-    LINK_MAX_PAYLOAD,
-    LINK_NAK,
-    LINK_OVERHEAD,
-    LINK_PROTOCOL_VERSION,
-    LINK_REPLY_BIT,
-    LINK_START,
-    PLAY_STATES,
     PROTOCOL_FAMILY,
     PROTOCOL_TEXT,
-    REASON_TEXT,
-    STATUS_FIELDS,
-    STORE_STATES,
     SUPPORTED_BAUDS,
-    TABLE_ERRORS,
     WATCH_BLOCK_BYTES,
     WATCH_MAX_READ,
     WATCH_NO_LOAD,
-    Cmd,
-    Fault,
-    Reason,
     TableErr,
     TableProtocol,
 )
-from gaitbot.errors import PORT_FAILURES, TORQUE_UNKNOWN, GaitbotError, HardwareFault, describe_port_failure
-from gaitbot.servo.catalog import max_servo_id
-from gaitbot.servo.emulator.packets import crc16
-
-__all__ = ["GT_MAX_BYTES", "GT_MAX_JOINTS", "GT_MAX_POSES", "LINK_CHUNK_MAX", "LINK_NAK", "LINK_REPLY_BIT",
-           "HOST_BAUD", "SUPPORTED_BAUDS", "TABLE_ERRORS", "REASON_TEXT", "Cmd", "Reason", "TableErr",
-           "TableProtocol", "crc16", "BoardError", "TableError", "GaitTable", "Board", "Status", "Hello",
-           "Frame", "FrameReader", "encode_frame", "table_from_calibration", "DEFAULT_RAMP_MS",
-           "PROTO_DXL1", "PROTO_DXL2", "PROTO_FEETECH", "FaultWatch", "Fault", "FAULT_TEXT"]
+from gaitbot.robot import degrees_to_ticks
+from gaitbot.servo.catalog import Protocol, Reg, max_servo_id
 
 DEFAULT_RAMP_MS = 1000  # ramp from the present pose to pose 0 on play (our reading: a gentle start)
 # The fault watch the host asks for (firmware/PROTOCOL.md "Fault watch"); our reading of "near
@@ -83,10 +50,6 @@ _COMMAND_ERRORS = frozenset({"angle limit", "range", "checksum", "instruction"})
 PROTO_DXL1, PROTO_DXL2, PROTO_FEETECH = TableProtocol.DXL1, TableProtocol.DXL2, TableProtocol.FEETECH
 
 
-class BoardError(GaitbotError):
-    """The board refused a command, did not answer, or a gait table is invalid."""
-
-
 class TableError(BoardError):
     """A gait table the board would refuse; ``code``: the ``TableErr`` the board would send."""
 
@@ -95,96 +58,7 @@ class TableError(BoardError):
         self.code = TableErr(code)
 
 
-class BoardPortLost(BoardError, HardwareFault):
-    """The board's port failed mid-run (unplugged, the board reset or gone): exit 1.
-    ``what``: the port failure in a few words."""
 
-    def __init__(self, port_name: str, doing: str, exc: BaseException) -> None:
-        self.what = f"{describe_port_failure(exc)} during {doing}"
-        super().__init__(f"{port_name}: lost the board's port ({self.what}); is the board unplugged?")
-
-
-def stop_after_port_loss(exc: BoardPortLost, reopen: Callable[[], "Board"]) -> HardwareFault:
-    """After the board's port failed: one attempt to reopen it and stop the board's play (its
-    servos then hold the last pose); one ``HardwareFault`` line saying what happened and what
-    the servos do (``TORQUE_UNKNOWN`` when the board could not be reached)."""
-    head = f"lost the board's port ({exc.what})"
-    try:
-        with reopen() as board:
-            board.stop()
-            status = board.status()
-    except (GaitbotError, *PORT_FAILURES) as again:
-        return HardwareFault(f"{head}; reaching it again failed ({(str(again).splitlines() or [''])[0]}); "
-                             f"{TORQUE_UNKNOWN}")
-    return HardwareFault(f"{head}; reopened it and stopped the board ({status.describe()}): its servos hold "
-                         "the last pose, torque on")
-
-
-@contextlib.contextmanager
-def board_loss_guard(reopen: Callable[[], "Board"]):
-    """Around a command's use of a board: a lost port becomes ``stop_after_port_loss``'s line."""
-    try:
-        yield
-    except BoardPortLost as exc:
-        raise stop_after_port_loss(exc, reopen) from None
-
-
-# --- frames (crc16: the one CRC-16 of Dynamixel 2.0, shared with the servo emulator) ------------
-def encode_frame(seq: int, cmd: int, payload: bytes = b"") -> bytes:
-    """``A5 len seq cmd payload crc_lo crc_hi``, the CRC over len..payload."""
-    if not 0 <= seq <= 255 or not 0 <= cmd <= 255:
-        raise ValueError(f"seq {seq} / cmd {cmd}: expected bytes 0..255")
-    if len(payload) > LINK_MAX_PAYLOAD:
-        raise ValueError(f"payload: {len(payload)} bytes, at most {LINK_MAX_PAYLOAD}")
-    body = bytes((len(payload), seq, cmd)) + bytes(payload)
-    return bytes((LINK_START,)) + body + crc16(body).to_bytes(2, "little")
-
-
-class Frame(NamedTuple):
-    """One frame read from the link."""
-
-    seq: int
-    cmd: int
-    payload: bytes
-
-
-class FrameReader:
-    """Splits a byte stream into frames; bytes outside frames and damaged frames are skipped."""
-
-    def __init__(self) -> None:
-        self._buf = bytearray()
-        self.dropped = 0  # frames dropped for a bad CRC or length
-
-    def feed(self, data: bytes) -> list[Frame]:
-        """Add received bytes; return the whole frames now complete, in order."""
-        self._buf += data
-        out: list[Frame] = []
-        while True:
-            start = self._buf.find(LINK_START)
-            if start < 0:
-                self._buf.clear()
-                return out
-            del self._buf[:start]
-            if len(self._buf) < 2:
-                return out
-            n = self._buf[1]
-            if n > LINK_MAX_PAYLOAD:
-                self.dropped += 1
-                del self._buf[:1]
-                continue
-            if len(self._buf) < n + LINK_OVERHEAD:
-                return out
-            body = bytes(self._buf[1:4 + n])
-            crc = int.from_bytes(self._buf[4 + n:6 + n], "little")
-            if crc16(body) != crc:
-                self.dropped += 1
-                del self._buf[:1]
-                continue
-            out.append(Frame(seq=body[1], cmd=body[2], payload=body[3:]))
-            del self._buf[:n + LINK_OVERHEAD]
-
-
-# --- the gait table --------------------------------------------------------------------------
 @dataclass(frozen=True)
 class FaultWatch:
     """The fault watch the board runs during playback (the table's optional watch block).
@@ -422,8 +296,6 @@ def _validate_watch(t: GaitTable, w: FaultWatch, lo_hi: tuple[int, int]) -> None
 def watch_for(model: Any, stand: Iterable[int], *, with_load: bool = True) -> FaultWatch:
     """The fault watch for servos of catalog ``model`` (a ``ServoModel``): one read that holds the
     present position and, where it fits in one read, the present load; stop at ``stand`` (ticks)."""
-    from gaitbot.servo.catalog import Protocol, Reg
-
     pos = model.register(Reg.PRESENT_POSITION)
     load = model.registers.get(Reg.PRESENT_LOAD) if with_load else None
     full = None
@@ -444,7 +316,7 @@ def watch_for(model: Any, stand: Iterable[int], *, with_load: bool = True) -> Fa
                       load_offset=load.address - start if full else None,
                       load_sign_bit=15 if not full or load.signed or load.sign_bit is None else load.sign_bit,
                       load_limit=int(round(WATCH_LOAD_FRACTION * full)) if full else 0xFFFF,
-                      position_error=int(round(model.ticks_per_rev * WATCH_POSITION_ERROR_DEG / 360.0)),
+                      position_error=int(degrees_to_ticks(WATCH_POSITION_ERROR_DEG, model.ticks_per_rev)),
                       hw_mask=hw_mask, stand=tuple(stand))
 
 
@@ -462,8 +334,6 @@ def table_from_calibration(gait: Any, calibration: Any, *, baud: int | None = No
     ``watch``: the board watches the servos while it plays (``watch_for``; the stand pose is
     every joint at 180°, the calibration's neutral ticks) and stops on a fault.
     """
-    from gaitbot.servo.catalog import Reg
-
     robot = calibration.robot
     robot.check_gait(gait)
     ticks = calibration.angles_to_ticks(gait.angles_deg)  # (n_poses, n_joints), soft limits checked
@@ -495,259 +365,4 @@ def table_from_calibration(gait: Any, calibration: Any, *, baud: int | None = No
                      big_endian=(order == "big"), ramp_ms=ramp_ms, torque_address=torque_address,
                      present_address=present_address, watch=fault_watch)
 
-
-# --- replies ---------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Hello:
-    """The board's answer to ``hello``."""
-
-    link_version: int
-    firmware: str
-    max_joints: int
-    max_poses: int
-    max_table_bytes: int
-    chunk_max: int
-    board: str
-
-    @classmethod
-    def parse(cls, d: bytes) -> "Hello":
-        if len(d) < 10 or len(d) < 10 + d[9]:
-            raise BoardError(f"hello: a {len(d)}-byte answer is too short; is this a gaitbot board?")
-        return cls(link_version=d[0], firmware=f"{d[1]}.{d[2]}.{d[3]}", max_joints=d[4], max_poses=d[5],
-                   max_table_bytes=int.from_bytes(d[6:8], "little"), chunk_max=d[8],
-                   board=d[10:10 + d[9]].decode("ascii", "replace"))
-
-
-# Fields after "ramped" came later: an older firmware's shorter reply reads them as 0.
-_STATUS_MIN_BYTES = next(at for name, at, _ in STATUS_FIELDS if name == "ramped")
-
-
-@dataclass(frozen=True)
-class Status:
-    """The board's answer to ``status`` (layout: firmware/protocol.toml ``[[status]]``)."""
-
-    state: str            # "idle" or "playing"
-    stored: str           # "none", "ok" or "corrupt"
-    gait_crc: int
-    n_joints: int
-    n_poses: int
-    pose_ms: int
-    pose: int
-    last_error: str
-    uptime_ms: int
-    switches: int
-    staged: int
-    stage_total: int
-    generation: int
-    packets_sent: int
-    ramped: bool          # the last start read the present pose and ramped from it
-    fault: str = "none"   # why the fault watch stopped the gait: "none", "hw_error", "stall", "silent"
-    fault_id: int = 0     # the servo it is about
-
-    @classmethod
-    def parse(cls, d: bytes) -> "Status":
-        if len(d) < _STATUS_MIN_BYTES:
-            raise BoardError(f"status: a {len(d)}-byte answer is too short; update gaitbot or the firmware")
-        raw = {name: int.from_bytes(d[at:at + size], "little") for name, at, size in STATUS_FIELDS}
-        try:
-            last = Reason(raw["last_error"]).name.lower()
-        except ValueError:
-            last = f"code {raw['last_error']}"
-        try:
-            fault = Fault(raw["fault"]).name.lower()
-        except ValueError:
-            fault = f"code {raw['fault']}"
-        fields = dict(raw, fault=fault, state=PLAY_STATES.get(raw["state"], f"state {raw['state']}"),
-                      stored=STORE_STATES.get(raw["stored"], f"state {raw['stored']}"), last_error=last,
-                      ramped=bool(raw["ramped"]))
-        return cls(**{k: fields[k] for k in cls.__dataclass_fields__})
-
-    def fault_text(self) -> str:
-        """Why the board stopped the gait by itself, in words ("" when it did not)."""
-        if self.fault == "none":
-            return ""
-        try:
-            words = FAULT_TEXT[Fault[self.fault.upper()]]
-        except KeyError:
-            words = f"fault {self.fault}"
-        return f"servo {self.fault_id} {words}; the board sent the stand pose, then torque off"
-
-    def describe(self) -> str:
-        """One line for a person."""
-        if self.stored == "ok":
-            gait = (f"gait {self.n_joints} joints × {self.n_poses} poses of {self.pose_ms} ms "
-                    f"(crc {self.gait_crc:04x}, generation {self.generation})")
-        elif self.stored == "corrupt":
-            gait = "stored gait corrupt: upload again"
-        else:
-            gait = "no gait stored: run `gaitbot upload`"
-        play = f"playing pose {self.pose}" if self.state == "playing" else self.state
-        if self.state == "playing" and self.ramped:
-            play += " (ramped from the present pose)"
-        if self.fault != "none":
-            play += f"; stopped by the fault watch: {self.fault_text()}"
-        return f"{play}; {gait}; up {self.uptime_ms / 1000:.1f} s, {self.packets_sent} packets sent"
-
-
-# --- the link --------------------------------------------------------------------------------
-class Board:
-    """One board on a serial port.
-
-    ``port``: a device path (``/dev/ttyACM0``, a pty) or an open serial-like object with
-    ``write``, ``read``, ``reset_input_buffer`` and ``close`` (tests). ``timeout_s``: wait for
-    each reply; ``retries``: resends of a frame that got no reply or a NAK (same seq: the board
-    answers a repeat without running it twice).
-    """
-
-    def __init__(self, port: Any, *, baud: int = HOST_BAUD, timeout_s: float = 1.0, retries: int = 3,
-                 boot_wait_s: float = 0.0) -> None:
-        if isinstance(port, str):
-            import serial  # pyserial
-
-            try:
-                self._ser = serial.Serial(port, baudrate=baud, timeout=0.02, write_timeout=1.0)
-            except (ValueError, *PORT_FAILURES) as exc:
-                raise BoardError(f"{port}: cannot open the board's port ({exc}); check the cable and --port") from None
-            self.port_name = port
-        else:
-            self._ser = port
-            self.port_name = getattr(port, "name", "board")
-        self.timeout_s = timeout_s
-        self.retries = retries
-        self._reader = FrameReader()
-        self._seq = 0
-        self._hello: Hello | None = None
-        if boot_wait_s:
-            time.sleep(boot_wait_s)  # an Arduino resets when the port opens; its bootloader waits
-
-    # context manager
-    def __enter__(self) -> "Board":
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def close(self) -> None:
-        """Close the port (the board keeps playing or not, as it was)."""
-        try:
-            self._ser.close()
-        except Exception:  # noqa: BLE001 - closing a gone port is not an error worth raising
-            pass
-
-    # transactions
-    def _send(self, frame: bytes) -> None:
-        try:
-            self._ser.write(frame)
-            if hasattr(self._ser, "flush"):
-                self._ser.flush()
-        except PORT_FAILURES as exc:  # termios.error (tcdrain on a vanished device) included
-            raise BoardPortLost(self.port_name, "a write", exc) from None
-
-    def _wait_reply(self, seq: int, cmd: int, timeout_s: float) -> Frame | None:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            try:
-                data = self._ser.read(256)
-            except PORT_FAILURES as exc:
-                raise BoardPortLost(self.port_name, "a read", exc) from None
-            for f in self._reader.feed(data or b""):
-                if f.cmd == LINK_NAK:
-                    return f
-                if f.seq == seq and f.cmd == (cmd | LINK_REPLY_BIT):
-                    return f
-                # a stale reply to an earlier frame: ignore
-        return None
-
-    def transact(self, cmd: int, payload: bytes = b"", *, timeout_s: float | None = None) -> bytes:
-        """Send one command, wait for its reply, retry on silence or NAK; return the reply data.
-
-        Raises ``BoardError`` when the board refuses (naming the reason and the fix) or never answers.
-        """
-        if cmd != Cmd.HELLO and self._hello is None:
-            self.hello()
-        self._seq = (self._seq + 1) & 0xFF
-        seq = self._seq
-        frame = encode_frame(seq, cmd, payload)
-        timeout = self.timeout_s if timeout_s is None else timeout_s
-        last_nak = None
-        for _ in range(self.retries + 1):
-            self._send(frame)
-            reply = self._wait_reply(seq, cmd, timeout)
-            if reply is None:
-                continue
-            if reply.cmd == LINK_NAK:
-                last_nak = reply.payload[0] if reply.payload else None
-                time.sleep(0.06)  # let the board's frame timeout clear its parser
-                continue
-            return self._check(cmd, reply.payload)
-        name = Cmd(cmd).name.lower() if cmd in Cmd._value2member_map_ else f"command {cmd}"
-        if last_nak is not None:
-            raise BoardError(f"{self.port_name}: {name} refused {self.retries + 1} times: "
-                             f"{REASON_TEXT.get(Reason(last_nak), last_nak)}")
-        raise BoardError(f"{self.port_name}: no answer to {name} in {timeout:g} s × {self.retries + 1}; "
-                         "is the gaitbot firmware flashed and the port right?")
-
-    def _check(self, cmd: int, payload: bytes) -> bytes:
-        if not payload:
-            raise BoardError(f"{self.port_name}: empty reply to {Cmd(cmd).name.lower()}")
-        reason, data = payload[0], payload[1:]
-        if reason == Reason.OK:
-            return data
-        try:
-            r = Reason(reason)
-        except ValueError:
-            raise BoardError(f"{self.port_name}: {Cmd(cmd).name.lower()} refused with unknown code {reason}") from None
-        text = REASON_TEXT.get(r, r.name)
-        if r == Reason.BAD_TABLE and data:
-            text += f": {TABLE_ERRORS.get(data[0], f'code {data[0]}')}"
-        raise BoardError(f"{self.port_name}: {Cmd(cmd).name.lower()} refused ({r.name.lower()}): {text}")
-
-    # commands
-    def hello(self) -> Hello:
-        """Greet the board (resets the sequence numbers); returns its version and capacity."""
-        self._hello = None
-        data = self.transact(Cmd.HELLO)
-        hello = Hello.parse(data)
-        if hello.link_version != LINK_PROTOCOL_VERSION:
-            raise BoardError(f"{self.port_name}: the board speaks link version {hello.link_version}, gaitbot "
-                             f"{LINK_PROTOCOL_VERSION}; flash the firmware from this gaitbot version")
-        self._hello = hello
-        return hello
-
-    def upload(self, table: GaitTable, *, progress: Callable[[int, int], None] | None = None) -> Status:
-        """Upload, commit and verify a gait table; returns the status after the commit.
-
-        The board keeps its previous gait until the commit succeeds. ``progress(sent, total)`` is
-        called after each chunk.
-        """
-        data = table.to_bytes()
-        hello = self._hello or self.hello()
-        if len(data) > hello.max_table_bytes:
-            raise BoardError(f"gait table: {len(data)} bytes, the board holds {hello.max_table_bytes}")
-        self.transact(Cmd.UPLOAD_BEGIN, len(data).to_bytes(2, "little"))
-        step = min(hello.chunk_max, LINK_CHUNK_MAX)
-        for off in range(0, len(data), step):
-            self.transact(Cmd.UPLOAD_CHUNK, off.to_bytes(2, "little") + data[off:off + step])
-            if progress:
-                progress(min(off + step, len(data)), len(data))
-        crc = crc16(data)
-        # EEPROM writes take ~3.4 ms a byte on the chip: wait long enough for the whole slot.
-        self.transact(Cmd.COMMIT, crc.to_bytes(2, "little"), timeout_s=self.timeout_s + 0.006 * (len(data) + 32))
-        status = self.status()
-        if status.stored != "ok" or status.gait_crc != crc:
-            raise BoardError(f"{self.port_name}: after the commit the board reports {status.describe()}; "
-                             "upload again")
-        return status
-
-    def play(self) -> None:
-        """Start the stored gait from pose 0 (already playing: keeps playing)."""
-        self.transact(Cmd.PLAY)
-
-    def stop(self) -> None:
-        """Stop sending goals (the servos hold the last pose)."""
-        self.transact(Cmd.STOP)
-
-    def status(self) -> Status:
-        """What the board is doing and what it has stored."""
-        return Status.parse(self.transact(Cmd.STATUS))
 
