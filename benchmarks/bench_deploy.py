@@ -38,7 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from gaitbot.deploy import plan, play  # noqa: E402
-from gaitbot.deploy.player import _enter_realtime, _leave_realtime  # noqa: E402
+from gaitbot.deploy.realtime import enter_realtime, leave_realtime  # noqa: E402
 from gaitbot.deploy.telemetry import TelemetryWriter  # noqa: E402
 from gaitbot.gait import Gait  # noqa: E402
 from gaitbot.robot import load_robot_and_calibration  # noqa: E402
@@ -112,7 +112,7 @@ def run_summed_sleeps(cal, path, *, tempo: float, switches: int) -> dict:
     p = plan(gait, cal, tempo=tempo, cycles=1)
     period = gait.pose_s / tempo
     ids = list(cal.robot.servo_ids)
-    rt = _enter_realtime() if REALTIME else None
+    rt = enter_realtime() if REALTIME else None
     with open_bus(path, protocol=cal.robot.protocol, baud=cal.robot.baud, servos=cal.robot.servos) as bus:
         bus.set_torque(ids, True)
         t0 = time.monotonic()
@@ -126,7 +126,7 @@ def run_summed_sleeps(cal, path, *, tempo: float, switches: int) -> dict:
                 pass
             time.sleep(period)
         bus.set_torque(ids, False)
-    _leave_realtime(rt)
+    leave_realtime(rt)
     e = np.array(errs) * 1000
     return {"p50": float(np.percentile(e, 50)), "p99": float(np.percentile(e, 99)), "max": float(e.max())}
 

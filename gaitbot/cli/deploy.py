@@ -46,8 +46,9 @@ def run(args: argparse.Namespace) -> int:
     import os
     import sys
 
-    from gaitbot.deploy.player import FINISHED, INTERRUPTED, format_plan
+    from gaitbot.deploy.plan import format_plan
     from gaitbot.deploy.session import default_telemetry_path, deploy, prepare
+    from gaitbot.deploy.stop import FINISHED, INTERRUPTED
     from gaitbot.errors import GaitbotError
     from gaitbot.gait_transfer import transfer_lines
 

@@ -11,24 +11,12 @@
     result = play(p, bus)                                    # PlayResult: reason, message, timings
 """
 
-from gaitbot.deploy.player import (
-                                   FINISHED,
-                                   HARDWARE_ERROR,
-                                   INTERRUPTED,
-                                   ON_EXIT,
-                                   PORT_LOST,
-                                   SERVO_GONE,
-                                   DeployError,
-                                   Plan,
-                                   PlayResult,
-                                   check_servos,
-                                   format_plan,
-                                   plan,
-                                   play,
-                                   preflight,
-)
+from gaitbot.deploy.plan import Plan, format_plan, plan
+from gaitbot.deploy.player import play
+from gaitbot.deploy.preflight import DeployError, check_servos, preflight
 from gaitbot.deploy.ramp import ramp_steps
 from gaitbot.deploy.schedule import Schedule, ScheduleError, make_schedule, wait_until
+from gaitbot.deploy.stop import FINISHED, HARDWARE_ERROR, INTERRUPTED, ON_EXIT, PORT_LOST, SERVO_GONE, PlayResult
 from gaitbot.deploy.telemetry import TelemetryWriter, read_telemetry
 
 __all__ = ("FINISHED", "HARDWARE_ERROR", "INTERRUPTED", "ON_EXIT", "PORT_LOST", "SERVO_GONE", "DeployError",

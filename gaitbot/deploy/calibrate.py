@@ -22,7 +22,7 @@ import os
 from pathlib import Path
 from typing import Callable
 
-from gaitbot.deploy.player import check_servos, sync_position_gains, sync_position_limits
+from gaitbot.deploy.preflight import check_servos, sync_position_gains, sync_position_limits
 from gaitbot.errors import GaitbotError
 from gaitbot.robot import DEFAULT_SOFT_MARGIN_DEG, Calibration, Robot, calibration_from_neutrals, format_joint_table
 from gaitbot.servo.catalog import Reg

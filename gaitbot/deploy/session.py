@@ -16,7 +16,9 @@ import os
 from pathlib import Path
 from typing import Callable
 
-from gaitbot.deploy.player import Plan, PlayResult, plan, play
+from gaitbot.deploy.plan import Plan, plan
+from gaitbot.deploy.player import play
+from gaitbot.deploy.stop import PlayResult
 from gaitbot.deploy.telemetry import TelemetryWriter
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import Gait

@@ -15,7 +15,7 @@ from gaitbot.deploy import (
     play,
     preflight,
 )
-from gaitbot.deploy.player import STALL
+from gaitbot.deploy.stop import STALL
 from gaitbot.deploy.telemetry import TelemetryWriter, read_telemetry
 from gaitbot.errors import TORQUE_UNKNOWN
 from gaitbot.robot import load_robot_and_calibration

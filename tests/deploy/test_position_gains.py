@@ -7,7 +7,7 @@ import dataclasses
 
 import pytest
 
-from gaitbot.deploy.player import sync_position_gains
+from gaitbot.deploy.preflight import sync_position_gains
 from gaitbot.errors import GaitbotError
 from gaitbot.robot import load_robot
 from gaitbot.servo.bus import open_bus
