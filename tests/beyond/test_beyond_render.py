@@ -10,6 +10,7 @@ from gaitbot.cli import main
 from gaitbot.gait import THESIS_LEVELS_DEG, Gait
 from gaitbot.twin import load_model, render
 from gaitbot.twin.evaluate import compiled_model, evaluate
+from gaitbot.twin.render.tracing import _torso_angles
 
 GL = render.gl_problem()
 needs_gl = pytest.mark.skipif(GL is not None, reason=f"no OpenGL for offscreen rendering: {GL}")
@@ -34,7 +35,7 @@ def test_replay_ends_where_evaluate_says_bit_for_bit():
 
 def test_scene_model_steps_exactly_like_the_twin_model():
     m, g = random_gait("thesis-2", seed=5)
-    ctrl, pose_s = render._controls(m, g, None)
+    ctrl, pose_s = render.replay_controls(m, g, None)
     ends = []
     for mj_model in (compiled_model(m), render.scene_model(m, width=64, height=48)):
         *_, (_, data) = render.replay(mj_model, ctrl, pose_s=pose_s, duration_s=2.0, frame_s=0.5)
@@ -50,9 +51,9 @@ def test_trace_of_standing_still_stays_level_and_upside_down_reads_180():
     tr = render.trace(m, stand, duration_s=2.0)
     assert tr.tilt_deg.max() < 15 and abs(tr.height_m[-1] - tr.height_m[0]) < 0.03
     assert tr.feet_down[-1] >= 4
-    r = render._torso_angles(np.array([0.0, 1.0, 0.0, 0.0]))  # 180° about x: upside down
+    r = _torso_angles(np.array([0.0, 1.0, 0.0, 0.0]))  # 180° about x: upside down
     assert r[2] == pytest.approx(180.0)
-    pitch = render._torso_angles(np.array([np.cos(np.pi / 12), 0.0, -np.sin(np.pi / 12), 0.0]))[0]
+    pitch = _torso_angles(np.array([np.cos(np.pi / 12), 0.0, -np.sin(np.pi / 12), 0.0]))[0]
     assert pitch == pytest.approx(30.0)  # -30° about +y raises the nose by 30°
 
 

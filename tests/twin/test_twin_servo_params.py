@@ -105,7 +105,7 @@ def test_videos_and_traces_play_on_the_measured_servos():
     tr = render.trace(morph, gait, duration_s=2.0, servo_params=MEASURED)
     assert np.array_equal(tr.pos_m[-1], measured.final_pos_m[0])
     # the video's scene model (what render_gait / render_strip draw) steps like the measured twin
-    ctrl, pose_s = render._controls(morph, gait, None)
+    ctrl, pose_s = render.replay_controls(morph, gait, None)
     scene = render.scene_model(morph, width=64, height=48, servo_params=MEASURED)
     *_, (_, data) = render.replay(scene, ctrl, pose_s=pose_s, duration_s=2.0, frame_s=1.0)
     assert np.array_equal(data.qpos[0:3], measured.final_pos_m[0])
