@@ -342,6 +342,19 @@ def _stall_limits(table: Any, protocol: Protocol) -> StallLimits | None:
     return StallLimits(enabled=enabled, **values)
 
 
+def write_robot_file(path: str | os.PathLike, content: "Robot | str") -> Path:
+    """The one writer of robot files: ``content`` (a ``Robot``, written as its ``to_toml()``, or
+    the whole text of an edited robot file, as ``gaitbot identify`` keeps a user's comments)
+    written atomically (``gaitbot.files``) to ``path``, its folder made; returns the path.
+
+    ``gaitbot import-robot`` writes new robot files and ``gaitbot.hil.servo_params`` the
+    ``[servo_params]`` tables of existing ones through here; nothing else writes one.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return write_text_atomic(path, content.to_toml() if isinstance(content, Robot) else content)
+
+
 def load_robot(path: str | os.PathLike, *, joint_names: Sequence[str] | None = None) -> Robot:
     """Read and check a robot file; every problem is a one-line ``RobotError`` naming the file."""
     path = Path(path)

@@ -33,8 +33,8 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from gaitbot.errors import GaitbotError
-    from gaitbot.files import check_writable, write_text_atomic
-    from gaitbot.robot import starter_robot
+    from gaitbot.files import check_writable
+    from gaitbot.robot import starter_robot, write_robot_file
     from gaitbot.servo.catalog import get_servo
     from gaitbot.twin.importer import plan_import, write_body
 
@@ -57,8 +57,8 @@ def run(args: argparse.Namespace) -> int:
     robot, cal, notes = starter_robot(name, f"{name}.body.toml", plan.joints, servo.name, limits_deg=limits,
                                       path=robot_path)
     body = write_body(plan, out, name=name, servo=servo, source=src)
-    write_text_atomic(robot_path, robot.to_toml())
-    cal_path = write_text_atomic(out / f"{name}.calibration.toml", cal.to_toml())
+    write_robot_file(robot_path, robot)
+    cal_path = cal.save(out / f"{name}.calibration.toml")
     for line in plan.found + plan.notes + notes:
         print(line)
     grids = ", ".join(f"{j.name} {j.grid_deg[0]:g}..{j.grid_deg[1]:g}" for j in body.joints)

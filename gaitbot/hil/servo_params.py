@@ -37,6 +37,7 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.files import load_toml, write_text_atomic
+from gaitbot.robot import Robot, RobotError, load_robot, write_robot_file
 from gaitbot.servo.catalog import get_servo
 
 SIDE_FORMAT = "gaitbot.servo_params/1"
@@ -189,8 +190,6 @@ def _strip_table(text: str) -> str:
 
 def robot_file_accepts_table(robot_path: str | os.PathLike) -> bool:
     """Whether ``gaitbot.robot`` reads a robot file that carries a ``[servo_params]`` table."""
-    from gaitbot.robot import Robot, RobotError
-
     robot_path = Path(robot_path)
     data = dict(load_toml(robot_path, "robot file"))
     data.setdefault(TABLE, {})
@@ -216,8 +215,7 @@ def save_servo_params(robot_path: str | os.PathLike, joint_names: Sequence[str],
     if robot_file_accepts_table(robot_path):
         text = _strip_table(robot_path.read_text(encoding="utf-8"))
         text += "\n# measured by gaitbot identify; the twin uses these for these joints\n" + _table_text(merged, notes)
-        write_text_atomic(robot_path, text)
-        return robot_path
+        return write_robot_file(robot_path, text)
     side = side_path(robot_path)
     text = (f'# Servo parameters measured by gaitbot identify for {robot_path.name}; the twin uses them.\n'
             f'format = "{SIDE_FORMAT}"\n\n' + _table_text(merged, notes))
@@ -230,8 +228,6 @@ def robot_twin_servos(robot_path: str | os.PathLike) -> tuple[str, dict[str, dic
     resolved beside the robot file) and a twin servo entry per joint: the ``gaitbot identify``
     table where the file has one (its stall torque the joint's own servo's), else the joint's
     servo as the catalog measured it (``bam-m1``, with the file's gain and supply)."""
-    from gaitbot.robot import load_robot
-
     robot = load_robot(robot_path)
     src = robot.model_source or robot.model
     model = str((Path(robot_path).parent / src).resolve()) if src.endswith(".toml") else src

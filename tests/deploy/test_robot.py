@@ -240,3 +240,16 @@ def test_robot_file_carries_measured_servo_params(tmp_path):
     with pytest.raises(RobotError, match="servo_params.tail: model 'thesis-3' has no such joint"):
         load_robot(_write(tmp_path, "bad.robot.toml", ROBOT + "\n[servo_params.tail]\nsaturation_deg = 9.5\n"))
     assert load_robot(_write(tmp_path, "again.robot.toml", r.to_toml())).servo_params == r.servo_params
+
+
+def test_the_one_robot_file_writer_writes_a_robot_or_an_edited_text(tmp_path):
+    from gaitbot.robot import write_robot_file
+
+    r = load_robot(_write(tmp_path, "bot.robot.toml", ROBOT + "\n[servo_params.fl_hip]\nsaturation_deg = 9.5\n"))
+    path = write_robot_file(tmp_path / "new" / "bot.robot.toml", r)       # its folder is made
+    again = load_robot(path)
+    assert (again.joints, again.protocol, again.baud, again.servo_params) == (r.joints, r.protocol, r.baud,
+                                                                             r.servo_params)
+    edited = ROBOT.replace("[bus]", "# a comment the user keeps\n[bus]")
+    assert write_robot_file(path, edited).read_text() == edited
+    assert [p.name for p in path.parent.iterdir()] == ["bot.robot.toml"]  # no temp file left
