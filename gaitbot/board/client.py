@@ -62,7 +62,6 @@ def board_loss_guard(reopen: Callable[[], "Board"]):
         raise stop_after_port_loss(exc, reopen) from None
 
 
-
 class Board:
     """One board on a serial port.
 

@@ -58,7 +58,6 @@ class TableError(BoardError):
         self.code = TableErr(code)
 
 
-
 @dataclass(frozen=True)
 class FaultWatch:
     """The fault watch the board runs during playback (the table's optional watch block).

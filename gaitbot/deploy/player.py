@@ -162,7 +162,6 @@ def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | N
     return result
 
 
-
 class Runner:
     """The loop's state: last commanded ticks, timings, the telemetry writer."""
 

@@ -26,7 +26,6 @@ class DeployError(GaitbotError):
     """A refusal before anything moved: a servo missing or of the wrong model, unsafe voltage, ..."""
 
 
-
 def _twice(call):
     """``call()``, tried a second time if the first gets no reply (one lost reply is noise)."""
     try:

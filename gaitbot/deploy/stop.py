@@ -77,7 +77,6 @@ class PlayResult:
         return self.reason == FINISHED
 
 
-
 def safe_stop(runner: Runner, result: PlayResult, *, on_exit: str, ramp_speed_deg_s: float,
                reopen: Callable[[], object] | None, say: Callable[[str], None]) -> None:
     """Stand, then relax (or hold); records what happened in ``result``.

@@ -90,7 +90,6 @@ def scene_model(model: Morphology | str | os.PathLike, *, width: int = 640, heig
 
 def _camera_pose(morph: Morphology) -> tuple[list[float], list[float]]:
     """Camera offset (m, torso frame at home) and orientation: behind the left shoulder, looking at the torso."""
-
     if is_imported(morph):  # no box to measure: a hobby quadruped is about 1.5× as long as it stands tall
         span = 3.0 * morph.stand_height_m
     else:
@@ -197,7 +196,6 @@ class FrameRenderer:
         after ``mj_step`` MuJoCo's derived positions lag one step). ``text``: overlay drawn
         top-left, a tab separating its left and right columns.
         """
-
         self._data.qpos[:] = data.qpos
         self._data.time = data.time
         mujoco.mj_kinematics(self.model, self._data)
@@ -248,7 +246,6 @@ def frames(model: Morphology | str | os.PathLike, gait, *, duration_s: float = 1
             start = pos.copy() if start is None else start
             dist = float(np.hypot(*(pos - start)))
             yield fr.render(data, text=f"{morph.name}\ntime\ndistance\t\n{t:.2f} s\n{dist:.2f} m")
-
 
 
 def strip(model: Morphology | str | os.PathLike, gait, *, times_s: Sequence[float] | None = None,

@@ -104,9 +104,6 @@ def _write_gif(frame_iter: Iterable[np.ndarray], tmp: Path, fps: float) -> int:
 
 def write_png(image: np.ndarray, path: str | os.PathLike) -> Path:
     """Write an RGB array (height, width, 3) uint8 as a PNG, atomically."""
-
-
-
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     buf = io.BytesIO()

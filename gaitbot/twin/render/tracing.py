@@ -31,10 +31,8 @@ class RenderError(GaitbotError):
     """Rendering cannot be done: no OpenGL, no ffmpeg, a bad size or output name."""
 
 
-
 def replay_controls(morph: Morphology, gait, pose_s: float | None) -> tuple[np.ndarray, float]:
     """Servo targets (n_poses, n_joints) radians of one gait (a ``Gait`` or an angle table)."""
-
     if isinstance(gait, Gait):
         ctrl, pose_s = gait_controls(morph, [gait], pose_s=pose_s)
     else:
@@ -101,7 +99,6 @@ class Trace:
 
 def _torso_angles(quat: np.ndarray) -> tuple[float, float, float]:
     """Pitch, roll and tilt in degrees from the torso's unit quaternion (w, x, y, z)."""
-
     r9 = np.zeros(9)
     mujoco.mju_quat2Mat(r9, np.asarray(quat, dtype=float))
     r = r9.reshape(3, 3)
