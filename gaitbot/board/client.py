@@ -11,6 +11,8 @@ import contextlib
 import time
 from typing import Any, Callable
 
+import serial  # pyserial
+
 from gaitbot.board.link import BoardError, Frame, FrameReader, Hello, Status, encode_frame
 from gaitbot.board.table import GaitTable
 from gaitbot.board_protocol import (
@@ -74,8 +76,6 @@ class Board:
     def __init__(self, port: Any, *, baud: int = HOST_BAUD, timeout_s: float = 1.0, retries: int = 3,
                  boot_wait_s: float = 0.0) -> None:
         if isinstance(port, str):
-            import serial  # pyserial
-
             try:
                 self._ser = serial.Serial(port, baudrate=baud, timeout=0.02, write_timeout=1.0)
             except (ValueError, *PORT_FAILURES) as exc:

@@ -12,7 +12,7 @@ robot's calibration (``gaitbot.robot``: the one angle → tick mapping, soft lim
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Iterable
+from typing import Iterable
 
 from gaitbot.board.link import BoardError
 from gaitbot.board_protocol import (
@@ -34,8 +34,9 @@ from gaitbot.board_protocol import (
     TableErr,
     TableProtocol,
 )
-from gaitbot.robot import degrees_to_ticks
-from gaitbot.servo.catalog import Protocol, Reg, max_servo_id
+from gaitbot.gait import Gait
+from gaitbot.robot import Calibration, degrees_to_ticks
+from gaitbot.servo.catalog import Protocol, Reg, ServoModel, max_servo_id
 
 DEFAULT_RAMP_MS = 1000  # ramp from the present pose to pose 0 on play (our reading: a gentle start)
 # The fault watch the host asks for (firmware/PROTOCOL.md "Fault watch"); our reading of "near
@@ -292,7 +293,7 @@ def _validate_watch(t: GaitTable, w: FaultWatch, lo_hi: tuple[int, int]) -> None
                              f"register ({lo_hi[0]}..{lo_hi[1]})")
 
 
-def watch_for(model: Any, stand: Iterable[int], *, with_load: bool = True) -> FaultWatch:
+def watch_for(model: ServoModel, stand: Iterable[int], *, with_load: bool = True) -> FaultWatch:
     """The fault watch for servos of catalog ``model`` (a ``ServoModel``): one read that holds the
     present position and, where it fits in one read, the present load; stop at ``stand`` (ticks)."""
     pos = model.register(Reg.PRESENT_POSITION)
@@ -319,7 +320,7 @@ def watch_for(model: Any, stand: Iterable[int], *, with_load: bool = True) -> Fa
                       hw_mask=hw_mask, stand=tuple(stand))
 
 
-def table_from_calibration(gait: Any, calibration: Any, *, baud: int | None = None,
+def table_from_calibration(gait: Gait, calibration: Calibration, *, baud: int | None = None,
                            ramp_ms: int = DEFAULT_RAMP_MS, watch: bool = True) -> GaitTable:
     """The gait table for ``gait`` on a calibrated robot: angles → ticks through the calibration.
 
