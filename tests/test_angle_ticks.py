@@ -158,24 +158,15 @@ def test_deploy_and_the_board_table_give_the_exact_ticks(sweep):
         assert list(sent.watch.stand) == [jc.neutral_tick for jc in cal.joints]
 
 
-def test_identify_and_the_hil_twin_give_the_exact_ticks(sweep):
+def test_identify_and_the_hil_twin_give_the_exact_ticks(sweep, tmp_path):
+    from gaitbot.hil.clock import SharedClock
     from gaitbot.hil.identify import run_steps
     from gaitbot.hil.twin_servos import TwinServos
     from gaitbot.servo.bus import open_bus
     from gaitbot.twin.build import angle_to_qpos_rad
 
     m, cal, gaits = sweep
-
-    class Clock:
-        t = 1.0
-
-        def now(self):
-            return self.t
-
-        def sleep(self, dt):
-            self.t += max(0.0, dt)
-
-    clock = Clock()
+    clock = SharedClock(tmp_path / "clock", create=True, start_s=1.0)  # lockstep: sleep moves it on
     twin = TwinServos(cal, clock=clock.now, held=True)
     bus = open_bus(protocol=cal.robot.protocol, baud=cal.robot.baud, servos=cal.robot.servos,
                    port_handler=twin.emulator.memory_port())
@@ -200,3 +191,4 @@ def test_identify_and_the_hil_twin_give_the_exact_ticks(sweep):
             assert [got[j.servo_id] for j in cal.joints] == exact_ticks(cal, held).tolist()
     assert exact_back > len(gaits) * N_LEVELS  # many half-tick angles survive degrees → radians → degrees
     twin.close()
+    clock.close()

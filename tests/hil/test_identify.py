@@ -86,3 +86,31 @@ def test_fit_refuses_a_log_too_short():
     log = StepLog("fl_hip", np.arange(5) * 0.03, np.full(5, 180.0), np.zeros(1), np.array([186.0]), 180.0, {})
     with pytest.raises(IdentifyError, match="only 5 samples"):
         fit_servo(log, cal)
+
+
+def test_identify_checks_every_tick_against_the_soft_limits_before_torque_on(tmp_path):
+    """A step beyond the soft limits, or a joint resting beyond them (its ramp back to 180°
+    would start there), is refused before any goal is written or torque enabled."""
+    from gaitbot.hil.clock import SharedClock
+    from gaitbot.robot import TickLimitError
+    from gaitbot.servo.catalog import Reg
+    from gaitbot.twin.build import angle_to_qpos_rad
+
+    cal = load_robot_and_calibration("calibration/thesis-1-xl430.robot.toml")
+    lo_deg, hi_deg = cal.joints[0].limits_deg
+    clock = SharedClock(tmp_path / "clock", create=True, start_s=1.0)
+    twin = TwinServos(cal, clock=clock.now, held=True)
+    bus = open_bus(protocol=cal.robot.protocol, baud=cal.robot.baud, servos=cal.robot.servos,
+                   port_handler=twin.emulator.memory_port())
+    writes = []
+    for s in twin.servos:
+        s.listeners.append(lambda servo, reg, v: writes.append((servo.servo_id, reg)))
+    with pytest.raises(TickLimitError, match=rf"joint fl_hip: {hi_deg + 5:g}° is tick \d+, outside its soft limits"):
+        run_steps(bus, cal, "fl_hip", steps_deg=(186.0, hi_deg + 5), clock=clock.now, sleep=clock.sleep)
+    twin.data.qpos[twin._qadr[0]] = angle_to_qpos_rad(lo_deg - 3.0)   # resting beyond the low limit
+    twin._push_state()
+    with pytest.raises(TickLimitError, match="joint fl_hip: .* outside its soft limits"):
+        run_steps(bus, cal, "fl_hip", clock=clock.now, sleep=clock.sleep)
+    assert not any(reg == Reg.GOAL_POSITION for _, reg in writes) and not any(twin._torque)
+    twin.close()
+    clock.close()
