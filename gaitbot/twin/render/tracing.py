@@ -2,7 +2,7 @@
 
     tr = trace("thesis-1", gait)                       # torso height, pitch … over time
 
-The replay is the evaluation's own schedule (``gaitbot.twin.evaluate.schedule``) stepped on
+The replay is the evaluation's own schedule (``gaitbot.twin.rollout.schedule``) stepped on
 one ``MjData``: the same controls at the same steps, so the creature in a video is the one
 that was scored (tests/beyond/test_beyond_render.py checks that the replay ends on the exact
 torso position ``evaluate`` reports). ``replay`` yields the live state every frame; the GL
@@ -22,8 +22,9 @@ import numpy as np
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import Gait
 from gaitbot.twin.build import HOME_KEY
-from gaitbot.twin.evaluate import compiled_model, gait_controls, schedule
+from gaitbot.twin.evaluate import compiled_model, gait_controls
 from gaitbot.twin.morphology import Morphology, as_morphology
+from gaitbot.twin.rollout import schedule
 from gaitbot.twin.trials import damaged_model
 
 
