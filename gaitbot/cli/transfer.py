@@ -9,7 +9,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("transfer", help="measure how much of its distance a gait keeps under "
                                         "perturbations of the world, the servos and the integrator",
                        description="Replay a gait (on the body and servos its run scored it on) under the "
-                                   "versioned perturbation suite transfer-v1: each factor alone at both ends "
+                                   "versioned perturbation suite (default transfer-v2): each factor alone at both ends "
                                    "of its range, then --samples worlds with every factor drawn at once. "
                                    "Prints the distance kept (perturbed / nominal) per factor and the summary; "
                                    "writes transfer.json and transfer.png beside the gait file. The suite's "

@@ -30,7 +30,7 @@ def test_a_robot_run_writes_a_held_out_best_that_replays_exactly(tmp_path, capsy
     assert main(["evolve", "--robot", ROBOT, "--generations", "2", "--duration", "1", "--threads", "1",
                  "--plot-every", "0", "--no-render", "--out", str(run)]) == 0
     out = capsys.readouterr().out
-    assert "held-out worlds" in out and "transfer (transfer-v1)" in out
+    assert "held-out worlds" in out and "transfer (transfer-v2)" in out
     evaluation = json.loads((run / "config.json").read_text())["evaluation"]
     assert (evaluation["trials"], evaluation["rank"], evaluation["randomize"]["nominal_trial"]) == (6, "min", True)
     best = Gait.load(run / "best.json")
@@ -38,7 +38,7 @@ def test_a_robot_run_writes_a_held_out_best_that_replays_exactly(tmp_path, capsy
     assert record["worlds"] == 22 and 1 <= record["ga_rank_of_choice"] <= record["candidates"]
     r = replay(run / "best.json", nthread=1)
     assert r.exact and r.row["fitness"] == best.fitness  # the run's own number for that genome
-    assert json.loads((run / "transfer.json").read_text())["suite"] == "transfer-v1"
+    assert json.loads((run / "transfer.json").read_text())["suite"] == "transfer-v2"
     before = (run / "best.json").read_bytes()
     select_best(run, nthread=1)
     assert (run / "best.json").read_bytes() == before  # deterministic

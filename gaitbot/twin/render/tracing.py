@@ -21,10 +21,9 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import Gait
-from gaitbot.twin.build import HOME_KEY
 from gaitbot.twin.evaluate import compiled_model, gait_controls
 from gaitbot.twin.morphology import Morphology, as_morphology
-from gaitbot.twin.rollout import schedule
+from gaitbot.twin.rollout import replay as rollout_replay
 from gaitbot.twin.trials import damaged_model
 
 
@@ -50,25 +49,16 @@ def replay(mj_model, ctrl_rad: np.ndarray, *, pose_s: float, duration_s: float,
 
     ``mj_model``: a compiled twin model (``build_model`` or ``scene_model``). ``ctrl_rad``:
     servo targets (n_poses, n_joints) in radians (hinge qpos), as ``evaluate`` uses them.
-    The steps and control changes are exactly ``evaluate``'s; the yielded ``MjData`` is
-    live (copy what you keep).
+    The steps and control changes are the twin's one schedule (``twin.rollout.replay``, the
+    plain loop ``evaluate``'s batch is tested against); the yielded ``MjData`` is live (copy
+    what you keep).
     """
     timestep = float(mj_model.opt.timestep)
     if not (isinstance(frame_s, (int, float)) and frame_s >= timestep):
         raise RenderError(f"frame_s: {frame_s!r}, expected at least one timestep ({timestep:g} s)")
     per_frame = max(1, int(round(frame_s / timestep)))
-    data = mujoco.MjData(mj_model)
-    mujoco.mj_resetDataKeyframe(mj_model, data, mujoco.mj_name2id(mj_model, mujoco.mjtObj.mjOBJ_KEY, HOME_KEY))
-    mujoco.mj_forward(mj_model, data)
-    yield 0.0, data
-    steps, current = 0, -1
-    for pose, nstep in schedule(duration_s, pose_s, timestep, ctrl_rad.shape[0], sample_s=per_frame * timestep):
-        if pose != current:
-            data.ctrl[:] = ctrl_rad[pose]
-            current = pose
-        for _ in range(nstep):
-            mujoco.mj_step(mj_model, data)
-        steps += nstep
+    for steps, data in rollout_replay(mj_model, ctrl_rad, duration_s=duration_s, pose_s=pose_s,
+                                      sample_steps=per_frame):
         if steps % per_frame == 0:
             yield steps * timestep, data
 
