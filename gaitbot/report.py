@@ -25,14 +25,24 @@ import io
 import json
 import math
 import os
+import shutil
+import tempfile
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
 from gaitbot.errors import GaitbotError
+from gaitbot.evolve.repertoire import HEATMAP, load_meta, read_archive
+from gaitbot.evolve.replay import recorded_note
 from gaitbot.evolve.run import read_history, read_lineage
 from gaitbot.files import write_text_atomic
+from gaitbot.gait import Gait, GaitError
+from gaitbot.gait_transfer import TRANSFER_PNG, read_transfer_summary
+from gaitbot.twin import render
+from gaitbot.twin.morphology import Morphology
+from gaitbot.twin.render import trace
+from gaitbot.twin.trials import Damage
 
 REPORT = "report.html"
 VIDEO_NAMES = ("best.mp4", "best.gif")
@@ -243,13 +253,10 @@ def _video_html(run_dir: Path, gait, morph, *, video: bool, video_s: float, dama
         return "<p class=muted>video left out (--no-video)</p>"
     if gait is None or morph is None:
         return "<p class=muted>no best gait yet, so no video</p>"
-    from gaitbot.twin import render
 
     problem = render.gl_problem()
     if problem:
         return f"<p class=muted>no video: {_e(problem)}</p>"
-    import shutil
-    import tempfile
 
     suffix = ".mp4" if shutil.which("ffmpeg") else ".gif"
     with tempfile.TemporaryDirectory() as tmp:
@@ -274,7 +281,6 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
                  trace_gait: bool = True, on_note: Callable[[str], None] | None = None) -> str:
     """The HTML text of the report on ``run_dir`` (see the module docstring). ``on_note``
     gets the replay's version note (``evolve.replay.recorded_note``) when there is one."""
-    from gaitbot.gait import Gait, GaitError
 
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
@@ -293,11 +299,9 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
             raise ReportError(f"{exc}") from None
     morph = None
     if "morphology" in evaluation:
-        from gaitbot.twin.morphology import Morphology
         morph = Morphology.from_dict(evaluation["morphology"], source="config.json morphology")
     damage = None
     if isinstance(evaluation.get("damage"), Mapping) and morph is not None:
-        from gaitbot.twin.trials import Damage
         damage = Damage(disabled=tuple(evaluation["damage"].get("disabled", ())),
                         locked=dict(evaluation["damage"].get("locked", {})))
         damage = damage if damage.active else None
@@ -318,7 +322,6 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
         summary["best fitness"] = f"{gait.fitness:.4f} (generation {'?' if g is None else g + 1} of {target})"
     summary.update({f"{k} version": v for k, v in (config.get("versions") or {}).items()})
     if gait is not None and morph is not None:
-        from gaitbot.evolve.replay import recorded_note
         note = recorded_note(gait, run_dir / "best.json")
         if note and on_note is not None:
             on_note(note)
@@ -348,7 +351,6 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
                  if k not in ("run", "seed", "model", "model_file")}
         parts.append(_kv_table({"score": gait.fitness, **terms}))
         if morph is not None and trace_gait:
-            from gaitbot.twin.render import trace
 
             duration = float(evaluation.get("duration_s", 20.0))
             tr = trace(morph, gait, duration_s=duration, damage=damage, servo_params=servo_params)
@@ -388,8 +390,6 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
 
 def _transfer_html(run_dir: Path) -> str:
     """The transfer figure of the best gait, when ``gaitbot transfer`` wrote one beside it."""
-    from gaitbot.gait_transfer import TRANSFER_PNG, read_transfer_summary
-
     s = read_transfer_summary(run_dir / "best.json")
     if s is None:
         return ("<h3>Transfer</h3><p class=muted>not measured: run <code>gaitbot transfer "
@@ -417,8 +417,6 @@ def write_report(run_dir: str | os.PathLike, out: str | os.PathLike | None = Non
 
 def write_repertoire_report(folder: str | os.PathLike, out: str | os.PathLike | None = None) -> Path:
     """FOLDER/report.html for a ``gaitbot repertoire`` folder: settings, the heat map, the 10 best elites."""
-    from gaitbot.evolve.repertoire import HEATMAP, load_meta, read_archive
-
     folder = Path(folder)
     meta = load_meta(folder)
     rows = sorted(read_archive(folder), key=lambda r: -r["fitness"])

@@ -22,6 +22,10 @@ from typing import Any, Mapping
 import numpy as np
 
 from gaitbot.evolve.run import load_config, read_lineage
+from gaitbot.evolve.twin_backend import TwinEvaluator, best_writer
+from gaitbot.twin.evaluate import compiled_model
+from gaitbot.twin.transfer import NOMINAL, SUITES, TRAINING_SUITE, perturbed_model
+from gaitbot.twin.trials import Randomize, evaluate_trials, trial_conditions
 
 CANDIDATES = 12
 DRAWS = 6
@@ -40,7 +44,6 @@ def held_out_models(base, seed: int, draws: int = DRAWS) -> tuple[list[Any], lis
     ``CORNER`` of the way from the twin to either end of its range; ``draws`` joint draws of
     all of them (from ``seed``, salted: never the GA's draws). The report (``gaitbot
     transfer``) uses the full ranges and its own seed, so it is not scored on these worlds."""
-    from gaitbot.twin.transfer import NOMINAL, SUITES, TRAINING_SUITE, perturbed_model
 
     rng = np.random.default_rng([int(seed), SEED_SALT])
     factors = [f for f in SUITES[TRAINING_SUITE] if f.kind != "integrator"]
@@ -58,9 +61,6 @@ def select_best(run_dir: str | os.PathLike, *, candidates: int = CANDIDATES, dra
 
     Returns the ``held_out`` record (also in best.json's provenance).
     """
-    from gaitbot.evolve.twin_backend import TwinEvaluator, best_writer
-    from gaitbot.twin.evaluate import compiled_model
-    from gaitbot.twin.trials import Randomize, evaluate_trials, trial_conditions
 
     run_dir = Path(run_dir)
     cfg = load_config(run_dir)

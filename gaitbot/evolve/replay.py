@@ -23,7 +23,16 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from gaitbot.errors import GaitbotError
+from gaitbot.evolve.twin_backend import TwinEvaluator
+from gaitbot.evolve.versions import (
+    physics_differs,
+    recorded_versions,
+    run_config_beside,
+    running_versions,
+    version_note,
+)
 from gaitbot.gait import Gait
+from gaitbot.twin.morphology import Morphology, list_models, load_model
 from gaitbot.twin.spec import EvaluationSpec
 from gaitbot.twin.trials import Randomize
 
@@ -77,9 +86,6 @@ class Replay:
 
 def _run_evaluation(path: Path, gait: Gait) -> tuple[Mapping[str, Any], Any] | None:
     """The twin run's ``(evaluation, Morphology)`` from config.json beside best.json, or None."""
-    from gaitbot.evolve.versions import run_config_beside
-    from gaitbot.twin.morphology import Morphology
-
     cfg = run_config_beside(path, gait.provenance.get("run"))
     if cfg is None:
         return None
@@ -98,14 +104,6 @@ def recorded_note(gait: Gait, path: str | os.PathLike | None) -> str | None:
 
     The twin fingerprint is compared (a 1 s probe) when the run's config.json is beside the file.
     """
-    from gaitbot.evolve.twin_backend import TwinEvaluator
-    from gaitbot.evolve.versions import (
-        physics_differs,
-        recorded_versions,
-        run_config_beside,
-        running_versions,
-        version_note,
-    )
 
     cfg = run_config_beside(path, gait.provenance.get("run")) if path is not None else None
     running = running_versions()
@@ -152,7 +150,6 @@ def gait_body(gait: Gait, *, path: str | os.PathLike | None = None, model: Any =
 
 
 def _body(gait: Gait, path: str | os.PathLike | None, model: Any):
-    from gaitbot.twin.morphology import Morphology, list_models, load_model
 
     if isinstance(model, Morphology):
         return model, None

@@ -17,7 +17,9 @@ score the run saw.
 
 from __future__ import annotations
 
+import hashlib
 import os
+import shutil
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -32,13 +34,19 @@ from gaitbot.evolve.run import (
     RunFolderError,
     RunResult,
     create_run,
+    lineage_of,
     load_config,
     run_generations,
     with_generations,
 )
 from gaitbot.evolve.versions import running_versions
 from gaitbot.gait import THESIS_LEVELS, THESIS_POSES, Gait, decode_genome, genome_length
+from gaitbot.twin import load_model, render, to_mjcf
+from gaitbot.twin.build import check_servo_params
+from gaitbot.twin.evaluate import gait_controls
+from gaitbot.twin.morphology import Morphology, is_imported
 from gaitbot.twin.spec import PLAIN_EXTRAS, EvaluationSpec
+from gaitbot.twin.trials import chunk_conditions, conditions_key, draw_conditions
 
 EXTRAS = PLAIN_EXTRAS  # what a plain evaluation measures per agent (twin.spec)
 VIDEO_S = 10.0  # at most this much of the best gait is rendered at the end of a run
@@ -67,9 +75,6 @@ class TwinEvaluator:
                  model_file: str | None = None, **settings: Any) -> None:
         """``spec``: the evaluation, passed whole; or ``settings``, ``EvaluationSpec``'s fields
         (fitness, duration_s, pose_s, trials, randomize, rank, noise, damage, seed, servo_params)."""
-        from gaitbot.twin import load_model
-        from gaitbot.twin.build import check_servo_params
-        from gaitbot.twin.morphology import Morphology, is_imported
 
         spec = EvaluationSpec.of(spec, **settings)
         if isinstance(model, Morphology) or is_imported(model):
@@ -161,7 +166,6 @@ class TwinEvaluator:
     def population_conditions(self, genomes: np.ndarray) -> dict[str, Any] | None:
         """The randomized conditions of a call scoring all ``genomes`` (``twin.trials.draw_conditions``),
         drawn once on the driver and cut per chunk with ``chunk_conditions``; None when nothing is randomized."""
-        from gaitbot.twin.trials import draw_conditions
 
         if self.plain or not self.randomize.active:
             return None
@@ -171,17 +175,12 @@ class TwinEvaluator:
     @staticmethod
     def chunk_conditions(shipment: Mapping[str, Any] | None, a: int, b: int) -> dict[str, Any] | None:
         """Agents ``a:b``'s share of ``population_conditions`` (plain data, for ``__call__(conditions=)``)."""
-        from gaitbot.twin.trials import chunk_conditions
-
         if shipment is None:
             return None
         return {"key": int(shipment["key"]), **chunk_conditions(shipment, a, b)}
 
     def conditions_key(self, angles: np.ndarray) -> int:
         """``twin.trials.conditions_key`` of a call scoring ``angles`` (n, n_poses, n_joints) deg."""
-        from gaitbot.twin.evaluate import gait_controls
-        from gaitbot.twin.trials import conditions_key
-
         return conditions_key(gait_controls(self.morphology, angles, pose_s=self.pose_s)[0])
 
     def fingerprint(self) -> dict[str, str]:
@@ -192,9 +191,7 @@ class TwinEvaluator:
         of the generated MJCF, for the record (it also changes with cosmetic edits such as
         colours, so a resume compares only the probe; see ``check_fingerprint``).
         """
-        import hashlib
 
-        from gaitbot.twin import to_mjcf
 
         probe = np.random.default_rng(0).integers(0, 2, size=(3, self.genome_bits), dtype=np.uint8)
         fit = self.spec.with_(duration_s=1.0).evaluate(self.morphology, self.angles_deg(probe), nthread=1).fitness
@@ -215,7 +212,6 @@ class TwinEvaluator:
 
     def description(self) -> dict[str, Any]:
         """Plain data for config.json; ``from_description`` rebuilds this evaluator."""
-
         d = {"kind": "twin", "model": self.morphology.name, "morphology": self.morphology.to_dict(),
              **self.spec.to_dict(), "n_poses": self.n_poses, "n_levels": self.n_levels,
              "twin_fingerprint": self.fingerprint()}
@@ -229,7 +225,6 @@ class TwinEvaluator:
 
     @classmethod
     def from_description(cls, d: Mapping[str, Any], *, nthread: int | None = None) -> "TwinEvaluator":
-        from gaitbot.twin.morphology import Morphology
 
         if d.get("kind") != "twin":
             raise RunFolderError(f"evaluation kind {d.get('kind')!r}: this run was not made by the twin "
@@ -333,9 +328,7 @@ def render_best(run_dir: str | os.PathLike, *, duration_s: float | None = None) 
     Plays at most ``VIDEO_S`` seconds (default: the run's evaluation time, capped), on the
     run's body, damaged as the run's was. Raises ``RenderError`` when there is no OpenGL.
     """
-    import shutil
 
-    from gaitbot.twin import render
 
     run_dir = Path(run_dir)
     evaluator = TwinEvaluator.from_description(load_config(run_dir)["evaluation"], nthread=1)
@@ -351,9 +344,6 @@ def render_best(run_dir: str | os.PathLike, *, duration_s: float | None = None) 
 
 def render_generation_strip(run_dir: str | os.PathLike, generation: int, *, n: int = 6) -> Path:
     """``RUN/strips/gen-NNNN.png``: the best agent of ``generation``, ``n`` frames over one cycle."""
-    from gaitbot.evolve.run import lineage_of
-    from gaitbot.twin import render
-
     run_dir = Path(run_dir)
     evaluator = TwinEvaluator.from_description(load_config(run_dir)["evaluation"], nthread=1)
     genome = lineage_of(run_dir, generation)["agents"][0]["genome"]
