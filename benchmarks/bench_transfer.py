@@ -4,9 +4,15 @@ For every committed best.json under docs/results/thesis (15 gaits: 3 models × 5
 ``evolve.transfer_record.measure_transfer`` with ``--samples`` joint samples (default 64): prints per gait the
 nominal distance, median / 10th percentile kept and the share of samples keeping ≥ 80 %, the
 wall time of each (the "under 30 s on 2 cores" goal of issue 14), and the medians over gaits.
-``--json FILE`` writes every figure.
+``--json FILE`` writes every figure. ``--suite`` picks the suite (default transfer-v2).
 
-    nice -n 10 .venv/bin/python benchmarks/bench_transfer.py [--samples 64] [--json FILE]
+``--gait PATH [PATH …]`` measures those gait files instead, and also prints the distance
+they keep under the seven one-factor perturbations of issue 14 (``SEVEN``: timestep halved,
+friction ×0.7 and ×0.9, every mass +10 %, servo torque −15 %, servo damping +20 %, 20 ms
+command latency), replayed through ``twin.transfer.condition_distances``:
+
+    nice -n 10 .venv/bin/python benchmarks/bench_transfer.py [--samples 64] [--suite S] [--json FILE]
+    nice -n 10 .venv/bin/python benchmarks/bench_transfer.py --gait runs/r/best.json
 """
 
 from __future__ import annotations
@@ -17,9 +23,35 @@ import statistics
 import time
 from pathlib import Path
 
+import numpy as np
+
+from gaitbot.evolve.replay import gait_body
 from gaitbot.evolve.transfer_record import measure_transfer
+from gaitbot.gait import Gait
+from gaitbot.twin.build import build_spec
+from gaitbot.twin.transfer import SUITE_VERSION, condition_distances
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results" / "thesis"
+# issue 14's seven one-factor perturbations, as transfer conditions; damping +20 % is
+# speed 1/1.2 (scale_servos: damping and armature × torque/speed)
+SEVEN = {"friction 0.7": {"friction": 0.7}, "friction 0.9": {"friction": 0.9}, "mass +10 %": {"mass": 1.1},
+         "torque -15 %": {"torque": 0.85}, "damping +20 %": {"speed": 1 / 1.2}, "latency 20 ms": {"latency_s": 0.02}}
+
+
+def seven_kept(path: Path) -> dict[str, float]:
+    """Distance kept (÷ nominal) by the gait file under the seven perturbations."""
+    gait = Gait.load(path)
+    morph, servo_params = gait_body(gait, path=path)
+    duration_s = float(gait.provenance.get("duration_s", 20.0))
+    conds = [{}, *SEVEN.values()]
+    dist, _ = condition_distances(morph, gait, conds, servo_params=servo_params, duration_s=duration_s, seed=0,
+                                  all_latencies_s=[c.get("latency_s", 0.0) for c in conds])
+    spec = build_spec(morph, servo_params=servo_params)
+    spec.option.timestep = spec.option.timestep / 2
+    half, _ = condition_distances(morph, gait, [{}], duration_s=duration_s, seed=0, base=spec.compile())
+    kept = {name: float(d / dist[0]) for name, d in zip(SEVEN, dist[1:])}
+    kept["timestep ½"] = float(half[0] / dist[0])
+    return kept
 
 
 def main() -> None:
@@ -27,14 +59,23 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=64)
     ap.add_argument("--limit", type=int, default=None, help="only the first N gaits")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--suite", default=SUITE_VERSION)
+    ap.add_argument("--gait", type=Path, nargs="+", default=None, help="these gait files (and the seven)")
     args = ap.parse_args()
     rows = []
-    for path in sorted(RESULTS.glob("thesis-*/seed*/best.json"))[: args.limit]:
+    paths = args.gait or sorted(RESULTS.glob("thesis-*/seed*/best.json"))[: args.limit]
+    for path in paths:
+        if args.gait:
+            kept = seven_kept(path)
+            print(f"{path}: the seven one-factor perturbations: median kept {np.median(list(kept.values())):.2f}, "
+                  f"p10 {np.percentile(list(kept.values()), 10):.2f}; "
+                  + ", ".join(f"{k} {v:.2f}" for k, v in kept.items()), flush=True)
         t0 = time.perf_counter()
-        r = measure_transfer(path, samples=args.samples)
+        r = measure_transfer(path, samples=args.samples, suite=args.suite)
         wall = time.perf_counter() - t0
         s = r.summary()
-        rows.append({"gait": str(path.relative_to(RESULTS)), "nominal_m": r.nominal_m, "wall_s": wall, **s,
+        name = str(path.relative_to(RESULTS)) if path.is_relative_to(RESULTS) else str(path)
+        rows.append({"gait": name, "suite": r.suite, "nominal_m": r.nominal_m, "wall_s": wall, **s,
                      "factors": {f["name"]: [f["kept_low"], f["kept_high"]] for f in r.factors}})
         print(f"{rows[-1]['gait']:<24} nominal {r.nominal_m:5.2f} m  median kept {s['median_kept']:.2f}  "
               f"p10 {s['p10_kept']:.2f}  keep≥80% {s['share_keeping_80']:4.0%}  {wall:5.1f} s", flush=True)
@@ -42,7 +83,8 @@ def main() -> None:
     print(f"median over {len(rows)} gaits: median kept {med['median_kept']:.2f}, p10 kept {med['p10_kept']:.2f}, "
           f"samples keeping ≥ 80 % {med['share_keeping_80']:.0%}, {med['wall_s']:.1f} s per gait")
     if args.json:
-        args.json.write_text(json.dumps({"samples": args.samples, "gaits": rows, "medians": med}, indent=1))
+        args.json.write_text(json.dumps({"samples": args.samples, "suite": args.suite, "gaits": rows,
+                                         "medians": med}, indent=1))
 
 
 if __name__ == "__main__":
