@@ -10,7 +10,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "adapt", help="find a working gait for a damaged robot in a few trials, from a repertoire",
         description="Trial and error (Cully et al. 2015): a Gaussian process over the repertoire's behaviours, "
                     "prior = the recorded distances, picks the gait to try next; each trial plays it in the "
-                    "damaged twin. Stops when a gait reaches --alpha of the best prediction.")
+                    "damaged twin, or with --port on the robot itself (a deploy per trial; you type the distance "
+                    "it walked). Stops when a gait reaches --alpha of the best prediction.")
     p.add_argument("--repertoire", required=True, metavar="DIR", help="a folder gaitbot repertoire made")
     p.add_argument("--model", default=None, help="the body (default: the repertoire's); must be the repertoire's")
     p.add_argument("--robot", default=None, help="a robot file: its servos as measured (its model must be the "
@@ -18,6 +19,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--disable", action="append", default=[], metavar="JOINT", help="JOINT's servo is limp (repeatable)")
     p.add_argument("--lock", action="append", default=[], metavar="JOINT=ANGLE",
                    help="JOINT's servo is stuck at ANGLE degrees (repeatable)")
+    p.add_argument("--port", default=None, metavar="PORT",
+                   help="play each trial on the robot at PORT (needs --robot; the damage is the robot's own, so no "
+                        "--disable/--lock); after each trial type the distance it walked, in metres")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="with --port: seconds each trial plays (default: the repertoire's evaluation time)")
     p.add_argument("--alpha", type=float, default=0.9, help="stop at this share of the best prediction (default 0.9)")
     p.add_argument("--max-trials", type=int, default=20, help="give up after this many trials (default 20)")
     p.add_argument("--threads", type=int, default=None, help="simulation threads")
@@ -34,8 +40,14 @@ def run(args: argparse.Namespace) -> int:
 
     at_least("--max-trials", args.max_trials, 1)
     out = check_writable(args.out, "--out") if args.out else None
-    rows, height_max, play, undamaged = ad.damaged_player(args.repertoire, model=args.model, robot=args.robot,
-                                                          disable=args.disable, lock=args.lock, nthread=args.threads)
+    if args.port:
+        from gaitbot.deploy.trial import RobotTrials
+        play, rows, height_max, undamaged = _robot_trials(args)
+        robot = RobotTrials(args.robot, args.port, say=lambda line: None)
+    else:
+        rows, height_max, play, undamaged = ad.damaged_player(args.repertoire, model=args.model, robot=args.robot,
+                                                              disable=args.disable, lock=args.lock,
+                                                              nthread=args.threads)
 
     def show(t):
         print(f"trial {t.number}: cell {t.cell} (direction {t.direction_deg:+.0f}°, lowest torso "
@@ -43,13 +55,45 @@ def run(args: argparse.Namespace) -> int:
               f"({t.fitness_m / undamaged:.0%} of the undamaged best)", flush=True)
 
     config = ad.AdaptConfig(alpha=args.alpha, max_trials=args.max_trials)
-    result = ad.adapt(rows, height_max, play, config=config, on_trial=show)
+    if args.port:  # the port is opened once, for every trial
+        with robot as trials:
+            result = ad.adapt(rows, height_max, lambda genome: play(trials, genome), config=config, on_trial=show)
+    else:
+        result = ad.adapt(rows, height_max, play, config=config, on_trial=show)
     best = result.best
     print(f"stopped: {result.stopped}; best {best.fitness_m:.3f} m (trial {best.number}, "
           f"{best.fitness_m / undamaged:.0%} of the undamaged best {undamaged:.3f} m)")
     if out is not None:
         write_json_atomic(out, {"format": "gaitbot.adapt/1", "repertoire": str(args.repertoire),
-                                "disable": args.disable, "lock": args.lock, "settings": asdict(config),
+                                "disable": args.disable, "lock": args.lock, "port": args.port, "settings": asdict(config),
                                 "undamaged_best_m": undamaged, "stopped": result.stopped,
                                 "trials": [asdict(t) for t in result.trials]})
     return 0
+
+
+def _robot_trials(args: argparse.Namespace):
+    """``--port``: each trial deploys the gait on the robot, then asks the distance it walked."""
+    from gaitbot.cli.settings import at_least
+    from gaitbot.deploy.trial import ask_distance
+    from gaitbot.errors import GaitbotError
+    from gaitbot.evolve import adapt as ad
+    from gaitbot.robot import load_robot
+
+    if not args.robot:
+        raise GaitbotError("--port: give the robot file too (--robot ROBOT), so each trial knows its servos")
+    if args.disable or args.lock:
+        raise GaitbotError("--disable/--lock describe a damaged twin; on a real robot (--port) the damage is the "
+                           "robot's own: leave them out")
+    robot = load_robot(args.robot)
+    rows, height_max, gait_of, undamaged, duration_s = ad.repertoire_gaits(args.repertoire, model=robot.model)
+    if args.duration is not None:
+        at_least("--duration", args.duration, 0.1)
+        duration_s = args.duration
+    print(f"adapt on {robot.name} at {args.port}: each trial plays {duration_s:g} s; put the robot on its start "
+          "mark before each one", flush=True)
+
+    def play(trials, genome: str) -> float:
+        trials.play(gait_of(genome), duration_s=duration_s)
+        return ask_distance("distance walked from the start mark (m): ")
+
+    return play, rows, height_max, undamaged

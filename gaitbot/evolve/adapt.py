@@ -22,6 +22,7 @@ from typing import Any, Callable
 import numpy as np
 
 from gaitbot.errors import GaitbotError
+from gaitbot.gait import Gait
 
 
 @dataclass(frozen=True)
@@ -128,6 +129,35 @@ def adapt(rows: list[dict[str, Any]], height_max_m: float, play: Callable[[str],
     return result
 
 
+def repertoire_gaits(folder: Any, *, model: str | None = None
+                     ) -> tuple[list[dict[str, Any]], float, Callable[[str], Gait], float, float]:
+    """The repertoire in ``folder`` as gaits to play elsewhere (on the robot, ``deploy.trial``).
+
+    Returns (elites, the start height, gait_of(genome) -> Gait, the undamaged best, the
+    repertoire's seconds per evaluation). ``model``: must be the repertoire's (one-line refusal).
+    """
+    from gaitbot.evolve import repertoire as rep
+    from gaitbot.evolve.twin_backend import TwinEvaluator
+
+    meta = rep.load_meta(folder)
+    ev = meta["evaluation"]
+    _check_model(folder, ev, model)
+    rows = rep.read_archive(folder)
+    if not rows:
+        raise GaitbotError(f"--repertoire {folder}: holds no elites; fill it with gaitbot repertoire --resume {folder}")
+    body = TwinEvaluator.from_description(ev, nthread=1)
+    return rows, float(meta["height_max_m"]), body.gait, max(r["fitness"] for r in rows), float(ev["duration_s"])
+
+
+def _check_model(folder: Any, ev: dict[str, Any], model: str | None) -> None:
+    if model is not None:
+        from gaitbot.twin.morphology import load_model
+        name = load_model(model).name if model.endswith(".toml") else model
+        if name != ev["model"]:
+            raise GaitbotError(f"--repertoire {folder}: made for model {ev['model']}, not {name}; "
+                               f"build a repertoire for {name} with gaitbot repertoire --model {model}")
+
+
 def damaged_player(folder: Any, *, model: str | None = None, robot: str | None = None,
                    disable: list[str] = (), lock: list[str] = (), nthread: int | None = None
                    ) -> tuple[list[dict[str, Any]], float, Callable[[str], float], float]:
@@ -148,12 +178,7 @@ def damaged_player(folder: Any, *, model: str | None = None, robot: str | None =
         from gaitbot.hil.servo_params import robot_twin_servos
         robot_model, servo_params = robot_twin_servos(robot)
         model = model or robot_model
-    if model is not None:
-        from gaitbot.twin.morphology import load_model
-        name = load_model(model).name if model.endswith(".toml") else model
-        if name != ev["model"]:
-            raise GaitbotError(f"--repertoire {folder}: made for model {ev['model']}, not {name}; "
-                               f"build a repertoire for {name} with gaitbot repertoire --model {model}")
+    _check_model(folder, ev, model)
     rows = rep.read_archive(folder)
     if not rows:
         raise GaitbotError(f"--repertoire {folder}: holds no elites; fill it with gaitbot repertoire --resume {folder}")

@@ -18,6 +18,12 @@ bit-identical to a plain loop at any thread count); ``replay`` is the plain loop
 ``MjData`` with the same schedule, yielding the live data (``render`` draws it). The batched
 path is tested bit-exact against ``replay`` (tests/twin/test_twin_rollout.py).
 
+Two simulations of the twin step on their own, by decision: ``gaitbot identify``'s servo fit
+(``hil/identify.py``) replays a *measured* goal log at the log's own instants, not a pose
+period, hundreds of times per fit, through MuJoCo's C ``rollout`` (every control known in
+advance, no Python between steps); and the twin-driven servo emulator (``hil/twin_servos.py``)
+steps as commands arrive on the bus, which no schedule can know in advance.
+
 Conditions a rollout can apply per simulation, besides its compiled model (``models``):
 ``delay_steps`` (command latency), ``offset_rad`` (a fixed offset of each pose's targets, the
 backlash of ``transfer``), ``noise_rad`` (Gaussian noise on the targets, drawn anew every

@@ -138,3 +138,33 @@ def test_cli_report_of_a_repertoire_shows_the_heat_map_and_the_best_elites(refer
     assert "data:image/png;base64," in page and "The 10 farthest elites" in page
     best = max(rep.read_archive(reference), key=lambda r: r["fitness"])
     assert f"{best['fitness']:.3f}" in page and best["gait"] in page
+
+
+def test_cli_adapt_on_the_robot_deploys_each_trial_and_asks_its_distance(tmp_path, reference):
+    """``--port``: every trial is a deploy on the servos (here the emulator) and the user's typed
+    distance is what the search learns from; a bad answer is asked again, no answer stops it."""
+    emu = subprocess.Popen([sys.executable, "-m", "gaitbot", "emulate", "--servo", "xl430-w250:1-8"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        port = emu.stdout.readline().strip()
+        assert port.startswith("/dev/"), emu.stderr.read()
+        robot = "calibration/thesis-2-xl430.robot.toml"
+        common = ["adapt", "--repertoire", reference, "--robot", robot, "--port", port, "--duration", "0.5",
+                  "--max-trials", "3", "--out", tmp_path / "a.json"]
+        p = subprocess.run([sys.executable, "-m", "gaitbot", *map(str, common)], input="0.02\nfar\n0.01\n0.03\n",
+                           capture_output=True, text=True, timeout=300)
+        assert p.returncode == 0, p.stdout + p.stderr
+        assert p.stdout.count("distance walked from the start mark (m):") == 4  # "far" was asked again
+        assert "'far' is not a distance" in p.stdout
+        trials = json.loads((tmp_path / "a.json").read_text())["trials"]
+        assert [t["fitness_m"] for t in trials] == [0.02, 0.01, 0.03]  # what was typed, in order
+        assert len({t["cell"] for t in trials}) == 3  # the GP moved on after each poor outcome
+        p = subprocess.run([sys.executable, "-m", "gaitbot", *map(str, common)], input="", capture_output=True,
+                           text=True, timeout=300)
+        assert p.returncode == 2 and "no distance given" in p.stderr and "Traceback" not in p.stderr
+        p = subprocess.run([sys.executable, "-m", "gaitbot", *map(str, common), "--disable", "fl_hip"],
+                           capture_output=True, text=True, timeout=60)
+        assert p.returncode == 2 and "damage is the robot's own" in p.stderr
+    finally:
+        emu.terminate()
+        emu.wait(timeout=10)
