@@ -1,88 +1,236 @@
-"""The thesis GA against CMA-ES at equal evaluations, on thesis-1/2/3, several seeds each.
+"""The thesis GA against CMA-ES at equal evaluations, on thesis-1/2/3, several seeds each (issue 21, item 4).
 
-    .venv/bin/python benchmarks/bench_optimizers.py [--seeds 5] [--generations 20] [--duration 1]
-                                                    [--out docs/figures/optimizers]
+    nice -n 10 .venv/bin/python benchmarks/bench_optimizers.py --seeds 5 --generations 50 --duration 20 \\
+        --budgets 10,25,50 --runs /tmp/gaitbot-optimizers --out docs/figures/optimizers-20s
 
-Each run is a real ``gaitbot evolve`` run folder (population 15 for both, so a generation is 15
-evaluations), in a temporary folder. Prints, per model and evaluation budget, the median best
-distance of each algorithm over the seeds and the exact permutation test of the final bests
-(``gaitbot.evolve.experiment.compare_seeds``: share of seed pairs CMA-ES won, two-sided p);
-writes OUT.json (every run's best-so-far curve) and OUT.png.
+Each run is a real ``gaitbot evolve`` run folder under ``--runs`` (population 15 for both, so a
+generation is 15 evaluations; one thread), seed-major (every model and algorithm of seed 1,
+then seed 2, …), so a benchmark cut short still has whole seeds. A run folder that already has
+``--generations`` generations is kept, not run again, so an interrupted benchmark goes on from
+where it stopped (``--analyse`` skips running altogether: the summary of the folders there).
+
+For every run and budget B (generations, ``--budgets``) the best-so-far gait after B
+generations is taken from lineage.jsonl (every agent's genome and fitness, each generation;
+checked against history.csv's ``best_so_far``) and replayed under issue 14's seven one-factor
+perturbations (``gaitbot.twin.transfer.probe``: timestep halved, friction ×0.7 and ×0.9, every
+mass ×1.1, servo torque ×0.85, servo damping ×1.2, 20 ms command latency).
+
+Prints, per model and budget: the median best distance of each algorithm over the seeds, the
+exact permutation test of the bests (``gaitbot.evolve.experiment.compare_seeds``: share of
+(CMA-ES seed, GA seed) pairs CMA-ES went farther, two-sided p), and the distance kept by each
+algorithm's gaits: median and 10th percentile over its seeds × 7 perturbations. Writes OUT.json
+(every run's curve, best-so-far genome and kept values per budget) and OUT.png.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import shutil
 import statistics
-import tempfile
+import sys
 from pathlib import Path
+
+import numpy as np
 
 from gaitbot.evolve.cmaes import CMAESConfig
 from gaitbot.evolve.experiment import compare_seeds
-from gaitbot.evolve.run import read_history
-from gaitbot.evolve.twin_backend import evolve
+from gaitbot.evolve.run import read_history, read_lineage
+from gaitbot.evolve.twin_backend import TwinEvaluator, evolve, resume
+from gaitbot.files import write_json_atomic
+from gaitbot.twin.transfer import PROBE, probe
 
 MODELS = ("thesis-1", "thesis-2", "thesis-3")
 ALGORITHMS = {"thesis": None, "cmaes": CMAESConfig()}
+POPULATION = 15
+
+
+def best_so_far_genomes(run_dir: Path) -> list[tuple[str, float]]:
+    """Per generation (0-based), the best (genome, fitness) of the run up to and including it.
+
+    From lineage.jsonl; a later agent replaces the best only when strictly farther, as the
+    run's own best-so-far. Checked against history.csv: a mismatch raises.
+    """
+    out: list[tuple[str, float]] = []
+    best: tuple[str, float] | None = None
+    for record in read_lineage(run_dir):
+        for agent in record["agents"]:
+            f = agent["fitness"]
+            if f is not None and np.isfinite(f) and (best is None or f > best[1]):
+                best = (agent["genome"], float(f))
+        if best is None:
+            raise RuntimeError(f"{run_dir}: generation {record['generation']} has no finite fitness")
+        out.append(best)
+    hist = [row["best_so_far"] for row in read_history(run_dir)]
+    if [f for _, f in out] != hist[:len(out)] or len(out) != len(hist):
+        raise RuntimeError(f"{run_dir}: lineage.jsonl's best so far does not match history.csv's")
+    return out
+
+
+def simulations(run_dir: Path) -> list[int]:
+    """Per generation, the simulations the run made up to and including it: the distinct genomes
+    of a generation not scored in the one before (``gaitbot.evolve.run.evaluate_known``'s reuse:
+    the GA's elites are not played again)."""
+    out, before, total = [], set(), 0
+    for record in read_lineage(run_dir):
+        now = {agent["genome"] for agent in record["agents"]}
+        total += len(now - before)
+        out.append(total)
+        before = now
+    return out
+
+
+def run_all(a) -> None:
+    for seed in range(1, a.seeds + 1):
+        for model in MODELS:
+            for name, config in ALGORITHMS.items():
+                d = a.runs / f"{model}-{name}-{seed}"
+                done = len(read_history(d))
+                if done >= a.generations:
+                    continue
+                if done:
+                    r = resume(d, nthread=a.threads, plot_every=0)
+                else:
+                    if d.exists():  # created, no generation finished: start it again
+                            shutil.rmtree(d)
+                    r = evolve(model, out=d, seed=seed, generations=a.generations, duration_s=a.duration,
+                               config=config, nthread=a.threads, plot_every=0)
+                print(f"{model} {name} seed {seed}: {r.best_fitness:.3f} m", flush=True)
+
+
+def analyse(a) -> dict:
+    budgets = [int(b) for b in a.budgets.split(",")]
+    runs: dict = {}
+    for model in MODELS:
+        for name in ALGORITHMS:
+            for seed in range(1, a.seeds + 1):
+                d = a.runs / f"{model}-{name}-{seed}"
+                bsf = best_so_far_genomes(d)
+                if len(bsf) < max(budgets):
+                    print(f"{d}: {len(bsf)} generations, fewer than {max(budgets)}: left out", file=sys.stderr)
+                    continue
+                ev = TwinEvaluator(model, duration_s=a.duration)
+                gaits = [ev.gait(bsf[b - 1][0]) for b in budgets]
+                nominal, kept = probe(model, gaits, duration_s=a.duration, nthread=a.threads)
+                for b, nom in zip(budgets, nominal):
+                    f = bsf[b - 1][1]
+                    if abs(nom - f) > 1e-9:  # the replay is the run's own evaluation
+                        raise RuntimeError(f"{d}: the best at {b} generations replays to {nom} m, the run says {f}")
+                runs.setdefault(model, {}).setdefault(name, []).append({
+                    "seed": seed, "curve": [f for _, f in bsf[:max(budgets)]],
+                    "simulations": simulations(d)[:max(budgets)],
+                    "budgets": {str(b): {"genome": bsf[b - 1][0], "best_m": bsf[b - 1][1],
+                                         "kept": [None if np.isnan(k) else float(k) for k in kept[i]]}
+                                for i, b in enumerate(budgets)}})
+                print(f"probed {d.name}: kept at {budgets[-1]} generations "
+                      + " ".join(f"{k:.2f}" for k in kept[-1]), file=sys.stderr, flush=True)
+    summary: dict = {}
+    for model in MODELS:
+        for b in budgets:
+            row: dict = {"evaluations": b * POPULATION}
+            bests = {}
+            for name in ALGORITHMS:
+                rs = runs.get(model, {}).get(name, [])
+                bests[name] = [r["budgets"][str(b)]["best_m"] for r in rs]
+                kept = [k for r in rs for k in r["budgets"][str(b)]["kept"] if k is not None]
+                row[name] = {"seeds": len(rs), "median_best_m": statistics.median(bests[name]),
+                             "median_kept": float(np.median(kept)), "p10_kept": float(np.percentile(kept, 10))}
+            share, p = compare_seeds(bests["cmaes"], bests["thesis"])
+            row.update(cmaes_wins_share=share, p=p)
+            # the GA at as many simulations as CMA-ES made by this budget (where its runs got that far)
+            cm_sims = statistics.median(r["simulations"][b - 1] for r in runs[model]["cmaes"])
+            ga_eq = [max((f for f, s in zip(r["curve"], r["simulations"]) if s <= cm_sims), default=None)
+                     for r in runs[model]["thesis"] if r["simulations"][-1] >= cm_sims]
+            if len(ga_eq) == len(runs[model]["thesis"]) and None not in ga_eq:
+                share_s, p_s = compare_seeds(bests["cmaes"], ga_eq)
+                row["equal_simulations"] = {"simulations": cm_sims, "thesis_median_best_m": statistics.median(ga_eq),
+                                            "cmaes_wins_share": share_s, "p": p_s}
+            summary[f"{model}@{b * POPULATION}"] = row
+            ga, cm = row["thesis"], row["cmaes"]
+            print(f"{model}, {b * POPULATION:4d} evaluations of {a.duration:g} s: best GA {ga['median_best_m']:.3f} / "
+                  f"CMA-ES {cm['median_best_m']:.3f} m, CMA-ES won {share:.0%} of seed pairs, p = {p:.3f}; "
+                  f"kept median GA {ga['median_kept']:.2f} / CMA-ES {cm['median_kept']:.2f}, "
+                  f"p10 GA {ga['p10_kept']:.2f} / CMA-ES {cm['p10_kept']:.2f}", flush=True)
+            if "equal_simulations" in row:
+                e = row["equal_simulations"]
+                print(f"  at equal simulations ({e['simulations']:g}): GA {e['thesis_median_best_m']:.3f} m, "
+                      f"CMA-ES won {e['cmaes_wins_share']:.0%}, p = {e['p']:.3f}", flush=True)
+    return {"command": " ".join(["benchmarks/bench_optimizers.py", *sys.argv[1:]]), "seeds": a.seeds,
+            "generations": a.generations, "duration_s": a.duration, "population": POPULATION,
+            "budgets_generations": budgets, "probe": [label for label, _, _ in PROBE],
+            "summary": summary, "runs": runs}
 
 
 def main() -> int:
-    p = argparse.ArgumentParser()
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=5)
-    p.add_argument("--generations", type=int, default=20)
-    p.add_argument("--duration", type=float, default=1.0)
+    p.add_argument("--generations", type=int, default=50)
+    p.add_argument("--budgets", default="10,25,50", help="budgets in generations, comma-separated")
+    p.add_argument("--duration", type=float, default=20.0)
     p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--out", default="docs/figures/optimizers")
+    p.add_argument("--runs", type=Path, default=Path("/tmp/gaitbot-optimizers"))
+    p.add_argument("--out", default="docs/figures/optimizers-20s")
+    p.add_argument("--analyse", action="store_true", help="do not run: summarize the run folders there")
     a = p.parse_args()
-    curves: dict = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        for model in MODELS:
-            for name, config in ALGORITHMS.items():
-                for seed in range(1, a.seeds + 1):
-                    d = Path(tmp) / f"{model}-{name}-{seed}"
-                    evolve(model, out=d, seed=seed, generations=a.generations, duration_s=a.duration,
-                           config=config, nthread=a.threads, plot_every=0)
-                    curves.setdefault(model, {}).setdefault(name, []).append(
-                        [row["best_so_far"] for row in read_history(d)])
-                    print(f"{model} {name} seed {seed}: {curves[model][name][-1][-1]:.3f} m", flush=True)
-    budgets = sorted({max(1, a.generations // 4), max(1, a.generations // 2), a.generations})
-    summary = {}
-    for model in MODELS:
-        for g in budgets:
-            ga = [c[g - 1] for c in curves[model]["thesis"]]
-            cm = [c[g - 1] for c in curves[model]["cmaes"]]
-            share, pv = compare_seeds(cm, ga)
-            summary[f"{model}@{g * 15}"] = {"thesis_median_m": statistics.median(ga),
-                                            "cmaes_median_m": statistics.median(cm),
-                                            "cmaes_wins_share": share, "p": pv}
-            print(f"{model}, {g * 15:5d} evaluations of {a.duration:g} s: GA median {statistics.median(ga):.3f} m, "
-                  f"CMA-ES median {statistics.median(cm):.3f} m; CMA-ES won {share:.0%} of seed pairs, p = {pv:.3f}")
+    if not a.analyse:
+        run_all(a)
+    data = analyse(a)
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(a.out + ".json").write_text(json.dumps({"seeds": a.seeds, "generations": a.generations,
-                                                 "duration_s": a.duration, "population": 15,
-                                                 "summary": summary, "curves": curves}, indent=1))
-    _plot(curves, a, Path(a.out + ".png"))
+    write_json_atomic(Path(a.out + ".json"), data)
+    _plot(data, Path(a.out + ".png"))
     return 0
 
 
-def _plot(curves, a, path: Path) -> None:
+COLOURS = {"thesis": "tab:blue", "cmaes": "tab:orange"}
+LABELS = {"thesis": "thesis GA", "cmaes": "CMA-ES"}
+
+
+def _plot(data: dict, path: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
 
-    fig, axes = plt.subplots(1, len(MODELS), figsize=(12, 3.6), dpi=110, sharey=False)
-    for ax, model in zip(axes, MODELS):
-        for name, colour in (("thesis", "tab:blue"), ("cmaes", "tab:orange")):
-            c = np.array(curves[model][name])
-            x = (np.arange(c.shape[1]) + 1) * 15
-            ax.plot(x, np.median(c, axis=0), color=colour, label=f"{name} (median of {len(c)})")
-            ax.fill_between(x, c.min(axis=0), c.max(axis=0), color=colour, alpha=0.2)
-        ax.set_title(model)
-        ax.set_xlabel(f"evaluations ({a.duration:g} s each)")
-    axes[0].set_ylabel("best distance so far (m)")
-    axes[0].legend()
+    budgets = data["budgets_generations"]
+    fig, axes = plt.subplots(2, len(MODELS), figsize=(13, 7), dpi=110)
+    for col, model in enumerate(MODELS):
+        ax = axes[0, col]
+        for name in ALGORITHMS:
+            rs = data["runs"].get(model, {}).get(name, [])
+            if not rs:
+                continue
+            c = np.array([r["curve"] for r in rs])
+            x = (np.arange(c.shape[1]) + 1) * POPULATION
+            ax.plot(x, np.median(c, axis=0), color=COLOURS[name], label=f"{LABELS[name]} (median of {len(c)})")
+            ax.fill_between(x, c.min(axis=0), c.max(axis=0), color=COLOURS[name], alpha=0.2)
+        for b in budgets:
+            row = data["summary"][f"{model}@{b * POPULATION}"]
+            ax.axvline(b * POPULATION, color="0.8", lw=0.8, zorder=0)
+            ax.annotate(f"p {row['p']:.2f}", (b * POPULATION, 0.02), xycoords=("data", "axes fraction"),
+                        ha="right", fontsize=8, color="0.4")
+        ax.set_title(f"{model}: best distance so far")
+        ax.set_xlabel(f"evaluations ({data['duration_s']:g} s each)")
+        ax.set_ylim(bottom=0)
+        ax = axes[1, col]
+        for i, name in enumerate(ALGORITHMS):
+            rs = data["runs"].get(model, {}).get(name, [])
+            groups = [[k for r in rs for k in r["budgets"][str(b)]["kept"] if k is not None] for b in budgets]
+            pos = np.arange(len(budgets)) + (i - 0.5) * 0.35
+            bp = ax.boxplot(groups, positions=pos, widths=0.3, whis=(10, 90), patch_artist=True,
+                            showfliers=True, flierprops=dict(markersize=3))
+            for patch in bp["boxes"]:
+                patch.set_facecolor(COLOURS[name])
+                patch.set_alpha(0.5)
+            for b, g in zip(pos, groups):
+                ax.plot([b - 0.15, b + 0.15], [np.median(g)] * 2, color=COLOURS[name], lw=2)
+        ax.axhline(1.0, color="0.6", lw=0.8, ls="--")
+        ax.set_xticks(np.arange(len(budgets)), [str(b * POPULATION) for b in budgets])
+        ax.set_xlabel("evaluation budget")
+        ax.set_title(f"{model}: distance kept, 7 perturbations")
+    axes[0, 0].set_ylabel("best distance so far (m)")
+    axes[1, 0].set_ylabel("kept (perturbed ÷ nominal)\nbox: quartiles, whiskers p10–p90")
+    axes[0, 0].legend(loc="lower right")
+    handles = [matplotlib.patches.Patch(color=COLOURS[n], alpha=0.5, label=LABELS[n]) for n in ALGORITHMS]
+    axes[1, 0].legend(handles=handles, loc="lower left", fontsize=8)
+    fig.suptitle(f"thesis GA vs CMA-ES, population {POPULATION}, {data['seeds']} seeds per model and algorithm")
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)

@@ -210,3 +210,59 @@ def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, 
                     "upright": bool(upright[first + j])} for j, c in enumerate(drawn)]
     return TransferResult(suite=suite, nominal_m=nominal, nominal_upright=bool(upright[0]), factors=rows,
                           samples=sample_rows, seed=int(seed), duration_s=float(duration_s))
+
+
+# --- issue 14's probe: seven one-factor perturbations --------------------------------------
+
+#: The seven one-factor perturbations issue 14 first measured gaits under (docs/transfer.md's
+#: last column; ``benchmarks/bench_optimizers.py``): (label, factor, value). ``timestep`` is the
+#: integrator at that share of the twin's step; ``damping`` multiplies every servo joint's
+#: damping alone (``perturbed_model``'s ``speed`` would move the armature too); the others are
+#: ``perturbed_model``'s factors (``torque`` as transfer-v1's: no-load speed kept).
+PROBE = (("timestep ×0.5", "timestep", 0.5), ("friction ×0.7", "friction", 0.7),
+         ("friction ×0.9", "friction", 0.9), ("mass ×1.1", "mass", 1.1), ("torque ×0.85", "torque", 0.85),
+         ("damping ×1.2", "damping", 1.2), ("latency 0.02 s", "latency_s", 0.02))
+
+
+def probe_model(base: mujoco.MjModel, factor: str, value: float) -> mujoco.MjModel:
+    """A copy of ``base`` under one of ``PROBE``'s model factors (not ``timestep``: a new compile)."""
+    if factor == "damping":
+        m = base.__copy__()
+        dofs = base.jnt_dofadr[base.actuator_trnid[:, 0]]
+        m.dof_damping[dofs] = base.dof_damping[dofs] * value
+        return m
+    return perturbed_model(base, {} if factor == "latency_s" else {factor: value})
+
+
+def probe(model: Any, gaits: list[Gait], *, servo_params: Mapping[str, Mapping[str, Any]] | None = None,
+          duration_s: float = 20.0, nthread: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Replay ``gaits`` in the nominal twin and under each of ``PROBE``'s perturbations.
+
+    Returns ``(nominal_m, kept)``: (n,) nominal distances and (n, 7) distance kept (÷ nominal,
+    ``nan`` for a gait that does not move), columns in ``PROBE``'s order.
+    """
+    from gaitbot.twin.build import build_spec
+    from gaitbot.twin.evaluate import compiled_model
+    from gaitbot.twin.morphology import as_morphology
+
+    morph = as_morphology(model)
+    base = compiled_model(morph, servo_params)
+    same_step = [(f, v) for _, f, v in PROBE if f != "timestep"]
+    models = [base] + [probe_model(base, f, v) for f, v in same_step]
+    lat = [0.0] + [v if f == "latency_s" else 0.0 for f, v in same_step]
+    dist = np.stack([_distances(morph, g, models, lat, duration_s=duration_s, nthread=nthread,
+                                servo_params=servo_params)[0] for g in gaits])
+    by_factor = dict(zip([f"{f}={v}" for f, v in same_step], dist[:, 1:].T))
+    for _, f, v in PROBE:
+        if f == "timestep":
+            spec = build_spec(morph, servo_params=servo_params)
+            spec.option.timestep = spec.option.timestep * v
+            other = spec.compile()
+            by_factor[f"{f}={v}"] = np.array([_distances(morph, g, [other], [0.0], duration_s=duration_s,
+                                                         nthread=nthread, servo_params=servo_params)[0][0]
+                                              for g in gaits])
+    nominal = dist[:, 0]
+    per = np.stack([by_factor[f"{f}={v}"] for _, f, v in PROBE], axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        kept = np.where(nominal[:, None] > 0, per / nominal[:, None], np.nan)
+    return nominal, kept

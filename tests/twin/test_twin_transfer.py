@@ -14,7 +14,7 @@ import pytest
 from gaitbot.gait import Gait
 from gaitbot.twin.evaluate import compiled_model, evaluate
 from gaitbot.twin.morphology import load_model
-from gaitbot.twin.transfer import NOMINAL, SUITE_VERSION, SUITES, perturbed_model, transfer
+from gaitbot.twin.transfer import NOMINAL, PROBE, SUITE_VERSION, SUITES, perturbed_model, probe, probe_model, transfer
 
 RUN = Path(__file__).resolve().parents[2] / "docs" / "results" / "thesis" / "thesis-2" / "seed4"
 
@@ -75,6 +75,43 @@ def test_a_sample_with_a_factor_at_its_end_equals_the_one_factor_run():
     r = transfer("thesis-2", gait, samples=1, duration_s=3.0)
     row = next(f for f in r.factors if f["name"] == "friction")
     assert row["kept_low"] == d[0] / r.nominal_m
+
+
+def test_probe_damping_moves_only_the_servo_joints_damping():
+    base = compiled_model(load_model("thesis-2"))
+    m = probe_model(base, "damping", 1.2)
+    changed = {name for name, a in _arrays(m).items() if not np.array_equal(a, _arrays(base)[name])}
+    assert changed == {"dof_damping"}
+    dofs = base.jnt_dofadr[base.actuator_trnid[:, 0]]
+    assert np.allclose(m.dof_damping[dofs], 1.2 * base.dof_damping[dofs])
+    others = np.setdiff1d(np.arange(base.nv), dofs)
+    assert np.array_equal(m.dof_damping[others], base.dof_damping[others])
+
+
+def test_probe_columns_are_the_named_one_factor_runs():
+    """issue 14's seven: the nominal is the replay, and each column is its perturbation alone."""
+    from gaitbot.twin.transfer import _distances
+
+    gait = Gait.load(RUN / "best.json")
+    morph = load_model("thesis-2")
+    base = compiled_model(morph)
+    nominal, kept = probe("thesis-2", [gait, gait], duration_s=3.0, nthread=1)
+    assert [label for label, _, _ in PROBE][0] == "timestep ×0.5" and kept.shape == (2, 7)
+    assert nominal[0] == evaluate("thesis-2", [gait], duration_s=3.0, nthread=1).distance_m[0]
+    assert np.array_equal(kept[0], kept[1])
+    r = transfer("thesis-2", gait, samples=1, duration_s=3.0)
+    rows = {f["name"]: f for f in r.factors}
+    col = {f"{f}={v}": i for i, (_, f, v) in enumerate(PROBE)}
+    assert kept[0, col["timestep=0.5"]] == rows["timestep"]["kept_low"]
+    assert kept[0, col["friction=0.7"]] == rows["friction"]["kept_low"]
+    assert kept[0, col["torque=0.85"]] == rows["torque"]["kept_low"]
+    for factor, value in (("friction", 0.9), ("mass", 1.1), ("damping", 1.2)):
+        d, _ = _distances(morph, gait, [probe_model(base, factor, value)], [0.0], duration_s=3.0, nthread=1,
+                          servo_params=None)
+        assert kept[0, col[f"{factor}={value}"]] == d[0] / nominal[0], factor
+    d, _ = _distances(morph, gait, [base], [0.02], duration_s=3.0, nthread=1, servo_params=None)
+    assert kept[0, col["latency_s=0.02"]] == d[0] / nominal[0]
+    assert len(set(kept[0].tolist())) > 3  # the perturbations do move the gait
 
 
 def test_cli_prints_the_table_and_writes_json_and_figure(tmp_path):
