@@ -88,7 +88,7 @@ def run_all(a) -> None:
                 if done >= a.generations:
                     continue
                 if done:
-                    r = resume(d, nthread=a.threads, plot_every=0)
+                    r = resume(d, generations=a.generations, nthread=a.threads, plot_every=0)
                 else:
                     if d.exists():  # created, no generation finished: start it again
                             shutil.rmtree(d)
