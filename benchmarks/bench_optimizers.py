@@ -25,6 +25,7 @@ algorithm's gaits: median and 10th percentile over its seeds × 7 perturbations.
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 import statistics
 import sys
@@ -79,6 +80,18 @@ def simulations(run_dir: Path) -> list[int]:
     return out
 
 
+def _known_kept(path: Path, duration_s: float) -> dict:
+    """(model, genome, best_m) → kept, from an earlier OUT.json of the same duration (a longer
+    benchmark over the same run folders probes only its new budgets)."""
+    if not path.exists():
+        return {}
+    old = json.loads(path.read_text(encoding="utf-8"))
+    if old.get("duration_s") != duration_s or old.get("probe") != [label for label, _, _ in PROBE]:
+        return {}
+    return {(model, r["genome"], r["best_m"]): r["kept"] for model, algs in old["runs"].items()
+            for rs in algs.values() for run in rs for r in run["budgets"].values()}
+
+
 def run_all(a) -> None:
     for seed in range(1, a.seeds + 1):
         for model in MODELS:
@@ -100,6 +113,7 @@ def run_all(a) -> None:
 def analyse(a) -> dict:
     budgets = [int(b) for b in a.budgets.split(",")]
     runs: dict = {}
+    known = _known_kept(Path(a.out + ".json"), a.duration)
     for model in MODELS:
         for name in ALGORITHMS:
             for seed in range(1, a.seeds + 1):
@@ -109,12 +123,16 @@ def analyse(a) -> dict:
                     print(f"{d}: {len(bsf)} generations, fewer than {max(budgets)}: left out", file=sys.stderr)
                     continue
                 ev = TwinEvaluator(model, duration_s=a.duration)
-                gaits = [ev.gait(bsf[b - 1][0]) for b in budgets]
-                nominal, kept = probe(model, gaits, duration_s=a.duration, nthread=a.threads)
-                for b, nom in zip(budgets, nominal):
-                    f = bsf[b - 1][1]
-                    if abs(nom - f) > 1e-9:  # the replay is the run's own evaluation
-                        raise RuntimeError(f"{d}: the best at {b} generations replays to {nom} m, the run says {f}")
+                todo = [b for b in budgets if (model, *bsf[b - 1]) not in known]
+                if todo:
+                    nominal, new = probe(model, [ev.gait(bsf[b - 1][0]) for b in todo], duration_s=a.duration,
+                                         nthread=a.threads)
+                    for b, nom, k in zip(todo, nominal, new):
+                        f = bsf[b - 1][1]
+                        if abs(nom - f) > 1e-9:  # the replay is the run's own evaluation
+                            raise RuntimeError(f"{d}: the best at {b} generations replays to {nom} m, the run says {f}")
+                        known[(model, *bsf[b - 1])] = [None if np.isnan(x) else float(x) for x in k]
+                kept = np.array([[np.nan if x is None else x for x in known[(model, *bsf[b - 1])]] for b in budgets])
                 runs.setdefault(model, {}).setdefault(name, []).append({
                     "seed": seed, "curve": [f for _, f in bsf[:max(budgets)]],
                     "simulations": simulations(d)[:max(budgets)],
