@@ -18,7 +18,8 @@ mass ×1.1, servo torque ×0.85, servo damping ×1.2, 20 ms command latency).
 Prints, per model and budget: the median best distance of each algorithm over the seeds, the
 exact permutation test of the bests (``gaitbot.evolve.experiment.compare_seeds``: share of
 (CMA-ES seed, GA seed) pairs CMA-ES went farther, two-sided p), and the distance kept by each
-algorithm's gaits: median and 10th percentile over its seeds × 7 perturbations. Writes OUT.json
+algorithm's gaits: median and 10th percentile over its seeds × 7 perturbations, and the same
+permutation test on each gait's median kept. Writes OUT.json
 (every run's curve, best-so-far genome and kept values per budget) and OUT.png.
 """
 
@@ -154,6 +155,12 @@ def analyse(a) -> dict:
                              "median_kept": float(np.median(kept)), "p10_kept": float(np.percentile(kept, 10))}
             share, p = compare_seeds(bests["cmaes"], bests["thesis"])
             row.update(cmaes_wins_share=share, p=p)
+            # each gait's median kept over the 7, one per seed: the same test of the two groups
+            per_gait = {name: [float(np.nanmedian([np.nan if k is None else k for k in r["budgets"][str(b)]["kept"]]))
+                               for r in runs[model][name]] for name in ALGORITHMS}
+            k_share, k_p = compare_seeds(per_gait["cmaes"], per_gait["thesis"])
+            row["kept_per_gait"] = {"thesis": per_gait["thesis"], "cmaes": per_gait["cmaes"],
+                                    "cmaes_wins_share": k_share, "p": k_p}
             # the GA at as many simulations as CMA-ES made by this budget (where its runs got that far)
             cm_sims = statistics.median(r["simulations"][b - 1] for r in runs[model]["cmaes"])
             ga_eq = [max((f for f, s in zip(r["curve"], r["simulations"]) if s <= cm_sims), default=None)
@@ -167,7 +174,8 @@ def analyse(a) -> dict:
             print(f"{model}, {b * POPULATION:4d} evaluations of {a.duration:g} s: best GA {ga['median_best_m']:.3f} / "
                   f"CMA-ES {cm['median_best_m']:.3f} m, CMA-ES won {share:.0%} of seed pairs, p = {p:.3f}; "
                   f"kept median GA {ga['median_kept']:.2f} / CMA-ES {cm['median_kept']:.2f}, "
-                  f"p10 GA {ga['p10_kept']:.2f} / CMA-ES {cm['p10_kept']:.2f}", flush=True)
+                  f"p10 GA {ga['p10_kept']:.2f} / CMA-ES {cm['p10_kept']:.2f} (per gait: CMA-ES kept more in "
+                  f"{k_share:.0%} of seed pairs, p = {k_p:.3f})", flush=True)
             if "equal_simulations" in row:
                 e = row["equal_simulations"]
                 print(f"  at equal simulations ({e['simulations']:g}): GA {e['thesis_median_best_m']:.3f} m, "
@@ -222,9 +230,9 @@ def _plot(data: dict, path: Path) -> None:
         for b in budgets:
             row = data["summary"][f"{model}@{b * POPULATION}"]
             ax.axvline(b * POPULATION, color="0.8", lw=0.8, zorder=0)
-            ax.annotate(f"p {row['p']:.2f}", (b * POPULATION, 0.02), xycoords=("data", "axes fraction"),
-                        ha="right", fontsize=8, color="0.4")
-        ax.set_title(f"{model}: best distance so far")
+            ax.annotate(f"p {row['p']:.2f} ", (b * POPULATION, 0.97), xycoords=("data", "axes fraction"),
+                        ha="right", va="top", fontsize=8, color="0.4")
+        ax.set_title(f"{model}: best distance so far (p: permutation test)", fontsize=10)
         ax.set_xlabel(f"evaluations ({data['duration_s']:g} s each)")
         ax.set_ylim(bottom=0)
         ax = axes[1, col]
@@ -233,19 +241,18 @@ def _plot(data: dict, path: Path) -> None:
             groups = [[k for r in rs for k in r["budgets"][str(b)]["kept"] if k is not None] for b in budgets]
             pos = np.arange(len(budgets)) + (i - 0.5) * 0.35
             bp = ax.boxplot(groups, positions=pos, widths=0.3, whis=(10, 90), patch_artist=True,
-                            showfliers=True, flierprops=dict(markersize=3))
+                            showfliers=True, flierprops=dict(markersize=3),
+                            medianprops=dict(color=COLOURS[name], lw=2.5))
             for patch in bp["boxes"]:
                 patch.set_facecolor(COLOURS[name])
                 patch.set_alpha(0.5)
-            for b, g in zip(pos, groups):
-                ax.plot([b - 0.15, b + 0.15], [np.median(g)] * 2, color=COLOURS[name], lw=2)
         ax.axhline(1.0, color="0.6", lw=0.8, ls="--")
         ax.set_xticks(np.arange(len(budgets)), [str(b * POPULATION) for b in budgets])
         ax.set_xlabel("evaluation budget")
-        ax.set_title(f"{model}: distance kept, 7 perturbations")
+        ax.set_title(f"{model}: distance kept, {len(PROBE)} perturbations × {data['seeds']} seeds", fontsize=10)
     axes[0, 0].set_ylabel("best distance so far (m)")
     axes[1, 0].set_ylabel("kept (perturbed ÷ nominal)\nbox: quartiles, whiskers p10–p90")
-    axes[0, 0].legend(loc="lower right")
+    axes[0, 0].legend(loc="lower right", fontsize=8)
     handles = [matplotlib.patches.Patch(color=COLOURS[n], alpha=0.5, label=LABELS[n]) for n in ALGORITHMS]
     axes[1, 0].legend(handles=handles, loc="lower left", fontsize=8)
     fig.suptitle(f"thesis GA vs CMA-ES, population {POPULATION}, {data['seeds']} seeds per model and algorithm")
