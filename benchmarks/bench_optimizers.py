@@ -169,6 +169,13 @@ def analyse(a) -> dict:
                 share_s, p_s = compare_seeds(bests["cmaes"], ga_eq)
                 row["equal_simulations"] = {"simulations": cm_sims, "thesis_median_best_m": statistics.median(ga_eq),
                                             "cmaes_wins_share": share_s, "p": p_s}
+            # and CMA-ES at as many simulations as the GA made by this budget (its elites are not replayed)
+            ga_sims = statistics.median(r["simulations"][b - 1] for r in runs[model]["thesis"])
+            cm_eq = [max((f for f, s in zip(r["curve"], r["simulations"]) if s <= ga_sims), default=0.0)
+                     for r in runs[model]["cmaes"]]
+            share_g, p_g = compare_seeds(cm_eq, bests["thesis"])
+            row["ga_simulations"] = {"simulations": ga_sims, "cmaes_median_best_m": statistics.median(cm_eq),
+                                     "cmaes_wins_share": share_g, "p": p_g}
             summary[f"{model}@{b * POPULATION}"] = row
             ga, cm = row["thesis"], row["cmaes"]
             print(f"{model}, {b * POPULATION:4d} evaluations of {a.duration:g} s: best GA {ga['median_best_m']:.3f} / "
@@ -176,6 +183,9 @@ def analyse(a) -> dict:
                   f"kept median GA {ga['median_kept']:.2f} / CMA-ES {cm['median_kept']:.2f}, "
                   f"p10 GA {ga['p10_kept']:.2f} / CMA-ES {cm['p10_kept']:.2f} (per gait: CMA-ES kept more in "
                   f"{k_share:.0%} of seed pairs, p = {k_p:.3f})", flush=True)
+            g = row["ga_simulations"]
+            print(f"  the GA simulated {g['simulations']:g}; CMA-ES at as many: {g['cmaes_median_best_m']:.3f} m, "
+                  f"won {g['cmaes_wins_share']:.0%}, p = {g['p']:.3f}", flush=True)
             if "equal_simulations" in row:
                 e = row["equal_simulations"]
                 print(f"  at equal simulations ({e['simulations']:g}): GA {e['thesis_median_best_m']:.3f} m, "
