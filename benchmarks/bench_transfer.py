@@ -7,9 +7,9 @@ wall time of each (the "under 30 s on 2 cores" goal of issue 14), and the median
 ``--json FILE`` writes every figure. ``--suite`` picks the suite (default transfer-v2).
 
 ``--gait PATH [PATH …]`` measures those gait files instead, and also prints the distance
-they keep under the seven one-factor perturbations of issue 14 (``SEVEN``: timestep halved,
-friction ×0.7 and ×0.9, every mass +10 %, servo torque −15 %, servo damping +20 %, 20 ms
-command latency), replayed through ``twin.transfer.condition_distances``:
+they keep under the seven one-factor perturbations of issue 14 (``twin.transfer.PROBE``:
+timestep halved, friction ×0.7 and ×0.9, every mass +10 %, servo torque −15 %, servo damping
++20 %, 20 ms command latency):
 
     nice -n 10 .venv/bin/python benchmarks/bench_transfer.py [--samples 64] [--suite S] [--json FILE]
     nice -n 10 .venv/bin/python benchmarks/bench_transfer.py --gait runs/r/best.json
@@ -28,30 +28,15 @@ import numpy as np
 from gaitbot.evolve.replay import gait_body
 from gaitbot.evolve.transfer_record import measure_transfer
 from gaitbot.gait import Gait
-from gaitbot.twin.build import build_spec
-from gaitbot.twin.transfer import SUITE_VERSION, condition_distances
+from gaitbot.twin.transfer import PROBE, SUITE_VERSION, probe
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results" / "thesis"
-# issue 14's seven one-factor perturbations, as transfer conditions; damping +20 % is
-# speed 1/1.2 (scale_servos: damping and armature × torque/speed)
-SEVEN = {"friction 0.7": {"friction": 0.7}, "friction 0.9": {"friction": 0.9}, "mass +10 %": {"mass": 1.1},
-         "torque -15 %": {"torque": 0.85}, "damping +20 %": {"speed": 1 / 1.2}, "latency 20 ms": {"latency_s": 0.02}}
-
-
 def seven_kept(path: Path) -> dict[str, float]:
-    """Distance kept (÷ nominal) by the gait file under the seven perturbations."""
+    """Distance kept (÷ nominal) by the gait file under issue 14's seven (``twin.transfer.probe``)."""
     gait = Gait.load(path)
     morph, servo_params = gait_body(gait, path=path)
-    duration_s = float(gait.provenance.get("duration_s", 20.0))
-    conds = [{}, *SEVEN.values()]
-    dist, _ = condition_distances(morph, gait, conds, servo_params=servo_params, duration_s=duration_s, seed=0,
-                                  all_latencies_s=[c.get("latency_s", 0.0) for c in conds])
-    spec = build_spec(morph, servo_params=servo_params)
-    spec.option.timestep = spec.option.timestep / 2
-    half, _ = condition_distances(morph, gait, [{}], duration_s=duration_s, seed=0, base=spec.compile())
-    kept = {name: float(d / dist[0]) for name, d in zip(SEVEN, dist[1:])}
-    kept["timestep ½"] = float(half[0] / dist[0])
-    return kept
+    _, kept = probe(morph, [gait], servo_params=servo_params, duration_s=float(gait.provenance.get("duration_s", 20.0)))
+    return {label: float(k) for (label, _, _), k in zip(PROBE, kept[0])}
 
 
 def main() -> None:

@@ -97,7 +97,8 @@ SUITES: Mapping[str, tuple[Factor, ...]] = MappingProxyType({
 })
 NOMINAL = MappingProxyType({"friction": 1.0, "mass": 1.0, "com_x_m": 0.0, "tilt_deg": 0.0, "contact_damping": 1.0,
                             "torque": 1.0, "speed": 1.0, "kp": 1.0, "deadband_deg": 0.0, "backlash_deg": 0.0,
-                            "noise_deg": 0.0, "latency_s": 0.0})
+                            "noise_deg": 0.0, "latency_s": 0.0,
+                            "damping": 1.0})  # "damping": servo joints' damping alone (the probe; in no suite)
 NOISE_STEPS = 3  # sensor noise is drawn anew every 3 steps (1/150 s at the twin's 1/450 s)
 
 
@@ -118,7 +119,9 @@ def perturbed_model(base: mujoco.MjModel, values: Mapping[str, float]) -> mujoco
     m.opt.gravity[:] = [g * math.sin(t), 0.0, -g * math.cos(t)]
     m.pair_solref[:, 1] = base.pair_solref[:, 1] * v["contact_damping"]  # direct form: −damping
     scale_servos(m, base, torque=v["torque"], speed=v["speed"], kp=v["kp"])
-    dofs = m.jnt_dofadr[m.actuator_trnid[:, 0]]  # a deadband as dry friction: kp × deadband (N·m)
+    dofs = m.jnt_dofadr[m.actuator_trnid[:, 0]]
+    m.dof_damping[dofs] = m.dof_damping[dofs] * v["damping"]
+    # a deadband as dry friction: kp × deadband (N·m)
     m.dof_frictionloss[dofs] = base.dof_frictionloss[dofs] + m.actuator_gainprm[:, 0] * math.radians(v["deadband_deg"])
     return m
 
@@ -267,3 +270,49 @@ def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, 
                     "upright": bool(upright[first + j])} for j, c in enumerate(drawn)]
     return TransferResult(suite=suite, nominal_m=nominal, nominal_upright=bool(upright[0]), factors=rows,
                           samples=sample_rows, seed=int(seed), duration_s=float(duration_s))
+
+
+# --- issue 14's probe: seven one-factor perturbations --------------------------------------
+
+#: The seven one-factor perturbations issue 14 first measured gaits under (docs/transfer.md's
+#: last column; ``benchmarks/bench_optimizers.py``): (label, factor, value). ``timestep`` is the
+#: integrator at that share of the twin's step; ``damping`` multiplies every servo joint's
+#: damping alone (``perturbed_model``'s ``speed`` would move the armature too); the others are
+#: ``perturbed_model``'s factors (``torque`` as transfer-v1's: no-load speed kept).
+PROBE = (("timestep ×0.5", "timestep", 0.5), ("friction ×0.7", "friction", 0.7),
+         ("friction ×0.9", "friction", 0.9), ("mass ×1.1", "mass", 1.1), ("torque ×0.85", "torque", 0.85),
+         ("damping ×1.2", "damping", 1.2), ("latency 0.02 s", "latency_s", 0.02))
+
+
+def probe_model(base: mujoco.MjModel, factor: str, value: float) -> mujoco.MjModel:
+    """A copy of ``base`` under one of ``PROBE``'s model factors (not ``timestep``: a new compile)."""
+    return perturbed_model(base, {} if factor == "latency_s" else {factor: value})
+
+
+def probe(model: Any, gaits: list[Gait], *, servo_params: Mapping[str, Mapping[str, Any]] | None = None,
+          duration_s: float = 20.0, nthread: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Replay ``gaits`` in the nominal twin and under each of ``PROBE``'s perturbations.
+
+    Returns ``(nominal_m, kept)``: (n,) nominal distances and (n, 7) distance kept (÷ nominal,
+    ``nan`` for a gait that does not move), columns in ``PROBE``'s order.
+    """
+    morph = as_morphology(model)
+    conds = [{}] + [{f: v} for _, f, v in PROBE if f != "timestep"]
+    lat = [c.get("latency_s", 0.0) for c in conds]
+    share = dict((f, v) for _, f, v in PROBE)["timestep"]
+    spec = build_spec(morph, servo_params=servo_params)
+    spec.option.timestep = spec.option.timestep * share
+    half = spec.compile()
+    nominal, per = [], []
+    for g in gaits:
+        d, _ = condition_distances(morph, g, conds, servo_params=servo_params, duration_s=duration_s, seed=0,
+                                   all_latencies_s=lat, nthread=nthread)
+        t, _ = condition_distances(morph, g, [{}], duration_s=duration_s, seed=0, nthread=1, base=half)
+        by = dict(zip([f"{f}={v}" for _, f, v in PROBE if f != "timestep"], d[1:]))
+        by[f"timestep={share}"] = t[0]
+        nominal.append(d[0])
+        per.append([by[f"{f}={v}"] for _, f, v in PROBE])
+    nominal_m, per_m = np.array(nominal), np.array(per)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        kept = np.where(nominal_m[:, None] > 0, per_m / nominal_m[:, None], np.nan)
+    return nominal_m, kept
