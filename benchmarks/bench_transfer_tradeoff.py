@@ -82,24 +82,36 @@ def keep_gait(run_dir: Path, dest: Path) -> str:
     return str(dest.relative_to(ROOT)) if dest.is_relative_to(ROOT) else str(dest)
 
 
-def robot_default_run(robot: str, work: Path, out: Path, *, seed: int, stages: list[int], samples: int) -> list[dict]:
+def run_stage(robot: str, run_dir: Path, first: bool, *, seed: int, generations: int | None = None,
+              should_stop=None, **evaluation):
+    """Start the run (``first``) as ``gaitbot evolve --robot R`` would, on one thread, or resume it."""
     from gaitbot.cli.evolve import robot_servos
     from gaitbot.evolve import backends
+
+    if not first:
+        return backends.resume(run_dir, generations=generations, nthread=1, plot_every=0, should_stop=should_stop)
+    model, servo_params = robot_servos(str(ROOT / "calibration" / f"{robot}.robot.toml"))
+    return backends.evolve(model, out=run_dir, seed=seed, generations=generations, nthread=1, plot_every=0,
+                           servo_params=servo_params, should_stop=should_stop, **evaluation)
+
+
+def show(robot: str, row: dict, note: str) -> None:
+    print(f"{robot} {row['mode']:<6} gen {row['generations']:4d}  cpu {row['cpu_s']:7.1f} s ({note})  "
+          f"wall {row['wall_s']:7.1f} s  nominal {row['nominal_m']:.2f} m  "
+          f"median kept {row['median_kept']:.2f}  p10 {row['p10_kept']:.2f}", flush=True)
+
+
+def robot_default_run(robot: str, work: Path, out: Path, *, seed: int, stages: list[int], samples: int) -> list[dict]:
     from gaitbot.evolve.held_out import select_best
     from gaitbot.evolve.run import read_history
     from gaitbot.evolve.transfer_record import ROBOT_EVALUATION
 
-    model, servo_params = robot_servos(str(ROOT / "calibration" / f"{robot}.robot.toml"))
     run_dir = work / robot / "robot"
     ga = Clock()
     rows = []
     for k, gens in enumerate(stages):
         with ga:
-            if k == 0:
-                res = backends.evolve(model, out=run_dir, seed=seed, generations=gens, nthread=1, plot_every=0,
-                                      servo_params=servo_params, **ROBOT_EVALUATION)
-            else:
-                res = backends.resume(run_dir, generations=gens, nthread=1, plot_every=0)
+            res = run_stage(robot, run_dir, k == 0, seed=seed, generations=gens, **ROBOT_EVALUATION)
         sel = Clock()
         with sel:  # as if the run ended here: the CLI selects at the end of every (resumed) run
             held = select_best(run_dir, nthread=1)
@@ -110,39 +122,28 @@ def robot_default_run(robot: str, work: Path, out: Path, *, seed: int, stages: l
                "ga_best_m": res.best_fitness, "held_out": held, "gait": gait,
                **transfer_row(run_dir / "best.json", samples)}
         rows.append(row)
-        print(f"{robot} robot  gen {row['generations']:4d}  cpu {row['cpu_s']:7.1f} s (selection "
-              f"{sel.cpu_s:5.1f})  wall {row['wall_s']:7.1f} s  nominal {row['nominal_m']:.2f} m  "
-              f"median kept {row['median_kept']:.2f}  p10 {row['p10_kept']:.2f}", flush=True)
+        show(robot, row, f"selection {sel.cpu_s:5.1f}")
     rows[-1]["history_best_m"] = [h["best"] for h in read_history(run_dir)]
     return rows
 
 
 def plain_run(robot: str, work: Path, out: Path, *, seed: int, budgets_cpu_s: list[float], samples: int) -> list[dict]:
-    from gaitbot.cli.evolve import robot_servos
-    from gaitbot.evolve import backends
-
-    model, servo_params = robot_servos(str(ROOT / "calibration" / f"{robot}.robot.toml"))
     run_dir = work / robot / "plain"
     ga = Clock()
     rows = []
     for k, budget in enumerate(budgets_cpu_s):
         def should_stop(budget=budget) -> bool:
             return ga.running_cpu_s() >= budget
-        with ga:
-            if k == 0:
-                res = backends.evolve(model, out=run_dir, seed=seed, generations=PLAIN_CAP, nthread=1, plot_every=0,
-                                      servo_params=servo_params, trials=1, should_stop=should_stop)
-            else:
-                res = backends.resume(run_dir, nthread=1, plot_every=0, should_stop=should_stop)
+        with ga:  # stops at the first checkpoint past the budget
+            res = run_stage(robot, run_dir, k == 0, seed=seed, generations=PLAIN_CAP if k == 0 else None,
+                            should_stop=should_stop, trials=1)
         gens = res.generations_done
         gait = keep_gait(run_dir, out / robot / f"plain-gen{gens:04d}.json")
         row = {"mode": "plain", "checkpoint": k + 1, "generations": gens, "budget_cpu_s": budget,
                "cpu_s": ga.cpu_s, "wall_s": ga.wall_s, "ga_best_m": res.best_fitness, "gait": gait,
                **transfer_row(run_dir / "best.json", samples)}
         rows.append(row)
-        print(f"{robot} plain  gen {gens:4d}  cpu {row['cpu_s']:7.1f} s (budget {budget:7.1f})  "
-              f"wall {row['wall_s']:7.1f} s  nominal {row['nominal_m']:.2f} m  "
-              f"median kept {row['median_kept']:.2f}  p10 {row['p10_kept']:.2f}", flush=True)
+        show(robot, row, f"budget {budget:7.1f}")
     return rows
 
 
@@ -152,7 +153,7 @@ def plot(results: dict[str, dict], path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     robots = [r for r in ROBOTS if r in results]
-    fig, axes = plt.subplots(2, len(robots), figsize=(3.6 * len(robots), 6.2), squeeze=False, sharex="col")
+    fig, axes = plt.subplots(3, len(robots), figsize=(3.6 * len(robots), 8.6), squeeze=False, sharex="col")
     style = {"plain": ("tab:blue", "o", "plain (--trials 1)"),
              "robot": ("tab:red", "s", "robot default (6 worlds, min, held-out)")}
     for c, robot in enumerate(robots):
@@ -160,19 +161,21 @@ def plot(results: dict[str, dict], path: Path) -> Path:
             rows = results[robot][mode]
             x = [0.0] + [r["cpu_s"] for r in rows]
             color, marker, label = style[mode]
-            for ax, key in ((axes[0, c], "nominal_m"), (axes[1, c], "p10_kept")):
-                y = [r[key] for r in rows]
+            for ax, key in ((axes[0, c], "nominal_m"), (axes[1, c], "p10_kept"), (axes[2, c], "p10_m")):
+                y = [r["nominal_m"] * r["p10_kept"] if key == "p10_m" else r[key] for r in rows]
                 ax.plot(x[1:], y, color=color, marker=marker, label=label)
                 for xi, yi, r in zip(x[1:], y, rows):
                     ax.annotate(f"g{r['generations']}", (xi, yi), textcoords="offset points", xytext=(4, 4),
                                 fontsize=7, color=color)
         axes[0, c].set_title(robot, fontsize=10)
-        axes[1, c].set_xlabel("cost: CPU s of one core")
+        axes[2, c].set_xlabel("cost: CPU s of one core")
+        axes[2, c].set_ylim(bottom=0)
         axes[1, c].axhline(0.75, color="grey", lw=0.8, ls=":")
         axes[1, c].set_ylim(-0.05, 1.1)
         axes[0, c].set_ylim(bottom=0)
     axes[0, 0].set_ylabel("best gait: nominal distance in 20 s (m)")
     axes[1, 0].set_ylabel("best gait: transfer-v1 p10 kept")
+    axes[2, 0].set_ylabel("p10 distance = nominal × p10 kept (m)")
     axes[0, 0].legend(fontsize=7, loc="lower right")
     fig.suptitle("plain vs robot default at equal cost (seed 9; gN: generations done)", fontsize=11)
     fig.tight_layout()
@@ -191,6 +194,7 @@ def summarize(out: Path, args) -> dict:
                               "generations": r["generations"], "cpu_s": round(r["cpu_s"], 1),
                               "wall_s": round(r["wall_s"], 1), "nominal_m": round(r["nominal_m"], 3),
                               "median_kept": round(r["median_kept"], 3), "p10_kept": round(r["p10_kept"], 3),
+                              "p10_m": round(r["nominal_m"] * r["p10_kept"], 3),
                               "share_keeping_80": round(r["share_keeping_80"], 3)})
     summary = {"benchmark": "benchmarks/bench_transfer_tradeoff.py", "seed": args.seed,
                "robot_generations": args.generations, "stages": args.stages, "samples": args.samples,
