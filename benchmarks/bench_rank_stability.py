@@ -152,7 +152,7 @@ def plot(result: dict, path: Path) -> Path:
             ax.fill_between(ks, lo, hi, color=color, alpha=0.15)
             half = p["reference_split_half"][rule]["q50"]
             ax.axhline(half, color=color, ls=":", lw=0.9)
-        ax.set_title(f"{name}: {p['gaits']} gaits", fontsize=10)
+        ax.set_title(f"{name} run, last population: {p['gaits']} gaits", fontsize=10)
         ax.set_xlabel("K worlds per agent (nominal twin + K−1 drawn)")
         ax.set_xticks(ks)
         ax.grid(alpha=0.3)
