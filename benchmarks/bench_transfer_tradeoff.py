@@ -29,6 +29,12 @@ results (docs/results/transfer/tradeoff) come from::
 
     nice -n 10 .venv/bin/python benchmarks/bench_transfer_tradeoff.py --generations 12 \\
         --stages 3 --samples 16 --seed 9
+
+(to fit a deadline on a loaded machine, the committed robots ran in three such processes at
+once, ``--robots thesis-3-sts3215 --work runs/bench-tradeoff-2`` and ``--robots thesis-3-xl430
+--work runs/bench-tradeoff-3`` beside the plain command; each robot is independent and the
+cost is each process's own CPU time). A robot's runs are deterministic; the plain run's
+generation count at a checkpoint depends on the CPU seconds measured, so it moves by a few.
 """
 
 from __future__ import annotations
