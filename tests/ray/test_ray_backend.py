@@ -314,10 +314,15 @@ def test_the_command_line_names_an_unreachable_address_and_makes_no_folder(clust
 def test_transfer_on_ray_equals_the_local_figure_whatever_the_chunking(backend):
     """``gaitbot transfer --backend ray``: the suite cut into chunks (sensor noise seeded by each
     condition's index, block edges from the whole suite's latencies) gives the local figure."""
-    from gaitbot.evolve.transfer_record import measure_transfer
+    from gaitbot.gait import Gait
+    from gaitbot.twin.transfer import transfer
 
-    gait = Path(__file__).resolve().parents[2] / "docs" / "results" / "thesis" / "thesis-1" / "seed1" / "best.json"
-    local = measure_transfer(gait, samples=3, seed=2, nthread=2).to_dict()
+    gait = Gait.load(Path(__file__).resolve().parents[2] / "docs" / "results" / "thesis" / "thesis-1" / "seed1"
+                     / "best.json")
+    kw = dict(samples=3, seed=2, duration_s=2.0)
+    local = transfer("thesis-1", gait, nthread=2, **kw).to_dict()
+    assert any(s["noise_deg"] > 0 for s in local["samples"])  # the noisy conditions are in the chunks
     for chunk in (4, 11):
         backend.chunk_agents = chunk
-        assert measure_transfer(gait, samples=3, seed=2, backend=backend).to_dict() == local, chunk
+        runner = backend.transfer_runner("thesis-1", gait, servo_params=None, duration_s=2.0, seed=2)
+        assert transfer("thesis-1", gait, run_chunks=runner, **kw).to_dict() == local, chunk
