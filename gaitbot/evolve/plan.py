@@ -12,7 +12,7 @@ held-out worlds (``evolve.held_out``) and record its transfer figure beside it.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -20,6 +20,8 @@ from gaitbot.errors import GaitbotError
 from gaitbot.evolve.held_out import evolves_for_transfer, select_best
 from gaitbot.evolve.run import load_config
 from gaitbot.evolve.transfer_record import ROBOT_EVALUATION, write_transfer
+from gaitbot.gait import Gait
+from gaitbot.gait_transfer import TRANSFER_JSON
 from gaitbot.hil.servo_params import robot_twin_servos
 from gaitbot.twin.morphology import load_model
 from gaitbot.twin.spec import EvaluationSpec
@@ -96,5 +98,11 @@ def finish_for_transfer(run_dir: str | os.PathLike, *, nthread: int | None = Non
     held = select_best(run_dir, nthread=nthread)
     if on_step:
         on_step("measuring the best gait's transfer figure (gaitbot transfer) ...")
-    r, _, _ = write_transfer(run_dir / "best.json", nthread=nthread)
+    best = run_dir / "best.json"
+    r, _, _ = write_transfer(best, nthread=nthread)
+    # best.json records its transfer figure too (the summary; every number is in transfer.json).
+    # A replay ignores it: it is not an evaluation setting (twin.spec.EvaluationSpec.from_dict).
+    gait = Gait.load(best)
+    replace(gait, provenance={**gait.provenance, "transfer": {"suite": r.suite, "file": TRANSFER_JSON,
+                                                                "summary": r.summary()}}).save(best)
     return held, r

@@ -38,7 +38,12 @@ def test_a_robot_run_writes_a_held_out_best_that_replays_exactly(tmp_path, capsy
     assert record["worlds"] == 22 and 1 <= record["ga_rank_of_choice"] <= record["candidates"]
     r = replay(run / "best.json", nthread=1)
     assert r.exact and r.row["fitness"] == best.fitness  # the run's own number for that genome
-    assert json.loads((run / "transfer.json").read_text())["suite"] == "transfer-v2"
-    before = (run / "best.json").read_bytes()
-    select_best(run, nthread=1)
-    assert (run / "best.json").read_bytes() == before  # deterministic
+    transfer = json.loads((run / "transfer.json").read_text())
+    assert transfer["suite"] == "transfer-v2"
+    assert best.provenance["transfer"] == {"suite": "transfer-v2", "file": "transfer.json",
+                                           "summary": transfer["summary"]}  # best.json records it
+    before = json.loads((run / "best.json").read_text())
+    select_best(run, nthread=1)  # chooses again (without measuring transfer again)
+    after = json.loads((run / "best.json").read_text())
+    before["provenance"].pop("transfer")
+    assert after == before  # deterministic
