@@ -302,8 +302,7 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
         morph = Morphology.from_dict(evaluation["morphology"], source="config.json morphology")
     damage = None
     if isinstance(evaluation.get("damage"), Mapping) and morph is not None:
-        damage = Damage(disabled=tuple(evaluation["damage"].get("disabled", ())),
-                        locked=dict(evaluation["damage"].get("locked", {})))
+        damage = Damage.from_dict(evaluation["damage"])
         damage = damage if damage.active else None
 
     kind = evaluation.get("fitness", "fitness")

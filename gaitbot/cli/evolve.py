@@ -151,9 +151,9 @@ def _locked_given(items: list[str]) -> dict:
 
 def _robot_given(path: str):
     from gaitbot.hil.servo_params import robot_twin_servos
-    from gaitbot.twin.morphology import load_model
+    from gaitbot.twin.morphology import model_name
     model, servo_params = robot_twin_servos(path)
-    return {"model": load_model(model).name if model.endswith(".toml") else model, "servo_params": servo_params}
+    return {"model": model_name(model), "servo_params": servo_params}
 
 
 # The flags fixed for a run's life, and where config.json records each (gaitbot/cli/settings.py

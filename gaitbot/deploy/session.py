@@ -41,6 +41,20 @@ def prepare(gait_path: str | os.PathLike, robot_path: str | os.PathLike, *,
     return plan(gait, cal, tempo=tempo, cycles=cycles, duration_s=duration_s, force=force)
 
 
+def bus_opener(robot, port: str, *, latency_ms: float | None = None, open_bus=None) -> Callable[[], object]:
+    """A function that opens ``port`` for ``robot``'s servos (protocol, baud, ids, adapter latency;
+    ``latency_ms`` None: the catalog default; ``open_bus`` default ``gaitbot.servo.bus.open_bus``).
+    A player calls it again to reopen a lost port, only to turn torque off."""
+    if open_bus is None:
+        from gaitbot.servo.bus import open_bus
+    if latency_ms is None:
+        from gaitbot.servo.catalog import DEFAULT_LATENCY_MS as latency_ms
+
+    def _open():
+        return open_bus(port, protocol=robot.protocol, baud=robot.baud, servos=robot.servos, latency_ms=latency_ms)
+    return _open
+
+
 def deploy(p: Plan, port: str, *, on_exit: str = "relax", telemetry_path: str | os.PathLike | None = None,
            latency_ms: float | None = None, say: Callable[[str], None] = print, open_bus=None, **play_kw) -> PlayResult:
     """Open ``port`` for ``p``'s robot, play, close. ``open_bus`` defaults to ``gaitbot.servo.bus.open_bus``.
@@ -48,22 +62,14 @@ def deploy(p: Plan, port: str, *, on_exit: str = "relax", telemetry_path: str | 
     ``telemetry_path`` None: no telemetry. The bus is reopened once after a lost port, only to
     turn torque off.
     """
-    if open_bus is None:
-        from gaitbot.servo.bus import open_bus
-    if latency_ms is None:
-        from gaitbot.servo.catalog import DEFAULT_LATENCY_MS as latency_ms
-    robot = p.robot
     writer = None
     if telemetry_path is not None:
         tp = Path(telemetry_path)
         if not tp.parent.is_dir() or not os.access(tp.parent, os.W_OK):
             raise GaitbotError(f"telemetry: cannot write in {tp.parent}; pass --telemetry FILE in a writable "
                                "folder or --no-telemetry")
-
-    def _open():
-        return open_bus(port, protocol=robot.protocol, baud=robot.baud, servos=robot.servos,
-                        latency_ms=latency_ms)
-
+    robot = p.robot
+    _open = bus_opener(robot, port, latency_ms=latency_ms, open_bus=open_bus)
     bus = _open()
     try:
         if telemetry_path is not None:

@@ -15,7 +15,8 @@ from typing import Callable
 from gaitbot.deploy.plan import plan
 from gaitbot.deploy.player import play
 from gaitbot.deploy.preflight import DeployError
-from gaitbot.deploy.stop import FINISHED, PlayResult
+from gaitbot.deploy.session import bus_opener
+from gaitbot.deploy.stop import FINISHED, INTERRUPTED, PlayResult
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import Gait
 from gaitbot.robot import load_robot_and_calibration
@@ -26,25 +27,16 @@ class RobotTrials:
 
     ``t.play(gait, duration_s=...)`` is one ordinary deploy on the open bus (checks, ramp,
     absolute schedule, stand, torque off). A trial that does not finish (a servo fault, a lost
-    port, Ctrl-C) stops the series with a one-line ``DeployError``: the robot needs a person
-    before the next trial. The port is closed on leaving, torque already off.
+    port) stops the series with a one-line ``DeployError`` (exit 1): the robot needs a person
+    before the next trial; Ctrl-C stops it as ``KeyboardInterrupt`` (exit 130), torque off. The port is closed on leaving, torque already off.
     """
 
     def __init__(self, robot_path: str | os.PathLike, port: str, *,
                  calibration_path: str | os.PathLike | None = None, latency_ms: float | None = None,
                  say: Callable[[str], None] = print, open_bus: Callable[..., object] | None = None) -> None:
         self.calibration = load_robot_and_calibration(robot_path, calibration_path)
-        robot = self.calibration.robot
-        if open_bus is None:
-            from gaitbot.servo.bus import open_bus
-        if latency_ms is None:
-            from gaitbot.servo.catalog import DEFAULT_LATENCY_MS as latency_ms
-
-        def _open():
-            return open_bus(port, protocol=robot.protocol, baud=robot.baud, servos=robot.servos,
-                            latency_ms=latency_ms)
-
-        self._open, self.say, self.bus = _open, say, None
+        self._open = bus_opener(self.calibration.robot, port, latency_ms=latency_ms, open_bus=open_bus)
+        self.say, self.bus = say, None
 
     def __enter__(self) -> "RobotTrials":
         self.bus = self._open()
@@ -59,9 +51,13 @@ class RobotTrials:
     def play(self, gait: Gait, *, duration_s: float) -> PlayResult:
         p = plan(gait, self.calibration, duration_s=duration_s)
         result = play(p, self.bus, on_exit="relax", say=self.say, reopen=self._open)
-        if result.reason != FINISHED:
-            raise DeployError(f"the trial stopped early ({result.reason}: {result.message}; {result.torque_state}); "
+        if result.reason == INTERRUPTED:  # Ctrl-C: torque is off; the command exits 130 like deploy
+            raise KeyboardInterrupt
+        if result.reason != FINISHED:  # a fault: exit 1, as gaitbot deploy does
+            err = DeployError(f"the trial stopped early ({result.reason}: {result.message}; {result.torque_state}); "
                               "see to the robot, then run gaitbot adapt again")
+            err.exit_code = 1
+            raise err
         return result
 
 

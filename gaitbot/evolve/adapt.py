@@ -23,6 +23,7 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import Gait
+from gaitbot.twin.morphology import model_name
 
 
 @dataclass(frozen=True)
@@ -151,8 +152,7 @@ def repertoire_gaits(folder: Any, *, model: str | None = None
 
 def _check_model(folder: Any, ev: dict[str, Any], model: str | None) -> None:
     if model is not None:
-        from gaitbot.twin.morphology import load_model
-        name = load_model(model).name if model.endswith(".toml") else model
+        name = model_name(model)
         if name != ev["model"]:
             raise GaitbotError(f"--repertoire {folder}: made for model {ev['model']}, not {name}; "
                                f"build a repertoire for {name} with gaitbot repertoire --model {model}")

@@ -23,7 +23,7 @@ from gaitbot.evolve.transfer_record import ROBOT_EVALUATION, write_transfer
 from gaitbot.gait import Gait
 from gaitbot.gait_transfer import TRANSFER_JSON
 from gaitbot.hil.servo_params import robot_twin_servos
-from gaitbot.twin.morphology import load_model
+from gaitbot.twin.morphology import model_name
 from gaitbot.twin.spec import EvaluationSpec
 from gaitbot.twin.transfer import TransferResult
 from gaitbot.twin.trials import Damage
@@ -46,10 +46,6 @@ class RunPlan:
         return Path(self.model).stem if self.model.endswith(".toml") else self.model
 
 
-def _model_name(model: str) -> str:
-    return load_model(model).name if model.endswith(".toml") else model
-
-
 def plan_run(*, model: str | None = None, robot: str | os.PathLike | None = None, fitness: str | None = None,
              duration_s: float | None = None, pose_s: float | None = None, trials: int | None = None,
              randomize: str | None = None, rank: str | None = None, noise: bool = False,
@@ -63,9 +59,9 @@ def plan_run(*, model: str | None = None, robot: str | os.PathLike | None = None
     servo_params = None
     if robot is not None:
         robot_model, servo_params = robot_twin_servos(robot)
-        if model is not None and _model_name(model) != _model_name(robot_model):
+        if model is not None and model_name(model) != model_name(robot_model):
             other = Path(model).stem if model.endswith(".toml") else model
-            raise GaitbotError(f"--model {model}: the robot file {robot} is for model {_model_name(robot_model)}; "
+            raise GaitbotError(f"--model {model}: the robot file {robot} is for model {model_name(robot_model)}; "
                                f"leave --model out (the robot file names its model) or give a robot file for "
                                f"{other}")
         model = robot_model

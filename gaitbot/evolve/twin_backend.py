@@ -45,10 +45,9 @@ from gaitbot.twin import load_model, render, to_mjcf
 from gaitbot.twin.build import check_servo_params
 from gaitbot.twin.evaluate import gait_controls
 from gaitbot.twin.morphology import Morphology, is_imported
-from gaitbot.twin.spec import PLAIN_EXTRAS, EvaluationSpec
+from gaitbot.twin.spec import EvaluationSpec
 from gaitbot.twin.trials import chunk_conditions, conditions_key, draw_conditions
 
-EXTRAS = PLAIN_EXTRAS  # what a plain evaluation measures per agent (twin.spec)
 VIDEO_S = 10.0  # at most this much of the best gait is rendered at the end of a run
 
 
@@ -120,13 +119,10 @@ class TwinEvaluator:
         """Score genomes (n, L) uint8. ``conditions``: for a chunk of a larger call, its share of
         the whole call's randomized conditions, ``chunk_conditions(population_conditions(all), a, b)``
         (None: draw them from these genomes, the local backend)."""
-        return self._score(self.angles_deg(genomes), self.spec, conditions)
-
-    def _score(self, angles: np.ndarray, spec: EvaluationSpec,
-               conditions: Mapping[str, Any] | None = None) -> Evaluation:
-        scores = spec.evaluate(self.morphology, angles, nthread=self.nthread, conditions=conditions)
+        angles = self.angles_deg(genomes)
+        scores = self.spec.evaluate(self.morphology, angles, nthread=self.nthread, conditions=conditions)
         extras = dict(scores.extras)
-        if spec.randomized:
+        if self.spec.randomized:
             # what seeded this call's conditions (with the run seed): best.json keeps it, so
             # ``gaitbot simulate`` redraws the same conditions and replays the same number
             key = self.conditions_key(angles) if conditions is None else int(conditions["key"])

@@ -325,6 +325,11 @@ def load_model(name_or_path: str | os.PathLike) -> Morphology:
                           "(or give the path to a .toml body description)")
 
 
+def model_name(model: str) -> str:
+    """A model's name: a built-in name as given, a .toml body file's own name (read from it)."""
+    return load_model(model).name if str(model).endswith(".toml") else str(model)
+
+
 def as_morphology(model: "Morphology | ImportedBody | str | os.PathLike") -> Morphology:
     """Accept a ``Morphology`` or ``ImportedBody``, a built-in name or a ``.toml`` path."""
     return model if isinstance(model, (Morphology, ImportedBody)) else load_model(model)  # type: ignore[return-value]

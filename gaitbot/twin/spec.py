@@ -44,7 +44,7 @@ def _randomize(value: Any) -> Randomize:
     if isinstance(value, (str, type(None))):
         return Randomize.parse(value)
     if isinstance(value, Mapping):
-        return Randomize(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in value.items()})
+        return Randomize.from_dict(value)
     raise GaitbotError(f"randomize: {value!r}; expected ranges such as 'friction=0.7:1.3' or 'transfer'")
 
 
@@ -54,7 +54,7 @@ def _damage(value: Any) -> Damage:
     if value is None:
         return Damage()
     if isinstance(value, Mapping):
-        return Damage(disabled=tuple(value.get("disabled", ())), locked=dict(value.get("locked", {})))
+        return Damage.from_dict(value)
     raise GaitbotError(f"damage: {value!r}; expected {{'disabled': [JOINT…], 'locked': {{JOINT: DEG}}}}")
 
 

@@ -70,10 +70,8 @@ from gaitbot.twin.evaluate import compiled_model, default_nthread, gait_controls
 from gaitbot.twin.fitness import FITNESS_VERSIONS, heading_xy, up_z
 from gaitbot.twin.importer import collision_geoms
 from gaitbot.twin.morphology import Morphology, as_morphology, is_imported
-from gaitbot.twin.rollout import Sims, rollout
+from gaitbot.twin.rollout import Sims, Torso, rollout
 
-WALK_VERSION = FITNESS_VERSIONS["walk"]
-TRIAL_FITNESS = FITNESS_VERSIONS  # every kind (gaitbot.twin.fitness): trials score them all
 RANKS = ("mean", "q25", "min")
 SAMPLE_STEPS = 3
 FOOT_CONTACT_M = 0.003
@@ -159,6 +157,11 @@ class Randomize:
         return r
 
     @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "Randomize":
+        """The ranges ``to_dict`` wrote (JSON lists back to tuples)."""
+        return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()})
+
+    @classmethod
     def default(cls) -> "Randomize":
         """The ranges the README's robust runs use (our reading of a hobby robot's spread)."""
         return cls(friction=(0.5, 1.1), mass=(0.85, 1.15), torque=(0.75, 1.0), speed=(0.75, 1.0),
@@ -218,6 +221,11 @@ class Damage:
             if not sep:
                 raise TrialError(f"--lock: {item!r}; expected JOINT=ANGLE in degrees, e.g. fl_knee=200")
         return cls(disabled=tuple(d.strip() for d in disable), locked=locked)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "Damage":
+        """The damage ``to_dict`` wrote."""
+        return cls(disabled=tuple(d.get("disabled", ())), locked=dict(d.get("locked", {})))
 
     def check(self, morph: Morphology) -> None:
         names = morph.joint_names
@@ -432,8 +440,8 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
         ``conditions`` / ``randomize``.
     """
     morph = as_morphology(model)
-    if fitness not in TRIAL_FITNESS:
-        raise TrialError(f"fitness: unknown kind {fitness!r}; known kinds: {', '.join(TRIAL_FITNESS)}")
+    if fitness not in FITNESS_VERSIONS:
+        raise TrialError(f"fitness: unknown kind {fitness!r}; known kinds: {', '.join(FITNESS_VERSIONS)}")
     if rank not in RANKS:
         raise TrialError(f"rank: {rank!r}; expected one of {', '.join(RANKS)}")
     if isinstance(trials, bool) or not isinstance(trials, int) or not 1 <= trials <= 1000:
@@ -507,12 +515,13 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
     return TrialResult(
         fitness=_rank(per_trial, rank), per_trial=per_trial,
         terms={name: v.mean(axis=1) for name, v in per_terms.items()}, per_trial_terms=per_terms,
-        conditions=cond, fitness_kind=fitness, fitness_version=TRIAL_FITNESS[fitness], rank=rank,
+        conditions=cond, fitness_kind=fitness, fitness_version=FITNESS_VERSIONS[fitness], rank=rank,
         ok=ok.reshape(n, k).all(axis=1))
 
 
-class WalkMeasure:
-    """The walk terms of every simulation, accumulated between a rollout's blocks (``rollout.Measure``)."""
+class WalkMeasure(Torso):
+    """The walk terms of every simulation, accumulated between a rollout's blocks (``rollout.Measure``);
+    the torso's start, start heading and lowest height are ``Torso``'s."""
 
     def __init__(self, m, morph: Morphology, nsim: int, w: WalkWeights) -> None:
         self.w = w
@@ -534,20 +543,17 @@ class WalkMeasure:
         z = np.zeros(nsim)
         self.low_s, self.tilt_s, self.air_s, self.energy = z.copy(), z.copy(), z.copy(), z.copy()
         self.air_run = z.copy()
-        self.min_z = None
 
     def start(self, sims: Sims) -> None:
+        super().start(sims)
         self.force = sims.bind("actuator_force")
         self.gxpos = sims.bind("geom_xpos")
         self.gxmat = sims.bind("geom_xmat")
-        self.p0 = sims.qpos[:, 0:3].copy()
-        self.h0 = heading_xy(sims.qpos[:, 3:7])
-        self.min_z = self.p0[:, 2].copy()
 
     def sample(self, sims: Sims, dt: float) -> None:
+        super().sample(sims, dt)
         qpos, qvel = sims.qpos, sims.qvel
         z = qpos[:, 2]
-        np.minimum(self.min_z, z, out=self.min_z)
         self.low_s += dt * (z < self.low_z)
         self.tilt_s += dt * (up_z(qpos[:, 3:7]) < self.cos_tilt)
         self.energy += dt * np.abs(self.force * qvel[:, self.dof]).sum(axis=1)
