@@ -95,7 +95,7 @@ def _known_kept(path: Path, duration_s: float) -> dict:
 
 def run_all(a) -> None:
     for seed in range(1, a.seeds + 1):
-        for model in MODELS:
+        for model in a.models:
             for name, config in ALGORITHMS.items():
                 d = a.runs / f"{model}-{name}-{seed}"
                 done = len(read_history(d))
@@ -115,7 +115,7 @@ def analyse(a) -> dict:
     budgets = [int(b) for b in a.budgets.split(",")]
     runs: dict = {}
     known = _known_kept(Path(a.out + ".json"), a.duration)
-    for model in MODELS:
+    for model in a.models:
         for name in ALGORITHMS:
             for seed in range(1, a.seeds + 1):
                 d = a.runs / f"{model}-{name}-{seed}"
@@ -143,7 +143,7 @@ def analyse(a) -> dict:
                 print(f"probed {d.name}: kept at {budgets[-1]} generations "
                       + " ".join(f"{k:.2f}" for k in kept[-1]), file=sys.stderr, flush=True)
     summary: dict = {}
-    for model in MODELS:
+    for model in a.models:
         for b in budgets:
             row: dict = {"evaluations": b * POPULATION}
             bests = {}
@@ -191,7 +191,7 @@ def analyse(a) -> dict:
                 print(f"  at equal simulations ({e['simulations']:g}): GA {e['thesis_median_best_m']:.3f} m, "
                       f"CMA-ES won {e['cmaes_wins_share']:.0%}, p = {e['p']:.3f}", flush=True)
     return {"command": " ".join(["benchmarks/bench_optimizers.py", *sys.argv[1:]]), "seeds": a.seeds,
-            "generations": a.generations, "duration_s": a.duration, "population": POPULATION,
+            "generations": a.generations, "duration_s": a.duration, "population": POPULATION, "models": list(a.models),
             "budgets_generations": budgets, "probe": [label for label, _, _ in PROBE],
             "summary": summary, "runs": runs}
 
@@ -199,6 +199,7 @@ def analyse(a) -> dict:
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--models", default=",".join(MODELS), help="comma-separated, of " + ", ".join(MODELS))
     p.add_argument("--generations", type=int, default=50)
     p.add_argument("--budgets", default="10,25,50", help="budgets in generations, comma-separated")
     p.add_argument("--duration", type=float, default=20.0)
@@ -207,6 +208,10 @@ def main() -> int:
     p.add_argument("--out", default="docs/figures/optimizers-20s")
     p.add_argument("--analyse", action="store_true", help="do not run: summarize the run folders there")
     a = p.parse_args()
+    a.models = tuple(m.strip() for m in a.models.split(",") if m.strip())
+    unknown = [m for m in a.models if m not in MODELS]
+    if unknown or not a.models:
+        p.error(f"--models: {','.join(unknown) or 'none'}; expected some of {', '.join(MODELS)}")
     if not a.analyse:
         run_all(a)
     data = analyse(a)
@@ -226,8 +231,9 @@ def _plot(data: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     budgets = data["budgets_generations"]
-    fig, axes = plt.subplots(2, len(MODELS), figsize=(13, 7), dpi=110)
-    for col, model in enumerate(MODELS):
+    models = data.get("models", MODELS)
+    fig, axes = plt.subplots(2, len(models), figsize=(4.4 * len(models) + 0.4, 7), dpi=110, squeeze=False)
+    for col, model in enumerate(models):
         ax = axes[0, col]
         for name in ALGORITHMS:
             rs = data["runs"].get(model, {}).get(name, [])

@@ -20,6 +20,7 @@ import fcntl
 import heapq
 import os
 import select
+import sys
 import termios
 import threading
 import time
@@ -31,6 +32,11 @@ import scservo_sdk
 from gaitbot.servo.catalog import Protocol
 
 IDLE_RESET_S = 0.02
+# An SDK client in the same process (a test, a script) polls the port in a busy loop that holds
+# the GIL between reads; this thread's reply then waits up to the interpreter's switch interval
+# (5 ms by default) at every hand-off, several per packet, and under load can miss the SDK's
+# ~34 ms packet timeout (COMM_RX_TIMEOUT). Serving a pty lowers the interval to this.
+SWITCH_INTERVAL_S = 0.0005
 
 
 class MemorySerial:
@@ -153,6 +159,8 @@ class PtyServer:
                                         daemon=True)
 
     def start(self) -> None:
+        if sys.getswitchinterval() > SWITCH_INTERVAL_S:
+            sys.setswitchinterval(SWITCH_INTERVAL_S)
         self._thread.start()
 
     def stop(self) -> None:
