@@ -1,13 +1,14 @@
 """The thesis GA against CMA-ES at equal evaluations, on thesis-1/2/3, several seeds each (issue 21, item 4).
 
-    nice -n 10 .venv/bin/python benchmarks/bench_optimizers.py --seeds 5 --generations 50 --duration 20 \\
-        --budgets 10,25,50 --runs /tmp/gaitbot-optimizers --out docs/figures/optimizers-20s
+    nice -n 10 .venv/bin/python benchmarks/bench_optimizers.py --seeds 5 --generations 200 --duration 20 \\
+        --budgets 10,50,100,200 --threads 2 --runs /tmp/opt3000 --out docs/figures/optimizers-3000
 
 Each run is a real ``gaitbot evolve`` run folder under ``--runs`` (population 15 for both, so a
-generation is 15 evaluations; one thread), seed-major (every model and algorithm of seed 1,
+generation is 15 evaluations; ``--threads`` each, default one), seed-major (every model and algorithm of seed 1,
 then seed 2, …), so a benchmark cut short still has whole seeds. A run folder that already has
 ``--generations`` generations is kept, not run again, so an interrupted benchmark goes on from
 where it stopped (``--analyse`` skips running altogether: the summary of the folders there).
+``--models thesis-2`` runs and summarizes only some of the three.
 
 For every run and budget B (generations, ``--budgets``) the best-so-far gait after B
 generations is taken from lineage.jsonl (every agent's genome and fitness, each generation;
@@ -205,7 +206,7 @@ def main() -> int:
     p.add_argument("--duration", type=float, default=20.0)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--runs", type=Path, default=Path("/tmp/gaitbot-optimizers"))
-    p.add_argument("--out", default="docs/figures/optimizers-20s")
+    p.add_argument("--out", default="docs/figures/optimizers-3000")
     p.add_argument("--analyse", action="store_true", help="do not run: summarize the run folders there")
     a = p.parse_args()
     a.models = tuple(m.strip() for m in a.models.split(",") if m.strip())
