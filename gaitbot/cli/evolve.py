@@ -53,7 +53,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="simulations per agent per generation, ranked by --rank (default 1; with --robot "
                         "6 worlds of --randomize transfer ranked by min: docs/transfer.md)")
     b.add_argument("--randomize", default=None, metavar="SPEC",
-                   help="'default', 'transfer' (docs/transfer.md) or friction=LO:HI,mass=LO:HI,torque=LO:HI,speed=LO:HI,latency=LO:HI,jitter=DEG")
+                   help="'default', 'transfer' (docs/transfer.md) or friction=LO:HI,mass=LO:HI,torque=LO:HI,speed=LO:HI,"
+                        "latency=LO:HI,jitter=DEG,tilt=LO:HI (degrees); 'transfer,tilt=-3:3' adds to a preset")
     b.add_argument("--rank", choices=("mean", "q25", "min"), default=None,
                    help="how an agent's trials combine (default mean; q25: lower quartile)")
     b.add_argument("--noise", action="store_const", const=True, default=None,

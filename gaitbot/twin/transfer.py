@@ -56,7 +56,7 @@ from gaitbot.twin.evaluate import UPRIGHT_MIN_COS, compiled_model, default_nthre
 from gaitbot.twin.fitness import planar_distance_m
 from gaitbot.twin.morphology import as_morphology
 from gaitbot.twin.rollout import Torso, rollout
-from gaitbot.twin.trials import scale_servos
+from gaitbot.twin.trials import scale_servos, tilt_floor
 
 SUITE_VERSION = "transfer-v2"  # the default suite; also "transfer-v1"
 TRAINING_SUITE = "transfer-v1"  # the ranges --randomize transfer trains on (Randomize.transfer)
@@ -114,9 +114,7 @@ def perturbed_model(base: mujoco.MjModel, values: Mapping[str, float]) -> mujoco
     m.body_mass[1:] = base.body_mass[1:] * v["mass"]
     m.body_inertia[1:] = base.body_inertia[1:] * v["mass"]
     m.body_ipos[1:, 0] = base.body_ipos[1:, 0] + v["com_x_m"]
-    g = float(np.linalg.norm(base.opt.gravity))
-    t = math.radians(v["tilt_deg"])  # a floor pitched by t about y: gravity tilts the other way
-    m.opt.gravity[:] = [g * math.sin(t), 0.0, -g * math.cos(t)]
+    tilt_floor(m, base, v["tilt_deg"])
     m.pair_solref[:, 1] = base.pair_solref[:, 1] * v["contact_damping"]  # direct form: −damping
     scale_servos(m, base, torque=v["torque"], speed=v["speed"], kp=v["kp"])
     dofs = m.jnt_dofadr[m.actuator_trnid[:, 0]]

@@ -105,7 +105,8 @@ class WalkWeights:
 
 _RANGES = {"friction": "floor friction factor", "mass": "mass factor per body",
            "torque": "stall torque factor per servo", "speed": "no-load speed factor per servo",
-           "latency": "control latency, seconds", "jitter": "initial joint jitter, ± degrees"}
+           "latency": "control latency, seconds", "jitter": "initial joint jitter, ± degrees",
+           "tilt": "floor pitch about y, degrees"}
 
 
 @dataclass(frozen=True)
@@ -113,7 +114,9 @@ class Randomize:
     """Ranges drawn uniformly per simulation; ``None`` leaves a quantity as the twin has it.
 
     Factors multiply the twin's value. ``latency_s``: (low, high) seconds. ``jitter_deg``:
-    each joint starts up to ± this many degrees off straight.
+    each joint starts up to ± this many degrees off straight. ``tilt_deg``: (low, high) degrees
+    the floor is pitched about y (as ``transfer``'s ``tilt_deg``), drawn last, so a run without
+    it draws every other condition exactly as before the option existed.
     """
 
     friction: tuple[float, float] | None = None
@@ -122,23 +125,26 @@ class Randomize:
     speed: tuple[float, float] | None = None
     latency_s: tuple[float, float] | None = None
     jitter_deg: float = 0.0
+    tilt_deg: tuple[float, float] | None = None
     nominal_trial: bool = False  # trial 1 of every K is the twin itself (factors 1, no latency or jitter)
 
     @classmethod
     def parse(cls, text: str | None) -> "Randomize":
-        """``"friction=0.5:1.0,mass=0.9:1.1,torque=0.8:1,speed=0.8:1,latency=0:0.04,jitter=5"``.
+        """``"friction=0.5:1.0,mass=0.9:1.1,torque=0.8:1,speed=0.8:1,latency=0:0.04,jitter=5,tilt=-3:3"``.
 
         ``"default"`` gives ``Randomize.default()``, ``"transfer"`` ``Randomize.transfer()``;
-        "" or None nothing.
+        either may come first and be followed by ranges that replace or add to its own
+        (``"transfer,tilt=-3:3"``); "" or None nothing.
         """
         if text is None or not text.strip():
             return cls()
-        if text.strip() == "default":
-            return cls.default()
-        if text.strip() == "transfer":
-            return cls.transfer()
+        items = [i.strip() for i in text.split(",")]
+        base = {"default": cls.default, "transfer": cls.transfer}.get(items[0])
         out: dict[str, Any] = {}
-        for item in text.split(","):
+        if base is not None:
+            out = {k: getattr(base(), k) for k in cls.__dataclass_fields__}
+            items = items[1:]
+        for item in items:
             key, sep, value = item.strip().partition("=")
             if key not in _RANGES or not sep:
                 raise TrialError(f"--randomize: {item.strip()!r}; expected NAME=LOW:HIGH with NAME one of "
@@ -151,7 +157,7 @@ class Randomize:
                 rng = (float(lo), float(hi if hi else lo))
             except ValueError:
                 raise TrialError(f"--randomize: {item.strip()!r}; {key} needs numbers LOW:HIGH") from None
-            out["latency_s" if key == "latency" else key] = rng
+            out[{"latency": "latency_s", "tilt": "tilt_deg"}.get(key, key)] = rng
         r = cls(**out)
         r.check()
         return r
@@ -186,18 +192,23 @@ class Randomize:
         if self.latency_s is not None and not (0 <= self.latency_s[0] <= self.latency_s[1] <= 1.0):
             raise TrialError(f"--randomize: latency={self.latency_s[0]:g}:{self.latency_s[1]:g}; expected "
                              "seconds 0 ≤ LOW ≤ HIGH ≤ 1 (e.g. 0:0.04)")
+        if self.tilt_deg is not None and not (-15 <= self.tilt_deg[0] <= self.tilt_deg[1] <= 15):
+            raise TrialError(f"--randomize: tilt={self.tilt_deg[0]:g}:{self.tilt_deg[1]:g}; expected degrees "
+                             "−15 ≤ LOW ≤ HIGH ≤ 15 (e.g. -3:3)")
         if not (0 <= self.jitter_deg <= 45):
             raise TrialError(f"--randomize: jitter={self.jitter_deg:g}; expected 0 to 45 degrees")
 
     @property
     def active(self) -> bool:
-        return any(getattr(self, k) is not None for k in ("friction", "mass", "torque", "speed", "latency_s")) \
-            or self.jitter_deg > 0
+        return any(getattr(self, k) is not None for k in ("friction", "mass", "torque", "speed", "latency_s",
+                                                          "tilt_deg")) or self.jitter_deg > 0
 
     def to_dict(self) -> dict[str, Any]:
         d = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
         if not self.nominal_trial:
             del d["nominal_trial"]  # as runs recorded it before the option existed
+        if self.tilt_deg is None:
+            del d["tilt_deg"]  # likewise
         return d
 
 
@@ -258,7 +269,7 @@ def _uniform(rng: np.random.Generator, r: tuple[float, float] | None, size) -> n
 
 def trial_conditions(morph: Morphology, n: int, rng: np.random.Generator,
                      randomize: Randomize, *, trials: int | None = None) -> dict[str, np.ndarray]:
-    """Draw ``n`` simulations' conditions: factors, latency (s) and jitter (deg), arrays of (n, …).
+    """Draw ``n`` simulations' conditions: factors, latency (s), jitter and floor tilt (deg), arrays of (n, …).
 
     With ``randomize.nominal_trial``, rows 0, K, 2K, … (``trials`` = K) are the nominal twin
     (drawn all the same, then overwritten, so the other rows do not depend on the option).
@@ -275,10 +286,11 @@ def trial_conditions(morph: Morphology, n: int, rng: np.random.Generator,
         "jitter_deg": rng.uniform(-randomize.jitter_deg, randomize.jitter_deg, (n, nj))
         if randomize.jitter_deg > 0 else np.zeros((n, nj)),
     }
+    draws["tilt_deg"] = np.zeros(n) if randomize.tilt_deg is None else rng.uniform(*randomize.tilt_deg, n)
     if randomize.nominal_trial:
         rows = slice(0, n, trials or n)
         for name, v in draws.items():
-            v[rows] = 0.0 if name in ("latency_s", "jitter_deg") else 1.0
+            v[rows] = 0.0 if name in ("latency_s", "jitter_deg", "tilt_deg") else 1.0
     return draws
 
 
@@ -311,7 +323,16 @@ def condition_model(base, cond: Mapping[str, np.ndarray], i: int):
     m.body_mass[1:] = base.body_mass[1:] * f_mass
     m.body_inertia[1:] = base.body_inertia[1:] * f_mass[:, None]
     scale_servos(m, base, torque=cond["torque"][i], speed=cond["speed"][i])
+    tilt_floor(m, base, float(cond["tilt_deg"][i]))
     return m
+
+
+def tilt_floor(m, base, tilt_deg: float) -> None:
+    """Write into ``m`` the gravity of ``base`` as on a floor pitched by ``tilt_deg`` about y
+    (the floor stays level in the model; gravity tilts the other way: + is downhill along +x)."""
+    g = float(np.linalg.norm(base.opt.gravity))
+    t = math.radians(tilt_deg)
+    m.opt.gravity[:] = [g * math.sin(t), 0.0, -g * math.cos(t)]
 
 
 def scale_servos(m, base, *, torque, speed, kp=1.0) -> None:
@@ -365,7 +386,7 @@ def conditions_seed(seed: int, genomes_or_angles: np.ndarray | int) -> np.random
     return np.random.default_rng([int(seed), int(key)])
 
 
-_CONDITION_NAMES = ("friction", "mass", "torque", "speed", "latency_s", "jitter_deg")
+_CONDITION_NAMES = ("friction", "mass", "torque", "speed", "latency_s", "jitter_deg", "tilt_deg")
 
 
 def draw_conditions(model: Morphology | str | os.PathLike, gaits, *, trials: int, randomize: Randomize,
@@ -471,7 +492,7 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
     else:
         cond = trial_conditions(morph, nsim, rng, Randomize())
     physical = randomize.active and any(getattr(randomize, a) is not None
-                                        for a in ("friction", "mass", "torque", "speed"))
+                                        for a in ("friction", "mass", "torque", "speed", "tilt_deg"))
     if models is not None:
         if len(models) != k:
             raise TrialError(f"models: {len(models)} given, expected one per trial ({k})")

@@ -1,6 +1,7 @@
 """Walk fitness terms, randomized trials, noise and damage, measured in the twin."""
 
 import math
+from dataclasses import replace
 
 import mujoco
 import numpy as np
@@ -11,6 +12,7 @@ from gaitbot.twin import load_model
 from gaitbot.twin.build import angle_to_qpos_rad, build_model
 from gaitbot.twin.evaluate import compiled_model, evaluate
 from gaitbot.twin.rollout import pose_in_force
+from gaitbot.twin.transfer import perturbed_model
 from gaitbot.twin.trials import (
     Damage,
     Randomize,
@@ -245,3 +247,28 @@ def test_a_ga_run_with_randomized_trials_resumes_to_the_same_bytes(tmp_path):
         runs.append(((d / "lineage.jsonl").read_bytes(), deterministic_history(d)))
     assert runs[0] == runs[1] and runs[0][0].count(b"\n") == 3
     assert b'"energy_j"' in runs[0][0] and b'"flipped"' in runs[0][0]  # every term in the lineage
+
+
+def test_a_tilted_floor_is_drawn_last_and_tilts_gravity_as_transfer_does():
+    rnd = Randomize.parse("transfer,tilt=-3:3")
+    assert rnd == replace(Randomize.transfer(), tilt_deg=(-3.0, 3.0))
+    assert Randomize.from_dict(rnd.to_dict()) == rnd and "tilt_deg" not in Randomize.transfer().to_dict()
+    plain = trial_conditions(M, 12, np.random.default_rng(4), Randomize.transfer(), trials=6)
+    tilted = trial_conditions(M, 12, np.random.default_rng(4), rnd, trials=6)
+    for name in ("friction", "mass", "torque", "speed", "latency_s", "jitter_deg"):
+        assert np.array_equal(plain[name], tilted[name])  # the other conditions are drawn as before
+    assert not plain["tilt_deg"].any() and tilted["tilt_deg"][[0, 6]].tolist() == [0.0, 0.0]  # nominal trials
+    assert np.abs(tilted["tilt_deg"]).max() <= 3.0 and np.ptp(tilted["tilt_deg"]) > 1.0
+    base = compiled_model(M)
+    i = 1
+    m = condition_model(base, tilted, i)
+    want = perturbed_model(base, {"tilt_deg": float(tilted["tilt_deg"][i]), "friction": float(tilted["friction"][i])})
+    assert np.array_equal(m.opt.gravity, want.opt.gravity) and m.opt.gravity[0] != 0.0
+    assert np.linalg.norm(m.opt.gravity) == pytest.approx(np.linalg.norm(base.opt.gravity))
+    angles = random_angles(1, seed=3)
+    flat = evaluate_trials(M, angles, duration_s=2.0, trials=2, randomize=Randomize.transfer(), seed=1, nthread=1)
+    slope = evaluate_trials(M, angles, duration_s=2.0, trials=2, randomize=rnd, seed=1, nthread=1)
+    assert flat.per_trial[0, 0] == slope.per_trial[0, 0]  # the nominal trial is the level twin
+    assert flat.per_trial[0, 1] != slope.per_trial[0, 1]
+    with pytest.raises(TrialError, match="tilt"):
+        Randomize.parse("tilt=-20:3")
