@@ -52,7 +52,9 @@ def test_the_folder_holds_every_file_and_history_matches_lineage(reference):
         assert (row["best"], row["worst"], row["best_so_far"]) == (fit[0], fit[-1], best_so_far)
         assert row["mean"] == pytest.approx(fit.mean(), rel=1e-12)
         assert all(a["ones"] == int(g.sum()) for a, g in zip(gen["agents"], genomes))
-    assert hist[-1]["elapsed_s"] >= hist[0]["elapsed_s"] > 0
+    # wall time, written to the millisecond: a toy generation may take less (0.000), none goes back
+    elapsed = [r["elapsed_s"] for r in hist]
+    assert elapsed[0] >= 0 and (np.diff(elapsed) >= 0).all() and elapsed[-1] > 0
 
 
 def test_lineage_audits_against_the_thesis(reference):
