@@ -107,6 +107,8 @@ _RANGES = {"friction": "floor friction factor", "mass": "mass factor per body",
            "torque": "stall torque factor per servo", "speed": "no-load speed factor per servo",
            "latency": "control latency, seconds", "jitter": "initial joint jitter, ± degrees",
            "tilt": "floor pitch about y, degrees"}
+# the ranges that change the compiled model (the others change commands or the start state)
+_PHYSICAL = ("friction", "mass", "torque", "speed", "tilt_deg")
 
 
 @dataclass(frozen=True)
@@ -126,7 +128,7 @@ class Randomize:
     latency_s: tuple[float, float] | None = None
     jitter_deg: float = 0.0
     tilt_deg: tuple[float, float] | None = None
-    nominal_trial: bool = False  # trial 1 of every K is the twin itself (factors 1, no latency or jitter)
+    nominal_trial: bool = False  # trial 1 of every K is the twin itself (factors 1, no latency, jitter or tilt)
 
     @classmethod
     def parse(cls, text: str | None) -> "Randomize":
@@ -142,7 +144,7 @@ class Randomize:
         base = {"default": cls.default, "transfer": cls.transfer}.get(items[0])
         out: dict[str, Any] = {}
         if base is not None:
-            out = {k: getattr(base(), k) for k in cls.__dataclass_fields__}
+            out = asdict(base())
             items = items[1:]
         for item in items:
             key, sep, value = item.strip().partition("=")
@@ -200,8 +202,7 @@ class Randomize:
 
     @property
     def active(self) -> bool:
-        return any(getattr(self, k) is not None for k in ("friction", "mass", "torque", "speed", "latency_s",
-                                                          "tilt_deg")) or self.jitter_deg > 0
+        return any(getattr(self, k) is not None for k in (*_PHYSICAL, "latency_s")) or self.jitter_deg > 0
 
     def to_dict(self) -> dict[str, Any]:
         d = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self).items()}
@@ -491,8 +492,7 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
         cond = {name: (np.tile(v, (n,) + (1,) * (v.ndim - 1)) if common else v) for name, v in draws.items()}
     else:
         cond = trial_conditions(morph, nsim, rng, Randomize())
-    physical = randomize.active and any(getattr(randomize, a) is not None
-                                        for a in ("friction", "mass", "torque", "speed", "tilt_deg"))
+    physical = any(getattr(randomize, a) is not None for a in _PHYSICAL)
     if models is not None:
         if len(models) != k:
             raise TrialError(f"models: {len(models)} given, expected one per trial ({k})")
