@@ -78,3 +78,16 @@ def test_the_hardware_side_loads_without_mujoco_or_matplotlib():
             "bad = [m for m in ('mujoco', 'matplotlib') if m in sys.modules]; print(bad); sys.exit(bool(bad))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+@pytest.mark.parametrize("robot_file", ["calibration/thesis-1-ax12a.robot.toml",
+                                        "calibration/pupper12/pupper12.robot.toml"])
+def test_loading_a_robot_file_and_its_calibration_loads_no_mujoco(robot_file):
+    # the real path, not the module list: a robot file names its body (a thesis model or an
+    # imported body), so loading it reads gaitbot.twin.morphology, which must not pull in the twin
+    code = ("import sys; from gaitbot.robot import load_robot_and_calibration; "
+            f"cal = load_robot_and_calibration({robot_file!r}); "
+            "assert cal.goal_ticks([180.0] * len(cal.robot.joint_names)); "
+            "bad = [m for m in ('mujoco', 'matplotlib') if m in sys.modules]; print(bad); sys.exit(bool(bad))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
