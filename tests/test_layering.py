@@ -91,3 +91,33 @@ def test_loading_a_robot_file_and_its_calibration_loads_no_mujoco(robot_file):
             "bad = [m for m in ('mujoco', 'matplotlib') if m in sys.modules]; print(bad); sys.exit(bool(bad))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+
+
+# Pairs of modules that still import each other, each another change's to untangle (issue 28 item 3):
+# delete a pair when its change lands; a pair listed here that no longer imports both ways fails below.
+STILL_CIRCULAR = {("gaitbot.deploy.player", "gaitbot.deploy.stop"),
+                  ("gaitbot.twin.body_build", "gaitbot.twin.build"),
+                  ("gaitbot.twin.transfer", "gaitbot.twin.trials")}
+
+
+def _import_graph() -> dict[str, set[str]]:
+    """Module → the gaitbot modules it imports (``from a import b`` counts as ``a.b`` where b is a module)."""
+    names = {name for name, _ in modules()}
+    graph = {}
+    for name, path in modules():
+        targets = set()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                subs = {f"{node.module}.{a.name}" for a in node.names} & names
+                targets |= subs or {node.module}
+            elif isinstance(node, ast.Import):
+                targets |= {a.name for a in node.names}
+        graph[name] = {t for t in targets if t in names and t != name}
+    return graph
+
+
+def test_no_two_modules_import_each_other():
+    graph = _import_graph()
+    pairs = {tuple(sorted((a, b))) for a, out in graph.items() for b in out if a in graph.get(b, ())}
+    assert pairs - STILL_CIRCULAR == set(), f"modules importing each other: {sorted(pairs - STILL_CIRCULAR)}"
+    assert STILL_CIRCULAR - pairs == set(), f"no longer circular, delete from STILL_CIRCULAR: {STILL_CIRCULAR - pairs}"

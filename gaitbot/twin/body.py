@@ -40,6 +40,7 @@ from typing import Any, Mapping
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, THESIS_LEVELS, joint_levels_deg
 from gaitbot.servo.catalog import SERVOS
+from gaitbot.twin.servo_response import ServoResponse
 
 BODY_FORMAT = "gaitbot.body/1"
 
@@ -76,12 +77,10 @@ class ImportedBody:
     n_bodies: int = 1
     description: str = ""
     mjcf_sha256: str = ""
-    servo_response: Any = None  # a morphology.ServoResponse (set in __post_init__)
+    servo_response: ServoResponse | None = None  # None: the defaults (set in __post_init__)
     legs: tuple = field(default=())  # no box legs: code that walks legs sees none
 
     def __post_init__(self) -> None:
-        from gaitbot.twin.morphology import ServoResponse
-
         if self.servo_response is None:
             object.__setattr__(self, "servo_response", ServoResponse())
         if self.servo not in SERVOS:
@@ -120,8 +119,6 @@ class ImportedBody:
     def from_dict(cls, data: Mapping[str, Any], *, source: str = "body", base_dir: Path | None = None
                   ) -> "ImportedBody":
         """Parse a body file's content; ``mjcf`` is relative to ``base_dir`` (None: as given)."""
-        from gaitbot.twin.morphology import ServoResponse
-
         where = source
         known = {"format", "name", "description", "servo", "mjcf", "mjcf_sha256", "torso", "mass_kg",
                  "stand_height_m", "n_bodies", "joints", "servo_model"}

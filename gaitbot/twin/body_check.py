@@ -26,7 +26,8 @@ import numpy as np
 
 from gaitbot.gait import STRAIGHT_DOWN_DEG
 from gaitbot.twin.body import ImportedBody
-from gaitbot.twin.check import OVERLAP_TOL_M, REACH_TOL_M, Finding, standing_at_home
+from gaitbot.twin.build import build_model
+from gaitbot.twin.findings import OVERLAP_TOL_M, REACH_TOL_M, Finding, standing_at_home
 from gaitbot.twin.importer import collision_geoms
 
 
@@ -46,8 +47,6 @@ def grid_poses(body: ImportedBody) -> list[tuple[str, np.ndarray]]:
 
 def self_collisions(body: ImportedBody) -> list[Finding]:
     """``legs-meet`` findings, one per pair of links that hit each other in a grid pose."""
-    from gaitbot.twin.build import build_model
-
     m = build_model(body, fixed_base=True)
     d = mujoco.MjData(m)
     qadr = m.jnt_qposadr[[m.joint(j).id for j in body.joint_names]]

@@ -42,27 +42,15 @@ import numpy as np
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, STRAIGHT_DOWN_DEG
 from gaitbot.servo.catalog import get_servo
-from gaitbot.twin.build import HOME_KEY, angle_to_qpos_rad, build_model
+from gaitbot.twin.body_check import body_reach, self_collisions
+from gaitbot.twin.build import angle_to_qpos_rad, build_model
 from gaitbot.twin.evaluate import compiled_model
+from gaitbot.twin.findings import OVERLAP_TOL_M, REACH_TOL_M, Finding, standing_at_home
 from gaitbot.twin.morphology import Morphology, as_morphology, is_imported
 from gaitbot.twin.rollout import replay
 
-OVERLAP_TOL_M = 0.001   # penetration that counts as overlap
-REACH_TOL_M = 0.005     # foot clearance that counts as not reaching
 SATURATED = 0.95        # fraction of stall torque that counts as saturated
 LOAD_WARN = 0.5         # bent-stance load that earns a warning
-
-
-@dataclass(frozen=True)
-class Finding:
-    """One problem: ``level`` "error" or "warning", a short ``code``, a one-line ``message``."""
-
-    level: str
-    code: str
-    message: str
-
-    def to_dict(self) -> dict[str, str]:
-        return {"level": self.level, "code": self.code, "message": self.message}
 
 
 @dataclass(frozen=True)
@@ -161,16 +149,6 @@ def _overlaps(morph: Morphology) -> list[Finding]:
                                     f"leg {leg.name!r} is attached at {list(leg.attach_m)} m, inside the torso box "
                                     f"(half sizes {half.tolist()} m); put attach_m on or outside the torso's surface"))
     return findings
-
-
-def standing_at_home(morph) -> tuple[Any, Any, int]:
-    """The compiled twin posed at key ``home`` (kinematics only): (model, data, floor geom id)."""
-
-    m = compiled_model(morph)
-    d = mujoco.MjData(m)
-    mujoco.mj_resetDataKeyframe(m, d, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, HOME_KEY))
-    mujoco.mj_kinematics(m, d)
-    return m, d, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
 
 
 def _reach(morph: Morphology) -> tuple[dict[str, float], list[Finding]]:
@@ -274,8 +252,6 @@ def check_model(model: Morphology | str | os.PathLike, *, bend_deg: float = 30.0
     if not settle_s > 0:
         raise GaitbotError(f"settle_s: {settle_s!r}, expected a positive number of seconds")
     if is_imported(morph):
-        from gaitbot.twin.body_check import body_reach, self_collisions
-
         findings = self_collisions(morph)
         clearance, reach = body_reach(morph)
     else:

@@ -46,15 +46,9 @@ from gaitbot.errors import GaitbotError
 from gaitbot.files import load_toml
 from gaitbot.servo.catalog import DEFAULT_SERVO, SERVOS
 from gaitbot.twin.body import BODY_FORMAT, ImportedBody
+from gaitbot.twin.servo_response import DEFAULT_SATURATION_DEG, DEFAULT_TIME_CONSTANT_S, ServoResponse
 
 _NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]*$")
-
-# Servo response defaults (our reading, documented in docs/twin.md): a hobby servo's P
-# controller reaches stall torque about 10° from its goal (XL430 default P gain 800 →
-# ~140 ticks ≈ 12°; AX-12A default compliance slope 32 ≈ 9.4°), and its geared rotor
-# reflects an inertia that gives a mechanical time constant of about 20 ms.
-DEFAULT_SATURATION_DEG = 10.0
-DEFAULT_TIME_CONSTANT_S = 0.02
 
 
 class MorphologyError(GaitbotError):
@@ -93,18 +87,6 @@ class Torso:
 
     size_m: tuple[float, float, float]
     mass_kg: float
-
-
-@dataclass(frozen=True)
-class ServoResponse:
-    """How the twin's servo model responds (see ``gaitbot.twin.build``).
-
-    ``saturation_deg``: position error at which the servo's torque reaches stall torque.
-    ``time_constant_s``: rotor inertia expressed as armature / damping, in seconds.
-    """
-
-    saturation_deg: float = DEFAULT_SATURATION_DEG
-    time_constant_s: float = DEFAULT_TIME_CONSTANT_S
 
 
 @dataclass(frozen=True)
