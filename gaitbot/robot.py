@@ -80,8 +80,6 @@ from gaitbot.servo.catalog import SERVO_ID_MAX, SERVOS, STALL_DEFAULTS, Protocol
 
 ROBOT_FORMAT = "gaitbot.robot/1"
 CALIBRATION_FORMAT = "gaitbot.calibration/1"
-#: Highest servo id a bus may use per protocol: the catalog's (from firmware/protocol.toml).
-MAX_ID = SERVO_ID_MAX
 #: Degrees of range a servo must offer to hold the thesis's 110°–250°.
 NEEDED_SPAN_DEG = ANGLE_MAX_DEG - ANGLE_MIN_DEG
 #: Default soft limits written by ``gaitbot calibrate`` and in the examples: 180° ± this.
@@ -408,7 +406,7 @@ def _validate_robot(r: Robot) -> None:
     if len(set(names)) != len(names):
         dup = next(n for n in names if names.count(n) > 1)
         raise RobotError(f"joints.{dup}: listed twice; every joint has exactly one servo")
-    top = MAX_ID[r.protocol]
+    top = SERVO_ID_MAX[r.protocol]  # the catalog's, from firmware/protocol.toml
     seen: dict[int, str] = {}
     for j in r.joints:
         if not 0 <= j.servo_id <= top:

@@ -215,6 +215,7 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.cli.settings import at_least
     from gaitbot.errors import GaitbotError
     from gaitbot.evolve import backends
+    from gaitbot.evolve.ga import THESIS_GENERATIONS
     from gaitbot.files import check_writable
 
     at_least("--generations", args.generations, 1)
@@ -266,7 +267,7 @@ def run(args: argparse.Namespace) -> int:
         else:  # past-the-thesis settings run on either backend (ray: bit-identical to local)
             result = backends.evolve(
                 plan.model, out=run_dir, backend=backend, spec=plan.spec, seed=seed,
-                generations=500 if args.generations is None else args.generations, config=search,
+                generations=THESIS_GENERATIONS if args.generations is None else args.generations, config=search,
                 nthread=args.threads, on_generation=on_generation, should_stop=lambda: stop["asked"],
                 plot_every=args.plot_every, reevaluate=args.reevaluate)
     except KeyboardInterrupt:

@@ -86,12 +86,13 @@ def run(args: argparse.Namespace) -> int:
         raise GaitbotError("--reevaluate: fixed when an experiment starts; give it with --out")
     check_writable(out, "--resume" if args.resume else "--out", folder=True)
     from gaitbot.evolve import backends
+    from gaitbot.evolve.ga import THESIS_GENERATIONS
 
     backend = backends.get_backend(args.backend, address=args.address)  # an unreachable cluster fails here,
     if args.out:                                                          # before a folder is made
         experiment.plan(args.out, models=_models(args.models or ",".join(experiment.THESIS_MODELS)),
                         seeds=range(3 if args.seeds is None else args.seeds),
-                        generations=500 if args.generations is None else args.generations,
+                        generations=THESIS_GENERATIONS if args.generations is None else args.generations,
                         fitness=args.fitness or "distance", duration_s=20.0 if args.duration is None else args.duration,
                         reevaluate=args.reevaluate)
     stop = {"asked": False}

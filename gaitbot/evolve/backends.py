@@ -47,12 +47,21 @@ import socket
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable, Mapping, Protocol, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Protocol, Sequence
 
 import numpy as np
 
 from gaitbot.errors import GaitbotError
-from gaitbot.evolve.run import Evaluation, GenerationStats, RunResult
+from gaitbot.evolve.ga import THESIS_GENERATIONS
+from gaitbot.evolve.run import Evaluation, Evaluator, GenerationStats, RunResult
+
+if TYPE_CHECKING:  # types only: this module loads without MuJoCo (a Ray driver, the CLI's parser)
+    from gaitbot.evolve.cmaes import CMAESConfig
+    from gaitbot.evolve.ga import GAConfig
+    from gaitbot.evolve.twin_backend import TwinEvaluator
+    from gaitbot.gait import Gait
+    from gaitbot.twin.morphology import Morphology
+    from gaitbot.twin.spec import EvaluationSpec
 
 BACKENDS = ("local", "ray")
 LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1", "[::1]")
@@ -65,11 +74,12 @@ class BackendError(GaitbotError):
 
 
 class Backend(Protocol):
-    """Where evaluations run. ``evaluator(local)`` returns a callable with the same result."""
+    """Where evaluations run. ``evaluator(local)``: the evaluator the run loop calls, with the
+    local twin evaluator's results bit for bit (``gaitbot.evolve.twin_backend.ScoreOn``)."""
 
     name: str
 
-    def evaluator(self, local: Any) -> Callable[[np.ndarray], Evaluation]: ...
+    def evaluator(self, local: TwinEvaluator) -> Evaluator: ...
 
     def close(self) -> None: ...
 
@@ -81,7 +91,7 @@ class LocalBackend:
 
     name = "local"
 
-    def evaluator(self, local: Any) -> Any:
+    def evaluator(self, local: TwinEvaluator) -> TwinEvaluator:
         return local
 
     def close(self) -> None:
@@ -90,7 +100,7 @@ class LocalBackend:
 
 # --- ray: what runs on a worker ------------------------------------------------------------
 
-_EVALUATORS: dict[str, Any] = {}   # description key -> TwinEvaluator, per worker process
+_EVALUATORS: dict[str, TwinEvaluator] = {}   # description key -> evaluator, per worker process
 _VERSIONS: dict[str, str] = {}
 
 
@@ -140,7 +150,7 @@ def evaluate_chunk(key: str, description: Mapping[str, Any], genomes: np.ndarray
     return np.asarray(ev.fitness), {k: np.asarray(v) for k, v in ev.extras.items()}, worker_versions()
 
 
-def transfer_chunk(morph: Any, gait: Any, conditions: Sequence[Mapping[str, float]], first: int,
+def transfer_chunk(morph: Morphology, gait: Gait, conditions: Sequence[Mapping[str, float]], first: int,
                    options: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray, dict[str, str]]:
     """Score one chunk of a transfer suite on this worker (``twin.transfer.condition_distances``,
     one thread): (distance (m,), upright (m,), versions)."""
@@ -316,7 +326,7 @@ class RayBackend:
 
     # --- evaluation ---
 
-    def evaluator(self, local: Any) -> "RayEvaluator":
+    def evaluator(self, local: TwinEvaluator) -> "RayEvaluator":
         return RayEvaluator(self, local)
 
     def _get(self, refs: list) -> list:
@@ -345,7 +355,8 @@ class RayBackend:
 
     # --- transfer ---
 
-    def transfer_runner(self, morph: Any, gait: Any, *, servo_params: Any, duration_s: float,
+    def transfer_runner(self, morph: Morphology, gait: Gait, *,
+                        servo_params: Mapping[str, Mapping[str, Any]] | None, duration_s: float,
                         seed: int) -> Callable[..., tuple[np.ndarray, np.ndarray]]:
         """``twin.transfer.transfer``'s ``run_chunks`` on this cluster: the suite's conditions in
         chunks, one task each, each scored with its index in the suite (sensor-noise seeds) and
@@ -442,11 +453,11 @@ def _done(run_dir: Path) -> int:
 class RayEvaluator:
     """The local evaluator's results, computed on Ray: ``(n, L) uint8 → Evaluation``.
 
-    Everything but the call (``morphology``, ``fitness``, ``gait`` …) is the local
-    evaluator's, so the run machinery (best.json, plots) sees the same evaluator.
+    A ``run.ReusingEvaluator``: the call, ``score_rows`` and ``reuse_scope`` (the local
+    evaluator's). The run machinery (best.json, plots) reads the local ``TwinEvaluator``.
     """
 
-    def __init__(self, backend: RayBackend, local: Any) -> None:
+    def __init__(self, backend: RayBackend, local: TwinEvaluator) -> None:
         self.backend = backend
         self.local = local
         self.evaluation = local.description()  # plain data, as config.json's "evaluation"
@@ -454,10 +465,8 @@ class RayEvaluator:
         self._desc_ref = backend._ray.put(self.evaluation)
         self._checked = False
 
-    def __getattr__(self, name: str) -> Any:  # only called for names not found on self
-        if name == "local":
-            raise AttributeError(name)
-        return getattr(self.local, name)
+    def reuse_scope(self, genomes: np.ndarray) -> str | None:
+        return self.local.reuse_scope(genomes)
 
     def __call__(self, genomes: np.ndarray) -> Evaluation:
         genomes = self._as_genomes(genomes)
@@ -495,7 +504,7 @@ class RayEvaluator:
 # --- choosing a backend, and the run entry points ------------------------------------------
 
 def get_backend(name: str = "local", *, address: str | None = None, chunk_agents: int | None = None,
-                max_retries: int = 3) -> Any:
+                max_retries: int = 3) -> Backend:
     """The backend called ``name`` ("local" or "ray"); ``address`` only for ray."""
     if name == "local":
         if address is not None:
@@ -506,54 +515,36 @@ def get_backend(name: str = "local", *, address: str | None = None, chunk_agents
     raise BackendError(f"backend: {name!r} is not a backend; choose one of {', '.join(BACKENDS)}")
 
 
-def evolve(model: Any, *, out: str | os.PathLike, backend: Any = None, spec: Any = None, seed: int = 0,
-           generations: int = 500, config: Any = None, nthread: int | None = None,
+def evolve(model: Morphology | str | os.PathLike, *, out: str | os.PathLike, backend: Backend | None = None,
+           spec: EvaluationSpec | None = None, seed: int = 0, generations: int = THESIS_GENERATIONS,
+           config: GAConfig | CMAESConfig | None = None, nthread: int | None = None,
            on_generation: Callable[[GenerationStats], None] | None = None,
            should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
            reevaluate: bool = False, **settings: Any) -> RunResult:
-    """``twin_backend.evolve`` with the evaluations on ``backend`` (None or local: unchanged).
+    """``twin_backend.evolve`` with the evaluations on ``backend`` (None: this machine's).
 
     ``spec`` / ``settings``: the evaluation, as ``twin_backend.evolve``; on Ray the randomized
     conditions are drawn on the driver from the whole generation and shipped with each chunk,
     so the results equal the local backend's bit for bit.
     """
     from gaitbot.evolve import twin_backend
-    from gaitbot.evolve.run import create_run, with_generations
-    from gaitbot.twin.spec import EvaluationSpec
 
-    spec = EvaluationSpec.of(spec, **settings).with_(seed=seed)
-    if backend is None or backend.name == "local":
-        return twin_backend.evolve(model, out=out, spec=spec, seed=seed, generations=generations, config=config,
-                                   nthread=nthread, on_generation=on_generation, should_stop=should_stop,
-                                   plot_every=plot_every, reevaluate=reevaluate)
-    local = twin_backend.TwinEvaluator(model, spec, nthread=nthread)
-    ga = with_generations(config, generations)
-    remote = backend.evaluator(local)
-    run_dir = create_run(out, genome_bits=local.genome_bits, seed=seed, config=ga,
-                         evaluation=remote.evaluation, reevaluate=reevaluate)
-    return twin_backend.run_with_evaluator(run_dir, remote, seed, on_generation=on_generation,
-                                           should_stop=should_stop, plot_every=plot_every)
+    return twin_backend.evolve(model, out=out, spec=spec, seed=seed, generations=generations, config=config,
+                               nthread=nthread, on_generation=on_generation, should_stop=should_stop,
+                               plot_every=plot_every, reevaluate=reevaluate,
+                               score_on=(backend or LocalBackend()).evaluator, **settings)
 
 
-def resume(run_dir: str | os.PathLike, *, backend: Any = None, generations: int | None = None,
+def resume(run_dir: str | os.PathLike, *, backend: Backend | None = None, generations: int | None = None,
            nthread: int | None = None, on_generation: Callable[[GenerationStats], None] | None = None,
            should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
            reevaluate: bool | None = None) -> RunResult:
-    """``twin_backend.resume`` with the evaluations on ``backend`` (None or local: unchanged)."""
+    """``twin_backend.resume`` with the evaluations on ``backend`` (None: this machine's)."""
     from gaitbot.evolve import twin_backend
-    from gaitbot.evolve.run import load_config
 
-    if backend is None or backend.name == "local":
-        return twin_backend.resume(run_dir, generations=generations, nthread=nthread,
-                                   on_generation=on_generation, should_stop=should_stop, plot_every=plot_every,
-                                   reevaluate=reevaluate)
-    run_dir = Path(run_dir)
-    cfg = load_config(run_dir)
-    local = twin_backend.TwinEvaluator.from_description(cfg["evaluation"], nthread=nthread)
-    local.check_fingerprint(cfg["evaluation"].get("twin_fingerprint"))
-    return twin_backend.run_with_evaluator(run_dir, backend.evaluator(local), int(cfg["seed"]),
-                                           generations=generations, on_generation=on_generation,
-                                           should_stop=should_stop, plot_every=plot_every, reevaluate=reevaluate)
+    return twin_backend.resume(run_dir, generations=generations, nthread=nthread, on_generation=on_generation,
+                               should_stop=should_stop, plot_every=plot_every, reevaluate=reevaluate,
+                               score_on=(backend or LocalBackend()).evaluator)
 
 
 __all__ = ["BACKENDS", "Backend", "BackendError", "LocalBackend", "RayBackend", "RayEvaluator",

@@ -34,6 +34,7 @@ from typing import Any, Iterator, Mapping, Sequence
 import numpy as np
 
 from gaitbot.errors import GaitbotError
+from gaitbot.evolve.ga import THESIS_GENERATIONS, refuse_unknown
 from gaitbot.gait import THESIS_LEVELS, bits_per_angle
 
 ALGORITHMS = ("thesis", "cmaes")
@@ -50,7 +51,7 @@ class CMAESConfig:
     population: int = 15
     sigma0: float = 2.0
     x0: float = 3.5
-    generations: int = 500
+    generations: int = THESIS_GENERATIONS
     n_levels: int = THESIS_LEVELS
 
     def __post_init__(self) -> None:
@@ -74,8 +75,6 @@ class CMAESConfig:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "CMAESConfig":
-        from gaitbot.evolve.ga import refuse_unknown
-
         refuse_unknown(cls, data, "CMA-ES config", CMAESConfigError)
         return cls(**dict(data))
 

@@ -29,6 +29,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from gaitbot.errors import GaitbotError
+from gaitbot.evolve.ga import THESIS_GENERATIONS
 from gaitbot.evolve.run import (
     CONFIG,
     GenerationStats,
@@ -51,7 +52,7 @@ def run_dir_of(out: Path, model: str, seed: int) -> Path:
 
 
 def plan(out: str | os.PathLike, *, models: Sequence[str] = THESIS_MODELS, seeds: Sequence[int] = (0, 1, 2),
-         generations: int = 500, fitness: str = "distance", duration_s: float = 20.0,
+         generations: int = THESIS_GENERATIONS, fitness: str = "distance", duration_s: float = 20.0,
          pose_s: float = 1.0 / 3.0, reevaluate: bool = False) -> dict[str, Any]:
     """Make a new experiment folder with its experiment.json; refuses a non-empty folder.
 

@@ -40,6 +40,9 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 
+#: A run's default length, every entry point's (THESIS.md: the reported runs went past 500 generations).
+THESIS_GENERATIONS = 500
+
 THESIS_PARENT_ODDS_PCT = (30.0, 20.0, 20.0, 10.0, 10.0, 5.0, 3.0, 2.0)
 
 
@@ -70,7 +73,7 @@ class GAConfig:
     mutation_prob: float = 0.5
     mutation_min_bits: int = 2
     mutation_max_bits: int = 30
-    generations: int = 500
+    generations: int = THESIS_GENERATIONS
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "parent_odds_pct", tuple(float(x) for x in self.parent_odds_pct))

@@ -22,7 +22,7 @@ evaluator names per call (``reuse_scope(genomes)``; see ``TwinEvaluator.reuse_sc
 - ``--noise``: each agent draws its own conditions (from the call's key and its index), so
   no score is ever reused (scope None) and everyone is simulated, duplicates too.
 
-An evaluator without ``reuse_scope`` (a plain Python callable) is always called on the whole
+An evaluator that is not a ``run.ReusingEvaluator`` (a plain Python callable) is always called on the whole
 population; wrap a deterministic one in ``Deterministic`` to reuse its scores.
 
 **What is kept.** The scores of the generation just evaluated (every agent of it, under its
@@ -48,12 +48,6 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
-
-
-def reuse_scope(evaluate: Any, genomes: np.ndarray) -> str | None:
-    """The evaluator's scope for a call on ``genomes`` (None: its scores are never reused)."""
-    method = getattr(evaluate, "reuse_scope", None)
-    return None if method is None else method(genomes)
 
 
 class Deterministic:

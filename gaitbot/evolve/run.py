@@ -48,14 +48,14 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.evolve.cmaes import CMAESConfig, CMASearch, cma_version
 from gaitbot.evolve.ga import GAConfig, Origin, breed, genome_to_str, genomes_from_strs, random_population, rank_order
-from gaitbot.evolve.known import KnownScores, reuse_scope
+from gaitbot.evolve.known import KnownScores
 from gaitbot.evolve.versions import running_versions
 from gaitbot.files import write_json_atomic
 
@@ -85,7 +85,34 @@ class Evaluation:
     extras: Mapping[str, np.ndarray] = field(default_factory=dict)
 
 
-Evaluator = Callable[[np.ndarray], "Evaluation | np.ndarray"]
+class Evaluator(Protocol):
+    """What the loop scores a generation with: genomes (n, L) uint8 → ``Evaluation`` or fitness (n,).
+
+    A plain function is one. An evaluator that is also a ``ReusingEvaluator`` may have known
+    scores reused (``evaluate_known``); one that is not is called on every generation whole.
+    """
+
+    def __call__(self, genomes: np.ndarray) -> Evaluation | np.ndarray: ...
+
+
+@runtime_checkable
+class ReusingEvaluator(Evaluator, Protocol):
+    """An evaluator whose scores may be reused across generations (``gaitbot.evolve.known``).
+
+    ``reuse_scope(genomes)``: the scope the call's scores are valid in, None for a call whose
+    scores are never reused (e.g. noise). ``score_rows(genomes, rows)``: ``genomes[rows]``
+    scored exactly as the call on all ``genomes`` scores them (the same randomized conditions).
+    ``TwinEvaluator``, the Ray backend's ``RayEvaluator`` and ``known.Deterministic`` are ones.
+    """
+
+    def reuse_scope(self, genomes: np.ndarray) -> str | None: ...
+
+    def score_rows(self, genomes: np.ndarray, rows: Sequence[int]) -> Evaluation | np.ndarray: ...
+
+
+def reuse_scope(evaluate: Evaluator, genomes: np.ndarray) -> str | None:
+    """The evaluator's scope for a call on ``genomes`` (None: its scores are never reused)."""
+    return evaluate.reuse_scope(genomes) if isinstance(evaluate, ReusingEvaluator) else None
 
 
 @dataclass(frozen=True)

@@ -26,10 +26,11 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from gaitbot.evolve.cmaes import CMAESConfig
-from gaitbot.evolve.ga import GAConfig
+from gaitbot.evolve.ga import THESIS_GENERATIONS, GAConfig
 from gaitbot.evolve.run import (
     BEST,
     Evaluation,
+    Evaluator,
     GenerationStats,
     RunFolderError,
     RunResult,
@@ -254,11 +255,16 @@ def best_writer(run_dir: Path, evaluator: TwinEvaluator, seed: int) -> Callable[
     return write
 
 
-def evolve(model: Any, *, out: str | os.PathLike, spec: EvaluationSpec | None = None, seed: int = 0,
-           generations: int = 500, config: GAConfig | CMAESConfig | None = None, nthread: int | None = None,
-           on_generation: Callable[[GenerationStats], None] | None = None,
+#: Where a run's evaluations happen: the twin's evaluator → the one the loop calls (a
+#: backend's ``evaluator``, ``gaitbot.evolve.backends``; None: the twin's itself, on this machine).
+ScoreOn = Callable[["TwinEvaluator"], Evaluator]
+
+
+def evolve(model: Morphology | str | os.PathLike, *, out: str | os.PathLike, spec: EvaluationSpec | None = None,
+           seed: int = 0, generations: int = THESIS_GENERATIONS, config: GAConfig | CMAESConfig | None = None,
+           nthread: int | None = None, on_generation: Callable[[GenerationStats], None] | None = None,
            should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
-           reevaluate: bool = False, **settings: Any) -> RunResult:
+           reevaluate: bool = False, score_on: ScoreOn | None = None, **settings: Any) -> RunResult:
     """Start a new run of the thesis GA (or CMA-ES) on ``model`` in the new folder ``out``.
 
     ``spec``: the evaluation (``twin.spec.EvaluationSpec``; its seed becomes ``seed``), or
@@ -267,52 +273,45 @@ def evolve(model: Any, *, out: str | os.PathLike, spec: EvaluationSpec | None = 
     ``generations``), or a ``CMAESConfig`` for ``--algorithm cmaes`` (``gaitbot.evolve.cmaes``).
     Returns when the run is complete or ``should_stop`` said stop (then ``resume(out)`` goes
     on exactly). ``reevaluate``: simulate every agent every generation, known scores too (the
-    thesis's literal loop; the same results, slower; recorded in config.json).
+    thesis's literal loop; the same results, slower; recorded in config.json). ``score_on``:
+    where the evaluations run (``ScoreOn``; the results are the same bit for bit).
     """
     spec = EvaluationSpec.of(spec, **settings).with_(seed=seed)
     evaluator = TwinEvaluator(model, spec, nthread=nthread)
     ga = with_generations(config, generations)
     run_dir = create_run(out, genome_bits=evaluator.genome_bits, seed=seed, config=ga,
                          evaluation=evaluator.description(), reevaluate=reevaluate)
-    return _go(run_dir, evaluator, seed, None, on_generation, should_stop, plot_every)
+    return _go(run_dir, evaluator, _scorer(evaluator, score_on), seed, None, on_generation, should_stop,
+               plot_every)
 
 
 def resume(run_dir: str | os.PathLike, *, generations: int | None = None, nthread: int | None = None,
            on_generation: Callable[[GenerationStats], None] | None = None,
            should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
-           reevaluate: bool | None = None) -> RunResult:
+           reevaluate: bool | None = None, score_on: ScoreOn | None = None) -> RunResult:
     """Continue a twin run from its last checkpoint; ``generations`` may extend its target;
-    ``reevaluate`` (None: the run's own) as ``evolve``'s, recorded in config.json."""
+    ``reevaluate`` (None: the run's own) and ``score_on`` as ``evolve``'s, ``reevaluate``
+    recorded in config.json."""
     run_dir = Path(run_dir)
     cfg = load_config(run_dir)
     evaluator = TwinEvaluator.from_description(cfg["evaluation"], nthread=nthread)
     evaluator.check_fingerprint(cfg["evaluation"].get("twin_fingerprint"))
-    return _go(run_dir, evaluator, int(cfg["seed"]), generations, on_generation, should_stop, plot_every,
-               reevaluate)
+    return _go(run_dir, evaluator, _scorer(evaluator, score_on), int(cfg["seed"]), generations, on_generation,
+               should_stop, plot_every, reevaluate)
 
 
-def run_with_evaluator(run_dir: str | os.PathLike, evaluator: Any, seed: int, *,
-                       generations: int | None = None,
-                       on_generation: Callable[[GenerationStats], None] | None = None,
-                       should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
-                       reevaluate: bool | None = None) -> RunResult:
-    """Run (or resume) the created run folder ``run_dir`` scoring with ``evaluator``.
-
-    ``evaluator``: a ``TwinEvaluator`` or one that behaves as one (same attributes, same
-    results; the Ray backend's ``RayEvaluator``). best.json, fitness.png and the plot titles
-    come from it as for ``evolve`` / ``resume``.
-    """
-    return _go(Path(run_dir), evaluator, int(seed), generations, on_generation, should_stop, plot_every,
-               reevaluate)
+def _scorer(evaluator: TwinEvaluator, score_on: ScoreOn | None) -> Evaluator:
+    return evaluator if score_on is None else score_on(evaluator)
 
 
-def _go(run_dir: Path, evaluator: TwinEvaluator, seed: int, generations: int | None,
+def _go(run_dir: Path, evaluator: TwinEvaluator, score: Evaluator, seed: int, generations: int | None,
         on_generation: Any, should_stop: Any, plot_every: int, reevaluate: bool | None = None) -> RunResult:
+    """The loop, scoring with ``score``; best.json, fitness.png and the plot titles from ``evaluator``."""
     title = (f"{evaluator.morphology.name}, seed {seed}, fitness {evaluator.fitness} "
              f"over {evaluator.duration_s:g} s")
     ylabel = {"distance": "distance travelled (m)", "forward": "forward distance (m)",
               "walk": "walk score (m)"}[evaluator.fitness]
-    return run_generations(run_dir, evaluator, generations=generations, should_stop=should_stop,
+    return run_generations(run_dir, score, generations=generations, should_stop=should_stop,
                            on_generation=on_generation, on_best=best_writer(run_dir, evaluator, seed),
                            plot_every=plot_every, plot_title=title, plot_ylabel=ylabel,
                            reevaluate=reevaluate)

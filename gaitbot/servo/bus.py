@@ -59,8 +59,8 @@ import scservo_sdk.scservo_def
 from gaitbot.errors import PORT_FAILURES, TORQUE_UNKNOWN, GaitbotError, HardwareFault, describe_port_failure
 from gaitbot.servo import codec
 from gaitbot.servo.catalog import (
+    ANY_SERVO_ID_MAX,
     DEFAULT_LATENCY_MS,
-    SERVO_ID_MAX,
     SERVOS,
     CatalogError,
     Protocol,
@@ -72,7 +72,7 @@ from gaitbot.servo.catalog import (
 )
 from gaitbot.servo.wire import GuardedPort
 
-MAX_ID = max(SERVO_ID_MAX.values())  # the highest id of any protocol; each bus checks its own
+MAX_ID = ANY_SERVO_ID_MAX  # the highest id of any protocol; each bus checks its own
 
 
 class _FailedTransaction:

@@ -59,6 +59,9 @@ class Protocol(str, enum.Enum):
 #: (``[[protocols]] max_id``), generated into ``gaitbot/servo/id_ranges.py``: robot files, the
 #: servo bus and the firmware board check the same ranges.
 SERVO_ID_MAX: Mapping[Protocol, int] = MappingProxyType({p: _MAX_ID_BY_FAMILY[p.value] for p in Protocol})
+#: The highest id of any protocol (a scan's or an id flag's bound before the protocol is known;
+#: each bus checks its own).
+ANY_SERVO_ID_MAX = max(SERVO_ID_MAX.values())
 
 
 def max_servo_id(protocol: Protocol | str) -> int:

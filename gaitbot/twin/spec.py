@@ -38,7 +38,7 @@ NOISE_RANDOMIZE = "latency=0:0.02,jitter=2"
 PLAIN_EXTRAS = ("distance_m", "forward_m", "upright", "min_height_m", "ok")
 
 
-def _randomize(value: Any) -> Randomize:
+def _randomize(value: object) -> Randomize:
     if isinstance(value, Randomize):
         return value
     if isinstance(value, (str, type(None))):
@@ -48,7 +48,7 @@ def _randomize(value: Any) -> Randomize:
     raise GaitbotError(f"randomize: {value!r}; expected ranges such as 'friction=0.7:1.3' or 'transfer'")
 
 
-def _damage(value: Any) -> Damage:
+def _damage(value: object) -> Damage:
     if isinstance(value, Damage):
         return value
     if value is None:
@@ -75,10 +75,10 @@ class EvaluationSpec:
     duration_s: float = 20.0
     pose_s: float = THESIS_POSE_S
     trials: int = 1
-    randomize: Any = field(default_factory=Randomize)
+    randomize: Randomize = field(default_factory=Randomize)  # text, a dict or None: converted
     rank: str = "mean"
     noise: bool = False
-    damage: Any = field(default_factory=Damage)
+    damage: Damage = field(default_factory=Damage)  # a dict or None: converted
     seed: int = 0
     servo_params: Mapping[str, Mapping[str, Any]] | None = None
 

@@ -89,13 +89,14 @@ def busy_workers(dir_: Path, task_name: str) -> list[int]:
 
 def deterministic_part(run_dir: Path) -> dict:
     """What the determinism contract covers: lineage.jsonl's bytes, history.csv without its
-    wall times, checkpoint.json without elapsed_s, best.json without the run folder's name,
+    wall times, checkpoint.json without elapsed_s and history_bytes, best.json without the run folder's name,
     config.json's GA settings and evaluation."""
     from gaitbot.evolve import deterministic_history
 
     run_dir = Path(run_dir)
     ck = json.loads((run_dir / "checkpoint.json").read_text())
     ck.pop("elapsed_s")
+    ck.pop("history_bytes")  # history.csv's length: its wall-time columns grow a digit past 10 s
     best = json.loads((run_dir / "best.json").read_text())
     best["provenance"].pop("run")
     cfg = json.loads((run_dir / "config.json").read_text())

@@ -265,7 +265,6 @@ def test_known_scores_on_ray_give_the_local_reevaluating_run(backend, tmp_path):
         got, ref = (deterministic_part(tmp_path / f"{w}-{name}") for w in ("ray", "all"))
         for part in (got, ref):
             part["checkpoint"].pop("known")
-            part["checkpoint"].pop("history_bytes")
         assert got == ref, name
         assert sims[0] == 15 and min(sims) < 15, name
 

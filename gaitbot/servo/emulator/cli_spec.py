@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from gaitbot.servo.catalog import SERVO_ID_MAX, CatalogError, ServoModel, get_servo, max_servo_id
+from gaitbot.servo.catalog import ANY_SERVO_ID_MAX, CatalogError, ServoModel, get_servo, max_servo_id
 
 
-def parse_ids(text: str, top: int = max(SERVO_ID_MAX.values())) -> list[int]:
+def parse_ids(text: str, top: int = ANY_SERVO_ID_MAX) -> list[int]:
     """``"1-3,7"`` -> ``[1, 2, 3, 7]``; ids 0..top (default: the highest any protocol allows)."""
     ids: list[int] = []
     for part in text.split(","):
