@@ -34,7 +34,7 @@ def serve_robot(robot_path: str | os.PathLike, *, calibration: str | os.PathLike
     printed on the second line). ``held``: the robot held in the air (for ``gaitbot
     identify``). ``baud``: bit/s (default the robot file's). ``trace_path``: write the torso
     trace CSV there on exit. ``stop``: an event that ends serving (tests; else SIGTERM/Ctrl-C).
-    Servo parameters measured by ``gaitbot identify`` (robot file or ``NAME.servo.toml``) are used.
+    Servo parameters measured by ``gaitbot identify`` (the robot file's ``[servo_params]``) are used.
     """
     cal = load_robot_and_calibration(robot_path, calibration)
     params = load_servo_params(robot_path, cal.robot.joint_names)

@@ -182,11 +182,6 @@ def test_cli_rejects_bad_input_in_one_line(tmp_path):
         assert words in err and "Traceback" not in err
 
 
-def _simulate_available() -> bool:
-    from gaitbot.cli import COMMANDS
-    return "gaitbot.cli.simulate" in COMMANDS
-
-
 def _simulated_fitness(*args) -> float:
     p = gaitbot("simulate", *args)
     out, err = p.communicate(timeout=300)
@@ -196,7 +191,6 @@ def _simulated_fitness(*args) -> float:
     return float(m.group(1))
 
 
-@pytest.mark.skipif(not _simulate_available(), reason="gaitbot simulate is not registered yet (issue 2)")
 def test_gaitbot_simulate_prints_exactly_best_json_fitness(tmp_path, cli_reference):
     # a run with the thesis's settings (20 s, distance): simulate's defaults replay it as is
     d = tmp_path / "thesis-settings"

@@ -16,7 +16,6 @@ from gaitbot.hil.servo_params import (
     default_params,
     load_servo_params,
     save_servo_params,
-    side_path,
 )
 from gaitbot.hil.twin_servos import THERMAL_RISE_C, THERMAL_TAU_S, TwinServos, servo_temperature_c
 from gaitbot.robot import Calibration, load_robot, load_robot_and_calibration
@@ -176,6 +175,7 @@ def test_measured_params_change_the_twin(cal):
 def test_servo_params_file_round_trip(tmp_path):
     robot_path = copy_robot("thesis-1-xl430", tmp_path)
     before = robot_path.read_text()
+    files_before = [p.name for p in tmp_path.iterdir()]
     names = load_robot(robot_path).joint_names
     assert load_servo_params(robot_path, names) == {}
     p = ServoParams(12.5, 300.0, 0.025)
@@ -183,11 +183,12 @@ def test_servo_params_file_round_trip(tmp_path):
     save_servo_params(robot_path, names, {"rr_hip": ServoParams(9.0, 320.0, 0.02)})
     got = load_servo_params(robot_path, names)
     assert got["fl_knee"] == p and set(got) == {"fl_knee", "rr_hip"}
-    if written == robot_path:  # gaitbot.robot accepts the table: it lives in the robot file
-        assert "[servo_params.fl_knee]" in robot_path.read_text()
-    else:  # it does not (yet): a side file, and the robot file is untouched and still loads
-        assert written == side_path(robot_path) and robot_path.read_text() == before
-    load_robot(robot_path)
+    # the tables live in the robot file, and nowhere else; the rest of the file is as it was
+    assert written == robot_path and sorted(p.name for p in tmp_path.iterdir()) == sorted(files_before)
+    text = robot_path.read_text()
+    assert "[servo_params.fl_knee]" in text and "[servo_params.rr_hip]" in text
+    assert text.startswith(before.rstrip("\n"))
+    assert load_robot(robot_path).servo_params.keys() == {"fl_knee", "rr_hip"}
 
 
 def test_servo_params_are_validated(tmp_path):
@@ -195,8 +196,8 @@ def test_servo_params_are_validated(tmp_path):
     names = load_robot(robot_path).joint_names
     with pytest.raises(Exception, match="saturation_deg"):
         ServoParams(-1.0, 300.0, 0.02)
-    side_path(robot_path).write_text('format = "gaitbot.servo_params/1"\n[servo_params.nose]\n'
-                                     'saturation_deg = 9\nspeed_limit_deg_s = 300\ntime_constant_s = 0.02\n')
+    with robot_path.open("a") as f:
+        f.write('\n[servo_params.nose]\nsaturation_deg = 9\nspeed_limit_deg_s = 300\ntime_constant_s = 0.02\n')
     with pytest.raises(Exception, match="nose: no such joint"):
         load_servo_params(robot_path, names)
 

@@ -10,7 +10,7 @@ from gaitbot.servo.bus import open_bus
 from gaitbot.servo.catalog import SERVOS
 from gaitbot.servo.emulator import EmulatedServo, Emulator
 
-ALL_MODELS = tuple(SERVOS)  # xl430-w250, xm430-w350, ax-12a, xl-320, sts3215, scs0009
+ALL_MODELS = tuple(SERVOS)  # every servo of the catalog
 IDS = tuple(range(1, 9))
 
 

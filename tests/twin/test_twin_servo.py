@@ -6,11 +6,12 @@ import mujoco
 import pytest
 from twin_rigs import bench_arm
 
+from gaitbot.servo.catalog import SERVOS as CATALOG
 from gaitbot.servo.catalog import get_servo
 from gaitbot.twin import build_model
 from gaitbot.twin.build import angle_to_qpos_rad, qpos_to_angle_deg
 
-SERVOS = ["xl430-w250", "xm430-w350", "ax-12a", "xl-320", "sts3215", "scs0009"]
+SERVOS = list(CATALOG)  # every servo of the catalog: a new one is tested the day it is added
 
 
 @pytest.mark.parametrize("servo", SERVOS)
