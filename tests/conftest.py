@@ -3,10 +3,15 @@
 ``pytest -m "not slow"`` runs the rest (about 33 s on 2 cores); the full suite (CI,
 ``bash scripts/test.sh``) runs everything. ``scripts/slow_tests.py`` remakes the list from a
 timed run; a new test is fast until the list is remade.
+
+With ``CI=true`` (as CI sets it) a skip is a failure: the firmware toolchain, OpenGL, ffmpeg and
+Ray skips exist for a developer's machine that lacks them, and CI installs them all, so a skip
+there means CI lost a package and the test it guards would pass silently (issue 28).
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -20,3 +25,27 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.nodeid in SLOW:
             item.add_marker(pytest.mark.slow)
+
+
+def _in_ci() -> bool:
+    return os.environ.get("CI", "").strip().lower() in ("true", "1", "yes")
+
+
+def _fail_skip(report) -> None:
+    reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
+    report.outcome = "failed"
+    report.longrepr = f"CI=true: a skip is a failure here (install what the test needs): {reason}"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    report = (yield).get_result()
+    if _in_ci() and report.skipped and not hasattr(report, "wasxfail"):
+        _fail_skip(report)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_make_collect_report(collector):
+    report = (yield).get_result()  # a module-level importorskip skips at collection
+    if _in_ci() and report.skipped:
+        _fail_skip(report)
