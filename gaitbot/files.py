@@ -98,14 +98,6 @@ def _read_umask() -> int:
 _UMASK = _read_umask()
 
 
-def append_line_durable(path: str | os.PathLike, line: str) -> None:
-    """Append one line to a log file and fsync it (CSV or JSON-lines logs)."""
-    with open(path, "a", encoding="utf-8") as fh:
-        fh.write(line if line.endswith("\n") else line + "\n")
-        fh.flush()
-        os.fsync(fh.fileno())
-
-
 def load_toml(path: str | os.PathLike, what: str = "file") -> dict[str, Any]:
     """Read a TOML file; a missing or malformed file is a one-line ``GaitbotError``."""
     path = Path(path)

@@ -20,7 +20,6 @@ from __future__ import annotations
 import mmap
 import os
 import struct
-import time
 from pathlib import Path
 
 _FMT = "<d"
@@ -62,11 +61,6 @@ class SharedClock:
 
     def __exit__(self, *exc) -> None:
         self.close()
-
-
-def wall_clock() -> float:
-    """The system's monotonic clock, seconds (the same base in every process on Linux)."""
-    return time.monotonic()
 
 
 class Lockstep:

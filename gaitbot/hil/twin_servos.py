@@ -332,12 +332,6 @@ class TwinServos:
         else:
             self.trace.append(row)
 
-    def torso_at(self, t_s: float) -> np.ndarray:
-        """Torso centre (3,) metres at clock time ``t_s``: the last trace row at or before it."""
-        times = np.array([r[0] for r in self.trace])
-        i = int(np.searchsorted(times, t_s + 1e-9, side="right")) - 1
-        return np.array(self.trace[max(i, 0)][1:4])
-
     def report(self) -> dict:
         """Plain data: ``travelled_m`` (planar, from where the world started), ``upright``,
         ``up_z``, ``sim_s`` (seconds simulated), ``torso_m`` (3,)."""

@@ -82,6 +82,8 @@ class Pendulum:
         return (self.mass_kg + self.arm_mass_kg / 2.0) * physics.GRAVITY_M_S2 * self.length_m
 
     def load_torque_nm(self, q_rad, dq_rad_s=0.0):
+        """Gravity's torque on the joint (N·m) at angle ``q_rad``; ``dq_rad_s`` is taken because
+        ``servo.law.integrate`` calls a load as ``load_torque(q, dq)``, and gravity ignores it."""
         return -self.gravity_nm * np.sin(q_rad)
 
 

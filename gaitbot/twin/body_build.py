@@ -62,7 +62,7 @@ def body_spec(body: ImportedBody, *, fixed_base: bool = False,
     torso = spec.body(body.torso)
     height = body.stand_height_m
     if fixed_base:
-        height += _reach_m(spec, body) + HOLD_MARGIN_M
+        height += _reach_m(spec) + HOLD_MARGIN_M
     torso.pos = [0.0, 0.0, height]
     if not fixed_base:
         torso.add_freejoint(name="root")
@@ -90,7 +90,7 @@ def body_spec(body: ImportedBody, *, fixed_base: bool = False,
     return spec
 
 
-def _reach_m(spec: mujoco.MjSpec, body: ImportedBody) -> float:
+def _reach_m(spec: mujoco.MjSpec) -> float:
     """An upper bound of how far any part reaches from the torso (m): the model's extent."""
     m = spec.compile()
     return float(2.0 * m.stat.extent)

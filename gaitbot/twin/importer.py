@@ -198,7 +198,7 @@ def plan_import(path: str | Path, *, name: str, servo: ServoModel,
     # The torso has no joint until the twin adds its free joint: with fusion on (URDF's default)
     # writing the MJCF would fuse it, as a static body, into the world.
     spec.compiler.fusestatic = False
-    mesh_sources = _collect_meshes(spec, path, name)
+    mesh_sources = _collect_meshes(spec, path)
     _clear_world(spec, notes)
     torso = _the_torso(spec, path, notes)
     actuated = _drop_actuators(spec, notes)
@@ -219,7 +219,7 @@ def plan_import(path: str | Path, *, name: str, servo: ServoModel,
     return plan
 
 
-def _collect_meshes(spec: mujoco.MjSpec, path: Path, name: str) -> dict[str, bytes]:
+def _collect_meshes(spec: mujoco.MjSpec, path: Path) -> dict[str, bytes]:
     """Read every mesh into the spec's assets as ``<k>-<file>`` (its name in ``NAME.meshes/``,
     see ``write_meshes``); return those names → the bytes (ASCII STL made binary: MuJoCo
     reads binary STL only)."""

@@ -295,7 +295,7 @@ def trial_conditions(morph: Morphology, n: int, rng: np.random.Generator,
     return draws
 
 
-def damaged_model(mj_model, morph: Morphology, damage: Damage):
+def damaged_model(mj_model, damage: Damage):
     """A copy of the compiled twin model with ``damage`` applied (see the module docstring)."""
     m = mj_model.__copy__()
     for j in damage.disabled:
@@ -476,7 +476,7 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
     n, k = ctrl_table.shape[0], trials
     base = compiled_model(morph, servo_params)
     if damage.active:
-        base = damaged_model(base, morph, damage)
+        base = damaged_model(base, damage)
     nsim = n * k
     if rng is None:
         rng = conditions_seed(seed, ctrl_table)

@@ -174,7 +174,7 @@ def test_trials_are_seeded_common_and_deterministic():
 
 def fixed_base_joint_after(damage, commanded_deg, joint="fl_knee", seconds=1.0):
     base = build_model(M, fixed_base=True)
-    m = damaged_model(base, M, damage)
+    m = damaged_model(base, damage)
     d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, 0)
     d.ctrl[:] = angle_to_qpos_rad(commanded_deg)

@@ -145,4 +145,4 @@ def with_damage(mj_model, morph: Morphology, damage):
         return mj_model
 
     damage.check(morph)
-    return damaged_model(mj_model, morph, damage)
+    return damaged_model(mj_model, damage)
