@@ -225,71 +225,16 @@ class Robot:
         name = data.get("name", _stem(path) if path else model_src)
         if not isinstance(name, str) or not name:
             raise RobotError("name: expected a non-empty string")
-        bus = data.get("bus")
-        if not isinstance(bus, Mapping):
-            raise RobotError("bus: missing; expected a table with protocol and baud")
-        bad = sorted(set(bus) - {"protocol", "baud"})
-        if bad:
-            raise RobotError(f"bus.{bad[0]}: unknown field; [bus] has protocol and baud")
-        try:
-            protocol = Protocol(bus.get("protocol"))
-        except ValueError:
-            raise RobotError(f"bus.protocol: {bus.get('protocol')!r} is not a protocol; expected one of "
-                             f"{', '.join(p.value for p in Protocol)}") from None
-        baud = bus.get("baud", 1_000_000)
-        if isinstance(baud, bool) or not isinstance(baud, int) or baud <= 0:
-            raise RobotError(f"bus.baud: {baud!r} is not a baud rate in bit/s (e.g. 1000000)")
+        protocol, baud = _bus(data.get("bus"))
         if joint_names is None:
             model_name, joint_names = _model_joints(model_src, Path(base_dir))
         else:
             model_name = model_src
         joint_names = tuple(joint_names)
-        table = data.get("joints")
-        if not isinstance(table, Mapping) or not table:
-            raise RobotError(f"joints: missing; expected one entry per joint of {model_name!r}: "
-                             f"{', '.join(joint_names)}")
-        unknown = [j for j in table if j not in joint_names]
-        if unknown:
-            raise RobotError(f"joints.{unknown[0]}: model {model_name!r} has no such joint; "
-                             f"its joints: {', '.join(joint_names)}")
-        missing = [j for j in joint_names if j not in table]
-        if missing:
-            raise RobotError(f"joints: no servo for {', '.join(missing)} of model {model_name!r}; "
-                             "every joint needs exactly one servo")
-        joints = []
-        for jn in joint_names:
-            entry = table[jn]
-            if not isinstance(entry, Mapping):
-                raise RobotError(f"joints.{jn}: expected {{ id = N, servo = \"model\" }}")
-            bad = sorted(set(entry) - {"id", "servo", "kp", "vin_v"})
-            if bad:
-                raise RobotError(f"joints.{jn}.{bad[0]}: unknown field; a joint has id, servo and optionally "
-                                 "kp (firmware P gain) and vin_v (supply voltage)")
-            sid = entry.get("id")
-            if isinstance(sid, bool) or not isinstance(sid, int):
-                raise RobotError(f"joints.{jn}.id: {sid!r} is not a servo id (an integer)")
-            servo = entry.get("servo")
-            if not isinstance(servo, str) or servo.lower() not in SERVOS:
-                raise RobotError(f"joints.{jn}.servo: {servo!r} is not a known servo model; "
-                                 f"known models: {', '.join(SERVOS)}")
-            settings = {}
-            for key, what in (("kp", "the firmware P gain, register units"), ("vin_v", "the supply, volts")):
-                if key in entry:
-                    v = entry[key]
-                    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                        raise RobotError(f"joints.{jn}.{key}: {v!r} must be a positive number ({what})")
-                    settings[key] = float(v)
-            joints.append(JointServo(jn, sid, servo.lower(), **settings))
-        params = data.get("servo_params", {})
-        if not isinstance(params, Mapping) or not all(isinstance(v, Mapping) for v in params.values()):
-            raise RobotError("servo_params: expected a [servo_params.JOINT] table per measured joint")
-        unknown = [j for j in params if j not in joint_names]
-        if unknown:
-            raise RobotError(f"servo_params.{unknown[0]}: model {model_name!r} has no such joint; "
-                             f"its joints: {', '.join(joint_names)}")
-        return cls(name=name, model=model_name, joints=tuple(joints), protocol=protocol, baud=baud,
-                   model_source=model_src, path=path,
-                   servo_params={j: dict(v) for j, v in params.items()},
+        joints = _joints(data.get("joints"), joint_names, model_name)
+        params = _servo_params(data.get("servo_params", {}), joint_names, model_name)
+        return cls(name=name, model=model_name, joints=joints, protocol=protocol, baud=baud,
+                   model_source=model_src, path=path, servo_params=params,
                    stall=_stall_limits(data.get("stall"), protocol))
 
     def to_toml(self) -> str:
@@ -316,6 +261,76 @@ _STALL_FIELDS = {
     "load_pct": (lambda v: 0 < v <= 100, "percent of maximum load in (0, 100]"),
     "timeout_s": (lambda v: 0 < v <= 10, "seconds in (0, 10]"),
 }
+
+
+def _bus(bus: Any) -> tuple[Protocol, int]:
+    """A robot file's ``[bus]``: (protocol, baud in bit/s)."""
+    if not isinstance(bus, Mapping):
+        raise RobotError("bus: missing; expected a table with protocol and baud")
+    bad = sorted(set(bus) - {"protocol", "baud"})
+    if bad:
+        raise RobotError(f"bus.{bad[0]}: unknown field; [bus] has protocol and baud")
+    try:
+        protocol = Protocol(bus.get("protocol"))
+    except ValueError:
+        raise RobotError(f"bus.protocol: {bus.get('protocol')!r} is not a protocol; expected one of "
+                         f"{', '.join(p.value for p in Protocol)}") from None
+    baud = bus.get("baud", 1_000_000)
+    if isinstance(baud, bool) or not isinstance(baud, int) or baud <= 0:
+        raise RobotError(f"bus.baud: {baud!r} is not a baud rate in bit/s (e.g. 1000000)")
+    return protocol, baud
+
+
+def _joints(table: Any, joint_names: tuple[str, ...], model_name: str) -> tuple[JointServo, ...]:
+    """A robot file's ``[joints]``: one servo per joint of the model, in the model's order."""
+    if not isinstance(table, Mapping) or not table:
+        raise RobotError(f"joints: missing; expected one entry per joint of {model_name!r}: "
+                         f"{', '.join(joint_names)}")
+    unknown = [j for j in table if j not in joint_names]
+    if unknown:
+        raise RobotError(f"joints.{unknown[0]}: model {model_name!r} has no such joint; "
+                         f"its joints: {', '.join(joint_names)}")
+    missing = [j for j in joint_names if j not in table]
+    if missing:
+        raise RobotError(f"joints: no servo for {', '.join(missing)} of model {model_name!r}; "
+                         "every joint needs exactly one servo")
+    return tuple(_joint_servo(jn, table[jn]) for jn in joint_names)
+
+
+def _joint_servo(jn: str, entry: Any) -> JointServo:
+    """One ``joints.JOINT`` entry: ``{ id = N, servo = "model" }`` and optionally kp, vin_v."""
+    if not isinstance(entry, Mapping):
+        raise RobotError(f"joints.{jn}: expected {{ id = N, servo = \"model\" }}")
+    bad = sorted(set(entry) - {"id", "servo", "kp", "vin_v"})
+    if bad:
+        raise RobotError(f"joints.{jn}.{bad[0]}: unknown field; a joint has id, servo and optionally "
+                         "kp (firmware P gain) and vin_v (supply voltage)")
+    sid = entry.get("id")
+    if isinstance(sid, bool) or not isinstance(sid, int):
+        raise RobotError(f"joints.{jn}.id: {sid!r} is not a servo id (an integer)")
+    servo = entry.get("servo")
+    if not isinstance(servo, str) or servo.lower() not in SERVOS:
+        raise RobotError(f"joints.{jn}.servo: {servo!r} is not a known servo model; "
+                         f"known models: {', '.join(SERVOS)}")
+    settings = {}
+    for key, what in (("kp", "the firmware P gain, register units"), ("vin_v", "the supply, volts")):
+        if key in entry:
+            v = entry[key]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise RobotError(f"joints.{jn}.{key}: {v!r} must be a positive number ({what})")
+            settings[key] = float(v)
+    return JointServo(jn, sid, servo.lower(), **settings)
+
+
+def _servo_params(params: Any, joint_names: tuple[str, ...], model_name: str) -> dict[str, dict[str, Any]]:
+    """A robot file's ``[servo_params.JOINT]`` tables, as plain data (checked by hil.servo_params)."""
+    if not isinstance(params, Mapping) or not all(isinstance(v, Mapping) for v in params.values()):
+        raise RobotError("servo_params: expected a [servo_params.JOINT] table per measured joint")
+    unknown = [j for j in params if j not in joint_names]
+    if unknown:
+        raise RobotError(f"servo_params.{unknown[0]}: model {model_name!r} has no such joint; "
+                         f"its joints: {', '.join(joint_names)}")
+    return {j: dict(v) for j, v in params.items()}
 
 
 def _stall_limits(table: Any, protocol: Protocol) -> StallLimits | None:

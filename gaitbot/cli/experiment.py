@@ -59,32 +59,14 @@ def _fixed_table():
 
 
 def run(args: argparse.Namespace) -> int:
-    import signal
     import sys
 
-    from gaitbot.cli.evolve import Progress
-    from gaitbot.cli.settings import at_least, check_fixed, check_grows
     from gaitbot.evolve import experiment
-    from gaitbot.files import check_writable
 
     if args.summarize:
         _print_summary(experiment.summarize(args.summarize, at=args.at))
         return 0
-    if args.at is not None:
-        from gaitbot.errors import GaitbotError
-        raise GaitbotError("--at: only with --summarize DIR (it picks the generation the summary compares)")
-    at_least("--generations", args.generations, 1)
-    at_least("--seeds", args.seeds, 1)
-    at_least("--threads", args.threads, 1, "one per core")
-    out = args.resume or args.out
-    if args.resume:
-        design = experiment.load_design(args.resume)
-        check_fixed(_fixed_table(), args, design, what="experiment")
-        check_grows("--generations", args.generations, int(design["generations"]), "the experiment's target")
-    if args.reevaluate and not args.out:
-        from gaitbot.errors import GaitbotError
-        raise GaitbotError("--reevaluate: fixed when an experiment starts; give it with --out")
-    check_writable(out, "--resume" if args.resume else "--out", folder=True)
+    out = _checked_out(args)
     from gaitbot.evolve import backends
     from gaitbot.evolve.ga import THESIS_GENERATIONS
 
@@ -95,6 +77,47 @@ def run(args: argparse.Namespace) -> int:
                         generations=THESIS_GENERATIONS if args.generations is None else args.generations,
                         fitness=args.fitness or "distance", duration_s=20.0 if args.duration is None else args.duration,
                         reevaluate=args.reevaluate)
+    if not _sweep(args, backend, out):
+        print(f"gaitbot experiment: interrupted; every run's last checkpoint is intact. "
+              f"Resume with: gaitbot experiment thesis --resume {out}", file=sys.stderr)
+        return 130
+    _print_summary(experiment.summarize(out))
+    print(f"figure: {out}/experiment.png  summary: {out}/summary.json")
+    return 0
+
+
+def _checked_out(args: argparse.Namespace) -> str:
+    """The experiment folder, after every flag is checked (and, resuming, held to the recorded design)."""
+    from gaitbot.cli.settings import at_least, check_fixed, check_grows
+    from gaitbot.errors import GaitbotError
+    from gaitbot.evolve import experiment
+    from gaitbot.files import check_writable
+
+    if args.at is not None:
+        raise GaitbotError("--at: only with --summarize DIR (it picks the generation the summary compares)")
+    at_least("--generations", args.generations, 1)
+    at_least("--seeds", args.seeds, 1)
+    at_least("--threads", args.threads, 1, "one per core")
+    out = args.resume or args.out
+    if args.resume:
+        design = experiment.load_design(args.resume)
+        check_fixed(_fixed_table(), args, design, what="experiment")
+        check_grows("--generations", args.generations, int(design["generations"]), "the experiment's target")
+    if args.reevaluate and not args.out:
+        raise GaitbotError("--reevaluate: fixed when an experiment starts; give it with --out")
+    check_writable(out, "--resume" if args.resume else "--out", folder=True)
+    return out
+
+
+def _sweep(args: argparse.Namespace, backend, out: str) -> bool:
+    """Run (or resume) every run of the experiment in ``out`` with progress on stderr; Ctrl-C
+    stops after the running generations' checkpoints. True when every run is complete."""
+    import signal
+    import sys
+
+    from gaitbot.cli.evolve import Progress
+    from gaitbot.evolve import experiment
+
     stop = {"asked": False}
 
     def on_sigint(signum, frame):
@@ -123,29 +146,21 @@ def run(args: argparse.Namespace) -> int:
     previous = signal.signal(signal.SIGINT, on_sigint)
     try:
         if backend.name == "ray":
-            done = backend.run_experiment(out, generations=args.generations if args.resume else None,
+            return backend.run_experiment(out, generations=args.generations if args.resume else None,
                                           seeds=args.seeds if args.resume else None,
                                           should_stop=lambda: stop["asked"], on_run_done=on_run_done,
                                           on_progress=on_progress)
-        else:
-            done = experiment.run_experiment(out, generations=args.generations if args.resume else None,
-                                             seeds=args.seeds if args.resume else None,
-                                             nthread=args.threads, on_generation=on_generation,
-                                             should_stop=lambda: stop["asked"])
+        return experiment.run_experiment(out, generations=args.generations if args.resume else None,
+                                         seeds=args.seeds if args.resume else None,
+                                         nthread=args.threads, on_generation=on_generation,
+                                         should_stop=lambda: stop["asked"])
     except KeyboardInterrupt:
-        done = False
+        return False
     finally:
         signal.signal(signal.SIGINT, previous)
         backend.close()
         for bar in bars.values():
             bar.finish()
-    if not done:
-        print(f"gaitbot experiment: interrupted; every run's last checkpoint is intact. "
-              f"Resume with: gaitbot experiment thesis --resume {out}", file=sys.stderr)
-        return 130
-    _print_summary(experiment.summarize(out))
-    print(f"figure: {out}/experiment.png  summary: {out}/summary.json")
-    return 0
 
 
 def _print_summary(summary: dict) -> None:
