@@ -125,9 +125,9 @@ def _duration(seconds: float) -> str:
     return f"{h}h{m:02d}m" if h else f"{m}m{s:02d}s"
 
 
-def _ev(key: str, default=None):
-    """A reader of config.json's evaluation[key] (absent: ``default``, what the run started with)."""
-    return lambda cfg: cfg["evaluation"].get(key, default)
+def _rec(name: str):
+    """A reader of one recorded setting (``gaitbot.evolve.run.recorded_settings``)."""
+    return lambda settings: settings[name]
 
 
 def _model_given(text: str) -> str:
@@ -157,30 +157,29 @@ def _robot_given(path: str):
     return {"model": model_name(model), "servo_params": servo_params}
 
 
-# The flags fixed for a run's life, and where config.json records each (gaitbot/cli/settings.py
-# has the rule). Every other flag only says how this call runs. A new fixed flag: one more row.
+# The flags fixed for a run's life, and the recorded setting each must match (the library reads
+# them from config.json: gaitbot.evolve.run.recorded_settings; gaitbot/cli/settings.py has the
+# rule). Every other flag only says how this call runs. A new fixed flag: one more row.
 def _fixed_table():
     from gaitbot.cli.settings import Fixed
     return (
-        Fixed("--model", "model", lambda c: c["evaluation"].get("model_file") or c["evaluation"]["model"],
-              _model_given),
-        Fixed("--robot", "robot", lambda c: {"model": c["evaluation"]["model"],
-                                             "servo_params": c["evaluation"].get("servo_params")}, _robot_given,
+        Fixed("--model", "model", lambda s: s["model_file"] or s["model"], _model_given),
+        Fixed("--robot", "robot", lambda s: {"model": s["model"], "servo_params": s["servo_params"]}, _robot_given,
               lambda v: f"for model {v['model']} with " + (f"measured servos for {', '.join(v['servo_params'])}"
                                                            if v["servo_params"] else "the catalog's servos")),
-        Fixed("--seed", "seed", lambda c: c["seed"]),
-        Fixed("--algorithm", "algorithm", lambda c: c.get("algorithm", "thesis")),
-        Fixed("--fitness", "fitness", _ev("fitness")),
-        Fixed("--duration", "duration", _ev("duration_s")),
-        Fixed("--pose-s", "pose_s", _ev("pose_s")),
-        Fixed("--trials", "trials", _ev("trials", 1)),
-        Fixed("--randomize", "randomize", _ev("randomize"), _randomize_given,
+        Fixed("--seed", "seed", _rec("seed")),
+        Fixed("--algorithm", "algorithm", _rec("algorithm")),
+        Fixed("--fitness", "fitness", _rec("fitness")),
+        Fixed("--duration", "duration", _rec("duration_s")),
+        Fixed("--pose-s", "pose_s", _rec("pose_s")),
+        Fixed("--trials", "trials", _rec("trials")),
+        Fixed("--randomize", "randomize", _rec("randomize"), _randomize_given,
               lambda v: f"with --randomize {v}" if v else "without --randomize"),
-        Fixed("--rank", "rank", _ev("rank", "mean")),
-        Fixed("--noise", "noise", _ev("noise", False), shown=lambda v: "with --noise" if v else "without --noise"),
-        Fixed("--disable", "disable", lambda c: sorted((c["evaluation"].get("damage") or {}).get("disabled", [])),
+        Fixed("--rank", "rank", _rec("rank")),
+        Fixed("--noise", "noise", _rec("noise"), shown=lambda v: "with --noise" if v else "without --noise"),
+        Fixed("--disable", "disable", _rec("disabled"),
               _disabled_given, lambda v: "with --disable " + " --disable ".join(v) if v else "without --disable"),
-        Fixed("--lock", "lock", lambda c: (c["evaluation"].get("damage") or {}).get("locked", {}), _locked_given,
+        Fixed("--lock", "lock", _rec("locked"), _locked_given,
               lambda v: "with --lock " + " --lock ".join(f"{j}={a:g}" for j, a in v.items()) if v
               else "without --lock"),
     )
@@ -191,11 +190,11 @@ def _check_resume(args: argparse.Namespace, run_dir) -> bool:
     import sys
 
     from gaitbot.cli.settings import check_fixed, check_grows
-    from gaitbot.evolve.run import checkpoint_generation, load_config, target_generations
+    from gaitbot.evolve.run import checkpoint_generation, load_config, recorded_settings, target_generations
     from gaitbot.files import check_writable
 
     cfg = load_config(run_dir)
-    check_fixed(_fixed_table(), args, cfg)
+    check_fixed(_fixed_table(), args, recorded_settings(cfg))
     target = target_generations(cfg)
     check_grows("--generations", args.generations, target, "the run's target")
     check_writable(run_dir, "--resume", folder=True)

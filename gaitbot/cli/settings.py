@@ -28,7 +28,8 @@ class Fixed:
 
     ``attr``: its ``args`` attribute, None when the flag was not given (argparse default
     None). ``recorded(record)``: its value as the run's folder recorded it (``record``:
-    config.json or experiment.json, as a dict). ``given(value)``: the given value in that
+    a run's settings as ``gaitbot.evolve.run.recorded_settings`` reads them from config.json,
+    or an experiment's design, experiment.json). ``given(value)``: the given value in that
     same form (default: the value as parsed). ``shown(value)``: how the run was started, in
     words, for the message (default: "with FLAG VALUE").
     """

@@ -241,6 +241,22 @@ def load_config(run_dir: str | os.PathLike) -> dict[str, Any]:
     return data
 
 
+def recorded_settings(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """The settings a run's config.json (``load_config``) fixes for the run's life, by name: what
+    ``--resume`` holds a command line to (``gaitbot.cli.settings``). ``model`` (its name),
+    ``model_file`` (None: built in), ``servo_params`` (None: the catalog's), ``seed``, ``algorithm``,
+    ``fitness``, ``duration_s``, ``pose_s``, ``trials``, ``randomize`` (its dict; None: none),
+    ``rank``, ``noise``, ``disabled`` (sorted joints), ``locked`` (joint → degrees). A field an
+    older run did not record reads as the value it ran with."""
+    ev = cfg["evaluation"]
+    damage = ev.get("damage") or {}
+    return {"model": ev["model"], "model_file": ev.get("model_file"), "servo_params": ev.get("servo_params"),
+            "seed": cfg["seed"], "algorithm": cfg.get("algorithm", "thesis"), "fitness": ev.get("fitness"),
+            "duration_s": ev.get("duration_s"), "pose_s": ev.get("pose_s"), "trials": ev.get("trials", 1),
+            "randomize": ev.get("randomize"), "rank": ev.get("rank", "mean"), "noise": ev.get("noise", False),
+            "disabled": sorted(damage.get("disabled", [])), "locked": damage.get("locked", {})}
+
+
 def read_history(run_dir: str | os.PathLike) -> list[dict[str, float]]:
     """history.csv as a list of rows (column → number); a row cut short by a crash is left out
     (the checkpoint cuts it on resume). The one reader of the file (report, experiment, plots)."""
