@@ -32,11 +32,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from dataclasses import asdict
-
     from gaitbot.cli.settings import at_least
     from gaitbot.evolve import adapt as ad
-    from gaitbot.files import check_writable, write_json_atomic
+    from gaitbot.files import check_writable
 
     at_least("--max-trials", args.max_trials, 1)
     out = check_writable(args.out, "--out") if args.out else None
@@ -64,10 +62,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"stopped: {result.stopped}; best {best.fitness_m:.3f} m (trial {best.number}, "
           f"{best.fitness_m / undamaged:.0%} of the undamaged best {undamaged:.3f} m)")
     if out is not None:
-        write_json_atomic(out, {"format": "gaitbot.adapt/1", "repertoire": str(args.repertoire),
-                                "disable": args.disable, "lock": args.lock, "port": args.port, "settings": asdict(config),
-                                "undamaged_best_m": undamaged, "stopped": result.stopped,
-                                "trials": [asdict(t) for t in result.trials]})
+        ad.write_adapt(out, result, config, repertoire=args.repertoire, disable=args.disable, lock=args.lock,
+                       port=args.port, undamaged_best_m=undamaged)
     return 0
 
 

@@ -16,12 +16,15 @@ reaches ``alpha`` of the highest prediction μ over all elites (IT&E: 0.9), or a
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Any, Callable
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from gaitbot.errors import GaitbotError
+from gaitbot.files import write_json_atomic
 from gaitbot.gait import Gait
 from gaitbot.twin.morphology import model_name
 
@@ -63,6 +66,25 @@ class AdaptResult:
             if t.fitness_m >= share * self.undamaged_best_m:
                 return t.number
         return None
+
+
+#: The record of one adaptation (``gaitbot adapt --out``), written by ``write_adapt``.
+ADAPT_FORMAT = "gaitbot.adapt/1"
+
+
+def write_adapt(path: str | os.PathLike, result: AdaptResult, config: AdaptConfig, *, repertoire: str,
+                disable: Sequence[str] | None, lock: Sequence[str] | None, port: str | None,
+                undamaged_best_m: float) -> Path:
+    """Write an adaptation's record atomically (``ADAPT_FORMAT``): the repertoire folder, the
+    twin's damage as given (``disable`` joints, ``lock`` JOINT=DEG) or the robot's ``port``, the
+    ``settings`` (``AdaptConfig``), ``undamaged_best_m`` (the intact body's best, metres), why it
+    ``stopped`` and every trial in order."""
+    path = Path(path)
+    write_json_atomic(path, {"format": ADAPT_FORMAT, "repertoire": str(repertoire), "disable": disable,
+                             "lock": lock, "port": port, "settings": asdict(config),
+                             "undamaged_best_m": undamaged_best_m, "stopped": result.stopped,
+                             "trials": [asdict(t) for t in result.trials]})
+    return path
 
 
 def behaviour_points(direction_deg: np.ndarray, min_height_m: np.ndarray, height_max_m: float) -> np.ndarray:

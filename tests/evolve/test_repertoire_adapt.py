@@ -93,7 +93,9 @@ def test_cli_adapt_prints_each_trial_and_refuses_a_foreign_or_empty_repertoire(t
                 "--out", tmp_path / "a.json")
     assert p.returncode == 0, p.stderr
     assert "trial 1: cell" in p.stdout and "stopped:" in p.stdout
-    assert json.loads((tmp_path / "a.json").read_text())["trials"]
+    record = json.loads((tmp_path / "a.json").read_text())
+    assert record["format"] == ad.ADAPT_FORMAT and record["disable"] == ["fl_hip"] and record["trials"]
+    assert len(record["trials"]) <= 3 and record["settings"]["max_trials"] == 3
     p = gaitbot("adapt", "--repertoire", reference, "--model", "thesis-1")
     assert p.returncode == 2 and "made for model thesis-2, not thesis-1" in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
