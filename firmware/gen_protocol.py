@@ -36,17 +36,25 @@ def load(path: Path = SOURCE) -> dict[str, Any]:
     t = p["table"]
     t["max_bytes"] = (t["header_bytes"] + t["max_joints"] + 4 * t["max_joints"] * t["max_poses"]
                       + p["watch"]["block_bytes"] + 4 * t["max_joints"])
-    offset = 0
-    for field in p["status"]:
-        field["offset"] = offset
-        field["size"] = SIZES[field["type"]]
-        offset += field["size"]
-    p["status_bytes"] = offset
+    p["status_bytes"] = _lay_out(p["status"])
+    if _lay_out(p["table_header"]) != t["header_bytes"]:
+        raise SystemExit(f"{path}: [[table_header]] fields make {_lay_out(p['table_header'])} bytes, "
+                         f"[table] header_bytes says {t['header_bytes']}")
     for group in ("protocols", "commands", "reasons", "table_errors", "play_states", "store_states", "faults"):
         codes = [e["code"] for e in p[group]]
         if len(set(codes)) != len(codes):
             raise SystemExit(f"{path}: [[{group}]] repeats a code")
     return p
+
+
+def _lay_out(fields: list[dict[str, Any]]) -> int:
+    """Give each field its offset and size, one after another; returns the bytes they take."""
+    offset = 0
+    for field in fields:
+        field["offset"] = offset
+        field["size"] = SIZES[field["type"]]
+        offset += field["size"]
+    return offset
 
 
 def _num(key: str, value: int) -> str:
@@ -79,6 +87,9 @@ def render_c(p: dict[str, Any]) -> str:
             out.append(f"#define GT_{k.upper()} {_num(k, v)}{'u' if k in HEX_KEYS else ''}")
     out.append("#define GT_BAUDS {" + ", ".join(f"{b}ul" for b in t["bauds"]) + "}")
     out.append(f"#define GT_N_BAUDS {len(t['bauds'])}")
+    out.append("/* gait-table header: offset of each field */")
+    for f in p["table_header"]:
+        out.append(f"#define GTH_{f['name'].upper()} {f['offset']} /* {f['type']} {f['doc']} */")
     out.append("")
     out.append("/* fault watch */")
     for k, v in p["watch"].items():
@@ -127,6 +138,9 @@ def render_py(p: dict[str, Any]) -> str:
         if k != "bauds":
             out.append(f"GT_{k.upper()} = {_num(k, v)}")
     out.append("SUPPORTED_BAUDS = (" + ", ".join(str(b) for b in t["bauds"]) + ")")
+    out += ["#: The gait table's header: (name, offset, bytes), little-endian, in order.", "TABLE_HEADER_FIELDS = ("]
+    out += [f"    ({f['name']!r}, {f['offset']}, {f['size']}),  # {f['doc']}" for f in p["table_header"]]
+    out.append(")")
     out += ["", "# fault watch"]
     for k, v in p["watch"].items():
         out.append(f"WATCH_{k.upper()} = {_num(k, v)}")

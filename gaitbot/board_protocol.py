@@ -31,6 +31,21 @@ GT_FLAG_BIG_ENDIAN = 0x1
 GT_FEETECH_GOAL_MAX = 0x7FFF
 GT_MAX_BYTES = 479
 SUPPORTED_BAUDS = (9600, 19200, 38400, 57600, 115200, 200000, 250000, 400000, 500000, 1000000)
+#: The gait table's header: (name, offset, bytes), little-endian, in order.
+TABLE_HEADER_FIELDS = (
+    ('format', 0, 1),  # GT_FORMAT
+    ('protocol', 1, 1),  # GT_PROTO_DXL1 / GT_PROTO_DXL2 / GT_PROTO_FEETECH
+    ('flags', 2, 1),  # bit 0: goal value big-endian (Feetech SCS series)
+    ('n_joints', 3, 1),  # 1..GT_MAX_JOINTS
+    ('n_poses', 4, 1),  # 1..GT_MAX_POSES
+    ('goal_size', 5, 1),  # bytes of the goal register: 2 or 4
+    ('goal_addr', 6, 2),  # goal-position register address
+    ('pose_ms', 8, 2),  # how long each pose is held, ms
+    ('ramp_ms', 10, 2),  # ramp from the present pose to pose 0 on start, ms (0: none)
+    ('baud', 12, 4),  # servo bus baud rate, bit/s
+    ('torque_addr', 16, 2),  # torque-enable register (1 byte), written 1 on play; GT_NO_REGISTER: none
+    ('present_addr', 18, 2),  # present-position register (goal_size bytes), for the ramp; GT_NO_REGISTER: none
+)
 
 # fault watch
 WATCH_BLOCK_BYTES = 15

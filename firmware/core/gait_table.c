@@ -133,19 +133,19 @@ enum gt_error gt_parse(const uint8_t *buf, uint16_t n, gait_table_t *out)
     enum gt_error err;
     if (n < GT_HEADER_BYTES)
         return GT_ERR_LENGTH;
-    if (buf[0] != GT_FORMAT)
+    if (buf[GTH_FORMAT] != GT_FORMAT)
         return GT_ERR_FORMAT;
-    t.protocol = buf[1];
-    t.flags = buf[2];
-    t.n_joints = buf[3];
-    t.n_poses = buf[4];
-    t.goal_size = buf[5];
-    t.goal_addr = get_u16le(buf + 6);
-    t.pose_ms = get_u16le(buf + 8);
-    t.ramp_ms = get_u16le(buf + 10);
-    t.baud = get_u32le(buf + 12);
-    t.torque_addr = get_u16le(buf + 16);
-    t.present_addr = get_u16le(buf + 18);
+    t.protocol = buf[GTH_PROTOCOL];
+    t.flags = buf[GTH_FLAGS];
+    t.n_joints = buf[GTH_N_JOINTS];
+    t.n_poses = buf[GTH_N_POSES];
+    t.goal_size = buf[GTH_GOAL_SIZE];
+    t.goal_addr = get_u16le(buf + GTH_GOAL_ADDR);
+    t.pose_ms = get_u16le(buf + GTH_POSE_MS);
+    t.ramp_ms = get_u16le(buf + GTH_RAMP_MS);
+    t.baud = get_u32le(buf + GTH_BAUD);
+    t.torque_addr = get_u16le(buf + GTH_TORQUE_ADDR);
+    t.present_addr = get_u16le(buf + GTH_PRESENT_ADDR);
     if (t.n_joints < 1 || t.n_joints > GT_MAX_JOINTS)
         return GT_ERR_JOINTS;
     if (t.n_poses < 1 || t.n_poses > GT_MAX_POSES)
@@ -198,18 +198,18 @@ uint16_t gt_serialise(const gait_table_t *t, uint8_t *buf, uint16_t cap)
     uint8_t *q;
     if (t->n_joints > GT_MAX_JOINTS || t->n_poses > GT_MAX_POSES || cap < n)
         return 0;
-    buf[0] = GT_FORMAT;
-    buf[1] = t->protocol;
-    buf[2] = t->flags;
-    buf[3] = t->n_joints;
-    buf[4] = t->n_poses;
-    buf[5] = t->goal_size;
-    put_u16le(buf + 6, t->goal_addr);
-    put_u16le(buf + 8, t->pose_ms);
-    put_u16le(buf + 10, t->ramp_ms);
-    put_u32le(buf + 12, t->baud);
-    put_u16le(buf + 16, t->torque_addr);
-    put_u16le(buf + 18, t->present_addr);
+    buf[GTH_FORMAT] = GT_FORMAT;
+    buf[GTH_PROTOCOL] = t->protocol;
+    buf[GTH_FLAGS] = t->flags;
+    buf[GTH_N_JOINTS] = t->n_joints;
+    buf[GTH_N_POSES] = t->n_poses;
+    buf[GTH_GOAL_SIZE] = t->goal_size;
+    put_u16le(buf + GTH_GOAL_ADDR, t->goal_addr);
+    put_u16le(buf + GTH_POSE_MS, t->pose_ms);
+    put_u16le(buf + GTH_RAMP_MS, t->ramp_ms);
+    put_u32le(buf + GTH_BAUD, t->baud);
+    put_u16le(buf + GTH_TORQUE_ADDR, t->torque_addr);
+    put_u16le(buf + GTH_PRESENT_ADDR, t->present_addr);
     for (j = 0; j < t->n_joints; j++)
         buf[GT_HEADER_BYTES + j] = t->ids[j];
     q = buf + GT_HEADER_BYTES + t->n_joints;

@@ -5,7 +5,8 @@
  * the servo ids and the bus baud rate. The host did every conversion (angle -> tick,
  * joint -> servo id); the board only executes the table.
  *
- * Serialised form (little-endian; the same bytes travel in `upload` and sit in EEPROM):
+ * Serialised form (little-endian; the same bytes travel in `upload` and sit in EEPROM; the
+ * header offsets are GTH_* in protocol_gen.h, from firmware/protocol.toml [[table_header]]):
  *   0  u8   format        GT_FORMAT (1)
  *   1  u8   protocol      GT_PROTO_DXL1 / GT_PROTO_DXL2 / GT_PROTO_FEETECH
  *   2  u8   flags         bit 0: goal value big-endian (Feetech SCS series)

@@ -26,6 +26,19 @@
 #define GT_MAX_BYTES 479
 #define GT_BAUDS {9600ul, 19200ul, 38400ul, 57600ul, 115200ul, 200000ul, 250000ul, 400000ul, 500000ul, 1000000ul}
 #define GT_N_BAUDS 10
+/* gait-table header: offset of each field */
+#define GTH_FORMAT 0 /* u8 GT_FORMAT */
+#define GTH_PROTOCOL 1 /* u8 GT_PROTO_DXL1 / GT_PROTO_DXL2 / GT_PROTO_FEETECH */
+#define GTH_FLAGS 2 /* u8 bit 0: goal value big-endian (Feetech SCS series) */
+#define GTH_N_JOINTS 3 /* u8 1..GT_MAX_JOINTS */
+#define GTH_N_POSES 4 /* u8 1..GT_MAX_POSES */
+#define GTH_GOAL_SIZE 5 /* u8 bytes of the goal register: 2 or 4 */
+#define GTH_GOAL_ADDR 6 /* u16 goal-position register address */
+#define GTH_POSE_MS 8 /* u16 how long each pose is held, ms */
+#define GTH_RAMP_MS 10 /* u16 ramp from the present pose to pose 0 on start, ms (0: none) */
+#define GTH_BAUD 12 /* u32 servo bus baud rate, bit/s */
+#define GTH_TORQUE_ADDR 16 /* u16 torque-enable register (1 byte), written 1 on play; GT_NO_REGISTER: none */
+#define GTH_PRESENT_ADDR 18 /* u16 present-position register (goal_size bytes), for the ramp; GT_NO_REGISTER: none */
 
 /* fault watch */
 #define WATCH_BLOCK_BYTES 15

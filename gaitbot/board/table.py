@@ -28,6 +28,7 @@ from gaitbot.board_protocol import (
     PROTOCOL_FAMILY,
     PROTOCOL_TEXT,
     SUPPORTED_BAUDS,
+    TABLE_HEADER_FIELDS,
     WATCH_BLOCK_BYTES,
     WATCH_MAX_READ,
     WATCH_NO_LOAD,
@@ -151,12 +152,16 @@ class GaitTable:
 
     def to_bytes(self) -> bytes:
         """The serialised table, as uploaded and stored (layout in firmware/core/gait_table.h)."""
-        head = bytes((GT_FORMAT, int(self.protocol), GT_FLAG_BIG_ENDIAN if self.big_endian else 0,
-                      self.n_joints, self.n_poses, self.goal_size))
-        head += self.goal_address.to_bytes(2, "little") + self.pose_ms.to_bytes(2, "little")
-        head += self.ramp_ms.to_bytes(2, "little") + self.baud.to_bytes(4, "little")
-        for reg in (self.torque_address, self.present_address):
-            head += (GT_NO_REGISTER if reg is None else reg).to_bytes(2, "little")
+        fields = {"format": GT_FORMAT, "protocol": int(self.protocol),
+                  "flags": GT_FLAG_BIG_ENDIAN if self.big_endian else 0, "n_joints": self.n_joints,
+                  "n_poses": self.n_poses, "goal_size": self.goal_size, "goal_addr": self.goal_address,
+                  "pose_ms": self.pose_ms, "ramp_ms": self.ramp_ms, "baud": self.baud,
+                  "torque_addr": GT_NO_REGISTER if self.torque_address is None else self.torque_address,
+                  "present_addr": GT_NO_REGISTER if self.present_address is None else self.present_address}
+        head = bytearray(GT_HEADER_BYTES)
+        for name, offset, size in TABLE_HEADER_FIELDS:  # the layout generated from firmware/protocol.toml
+            head[offset:offset + size] = fields[name].to_bytes(size, "little")
+        head = bytes(head)
         body = bytes(self.servo_ids)
         for row in self.ticks:
             for t in row:
@@ -169,27 +174,27 @@ class GaitTable:
         if len(data) < GT_HEADER_BYTES:
             raise TableError(TableErr.LENGTH, f"gait table: {len(data)} bytes, shorter than the "
                              f"{GT_HEADER_BYTES}-byte header")
-        if data[0] != GT_FORMAT:
-            raise TableError(TableErr.FORMAT, f"gait table: format {data[0]}, this gaitbot writes {GT_FORMAT}")
-        n_j, n_p = data[3], data[4]
+        h = {name: int.from_bytes(data[offset:offset + size], "little") for name, offset, size in TABLE_HEADER_FIELDS}
+        if h["format"] != GT_FORMAT:
+            raise TableError(TableErr.FORMAT, f"gait table: format {h['format']}, this gaitbot writes {GT_FORMAT}")
+        n_j, n_p = h["n_joints"], h["n_poses"]
         _check_shape(n_j, n_p)
         want = GT_HEADER_BYTES + n_j + 4 * n_j * n_p
         watched = want + WATCH_BLOCK_BYTES + 4 * n_j
         if len(data) not in (want, watched):
             raise TableError(TableErr.LENGTH, f"gait table: {len(data)} bytes, expected {want} for "
                              f"{n_j} joints × {n_p} poses ({watched} with the fault watch)")
-        if data[2] & ~GT_FLAG_BIG_ENDIAN:
-            raise TableError(TableErr.PROTOCOL, f"gait table: flags {data[2]:#04x}; only bit 0 (big-endian) exists")
+        if h["flags"] & ~GT_FLAG_BIG_ENDIAN:
+            raise TableError(TableErr.PROTOCOL, f"gait table: flags {h['flags']:#04x}; only bit 0 (big-endian) exists")
         ids = tuple(data[GT_HEADER_BYTES:GT_HEADER_BYTES + n_j])
         q = GT_HEADER_BYTES + n_j
         ticks = tuple(tuple(int.from_bytes(data[q + 4 * (p * n_j + j):q + 4 * (p * n_j + j) + 4], "little",
                                            signed=True) for j in range(n_j)) for p in range(n_p))
-        return cls(protocol=data[1], goal_address=int.from_bytes(data[6:8], "little"), goal_size=data[5],
-                   baud=int.from_bytes(data[12:16], "little"), pose_ms=int.from_bytes(data[8:10], "little"),
-                   servo_ids=ids, ticks=ticks, big_endian=bool(data[2] & GT_FLAG_BIG_ENDIAN),
-                   ramp_ms=int.from_bytes(data[10:12], "little"),
-                   torque_address=_reg_or_none(int.from_bytes(data[16:18], "little")),
-                   present_address=_reg_or_none(int.from_bytes(data[18:20], "little")),
+        return cls(protocol=h["protocol"], goal_address=h["goal_addr"], goal_size=h["goal_size"],
+                   baud=h["baud"], pose_ms=h["pose_ms"], servo_ids=ids, ticks=ticks,
+                   big_endian=bool(h["flags"] & GT_FLAG_BIG_ENDIAN), ramp_ms=h["ramp_ms"],
+                   torque_address=_reg_or_none(h["torque_addr"]),
+                   present_address=_reg_or_none(h["present_addr"]),
                    watch=FaultWatch.from_bytes(data[want:], n_j) if len(data) == watched else None)
 
 
