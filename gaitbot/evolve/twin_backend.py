@@ -70,7 +70,8 @@ class TwinEvaluator:
     With the defaults the evaluation is ``gaitbot.twin.evaluate``'s, bit for bit.
     """
 
-    def __init__(self, model: Any, spec: EvaluationSpec | None = None, *, n_poses: int = THESIS_POSES,
+    def __init__(self, model: Morphology | str | os.PathLike, spec: EvaluationSpec | None = None, *,
+                 n_poses: int = THESIS_POSES,
                  n_levels: int = THESIS_LEVELS, nthread: int | None = None,
                  model_file: str | None = None, **settings: Any) -> None:
         """``spec``: the evaluation, passed whole; or ``settings``, ``EvaluationSpec``'s fields
