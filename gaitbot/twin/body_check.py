@@ -27,8 +27,8 @@ import numpy as np
 from gaitbot.gait import STRAIGHT_DOWN_DEG
 from gaitbot.twin.body import ImportedBody
 from gaitbot.twin.build import build_model
-from gaitbot.twin.findings import OVERLAP_TOL_M, REACH_TOL_M, Finding, standing_at_home
-from gaitbot.twin.importer import collision_geoms
+from gaitbot.twin.findings import REACH_TOL_M, Finding, standing_at_home
+from gaitbot.twin.importer import OVERLAP_TOL_M, collision_geoms
 
 
 def grid_poses(body: ImportedBody) -> list[tuple[str, np.ndarray]]:

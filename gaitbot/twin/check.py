@@ -45,7 +45,8 @@ from gaitbot.servo.catalog import get_servo
 from gaitbot.twin.body_check import body_reach, self_collisions
 from gaitbot.twin.build import angle_to_qpos_rad, build_model
 from gaitbot.twin.evaluate import compiled_model
-from gaitbot.twin.findings import OVERLAP_TOL_M, REACH_TOL_M, Finding, standing_at_home
+from gaitbot.twin.findings import REACH_TOL_M, Finding, standing_at_home
+from gaitbot.twin.importer import OVERLAP_TOL_M
 from gaitbot.twin.morphology import Morphology, as_morphology, is_imported
 from gaitbot.twin.rollout import replay
 

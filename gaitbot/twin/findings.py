@@ -1,5 +1,6 @@
-"""What check-model's two checkers share: a finding, the tolerances both measure against, and
-the twin posed at its home key.
+"""What check-model's two checkers share: a finding, the reach tolerance both measure against
+(the overlap one is the importer's, ``twin.importer.OVERLAP_TOL_M``), and the twin posed at its
+home key.
 
 ``twin/check.py`` checks a box body and ``twin/body_check.py`` an imported one; check.py calls
 body_check for an imported body, so what both use lives here, below both.
@@ -15,7 +16,6 @@ import mujoco
 from gaitbot.twin.build import HOME_KEY
 from gaitbot.twin.evaluate import compiled_model
 
-OVERLAP_TOL_M = 0.001   # penetration that counts as overlap
 REACH_TOL_M = 0.005     # foot clearance that counts as not reaching
 
 
