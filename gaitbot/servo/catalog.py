@@ -34,6 +34,7 @@ from types import MappingProxyType
 from typing import Mapping
 
 from gaitbot.errors import GaitbotError
+from gaitbot.servo import tables as _tables
 from gaitbot.servo.id_ranges import MAX_SERVO_ID as _MAX_ID_BY_FAMILY
 
 
@@ -214,6 +215,11 @@ class ServoModel:
     default_kp: float = 32.0
     #: Identified physics (BAM), or None: ``physics`` derives them from the datasheet.
     measured: ServoPhysics | None = None
+    #: Every register as the maker's table lists it, with factory values and accepted ranges
+    #: (``gaitbot.servo.tables``); empty: only ``registers`` are known (the emulator then
+    #: answers those alone).
+    #: Torque Enable's factory value there is the torque at power-up (Dynamixel off, Feetech on).
+    control_table: tuple[_tables.Field, ...] = ()
 
     @property
     def homing_sign(self) -> int:
@@ -441,7 +447,13 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
         voltage_range_v=(6.5, 12.0), max_temperature_c=72.0, mass_kg=0.0572,
         registers=_X_SERIES, error_bits=_X_ERRORS, error_register=Reg.HARDWARE_ERROR,
         baud_codes=_X_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/x/xl430-w250/",
-        default_kp=800.0),  # e-Manual: Position P Gain (84), initial value 800
+        control_table=_tables.XL430_W250,
+        # The e-Manual's XL430-W250 table gives Position P Gain (84) an initial value of 640 (the
+        # control table above, which the emulator ships); 800 is the XM430's. Kept at 800 here: the
+        # twin's datasheet law divides by it, and 640 moves the committed XL430 results (thesis-2-xl430
+        # plain-gen0172 replays 2.410 m instead of its recorded 2.484 m; issue 25): changing it needs
+        # a re-record. deploy's preflight writes this gain, so a bench XL430 runs the twin's 800.
+        default_kp=800.0),
     ServoModel(
         name="xm430-w350", maker="ROBOTIS", protocol=Protocol.DXL2, model_number=1020,
         byte_order="little", resolution=4096, span_deg=360.0,
@@ -451,6 +463,7 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
         registers=_XM_SERIES, error_bits=_X_ERRORS, error_register=Reg.HARDWARE_ERROR,
         baud_codes=_X_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/x/xm430-w350/",
         stall_current_a=2.3,  # e-Manual: stall current 2.3 A at 12 V
+        control_table=_tables.XM430_W350,
         default_kp=800.0),  # e-Manual: Position P Gain (84), initial value 800
     ServoModel(
         name="ax-12a", maker="ROBOTIS", protocol=Protocol.DXL1, model_number=12,
@@ -460,6 +473,7 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
         voltage_range_v=(9.0, 12.0), max_temperature_c=70.0, mass_kg=0.0546,
         registers=_AX_SERIES, error_bits=_P1_ERRORS, error_register=None,
         baud_codes=_AX_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/ax/ax-12a/",
+        control_table=_tables.AX_12A,
         default_kp=32.0),  # e-Manual: CW/CCW compliance slope, initial value 32 (its "gain", our reading)
         # Model number 12 and the control table cross-checked (not on hardware) against two
         # independent transcriptions: a Dynamixel model-number header (AX_12A 12) and
@@ -472,6 +486,7 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
         voltage_range_v=(6.0, 8.4), max_temperature_c=65.0, mass_kg=0.0167,
         registers=_XL320, error_bits=_XL320_ERRORS, error_register=Reg.HARDWARE_ERROR,
         baud_codes=_XL320_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/x/xl320/",
+        control_table=_tables.XL_320,
         default_kp=32.0,  # e-Manual: P Gain (29), initial value 32; BAM's XL320Actuator kp = 32
         measured=ServoPhysics(
             # github.com/Rhoban/bam params/xl320/m2.json: kt 0.9413, R 34.18 Ω. BAM published no
@@ -502,6 +517,7 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
         registers=_STS_SERIES, error_bits=_FEETECH_ERRORS, error_register=Reg.HARDWARE_ERROR,
         baud_codes=_FEETECH_BAUDS, datasheet="https://www.feetechrc.com/ (STS3215 product page)",
         unconfirmed=("voltage_range_v", "max_temperature_c", "baud_codes"),
+        control_table=_tables.STS_SERIES,
         default_kp=32.0,  # Feetech memory table: P coefficient (21), 32; BAM's STS3215Actuator kp = 32
         measured=ServoPhysics(
             # github.com/Rhoban/bam params/feetech_sts3215_7_4V/m1.json: kt 1.1826, R 2.7156 Ω,
@@ -525,6 +541,7 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
         registers=_STS_SERIES, error_bits=_FEETECH_ERRORS, error_register=Reg.HARDWARE_ERROR,
         baud_codes=_FEETECH_BAUDS, datasheet="https://www.feetechrc.com/ (STS3215 C018 product page)",
         unconfirmed=("no_load_speed_rpm", "voltage_range_v", "max_temperature_c", "mass_kg", "baud_codes"),
+        control_table=_tables.STS_SERIES,
         default_kp=32.0,
         measured=ServoPhysics(
             # github.com/Rhoban/bam params/feetech_sts3215_12V/m1.json (actuator "sts321512v"):
@@ -544,7 +561,8 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
         voltage_range_v=(3.7, 6.0), max_temperature_c=70.0, mass_kg=0.018,
         registers=_XL330_SERIES, error_bits=_X_ERRORS, error_register=Reg.HARDWARE_ERROR,
         baud_codes=_X_BAUDS, datasheet="https://emanual.robotis.com/docs/en/dxl/x/xl330-m288/",
-        stall_current_a=1.47, default_kp=400.0,  # e-Manual: Position P Gain (84), initial value 400
+        stall_current_a=1.47, control_table=_tables.XL330_M288,
+        default_kp=400.0,  # e-Manual: Position P Gain (84), initial value 400
         measured=ServoPhysics(
             # github.com/Rhoban/bam params/xl330/m1.json: kt 0.3029, R 3.368 Ω, armature
             # 1.725e-3 kg·m², friction_base 0.02056 N·m, friction_viscous 0.007825 N·m·s/rad.
@@ -565,6 +583,7 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
         registers=_SCS_SERIES, error_bits=_FEETECH_ERRORS, error_register=Reg.HARDWARE_ERROR,
         baud_codes=_FEETECH_BAUDS, datasheet="https://www.feetechrc.com/ (SCS0009 product page)",
         unconfirmed=("voltage_range_v", "max_temperature_c", "mass_kg", "baud_codes", "default_kp"),
+        control_table=_tables.SCS_SERIES,
         default_kp=32.0),
 )})
 

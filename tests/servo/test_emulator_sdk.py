@@ -113,19 +113,31 @@ def test_protocol2_instructions(clock):
 
 
 def test_protocol2_refusals_come_back_as_the_manuals_error_codes(clock):
+    """e-Manual, Protocol 2.0 status error: 0x01 result fail .. 0x07 access (issue 25)."""
     emu = Emulator("dynamixel2", [EmulatedServo(1, "xl430-w250")], clock=clock)
     port, ph = emu.memory_port(), dxl.PacketHandler(2.0)
     assert ph.write4ByteTxRx(port, 1, 132, 5)[1] == 7            # read-only: access
+    assert ph.write1ByteTxRx(port, 1, 14, 0)[1] == 7              # an undefined address: access
+    assert ph.write2ByteTxRx(port, 1, 116, 5)[1] == 5             # half of the 4-byte goal: data length
+    assert ph.write4ByteTxRx(port, 1, 20, 0x7FFFFFFF)[1] == 4     # homing offset beyond ±1 044 479: range
+    assert ph.write1ByteTxRx(port, 1, 7, 253)[1] == 4             # id 253 (header byte): range
+    assert ph.write1ByteTxRx(port, 1, 8, 9)[1] == 4               # no such baud code: range
+    assert ph.write1ByteTxRx(port, 1, 11, 2)[1] == 4              # XL430 has no current mode: range
+    assert ph.action(port, 1) == dxl.COMM_SUCCESS                  # the SDK reads no status for ACTION:
+    status = port.ser.read(64)                                     # nothing registered: instruction
+    assert status[7:9] == b"\x55\x02"
     assert ph.write1ByteTxRx(port, 1, 64, 1)[1] == 0
     assert ph.write1ByteTxRx(port, 1, 8, 1)[1] == 7               # EEPROM with torque on
     assert ph.write4ByteTxRx(port, 1, 116, 5000)[1] == 6          # beyond max position limit
-    # outside the table: data range error, no data; the SDK hands back the CRC as "data"
+    # outside the table: access error, no data; the SDK hands back the CRC as "data"
     # (and read4ByteTxRx would raise IndexError): the bus checks reply lengths
     data, result, error = ph.readTxRx(port, 1, 5000, 4)
-    assert (result, error, len(data)) == (dxl.COMM_SUCCESS, 4, 2)
-    assert emu.servos[1].goal_tick == 2048
+    assert (result, error, len(data)) == (dxl.COMM_SUCCESS, 7, 2)
+    assert emu.servos[1].goal_tick == 2048 and emu.servos[1].get(Reg.HOMING_OFFSET) == 0
+    assert emu.servos[1].servo_id == 1
     port.is_using = False
-    assert ph.clearMultiTurn(port, 1)[1] == 2                     # an instruction we lack
+    assert ph.clearMultiTurn(port, 1) == (dxl.COMM_SUCCESS, 0)    # at rest: cleared
+    assert emu.stats["internal_errors"] == 0
 
 
 def test_a_host_at_another_baud_rate_gets_no_answer():

@@ -155,10 +155,10 @@ def test_sdk_sends_unstuffed_packets_and_the_emulator_takes_them():
     sent = []
     write = bus._port.ser.write
     bus._port.ser.write = lambda data: (sent.append(bytes(data)), write(data))[1]
-    bus.write(1, "goal_speed", 0x00FDFFFF)  # bytes FF FF FD 00: must be stuffed on the wire
-    assert b"\xff\xff\xfd\x00" in sent[-1][7:]  # inside inst..params
+    bus.write(1, "homing_offset", -131073)  # bytes FF FF FD FF: must be stuffed on the wire
+    assert b"\xff\xff\xfd\xff" in sent[-1][7:]  # inside inst..params
     assert b"\xff\xff\xfd\xfd" not in sent[-1]  # dynamixel_sdk 4.1.0 drops addStuffing's result
-    assert bus.read(1, "goal_speed") == 0x00FDFFFF  # the reply is stuffed and un-stuffed
+    assert bus.read(1, "homing_offset") == -131073  # the reply is stuffed and un-stuffed
 
 
 def test_a_reply_without_data_is_caught_by_the_length_check():

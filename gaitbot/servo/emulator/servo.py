@@ -19,8 +19,8 @@ from __future__ import annotations
 from typing import Callable
 from typing import Protocol as _TypingProtocol
 
-from gaitbot.servo import codec
-from gaitbot.servo.catalog import CatalogError, Protocol, Reg, ServoModel, get_servo, max_servo_id
+from gaitbot.servo import codec, tables
+from gaitbot.servo.catalog import CatalogError, Protocol, Reg, Register, ServoModel, get_servo, max_servo_id
 
 # Hardware errors after which a servo drops torque and refuses to enable it until rebooted
 # (the X series' default Shutdown register, and what an AX-12A / Feetech does on overload).
@@ -29,8 +29,10 @@ SHUTDOWN_ERRORS = frozenset({"overload", "overheating", "electrical shock", "mot
 ROOM_TEMPERATURE_C = 25.0
 
 # The error a refused host request gets, by kind; each protocol layer maps the kind to its
-# own error code.
-ACCESS, RANGE, LIMIT = "access", "range", "limit"
+# own error code. ACCESS: read-only, EEPROM locked by torque, or an address the table does not
+# define; RANGE: a value outside what the register accepts; LIMIT: a goal outside the position
+# limits; LENGTH: part of a multi-byte register (Protocol 2.0); FAIL: the servo cannot do it now.
+ACCESS, RANGE, LIMIT, LENGTH, FAIL = "access", "range", "limit", "length", "fail"
 
 
 class MotionModel(_TypingProtocol):
@@ -86,14 +88,31 @@ class EmulatedServo:
         top = max_servo_id(self.model.protocol)
         if isinstance(servo_id, bool) or not isinstance(servo_id, int) or not 0 <= servo_id <= top:
             raise CatalogError(f"servo_id must be an int in 0..{top} ({self.model.protocol.value}), got {servo_id!r}")
-        size = max(r.address + r.size for r in self.model.registers.values())
+        m = self.model
+        size = max([r.address + r.size for r in m.registers.values()]
+                   + [f.address + f.size for f in m.control_table])
         self.memory = bytearray(size)
-        self._regs = dict(self.model.registers)  # Reg (or its string) -> Register
-        self._order = self.model.byte_order
+        self._regs = dict(m.registers)  # Reg (or its string) -> Register
+        self._order = m.byte_order
         self._at: list[list] = [[] for _ in range(size)]  # address -> registers covering it
         for reg, r in self._regs.items():
             for a in range(r.address, r.address + r.size):
                 self._at[a].append((reg, r))
+        # The maker's whole table (where the catalog has it): address -> field covering it.
+        self._field_at: list[tuple[tables.Field, Register] | None] = [None] * size
+        for f in m.control_table:
+            r = Register(f.address, f.size, writable=f.writable, signed=f.signed, sign_bit=f.sign_bit)
+            for a in range(f.address, f.address + f.size):
+                self._field_at[a] = (f, r)
+        self._defined = bool(m.control_table)  # writes outside the table's fields are refused
+        self._p2 = m.protocol is Protocol.DXL2
+        # Indirect Data n -> the Indirect Address n register that names its target (X series).
+        self._indirect: dict[int, int] = {}
+        if any(f.name == "Indirect Address 1" for f in m.control_table):
+            for first_address, first_data, count in tables.X_INDIRECT_BANKS:
+                for k in range(count):
+                    self._indirect[first_data + k] = first_address + 2 * k
+        self._by_name = {f.name: f for f in m.control_table}
         self.motion: MotionModel | None = motion
         self.listeners: list[Callable[["EmulatedServo", Reg, int], None]] = []
         self.pending_write: tuple[int, bytes] | None = None  # a reg write awaiting action
@@ -106,13 +125,19 @@ class EmulatedServo:
         self.late_replies = 0
         self.late_s = 0.1
         self.blocked = False
+        self.baud_override: int | None = None  # a rate the catalog has no code for (until written)
         self._frac = 0.0
         self._init_table(servo_id, position_tick)
 
     def _init_table(self, servo_id: int, position_tick: int | None) -> None:
         m = self.model
+        for f, r in {id(e[0]): e for e in self._field_at if e is not None}.values():
+            if f.factory is not None:  # every register at its factory value first
+                self.memory[f.address:f.address + f.size] = codec.encode(r, f.factory, self._order)
         mid = m.resolution // 2 if position_tick is None else position_tick
         fw = 45 if m.protocol is Protocol.DXL2 else 3 if m.protocol is Protocol.FEETECH else 24
+        tabled = {self._field_at[r.address][0].address for r in m.registers.values()
+                  if self._field_at[r.address] is not None and self._field_at[r.address][0].factory is not None}
         defaults = {
             Reg.MODEL_NUMBER: m.model_number, Reg.FIRMWARE_VERSION: fw, Reg.ID: servo_id,
             Reg.BAUD_RATE: m.baud_codes.get(1_000_000, 0), Reg.RETURN_DELAY: 0,
@@ -127,8 +152,10 @@ class EmulatedServo:
             Reg.EEPROM_LOCK: 1,  # Feetech ships locked: EEPROM writes not saved until unlocked
             Reg.POSITION_P_GAIN: int(round(m.default_kp)),  # the factory gain
         }
+        own = (Reg.ID, Reg.BAUD_RATE, Reg.GOAL_POSITION, Reg.PRESENT_POSITION, Reg.EEPROM_LOCK)
         for reg, value in defaults.items():
-            if reg in m.registers:
+            # the table's factory value wins, but for what this emulated servo is given
+            if reg in m.registers and (reg in own or m.registers[reg].address not in tabled):
                 self.set(reg, value)
         self._saved = bytes(self.memory[:m.eeprom_end])  # the EEPROM as a power cycle restores it
 
@@ -278,44 +305,122 @@ class EmulatedServo:
         self.set_present(load=load, velocity=0, moving=False)
 
     # --- the host's requests -----------------------------------------------------------
+    def _targets(self, address: int, length: int) -> list[int]:
+        """The address each of ``length`` bytes from ``address`` stands for: itself, or for an
+        Indirect Data byte, the address its Indirect Address register names."""
+        if not self._indirect:
+            return list(range(address, address + length))
+        out = []
+        for a in range(address, address + length):
+            pointer = self._indirect.get(a)
+            if pointer is None:
+                out.append(a)
+            else:
+                t = int.from_bytes(self.memory[pointer:pointer + 2], "little")
+                out.append(t if t < len(self.memory) else a)
+        return out
+
     def host_read(self, address: int, length: int) -> bytes | str:
-        """The bytes at ``address``, or the error kind (``RANGE``) if outside the table."""
-        if length < 1 or address + length > len(self.memory):
-            return RANGE
+        """The bytes at ``address`` (Indirect Data read through), or the error kind
+        (``ACCESS``: past the end of the table, as the e-Manuals answer an undefined address)."""
+        if length < 1 or address < 0 or address + length > len(self.memory):
+            return ACCESS
+        if self._indirect and any(a in self._indirect for a in range(address, address + length)):
+            return bytes(self.memory[t] for t in self._targets(address, length))
         return bytes(self.memory[address:address + length])
 
     def host_write(self, address: int, data: bytes) -> str | None:
-        """Apply a host write; returns None, or the error kind that refused it.
+        """Apply a host write; returns None, or the error kind that refused it (nothing changed).
 
-        Refused: outside the table (``RANGE``); a read-only register or (Protocol 2.0) the
-        EEPROM area while torque is on (``ACCESS``); a goal outside the position limits
-        (``LIMIT``). Torque enable = 1 is ignored while a shutdown error is latched.
+        Refused: past the table or (where the catalog has the maker's whole table) onto an
+        address it does not define, a read-only register, or (Protocol 2.0) the EEPROM area while
+        torque is on (``ACCESS``); on Protocol 2.0 part of a multi-byte register (``LENGTH``); a
+        value the register does not accept, such as an id above 252 or a baud code the model
+        lacks (``RANGE``); a goal outside the position limits, or in extended position mode
+        outside ±1 048 575 (``LIMIT``). Indirect Data bytes write where their Indirect Address
+        registers point. Torque enable = 1 is ignored while a shutdown error is latched.
         """
         end = address + len(data)
-        if not data or end > len(self.memory):
-            return RANGE
+        if not data or address < 0 or end > len(self.memory):
+            return ACCESS
+        if self._indirect and any(a in self._indirect for a in range(address, end)):
+            runs: list[tuple[int, bytearray]] = []
+            for t, byte in zip(self._targets(address, len(data)), data):
+                if runs and runs[-1][0] + len(runs[-1][1]) == t:
+                    runs[-1][1].append(byte)
+                else:
+                    runs.append((t, bytearray([byte])))
+            for t, chunk in runs:  # every piece checked before any is written
+                refusal = self._check_write(t, bytes(chunk))
+                if refusal is not None:
+                    return refusal
+            for t, chunk in runs:
+                self._apply_write(t, bytes(chunk))
+            return None
+        refusal = self._check_write(address, data)
+        if refusal is None:
+            self._apply_write(address, data)
+        return refusal
+
+    def _check_write(self, address: int, data: bytes) -> str | None:
+        end = address + len(data)
         plan = self._write_plan.get((address, end))
         if plan is None:
             plan = self._write_plan[(address, end)] = self._plan(address, end)
-        touched, read_only, eeprom, goal, refer = plan
-        if read_only:
+        touched, read_only, eeprom, goal, refer, fields, undefined, partial = plan
+        if undefined or read_only or (eeprom and self.torque_enabled):
             return ACCESS
-        if eeprom and self.torque_enabled:
-            return ACCESS
+        if partial:
+            return LENGTH
+        for f, r in fields:  # each field the write touches, with its new bytes
+            new = bytearray(self.memory[f.address:f.address + f.size])
+            lo, hi = max(address, f.address), min(end, f.address + f.size)
+            new[lo - f.address:hi - f.address] = data[lo - address:hi - address]
+            value = codec.decode(r, new, self._order)
+            if f.allowed and value not in f.allowed:
+                return RANGE
+            if (f.lo is not None and value < f.lo) or (f.hi is not None and value > f.hi):
+                return RANGE
+            if f.name == "Baud Rate" and value not in self.model.baud_codes.values():
+                return RANGE
         if goal is not None:
             new = bytearray(self.memory[goal.address:goal.address + goal.size])
             lo = max(address, goal.address)
             hi = min(end, goal.address + goal.size)
             new[lo - goal.address:hi - goal.address] = data[lo - address:hi - address]
             g = codec.decode(goal, new, self._order)
-            if not self.get(Reg.MIN_POSITION_LIMIT) <= g <= self.get(Reg.MAX_POSITION_LIMIT):
+            if self.extended_position:
+                low, high = tables.EXTENDED_GOAL_RANGE
+            else:
+                low, high = self.get(Reg.MIN_POSITION_LIMIT), self.get(Reg.MAX_POSITION_LIMIT)
+            if not low <= g <= high:
                 return LIMIT
+        if refer:  # a new homing offset / drive mode must leave present position representable
+            saved = bytes(self.memory[address:end])
+            actual = self.actual_tick
+            self.memory[address:end] = data
+            try:
+                present = self.host_tick(actual)
+                lo_p, hi_p = codec.value_range(self._regs[Reg.PRESENT_POSITION])
+                bad = not lo_p <= present <= hi_p
+            finally:
+                self.memory[address:end] = saved
+            if bad:
+                return RANGE
+        return None
+
+    def _apply_write(self, address: int, data: bytes) -> None:
+        end = address + len(data)
+        touched, refer = self._write_plan[(address, end)][0], self._write_plan[(address, end)][4]
         torque = self._regs.get(Reg.TORQUE_ENABLE)
         actual = self.actual_tick if refer else None
         self.memory[address:end] = data
         self.settled = False
         if actual is not None:  # homing offset or drive mode changed: present moves, the shaft does not
             self.set(Reg.PRESENT_POSITION, self.host_tick(actual))
+        baud = self._regs.get(Reg.BAUD_RATE)
+        if baud is not None and address <= baud.address < end:
+            self.baud_override = None  # the rate the register now holds
         if address < len(self._saved) and self._saves():
             self._saved = bytes(self.memory[:len(self._saved)])
         if torque is not None and self.error_bits and self.error_bits & self._shutdown_mask():
@@ -325,11 +430,12 @@ class EmulatedServo:
                 value = self.get(reg)
                 for fn in list(self.listeners):
                     fn(self, reg, value)
-        return None
 
     def _plan(self, address: int, end: int) -> tuple:
-        """What a write to [address, end) touches: (registers, any read-only, in the P2
-        EEPROM area (locked while torque is on), the goal register if touched)."""
+        """What a write to [address, end) touches: (catalog registers, any read-only, in the P2
+        EEPROM area (locked while torque is on), the goal register if touched, whether the frame
+        of present position changes, the table's fields touched, any byte no field defines,
+        whether it covers part of a multi-byte field on Protocol 2.0)."""
         touched = list(dict.fromkeys(t for a in range(address, end) for t in self._at[a]))
         torque = self._regs.get(Reg.TORQUE_ENABLE)
         eeprom = self.model.protocol is Protocol.DXL2 and torque is not None and \
@@ -337,19 +443,67 @@ class EmulatedServo:
         goal = self._regs.get(Reg.GOAL_POSITION)
         hits_goal = goal is not None and goal.address < end and address < goal.address + goal.size
         refer = any(reg in (Reg.HOMING_OFFSET, Reg.DRIVE_MODE) for reg, _ in touched)
-        return (touched, any(not r.writable for _, r in touched), eeprom,
-                goal if hits_goal else None, refer)
+        fields = list({id(e[0]): e for e in (self._field_at[a] for a in range(address, end))
+                       if e is not None}.values())
+        undefined = self._defined and any(self._field_at[a] is None for a in range(address, end))
+        partial = self._p2 and any(f.address < address or f.address + f.size > end for f, _ in fields)
+        read_only = any(not r.writable for _, r in touched) or any(not f.writable for f, _ in fields)
+        return (touched, read_only, eeprom, goal if hits_goal else None, refer, fields, undefined, partial)
+
+    @property
+    def extended_position(self) -> bool:
+        """Operating Mode is extended position (multi-turn) control (X series: mode 4)."""
+        f = self._by_name.get("Operating Mode")
+        return f is not None and self._p2 and self.memory[f.address] == tables.EXTENDED_POSITION_MODE
+
+    @property
+    def supports_clear(self) -> bool:
+        """Whether the Clear instruction's multi-turn reset exists (models with extended position mode)."""
+        f = self._by_name.get("Operating Mode")
+        return f is not None and self._p2 and tables.EXTENDED_POSITION_MODE in f.allowed
+
+    def clear_multi_turn(self) -> str | None:
+        """The Clear instruction (0x10, 0x01 ...): present position brought within one turn
+        (0..resolution-1), the goal with it; refused (``FAIL``) while the servo moves."""
+        if self.moving or (self.torque_enabled and self.goal_tick != self.present_tick):
+            return FAIL
+        turns = self.present_tick // self.model.resolution
+        if turns:
+            step = turns * self.model.resolution
+            self.set(Reg.PRESENT_POSITION, self.present_tick - step)
+            self.set(Reg.GOAL_POSITION, self.goal_tick - step)
+        return None
+
+    @property
+    def baud(self) -> int | None:
+        """The rate (bit/s) this servo listens at, from its Baud Rate register (None: no
+        register, or a code the catalog does not know)."""
+        if self.baud_override is not None or Reg.BAUD_RATE not in self._regs:
+            return self.baud_override
+        code = self.get(Reg.BAUD_RATE)
+        for rate, c in self.model.baud_codes.items():
+            if c == code:
+                return rate
+        return None
 
     def _saves(self) -> bool:
         """Whether an EEPROM write now is kept over a power cycle (Feetech: lock open)."""
         return Reg.EEPROM_LOCK not in self._regs or self.get(Reg.EEPROM_LOCK) == 0
 
     def reboot(self) -> None:
-        """What a reboot does: errors cleared, torque off, goal = present."""
+        """What a reboot does: errors cleared, torque at its power-up value (Dynamixel off),
+        goal = present."""
         self.error_bits = 0
         self._sync_error_register()
-        self.set(Reg.TORQUE_ENABLE, 0)
+        self.set(Reg.TORQUE_ENABLE, self.power_up_torque)
         self.set(Reg.GOAL_POSITION, self.present_tick)
+
+    @property
+    def power_up_torque(self) -> int:
+        """Torque Enable at power-up: the table's factory value (Feetech 1, Dynamixel 0)."""
+        reg = self._regs.get(Reg.TORQUE_ENABLE)
+        e = self._field_at[reg.address] if reg is not None else None
+        return e[0].factory if e is not None and e[0].factory is not None else 0
 
     # --- faults ------------------------------------------------------------------------
     def set_absent(self, absent: bool = True) -> None:
