@@ -17,7 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--baud", action="append", type=int,
                    help="only this baud rate (repeatable; default the common ones)")
     p.add_argument("--ids", default="0-252", help="ids to try (default 0-252), e.g. 1-20")
-    add_latency_arg(p)
+    add_latency_arg(p)  # scan's default: the adapter's own timer where it can be read (servo.scan)
     p.set_defaults(func=run)
 
 
@@ -29,7 +29,7 @@ def run(args: argparse.Namespace) -> int:
 
     found = find_servos(args.port, protocols=args.protocol or ("dynamixel2", "dynamixel1", "feetech"),
                         bauds=args.baud, ids=parse_ids(args.ids),
-                        latency_ms=latency_ms(args),
+                        latency_ms=None if args.latency_ms is None else latency_ms(args),
                         progress=lambda line: print(line, file=sys.stderr, flush=True))
     if not found:
         print(f"no servos answered on {args.port}; check power, cabling, ids and baud rates",

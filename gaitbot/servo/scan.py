@@ -1,12 +1,18 @@
 """Find every servo on a port, over the protocols and common baud rates (like DYNAMIXEL
 Wizard's scan), and list serial ports.
 
-``find_servos(port)`` tries each (protocol, baud) pair: Protocol 2.0 with one broadcast ping
-(~0.8 s a baud rate), Protocol 1.0 and Feetech id by id (``len(ids)`` reply timeouts a baud
-rate). Protocol 1.0 and Feetech share their framing, so a servo of one answers the other's
-ping: each hit is named by the catalog model whose number it reports, read where that
-protocol keeps it (address 0 on Dynamixel, 3 on Feetech, in the model's byte order), and a
-servo is listed once.
+``find_servos(port)`` tries each (protocol, baud) pair: Protocol 2.0 and Feetech with one
+broadcast ping each (the SDK's P2 window is ~0.8 s a rate; Feetech's a few ms), Protocol 1.0
+id by id (it has no broadcast ping: ``len(ids)`` reply timeouts a rate, so only at the rates a
+Protocol-1.0 catalog servo can be set to). Each reply timeout allows for the adapter's own
+latency (``scan_latency_ms``): an FTDI adapter's latency timer as sysfs tells it, none on a
+pseudo-terminal, 16 ms where it cannot be told. Protocol 1.0 and Feetech share their framing,
+so a servo of one answers the other's ping: each hit is named by the catalog model whose number
+it reports, read where that protocol keeps it (address 0 on Dynamixel, 3 on Feetech, in the
+model's byte order), and a servo is listed once.
+
+Measured (benchmarks/bench_scan.py, 8 XL430s at 57 600 bit/s behind ``gaitbot emulate``): see
+docs/servo.md.
 """
 
 from __future__ import annotations
@@ -18,8 +24,38 @@ from gaitbot.errors import HardwareFault
 from gaitbot.servo.bus import ServoError, open_bus
 from gaitbot.servo.catalog import DEFAULT_LATENCY_MS, SERVOS, Protocol, Reg
 
-DYNAMIXEL_BAUDS = (57_600, 1_000_000, 115_200, 2_000_000, 3_000_000, 4_000_000, 9_600)
+#: The rates tried by default, factory rates first (X series 57 600, AX-12A / XL-320 / Feetech
+#: 1 000 000). 9 600 is not among them: no servo ships at it, and it costs ~7 s (the SDK's Protocol
+#: 2.0 broadcast window allows 14 bytes from each of 252 ids, 3.7 s at 9 600, and the Protocol 1.0
+#: pass 3 s); ``--baud 9600`` asks for it.
+DYNAMIXEL_BAUDS = (57_600, 1_000_000, 115_200, 2_000_000, 3_000_000, 4_000_000)
 FEETECH_BAUDS = (1_000_000, 500_000, 115_200, 57_600, 250_000, 38_400)
+#: A pseudo-terminal (the emulator) or another port without a USB latency timer: the reply
+#: timeout's latency allowance (ms). Not 0: the far end is a process that must be scheduled.
+NO_ADAPTER_LATENCY_MS = 1.0
+
+
+def default_bauds(protocol: Protocol) -> list[int]:
+    """The rates ``find_servos`` tries for ``protocol`` by default: the common ones that some
+    catalog servo of that protocol can be set to (AX-12A: 57 600, 1 000 000, 115 200, 9 600)."""
+    common = FEETECH_BAUDS if protocol is Protocol.FEETECH else DYNAMIXEL_BAUDS
+    rates = set().union(*(m.baud_codes for m in SERVOS.values() if m.protocol is protocol))
+    return [b for b in common if b in rates]
+
+
+def scan_latency_ms(port: str) -> float:
+    """The latency a reply timeout on ``port`` allows for: an FTDI adapter's latency timer (sysfs),
+    ``NO_ADAPTER_LATENCY_MS`` on a pseudo-terminal, else ``DEFAULT_LATENCY_MS`` (16: a USB
+    adapter whose timer cannot be read is assumed at FTDI's default)."""
+    import os
+
+    timer = latency_timer_ms(port)
+    if timer is not None:
+        return float(timer)
+    real = os.path.realpath(port)
+    if real.startswith("/dev/pts/"):
+        return NO_ADAPTER_LATENCY_MS
+    return DEFAULT_LATENCY_MS
 
 
 @dataclass(frozen=True)
@@ -45,20 +81,22 @@ def model_name(protocol: Protocol, number: int) -> str | None:
 
 def find_servos(port: str, *, protocols: Iterable[Protocol | str] = tuple(Protocol),
                 bauds: Iterable[int] | None = None, ids: Iterable[int] | None = None,
-                latency_ms: float = DEFAULT_LATENCY_MS,
+                latency_ms: float | None = None,
                 progress: Callable[[str], None] | None = None) -> list[FoundServo]:
     """Every servo that answers on ``port``, in the order found.
 
-    ``bauds``: rates to try (default per protocol: ``DYNAMIXEL_BAUDS`` / ``FEETECH_BAUDS``).
+    ``bauds``: rates to try (default per protocol: ``default_bauds``). ``latency_ms``: the
+    adapter latency each reply timeout allows for (None: ``scan_latency_ms(port)``).
     ``progress``: called with a short line before each (protocol, baud) is tried.
     """
     ids = None if ids is None else list(ids)  # None: every id each protocol allows
+    if latency_ms is None:
+        latency_ms = scan_latency_ms(port)
     found: list[FoundServo] = []
     seen: set[tuple[int, int, bool]] = set()  # (baud, id, p1-framed) already named
     opened = False
     for proto in [Protocol(p) for p in protocols]:
-        rates = list(bauds) if bauds is not None else list(
-            FEETECH_BAUDS if proto is Protocol.FEETECH else DYNAMIXEL_BAUDS)
+        rates = list(bauds) if bauds is not None else default_bauds(proto)
         for baud in rates:
             if progress:
                 progress(f"scanning {proto.value} at {baud} bit/s")

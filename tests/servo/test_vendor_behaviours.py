@@ -10,7 +10,7 @@ import scservo_sdk as scs
 from servo_helpers import make
 
 from gaitbot.servo.bus import ServoError, open_bus
-from gaitbot.servo.catalog import Reg
+from gaitbot.servo.catalog import Protocol, Reg
 from gaitbot.servo.emulator import EmulatedServo, Emulator
 
 
@@ -139,3 +139,38 @@ def test_the_baud_register_takes_effect_after_its_status_packet():
     assert ph.ping(port, 1)[1] == dxl.COMM_RX_TIMEOUT                # it now listens at 1 Mbit/s
     port.setBaudRate(1_000_000)
     assert ph.ping(port, 1)[:2] == (1060, dxl.COMM_SUCCESS)
+
+
+def test_scan_defaults_try_only_rates_a_catalog_servo_of_the_protocol_has():
+    from gaitbot.servo.scan import default_bauds
+
+    assert default_bauds(Protocol.DXL1) == [57_600, 1_000_000, 115_200]  # AX-12A: no 2 Mbit/s and up
+    assert default_bauds(Protocol.DXL2)[:2] == [57_600, 1_000_000]     # the X series' factory rate first
+    assert 1_000_000 in default_bauds(Protocol.FEETECH)
+
+
+def test_scan_allows_for_the_adapters_own_latency():
+    import os
+
+    from gaitbot.servo.catalog import DEFAULT_LATENCY_MS
+    from gaitbot.servo.scan import NO_ADAPTER_LATENCY_MS, scan_latency_ms
+
+    master, slave = os.openpty()
+    try:
+        assert scan_latency_ms(os.ttyname(slave)) == NO_ADAPTER_LATENCY_MS  # a pty: no USB timer
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert scan_latency_ms("/dev/ttyUSB97") == DEFAULT_LATENCY_MS  # a timer that cannot be read
+
+
+def test_scan_with_its_defaults_finds_eight_xl430s_behind_gaitbot_emulate():
+    """End to end over a pty, as a user runs it (the time is in benchmarks/bench_scan.py)."""
+    from gaitbot.servo.scan import find_servos
+
+    emu = Emulator("dynamixel2", [EmulatedServo(i, "xl430-w250") for i in range(1, 9)], baud=57_600)
+    try:
+        found = find_servos(emu.start_pty(), ids=None)
+    finally:
+        emu.stop()
+    assert [(f.servo_id, f.model, f.baud) for f in found] == [(i, "xl430-w250", 57_600) for i in range(1, 9)]
