@@ -418,13 +418,16 @@ class ServoBus:
     def _feetech_broadcast_ping(self) -> tuple[list[int], bool, int]:
         """One ping to the broadcast id, every status packet read until the window ends (as
         LeRobot's Feetech bus does; scservo_sdk has no broadcast ping): (ids that answered,
-        whether any reply came garbled, 0). The window allows a 6-byte reply from every id."""
+        whether any reply came garbled, 0). The window is LeRobot's (and the Dynamixel SDK's for
+        Protocol 2.0): a 6-byte reply from every id on the wire plus 3 ms an id, room for servos
+        that answer in turn."""
         sdk, wire = scservo_sdk, self._wire
         tx = [0] * 6
         tx[sdk.PKT_ID], tx[sdk.PKT_LENGTH], tx[sdk.PKT_INSTRUCTION] = sdk.BROADCAST_ID, 2, sdk.INST_PING
         if self._ph.txPacket(wire, tx) != sdk.COMM_SUCCESS:
             return [], False, 0
-        window_s = wire.timeout_ms(6 * (max_servo_id(self.protocol) + 1)) / 1000.0
+        top = max_servo_id(self.protocol)
+        window_s = (wire.timeout_ms(6 * (top + 1)) + 3.0 * top) / 1000.0
         wire.setPacketTimeoutMillis(window_s * 1000.0)
         deadline = time.monotonic() + window_s
         ids: list[int] = []

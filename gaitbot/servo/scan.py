@@ -29,7 +29,9 @@ from gaitbot.servo.catalog import DEFAULT_LATENCY_MS, SERVOS, Protocol, Reg
 #: 2.0 broadcast window allows 14 bytes from each of 252 ids, 3.7 s at 9 600, and the Protocol 1.0
 #: pass 3 s); ``--baud 9600`` asks for it.
 DYNAMIXEL_BAUDS = (57_600, 1_000_000, 115_200, 2_000_000, 3_000_000, 4_000_000)
-FEETECH_BAUDS = (1_000_000, 500_000, 115_200, 57_600, 250_000, 38_400)
+#: Feetech: STS/SCS ship at 1 000 000, SMS at 115 200; 250 000 and 38 400 only when asked
+#: (``--baud``): each rate costs a ~0.8 s broadcast window.
+FEETECH_BAUDS = (1_000_000, 500_000, 115_200, 57_600)
 #: A pseudo-terminal (the emulator) or another port without a USB latency timer: the reply
 #: timeout's latency allowance (ms). Not 0: the far end is a process that must be scheduled.
 NO_ADAPTER_LATENCY_MS = 1.0
