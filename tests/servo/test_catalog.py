@@ -74,3 +74,20 @@ def test_physics_as_measured_or_from_the_datasheet():
     sts = get_servo("sts3215").physics
     assert sts.friction_coulomb_nm == pytest.approx(0.0679, abs=1e-4)  # params/feetech_sts3215_7_4V/m1.json
     assert sts.armature_kg_m2 > 3 * (1.91 / get_servo("sts3215").no_load_speed_rad_s * 0.02)
+
+
+@pytest.mark.parametrize("name", list(SERVOS))
+def test_the_makers_table_holds_every_catalog_register_where_the_catalog_says(name):
+    """servo/tables.py (the whole control table) and the catalog's registers name one layout."""
+    m = SERVOS[name]
+    assert m.control_table, f"{name}: no control table"
+    at = {f.address: f for f in m.control_table}
+    for reg, r in m.registers.items():
+        f = at.get(r.address)
+        assert f is not None and (f.size, f.writable) == (r.size, r.writable), (name, reg)
+        assert (f.signed, f.sign_bit) == (r.signed, r.sign_bit) or not f.writable, (name, reg)
+    ends = sorted((f.address, f.address + f.size) for f in m.control_table)
+    assert all(a_end <= b for (_, a_end), (b, _) in zip(ends, ends[1:])), f"{name}: fields overlap"
+    for f in m.control_table:
+        if f.factory is not None and f.lo is not None:
+            assert f.lo <= f.factory <= f.hi, (name, f.name)
