@@ -168,7 +168,7 @@ class Emulator:
             for inst in self._parser.feed(bytes(data)):
                 self.stats["packets"] += 1
                 kind = _KINDS.get(inst.instruction, "other")
-                self._hearing = hearing
+                self._hearing = hearing if len(hearing) != len(self.units) else None
                 try:
                     replies = self._handle(inst)
                 except Exception:  # a bug must not stop the bus: answer "result fail", count it
@@ -221,6 +221,11 @@ class Emulator:
         pool = self._hearing if self._hearing is not None else self.units
         if servo_id == BROADCAST_ID:
             return [s for s in pool if not s.absent]
+        if len(self.servos) == len(self.units):  # no two share an id: the map is exact (fast path)
+            s = self.servos.get(servo_id)
+            if s is None or s.absent or (self._hearing is not None and s not in self._hearing):
+                return []
+            return [s]
         return [s for s in pool if not s.absent and s.servo_id == servo_id]
 
     def _status(self, servo: EmulatedServo, refusal: str | None = None, data: bytes = b"", *,

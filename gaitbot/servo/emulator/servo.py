@@ -113,6 +113,7 @@ class EmulatedServo:
                 for k in range(count):
                     self._indirect[first_data + k] = first_address + 2 * k
         self._by_name = {f.name: f for f in m.control_table}
+        self._rates = {code: rate for rate, code in m.baud_codes.items()}  # Baud Rate register -> bit/s
         self.motion: MotionModel | None = motion
         self.listeners: list[Callable[["EmulatedServo", Reg, int], None]] = []
         self.pending_write: tuple[int, bytes] | None = None  # a reg write awaiting action
@@ -435,7 +436,8 @@ class EmulatedServo:
         """What a write to [address, end) touches: (catalog registers, any read-only, in the P2
         EEPROM area (locked while torque is on), the goal register if touched, whether the frame
         of present position changes, the table's fields touched, any byte no field defines,
-        whether it covers part of a multi-byte field on Protocol 2.0)."""
+        whether it covers part of a multi-byte field on Protocol 2.0). Of the fields, only those
+        with a range to check are kept."""
         touched = list(dict.fromkeys(t for a in range(address, end) for t in self._at[a]))
         torque = self._regs.get(Reg.TORQUE_ENABLE)
         eeprom = self.model.protocol is Protocol.DXL2 and torque is not None and \
@@ -445,10 +447,12 @@ class EmulatedServo:
         refer = any(reg in (Reg.HOMING_OFFSET, Reg.DRIVE_MODE) for reg, _ in touched)
         fields = list({id(e[0]): e for e in (self._field_at[a] for a in range(address, end))
                        if e is not None}.values())
+        checked = [(f, r) for f, r in fields  # the fields whose value a write must keep in range
+                   if f.allowed or f.lo is not None or f.hi is not None or f.name == "Baud Rate"]
         undefined = self._defined and any(self._field_at[a] is None for a in range(address, end))
         partial = self._p2 and any(f.address < address or f.address + f.size > end for f, _ in fields)
         read_only = any(not r.writable for _, r in touched) or any(not f.writable for f, _ in fields)
-        return (touched, read_only, eeprom, goal if hits_goal else None, refer, fields, undefined, partial)
+        return (touched, read_only, eeprom, goal if hits_goal else None, refer, checked, undefined, partial)
 
     @property
     def extended_position(self) -> bool:
@@ -480,11 +484,7 @@ class EmulatedServo:
         register, or a code the catalog does not know)."""
         if self.baud_override is not None or Reg.BAUD_RATE not in self._regs:
             return self.baud_override
-        code = self.get(Reg.BAUD_RATE)
-        for rate, c in self.model.baud_codes.items():
-            if c == code:
-                return rate
-        return None
+        return self._rates.get(self.memory[self._regs[Reg.BAUD_RATE].address])
 
     def _saves(self) -> bool:
         """Whether an EEPROM write now is kept over a power cycle (Feetech: lock open)."""
