@@ -35,7 +35,7 @@ import numpy as np
 from gaitbot.errors import GaitbotError
 from gaitbot.evolve.repertoire import HEATMAP, load_meta, read_archive
 from gaitbot.evolve.replay import recorded_note
-from gaitbot.evolve.run import read_history, read_lineage
+from gaitbot.evolve.run import RunFolderError, load_config, read_history, read_lineage
 from gaitbot.files import write_text_atomic
 from gaitbot.gait import Gait, GaitError
 from gaitbot.gait_transfer import TRANSFER_PNG, read_transfer_summary
@@ -55,25 +55,13 @@ class ReportError(GaitbotError):
 
 # --- reading the run -------------------------------------------------------------------
 
-def _read_json(path: Path, what: str) -> Any:
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ReportError(f"{path}: missing {what}; is {path.parent} a gaitbot run folder?") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ReportError(f"{path}: cannot read {what} ({exc})") from None
-
-
-def _history(run_dir: Path) -> list[dict[str, float]]:
-    return read_history(run_dir)
-
-
 def _lineage_best(run_dir: Path) -> list[dict[str, Any]]:
     """The rank-1 agent of every generation, with its generation number."""
     out = []
     for rec in read_lineage(run_dir):
         try:
-            out.append({"generation": rec["generation"], **rec["agents"][0]})
+            best = rec["agents"][0]
+            out.append({"generation": rec["generation"], "fitness": best["fitness"], **best["extras"]})
         except (KeyError, IndexError, TypeError):
             continue
     return out
@@ -162,12 +150,17 @@ def trace_figure(tr) -> str:
     return _png_uri(fig)
 
 
+def numeric_terms(rows: Sequence[Mapping[str, Any]], keys: Sequence[str]) -> list[str]:
+    """The ``keys`` that some row holds as a number (not a flag): the terms a figure can plot."""
+    return [k for k in keys if any(isinstance(r.get(k), (int, float)) and not isinstance(r.get(k), bool)
+                                   for r in rows)]
+
+
 def terms_figure(best_rows: Sequence[Mapping[str, Any]], keys: Sequence[str]) -> str | None:
     """The best agent's numeric terms per generation, one small panel each."""
     from matplotlib.ticker import MaxNLocator
 
-    keys = [k for k in keys if any(isinstance(r.get(k), (int, float)) and not isinstance(r.get(k), bool)
-                                   for r in best_rows)]
+    keys = numeric_terms(best_rows, keys)
     if not keys:
         return None
     cols = 2
@@ -244,7 +237,7 @@ def _angle_table(gait) -> str:
 
 
 def _video_html(run_dir: Path, gait, morph, *, video: bool, video_s: float, damage=None,
-                servo_params=None) -> str:
+                servo_params=None, on_step: Callable[[str], None] | None = None) -> str:
     for name in VIDEO_NAMES:
         path = run_dir / name
         if path.exists():
@@ -259,6 +252,8 @@ def _video_html(run_dir: Path, gait, morph, *, video: bool, video_s: float, dama
         return f"<p class=muted>no video: {_e(problem)}</p>"
 
     suffix = ".mp4" if shutil.which("ffmpeg") else ".gif"
+    if on_step is not None:
+        on_step(f"rendering {video_s:g} s of the best gait ({suffix[1:]})")
     with tempfile.TemporaryDirectory() as tmp:
         out = render.render_gait(morph, gait, Path(tmp) / f"best{suffix}", duration_s=video_s, damage=damage,
                                  servo_params=servo_params)
@@ -278,19 +273,53 @@ def _embed_video(data: bytes, suffix: str, caption: str) -> str:
 
 
 def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: float = 10.0,
-                 trace_gait: bool = True, on_note: Callable[[str], None] | None = None) -> str:
+                 trace_gait: bool = True, on_note: Callable[[str], None] | None = None,
+                 on_step: Callable[[str], None] | None = None) -> str:
     """The HTML text of the report on ``run_dir`` (see the module docstring). ``on_note``
-    gets the replay's version note (``evolve.replay.recorded_note``) when there is one."""
-
+    gets the replay's version note (``evolve.replay.recorded_note``) when there is one;
+    ``on_step`` a line before each slow step (the video, the torso's replay)."""
     run_dir = Path(run_dir)
+    run = _read_run(run_dir)
+    config, evaluation, gait, morph = run["config"], run["evaluation"], run["gait"], run["morph"]
+    title = f"gaitbot run {run_dir.name}"
+    parts = [f"<!doctype html><html><head><meta charset=utf-8><title>{_e(title)}</title>"
+             f"<style>{_CSS}</style></head><body><h1>{_e(title)}</h1>", _summary_html(run_dir, run, on_note)]
+
+    parts.append("<h2>Fitness per generation</h2>")
+    if run["rows"]:
+        ylabel = {"distance": "distance travelled (m)", "forward": "forward distance (m)",
+                  "walk": "walk score (m)"}.get(run["kind"], str(run["kind"]))
+        parts.append(f'<img alt="fitness per generation" src="{fitness_figure(run["rows"], ylabel=ylabel)}">')
+    else:
+        parts.append("<p class=muted>no generation finished yet</p>")
+
+    parts.append("<h2>Best gait</h2>")
+    damage = run["damage"]
+    if damage is not None:
+        parts.append(f"<p>Evolved on a damaged body: disabled {_e(', '.join(damage.disabled) or 'none')}, "
+                     f"locked {_e(', '.join(f'{j}={a:g}°' for j, a in damage.locked.items()) or 'none')}; "
+                     "the video and the torso figure replay it on that body.</p>")
+    servo_params = evaluation.get("servo_params")   # measured servos (evolve --robot), else catalog ones
+    parts.append(_video_html(run_dir, gait, morph, video=video, video_s=video_s, damage=damage,
+                             servo_params=servo_params, on_step=on_step))
+    if gait is not None:
+        parts.append(_gait_html(gait, morph, evaluation, damage, trace_gait=trace_gait, on_step=on_step))
+    parts.append(_transfer_html(run_dir))
+    parts.append(_terms_html(run["best_rows"]))
+    parts.append(_config_html(config, evaluation, morph))
+    parts.append("<p class=muted>made by gaitbot report</p></body></html>\n")
+    return "".join(parts)
+
+
+def _read_run(run_dir: Path) -> dict[str, Any]:
+    """What the page shows, read from the run folder (config.json through ``evolve.run``)."""
     if not run_dir.is_dir():
         raise ReportError(f"{run_dir}: no such run folder")
-    config = _read_json(run_dir / "config.json", "config.json")
-    if not isinstance(config, dict):
-        raise ReportError(f"{run_dir / 'config.json'}: not a run config")
+    try:
+        config = load_config(run_dir)
+    except RunFolderError as exc:
+        raise ReportError(f"{exc}".replace("; start a run with --out instead", "")) from None
     evaluation = dict(config.get("evaluation") or {})
-    rows = _history(run_dir)
-    best_rows = _lineage_best(run_dir)
     gait = None
     if (run_dir / "best.json").exists():
         try:
@@ -304,75 +333,74 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
     if isinstance(evaluation.get("damage"), Mapping) and morph is not None:
         damage = Damage.from_dict(evaluation["damage"])
         damage = damage if damage.active else None
+    return {"config": config, "evaluation": evaluation, "gait": gait, "morph": morph, "damage": damage,
+            "rows": read_history(run_dir), "best_rows": _lineage_best(run_dir),
+            "kind": evaluation.get("fitness", "fitness")}
 
-    kind = evaluation.get("fitness", "fitness")
-    version = evaluation.get("fitness_version", "")
-    title = f"gaitbot run {run_dir.name}"
-    parts = [f"<!doctype html><html><head><meta charset=utf-8><title>{_e(title)}</title>"
-             f"<style>{_CSS}</style></head><body><h1>{_e(title)}</h1>"]
-    done = len(rows)
+
+def _search(config: Mapping[str, Any]) -> tuple[bool, Mapping[str, Any]]:
     cmaes = config.get("algorithm") == "cmaes"  # gaitbot evolve --algorithm cmaes (docs/optimizers.md)
-    search = (config.get("cmaes") if cmaes else config.get("ga")) or {}
-    target = search.get("generations", "?")
+    return cmaes, (config.get("cmaes") if cmaes else config.get("ga")) or {}
+
+
+def _summary_html(run_dir: Path, run: Mapping[str, Any], on_note: Callable[[str], None] | None) -> str:
+    config, evaluation, gait = run["config"], run["evaluation"], run["gait"]
+    kind, version = run["kind"], evaluation.get("fitness_version", "")
+    target = _search(config)[1].get("generations", "?")
     summary = {"model": evaluation.get("model", "?"), "seed": config.get("seed"),
-               "generations": f"{done} of {target}", "fitness": f"{kind} ({version})" if version else kind}
+               "generations": f"{len(run['rows'])} of {target}", "fitness": f"{kind} ({version})" if version else kind}
     if gait is not None and gait.fitness is not None:
         g = gait.provenance.get("generation")
         summary["best fitness"] = f"{gait.fitness:.4f} (generation {'?' if g is None else g + 1} of {target})"
     summary.update({f"{k} version": v for k, v in (config.get("versions") or {}).items()})
-    if gait is not None and morph is not None:
+    if gait is not None and run["morph"] is not None:
         note = recorded_note(gait, run_dir / "best.json")
         if note and on_note is not None:
             on_note(note)
         summary["replay"] = note or "same versions and twin as recorded: replays exactly"
     summary["created"] = config.get("created_utc", "")
-    parts.append(_kv_table(summary))
+    return _kv_table(summary)
 
-    parts.append("<h2>Fitness per generation</h2>")
-    if rows:
-        ylabel = {"distance": "distance travelled (m)", "forward": "forward distance (m)",
-                  "walk": "walk score (m)"}.get(kind, str(kind))
-        parts.append(f'<img alt="fitness per generation" src="{fitness_figure(rows, ylabel=ylabel)}">')
-    else:
-        parts.append("<p class=muted>no generation finished yet</p>")
 
-    parts.append("<h2>Best gait</h2>")
-    if damage is not None:
-        parts.append(f"<p>Evolved on a damaged body: disabled {_e(', '.join(damage.disabled) or 'none')}, "
-                     f"locked {_e(', '.join(f'{j}={a:g}°' for j, a in damage.locked.items()) or 'none')}; "
-                     "the video and the torso figure replay it on that body.</p>")
-    servo_params = evaluation.get("servo_params")   # measured servos (evolve --robot), else catalog ones
-    parts.append(_video_html(run_dir, gait, morph, video=video, video_s=video_s, damage=damage,
-                             servo_params=servo_params))
-    if gait is not None:
-        parts.append("<h3>Fitness terms</h3>")
-        terms = {("fitness kind" if k == "fitness" else k): v for k, v in gait.provenance.items()
-                 if k not in ("run", "seed", "model", "model_file")}
-        parts.append(_kv_table({"score": gait.fitness, **terms}))
-        if morph is not None and trace_gait:
+def _gait_html(gait, morph, evaluation: Mapping[str, Any], damage, *, trace_gait: bool,
+               on_step: Callable[[str], None] | None) -> str:
+    parts = ["<h3>Fitness terms</h3>"]
+    terms = {("fitness kind" if k == "fitness" else k): v for k, v in gait.provenance.items()
+             if k not in ("run", "seed", "model", "model_file")}
+    parts.append(_kv_table({"score": gait.fitness, **terms}))
+    if morph is not None and trace_gait:
+        duration = float(evaluation.get("duration_s", 20.0))
+        if on_step is not None:
+            on_step(f"replaying the best gait's {duration:g} s in the twin for the torso figure")
+        tr = trace(morph, gait, duration_s=duration, damage=damage, servo_params=evaluation.get("servo_params"))
+        parts.append("<h3>Torso over the evaluation (replayed in the twin)</h3>")
+        parts.append(f'<img alt="torso height and pitch" src="{trace_figure(tr)}">')
+        parts.append(f"<p class=muted>lowest torso {tr.height_m.min():.3f} m, largest tilt "
+                     f"{tr.tilt_deg.max():.0f}°, final tilt {tr.tilt_deg[-1]:.0f}°, "
+                     f"planar distance {tr.distance_m[-1]:.3f} m</p>")
+    parts.append("<h3>Angle table</h3>")
+    parts.append(f'<img alt="angle table chart" src="{angles_figure(gait.angles_deg, gait.joints, gait.pose_s)}">')
+    parts.append(_angle_table(gait))
+    parts.append(f"<p class=muted>each pose held {gait.pose_s:.4g} s; genome <span class=genome>{_e(gait.genome)}</span></p>")
+    return "".join(parts)
 
-            duration = float(evaluation.get("duration_s", 20.0))
-            tr = trace(morph, gait, duration_s=duration, damage=damage, servo_params=servo_params)
-            parts.append("<h3>Torso over the evaluation (replayed in the twin)</h3>")
-            parts.append(f'<img alt="torso height and pitch" src="{trace_figure(tr)}">')
-            parts.append(f"<p class=muted>lowest torso {tr.height_m.min():.3f} m, largest tilt "
-                         f"{tr.tilt_deg.max():.0f}°, final tilt {tr.tilt_deg[-1]:.0f}°, "
-                         f"planar distance {tr.distance_m[-1]:.3f} m</p>")
-        parts.append("<h3>Angle table</h3>")
-        parts.append(f'<img alt="angle table chart" src="{angles_figure(gait.angles_deg, gait.joints, gait.pose_s)}">')
-        parts.append(_angle_table(gait))
-        parts.append(f"<p class=muted>each pose held {gait.pose_s:.4g} s; genome <span class=genome>{_e(gait.genome)}</span></p>")
-    parts.append(_transfer_html(run_dir))
-    if best_rows:
-        skip = {"generation", "rank", "genome", "origin", "previous_rank", "parents", "crossover", "side",
-                "flipped"}
-        keys = ["fitness"] + [k for k in best_rows[-1] if k not in skip and k != "fitness"]
-        fig = terms_figure(best_rows, keys)
-        if fig:
-            parts.append("<h3>The best agent's terms per generation</h3>")
-            parts.append(f'<img alt="terms per generation" src="{fig}">')
 
-    parts.append("<h2>Configuration</h2>")
+def _terms_html(best_rows: Sequence[Mapping[str, Any]]) -> str:
+    """The rank-1 agent's fitness and every numeric term of its evaluation, per generation."""
+    if not best_rows:
+        return ""
+    keys = ["fitness"] + [k for k in best_rows[-1] if k not in ("generation", "fitness")]
+    fig = terms_figure(best_rows, keys)
+    if not fig:
+        return ""
+    shown = numeric_terms(best_rows, keys)
+    return ("<h3>The best agent's terms per generation</h3>"
+            f'<img alt="terms per generation: {_e(", ".join(shown))}" src="{fig}">')
+
+
+def _config_html(config: Mapping[str, Any], evaluation: Mapping[str, Any], morph) -> str:
+    cmaes, search = _search(config)
+    parts = ["<h2>Configuration</h2>"]
     parts.append(("<h3>CMA-ES (cma " + _e(config.get("cma_version", "?")) + ")</h3>" if cmaes
                   else "<h3>Genetic algorithm</h3>") + _kv_table(search))
     shown = {k: v for k, v in evaluation.items() if k != "morphology"}
@@ -383,7 +411,6 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
         parts.append(_body_table(evaluation["morphology"]))
     parts.append("<details><summary>config.json</summary><pre>"
                  f"{_e(json.dumps(config, indent=2))}</pre></details>")
-    parts.append("<p class=muted>made by gaitbot report</p></body></html>\n")
     return "".join(parts)
 
 
@@ -405,10 +432,11 @@ def _transfer_html(run_dir: Path) -> str:
 
 
 def write_report(run_dir: str | os.PathLike, out: str | os.PathLike | None = None, *, video: bool = True,
-                 video_s: float = 10.0, on_note: Callable[[str], None] | None = None) -> Path:
+                 video_s: float = 10.0, on_note: Callable[[str], None] | None = None,
+                 on_step: Callable[[str], None] | None = None) -> Path:
     """Write the report on ``run_dir`` to ``out`` (default ``RUN/report.html``) atomically; returns
-    the path. ``on_note``: as ``build_report``."""
-    text = build_report(run_dir, video=video, video_s=video_s, on_note=on_note)
+    the path. ``on_note``, ``on_step``: as ``build_report``."""
+    text = build_report(run_dir, video=video, video_s=video_s, on_note=on_note, on_step=on_step)
     path = Path(out) if out is not None else Path(run_dir) / REPORT
     path.parent.mkdir(parents=True, exist_ok=True)
     return write_text_atomic(path, text)

@@ -100,7 +100,8 @@ def run(args: argparse.Namespace) -> int:
         say(f"pose switches: {errs.size}, timing error p50 {np.percentile(errs, 50):.3f} ms, "
             f"p99 {np.percentile(errs, 99):.3f} ms, max {errs.max():.3f} ms")
     if telemetry is not None:
-        say(f"telemetry: {result.telemetry_rows} rows in {telemetry}")
+        say(f"telemetry: {result.telemetry_rows} rows in {telemetry}" if result.telemetry_rows
+            else "telemetry: none written (no row was logged)")
     for note in result.notes:
         say(f"note: {note}")
     line = f"stopped: {result.reason}: {result.message}; {'stood, ' if result.stood else ''}{result.torque_state}"

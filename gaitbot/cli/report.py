@@ -30,6 +30,11 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.video_s > 0:
         raise GaitbotError(f"--video-s: {args.video_s:g}; need a positive number of seconds")
+    if Path(args.run_dir).is_file():  # e.g. RUN/best.json: the folder is what is reported on
+        raise GaitbotError(f"{args.run_dir}: a file, not a run folder; give the folder that holds it: "
+                           f"gaitbot report {Path(args.run_dir).parent}")
+    if args.out == "":
+        raise GaitbotError("--out: empty; give a file name (default RUN/report.html when --out is left out)")
     check_writable(args.out or Path(args.run_dir) / REPORT, "--out")
     if (Path(args.run_dir) / "repertoire.json").is_file():  # a gaitbot repertoire folder
         from gaitbot.report import write_repertoire_report
@@ -37,6 +42,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"reporting on {args.run_dir} ...", file=sys.stderr)
     path = write_report(args.run_dir, args.out, video=not args.no_video, video_s=args.video_s,
-                        on_note=lambda note: print(f"note: {note}", file=sys.stderr))
+                        on_note=lambda note: print(f"note: {note}", file=sys.stderr),
+                        on_step=lambda step: print(f"  {step} ...", file=sys.stderr, flush=True))
     print(path)
     return 0

@@ -32,20 +32,26 @@ def telemetry_header(joint_names: Sequence[str]) -> list[str]:
 
 
 class TelemetryWriter:
-    """Appends telemetry rows to a CSV file; use as a context manager or call ``close``."""
+    """Appends telemetry rows to a CSV file; use as a context manager or call ``close``.
+
+    The file is made with the first row: a deploy refused before anything moved (preflight,
+    a refused tempo) writes nothing, and an existing file given with --force is kept."""
 
     def __init__(self, path: str | os.PathLike, joint_names: Sequence[str]):
         self.path = Path(path)
         self.joint_names = tuple(joint_names)
         self.rows = 0
+        self._fh = None
+
+    def _open(self):
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._fh = open(self.path, "w", encoding="utf-8", newline="")
+            fh = open(self.path, "w", encoding="utf-8", newline="")
         except OSError as exc:
             raise GaitbotError(f"telemetry: cannot write {self.path} ({exc.strerror}); "
                                "pass --telemetry FILE in a writable folder") from None
-        self._fh.write(",".join(telemetry_header(self.joint_names)) + "\n")
-        self._fh.flush()
+        fh.write(",".join(telemetry_header(self.joint_names)) + "\n")
+        return fh
 
     def write(self, t_s: float, pose: int, cycle: int, cmd_deg: np.ndarray, present_deg: np.ndarray,
               load_pct: np.ndarray | None = None) -> None:
@@ -54,12 +60,14 @@ class TelemetryWriter:
         load = [""] * n if load_pct is None else [f"{x:.1f}" for x in load_pct]
         cells = ([f"{t_s:.6f}", str(pose), str(cycle)] + [f"{x:.3f}" for x in cmd_deg]
                  + [f"{x:.3f}" for x in present_deg] + load)
+        if self._fh is None:
+            self._fh = self._open()
         self._fh.write(",".join(cells) + "\n")
         self._fh.flush()
         self.rows += 1
 
     def close(self) -> None:
-        if self._fh.closed:
+        if self._fh is None or self._fh.closed:
             return
         self._fh.flush()
         try:

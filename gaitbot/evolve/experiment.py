@@ -152,6 +152,26 @@ def run_experiment(out: str | os.PathLike, *, generations: int | None = None, se
     return True
 
 
+def model_summary(finals: Sequence[float], upright: Sequence[Any]) -> dict[str, Any]:
+    """One model's part of summary.json: its seeds' final bests, their median / mean / min /
+    max, and the upright flags of the best gaits (``summarize`` and ``rerecord`` both)."""
+    finals = [float(f) for f in finals]
+    return {"best_at_compared": finals, "median": statistics.median(finals), "mean": statistics.fmean(finals),
+            "min": min(finals), "max": max(finals), "best_upright": list(upright)}
+
+
+def models_ranking(models: dict[str, Any]) -> dict[str, Any]:
+    """summary.json's comparison of the models (each a ``model_summary``): the ranking by
+    median, the pairwise seed tests, and whether the ranking is the thesis's."""
+    ranking = sorted(models, key=lambda m: -models[m]["median"])
+    pairs = []
+    for a, b in itertools.combinations(ranking, 2):
+        share, p_value = compare_seeds(models[a]["best_at_compared"], models[b]["best_at_compared"])
+        pairs.append({"ahead": a, "behind": b, "share_of_seed_pairs_won": share, "p_value": p_value})
+    return {"ranking_by_median": ranking, "pairwise": pairs, "thesis_ranking": list(THESIS_RANKING),
+            "agrees_with_thesis": ranking == list(THESIS_RANKING) if len(ranking) == 3 else None}
+
+
 def summarize(out: str | os.PathLike, *, at: int | None = None) -> dict[str, Any]:
     """Write summary.json and experiment.png; returns the summary.
 
@@ -189,22 +209,12 @@ def summarize(out: str | os.PathLike, *, at: int | None = None) -> dict[str, Any
             lineage = read_lineage(run_dir_of(out, model, seed))
             tops[seed] = max((a for g in lineage[:at] for a in g["agents"][:1]), key=lambda a: a["fitness"])
         per_model[model] = {
-            "seeds": list(used), "best_at_compared": finals,
-            "median": statistics.median(finals), "mean": statistics.fmean(finals),
-            "min": min(finals), "max": max(finals),
-            "best_upright": [tops[s].get("upright") for s in used],
+            "seeds": list(used), **model_summary(finals, [tops[s]["extras"].get("upright") for s in used]),
             "generation0_best": [float(used[s][0]["best"]) for s in used],   # best of 15 random gaits
             "non_physics_share": [_non_physics_share(used[s]) for s in used],
             "generations_done": {str(s): len(r) for s, r in runs.items()},
             "left_out_short": [s for s in runs if s not in used]}
-    ranking = sorted(per_model, key=lambda m: -per_model[m]["median"])
-    pairs = []
-    for a, b in itertools.combinations(ranking, 2):
-        share, p_value = compare_seeds(per_model[a]["best_at_compared"], per_model[b]["best_at_compared"])
-        pairs.append({"ahead": a, "behind": b, "share_of_seed_pairs_won": share, "p_value": p_value})
-    summary = {"design": d, "generations_compared": at, "models": per_model, "ranking_by_median": ranking,
-               "pairwise": pairs, "thesis_ranking": list(THESIS_RANKING),
-               "agrees_with_thesis": ranking == list(THESIS_RANKING) if len(ranking) == 3 else None}
+    summary = {"design": d, "generations_compared": at, "models": per_model, **models_ranking(per_model)}
     write_json_atomic(out / "summary.json", summary)
     if curves:
         plot_experiment(curves, out / "experiment.png",

@@ -89,10 +89,7 @@ def select_best(run_dir: str | os.PathLike, *, candidates: int = CANDIDATES, dra
     record = {"candidates": len(pool), "worlds": len(models), "seed": [int(cfg["seed"]), SEED_SALT],
               "p10_m": float(p10[i]), "nominal_m": float(res.per_trial[i, 0]),
               "median_m": float(np.median(res.per_trial[i])), "ga_rank_of_choice": i + 1}
-    lineage_only = ("rank", "genome", "fitness", "origin", "previous_rank", "parents", "crossover", "side")
-    extras = {k: v for k, v in agent.items()  # the run's extras; "flipped" is also a child's bit list
-              if k not in lineage_only and not (k == "flipped" and isinstance(v, list))}
-    best_writer(run_dir, ev, int(cfg["seed"]))({"generation": generation, "genome": genomes[i],
-                                                "fitness": agent["fitness"], "extras": {**extras, "held_out": record}})
+    best_writer(run_dir, ev, int(cfg["seed"]))({"generation": generation, "genome": genomes[i], "fitness": agent["fitness"],
+                                                "extras": {**agent["extras"], "held_out": record}})
     return record
 

@@ -23,11 +23,11 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from gaitbot.errors import GaitbotError
+from gaitbot.evolve.run import config_beside
 from gaitbot.evolve.twin_backend import TwinEvaluator
 from gaitbot.evolve.versions import (
     physics_differs,
     recorded_versions,
-    run_config_beside,
     running_versions,
     version_note,
 )
@@ -86,7 +86,7 @@ class Replay:
 
 def _run_evaluation(path: Path, gait: Gait) -> tuple[Mapping[str, Any], Any] | None:
     """The twin run's ``(evaluation, Morphology)`` from config.json beside best.json, or None."""
-    cfg = run_config_beside(path, gait.provenance.get("run"))
+    cfg = config_beside(path, gait.provenance.get("run"))
     if cfg is None:
         return None
     try:
@@ -105,7 +105,7 @@ def recorded_note(gait: Gait, path: str | os.PathLike | None) -> str | None:
     The twin fingerprint is compared (a 1 s probe) when the run's config.json is beside the file.
     """
 
-    cfg = run_config_beside(path, gait.provenance.get("run")) if path is not None else None
+    cfg = config_beside(path, gait.provenance.get("run")) if path is not None else None
     running = running_versions()
     recorded = recorded_versions(gait.provenance, cfg)
     for versions in recorded:  # another MuJoCo / numpy, in either record, says it all

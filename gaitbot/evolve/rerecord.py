@@ -21,10 +21,8 @@ share) are kept.
 
 from __future__ import annotations
 
-import itertools
 import json
 import os
-import statistics
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
@@ -77,6 +75,7 @@ def run_gaits(paths: Iterable[str | os.PathLike]) -> list[Path]:
 def rerecord_gait(path: Path, *, write: bool = True) -> Rerecorded:
     """Replay one run's best.json as the run scored it; rewrite its recorded numbers and versions."""
     from gaitbot.evolve.replay import replay
+    from gaitbot.evolve.run import load_config, record_versions
     from gaitbot.evolve.twin_backend import TwinEvaluator
 
     gait = Gait.load(path)
@@ -94,36 +93,22 @@ def rerecord_gait(path: Path, *, write: bool = True) -> Rerecorded:
         data["fitness"] = float(r.row["fitness"])
         data["provenance"] = prov
         write_json_atomic(path, data)
-        cfg_path = path.parent / "config.json"
-        cfg = _read(cfg_path)
-        cfg["versions"] = versions
-        ev = cfg.get("evaluation") or {}
-        if "twin_fingerprint" in ev:
-            ev["twin_fingerprint"] = TwinEvaluator.from_description(ev, nthread=1).fingerprint()
-        write_json_atomic(cfg_path, cfg)
+        ev = load_config(path.parent)["evaluation"]
+        record_versions(path.parent, versions, twin_fingerprint=TwinEvaluator.from_description(ev, nthread=1)
+                        .fingerprint() if "twin_fingerprint" in ev else None)
     return Rerecorded(path=path, before=gait.fitness, after=float(r.row["fitness"]))
 
 
 def rerecord_summary(experiment_dir: Path) -> dict[str, Any]:
     """Rewrite an experiment's summary.json from its runs' (re-recorded) best.json files."""
-    from gaitbot.evolve.experiment import THESIS_RANKING, compare_seeds, run_dir_of
+    from gaitbot.evolve.experiment import model_summary, models_ranking, run_dir_of
 
     path = experiment_dir / "summary.json"
     summary = _read(path)
     for model, m in summary.get("models", {}).items():
         gaits = [Gait.load(run_dir_of(experiment_dir, model, s) / "best.json") for s in m["seeds"]]
-        finals = [float(g.fitness) for g in gaits]
-        m.update(best_at_compared=finals, median=statistics.median(finals), mean=statistics.fmean(finals),
-                 min=min(finals), max=max(finals),
-                 best_upright=[g.provenance.get("upright") for g in gaits])
-    models = summary.get("models", {})
-    ranking = sorted(models, key=lambda k: -models[k]["median"])
-    pairs = []
-    for a, b in itertools.combinations(ranking, 2):
-        share, p_value = compare_seeds(models[a]["best_at_compared"], models[b]["best_at_compared"])
-        pairs.append({"ahead": a, "behind": b, "share_of_seed_pairs_won": share, "p_value": p_value})
-    summary.update(ranking_by_median=ranking, pairwise=pairs,
-                   agrees_with_thesis=ranking == list(THESIS_RANKING) if len(ranking) == 3 else None)
+        m.update(model_summary([g.fitness for g in gaits], [g.provenance.get("upright") for g in gaits]))
+    summary.update(models_ranking(summary.get("models", {})))
     summary["rerecorded"] = {
         "versions": running_versions(),
         "what": "final bests replayed under these versions (gaitbot rerecord); the gaits, the "

@@ -8,8 +8,12 @@ The run folder (every file written atomically or appended and fsynced)::
     history.csv      one row per generation: generation,best,mean,median,worst,best_so_far,elapsed_s,
                      evaluate_s (elapsed_s: run wall time so far; evaluate_s: this generation's
                      wall time inside the evaluator, i.e. physics; both vary from run to run)
-    lineage.jsonl    one line per generation: {"generation": g, "agents": [...]}, agents in rank
-                     order after evaluation (see ``Origin`` in ga.py for the fields)
+    lineage.jsonl    one line per generation: {"format": "gaitbot.lineage/2", "generation": g,
+                     "agents": [...]}, agents in rank order after evaluation, each {"rank", "genome",
+                     "fitness", the ``Origin`` fields (ga.py), "extras": {the evaluation's terms}};
+                     the extras are nested so a term named like an Origin field (the walk's
+                     "flipped", the mutated bits' "flipped") keeps both. ``read_lineage`` reads
+                     the flat /1 lines of runs made before it in the same shape
     checkpoint.json  the next generation to evaluate, its population and origins, the RNG's
                      bit-generator state, the best so far, the byte length of the two logs, and
                      the known scores of the generation just evaluated (``known``, below); a
@@ -60,6 +64,7 @@ from gaitbot.evolve.versions import running_versions
 from gaitbot.files import write_json_atomic
 
 RUN_FORMAT = "gaitbot.run/1"
+LINEAGE_FORMAT = "gaitbot.lineage/2"  # /1 (no "format" key): extras flat beside the Origin fields
 CHECKPOINT_FORMAT = "gaitbot.checkpoint/1"
 HISTORY_COLUMNS = ("generation", "best", "mean", "median", "worst", "best_so_far", "elapsed_s", "evaluate_s")
 TIME_COLUMNS = ("elapsed_s", "evaluate_s")
@@ -214,6 +219,31 @@ def load_config(run_dir: str | os.PathLike) -> dict[str, Any]:
     return data
 
 
+def config_beside(path: str | os.PathLike, run_name: Any) -> dict[str, Any] | None:
+    """config.json of the run folder holding the gait file ``path``, if the gait is that run's
+    (its ``provenance.run`` names the folder) and the config reads, else None."""
+    folder = Path(path).parent
+    if run_name != folder.name or not (folder / CONFIG).is_file():
+        return None
+    try:
+        return load_config(folder)
+    except RunFolderError:
+        return None
+
+
+def record_versions(run_dir: str | os.PathLike, versions: Mapping[str, str], *,
+                    twin_fingerprint: str | None = None) -> dict[str, Any]:
+    """Rewrite config.json's ``versions`` (and ``evaluation.twin_fingerprint``, where it has
+    one) after a re-recording under other versions (``gaitbot rerecord``); returns the config."""
+    config = load_config(run_dir)
+    config["versions"] = dict(versions)
+    evaluation = config.get("evaluation") or {}
+    if twin_fingerprint is not None and "twin_fingerprint" in evaluation:
+        evaluation["twin_fingerprint"] = twin_fingerprint
+    write_json_atomic(Path(run_dir) / CONFIG, config)
+    return config
+
+
 def read_history(run_dir: str | os.PathLike) -> list[dict[str, float]]:
     """history.csv as a list of rows (column → number); a row cut short by a crash is left out
     (the checkpoint cuts it on resume). The one reader of the file (report, experiment, plots)."""
@@ -231,7 +261,10 @@ def read_history(run_dir: str | os.PathLike) -> list[dict[str, float]]:
 
 
 def read_lineage(run_dir: str | os.PathLike) -> list[dict[str, Any]]:
-    """lineage.jsonl as a list of generation records; a line cut short by a crash is left out."""
+    """lineage.jsonl as a list of generation records (each agent's terms under ``"extras"``);
+    a line cut short by a crash is left out. A ``gaitbot.lineage/1`` line (extras flat beside
+    the Origin fields) is read into the same shape; where its walk term "flipped" overwrote a
+    child's mutated bits, the bits are lost and the term is kept."""
     path = Path(run_dir) / LINEAGE
     if not path.exists():
         return []
@@ -242,8 +275,28 @@ def read_lineage(run_dir: str | os.PathLike) -> list[dict[str, Any]]:
         except json.JSONDecodeError:
             continue
         if isinstance(rec, dict):
-            out.append(rec)
+            out.append(rec if "format" in rec else _lineage_v1(rec))
     return out
+
+
+_AGENT_FIELDS = ("rank", "genome", "fitness", "origin", "previous_rank", "parents", "crossover", "side", "flipped")
+
+
+def _lineage_agent(rank: int, genome: str, fitness: Any, origin: Origin, extras: Mapping[str, Any]) -> dict[str, Any]:
+    """One agent of a lineage line: its place, its origin's fields, and its terms nested."""
+    return {"rank": rank, "genome": genome, "fitness": fitness, **origin.to_dict(), "extras": dict(extras)}
+
+
+def _lineage_v1(rec: dict[str, Any]) -> dict[str, Any]:
+    agents = []
+    for a in rec.get("agents", []):
+        if not isinstance(a, dict):
+            continue
+        bits = a.get("origin") == "child" and isinstance(a.get("flipped"), list)
+        agents.append({**{k: v for k, v in a.items() if k in _AGENT_FIELDS and (k != "flipped" or bits)},
+                       "extras": {k: v for k, v in a.items() if k not in _AGENT_FIELDS
+                                  or (k == "flipped" and not isinstance(v, list))}})
+    return {**rec, "agents": agents}
 
 
 def lineage_of(run_dir: str | os.PathLike, generation: int) -> dict[str, Any]:
@@ -518,13 +571,8 @@ def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
         order = rank_order(ev.fitness)
         ranked = state.population[order]
         fit = ev.fitness[order]
-        agents = []
-        for r, i in enumerate(order):
-            agent = {"rank": r + 1, "genome": genome_to_str(state.population[i]),
-                     "fitness": _num(ev.fitness[i])}
-            agent.update(state.origins[i].to_dict())
-            agent.update({k: _num(v[i]) for k, v in ev.extras.items()})
-            agents.append(agent)
+        agents = [_lineage_agent(r + 1, genome_to_str(state.population[i]), _num(ev.fitness[i]), state.origins[i],
+                                 {k: _num(v[i]) for k, v in ev.extras.items()}) for r, i in enumerate(order)]
         if math.isfinite(fit[0]) and (state.best is None or fit[0] > state.best["fitness"]):
             state.best = {"generation": g, "fitness": float(fit[0]), "genome": agents[0]["genome"],
                           "extras": {k: _num(v[order[0]]) for k, v in ev.extras.items()}}
@@ -539,7 +587,7 @@ def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
         best_so_far = float(state.best["fitness"]) if state.best else math.nan
         row = [str(g)] + [repr(x) for x in stats] + [repr(best_so_far), f"{elapsed:.3f}", f"{t_eval:.4f}"]
         state.lineage_bytes = _append(run_dir / LINEAGE, json.dumps(
-            {"generation": g, "agents": agents}, separators=(",", ":")) + "\n")
+            {"format": LINEAGE_FORMAT, "generation": g, "agents": agents}, separators=(",", ":")) + "\n")
         state.history_bytes = _append(run_dir / HISTORY, ",".join(row) + "\n")
         state.generation, state.population, state.origins = g + 1, new_pop, new_origins
         state.elapsed_s = elapsed

@@ -12,10 +12,7 @@ committed results were recorded with (docs/DEVELOPING.md, "Upgrading the lock").
 
 from __future__ import annotations
 
-import json
-import os
 import platform
-from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
@@ -34,19 +31,6 @@ def running_versions() -> dict[str, str]:
     except ImportError:  # pragma: no cover - mujoco is a dependency
         out["mujoco"] = "absent"
     return out
-
-
-def run_config_beside(path: str | os.PathLike, run_name: Any) -> dict[str, Any] | None:
-    """config.json of the run folder holding the gait file ``path``, if the gait is that run's
-    (its ``provenance.run`` names the folder), else None."""
-    cfg = Path(path).parent / "config.json"
-    if run_name != Path(path).parent.name or not cfg.is_file():
-        return None
-    try:
-        data = json.loads(cfg.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    return data if isinstance(data, dict) else None
 
 
 def recorded_versions(provenance: Mapping[str, Any], config: Mapping[str, Any] | None) -> list[dict[str, str]]:

@@ -62,11 +62,12 @@ def serve_robot(robot_path: str | os.PathLike, *, calibration: str | os.PathLike
               f"{len(r.joints)} {r.protocol.value} servos at {baud or r.baud} bit/s, {mode}"
               + (f", measured servo parameters for {', '.join(params)}" if params else "")
               + "; Ctrl-C stops", file=err, flush=True)
+        code = 0  # stopped by SIGTERM or ``stop``: a clean stop
         try:
             while not stop.wait(0.2):
                 pass
         except KeyboardInterrupt:
-            pass
+            code = 130  # stopped by Ctrl-C, as every gaitbot command (emulate --servo too)
     finally:
         twin.close()
         with twin.lock:
@@ -82,4 +83,4 @@ def serve_robot(robot_path: str | os.PathLike, *, calibration: str | os.PathLike
             os.unlink(made_clock)
     print(f"travelled {rep['travelled_m']:.2f} m", file=out, flush=True)
     print(f"upright {'yes' if rep['upright'] else 'no'}", file=out, flush=True)
-    return 0
+    return code

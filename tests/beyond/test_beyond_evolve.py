@@ -36,7 +36,7 @@ def test_walk_trials_and_damage_reach_the_run_folder(tmp_path, capsys):
                  "fitness_sd"):
         assert term in best, term
     agent = json.loads((d / "lineage.jsonl").read_text().splitlines()[0])["agents"][0]
-    assert "energy_j" in agent and "airborne_s" in agent
+    assert "energy_j" in agent["extras"] and "airborne_s" in agent["extras"]
     if GL is None:
         assert (d / "best.mp4").exists() or (d / "best.gif").exists()
         assert (d / "strips" / "gen-0001.png").exists()

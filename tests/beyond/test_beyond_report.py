@@ -98,3 +98,23 @@ def test_a_damaged_run_is_replayed_on_its_damaged_body(run_dir, tmp_path):
     intact = trace("thesis-3", gait, duration_s=1.0)
     assert f"{intact.distance_m[-1]:.3f}" != f"{limp.distance_m[-1]:.3f}"  # the check can fail
     assert f"planar distance {limp.distance_m[-1]:.3f} m" in page
+
+
+def test_a_walk_run_plots_its_flipped_term(tmp_path):
+    d = tmp_path / "walk"
+    evolve("thesis-3", out=d, seed=1, generations=2, duration_s=0.5, nthread=1, plot_every=0, fitness="walk")
+    page = build_report(d, video=False, trace_gait=False)
+    shown = re.search(r'alt="terms per generation: ([^"]+)"', page).group(1).split(", ")
+    assert shown[0] == "fitness" and {"flipped", "forward_m", "tilt_s"} <= set(shown)
+
+
+def test_cli_report_says_each_slow_step_and_names_a_gait_files_folder(run_dir, tmp_path, capsys):
+    assert main(["report", str(run_dir), "--out", str(tmp_path / "r.html"), "--video-s", "0.2"]) == 0
+    err = capsys.readouterr().err
+    assert "replaying the best gait's 1 s in the twin" in err
+    assert ("rendering 0.2 s of the best gait" in err) == (GL is None)
+    assert main(["report", str(run_dir / "best.json")]) == 2
+    err = capsys.readouterr().err
+    assert "a file, not a run folder" in err and f"gaitbot report {run_dir}" in err and "--out" not in err
+    assert main(["report", str(run_dir), "--out", ""]) == 2
+    assert "--out: empty" in capsys.readouterr().err

@@ -1,5 +1,6 @@
 """Walk fitness terms, randomized trials, noise and damage, measured in the twin."""
 
+import json
 import math
 from dataclasses import replace
 
@@ -246,7 +247,9 @@ def test_a_ga_run_with_randomized_trials_resumes_to_the_same_bytes(tmp_path):
         run_generations(d, trials, generations=3, plot_every=0)
         runs.append(((d / "lineage.jsonl").read_bytes(), deterministic_history(d)))
     assert runs[0] == runs[1] and runs[0][0].count(b"\n") == 3
-    assert b'"energy_j"' in runs[0][0] and b'"flipped"' in runs[0][0]  # every term in the lineage
+    last = json.loads(runs[0][0].splitlines()[-1])["agents"]
+    assert all({"energy_j", "flipped"} <= set(a["extras"]) for a in last)  # every term, nested
+    assert all(isinstance(a["flipped"], list) for a in last if a["origin"] == "child")  # the bits kept
 
 
 def test_a_tilted_floor_is_drawn_last_and_tilts_gravity_as_transfer_does():

@@ -65,6 +65,7 @@ LONG_RUNNING = {
     "experiment": (["thesis", "--models", "thesis-1", "--generations", "1000", "--seeds", "1", "--duration",
                     "0.2", "--threads", "1", "--out", "{tmp}/exp"], "stderr", "gen 1/1000"),
     "emulate": (["--servo", "xl430-w250:1"], "stdout", "/dev/"),
+    "emulate --robot": (["--robot", ROBOT], "stdout", "/dev/"),  # a variant: the twin-driven servos
     "repertoire": (["--model", "thesis-1", "--evaluations", "100000", "--duration", "0.2", "--threads", "1",
                     "--out", "{tmp}/rep"], "stderr", "batch 1/"),
 }
@@ -141,7 +142,7 @@ def test_output_into_a_closed_pipe_exits_141_without_a_traceback(args):
 def test_ctrl_c_exits_130(command, tmp_path):
     args, stream, running = LONG_RUNNING[command]
     args = [a.replace("{tmp}", str(tmp_path)) for a in args]
-    p = subprocess.Popen([sys.executable, "-m", "gaitbot", command, *args], stdout=subprocess.PIPE,
+    p = subprocess.Popen([sys.executable, "-m", "gaitbot", command.split()[0], *args], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, cwd=tmp_path)
     try:
         watched = p.stdout if stream == "stdout" else p.stderr

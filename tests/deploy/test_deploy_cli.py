@@ -285,3 +285,17 @@ def test_an_existing_telemetry_file_is_refused_unless_forced(gait_file, tmp_path
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--telemetry:" in err and "exists" in err and "--force" in err
     assert old.read_text() == "precious\n" and not no_port
+
+
+@pytest.mark.parametrize("case", ["missing servos", "tempo"])
+def test_a_deploy_refused_before_anything_moved_writes_no_telemetry(case, gait_file, monkeypatch, capsys):
+    from gaitbot.servo.emulator import EmulatedServo, Emulator
+
+    ids = range(1, 5) if case == "missing servos" else range(1, 9)  # the robot has 8
+    _emulated_open_bus(monkeypatch, Emulator("dynamixel2", [EmulatedServo(i, "xl430-w250") for i in ids]))
+    before = sorted(p.name for p in gait_file.parent.iterdir())
+    args = ["deploy", str(gait_file), "--robot", str(ROBOT), "--port", "/dev/ttyFAKE", "--no-realtime"]
+    assert main(args + (["--tempo", "2000"] if case == "tempo" else [])) == 2  # default telemetry beside the gait
+    err = capsys.readouterr().err
+    assert ("5 (rl_hip)" in err and "do not answer" in err) if case == "missing servos" else "lower --tempo" in err
+    assert sorted(p.name for p in gait_file.parent.iterdir()) == before

@@ -51,7 +51,7 @@ def test_the_folder_holds_every_file_and_history_matches_lineage(reference):
         best_so_far = max(best_so_far, fit[0])
         assert (row["best"], row["worst"], row["best_so_far"]) == (fit[0], fit[-1], best_so_far)
         assert row["mean"] == pytest.approx(fit.mean(), rel=1e-12)
-        assert all(a["ones"] == int(g.sum()) for a, g in zip(gen["agents"], genomes))
+        assert all(a["extras"]["ones"] == int(g.sum()) for a, g in zip(gen["agents"], genomes))
     # wall time, written to the millisecond: a toy generation may take less (0.000), none goes back
     elapsed = [r["elapsed_s"] for r in hist]
     assert elapsed[0] >= 0 and (np.diff(elapsed) >= 0).all() and elapsed[-1] > 0
@@ -223,3 +223,44 @@ def test_kill_9_anywhere_then_resume_gives_the_uninterrupted_history(tmp_path, m
     assert _rows(d) == generations
     assert snapshot(d) == snapshot(ref)
     assert not [n for n in os.listdir(d) if n.endswith(".tmp")]  # stale temps of killed writes are swept
+
+
+def _origin_named_extras(genomes):
+    """Extras named like every Origin field (the walk measure has one: "flipped")."""
+    from gaitbot.evolve import Evaluation
+
+    f = weighted_bits(genomes)
+    n = len(f)
+    return Evaluation(f, {k: np.full(n, 0.5) for k in ("flipped", "parents", "crossover", "side", "origin",
+                                                          "previous_rank", "rank", "genome", "fitness")})
+
+
+def test_an_extra_named_like_an_origin_field_keeps_both(tmp_path):
+    d = tmp_path / "run"
+    new_run(d, generations=3, evaluator=_origin_named_extras)
+    lin = read_lineage(d)
+    raw = json.loads((d / "lineage.jsonl").read_text().splitlines()[1])
+    assert raw["format"] == "gaitbot.lineage/2"
+    prev_genomes = genomes_from_strs([a["genome"] for a in lin[0]["agents"]])
+    children = [a for a in lin[1]["agents"] if a["origin"] == "child"]
+    assert children
+    for a in children:  # the mutated bits survive the walk term and rebuild the child
+        assert isinstance(a["flipped"], list) and a["extras"]["flipped"] == 0.5
+        pa, pb = a["parents"]
+        child = rebuild_child(prev_genomes[pa - 1], prev_genomes[pb - 1], Origin.from_dict(a))
+        assert (child == genomes_from_strs([a["genome"]])[0]).all()
+    for a in lin[1]["agents"]:
+        assert a["extras"] == {k: 0.5 for k in a["extras"]} and len(a["extras"]) == 9
+        assert isinstance(a["rank"], int) and a["genome"].strip("01") == ""
+
+
+def test_a_flat_lineage_1_line_reads_in_the_nested_shape(tmp_path):
+    d = tmp_path / "old"
+    d.mkdir()
+    child = {"rank": 1, "genome": "01", "fitness": 2.0, "origin": "child", "parents": [1, 2], "crossover": 1,
+             "side": 0, "flipped": [0], "distance_m": 2.0}
+    walk = {"rank": 2, "genome": "10", "fitness": 1.0, "origin": "elite", "previous_rank": 1, "flipped": 1.0}
+    (d / "lineage.jsonl").write_text(json.dumps({"generation": 0, "agents": [child, walk]}) + "\n")
+    a, b = read_lineage(d)[0]["agents"]
+    assert a["flipped"] == [0] and a["extras"] == {"distance_m": 2.0}
+    assert "flipped" not in b and b["extras"] == {"flipped": 1.0} and b["previous_rank"] == 1

@@ -39,8 +39,8 @@ def test_short_real_run_writes_a_trustworthy_folder(short_run):
     assert ev["fitness"] == "distance" and ev["fitness_version"] and ev["morphology"]["legs"]
     lin = read_lineage(d)
     agent = lin[0]["agents"][0]
-    assert {"distance_m", "forward_m", "upright", "min_height_m"} <= set(agent)
-    assert agent["fitness"] == agent["distance_m"]
+    assert {"distance_m", "forward_m", "upright", "min_height_m"} <= set(agent["extras"])
+    assert agent["fitness"] == agent["extras"]["distance_m"]
 
 
 def test_best_json_replays_to_its_fitness_in_the_twin(short_run):

@@ -108,6 +108,8 @@ def test_rerecord_rewrites_only_the_recorded_numbers_and_versions(tmp_path):
     assert again.fitness == true.fitness and again.genome == true.genome
     assert again.provenance["distance_m"] == true.provenance["distance_m"]
     assert again.provenance["versions"]["mujoco"] == mujoco.__version__
+    cfg = json.loads((results / "thesis-2" / "seed4" / "config.json").read_text())
+    assert cfg["versions"]["mujoco"] == mujoco.__version__ and cfg["format"] == "gaitbot.run/1"
     summary = json.loads((results / "summary.json").read_text())
     assert summary["models"]["thesis-2"]["best_at_compared"][4] == true.fitness
     assert summary["rerecorded"]["versions"]["mujoco"] == mujoco.__version__
