@@ -237,6 +237,12 @@ def run(args: argparse.Namespace) -> int:
         seed = 0 if args.seed is None else args.seed
         run_dir = check_writable(args.out or f"runs/{plan.model_tag}-s{seed}", "--out", folder=True)
     from gaitbot.evolve import twin_backend
+    if args.strip_every or not args.no_render:
+        from gaitbot.twin.render import gl_problem
+        problem = gl_problem()
+        if problem:  # one line, once; the run goes on without strips and video
+            print(f"gaitbot evolve: no pictures ({problem}); the run goes on without them", file=sys.stderr)
+            args.strip_every, args.no_render = 0, True
     stop = {"asked": False}
 
     def on_sigint(signum, frame):  # first Ctrl-C: finish this generation's checkpoint, then stop

@@ -167,3 +167,54 @@ def test_a_damaged_replay_ends_where_the_damaged_evaluation_says():
     tr = render.trace(m, g, duration_s=2.0, damage=damage)
     assert tr.distance_m[-1] == res.fitness[0]
     assert tr.distance_m[-1] != render.trace(m, g, duration_s=2.0).distance_m[-1]
+
+
+# A machine without a working OSMesa, made in a child process by a sitecustomize: "broken" makes
+# OSMesa's context creation fail as a missing library does (the half-made GLContext that printed
+# "AttributeError: 'GLContext' object has no attribute '_context'"); "absent" hides the OSMesa
+# library from the library search, as on a machine without libosmesa6, and makes MuJoCo's OSMesa
+# context unimportable (so pictures can only come from EGL).
+_NO_OSMESA = {
+    "broken": "import os\nos.environ['PYOPENGL_PLATFORM'] = 'osmesa'\nfrom OpenGL import error, osmesa\n"
+              "def _missing(*a, **k):\n    raise error.NullFunctionError('OSMesaCreateContextExt')\n"
+              "osmesa.OSMesaCreateContextExt = _missing\n",
+    "absent": "import ctypes.util\n_find = ctypes.util.find_library\n"
+              "ctypes.util.find_library = lambda name: None if name == 'OSMesa' else _find(name)\n"
+              "import sys\nsys.modules['mujoco.osmesa'] = None\n",
+}
+
+
+def _evolve_without_osmesa(case, tmp_path):
+    import os
+    import sys
+    from pathlib import Path
+
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "sitecustomize.py").write_text(_NO_OSMESA[case])
+    root = Path(__file__).resolve().parents[2]
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    env["PYTHONPATH"] = f"{site}{os.pathsep}{root}"
+    return subprocess.run([sys.executable, "-m", "gaitbot", "evolve", "--model", "thesis-1", "--generations", "2",
+                           "--duration", "0.2", "--threads", "1", "--plot-every", "0", "--strip-every", "1",
+                           "--out", str(tmp_path / "run")], capture_output=True, text=True, timeout=300, env=env,
+                          cwd=tmp_path)
+
+
+def test_a_broken_osmesa_costs_one_line_and_nothing_else(tmp_path):
+    p = _evolve_without_osmesa("broken", tmp_path)
+    assert p.returncode == 0, p.stderr
+    pictures = [line for line in p.stderr.splitlines() if "OpenGL" in line or "pictures" in line]
+    assert len(pictures) == 1 and "MUJOCO_GL=egl" in pictures[0] and "libosmesa6" in pictures[0], p.stderr
+    assert "Traceback" not in p.stderr and "Exception ignored" not in p.stderr and "no strip" not in p.stderr
+    assert (tmp_path / "run" / "best.json").exists() and not (tmp_path / "run" / "strips").exists()
+    assert not list((tmp_path / "run").glob("best.mp4")) + list((tmp_path / "run").glob("best.gif"))
+
+
+@needs_gl
+def test_without_the_osmesa_library_pictures_come_from_egl(tmp_path):
+    p = _evolve_without_osmesa("absent", tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "pictures" not in p.stderr and "Traceback" not in p.stderr, p.stderr
+    strips = sorted((tmp_path / "run" / "strips").iterdir())
+    assert len(strips) == 2 and all(f.read_bytes().startswith(b"\x89PNG") for f in strips)

@@ -14,12 +14,16 @@ OpenGL (our choice): frames are drawn offscreen with MuJoCo's classic renderer
 from ``MUJOCO_GL`` when ``mujoco`` is first imported, which the twin does long before a
 render is asked for; so this module opens its own context from ``MUJOCO_GL`` read at render
 time: ``osmesa`` (the default: software, no GPU or display needed; Debian package
-``libosmesa6``), ``egl`` (GPU, headless) or ``glfw`` (a desktop). ``gl_problem()`` says why
-rendering cannot work here, or None.
+``libosmesa6``), ``egl`` (GPU, headless; Mesa's EGL also renders in software) or ``glfw`` (a
+desktop). With ``MUJOCO_GL`` unset and no OSMesa library on the machine, EGL is used when its
+library is there (our choice: a user who never heard of OSMesa still gets pictures, and
+``MUJOCO_GL`` set by hand is always obeyed). ``gl_problem()`` says why rendering cannot work
+here, or None, in one line.
 """
 
 from __future__ import annotations
 
+import ctypes.util
 import os
 from typing import Any, Iterator, Mapping, Sequence
 
@@ -118,8 +122,12 @@ def _check_size(width: int, height: int) -> None:
 # --- OpenGL ----------------------------------------------------------------------------
 
 def gl_backend() -> str:
-    """The OpenGL backend a render will use: ``MUJOCO_GL`` if set, else osmesa."""
-    name = os.environ.get("MUJOCO_GL", "").strip().lower() or DEFAULT_GL
+    """The OpenGL backend a render will use: ``MUJOCO_GL`` if set, else osmesa, or egl where
+    the machine has no OSMesa library but has EGL's."""
+    name = os.environ.get("MUJOCO_GL", "").strip().lower()
+    if not name:
+        absent = ctypes.util.find_library("OSMesa") is None
+        name = "egl" if absent and ctypes.util.find_library("EGL") is not None else DEFAULT_GL
     if name not in GL_BACKENDS:
         raise RenderError(f"MUJOCO_GL={name!r} cannot render offscreen here; use one of {', '.join(GL_BACKENDS)}")
     return name
@@ -127,7 +135,7 @@ def gl_backend() -> str:
 
 def _gl_context(width: int, height: int):
     backend = gl_backend()
-    hint = {"osmesa": "install OSMesa (Debian: apt-get install libosmesa6)",
+    hint = {"osmesa": "install OSMesa (Debian: apt-get install libosmesa6), or try MUJOCO_GL=egl",
             "egl": "install EGL and a GPU driver, or use MUJOCO_GL=osmesa",
             "glfw": "run on a desktop with a display, or use MUJOCO_GL=osmesa"}[backend]
     try:
@@ -137,7 +145,9 @@ def _gl_context(width: int, height: int):
             from mujoco.egl import GLContext
         else:
             from mujoco.glfw import GLContext
-        ctx = GLContext(width, height)
+        ctx = GLContext.__new__(GLContext)
+        ctx._context = None  # so a context failing half-way frees quietly (its __del__ reads _context)
+        ctx.__init__(width, height)
         ctx.make_current()
         return ctx
     except Exception as exc:  # ImportError, OSError from ctypes, RuntimeError from the context
