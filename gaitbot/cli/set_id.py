@@ -17,24 +17,39 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--to", dest="new", type=int, required=True, metavar="ID", help="the id it gets")
     p.add_argument("--protocol", choices=["dynamixel2", "dynamixel1", "feetech"], default="dynamixel2",
                    help="the servo's protocol (default dynamixel2)")
-    p.add_argument("--baud", type=int, default=1_000_000, help="the servo's baud rate (default 1000000)")
+    p.add_argument("--baud", type=int, default=None,
+                   help="the servo's baud rate (default: each factory rate of the protocol's servos in turn, "
+                        "e.g. 57600 then 1000000 for dynamixel2: Dynamixel X ship at 57600, XL-320 at 1000000)")
     add_latency_arg(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    import sys
+
     from gaitbot.errors import GaitbotError
     from gaitbot.servo.bus import MAX_ID, open_bus, port_loss_guard
-    from gaitbot.servo.scan import set_id
+    from gaitbot.servo.catalog import factory_bauds
+    from gaitbot.servo.scan import factory_baud_of, set_id
 
     for flag, value in (("--from", args.old), ("--to", args.new)):
         if not 0 <= value <= MAX_ID:
             raise GaitbotError(f"{flag}: {value} is not a servo id; give 0..{MAX_ID}")
 
+    baud = args.baud
+    if baud is None:  # a new servo: at its factory rate
+        baud = factory_baud_of(args.port, args.protocol, args.old, latency_ms=latency_ms(args),
+                               progress=lambda line: print(line, file=sys.stderr, flush=True))
+        if baud is None:
+            rates = ", ".join(map(str, factory_bauds(args.protocol)))
+            raise GaitbotError(f"--from: no servo answers at id {args.old} at the factory rates of {args.protocol} "
+                               f"({rates} bit/s); connect only that servo and check power and protocol, or give "
+                               "--baud (`gaitbot scan --port PORT` finds it)")
+
     def _open():
-        return open_bus(args.port, protocol=args.protocol, baud=args.baud, latency_ms=latency_ms(args))
+        return open_bus(args.port, protocol=args.protocol, baud=baud, latency_ms=latency_ms(args))
 
     with port_loss_guard(_open, [args.old, args.new]), _open() as bus:
         name = set_id(bus, args.old, args.new)
-    print(f"servo {args.old} ({name}) is now id {args.new}; torque off")
+    print(f"servo {args.old} ({name}) is now id {args.new}, at {baud} bit/s; torque off")
     return 0

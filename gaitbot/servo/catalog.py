@@ -569,6 +569,22 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
 )})
 
 DEFAULT_SERVO = "xl430-w250"
+
+#: The baud rate (bit/s) a new servo ships at: the initial value of its control table's Baud
+#: Rate register. ROBOTIS e-Manuals (the ``datasheet`` links): XL430-W250, XM430-W350 and
+#: XL330-M288 "Baud Rate (8)", initial value 1 = 57 600 bps; XL-320 "Baud Rate (4)", initial
+#: value 3 = 1 Mbps; AX-12A "Baud Rate (4)", initial value 1 = 1 Mbps. Feetech STS/SCS: 1 Mbps
+#: (register value 0, the default of Feetech's tables as LeRobot reads them; unconfirmed like
+#: their baud codes). ``gaitbot set-id`` looks for a new servo at these rates.
+FACTORY_BAUD: Mapping[str, int] = MappingProxyType({
+    "xl430-w250": 57600, "xm430-w350": 57600, "xl330-m288": 57600, "xl-320": 1_000_000, "ax-12a": 1_000_000,
+    "sts3215": 1_000_000, "sts3215-12v": 1_000_000, "scs0009": 1_000_000})
+
+
+def factory_bauds(protocol: Protocol | str) -> tuple[int, ...]:
+    """The factory baud rates of the catalog's models of ``protocol``, the most common first."""
+    rates = [FACTORY_BAUD[m.name] for m in SERVOS.values() if m.protocol is Protocol(protocol)]
+    return tuple(sorted(set(rates), key=lambda b: (-rates.count(b), b)))
 #: The USB adapter latency timer a reply timeout allows for by default (FTDI's default, and the
 #: SDKs' LATENCY_TIMER): every command that opens a bus uses this one default.
 DEFAULT_LATENCY_MS = 16.0

@@ -16,7 +16,7 @@ from typing import Callable, Iterable
 
 from gaitbot.errors import HardwareFault
 from gaitbot.servo.bus import ServoError, open_bus
-from gaitbot.servo.catalog import DEFAULT_LATENCY_MS, SERVOS, Protocol, Reg
+from gaitbot.servo.catalog import DEFAULT_LATENCY_MS, SERVOS, Protocol, Reg, factory_bauds
 
 DYNAMIXEL_BAUDS = (57_600, 1_000_000, 115_200, 2_000_000, 3_000_000, 4_000_000, 9_600)
 FEETECH_BAUDS = (1_000_000, 500_000, 115_200, 57_600, 250_000, 38_400)
@@ -63,14 +63,14 @@ def find_servos(port: str, *, protocols: Iterable[Protocol | str] = tuple(Protoc
             if progress:
                 progress(f"scanning {proto.value} at {baud} bit/s")
             try:
-                bus = open_bus(port, protocol=proto, baud=baud, latency_ms=latency_ms)
+                bus = _open_at(port, proto, baud, latency_ms)
             except ServoError as exc:
-                if "baud" in exc.operation:
-                    continue  # this SDK cannot set that rate on this port
                 if opened:  # it opened before in this scan: the adapter went away mid-scan
                     raise HardwareFault(f"lost the port {port} mid-scan ({exc.sdk_message}); plug the "
                                         "adapter back in and scan again (a scan writes nothing to a servo)") from None
                 raise
+            if bus is None:
+                continue
             opened = True
             with bus:
                 for sid, number in bus.scan(ids).items():
@@ -81,6 +81,35 @@ def find_servos(port: str, *, protocols: Iterable[Protocol | str] = tuple(Protoc
                     seen.add(key)
                     found.append(hit)
     return found
+
+
+def _open_at(port: str, protocol: Protocol | str, baud: int, latency_ms: float):
+    """The bus on ``port`` at ``baud``, or None where this SDK cannot set that rate on this port."""
+    try:
+        return open_bus(port, protocol=protocol, baud=baud, latency_ms=latency_ms)
+    except ServoError as exc:
+        if "baud" in exc.operation:
+            return None
+        raise
+
+
+def factory_baud_of(port: str, protocol: Protocol | str, servo_id: int, *, latency_ms: float = DEFAULT_LATENCY_MS,
+                    progress: Callable[[str], None] | None = None) -> int | None:
+    """The factory baud rate (``catalog.factory_bauds``) at which ``servo_id`` answers a ping
+    on ``port``, trying each in turn; None when it answers at none. Writes nothing."""
+    for baud in factory_bauds(protocol):
+        if progress:
+            progress(f"looking for servo {servo_id} at {baud} bit/s (a factory rate of {Protocol(protocol).value})")
+        bus = _open_at(port, protocol, baud, latency_ms)
+        if bus is None:
+            continue
+        with bus:
+            try:
+                bus.ping(servo_id)
+            except ServoError:
+                continue
+            return baud
+    return None
 
 
 def eeprom_unlocked(bus, servo_id: int):

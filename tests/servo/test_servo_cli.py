@@ -149,7 +149,7 @@ def test_set_id_renames_a_servo_and_refuses_a_taken_id(capsys, model):
     emu.servos[1].set("torque_enable", 1)
     path = emu.start_pty()
     try:
-        base = ["set-id", "--port", path, "--protocol", proto, "--latency-ms", "4"]
+        base = ["set-id", "--port", path, "--protocol", proto, "--latency-ms", "4", "--baud", "1000000"]
         assert main([*base, "--from", "1", "--to", "7"]) == 2
         err = capsys.readouterr().err
         assert "--to: id 7 is taken by a " + model in err and err.count("\n") == 1
@@ -173,3 +173,32 @@ def test_duplicate_id_in_a_robot_file_points_to_set_id(tmp_path):
     path.write_text(src)
     with pytest.raises(RobotError, match="gaitbot set-id --port PORT --from OLD --to NEW"):
         load_robot(path)
+
+
+def test_every_servo_has_a_factory_baud_it_can_be_set_to():
+    from gaitbot.servo.catalog import FACTORY_BAUD, SERVOS, factory_bauds
+
+    assert set(FACTORY_BAUD) == set(SERVOS)
+    assert all(FACTORY_BAUD[n] in m.baud_codes for n, m in SERVOS.items())
+    assert factory_bauds("dynamixel2") == (57600, 1_000_000)  # X series (3 models), then the XL-320
+    assert factory_bauds("feetech") == (1_000_000,) and factory_bauds("dynamixel1") == (1_000_000,)
+
+
+@pytest.mark.parametrize("model, baud", [("xl430-w250", 57600), ("xl-320", 1_000_000), ("sts3215", 1_000_000)])
+def test_set_id_without_baud_reaches_a_factory_new_servo(capsys, model, baud):
+    from gaitbot.servo.catalog import SERVOS
+
+    proto = SERVOS[model].protocol.value
+    emu = Emulator(proto, [EmulatedServo(1, model)], baud=baud)  # as it ships: id 1, factory rate
+    path = emu.start_pty()
+    try:
+        assert main(["set-id", "--port", path, "--protocol", proto, "--to", "5"]) == 0
+        out, err = capsys.readouterr()
+        assert f"servo 1 ({model}) is now id 5, at {baud} bit/s" in out
+        assert f"looking for servo 1 at {baud} bit/s" in err
+        assert set(emu.servos) == {5}
+        assert main(["set-id", "--port", path, "--protocol", proto, "--to", "6"]) == 2
+        err = capsys.readouterr().err.splitlines()[-1]
+        assert "no servo answers at id 1 at the factory rates" in err and "--baud" in err
+    finally:
+        emu.stop()
