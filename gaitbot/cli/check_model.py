@@ -40,6 +40,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"{f.level}: {f.code}: {f.message}")
     n_err, n_warn = len(report.errors), len(report.findings) - len(report.errors)
     print(f"{'OK' if report.ok else 'FAILED'}: {n_err} error(s), {n_warn} warning(s)")
+    if report.ok:
+        given = "--robot" if args.model.endswith(".robot.toml") else "--model"
+        print(f"next: gaitbot evolve {given} {args.model} --generations 40 --out runs/{morph.name}")
     return 0 if report.ok else 1
 
 

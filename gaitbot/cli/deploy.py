@@ -62,6 +62,7 @@ def run(args: argparse.Namespace) -> int:
     if args.dry_run:
         print(format_plan(p))
         print(transfer_text)
+        print(f"next: gaitbot deploy {args.gait} --robot {args.robot} --port PORT   (`gaitbot ports` lists them)")
         return 0
     if not args.port:
         raise GaitbotError("--port: missing; give the servo adapter's port (e.g. /dev/ttyUSB0; "
@@ -107,6 +108,8 @@ def run(args: argparse.Namespace) -> int:
     line = f"stopped: {result.reason}: {result.message}; {'stood, ' if result.stood else ''}{result.torque_state}"
     if result.reason == FINISHED:
         say(line)
+        if result.telemetry_rows:
+            say(f"next: gaitbot compare {telemetry} --robot {args.robot}   (the twin against this play, per joint)")
         return 0
     print(f"gaitbot deploy: {line}", file=sys.stderr)
     return 130 if result.reason == INTERRUPTED else 1

@@ -304,4 +304,6 @@ def run(args: argparse.Namespace) -> int:
         except GaitbotError as exc:
             print(f"gaitbot evolve: no video ({exc}); the run is complete", file=sys.stderr)
     print(f"run folder: {run_dir}  (history.csv, lineage.jsonl, fitness.png)")
+    print(f"next: gaitbot report {run_dir}, then gaitbot deploy {run_dir / 'best.json'} "
+          f"--robot {args.robot or 'ROBOT.robot.toml'} --dry-run")
     return 0

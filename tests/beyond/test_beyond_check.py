@@ -88,6 +88,7 @@ def test_cli_exit_codes(tmp_path, capsys):
     assert main(["check-model", "thesis-2"]) == 0
     out = capsys.readouterr().out
     assert "OK: 0 error(s)" in out and "stance bent 30°" in out
+    assert out.splitlines()[-1] == "next: gaitbot evolve --model thesis-2 --generations 40 --out runs/thesis-2"
     d = copy.deepcopy(BASE)
     d["torso"]["mass_kg"] = 12.0
     bad = tmp_path / "heavy.toml"

@@ -44,6 +44,7 @@ def test_dry_run_prints_schedule_and_ticks_without_a_port(gait_file, capsys, no_
     out = capsys.readouterr().out
     assert "16 switches, one every 333.3 ms" in out
     assert "110°=1252" in out and "230°=1479" in out  # fl_hip 110°; fr_hip (mirrored) 230°
+    assert out.splitlines()[-1].startswith(f"next: gaitbot deploy {gait_file} --robot {ROBOT} --port PORT")
     assert no_port == []
 
 
@@ -144,6 +145,7 @@ def test_end_to_end_through_a_pty(emulator_pty, gait_file, tmp_path):
     assert proc.returncode == 0, err
     assert "stopped: finished: played 8 switches" in out and "torque off" in out
     assert "timing error p50" in out
+    assert out.splitlines()[-1] == f"next: gaitbot compare {telemetry} --robot {ROBOT}   (the twin against this play, per joint)"
     assert "preflight: 8 servos answer with the right model, 11.1–11.1 V, 25–25 °C, no error bits" in out
     header, rows = read_telemetry(telemetry)
     assert len(rows) >= 8 and sorted(set(rows[:, 1].astype(int))) == list(range(8))

@@ -68,7 +68,10 @@ def test_the_same_settings_are_accepted_and_generations_grow(run_copy, capsys):
     assert main(["evolve", "--resume", str(run_copy), *START[:2], "--seed", "7", "--duration", "0.3",
                  "--fitness", "distance", "--generations", "3", "--threads", "1", "--no-render"]) == 0
     assert len((run_copy / "lineage.jsonl").read_text().splitlines()) == 3
-    assert "generation" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "generation" in out
+    assert out.splitlines()[-1] == (f"next: gaitbot report {run_copy}, then gaitbot deploy {run_copy / 'best.json'} "
+                                    "--robot ROBOT.robot.toml --dry-run")
 
 
 def test_fewer_generations_are_refused_and_a_complete_run_says_so(run2, capsys):
