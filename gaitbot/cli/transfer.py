@@ -42,9 +42,10 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.evolve.transfer_record import write_transfer
     from gaitbot.files import check_writable
     from gaitbot.gait import Gait
-    from gaitbot.twin.transfer import SUITE_VERSION, SUITES, TransferError
+    from gaitbot.twin.transfer import SUITE_VERSION, SUITES, TransferError, check_samples
 
     at_least("--threads", args.threads, 1, "one per core")
+    check_samples(args.samples)
     suite = args.suite or SUITE_VERSION
     if suite not in SUITES:
         raise TransferError(f"--suite {suite}: not a suite; choose one of {', '.join(SUITES)}")
@@ -55,9 +56,14 @@ def run(args: argparse.Namespace) -> int:
         print(f"note: {note}")
     backend = get_backend(args.backend, address=args.address)
     print(f"replaying {args.gait} under {suite} and {args.samples} joint samples ...", file=sys.stderr)
+    start = "\r" if sys.stderr.isatty() else ""
+
+    def progress(done: int, total: int) -> None:  # one line rewritten on a terminal, else a line each
+        print(f"{start}  simulation {done} of {total}", end="" if start and done < total else "\n",
+              file=sys.stderr, flush=True)
     try:
         r, path, fig = write_transfer(args.gait, out, samples=args.samples, seed=args.seed, nthread=args.threads,
-                                      suite=suite, backend=backend)
+                                      suite=suite, backend=backend, progress=progress)
     finally:
         backend.close()
     print(f"{r.suite}: nominal {r.nominal_m:.3f} m in {r.duration_s:g} s"

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from gaitbot.evolve.plot import plot_transfer
 from gaitbot.evolve.replay import gait_body
@@ -29,7 +29,8 @@ ROBOT_EVALUATION = {"trials": 6, "randomize": "transfer", "rank": "min"}
 
 
 def measure_transfer(gait_path: str | os.PathLike, *, samples: int = 64, seed: int = 0,
-                     nthread: int | None = None, suite: str = SUITE_VERSION, backend: Any = None) -> TransferResult:
+                     nthread: int | None = None, suite: str = SUITE_VERSION, backend: Any = None,
+                     progress: Callable[[int, int], None] | None = None) -> TransferResult:
     """The transfer figure of a gait file, on the body and servos its run scored it on
     (``evolve.replay.gait_body``), over the gait's own duration (provenance, else 20 s).
     ``backend``: a ``backends.RayBackend`` to score on (None or local: here, ``nthread`` threads)."""
@@ -40,15 +41,18 @@ def measure_transfer(gait_path: str | os.PathLike, *, samples: int = 64, seed: i
     if backend is not None and backend.name != "local":
         runner = backend.transfer_runner(morph, gait, servo_params=servo_params, duration_s=duration_s, seed=seed)
     return transfer(morph, gait, servo_params=servo_params, samples=samples, seed=seed, suite=suite,
-                    duration_s=duration_s, nthread=nthread, run_chunks=runner)
+                    duration_s=duration_s, nthread=nthread, run_chunks=runner, progress=progress)
 
 
 def write_transfer(gait_path: str | os.PathLike, out_dir: str | os.PathLike | None = None, *,
                    samples: int = 64, seed: int = 0, nthread: int | None = None, suite: str = SUITE_VERSION,
-                   backend: Any = None) -> tuple[TransferResult, Path, Path]:
-    """Measure the gait file's transfer figure; write it to ``out_dir`` (default: beside the file)."""
+                   backend: Any = None, progress: Callable[[int, int], None] | None = None
+                   ) -> tuple[TransferResult, Path, Path]:
+    """Measure the gait file's transfer figure; write it to ``out_dir`` (default: beside the file).
+    ``progress(done, total)``: the simulations, as ``twin.transfer.transfer``'s."""
     out = Path(out_dir) if out_dir is not None else Path(gait_path).parent
-    r = measure_transfer(gait_path, samples=samples, seed=seed, nthread=nthread, suite=suite, backend=backend)
+    r = measure_transfer(gait_path, samples=samples, seed=seed, nthread=nthread, suite=suite, backend=backend,
+                         progress=progress)
     data = r.to_dict()
     data["gait"] = str(gait_path)
     out.mkdir(parents=True, exist_ok=True)

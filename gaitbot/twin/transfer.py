@@ -204,10 +204,17 @@ def condition_distances(model: Any, gait: Gait, conditions: Sequence[Mapping[str
     return dist, (run.measured["up_z"] >= UPRIGHT_MIN_COS) & run.ok
 
 
+def check_samples(samples: Any) -> int:
+    """``samples``, a transfer's number of joint draws, or a one-line ``TransferError``."""
+    if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= 10_000:
+        raise TransferError(f"--samples: {samples!r}; expected a whole number from 1 to 10000")
+    return samples
+
+
 def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, Any]] | None = None,
              samples: int = 64, seed: int = 0, suite: str = SUITE_VERSION, duration_s: float = 20.0,
-             nthread: int | None = None, run_chunks: Callable[..., tuple[np.ndarray, np.ndarray]] | None = None
-             ) -> TransferResult:
+             nthread: int | None = None, run_chunks: Callable[..., tuple[np.ndarray, np.ndarray]] | None = None,
+             progress: Callable[[int, int], None] | None = None) -> TransferResult:
     """Replay ``gait`` on ``model`` (a ``Morphology``, name or .toml; with ``servo_params`` as
     ``twin.evaluate.evaluate``) under ``suite``: every factor alone at both ends, then
     ``samples`` joint draws (from ``seed``). Distance fitness over ``duration_s`` seconds.
@@ -215,12 +222,13 @@ def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, 
     ``run_chunks(conditions, all_latencies_s=...)``: scores the suite's conditions elsewhere
     (the Ray backend cuts them into chunks, each scored by ``condition_distances`` with its
     ``first`` index: the same numbers as here); None: here, on ``nthread`` threads.
-    ``gaitbot.evolve.transfer_record.measure_transfer`` finds a gait file's body and servos.
+    ``progress(done, total)``: called as the simulations finish (here they then run in chunks,
+    which score exactly as one call does). ``gaitbot.evolve.transfer_record.measure_transfer``
+    finds a gait file's body and servos.
     """
     if suite not in SUITES:
         raise TransferError(f"suite: {suite!r}; known suites: {', '.join(SUITES)}")
-    if isinstance(samples, bool) or not isinstance(samples, int) or not 1 <= samples <= 10_000:
-        raise TransferError(f"--samples: {samples!r}; expected a whole number from 1 to 10000")
+    check_samples(samples)
     morph = as_morphology(model)
     factors = SUITES[suite]
     continuous = [f for f in factors if f.kind != "integrator"]
@@ -233,11 +241,22 @@ def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, 
     drawn = [{f.name: float(rng.uniform(f.low, f.high)) for f in continuous} for _ in range(samples)]
     conditions += drawn
     lat = [c.get("latency_s", 0.0) for c in conditions]
+    total = len(conditions) + sum(f.kind == "integrator" for f in factors)
     if run_chunks is None:
-        dist, upright = condition_distances(morph, gait, conditions, servo_params=servo_params,
-                                            duration_s=duration_s, seed=seed, all_latencies_s=lat, nthread=nthread)
+        threads = default_nthread() if nthread is None else nthread
+        size = len(conditions) if progress is None else max(16, 4 * threads)
+        parts = []
+        for first in range(0, len(conditions), size):
+            parts.append(condition_distances(morph, gait, conditions[first:first + size], servo_params=servo_params,
+                                             duration_s=duration_s, seed=seed, first=first, all_latencies_s=lat,
+                                             nthread=threads))
+            if progress is not None:
+                progress(min(first + size, len(conditions)), total)
+        dist, upright = np.concatenate([d for d, _ in parts]), np.concatenate([u for _, u in parts])
     else:
         dist, upright = run_chunks(conditions, all_latencies_s=lat)
+        if progress is not None:
+            progress(len(conditions), total)
     nominal = float(dist[0])
     if not nominal > 0:
         raise TransferError("the gait does not move in the nominal twin (distance 0): nothing to keep")
@@ -263,6 +282,8 @@ def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, 
         d, _ = condition_distances(morph, gait, [{}], duration_s=duration_s, seed=seed, nthread=1, base=other)
         rows.append({"name": f.name, "unit": f.unit, "low": f.low, "high": None,
                      "kept_low": kept(d[0]), "kept_high": None})
+        if progress is not None:
+            progress(len(conditions) + sum(r["high"] is None for r in rows), total)
     first = 1 + 2 * len(continuous)
     sample_rows = [{**c, "distance_m": float(dist[first + j]), "kept": kept(dist[first + j]),
                     "upright": bool(upright[first + j])} for j, c in enumerate(drawn)]

@@ -185,6 +185,10 @@ def test_cli_prints_the_table_and_writes_json_and_figure(tmp_path):
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert "median kept" in proc.stdout and "friction" in proc.stdout
+    lines = proc.stderr.splitlines()
+    assert lines[0].startswith("replaying") and lines[-1].startswith("  simulation ") and len(lines) >= 3
+    done, total = lines[-1].split()[1::2]
+    assert done == total
     data = json.loads((run / "transfer.json").read_text())
     assert data["suite"] == SUITE_VERSION and len(data["samples"]) == 2
     assert (run / "transfer.png").read_bytes()[:4] == b"\x89PNG"
@@ -194,6 +198,18 @@ def test_cli_refuses_bad_samples(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "gaitbot", "transfer", str(RUN / "best.json"), "--samples", "0"],
                           capture_output=True, text=True)
     assert proc.returncode == 2 and "--samples" in proc.stderr and "Traceback" not in proc.stderr
+    assert proc.stderr.count("\n") == 1 and "replaying" not in proc.stderr  # refused before the progress line
+
+
+def test_progress_counts_every_simulation_and_chunks_score_as_one_call():
+    gait = Gait.load(RUN / "best.json")
+    seen = []
+    r = transfer("thesis-2", gait, samples=20, seed=5, duration_s=1.0, nthread=1,
+                 progress=lambda done, total: seen.append((done, total)))
+    total = 1 + 2 * sum(f.kind != "integrator" for f in SUITES[SUITE_VERSION]) + 20 + sum(
+        f.kind == "integrator" for f in SUITES[SUITE_VERSION])
+    assert len(seen) >= 3 and seen[-1] == (total, total) and [d for d, _ in seen] == sorted({d for d, _ in seen})
+    assert r.to_dict() == transfer("thesis-2", gait, samples=20, seed=5, duration_s=1.0, nthread=1).to_dict()
 
 
 def test_robot_worlds_hold_the_nominal_twin_as_the_first_trial():
