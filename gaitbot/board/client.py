@@ -13,7 +13,7 @@ from typing import Any, Callable
 
 import serial  # pyserial
 
-from gaitbot.board.link import BoardError, Frame, FrameReader, Hello, Status, encode_frame
+from gaitbot.board.link import BoardError, Frame, FrameReader, Hello, Status, encode_frame, reason_text
 from gaitbot.board.table import GaitTable
 from gaitbot.board_protocol import (
     HOST_BAUD,
@@ -155,7 +155,7 @@ class Board:
         name = Cmd(cmd).name.lower() if cmd in Cmd._value2member_map_ else f"command {cmd}"
         if last_nak is not None:
             raise BoardError(f"{self.port_name}: {name} refused {self.retries + 1} times: "
-                             f"{REASON_TEXT.get(Reason(last_nak), last_nak)}")
+                             f"{reason_text(last_nak)}")
         raise BoardError(f"{self.port_name}: no answer to {name} in {timeout:g} s × {self.retries + 1}; "
                          "is the gaitbot firmware flashed and the port right?")
 

@@ -9,15 +9,18 @@ generated from ``firmware/protocol.toml``). ``BoardError`` is every board refusa
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 from gaitbot.board_protocol import (
     FAULT_TEXT,
     LINK_MAX_PAYLOAD,
     LINK_OVERHEAD,
     LINK_START,
+    LINK_TIMEOUT_MS,
     PLAY_STATES,
+    REASON_TEXT,
     STATUS_FIELDS,
     STORE_STATES,
     Fault,
@@ -50,14 +53,26 @@ class Frame(NamedTuple):
 
 
 class FrameReader:
-    """Splits a byte stream into frames; bytes outside frames and damaged frames are skipped."""
+    """Splits a byte stream into frames; bytes outside frames and damaged frames are skipped.
 
-    def __init__(self) -> None:
+    As the firmware does, a frame whose next byte comes more than ``LINK_TIMEOUT_MS`` (50 ms)
+    after the one before is dropped: a stray ``A5 40`` (the start of a 64-byte frame that never
+    comes) would otherwise swallow every later reply. ``clock``: seconds now (a test passes its own).
+    """
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
         self._buf = bytearray()
-        self.dropped = 0  # frames dropped for a bad CRC or length
+        self.dropped = 0  # frames dropped for a bad CRC or length, or cut short
+        self._clock = clock
+        self._last_s = clock()
 
     def feed(self, data: bytes) -> list[Frame]:
-        """Add received bytes; return the whole frames now complete, in order."""
+        """Add received bytes (may be empty: the line was idle); return the whole frames now
+        complete, in order."""
+        now = self._clock()
+        stale = len(self._buf) if self._buf and now - self._last_s > LINK_TIMEOUT_MS / 1000.0 else 0
+        if data:
+            self._last_s = now
         self._buf += data
         out: list[Frame] = []
         while True:
@@ -66,6 +81,12 @@ class FrameReader:
                 self._buf.clear()
                 return out
             del self._buf[:start]
+            stale = max(0, stale - start)
+            if stale:  # a frame begun before a silence longer than the firmware's timeout
+                self.dropped += 1
+                del self._buf[:1]
+                stale -= 1
+                continue
             if len(self._buf) < 2:
                 return out
             n = self._buf[1]
@@ -83,6 +104,16 @@ class FrameReader:
                 continue
             out.append(Frame(seq=body[1], cmd=body[2], payload=body[3:]))
             del self._buf[:n + LINK_OVERHEAD]
+
+
+def reason_text(code: int | None) -> str:
+    """What the board's reason ``code`` means, in words; a code this gaitbot does not know
+    (a newer firmware) is named as such instead of raising."""
+    try:
+        r = Reason(code)
+    except ValueError:
+        return f"reason code {code}, unknown to this gaitbot (update gaitbot or the firmware)"
+    return REASON_TEXT.get(r, r.name.lower())
 
 
 # --- replies ---------------------------------------------------------------------------------

@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import contextlib
 import threading
+import time
 from dataclasses import dataclass, field
 from types import ModuleType
 from typing import Callable, Iterable, Mapping
@@ -275,6 +276,13 @@ class ServoBus:
                     out = fn()
             except PORT_FAILURES as exc:  # OSError, SerialException, termios.error
                 raise _port_error(servo_id, operation, exc) from exc
+            except (IndexError, KeyError, TypeError, ValueError) as exc:
+                # The SDKs index a reply's data without checking its length: a checksum-valid
+                # status carrying less than asked (a ping answered with no model number, a
+                # foreign packet) raises from inside them. It is a malformed reply, not a bug here.
+                raise ServoError(servo_id, operation, f"malformed reply ({type(exc).__name__} in the SDK: {exc})",
+                                 "the reply was short or foreign: check that only servos of this protocol "
+                                 "share the bus and no two share an id, then retry") from None
             echoed = self._wire.echoed(status_can_match=self.protocol is not Protocol.DXL2)
         if echoed:
             raise ServoError(servo_id, operation, "the reply began with our own request",
@@ -372,9 +380,11 @@ class ServoBus:
     def scan(self, ids: Iterable[int] | None = None) -> dict[int, int]:
         """Servo id -> model number for every id in ``ids`` that answers a ping.
 
-        Protocol 2.0 asks with one broadcast ping when more than 16 ids are asked for (it
-        waits out its whole window, ~0.8 s); the others ping id by id (each silent id costs
-        one reply timeout). Ids that answer garbled are skipped. ``ids`` None: every id the
+        When more than 16 ids are asked for, Protocol 2.0 asks with one broadcast ping (the
+        SDK's, which waits out its whole window, ~0.8 s) and Feetech with one too (then reads
+        the model number of each that answered; if any reply came garbled, it pings id by id
+        instead); Protocol 1.0 has none and pings id by id (each silent id costs one reply
+        timeout). Ids that answer garbled are skipped. ``ids`` None: every id the
         protocol allows.
         """
         if ids is None:
@@ -388,6 +398,16 @@ class ServoBus:
             data = data or {}
             wanted = set(ids)
             return {i: v[0] for i, v in sorted(data.items()) if i in wanted}
+        if self._family.feetech and len(ids) > 16:
+            answered, garbled = self._transact(None, "broadcast ping", self._feetech_broadcast_ping)[:2]
+            if not garbled:  # a clean window: ask those that answered for their model number
+                for i in sorted(set(answered) & set(ids)):
+                    try:
+                        found[i] = self.ping(i)
+                    except ServoError:
+                        continue
+                return found
+            # replies overlapped (servos that answer a broadcast ping at once): id by id
         for i in ids:
             try:
                 found[i] = self.ping(i)
@@ -395,6 +415,30 @@ class ServoBus:
                 continue
         return found
 
+    def _feetech_broadcast_ping(self) -> tuple[list[int], bool, int]:
+        """One ping to the broadcast id, every status packet read until the window ends (as
+        LeRobot's Feetech bus does; scservo_sdk has no broadcast ping): (ids that answered,
+        whether any reply came garbled, 0). The window allows a 6-byte reply from every id."""
+        sdk, wire = scservo_sdk, self._wire
+        tx = [0] * 6
+        tx[sdk.PKT_ID], tx[sdk.PKT_LENGTH], tx[sdk.PKT_INSTRUCTION] = sdk.BROADCAST_ID, 2, sdk.INST_PING
+        if self._ph.txPacket(wire, tx) != sdk.COMM_SUCCESS:
+            return [], False, 0
+        window_s = wire.timeout_ms(6 * (max_servo_id(self.protocol) + 1)) / 1000.0
+        wire.setPacketTimeoutMillis(window_s * 1000.0)
+        deadline = time.monotonic() + window_s
+        ids: list[int] = []
+        garbled = False
+        while True:
+            rx, result = self._ph.rxPacket(wire)
+            if result == sdk.COMM_SUCCESS:
+                ids.append(rx[sdk.PKT_ID])
+            elif result == sdk.COMM_RX_TIMEOUT or time.monotonic() >= deadline:
+                break
+            else:
+                garbled = True
+        wire.is_using = False
+        return ids, garbled, 0
 
     def read(self, servo_id: int, reg: Reg | str, *, num_retry: int = 0) -> int:
         """The value of register ``reg`` of ``servo_id`` (raw units, sign decoded).

@@ -37,6 +37,10 @@ IDLE_RESET_S = 0.02
 # (5 ms by default) at every hand-off, several per packet, and under load can miss the SDK's
 # ~34 ms packet timeout (COMM_RX_TIMEOUT). Serving a pty lowers the interval to this.
 SWITCH_INTERVAL_S = 0.0005
+# Replies due sooner than this go out at once: a Return Delay Time (at most 254 × 2 µs) is finer
+# than a loaded machine can schedule a thread, and waiting for it only made the SDK's 34 ms reply
+# timeout miss under load. Late-reply faults (tens of ms) are still sent late.
+SCHEDULE_MIN_S = 0.002
 
 
 class MemorySerial:
@@ -203,8 +207,14 @@ class PtyServer:
             if last_rx and now - last_rx > IDLE_RESET_S:
                 self.emulator.reset_partial()
             last_rx = now
-            for delay_s, chunk in self.emulator.receive(data, host_baud=pty_baud(self._slave)):
-                if delay_s > 0:
+            try:
+                replies = self.emulator.receive(data, host_baud=pty_baud(self._slave))
+            except Exception:  # nothing a client sends may stop the server (the emulator counts it)
+                self.emulator.stats["internal_errors"] = self.emulator.stats.get("internal_errors", 0) + 1
+                self.emulator.reset_partial()
+                continue
+            for delay_s, chunk in replies:
+                if delay_s > SCHEDULE_MIN_S:
                     seq += 1
                     heapq.heappush(late, (now + delay_s, seq, chunk))
                 else:
