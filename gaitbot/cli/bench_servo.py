@@ -14,7 +14,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("servo", help="a catalog servo (e.g. sts3215, xl330-m288, xl-320)")
     p.add_argument("--goal", required=True, metavar="GOAL.csv", help="header t,goal_rad,torque_enable")
     p.add_argument("--mass", required=True, type=float, metavar="KG", help="point mass at the arm's end")
-    p.add_argument("--arm-mass", required=True, type=float, metavar="KG", help="the arm's own mass (a rod)")
+    p.add_argument("--arm-mass", type=float, default=0.0, metavar="KG",
+                   help="the arm's own mass, a rod (default 0, as gaitbot identify --bench)")
     p.add_argument("--length", required=True, type=float, metavar="M", help="hinge to point mass")
     p.add_argument("--kp", type=float, default=None, metavar="K",
                    help="firmware P gain (register units; default the servo's factory value)")

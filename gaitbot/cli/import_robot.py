@@ -63,6 +63,9 @@ def run(args: argparse.Namespace) -> int:
         print(line)
     grids = ", ".join(f"{j.name} {j.grid_deg[0]:g}..{j.grid_deg[1]:g}" for j in body.joints)
     print(f"gait grid (degrees, 180 = reference pose): {grids}")
-    print(f"wrote {out / (name + '.body.toml')}, {robot_path}, {cal_path}")
+    meshes = out / f"{name}.meshes"
+    wrote = [Path(body.mjcf_path).relative_to(out.resolve()), f"{name}.body.toml", robot_path.name, cal_path.name]
+    wrote += [f"{meshes.name}/"] if meshes.is_dir() else []
+    print(f"wrote in {out}: {', '.join(map(str, wrote))}")
     print(f"next: gaitbot check-model {robot_path}")
     return 0

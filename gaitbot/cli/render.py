@@ -35,12 +35,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 def parse_size(text: str | None) -> tuple[int | None, int | None]:
     """``"640x480"`` → (640, 480); None → (None, None)."""
     from gaitbot.errors import GaitbotError
+    from gaitbot.twin.render.gl import FRAME_PX
 
     if text is None:
         return None, None
     w, sep, h = text.lower().partition("x")
-    if not sep or not w.isdigit() or not h.isdigit() or int(w) < 1 or int(h) < 1:
-        raise GaitbotError(f"--size: {text!r}, expected WIDTHxHEIGHT in pixels, each at least 1, e.g. 640x480")
+    lo, hi = FRAME_PX
+    if not sep or not w.isdigit() or not h.isdigit() or not (lo <= int(w) <= hi and lo <= int(h) <= hi):
+        raise GaitbotError(f"--size: {text!r}, expected WIDTHxHEIGHT in pixels, each from {lo} to {hi}, e.g. 640x480")
     return int(w), int(h)
 
 

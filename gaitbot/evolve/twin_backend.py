@@ -306,10 +306,17 @@ def run_with_evaluator(run_dir: str | os.PathLike, evaluator: Any, seed: int, *,
                reevaluate)
 
 
+def plot_measure(spec: EvaluationSpec) -> str:
+    """What a run's fitness plot shows, in words: ``fitness distance over 20 s``, or with trials
+    ``fitness distance, min over 6 worlds of 20 s each``."""
+    if spec.trials <= 1:
+        return f"fitness {spec.fitness} over {spec.duration_s:g} s"
+    return f"fitness {spec.fitness}, {spec.rank} over {spec.trials} worlds of {spec.duration_s:g} s each"
+
+
 def _go(run_dir: Path, evaluator: TwinEvaluator, seed: int, generations: int | None,
         on_generation: Any, should_stop: Any, plot_every: int, reevaluate: bool | None = None) -> RunResult:
-    title = (f"{evaluator.morphology.name}, seed {seed}, fitness {evaluator.fitness} "
-             f"over {evaluator.duration_s:g} s")
+    title = f"{evaluator.morphology.name}, seed {seed}, {plot_measure(evaluator.spec)}"
     ylabel = {"distance": "distance travelled (m)", "forward": "forward distance (m)",
               "walk": "walk score (m)"}[evaluator.fitness]
     return run_generations(run_dir, evaluator, generations=generations, should_stop=should_stop,

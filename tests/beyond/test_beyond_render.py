@@ -218,3 +218,13 @@ def test_without_the_osmesa_library_pictures_come_from_egl(tmp_path):
     assert "pictures" not in p.stderr and "Traceback" not in p.stderr, p.stderr
     strips = sorted((tmp_path / "run" / "strips").iterdir())
     assert len(strips) == 2 and all(f.read_bytes().startswith(b"\x89PNG") for f in strips)
+
+
+@pytest.mark.parametrize("size", ["8x8", "5000x480", "0x0"])
+def test_a_size_off_the_limits_is_refused_before_any_work_and_the_message_names_them(size, tmp_path, capsys):
+    m, g = random_gait()
+    path = g.save(tmp_path / "g.json")
+    assert main(["render", str(path), "--out", str(tmp_path / "g.gif"), "--size", size]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "each from 16 to 4096" in err and "rendering" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["g.json"]

@@ -304,3 +304,12 @@ def test_experiment_command_grows_seeds_on_resume(tmp_path, capsys):
     assert main(common + ["--resume", str(out), "--seeds", "1"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "seeds are only added, never dropped" in err
+
+
+def test_the_plot_title_says_how_trials_combine():
+    from gaitbot.evolve.twin_backend import plot_measure
+    from gaitbot.twin.spec import EvaluationSpec
+
+    robot = EvaluationSpec(trials=6, randomize="transfer", rank="min", duration_s=20.0)
+    assert plot_measure(robot) == "fitness distance, min over 6 worlds of 20 s each"
+    assert plot_measure(EvaluationSpec(duration_s=20.0)) == "fitness distance over 20 s"

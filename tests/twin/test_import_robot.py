@@ -50,6 +50,8 @@ def test_urdf_import_fixes_what_xacro_left(tmp_path, capsys):
     assert import_robot(URDF, tmp_path) == 0
     out = capsys.readouterr().out
     assert "found 8 actuated hinge(s)" in out
+    assert (f"wrote in {tmp_path}: xacro_bot.body.xml, xacro_bot.body.toml, xacro_bot.robot.toml, "
+            "xacro_bot.calibration.toml, xacro_bot.meshes/") in out  # every file it made
     assert "dropped 9 URDF visual(s)" in out                 # package:// .dae visuals that do not exist
     assert "removed empty root link 'base_footprint'" in out
     assert "'rr_shin_link': no mass given" in out

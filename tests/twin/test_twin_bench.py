@@ -175,6 +175,10 @@ def test_bench_servo_writes_the_bench_run(tmp_path, capsys):
                  "--length", "0.15", "--kp", "8", "--vin", "6", "--out", str(tmp_path / "soft.csv")]) == 0
     soft = np.loadtxt(tmp_path / "soft.csv", delimiter=",", skiprows=1)
     assert np.max(np.abs(soft[:, 1] - got[:, 1])) > 0.05  # the gain and supply reach the joint
+    assert main(["bench-servo", "sts3215", "--goal", str(goal), "--mass", "0.5", "--length", "0.15",
+                 "--out", str(tmp_path / "bare.csv")]) == 0  # --arm-mass defaults to 0, as identify's
+    bare = np.loadtxt(tmp_path / "bare.csv", delimiter=",", skiprows=1)
+    assert np.allclose(bare[:, 1], run_bench("sts3215", GoalLog(t, g, e), Pendulum(0.5, 0.0, 0.15)), atol=1e-8)
 
 
 @pytest.mark.parametrize("content, args, match", [

@@ -113,10 +113,14 @@ def _camera_pose(morph: Morphology) -> tuple[list[float], list[float]]:
     return pos.tolist(), quat.tolist()
 
 
+FRAME_PX = (16, 4096)  # the smallest and largest frame side, pixels
+
+
 def _check_size(width: int, height: int) -> None:
+    lo, hi = FRAME_PX
     for name, v in (("width", width), ("height", height)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 16 <= v <= 4096:
-            raise RenderError(f"{name}: {v!r} pixels, expected a whole number from 16 to 4096")
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
+            raise RenderError(f"{name}: {v!r} pixels, expected a whole number from {lo} to {hi}")
 
 
 # --- OpenGL ----------------------------------------------------------------------------
