@@ -26,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="with --port: seconds each trial plays (default: the repertoire's evaluation time)")
     p.add_argument("--alpha", type=float, default=0.9, help="stop at this share of the best prediction (default 0.9)")
     p.add_argument("--max-trials", type=int, default=20, help="give up after this many trials (default 20)")
-    p.add_argument("--threads", type=int, default=None, help="simulation threads")
+    p.add_argument("--threads", type=int, default=None, help="simulation threads (default: one per core)")
     p.add_argument("--out", default=None, metavar="FILE", help="write the trials as JSON to FILE")
     p.set_defaults(func=run)
 

@@ -11,9 +11,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                                    "its stored gait, or print what it is doing and what it has stored.")
     p.add_argument("action", choices=("play", "stop", "status"), help="what to do")
     p.add_argument("--port", required=True, metavar="PORT", help="the board's serial port, e.g. /dev/ttyACM0")
-    p.add_argument("--timeout", type=float, default=1.0, metavar="S", help="seconds to wait for each reply")
+    p.add_argument("--timeout", type=float, default=1.0, metavar="S", help="seconds to wait for each reply (default 1)")
     p.add_argument("--boot-wait", type=float, default=0.0, metavar="S",
-                   help="seconds to wait after opening the port (an Arduino resets on open; 2 is safe)")
+                   help="seconds to wait after opening the port (default 0; an Arduino resets on open: 2 is safe)")
     p.set_defaults(func=run)
 
 

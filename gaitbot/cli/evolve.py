@@ -66,7 +66,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-render", action="store_true",
                    help="do not render best.mp4 (or .gif) into the run folder at the end")
     p.add_argument("--strip-every", type=int, default=0, metavar="N",
-                   help="every N generations, draw the generation's best agent to strips/gen-NNNN.png")
+                   help="every N generations, draw the generation's best agent to strips/gen-NNNN.png "
+                        "(default 0: no strips)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--out", metavar="DIR", help="new run folder (default runs/MODEL-sSEED); "
                                                      "refused if it already holds anything")
@@ -218,6 +219,9 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.files import check_writable
 
     at_least("--generations", args.generations, 1)
+    from gaitbot.cli.settings import at_most
+    from gaitbot.evolve.run import MAX_GENERATIONS
+    at_most("--generations", args.generations, MAX_GENERATIONS, "a generation takes about a second")
     at_least("--threads", args.threads, 1, "one per core")
     at_least("--plot-every", args.plot_every, 0)
     at_least("--strip-every", args.strip_every, 0)

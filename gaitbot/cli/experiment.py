@@ -74,6 +74,9 @@ def run(args: argparse.Namespace) -> int:
         from gaitbot.errors import GaitbotError
         raise GaitbotError("--at: only with --summarize DIR (it picks the generation the summary compares)")
     at_least("--generations", args.generations, 1)
+    from gaitbot.cli.settings import at_most
+    from gaitbot.evolve.run import MAX_GENERATIONS
+    at_most("--generations", args.generations, MAX_GENERATIONS, "a generation takes about a second")
     at_least("--seeds", args.seeds, 1)
     at_least("--threads", args.threads, 1, "one per core")
     out = args.resume or args.out

@@ -32,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--vin", type=float, metavar="V", help="supply voltage of the logs (default the catalog's)")
     b.add_argument("--fit", default=",".join(("kt_nm_per_a", "resistance_ohm", "armature_kg_m2",
                                               "friction_coulomb_nm", "friction_viscous_nm_s_per_rad")),
-                   metavar="FIELDS", help="comma-separated figures to fit (default: all five)")
+                   metavar="FIELDS", help="comma-separated figures to fit (default: all five, %(default)s)")
     p.add_argument("--calibration", metavar="FILE", help="calibration file (default: beside the robot file)")
     add_latency_arg(p)
     p.add_argument("--no-write", action="store_true", help="fit and print, but write nothing")

@@ -15,7 +15,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--protocol", action="append", choices=["dynamixel2", "dynamixel1", "feetech"],
                    help="only this protocol (repeatable; default all)")
     p.add_argument("--baud", action="append", type=int,
-                   help="only this baud rate (repeatable; default the common ones)")
+                   help="only this baud rate (repeatable; default: every common rate of each protocol, "
+                        "each named as it is scanned)")
     p.add_argument("--ids", default="0-252", help="ids to try (default 0-252), e.g. 1-20")
     add_latency_arg(p)
     p.set_defaults(func=run)

@@ -82,6 +82,14 @@ def check_grows(flag: str, given: int | None, target: int, what: str) -> None:
                            f"give more than {target} to extend it, or leave {flag} out")
 
 
+def at_most(flag: str, value: int | None, maximum: int, why: str) -> None:
+    """A count flag: refuse a value above ``maximum`` (a typo, not a plan), saying ``why``."""
+    from gaitbot.errors import GaitbotError
+
+    if value is not None and value > maximum:
+        raise GaitbotError(f"{flag}: {value}; must be ≤ {maximum} ({why})")
+
+
 def at_least(flag: str, value: int | None, minimum: int, default: str = "") -> None:
     """A count flag (``--threads``, ``--generations``): refuse a value below ``minimum``."""
     from gaitbot.errors import GaitbotError

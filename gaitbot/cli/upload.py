@@ -26,9 +26,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="on play, move from the present pose to pose 0 over MS ms (default 1000; 0: none; "
                         "the board skips the ramp when a servo does not answer its read)")
     p.add_argument("--play", action="store_true", help="start playing right after the upload")
-    p.add_argument("--timeout", type=float, default=1.0, metavar="S", help="seconds to wait for each reply")
+    p.add_argument("--timeout", type=float, default=1.0, metavar="S", help="seconds to wait for each reply (default 1)")
     p.add_argument("--boot-wait", type=float, default=0.0, metavar="S",
-                   help="seconds to wait after opening the port (an Arduino resets on open; 2 is safe)")
+                   help="seconds to wait after opening the port (default 0; an Arduino resets on open: 2 is safe)")
     p.add_argument("--dry-run", action="store_true", help="print the gait table; open no port")
     p.set_defaults(func=run)
 

@@ -70,6 +70,9 @@ HISTORY_COLUMNS = ("generation", "best", "mean", "median", "worst", "best_so_far
 TIME_COLUMNS = ("elapsed_s", "evaluate_s")
 CONFIG, HISTORY, LINEAGE, CHECKPOINT, BEST, PLOT = (
     "config.json", "history.csv", "lineage.jsonl", "checkpoint.json", "best.json", "fitness.png")
+#: The most generations a run may aim for: a thesis generation takes 0.1–2 s, so a million is
+#: days to weeks of a machine; more is a typo (``--generations 99999999999``), refused at once.
+MAX_GENERATIONS = 1_000_000
 PLOT_BUDGET = 50.0  # redraw fitness.png only after 50× the last redraw's time (≤ 2 % of the run)
 RUN_FILES = (CONFIG, HISTORY, LINEAGE, CHECKPOINT, BEST, PLOT)
 

@@ -108,6 +108,21 @@ def test_an_unwritable_output_is_one_line_and_exit_2(command, tmp_path):
     assert list(tmp_path.iterdir()) == []                      # nothing made on the way
 
 
+# Options whose default is None but means something a user must be told (issue 29).
+DEFAULT_NAMED = {("adapt", "--threads"), ("evolve", "--threads"), ("scan", "--baud"), ("emulate", "--baud"),
+                 ("set-id", "--baud")}
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_every_default_is_stated_in_the_help(command):
+    quiet = (argparse._HelpAction, argparse._VersionAction, argparse._StoreTrueAction, argparse._StoreFalseAction)
+    unstated = [a.option_strings[0] for a in COMMANDS[command]._actions
+                if a.option_strings and a.help not in (None, argparse.SUPPRESS) and not isinstance(a, quiet)
+                and (a.default not in (None, [], False) or (command, a.option_strings[0]) in DEFAULT_NAMED)
+                and "default" not in a.help]
+    assert not unstated, f"gaitbot {command}: say the default in the help of {unstated}"
+
+
 def closed_stdout(*args, cwd=ROOT) -> subprocess.CompletedProcess:
     """Run with stdout a pipe whose reader is already gone: every write fails with EPIPE."""
     r, w = os.pipe()

@@ -136,6 +136,13 @@ def test_zero_counts_name_the_flag(tmp_path, capsys, flag):
     assert f"{flag}: 0; must be ≥ 1" in err and "nthread" not in err
 
 
+@pytest.mark.parametrize("command", [["evolve"], ["experiment", "thesis"]])
+def test_an_absurd_generation_count_is_refused_at_once(tmp_path, capsys, command):
+    assert main([*command, "--generations", "99999999999", "--out", str(tmp_path / "g")]) == 2
+    assert "--generations: 99999999999; must be ≤ 1000000" in one_line_error(capsys)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_experiment_design_is_fixed_on_resume(tmp_path, capsys):
     out = tmp_path / "exp"
     assert main(["experiment", "thesis", "--out", str(out), "--models", "thesis-3", "--generations", "1",
