@@ -233,6 +233,8 @@ class Robot:
         bad = sorted(set(bus) - {"protocol", "baud"})
         if bad:
             raise RobotError(f"bus.{bad[0]}: unknown field; [bus] has protocol and baud")
+        if "protocol" not in bus:
+            raise RobotError(f"bus.protocol: missing; give one of {', '.join(p.value for p in Protocol)}")
         try:
             protocol = Protocol(bus.get("protocol"))
         except ValueError:
@@ -267,6 +269,9 @@ class Robot:
             if bad:
                 raise RobotError(f"joints.{jn}.{bad[0]}: unknown field; a joint has id, servo and optionally "
                                  "kp (firmware P gain) and vin_v (supply voltage)")
+            for key, what in (("id", "the servo's id (an integer)"), ("servo", f"its model, one of {', '.join(SERVOS)}")):
+                if key not in entry:
+                    raise RobotError(f"joints.{jn}.{key}: missing; give {what}")
             sid = entry.get("id")
             if isinstance(sid, bool) or not isinstance(sid, int):
                 raise RobotError(f"joints.{jn}.id: {sid!r} is not a servo id (an integer)")

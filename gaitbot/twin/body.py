@@ -151,6 +151,8 @@ class ImportedBody:
                                 if k in ("saturation_deg", "time_constant_s")})
         for key in ("mass_kg", "stand_height_m"):
             v = data.get(key)
+            if v is None:
+                raise BodyError(f"{where}: {key}: missing; expected a positive number")
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
                 raise BodyError(f"{where}: {key}: {v!r} is not a positive number")
         nb = data.get("n_bodies", 1)
@@ -174,6 +176,8 @@ def _joint(jd: Any, where: str) -> BodyJoint:
 
 def _pair(d: Mapping[str, Any], key: str, where: str) -> tuple[float, float]:
     v = d.get(key)
+    if v is None:
+        raise BodyError(f"{where}: {key}: missing; expected [low, high], two increasing numbers of degrees")
     if (not isinstance(v, (list, tuple)) or len(v) != 2
             or not all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)
             or not v[0] < v[1]):

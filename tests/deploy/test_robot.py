@@ -130,6 +130,10 @@ def test_robot_file_good_and_ordered_by_model(tmp_path):
     (('id = 6, servo = "xl430-w250"', 'id = 6, servo = "sts3215"'), "sts3215 speaks feetech"),
     (("baud = 1000000", "baud = 1234"), "bus.baud: 1234 bit/s is not a rate"),
     (('protocol = "dynamixel2"', 'protocol = "can"'), "bus.protocol: 'can' is not a protocol"),
+    # a missing key is named as missing, never as None (issue 29)
+    (('id = 6, servo = "xl430-w250"', 'id = 6'), "joints.r_knee.servo: missing; give its model, one of xl430-w250"),
+    (('r_knee = { id = 6, servo', 'r_knee = { servo'), "joints.r_knee.id: missing; give the servo's id"),
+    (('protocol = "dynamixel2"', ''), "bus.protocol: missing; give one of dynamixel1, dynamixel2"),
     (('model = "thesis-3"', 'model = "thesis-9"'), "model: unknown model 'thesis-9'"),
     (("id = 1,", "id = 254,"), "off the bus's id range"),
     (('format = "gaitbot.robot/1"', 'format = "gaitbot.robot/9"'), "format:"),

@@ -241,3 +241,21 @@ def test_stand_pose_reposes_the_body_exactly(tmp_path, mjcf_robot):
     assert knee.limit_deg == pytest.approx((-90.0, 55.0)) and knee.stand_deg == -50.0
     assert main(["import-robot", str(MJCF), "--servo", "sts3215", "--out", str(tmp_path / "x"),
                  "--stand", "nosuch=3"]) == 2
+
+
+@pytest.mark.parametrize("key, needle", [("mass_kg", "mass_kg: missing; expected a positive number"),
+                                         ("grid_deg", "grid_deg: missing; expected [low, high]")])
+def test_a_missing_body_field_is_named_missing_not_none(mjcf_robot, tmp_path, capsys, key, needle):
+    import re
+    import shutil
+
+    folder = tmp_path / "b"
+    shutil.copytree(mjcf_robot, folder)
+    body = folder / "mbot.body.toml"
+    text = body.read_text()
+    cut = re.sub(rf"(?m)^{key} = .*\n", "", text, count=1)
+    assert cut != text
+    body.write_text(cut)
+    assert main(["check-model", str(body)]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "None" not in err and err.count("\n") == 1
