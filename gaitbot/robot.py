@@ -373,6 +373,18 @@ def load_robot(path: str | os.PathLike, *, joint_names: Sequence[str] | None = N
         raise RobotError(f"{path}: {exc}") from None
 
 
+def model_given(text: str) -> str:
+    """What a command's MODEL argument names, as ``twin.morphology.load_model`` takes it: a robot
+    file (``NAME.robot.toml``) gives its body (a built-in name, or its body file resolved beside
+    it); a model name or body file is itself. ``check-model``, ``models`` and ``export-mjcf``
+    all take the same."""
+    if not str(text).endswith(".robot.toml"):
+        return str(text)
+    robot = load_robot(text)
+    src = robot.model_source or robot.model
+    return str(Path(text).parent / src) if src.endswith(".toml") else src
+
+
 def _stem(path: Path) -> str:
     """``NAME.robot.toml`` or ``NAME.toml`` → ``NAME``."""
     name = Path(path).name

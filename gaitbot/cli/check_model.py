@@ -23,10 +23,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import json
 
+    from gaitbot.robot import model_given
     from gaitbot.twin.check import check_model
     from gaitbot.twin.morphology import is_imported, load_model
 
-    morph = load_model(_body_of(args.model))
+    morph = load_model(model_given(args.model))
     report = check_model(morph, bend_deg=args.bend)
     if args.json:
         print(json.dumps(report.to_dict(), indent=2))
@@ -45,15 +46,3 @@ def run(args: argparse.Namespace) -> int:
         print(f"next: gaitbot evolve {given} {args.model} --generations 40 --out runs/{morph.name}")
     return 0 if report.ok else 1
 
-
-def _body_of(path: str) -> str:
-    """A robot file's body (its ``model``, resolved beside it); anything else as given."""
-    from pathlib import Path
-
-    if not path.endswith(".robot.toml"):
-        return path
-    from gaitbot.robot import load_robot
-
-    robot = load_robot(path)
-    src = robot.model_source or robot.model
-    return str(Path(path).parent / src) if src.endswith(".toml") else src

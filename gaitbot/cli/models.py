@@ -8,11 +8,12 @@ import argparse
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("models", help="list the built-in models (bodies) and their joints",
                        description="List the built-in models, or describe one model or .toml body file.")
-    p.add_argument("model", nargs="?", help="a built-in name or a .toml body file to describe")
+    p.add_argument("model", nargs="?", help="a built-in name, a .toml body file or a robot file (its body) to describe")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from gaitbot.robot import model_given
     from gaitbot.twin.morphology import is_imported, list_models, load_model
 
     if args.model is None:
@@ -21,7 +22,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"{name:10s} {len(m.legs)} legs, {m.n_joints} joints, {m.mass_kg:.3f} kg, "
                   f"servo {m.servo}: {m.description}")
         return 0
-    m = load_model(args.model)
+    m = load_model(model_given(args.model))
     print(f"{m.name}: {m.description}")
     print(f"  servo {m.servo}, total mass {m.mass_kg:.3f} kg, standing torso height {m.stand_height_m:.3f} m")
     if is_imported(m):  # gaitbot import-robot's body: links, not box legs

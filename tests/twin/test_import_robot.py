@@ -259,3 +259,12 @@ def test_a_missing_body_field_is_named_missing_not_none(mjcf_robot, tmp_path, ca
     assert main(["check-model", str(body)]) == 2
     err = capsys.readouterr().err
     assert needle in err and "None" not in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("command", [["models"], ["export-mjcf", "--out", "-"], ["check-model"]])
+def test_every_model_command_takes_a_robot_file(mjcf_robot, capsys, command):
+    robot = str(mjcf_robot / "mbot.robot.toml")
+    args = [command[0], robot, *command[1:]]
+    assert main(args) in (0, 1), capsys.readouterr().err  # check-model: 1 is a finding, not a refusal
+    out = capsys.readouterr().out
+    assert ("mbot" in out) and ("<mujoco" in out if command[0] == "export-mjcf" else True)
