@@ -20,8 +20,8 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from gaitbot.files import check_writable, write_text_atomic
-    from gaitbot.twin.build import to_mjcf
     from gaitbot.robot import model_given
+    from gaitbot.twin.build import to_mjcf
     from gaitbot.twin.morphology import load_model
 
     morph = load_model(model_given(args.model))
