@@ -241,6 +241,10 @@ def run(args: argparse.Namespace) -> int:
         seed = 0 if args.seed is None else args.seed
         run_dir = check_writable(args.out or f"runs/{plan.model_tag}-s{seed}", "--out", folder=True)
     from gaitbot.evolve import twin_backend
+    from gaitbot.evolve.run import load_config, record_choice
+    if args.resume and not args.no_render:  # a run started with --no-render keeps it
+        args.no_render = load_config(run_dir).get("choices", {}).get("render") is False
+    asked_no_render = args.no_render
     if args.strip_every or not args.no_render:
         from gaitbot.twin.render import gl_problem
         problem = gl_problem()
@@ -267,6 +271,10 @@ def run(args: argparse.Namespace) -> int:
                     twin_backend.render_generation_strip(run_dir, s.generation)
                 except GaitbotError as exc:
                     print(f"\ngaitbot evolve: no strip ({exc})", file=sys.stderr)
+    if asked_no_render:  # kept for --resume, once the run folder exists (after its first generation)
+        def on_generation(s, _then=on_generation):  # noqa: E306
+            record_choice(run_dir, "render", False)
+            _then(s)
     previous = signal.signal(signal.SIGINT, on_sigint)
     try:
         if args.resume:

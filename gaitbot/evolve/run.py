@@ -247,6 +247,16 @@ def record_versions(run_dir: str | os.PathLike, versions: Mapping[str, str], *,
     return config
 
 
+def record_choice(run_dir: str | os.PathLike, key: str, value: Any) -> None:
+    """Keep one of a command's choices for the run's life, in config.json's ``"choices"``
+    (``gaitbot evolve --no-render``: ``"render": false``), so a ``--resume`` keeps it too.
+    Unlike the settings, a choice changes no result; it is written only when it changes."""
+    config = load_config(run_dir)
+    if config.get("choices", {}).get(key, object()) != value:
+        config.setdefault("choices", {})[key] = value
+        write_json_atomic(Path(run_dir) / CONFIG, config)
+
+
 def read_history(run_dir: str | os.PathLike) -> list[dict[str, float]]:
     """history.csv as a list of rows (column → number); a row cut short by a crash is left out
     (the checkpoint cuts it on resume). The one reader of the file (report, experiment, plots)."""

@@ -74,6 +74,16 @@ def test_the_same_settings_are_accepted_and_generations_grow(run_copy, capsys):
                                     "--robot ROBOT.robot.toml --dry-run")
 
 
+def test_no_render_is_kept_across_resume(run_copy, capsys):
+    import json
+
+    assert json.loads((run_copy / "config.json").read_text())["choices"] == {"render": False}
+    assert main(["evolve", "--resume", str(run_copy), "--generations", "3", "--threads", "1"]) == 0  # no --no-render
+    out, err = capsys.readouterr()
+    assert "video:" not in out and "no video" not in err and "no pictures" not in err
+    assert not list(run_copy.glob("best.mp4")) + list(run_copy.glob("best.gif"))
+
+
 def test_fewer_generations_are_refused_and_a_complete_run_says_so(run2, capsys):
     before = folder_bytes(run2)
     assert main(["evolve", "--resume", str(run2), "--generations", "1"]) == 2
