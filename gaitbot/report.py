@@ -35,7 +35,7 @@ import numpy as np
 from gaitbot.errors import GaitbotError
 from gaitbot.evolve.repertoire import HEATMAP, load_meta, read_archive
 from gaitbot.evolve.replay import recorded_note
-from gaitbot.evolve.run import RunFolderError, load_config, read_history, read_lineage
+from gaitbot.evolve.run import CONFIG, RunFolderError, load_config, read_history, read_lineage
 from gaitbot.files import write_text_atomic
 from gaitbot.gait import Gait, GaitError
 from gaitbot.gait_transfer import TRANSFER_PNG, read_transfer_summary
@@ -315,10 +315,12 @@ def _read_run(run_dir: Path) -> dict[str, Any]:
     """What the page shows, read from the run folder (config.json through ``evolve.run``)."""
     if not run_dir.is_dir():
         raise ReportError(f"{run_dir}: no such run folder")
+    if not (run_dir / CONFIG).is_file():
+        raise ReportError(f"{run_dir}: missing config.json; is {run_dir} a gaitbot run folder (made by gaitbot evolve)?")
     try:
         config = load_config(run_dir)
     except RunFolderError as exc:
-        raise ReportError(f"{exc}".replace("; start a run with --out instead", "")) from None
+        raise ReportError(str(exc)) from None
     evaluation = dict(config.get("evaluation") or {})
     gait = None
     if (run_dir / "best.json").exists():
