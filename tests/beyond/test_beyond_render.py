@@ -182,6 +182,7 @@ _NO_OSMESA = {
               "ctypes.util.find_library = lambda name: None if name == 'OSMesa' else _find(name)\n"
               "import sys\nsys.modules['mujoco.osmesa'] = None\n",
 }
+_NO_OSMESA["neither"] = _NO_OSMESA["absent"] + "sys.modules['mujoco.egl'] = None\n"  # and EGL fails too
 
 
 def _evolve_without_osmesa(case, tmp_path):
@@ -209,6 +210,14 @@ def test_a_broken_osmesa_costs_one_line_and_nothing_else(tmp_path):
     assert "Traceback" not in p.stderr and "Exception ignored" not in p.stderr and "no strip" not in p.stderr
     assert (tmp_path / "run" / "best.json").exists() and not (tmp_path / "run" / "strips").exists()
     assert not list((tmp_path / "run").glob("best.mp4")) + list((tmp_path / "run").glob("best.gif"))
+
+
+def test_without_osmesa_and_egl_the_one_line_says_install_osmesa(tmp_path):
+    p = _evolve_without_osmesa("neither", tmp_path)
+    assert p.returncode == 0, p.stderr
+    pictures = [line for line in p.stderr.splitlines() if "pictures" in line]
+    assert len(pictures) == 1 and "MUJOCO_GL=egl" in pictures[0] and "libosmesa6" in pictures[0], p.stderr
+    assert "Traceback" not in p.stderr
 
 
 @needs_gl

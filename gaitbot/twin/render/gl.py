@@ -142,6 +142,8 @@ def _gl_context(width: int, height: int):
     hint = {"osmesa": "install OSMesa (Debian: apt-get install libosmesa6), or try MUJOCO_GL=egl",
             "egl": "install EGL and a GPU driver, or use MUJOCO_GL=osmesa",
             "glfw": "run on a desktop with a display, or use MUJOCO_GL=osmesa"}[backend]
+    if backend == "egl" and not os.environ.get("MUJOCO_GL", "").strip():  # chosen here: OSMesa is absent
+        hint = "no OSMesa library either: install OSMesa (Debian: apt-get install libosmesa6)"
     try:
         if backend == "osmesa":
             from mujoco.osmesa import GLContext
