@@ -270,6 +270,8 @@ def _bus(bus: Any) -> tuple[Protocol, int]:
     bad = sorted(set(bus) - {"protocol", "baud"})
     if bad:
         raise RobotError(f"bus.{bad[0]}: unknown field; [bus] has protocol and baud")
+    if "protocol" not in bus:
+        raise RobotError(f"bus.protocol: missing; give one of {', '.join(p.value for p in Protocol)}")
     try:
         protocol = Protocol(bus.get("protocol"))
     except ValueError:
@@ -305,6 +307,9 @@ def _joint_servo(jn: str, entry: Any) -> JointServo:
     if bad:
         raise RobotError(f"joints.{jn}.{bad[0]}: unknown field; a joint has id, servo and optionally "
                          "kp (firmware P gain) and vin_v (supply voltage)")
+    for key, what in (("id", "the servo's id (an integer)"), ("servo", f"its model, one of {', '.join(SERVOS)}")):
+        if key not in entry:
+            raise RobotError(f"joints.{jn}.{key}: missing; give {what}")
     sid = entry.get("id")
     if isinstance(sid, bool) or not isinstance(sid, int):
         raise RobotError(f"joints.{jn}.id: {sid!r} is not a servo id (an integer)")
@@ -379,6 +384,18 @@ def load_robot(path: str | os.PathLike, *, joint_names: Sequence[str] | None = N
         return Robot.from_dict(data, base_dir=path.parent, joint_names=joint_names, path=path)
     except RobotError as exc:
         raise RobotError(f"{path}: {exc}") from None
+
+
+def model_given(text: str) -> str:
+    """What a command's MODEL argument names, as ``twin.morphology.load_model`` takes it: a robot
+    file (``NAME.robot.toml``) gives its body (a built-in name, or its body file resolved beside
+    it); a model name or body file is itself. ``check-model``, ``models`` and ``export-mjcf``
+    all take the same."""
+    if not str(text).endswith(".robot.toml"):
+        return str(text)
+    robot = load_robot(text)
+    src = robot.model_source or robot.model
+    return str(Path(text).parent / src) if src.endswith(".toml") else src
 
 
 def _stem(path: Path) -> str:

@@ -66,7 +66,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-render", action="store_true",
                    help="do not render best.mp4 (or .gif) into the run folder at the end")
     p.add_argument("--strip-every", type=int, default=0, metavar="N",
-                   help="every N generations, draw the generation's best agent to strips/gen-NNNN.png")
+                   help="every N generations, draw the generation's best agent to strips/gen-NNNN.png "
+                        "(default 0: no strips)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--out", metavar="DIR", help="new run folder (default runs/MODEL-sSEED); "
                                                      "refused if it already holds anything")
@@ -218,6 +219,9 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.files import check_writable
 
     at_least("--generations", args.generations, 1)
+    from gaitbot.cli.settings import at_most
+    from gaitbot.evolve.run import MAX_GENERATIONS
+    at_most("--generations", args.generations, MAX_GENERATIONS, "a generation takes about a second")
     at_least("--threads", args.threads, 1, "one per core")
     at_least("--plot-every", args.plot_every, 0)
     at_least("--strip-every", args.strip_every, 0)
@@ -237,6 +241,16 @@ def run(args: argparse.Namespace) -> int:
         seed = 0 if args.seed is None else args.seed
         run_dir = check_writable(args.out or f"runs/{plan.model_tag}-s{seed}", "--out", folder=True)
     from gaitbot.evolve import twin_backend
+    from gaitbot.evolve.run import load_config, record_choice
+    if args.resume and not args.no_render:  # a run started with --no-render keeps it
+        args.no_render = load_config(run_dir).get("choices", {}).get("render") is False
+    asked_no_render = args.no_render
+    if args.strip_every or not args.no_render:
+        from gaitbot.twin.render import gl_problem
+        problem = gl_problem()
+        if problem:  # one line, once; the run goes on without strips and video
+            print(f"gaitbot evolve: no pictures ({problem}); the run goes on without them", file=sys.stderr)
+            args.strip_every, args.no_render = 0, True
     stop = {"asked": False}
 
     def on_sigint(signum, frame):  # first Ctrl-C: finish this generation's checkpoint, then stop
@@ -257,6 +271,10 @@ def run(args: argparse.Namespace) -> int:
                     twin_backend.render_generation_strip(run_dir, s.generation)
                 except GaitbotError as exc:
                     print(f"\ngaitbot evolve: no strip ({exc})", file=sys.stderr)
+    if asked_no_render:  # kept for --resume, once the run folder exists (after its first generation)
+        def on_generation(s, _then=on_generation):  # noqa: E306
+            record_choice(run_dir, "render", False)
+            _then(s)
     previous = signal.signal(signal.SIGINT, on_sigint)
     try:
         if args.resume:
@@ -298,4 +316,6 @@ def run(args: argparse.Namespace) -> int:
         except GaitbotError as exc:
             print(f"gaitbot evolve: no video ({exc}); the run is complete", file=sys.stderr)
     print(f"run folder: {run_dir}  (history.csv, lineage.jsonl, fitness.png)")
+    print(f"next: gaitbot report {run_dir}, then gaitbot deploy {run_dir / 'best.json'} "
+          f"--robot {args.robot or 'ROBOT.robot.toml'} --dry-run")
     return 0

@@ -305,11 +305,18 @@ def _scorer(evaluator: TwinEvaluator, score_on: ScoreOn | None) -> Evaluator:
     return evaluator if score_on is None else score_on(evaluator)
 
 
+def plot_measure(spec: EvaluationSpec) -> str:
+    """What a run's fitness plot shows, in words: ``fitness distance over 20 s``, or with trials
+    ``fitness distance, min over 6 worlds of 20 s each``."""
+    if spec.trials <= 1:
+        return f"fitness {spec.fitness} over {spec.duration_s:g} s"
+    return f"fitness {spec.fitness}, {spec.rank} over {spec.trials} worlds of {spec.duration_s:g} s each"
+
+
 def _go(run_dir: Path, evaluator: TwinEvaluator, score: Evaluator, seed: int, generations: int | None,
         on_generation: Any, should_stop: Any, plot_every: int, reevaluate: bool | None = None) -> RunResult:
     """The loop, scoring with ``score``; best.json, fitness.png and the plot titles from ``evaluator``."""
-    title = (f"{evaluator.morphology.name}, seed {seed}, fitness {evaluator.fitness} "
-             f"over {evaluator.duration_s:g} s")
+    title = f"{evaluator.morphology.name}, seed {seed}, {plot_measure(evaluator.spec)}"
     ylabel = {"distance": "distance travelled (m)", "forward": "forward distance (m)",
               "walk": "walk score (m)"}[evaluator.fitness]
     return run_generations(run_dir, score, generations=generations, should_stop=should_stop,

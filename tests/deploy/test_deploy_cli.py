@@ -44,6 +44,7 @@ def test_dry_run_prints_schedule_and_ticks_without_a_port(gait_file, capsys, no_
     out = capsys.readouterr().out
     assert "16 switches, one every 333.3 ms" in out
     assert "110°=1252" in out and "230°=1479" in out  # fl_hip 110°; fr_hip (mirrored) 230°
+    assert out.splitlines()[-1].startswith(f"next: gaitbot deploy {gait_file} --robot {ROBOT} --port PORT")
     assert no_port == []
 
 
@@ -144,6 +145,7 @@ def test_end_to_end_through_a_pty(emulator_pty, gait_file, tmp_path):
     assert proc.returncode == 0, err
     assert "stopped: finished: played 8 switches" in out and "torque off" in out
     assert "timing error p50" in out
+    assert out.splitlines()[-1] == f"next: gaitbot compare {telemetry} --robot {ROBOT}   (the twin against this play, per joint)"
     assert "preflight: 8 servos answer with the right model, 11.1–11.1 V, 25–25 °C, no error bits" in out
     header, rows = read_telemetry(telemetry)
     assert len(rows) >= 8 and sorted(set(rows[:, 1].astype(int))) == list(range(8))
@@ -285,3 +287,17 @@ def test_an_existing_telemetry_file_is_refused_unless_forced(gait_file, tmp_path
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--telemetry:" in err and "exists" in err and "--force" in err
     assert old.read_text() == "precious\n" and not no_port
+
+
+@pytest.mark.parametrize("case", ["missing servos", "tempo"])
+def test_a_deploy_refused_before_anything_moved_writes_no_telemetry(case, gait_file, monkeypatch, capsys):
+    from gaitbot.servo.emulator import EmulatedServo, Emulator
+
+    ids = range(1, 5) if case == "missing servos" else range(1, 9)  # the robot has 8
+    _emulated_open_bus(monkeypatch, Emulator("dynamixel2", [EmulatedServo(i, "xl430-w250") for i in ids]))
+    before = sorted(p.name for p in gait_file.parent.iterdir())
+    args = ["deploy", str(gait_file), "--robot", str(ROBOT), "--port", "/dev/ttyFAKE", "--no-realtime"]
+    assert main(args + (["--tempo", "2000"] if case == "tempo" else [])) == 2  # default telemetry beside the gait
+    err = capsys.readouterr().err
+    assert ("5 (rl_hip)" in err and "do not answer" in err) if case == "missing servos" else "lower --tempo" in err
+    assert sorted(p.name for p in gait_file.parent.iterdir()) == before

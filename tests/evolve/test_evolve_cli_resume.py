@@ -68,7 +68,20 @@ def test_the_same_settings_are_accepted_and_generations_grow(run_copy, capsys):
     assert main(["evolve", "--resume", str(run_copy), *START[:2], "--seed", "7", "--duration", "0.3",
                  "--fitness", "distance", "--generations", "3", "--threads", "1", "--no-render"]) == 0
     assert len((run_copy / "lineage.jsonl").read_text().splitlines()) == 3
-    assert "generation" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "generation" in out
+    assert out.splitlines()[-1] == (f"next: gaitbot report {run_copy}, then gaitbot deploy {run_copy / 'best.json'} "
+                                    "--robot ROBOT.robot.toml --dry-run")
+
+
+def test_no_render_is_kept_across_resume(run_copy, capsys):
+    import json
+
+    assert json.loads((run_copy / "config.json").read_text())["choices"] == {"render": False}
+    assert main(["evolve", "--resume", str(run_copy), "--generations", "3", "--threads", "1"]) == 0  # no --no-render
+    out, err = capsys.readouterr()
+    assert "video:" not in out and "no video" not in err and "no pictures" not in err
+    assert not list(run_copy.glob("best.mp4")) + list(run_copy.glob("best.gif"))
 
 
 def test_fewer_generations_are_refused_and_a_complete_run_says_so(run2, capsys):
@@ -131,6 +144,13 @@ def test_zero_counts_name_the_flag(tmp_path, capsys, flag):
     assert main(["evolve", flag, "0", "--out", str(tmp_path / "z")]) == 2
     err = one_line_error(capsys)
     assert f"{flag}: 0; must be ≥ 1" in err and "nthread" not in err
+
+
+@pytest.mark.parametrize("command", [["evolve"], ["experiment", "thesis"]])
+def test_an_absurd_generation_count_is_refused_at_once(tmp_path, capsys, command):
+    assert main([*command, "--generations", "99999999999", "--out", str(tmp_path / "g")]) == 2
+    assert "--generations: 99999999999; must be ≤ 1000000" in one_line_error(capsys)
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_experiment_design_is_fixed_on_resume(tmp_path, capsys):

@@ -39,8 +39,8 @@ def test_short_real_run_writes_a_trustworthy_folder(short_run):
     assert ev["fitness"] == "distance" and ev["fitness_version"] and ev["morphology"]["legs"]
     lin = read_lineage(d)
     agent = lin[0]["agents"][0]
-    assert {"distance_m", "forward_m", "upright", "min_height_m"} <= set(agent)
-    assert agent["fitness"] == agent["distance_m"]
+    assert {"distance_m", "forward_m", "upright", "min_height_m"} <= set(agent["extras"])
+    assert agent["fitness"] == agent["extras"]["distance_m"]
 
 
 def test_best_json_replays_to_its_fitness_in_the_twin(short_run):
@@ -298,3 +298,12 @@ def test_experiment_command_grows_seeds_on_resume(tmp_path, capsys):
     assert main(common + ["--resume", str(out), "--seeds", "1"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "seeds are only added, never dropped" in err
+
+
+def test_the_plot_title_says_how_trials_combine():
+    from gaitbot.evolve.twin_backend import plot_measure
+    from gaitbot.twin.spec import EvaluationSpec
+
+    robot = EvaluationSpec(trials=6, randomize="transfer", rank="min", duration_s=20.0)
+    assert plot_measure(robot) == "fitness distance, min over 6 worlds of 20 s each"
+    assert plot_measure(EvaluationSpec(duration_s=20.0)) == "fitness distance over 20 s"

@@ -50,6 +50,8 @@ def test_urdf_import_fixes_what_xacro_left(tmp_path, capsys):
     assert import_robot(URDF, tmp_path) == 0
     out = capsys.readouterr().out
     assert "found 8 actuated hinge(s)" in out
+    assert (f"wrote in {tmp_path}: xacro_bot.body.xml, xacro_bot.body.toml, xacro_bot.robot.toml, "
+            "xacro_bot.calibration.toml, xacro_bot.meshes/") in out  # every file it made
     assert "dropped 9 URDF visual(s)" in out                 # package:// .dae visuals that do not exist
     assert "removed empty root link 'base_footprint'" in out
     assert "'rr_shin_link': no mass given" in out
@@ -239,3 +241,30 @@ def test_stand_pose_reposes_the_body_exactly(tmp_path, mjcf_robot):
     assert knee.limit_deg == pytest.approx((-90.0, 55.0)) and knee.stand_deg == -50.0
     assert main(["import-robot", str(MJCF), "--servo", "sts3215", "--out", str(tmp_path / "x"),
                  "--stand", "nosuch=3"]) == 2
+
+
+@pytest.mark.parametrize("key, needle", [("mass_kg", "mass_kg: missing; expected a positive number"),
+                                         ("grid_deg", "grid_deg: missing; expected [low, high]")])
+def test_a_missing_body_field_is_named_missing_not_none(mjcf_robot, tmp_path, capsys, key, needle):
+    import re
+    import shutil
+
+    folder = tmp_path / "b"
+    shutil.copytree(mjcf_robot, folder)
+    body = folder / "mbot.body.toml"
+    text = body.read_text()
+    cut = re.sub(rf"(?m)^{key} = .*\n", "", text, count=1)
+    assert cut != text
+    body.write_text(cut)
+    assert main(["check-model", str(body)]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "None" not in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("command", [["models"], ["export-mjcf", "--out", "-"], ["check-model"]])
+def test_every_model_command_takes_a_robot_file(mjcf_robot, capsys, command):
+    robot = str(mjcf_robot / "mbot.robot.toml")
+    args = [command[0], robot, *command[1:]]
+    assert main(args) in (0, 1), capsys.readouterr().err  # check-model: 1 is a finding, not a refusal
+    out = capsys.readouterr().out
+    assert ("mbot" in out) and ("<mujoco" in out if command[0] == "export-mjcf" else True)

@@ -14,12 +14,16 @@ OpenGL (our choice): frames are drawn offscreen with MuJoCo's classic renderer
 from ``MUJOCO_GL`` when ``mujoco`` is first imported, which the twin does long before a
 render is asked for; so this module opens its own context from ``MUJOCO_GL`` read at render
 time: ``osmesa`` (the default: software, no GPU or display needed; Debian package
-``libosmesa6``), ``egl`` (GPU, headless) or ``glfw`` (a desktop). ``gl_problem()`` says why
-rendering cannot work here, or None.
+``libosmesa6``), ``egl`` (GPU, headless; Mesa's EGL also renders in software) or ``glfw`` (a
+desktop). With ``MUJOCO_GL`` unset and no OSMesa library on the machine, EGL is used when its
+library is there (our choice: a user who never heard of OSMesa still gets pictures, and
+``MUJOCO_GL`` set by hand is always obeyed). ``gl_problem()`` says why rendering cannot work
+here, or None, in one line.
 """
 
 from __future__ import annotations
 
+import ctypes.util
 import os
 from typing import Any, Iterator, Mapping, Sequence
 
@@ -109,17 +113,25 @@ def _camera_pose(morph: Morphology) -> tuple[list[float], list[float]]:
     return pos.tolist(), quat.tolist()
 
 
+FRAME_PX = (16, 4096)  # the smallest and largest frame side, pixels
+
+
 def _check_size(width: int, height: int) -> None:
+    lo, hi = FRAME_PX
     for name, v in (("width", width), ("height", height)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 16 <= v <= 4096:
-            raise RenderError(f"{name}: {v!r} pixels, expected a whole number from 16 to 4096")
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
+            raise RenderError(f"{name}: {v!r} pixels, expected a whole number from {lo} to {hi}")
 
 
 # --- OpenGL ----------------------------------------------------------------------------
 
 def gl_backend() -> str:
-    """The OpenGL backend a render will use: ``MUJOCO_GL`` if set, else osmesa."""
-    name = os.environ.get("MUJOCO_GL", "").strip().lower() or DEFAULT_GL
+    """The OpenGL backend a render will use: ``MUJOCO_GL`` if set, else osmesa, or egl where
+    the machine has no OSMesa library but has EGL's."""
+    name = os.environ.get("MUJOCO_GL", "").strip().lower()
+    if not name:
+        absent = ctypes.util.find_library("OSMesa") is None
+        name = "egl" if absent and ctypes.util.find_library("EGL") is not None else DEFAULT_GL
     if name not in GL_BACKENDS:
         raise RenderError(f"MUJOCO_GL={name!r} cannot render offscreen here; use one of {', '.join(GL_BACKENDS)}")
     return name
@@ -127,9 +139,11 @@ def gl_backend() -> str:
 
 def _gl_context(width: int, height: int):
     backend = gl_backend()
-    hint = {"osmesa": "install OSMesa (Debian: apt-get install libosmesa6)",
+    hint = {"osmesa": "install OSMesa (Debian: apt-get install libosmesa6), or try MUJOCO_GL=egl",
             "egl": "install EGL and a GPU driver, or use MUJOCO_GL=osmesa",
             "glfw": "run on a desktop with a display, or use MUJOCO_GL=osmesa"}[backend]
+    if backend == "egl" and not os.environ.get("MUJOCO_GL", "").strip():  # chosen here: OSMesa is absent
+        hint = "no OSMesa library either: install OSMesa (Debian: apt-get install libosmesa6)"
     try:
         if backend == "osmesa":
             from mujoco.osmesa import GLContext
@@ -137,7 +151,9 @@ def _gl_context(width: int, height: int):
             from mujoco.egl import GLContext
         else:
             from mujoco.glfw import GLContext
-        ctx = GLContext(width, height)
+        ctx = GLContext.__new__(GLContext)
+        ctx._context = None  # so a context failing half-way frees quietly (its __del__ reads _context)
+        ctx.__init__(width, height)
         ctx.make_current()
         return ctx
     except Exception as exc:  # ImportError, OSError from ctypes, RuntimeError from the context
