@@ -76,7 +76,18 @@ import numpy as np
 from gaitbot.errors import GaitbotError
 from gaitbot.files import load_toml, write_text_atomic
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, STRAIGHT_DOWN_DEG, Gait
-from gaitbot.servo.catalog import SERVO_ID_MAX, SERVOS, STALL_DEFAULTS, Protocol, ServoModel, StallLimits, get_servo
+from gaitbot.servo.catalog import (
+    BAM_M1,
+    SERVO_ID_MAX,
+    SERVOS,
+    STALL_DEFAULTS,
+    Protocol,
+    ServoModel,
+    StallLimits,
+    get_servo,
+    is_servo_file,
+)
+from gaitbot.servo.servo_file import resolve_servo_ref
 
 ROBOT_FORMAT = "gaitbot.robot/1"
 CALIBRATION_FORMAT = "gaitbot.calibration/1"
@@ -105,13 +116,15 @@ class JointServo:
 
     joint: str
     servo_id: int
-    servo: str
+    servo: str  # a catalog name, or a servo file's absolute path (``ServoModel.ref``)
     kp: float | None = None
     vin_v: float | None = None
+    #: The servo resolved once, when the robot file was read (None: resolved on first use).
+    resolved: ServoModel | None = field(default=None, compare=False, repr=False)
 
     def twin_servo(self) -> dict[str, Any]:
         """The twin's ``bam-m1`` entry for this joint (``gaitbot.twin.build``'s servo_params)."""
-        entry: dict[str, Any] = {"servo_model": "bam-m1", "servo": self.servo}
+        entry: dict[str, Any] = {"servo_model": BAM_M1, "servo": self.servo}
         if self.kp is not None:
             entry["kp"] = self.kp
         if self.vin_v is not None:
@@ -120,7 +133,7 @@ class JointServo:
 
     @property
     def servo_model(self) -> ServoModel:
-        return get_servo(self.servo)
+        return self.resolved if self.resolved is not None else get_servo(self.servo)
 
 
 @dataclass(frozen=True)
@@ -271,9 +284,13 @@ class Robot:
             if isinstance(sid, bool) or not isinstance(sid, int):
                 raise RobotError(f"joints.{jn}.id: {sid!r} is not a servo id (an integer)")
             servo = entry.get("servo")
-            if not isinstance(servo, str) or servo.lower() not in SERVOS:
+            if not isinstance(servo, str) or not (servo.lower() in SERVOS or is_servo_file(servo)):
                 raise RobotError(f"joints.{jn}.servo: {servo!r} is not a known servo model; "
-                                 f"known models: {', '.join(SERVOS)}")
+                                 f"known models: {', '.join(SERVOS)} (or a NAME.servo.toml file)")
+            try:  # a servo file's path is from the robot file's folder
+                model = get_servo(resolve_servo_ref(servo, base_dir))
+            except GaitbotError as exc:
+                raise RobotError(f"joints.{jn}.servo: {exc}") from None
             settings = {}
             for key, what in (("kp", "the firmware P gain, register units"), ("vin_v", "the supply, volts")):
                 if key in entry:
@@ -281,7 +298,7 @@ class Robot:
                     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                         raise RobotError(f"joints.{jn}.{key}: {v!r} must be a positive number ({what})")
                     settings[key] = float(v)
-            joints.append(JointServo(jn, sid, servo.lower(), **settings))
+            joints.append(JointServo(jn, sid, model.ref, **settings, resolved=model))
         params = data.get("servo_params", {})
         if not isinstance(params, Mapping) or not all(isinstance(v, Mapping) for v in params.values()):
             raise RobotError("servo_params: expected a [servo_params.JOINT] table per measured joint")

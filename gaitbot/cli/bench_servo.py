@@ -6,12 +6,15 @@ import argparse
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from gaitbot.servo.catalog import BAM_M1, SERVO_MODELS  # plain data, no numpy
+
     p = sub.add_parser("bench-servo", help="play a goal trajectory on a virtual one-joint servo test bench",
                        description="Play GOAL.csv (t,goal_rad,torque_enable) on a pendulum bench like "
                                    "BAM's: a point mass on an arm, hinge horizontal, angle 0 hanging down, "
                                    "positive counter-clockwise. The joint is the twin's (same MuJoCo build, "
                                    "same servo law); writes t,position_rad at the goal rows' times.")
-    p.add_argument("servo", help="a catalog servo (e.g. sts3215, xl330-m288, xl-320)")
+    p.add_argument("servo", help="a catalog servo (e.g. sts3215, xl330-m288, xl-320) or a NAME.servo.toml "
+                   "servo file (gaitbot identify --bench)")
     p.add_argument("--goal", required=True, metavar="GOAL.csv", help="header t,goal_rad,torque_enable")
     p.add_argument("--mass", required=True, type=float, metavar="KG", help="point mass at the arm's end")
     p.add_argument("--arm-mass", required=True, type=float, metavar="KG", help="the arm's own mass (a rod)")
@@ -20,7 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="firmware P gain (register units; default the servo's factory value)")
     p.add_argument("--vin", type=float, default=None, metavar="V",
                    help="supply voltage (default the voltage the catalog's figures were identified at)")
-    p.add_argument("--servo-model", choices=("bam-m1", "datasheet-v1"), default="bam-m1",
+    p.add_argument("--servo-model", choices=SERVO_MODELS, default=BAM_M1,
                    help="bam-m1: the servo as measured (default); datasheet-v1: the thesis twin's servo")
     p.add_argument("--out", required=True, metavar="OUT.csv", help="where to write t,position_rad")
     p.set_defaults(func=run)
@@ -32,11 +35,11 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.twin.bench import Pendulum, read_goal_csv, run_bench, write_positions_csv
 
     check_writable(args.out, "--out")
-    servo = get_servo(args.servo).name  # an unknown name: one line listing the catalog
+    servo = get_servo(args.servo)  # an unknown name or a bad servo file: one line
     pendulum = Pendulum(mass_kg=args.mass, arm_mass_kg=args.arm_mass, length_m=args.length)
     goals = read_goal_csv(args.goal)
     q = run_bench(servo, goals, pendulum, servo_model=args.servo_model, kp=args.kp, vin_v=args.vin)
     out = write_positions_csv(args.out, goals.t_s, q)
-    print(f"{servo} ({args.servo_model}) on a {args.mass:g} kg + {args.arm_mass:g} kg arm of {args.length:g} m: "
+    print(f"{servo.name} ({args.servo_model}) on a {args.mass:g} kg + {args.arm_mass:g} kg arm of {args.length:g} m: "
           f"{goals.t_s.size} positions -> {out}")
     return 0

@@ -1,7 +1,12 @@
 """``gaitbot identify --port PORT --robot ROBOT --joint NAME``: fit one servo's response for the twin.
 
-``gaitbot identify --bench SERVO --log LOG.csv ... --mass KG --arm-mass KG --length M``: fit a
-servo's physics (kt, R, armature, friction) to logged pendulum-bench runs (``gaitbot.twin.bench``)."""
+``gaitbot identify --bench BASE --log LOG ... --out NAME.servo.toml``: fit a servo's physics
+(kt, R, armature, friction, the duty → torque knee) to logged pendulum-bench runs, all together,
+each at its own gain and load (``gaitbot.twin.bench``); writes a servo file
+(``gaitbot.servo.servo_file``) and a PNG of measured against fitted, one panel per log, beside it.
+A LOG is a BAM JSON log (it carries its bench, gain and supply) or a bench CSV (with
+``--mass --length [--arm-mass --kp --vin]``). ``--check LOG`` replays held-out logs with the
+fitted figures (not fitted to; their errors are printed and recorded too)."""
 
 from __future__ import annotations
 
@@ -22,17 +27,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--robot", metavar="ROBOT", help="the robot file (TOML)")
     p.add_argument("--joint", metavar="NAME", help="the joint to identify, e.g. fl_hip")
     b = p.add_argument_group("bench identification (no robot, no port)")
-    b.add_argument("--bench", metavar="SERVO", help="fit catalog servo SERVO's physics to bench logs instead")
-    b.add_argument("--log", action="append", default=[], metavar="LOG.csv",
-                   help="a bench log, t,goal_rad,torque_enable,position_rad (repeatable; all on one bench)")
-    b.add_argument("--mass", type=float, metavar="KG", help="bench point mass")
-    b.add_argument("--arm-mass", type=float, default=0.0, metavar="KG", help="bench arm mass (default 0)")
-    b.add_argument("--length", type=float, metavar="M", help="bench arm length")
-    b.add_argument("--kp", type=float, metavar="K", help="firmware P gain of the logs (default factory)")
-    b.add_argument("--vin", type=float, metavar="V", help="supply voltage of the logs (default the catalog's)")
-    b.add_argument("--fit", default=",".join(("kt_nm_per_a", "resistance_ohm", "armature_kg_m2",
-                                              "friction_coulomb_nm", "friction_viscous_nm_s_per_rad")),
-                   metavar="FIELDS", help="comma-separated figures to fit (default: all five)")
+    b.add_argument("--bench", metavar="BASE", help="fit the physics of BASE (a catalog servo or a servo file) "
+                   "to bench logs instead")
+    b.add_argument("--log", action="append", default=[], metavar="LOG",
+                   help="a BAM log (.json, read as is: it carries mass, arm_mass, length, kp, vin) or a bench "
+                        "CSV t,goal_rad,torque_enable,position_rad (with --mass, --length); repeatable, logs at "
+                        "different gains and loads are fitted together")
+    b.add_argument("--check", action="append", default=[], metavar="LOG",
+                   help="a held-out log: replayed with the fitted figures, not fitted to (repeatable)")
+    b.add_argument("--out", metavar="NAME.servo.toml", help="the servo file to write (and NAME.servo.png beside it)")
+    b.add_argument("--name", metavar="NAME", help="the servo's name in the file (default from --out)")
+    b.add_argument("--mass", type=float, metavar="KG", help="CSV logs: bench point mass")
+    b.add_argument("--arm-mass", type=float, default=None, metavar="KG", help="CSV logs: bench arm mass (default 0)")
+    b.add_argument("--length", type=float, metavar="M", help="CSV logs: bench arm length")
+    b.add_argument("--kp", type=float, metavar="K", help="CSV logs: firmware P gain (default factory)")
+    b.add_argument("--vin", type=float, metavar="V", help="CSV logs: supply voltage (default the base's)")
+    b.add_argument("--fit", default=None, metavar="FIELDS",
+                   help="comma-separated figures to fit (default: kt, R, armature, both frictions and the knee)")
+    b.add_argument("--max-evals", type=int, default=None, metavar="N",
+                   help="simulations of all logs the fit may run (default 300)")
     p.add_argument("--calibration", metavar="FILE", help="calibration file (default: beside the robot file)")
     add_latency_arg(p)
     p.add_argument("--no-write", action="store_true", help="fit and print, but write nothing")
@@ -42,17 +55,66 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run_bench_fit(args: argparse.Namespace) -> int:
-    from gaitbot.errors import GaitbotError
-    from gaitbot.twin.bench import Pendulum, fit_bench, read_log_csv
+    import shlex
+    import sys
+    import time
 
-    if not args.log or args.mass is None or args.length is None:
-        raise GaitbotError("--bench needs --log LOG.csv (one or more), --mass KG and --length M")
-    pendulum = Pendulum(mass_kg=args.mass, arm_mass_kg=args.arm_mass, length_m=args.length)
-    logs = [read_log_csv(path, pendulum) for path in args.log]
-    fields = [f.strip() for f in args.fit.split(",") if f.strip()]
-    print(f"fitting {', '.join(fields)} of {args.bench} to {len(logs)} bench log(s) ...", flush=True)
-    fit = fit_bench(args.bench, logs, fields=fields, kp=args.kp, vin_v=args.vin)
+    from gaitbot.errors import GaitbotError
+    from gaitbot.files import check_writable
+    from gaitbot.hil.servo_fit import identify_servo, plot_path
+    from gaitbot.servo.catalog import get_servo
+    from gaitbot.twin.bench import DEFAULT_FIT, FIT_MAX_EVALS, Pendulum, read_bench_log
+
+    if not args.log:
+        raise GaitbotError("--bench needs --log LOG (one or more BAM .json logs or bench CSVs)")
+    if args.out:
+        check_writable(args.out, "--out")
+        check_writable(plot_path(args.out), "--out")
+    base = get_servo(args.bench)  # an unknown name: one line listing the catalog
+    pendulum = None
+    if args.mass is not None or args.length is not None or args.arm_mass is not None:
+        if args.mass is None or args.length is None:
+            raise GaitbotError("--mass and --length go together (the bench of the CSV logs)")
+        pendulum = Pendulum(mass_kg=args.mass, arm_mass_kg=args.arm_mass or 0.0, length_m=args.length)
+
+    def read(path: str):
+        if path.lower().endswith(".json"):
+            return read_bench_log(path)  # a BAM log carries its own bench
+        return read_bench_log(path, pendulum=pendulum, kp=args.kp, vin_v=args.vin)
+
+    logs = [read(p) for p in args.log]
+    checks = [read(p) for p in args.check]
+    fields = DEFAULT_FIT if args.fit is None else tuple(f.strip() for f in args.fit.split(",") if f.strip())
+    max_evals = FIT_MAX_EVALS if args.max_evals is None else args.max_evals
+    if max_evals < 2 * (len(fields) + 1):
+        raise GaitbotError(f"--max-evals {max_evals}: the fit needs at least {2 * (len(fields) + 1)} for {len(fields)} figures")
+    print(f"fitting {', '.join(fields)} of {base.name} to {len(logs)} bench log(s)"
+          + (f", {len(checks)} held out" if checks else "") + f" (up to {max_evals} simulations of them) ...", flush=True)
+    t0 = time.monotonic()
+    shown = [t0]
+
+    def progress(n: int, best: float) -> None:
+        if time.monotonic() - shown[0] >= 5.0:
+            shown[0] = time.monotonic()
+            print(f"... {n} simulations, best {1000 * best:.1f} mrad ({shown[0] - t0:.0f} s)", flush=True)
+
+    command = "gaitbot identify " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if sys.argv[1:2] == ["identify"] else ""
+    res = identify_servo(base, logs, checks=checks, fields=fields, max_evals=max_evals, out=args.out,
+                         name=args.name, command=command, progress=progress)
+    fit = res.fit
     print(fit.summary())
+    print("per log, mean absolute error (mrad), base figures -> fitted:")
+    for log, b, a in zip(logs, fit.log_mae_initial_rad, fit.log_mae_rad):
+        print(f"fitted to {log.path}: {1000 * b:.1f} -> {1000 * a:.1f}")
+    for log, b, a in zip(checks, res.check_mae_initial_rad, res.check_mae_rad):
+        print(f"held out  {log.path}: {1000 * b:.1f} -> {1000 * a:.1f}")
+    if checks:
+        print(f"held out: {1000 * sum(res.check_mae_initial_rad) / len(checks):.1f} -> "
+              f"{1000 * sum(res.check_mae_rad) / len(checks):.1f} mrad")
+    if res.servo_file is not None:
+        print(f"written: {res.servo_file} (use it wherever a servo name goes), {res.plot}")
+    else:
+        print("not written (no --out)")
     return 0
 
 

@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     plan = plan_import(src, name=name, servo=servo, stand_deg=stand)  # every problem with the body is found here
     limits = {j: tuple(round(math.degrees(x), 6) for x in plan.limits_rad[j]) for j in plan.joints}
     robot_path = out / f"{name}.robot.toml"
-    robot, cal, notes = starter_robot(name, f"{name}.body.toml", plan.joints, servo.name, limits_deg=limits,
+    robot, cal, notes = starter_robot(name, f"{name}.body.toml", plan.joints, servo.ref, limits_deg=limits,
                                       path=robot_path)
     body = write_body(plan, out, name=name, servo=servo, source=src)
     write_robot_file(robot_path, robot)

@@ -23,6 +23,7 @@ from gaitbot.evolve.transfer_record import ROBOT_EVALUATION, write_transfer
 from gaitbot.gait import Gait
 from gaitbot.gait_transfer import TRANSFER_JSON
 from gaitbot.hil.servo_params import robot_twin_servos
+from gaitbot.servo.catalog import BAM_M1
 from gaitbot.twin.morphology import model_name
 from gaitbot.twin.spec import EvaluationSpec
 from gaitbot.twin.transfer import TransferResult
@@ -65,7 +66,7 @@ def plan_run(*, model: str | None = None, robot: str | os.PathLike | None = None
                                f"leave --model out (the robot file names its model) or give a robot file for "
                                f"{other}")
         model = robot_model
-        unmeasured = [j for j, e in servo_params.items() if e.get("servo_model") == "bam-m1"]
+        unmeasured = [j for j, e in servo_params.items() if e.get("servo_model") == BAM_M1]
         if unmeasured:
             notes.append(f"{robot}: {len(unmeasured)} of {len(servo_params)} joints have no gaitbot identify "
                          "table; their servos run as the catalog measured them (bam-m1)")

@@ -255,9 +255,10 @@ def fit_servo(log: StepLog, calibration: Calibration, *, initial: ServoParams | 
         key = tuple(np.round(x, 9))
         if key not in cache:
             try:
-                cache[key] = bench.rms(ServoParams.from_array(np.exp(x)))
-            except Exception:  # noqa: BLE001 - an unstable candidate scores badly, never stops the fit
-                cache[key] = math.inf
+                rms = bench.rms(ServoParams.from_array(np.exp(x)))
+            except GaitbotError:  # figures out of range (an overflowing candidate) score badly
+                rms = math.inf
+            cache[key] = rms if math.isfinite(rms) else math.inf  # an unstable run (NaN) too; a bug still raises
         return cache[key]
 
     x0 = np.log(initial.as_array())

@@ -136,6 +136,10 @@ def _ro(address: int, size: int, **kw) -> Register:
 #: Where a ``ServoPhysics`` came from.
 BAM_M1 = "bam-m1"            # identified by BAM, model m1 (or derived from a richer BAM fit, see ``cite``)
 DATASHEET = "datasheet"      # derived from the datasheet's stall torque and no-load speed
+#: The versions of the twin's servo model (``gaitbot.servo.law``): ``datasheet-v1`` the thesis
+#: twin's (stall torque, no-load speed and the readings below), ``bam-m1`` the servo as measured.
+DATASHEET_V1 = "datasheet-v1"
+SERVO_MODELS = (DATASHEET_V1, BAM_M1)
 #: The datasheet fallback's readings (the datasheet-v1 twin's): full duty 10° from the goal at the
 #: factory P gain; rotor inertia as a 20 ms time constant over the back-EMF damping.
 FALLBACK_SATURATION_DEG = 10.0
@@ -165,6 +169,11 @@ class ServoPhysics:
     max_duty: float
     source: str
     cite: str
+    #: The duty → torque knee measured on the XL330 (issue 32; ``gaitbot.servo.law``): above
+    #: ``duty_knee`` of duty a further unit of duty gives only ``knee_slope`` of its torque.
+    #: None: linear to ``max_duty`` (every catalog servo, BAM's law).
+    duty_knee: float | None = None
+    knee_slope: float = 1.0
 
     @property
     def stall_torque_nm(self) -> float:
@@ -214,6 +223,14 @@ class ServoModel:
     default_kp: float = 32.0
     #: Identified physics (BAM), or None: ``physics`` derives them from the datasheet.
     measured: ServoPhysics | None = None
+    #: A servo file's absolute path (``gaitbot.servo.servo_file``), or None for a catalog model.
+    file: str | None = None
+
+    @property
+    def ref(self) -> str:
+        """The string that names this servo again wherever a servo is named: its catalog name,
+        or its servo file's absolute path (``get_servo(model.ref)`` is ``model``)."""
+        return self.file if self.file is not None else self.name
 
     @property
     def homing_sign(self) -> int:
@@ -601,12 +618,28 @@ STALL_DEFAULTS: Mapping[Protocol, StallLimits] = MappingProxyType({
 })
 
 
-def get_servo(name: str) -> ServoModel:
-    """The catalog entry for ``name`` (case-insensitive); raises listing the known models."""
+def is_servo_file(name: str) -> bool:
+    """Whether ``name`` names a servo file (``NAME.servo.toml``) rather than a catalog model."""
+    return name.lower().endswith(".toml")
+
+
+def get_servo(name: str | ServoModel) -> ServoModel:
+    """The catalog entry for ``name`` (case-insensitive), or the servo of a servo file
+    (``NAME.servo.toml``, ``gaitbot.servo.servo_file``; relative paths from the working
+    directory); raises listing the known models. A ``ServoModel`` is returned as it is."""
+    if isinstance(name, ServoModel):
+        return name
+    if not isinstance(name, str):
+        raise CatalogError(f"servo {name!r}: expected a catalog model name or a NAME.servo.toml file")
+    if is_servo_file(name):
+        from gaitbot.servo.servo_file import load_servo_file
+
+        return load_servo_file(name)
     try:
         return SERVOS[name.lower()]
     except KeyError:
-        raise CatalogError(f"unknown servo model {name!r}; known models: {', '.join(SERVOS)}") from None
+        raise CatalogError(f"unknown servo model {name!r}; known models: {', '.join(SERVOS)} "
+                           "(or a NAME.servo.toml file, `gaitbot identify --bench`)") from None
 
 
 def datasheet_physics(servo: ServoModel) -> ServoPhysics:

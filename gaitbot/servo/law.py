@@ -14,6 +14,15 @@ Actuators" (2024), §III (github.com/Rhoban/bam, ``bam/actuator.py``
     τ_fric   = −sign(τ_stop) · min(|τ_stop|, Kc + Kv · |ω|)         Coulomb + viscous budget
     (I_load + armature) · dω/dt = τ_motor + τ_load + τ_fric
 
+Measured servos (servo files, ``gaitbot.servo.servo_file``) may add a knee in the duty →
+torque map (issue 32): the XL330-M288's present PWM is exactly kp·g·(q* − q) (BAM's logs
+record it), yet the torque that PWM gives, regressed from the same logs, rises by only about
+half as much per unit of duty above ~0.2 as below (at kp 100 and kp 400 alike)::
+
+    duty_eff = sat(duty, d_k) + s · (duty − sat(duty, d_k))          d_k ``duty_knee``, s ``knee_slope``
+
+and τ_motor = kt·(V·duty_eff − kt·ω)/R. Without a knee (every catalog servo) duty_eff = duty.
+
 with torque off: τ_motor = 0 (BAM's ``compute_torque`` multiplies by ``torque_enable``: the
 H-bridge is open, so no back-EMF braking either); friction and armature stay. (A servo with
 datasheet-derived figures has no friction figure and keeps its back-EMF damping when limp.) ``τ_stop`` is
@@ -35,13 +44,14 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.servo.catalog import BAM_M1 as CATALOG_BAM_M1
-from gaitbot.servo.catalog import DATASHEET, ServoPhysics, get_servo
+from gaitbot.servo.catalog import DATASHEET, ServoModel, ServoPhysics, get_servo
+from gaitbot.servo.catalog import DATASHEET_V1 as DATASHEET_V1  # re-exported: the twin reads them here
+from gaitbot.servo.catalog import SERVO_MODELS as SERVO_MODELS
 
-#: The versions of the twin's servo model. ``datasheet-v1``: stall torque, no-load speed and
-#: the 10° / 20 ms readings (the thesis twin, gaitbot.twin.build.gains_from); ``bam-m1``: this law.
-DATASHEET_V1 = "datasheet-v1"
+#: The versions of the twin's servo model (defined in the catalog, so the command line reads
+#: them without numpy). ``datasheet-v1``: stall torque, no-load speed and the 10° / 20 ms
+#: readings (the thesis twin, gaitbot.twin.build.gains_from); ``bam-m1``: this law.
 BAM_M1 = CATALOG_BAM_M1  # the catalog's figures identified by BAM, under BAM's m1 law
-SERVO_MODELS = (DATASHEET_V1, BAM_M1)
 
 
 @dataclass(frozen=True)
@@ -58,12 +68,20 @@ class ServoLaw:
     friction_coulomb_nm: float     # Kc
     friction_viscous_nm_s_per_rad: float  # Kv
     armature_kg_m2: float
-    source: str                    # catalog physics source: "bam-m1" or "datasheet"
+    source: str                    # catalog physics source: "bam-m1", "datasheet" or "servo-file"
+    duty_knee: float | None = None  # the duty → torque knee (module doc); None: linear
+    knee_slope: float = 1.0
+
+    @property
+    def has_knee(self) -> bool:
+        """Whether the duty → torque map bends (a servo file's knee): MuJoCo's position
+        actuator is linear, so ``mujoco_figures`` gives the twin's approximation of it."""
+        return self.duty_knee is not None and self.duty_knee < self.max_duty and self.knee_slope != 1.0
 
     @property
     def stall_torque_nm(self) -> float:
-        """The most torque it gives at standstill: A·d_max."""
-        return self.torque_per_duty_nm * self.max_duty
+        """The most torque it gives at standstill: A·d_max (with a knee, A·duty_eff(d_max))."""
+        return self.torque_per_duty_nm * float(effective_duty(self, self.max_duty))
 
 
 def _positive(name: str, v) -> float:
@@ -72,11 +90,12 @@ def _positive(name: str, v) -> float:
     return float(v)
 
 
-def law_for(servo: str, *, kp: float | None = None, vin_v: float | None = None,
+def law_for(servo: str | ServoModel, *, kp: float | None = None, vin_v: float | None = None,
             physics: ServoPhysics | None = None) -> ServoLaw:
-    """The law of catalog servo ``servo`` at firmware gain ``kp`` (default its factory value)
-    and supply ``vin_v`` (default the voltage its figures were identified at); ``physics``
-    replaces the catalog's figures (a fit in progress, ``gaitbot.twin.bench.fit_bench``)."""
+    """The law of ``servo`` (a catalog name, a servo file, or a resolved ``ServoModel``) at
+    firmware gain ``kp`` (default its factory value) and supply ``vin_v`` (default the voltage
+    its figures were identified at); ``physics`` replaces its figures (a fit in progress,
+    ``gaitbot.twin.bench.fit_bench``)."""
     model = get_servo(servo)  # an unknown name raises, listing the catalog
     p = model.physics if physics is None else physics
     kp = model.default_kp if kp is None else _positive("kp", kp)
@@ -88,13 +107,21 @@ def law_for(servo: str, *, kp: float | None = None, vin_v: float | None = None,
         back_emf_nm_s_per_rad=p.kt_nm_per_a ** 2 / p.resistance_ohm,
         friction_coulomb_nm=p.friction_coulomb_nm,
         friction_viscous_nm_s_per_rad=p.friction_viscous_nm_s_per_rad,
-        armature_kg_m2=p.armature_kg_m2, source=p.source)
+        armature_kg_m2=p.armature_kg_m2, source=p.source, duty_knee=p.duty_knee, knee_slope=p.knee_slope)
+
+
+def effective_duty(law: ServoLaw, duty):
+    """The duty after the knee (module doc): ``duty`` itself where the law has none."""
+    if law.duty_knee is None:
+        return duty
+    below = np.clip(duty, -law.duty_knee, law.duty_knee)
+    return below + law.knee_slope * (duty - below)
 
 
 def drive_torque_nm(law: ServoLaw, goal_rad, q_rad):
-    """The firmware's drive, A·clip(kp·g·(q* − q), ±d_max): the motor torque at standstill."""
+    """The firmware's drive, A·duty_eff(clip(kp·g·(q* − q), ±d_max)): the motor torque at standstill."""
     duty = np.clip(law.duty_per_rad * (np.asarray(goal_rad, dtype=float) - q_rad), -law.max_duty, law.max_duty)
-    return law.torque_per_duty_nm * duty
+    return law.torque_per_duty_nm * effective_duty(law, duty)
 
 
 def motor_torque_nm(law: ServoLaw, goal_rad, q_rad, dq_rad_s, enabled=True):
@@ -111,12 +138,16 @@ def mujoco_figures(law: ServoLaw, *, enabled: bool = True) -> dict[str, float]:
     force, damping only the viscous friction (no back-EMF braking, as BAM). A datasheet
     fallback (no friction figures) keeps its back-EMF damping when limp, as the datasheet-v1
     twin does (our reading: a backdriven geared servo is not free).
+
+    A knee (``ServoLaw.has_knee``) is not a MuJoCo position actuator: the twin keeps the gain
+    below the knee and the true stall torque as the force range (exact at small errors and at
+    saturation, stronger between). The bench plays the exact law (``gaitbot.twin.bench``).
     """
     a = law.torque_per_duty_nm
     brake = enabled or law.source == DATASHEET
     return {
         "kp_nm_per_rad": a * law.duty_per_rad if enabled else 0.0,
-        "force_limit_nm": a * law.max_duty if enabled else 0.0,
+        "force_limit_nm": law.stall_torque_nm if enabled else 0.0,
         "damping_nm_s_per_rad": law.friction_viscous_nm_s_per_rad + (law.back_emf_nm_s_per_rad if brake else 0.0),
         "frictionloss_nm": law.friction_coulomb_nm,
         "armature_kg_m2": law.armature_kg_m2,

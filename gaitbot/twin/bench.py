@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import json
 import math
 import os
 from dataclasses import dataclass
@@ -36,7 +37,7 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.files import write_text_atomic
-from gaitbot.servo.catalog import ServoPhysics, get_servo
+from gaitbot.servo.catalog import ServoModel, ServoPhysics, get_servo
 from gaitbot.servo.law import BAM_M1, DATASHEET_V1, SERVO_MODELS, law_for, mujoco_figures
 from gaitbot.twin import physics
 from gaitbot.twin.build import add_servo_joint, figures_class, gains_from, set_model_servo
@@ -150,11 +151,11 @@ def write_positions_csv(path: str | os.PathLike, t_s: np.ndarray, position_rad: 
         raise BenchError(f"{path}: cannot write ({exc.strerror}); choose another --out") from None
 
 
-def servo_figures(servo: str, *, servo_model: str = BAM_M1, kp: float | None = None,
+def servo_figures(servo: str | ServoModel, *, servo_model: str = BAM_M1, kp: float | None = None,
                   vin_v: float | None = None, measured: ServoPhysics | None = None
                   ) -> tuple[dict[str, float], dict[str, float]]:
-    """(torque on, torque off) MuJoCo figures of ``servo`` under ``servo_model`` (``measured``:
-    figures in place of the catalog's, bam-m1 only)."""
+    """(torque on, torque off) MuJoCo figures of ``servo`` (a catalog name, a servo file or a
+    ``ServoModel``) under ``servo_model`` (``measured``: figures in place of its own, bam-m1 only)."""
     if servo_model == BAM_M1:
         law = law_for(servo, kp=kp, vin_v=vin_v, physics=measured)
         return mujoco_figures(law), mujoco_figures(law, enabled=False)
@@ -185,12 +186,20 @@ def bench_model(figures: dict[str, float], pendulum: Pendulum, name: str = "benc
     return spec.compile()
 
 
-def run_bench(servo: str, goals: GoalLog, pendulum: Pendulum, *, servo_model: str = BAM_M1,
+def run_bench(servo: str | ServoModel, goals: GoalLog, pendulum: Pendulum, *, servo_model: str = BAM_M1,
               kp: float | None = None, vin_v: float | None = None, q0_rad: float | None = None,
-              measured: ServoPhysics | None = None) -> np.ndarray:
-    """Play ``goals`` on the bench; the joint angle (rad) at each goal row's time."""
-    on, off = servo_figures(servo, servo_model=servo_model, kp=kp, vin_v=vin_v, measured=measured)
-    m = bench_model(on, pendulum, name=get_servo(servo).name)
+              measured: ServoPhysics | None = None, exact: bool = True) -> np.ndarray:
+    """Play ``goals`` on the bench; the joint angle (rad) at each goal row's time.
+
+    A law with a knee (``ServoLaw.has_knee``) is played exactly when ``exact``: each step the
+    position actuator's control is set so that its force is the law's drive torque
+    (MuJoCo's position force is gain·(ctrl − q) at the step's q); ``exact=False`` plays the
+    twin's linear approximation (``mujoco_figures``), to measure what the twin gives up.
+    """
+    model = get_servo(servo)
+    law = law_for(model, kp=kp, vin_v=vin_v, physics=measured) if servo_model == BAM_M1 else None
+    on, off = servo_figures(model, servo_model=servo_model, kp=kp, vin_v=vin_v, measured=measured)
+    m = bench_model(on, pendulum, name=model.name)
     d = mujoco.MjData(m)
     dt = float(m.opt.timestep)
     times, goal, enable = goals.per_step(dt)
@@ -198,15 +207,26 @@ def run_bench(servo: str, goals: GoalLog, pendulum: Pendulum, *, servo_model: st
     q = np.empty(times.size + 1)
     q[0] = d.qpos[0]
     state = True
+    knee = law is not None and law.has_knee and exact
+    if knee:  # drive_torque_nm, scalar: the same formula without numpy's per-call cost
+        g, dmax, dk, s, gain = law.duty_per_rad, law.max_duty, law.duty_knee, law.knee_slope, on["kp_nm_per_rad"]
+        a = law.torque_per_duty_nm
+    goal_list, enable_list = goal.tolist(), enable.tolist()
     for k in range(times.size):
-        if enable[k] != state:
-            state = bool(enable[k])
+        if enable_list[k] != state:
+            state = bool(enable_list[k])
             set_model_servo(m, JOINT, on if state else off)
-        d.ctrl[0] = goal[k]
+        if knee and state:
+            qk = float(d.qpos[0])
+            duty = min(max(g * (goal_list[k] - qk), -dmax), dmax)
+            below = min(max(duty, -dk), dk)
+            d.ctrl[0] = qk + a * (below + s * (duty - below)) / gain
+        else:
+            d.ctrl[0] = goal_list[k]
         mujoco.mj_step(m, d)
         q[k + 1] = d.qpos[0]
     if not np.isfinite(q).all():
-        raise BenchError(f"{servo}: the bench simulation diverged; check the masses and length")
+        raise BenchError(f"{model.name}: the bench simulation diverged; check the masses and length")
     return np.interp(goals.t_s, np.append(times, times[-1] + dt), q)
 
 
@@ -215,41 +235,65 @@ def run_bench(servo: str, goals: GoalLog, pendulum: Pendulum, *, servo_model: st
 LOG_COLUMNS = GOAL_COLUMNS + ("position_rad",)
 #: ``ServoPhysics`` figures ``fit_bench`` can fit (the duty gain and supply are settings, not fitted).
 FIT_FIELDS = ("kt_nm_per_a", "resistance_ohm", "armature_kg_m2", "friction_coulomb_nm",
-              "friction_viscous_nm_s_per_rad")
-FIT_MAX_EVALS = 200
+              "friction_viscous_nm_s_per_rad", "duty_knee", "knee_slope")
+#: What ``gaitbot identify --bench`` fits by default: the five figures of BAM's m1 and the knee.
+DEFAULT_FIT = FIT_FIELDS
+#: Where a fitted knee starts when the base has none (XL330-M288's knee, regressed from the
+#: present-PWM readings of its kp 100 and kp 400 logs: docs/twin.md).
+KNEE_START = {"duty_knee": 0.2, "knee_slope": 0.5}
+FIT_MAX_EVALS = 300
 FIT_F_TOL_RAD = 1e-6
 
 
 @dataclass(frozen=True)
 class BenchLog:
-    """A logged bench run: the goals played, the bench, and the measured angle at each goal row."""
+    """A logged bench run: the goals played, the bench, the measured angle at each goal row,
+    and the firmware gain and supply it ran at (None: the servo's factory gain / figures' supply)."""
 
     goals: GoalLog
     pendulum: Pendulum
     position_rad: np.ndarray
+    kp: float | None = None
+    vin_v: float | None = None
+    path: str = ""
 
 
 @dataclass(frozen=True)
 class BenchFit:
-    """``physics`` fitted from ``initial``; mean absolute error (rad) at both; simulations run."""
+    """``physics`` fitted from ``initial`` on ``logs``; each log's mean absolute error (rad)
+    with both (``mae_initial_rad``, ``mae_rad``: their means); simulations run."""
 
     servo: str
     physics: ServoPhysics
     initial: ServoPhysics
     fields: tuple[str, ...]
-    mae_rad: float
-    mae_initial_rad: float
+    log_mae_initial_rad: tuple[float, ...]
+    log_mae_rad: tuple[float, ...]
     evaluations: int
+
+    @property
+    def mae_rad(self) -> float:
+        return float(np.mean(self.log_mae_rad))
+
+    @property
+    def mae_initial_rad(self) -> float:
+        return float(np.mean(self.log_mae_initial_rad))
+
+    def figures(self) -> dict[str, float | None]:
+        """The fitted figures (a servo file's [physics])."""
+        return {f: getattr(self.physics, f) for f in self.fields}
 
     def summary(self) -> str:
         lines = [f"{self.servo}: mean absolute error {1000 * self.mae_rad:.2f} mrad "
-                 f"(catalog figures: {1000 * self.mae_initial_rad:.2f} mrad), {self.evaluations} simulations"]
+                 f"(base figures: {1000 * self.mae_initial_rad:.2f} mrad), {self.evaluations} simulations"]
         for f in self.fields:
-            lines.append(f"  {f:<31} {getattr(self.physics, f):.6g} (was {getattr(self.initial, f):.6g})")
+            was = getattr(self.initial, f)
+            lines.append(f"  {f:<31} {getattr(self.physics, f):.6g} (was {'none' if was is None else f'{was:.6g}'})")
         return "\n".join(lines)
 
 
-def read_log_csv(path: str | os.PathLike, pendulum: Pendulum) -> BenchLog:
+def read_log_csv(path: str | os.PathLike, pendulum: Pendulum, *, kp: float | None = None,
+                 vin_v: float | None = None) -> BenchLog:
     """A bench log: GOAL.csv's columns plus ``position_rad`` (the measured angle)."""
     goals = read_goal_csv(path)
     rows = list(csv.reader(Path(path).read_text(encoding="utf-8").splitlines()))
@@ -263,23 +307,84 @@ def read_log_csv(path: str | os.PathLike, pendulum: Pendulum) -> BenchLog:
         raise BenchError(f"{path}: a position_rad value is not a number") from None
     if not np.isfinite(q).all():
         raise BenchError(f"{path}: a position_rad value is not finite")
-    return BenchLog(goals=goals, pendulum=pendulum, position_rad=q)
+    return BenchLog(goals=goals, pendulum=pendulum, position_rad=q, kp=kp, vin_v=vin_v, path=str(path))
 
 
-def bench_mae_rad(servo: str, logs: Sequence[BenchLog], *, kp: float | None = None, vin_v: float | None = None,
-                  measured: ServoPhysics | None = None) -> float:
-    """Mean over ``logs`` of each run's mean absolute angle error, the bench started where the log starts."""
-    errs = [np.mean(np.abs(run_bench(servo, log.goals, log.pendulum, kp=kp, vin_v=vin_v, measured=measured,
-                                     q0_rad=float(log.position_rad[0])) - log.position_rad)) for log in logs]
-    return float(np.mean(errs))
+def read_bam_log(path: str | os.PathLike) -> BenchLog:
+    """A BAM log (github.com/Rhoban/bam, its JSON as recorded): ``mass``, ``length``, ``kp``,
+    ``vin`` and optional ``arm_mass`` (absent = 0), and ``entries`` with ``timestamp`` (s),
+    ``goal_position`` and ``position`` (rad) and ``torque_enable``. Read as it is."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise BenchError(f"{path}: cannot read ({exc.strerror}); give a BAM log (.json) or a bench CSV") from None
+    except json.JSONDecodeError as exc:
+        raise BenchError(f"{path}: not valid JSON ({exc.msg}, line {exc.lineno}); is this a BAM log?") from None
+    if not isinstance(data, dict):
+        raise BenchError(f"{path}: a BAM log is a JSON object with mass, length, kp, vin and entries")
+    missing = [k for k in ("mass", "length", "kp", "entries") if k not in data]
+    if missing:
+        raise BenchError(f"{path}: BAM log has no {missing[0]!r}; expected mass, length, kp, vin and entries")
+    entries = data["entries"]
+    if not isinstance(entries, list) or len(entries) < 2:
+        raise BenchError(f"{path}: entries: a bench run needs at least 2 entries")
+    cols = ("timestamp", "goal_position", "position", "torque_enable")
+    try:
+        arr = np.array([[float(e[c]) for c in cols] for e in entries])
+    except (KeyError, TypeError, ValueError):
+        raise BenchError(f"{path}: an entry lacks a number for one of {', '.join(cols)}") from None
+    if not np.isfinite(arr).all():
+        raise BenchError(f"{path}: an entry holds a value that is not finite")
+    bad = np.flatnonzero(np.diff(arr[:, 0]) <= 0)
+    if bad.size:
+        raise BenchError(f"{path}: timestamps do not increase at entry {bad[0] + 1}")
+    for k in ("kp", "vin"):
+        v = data.get(k)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0):
+            raise BenchError(f"{path}: {k}: {v!r} must be a positive number")
+    pendulum = Pendulum(mass_kg=data["mass"], arm_mass_kg=data.get("arm_mass", 0.0), length_m=data["length"])
+    goals = GoalLog(t_s=arr[:, 0], goal_rad=arr[:, 1], enable=arr[:, 3] > 0.5)
+    vin = data.get("vin")
+    return BenchLog(goals=goals, pendulum=pendulum, position_rad=arr[:, 2], kp=float(data["kp"]),
+                    vin_v=None if vin is None else float(vin), path=str(path))
 
 
-def fit_bench(servo: str, logs: Sequence[BenchLog], *, fields: Sequence[str] = FIT_FIELDS,
-              kp: float | None = None, vin_v: float | None = None, max_evals: int = FIT_MAX_EVALS) -> BenchFit:
-    """Fit ``fields`` of ``servo``'s physics to bench ``logs`` (see module doc); starts from the catalog.
+def read_bench_log(path: str | os.PathLike, *, pendulum: Pendulum | None = None, kp: float | None = None,
+                   vin_v: float | None = None) -> BenchLog:
+    """A ``.json`` BAM log (it carries its own bench, gain and supply: the flags must not be given)
+    or a bench CSV (``pendulum`` required, ``kp`` and ``vin_v`` its settings)."""
+    if str(path).lower().endswith(".json"):
+        if pendulum is not None or kp is not None or vin_v is not None:
+            raise BenchError(f"{path}: a BAM log carries its own mass, length, kp and vin; "
+                             "give the bench flags only with CSV logs")
+        return read_bam_log(path)
+    if pendulum is None:
+        raise BenchError(f"{path}: a bench CSV needs the bench: --mass KG and --length M (and --kp, --vin)")
+    return read_log_csv(path, pendulum, kp=kp, vin_v=vin_v)
+
+
+def log_mae_rad(servo: str | ServoModel, log: BenchLog, *, measured: ServoPhysics | None = None) -> float:
+    """Mean absolute angle error of one log replayed at its own gain and supply, started where it starts."""
+    q = run_bench(servo, log.goals, log.pendulum, kp=log.kp, vin_v=log.vin_v, measured=measured,
+                  q0_rad=float(log.position_rad[0]))
+    return float(np.mean(np.abs(q - log.position_rad)))
+
+
+def bench_mae_rad(servo: str | ServoModel, logs: Sequence[BenchLog], *, measured: ServoPhysics | None = None) -> float:
+    """Mean over ``logs`` of each run's mean absolute angle error (``log_mae_rad``)."""
+    return float(np.mean([log_mae_rad(servo, log, measured=measured) for log in logs]))
+
+
+def fit_bench(servo: str | ServoModel, logs: Sequence[BenchLog], *, fields: Sequence[str] = DEFAULT_FIT,
+              max_evals: int = FIT_MAX_EVALS, progress: Callable[[int, float], None] | None = None) -> BenchFit:
+    """Fit ``fields`` of ``servo``'s physics to bench ``logs``, each at its own gain, supply and
+    bench, all together (see module doc); starts from the servo's own figures.
 
     A figure that is 0 in the catalog (the datasheet fallback's friction) starts at 1 % of the
-    stall torque (Coulomb) or of the back-EMF damping (viscous).
+    stall torque (Coulomb) or of the back-EMF damping (viscous); a knee the base lacks starts
+    at ``KNEE_START``. Nelder–Mead runs half its budget, then restarts from its best point.
+    ``progress(evaluations, best_mae_rad)`` is told after each simulation of all logs.
     """
     fields = tuple(fields)
     bad = [f for f in fields if f not in FIT_FIELDS]
@@ -287,28 +392,42 @@ def fit_bench(servo: str, logs: Sequence[BenchLog], *, fields: Sequence[str] = F
         raise BenchError(f"fit: {bad[0] if bad else 'nothing'} is not a figure to fit; choose from {', '.join(FIT_FIELDS)}")
     if not logs:
         raise BenchError("fit: no bench log; give at least one --log")
-    start = get_servo(servo).physics
+    model = get_servo(servo)
+    start = model.physics
     floor = {"friction_coulomb_nm": 0.01 * start.stall_torque_nm,
              "friction_viscous_nm_s_per_rad": 0.01 * start.kt_nm_per_a ** 2 / start.resistance_ohm}
-    initial = dataclasses.replace(start, **{f: max(getattr(start, f), floor.get(f, 0.0)) for f in fields})
+    first = {f: (KNEE_START[f] if f in KNEE_START and start.duty_knee is None else getattr(start, f)) for f in fields}
+    initial = dataclasses.replace(start, **{f: max(v, floor.get(f, 0.0)) for f, v in first.items()})
     cache: dict[tuple, float] = {}
+    best = [math.inf]
 
     def candidate(x: np.ndarray) -> ServoPhysics:
-        return dataclasses.replace(initial, **dict(zip(fields, np.exp(x).tolist())), cite=f"fitted by gaitbot identify --bench from {initial.cite}")
+        return dataclasses.replace(initial, **dict(zip(fields, np.exp(x).tolist())),
+                                   cite=f"fitted by gaitbot identify --bench from {initial.cite}")
 
     def f(x: np.ndarray) -> float:
         key = tuple(np.round(x, 9))
         if key not in cache:
-            try:
-                cache[key] = bench_mae_rad(servo, logs, kp=kp, vin_v=vin_v, measured=candidate(x))
-            except BenchError:  # a diverging candidate scores badly, never stops the fit
-                cache[key] = math.inf
+            p = candidate(x)
+            if p.duty_knee is not None and (p.duty_knee > p.max_duty or p.knee_slope > 1.0):
+                cache[key] = math.inf  # outside the law's range: a knee above full duty, a convex bend
+            else:
+                try:
+                    cache[key] = bench_mae_rad(model, logs, measured=p)
+                except BenchError:  # a diverging candidate scores badly, never stops the fit
+                    cache[key] = math.inf
+            best[0] = min(best[0], cache[key])
+            if progress is not None:
+                progress(len(cache), best[0])
         return cache[key]
 
     x0 = np.log([getattr(initial, k) for k in fields])
-    best, fbest = nelder_mead(f, x0, step=math.log(1.5), max_evals=max_evals, f_tol=FIT_F_TOL_RAD)
-    return BenchFit(servo=get_servo(servo).name, physics=candidate(best), initial=start, fields=fields,
-                    mae_rad=fbest, mae_initial_rad=bench_mae_rad(servo, logs, kp=kp, vin_v=vin_v),
+    x1, _ = nelder_mead(f, x0, step=math.log(1.5), max_evals=max_evals // 2, f_tol=FIT_F_TOL_RAD)
+    xb, _ = nelder_mead(f, x1, step=math.log(1.2), max_evals=max_evals - max_evals // 2, f_tol=FIT_F_TOL_RAD)
+    fitted = candidate(xb)
+    return BenchFit(servo=model.name, physics=fitted, initial=start, fields=fields,
+                    log_mae_initial_rad=tuple(log_mae_rad(model, log) for log in logs),
+                    log_mae_rad=tuple(log_mae_rad(model, log, measured=fitted) for log in logs),
                     evaluations=len(cache))
 
 

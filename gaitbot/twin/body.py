@@ -39,7 +39,7 @@ from typing import Any, Mapping
 
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, THESIS_LEVELS, joint_levels_deg
-from gaitbot.servo.catalog import SERVOS
+from gaitbot.servo.catalog import SERVOS, is_servo_file
 
 BODY_FORMAT = "gaitbot.body/1"
 
@@ -84,7 +84,7 @@ class ImportedBody:
 
         if self.servo_response is None:
             object.__setattr__(self, "servo_response", ServoResponse())
-        if self.servo not in SERVOS:
+        if self.servo not in SERVOS and not is_servo_file(self.servo):
             raise BodyError(f"servo: unknown servo model {self.servo!r}; known models: {', '.join(SERVOS)}")
         if not self.joints:
             raise BodyError("joints: an imported body needs at least one actuated hinge")

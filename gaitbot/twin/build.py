@@ -147,7 +147,7 @@ def check_servo_params(morph: Morphology, servo_params: Mapping[str, Mapping[str
         if "servo" in entry:
             if not isinstance(entry["servo"], str):
                 raise GaitbotError(f"servo_params.{joint}.servo: {entry['servo']!r}, expected a catalog model name")
-            row["servo"] = get_servo(entry["servo"]).name  # an unknown name fails, listing the catalog
+            row["servo"] = get_servo(entry["servo"]).ref  # an unknown name fails, listing the catalog
         out[joint] = row
     return out
 
@@ -167,7 +167,7 @@ def _check_law_entry(joint: str, entry: Mapping[str, Any], default_servo: str) -
     servo = entry.get("servo", default_servo)
     if not isinstance(servo, str):
         raise GaitbotError(f"{where}.servo: {servo!r}, expected a catalog model name")
-    row: dict[str, Any] = {"servo_model": model, "servo": get_servo(servo).name}
+    row: dict[str, Any] = {"servo_model": model, "servo": get_servo(servo).ref}
     for f in LAW_FIELDS:
         if f in entry:
             v = entry[f]

@@ -585,7 +585,7 @@ def write_body(plan: ImportPlan, out_dir: Path, *, name: str, servo: ServoModel,
                              plan.grids_deg[j], plan.stand_deg.get(j, 0.0)) for j in plan.joints)
     body = ImportedBody(name=name, mjcf_path=str(xml_path.resolve()), torso=plan.torso, joints=joints,
                         mass_kg=round(plan.mass_kg, 6), stand_height_m=round(plan.stand_height_m, 6),
-                        servo=servo.name, n_bodies=plan.n_bodies, description=f"imported from {source.name} by gaitbot import-robot",
+                        servo=servo.ref, n_bodies=plan.n_bodies, description=f"imported from {source.name} by gaitbot import-robot",
                         mjcf_sha256=hashlib.sha256(xml_path.read_bytes()).hexdigest())
     write_text_atomic(out_dir / f"{name}.body.toml", body_toml(body, xml_path.name))
     return body

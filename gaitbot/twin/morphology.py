@@ -44,7 +44,7 @@ from typing import Any, Mapping, Sequence
 
 from gaitbot.errors import GaitbotError
 from gaitbot.files import load_toml
-from gaitbot.servo.catalog import DEFAULT_SERVO, SERVOS
+from gaitbot.servo.catalog import DEFAULT_SERVO, FALLBACK_SATURATION_DEG, FALLBACK_TIME_CONSTANT_S, SERVOS
 from gaitbot.twin.body import BODY_FORMAT, ImportedBody
 
 _NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]*$")
@@ -52,9 +52,10 @@ _NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]*$")
 # Servo response defaults (our reading, documented in docs/twin.md): a hobby servo's P
 # controller reaches stall torque about 10° from its goal (XL430 default P gain 800 →
 # ~140 ticks ≈ 12°; AX-12A default compliance slope 32 ≈ 9.4°), and its geared rotor
-# reflects an inertia that gives a mechanical time constant of about 20 ms.
-DEFAULT_SATURATION_DEG = 10.0
-DEFAULT_TIME_CONSTANT_S = 0.02
+# reflects an inertia that gives a mechanical time constant of about 20 ms. One source: the
+# catalog's datasheet-v1 readings (its datasheet fallback uses the same two).
+DEFAULT_SATURATION_DEG = FALLBACK_SATURATION_DEG
+DEFAULT_TIME_CONSTANT_S = FALLBACK_TIME_CONSTANT_S
 
 
 class MorphologyError(GaitbotError):

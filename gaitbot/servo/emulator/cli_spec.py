@@ -25,7 +25,7 @@ def parse_servo_specs(specs: list[str]) -> list[tuple[int, ServoModel]]:
     """``["xl430-w250:1-2"]`` -> ``[(1, model), (2, model)]``; one protocol family, unique ids."""
     out: list[tuple[int, ServoModel]] = []
     for spec in specs:
-        name, sep, ids = spec.partition(":")
+        name, sep, ids = spec.rpartition(":")  # a servo file path may hold no colon, ids never do
         if not sep or not ids:
             raise CatalogError(f"bad --servo {spec!r}; expected MODEL:IDS, e.g. xl430-w250:1-8")
         model = get_servo(name.strip())
