@@ -174,6 +174,10 @@ class ServoPhysics:
     #: None: linear to ``max_duty`` (every catalog servo, BAM's law).
     duty_knee: float | None = None
     knee_slope: float = 1.0
+    #: Load-dependent friction (BAM's m3, "load_friction_base"): the friction budget grows by
+    #: this fraction of the motor's drive torque |τ_drive| (a loaded gearbox rubs harder; a limp
+    #: one is left with ``friction_coulomb_nm``). 0: constant (every catalog servo).
+    friction_load_ratio: float = 0.0
 
     @property
     def stall_torque_nm(self) -> float:

@@ -22,6 +22,8 @@ half as much per unit of duty above ~0.2 as below (at kp 100 and kp 400 alike)::
     duty_eff = sat(duty, d_k) + s · (duty − sat(duty, d_k))          d_k ``duty_knee``, s ``knee_slope``
 
 and τ_motor = kt·(V·duty_eff − kt·ω)/R. Without a knee (every catalog servo) duty_eff = duty.
+A servo file may also make the friction budget load-dependent (BAM's m3): Kc + Kv·|ω| +
+r·|τ_drive|, r ``friction_load_ratio`` (0 for every catalog servo).
 
 with torque off: τ_motor = 0 (BAM's ``compute_torque`` multiplies by ``torque_enable``: the
 H-bridge is open, so no back-EMF braking either); friction and armature stay. (A servo with
@@ -71,6 +73,7 @@ class ServoLaw:
     source: str                    # catalog physics source: "bam-m1", "datasheet" or "servo-file"
     duty_knee: float | None = None  # the duty → torque knee (module doc); None: linear
     knee_slope: float = 1.0
+    friction_load_ratio: float = 0.0  # friction budget + this × |τ_drive| (module doc)
 
     @property
     def has_knee(self) -> bool:
@@ -107,7 +110,8 @@ def law_for(servo: str | ServoModel, *, kp: float | None = None, vin_v: float | 
         back_emf_nm_s_per_rad=p.kt_nm_per_a ** 2 / p.resistance_ohm,
         friction_coulomb_nm=p.friction_coulomb_nm,
         friction_viscous_nm_s_per_rad=p.friction_viscous_nm_s_per_rad,
-        armature_kg_m2=p.armature_kg_m2, source=p.source, duty_knee=p.duty_knee, knee_slope=p.knee_slope)
+        armature_kg_m2=p.armature_kg_m2, source=p.source, duty_knee=p.duty_knee, knee_slope=p.knee_slope,
+        friction_load_ratio=p.friction_load_ratio)
 
 
 def effective_duty(law: ServoLaw, duty):
@@ -116,6 +120,12 @@ def effective_duty(law: ServoLaw, duty):
         return duty
     below = np.clip(duty, -law.duty_knee, law.duty_knee)
     return below + law.knee_slope * (duty - below)
+
+
+def _secant(law: ServoLaw) -> float:
+    """1 without a knee; with one, the ratio that makes the twin's linear gain reach the stall
+    torque at the error where the law reaches full duty (the knee law's secant)."""
+    return 1.0 if not law.has_knee else float(effective_duty(law, law.max_duty)) / law.max_duty
 
 
 def drive_torque_nm(law: ServoLaw, goal_rad, q_rad):
@@ -141,12 +151,13 @@ def mujoco_figures(law: ServoLaw, *, enabled: bool = True) -> dict[str, float]:
 
     A knee (``ServoLaw.has_knee``) is not a MuJoCo position actuator: the twin keeps the gain
     below the knee and the true stall torque as the force range (exact at small errors and at
-    saturation, stronger between). The bench plays the exact law (``gaitbot.twin.bench``).
+    saturation, stronger between). Nor is a load-dependent friction a constant frictionloss:
+    the twin keeps its constant part Kc. The bench plays the exact law (``gaitbot.twin.bench``).
     """
     a = law.torque_per_duty_nm
     brake = enabled or law.source == DATASHEET
     return {
-        "kp_nm_per_rad": a * law.duty_per_rad if enabled else 0.0,
+        "kp_nm_per_rad": a * law.duty_per_rad * _secant(law) if enabled else 0.0,
         "force_limit_nm": law.stall_torque_nm if enabled else 0.0,
         "damping_nm_s_per_rad": law.friction_viscous_nm_s_per_rad + (law.back_emf_nm_s_per_rad if brake else 0.0),
         "frictionloss_nm": law.friction_coulomb_nm,
@@ -174,7 +185,7 @@ def integrate(law: ServoLaw, *, inertia_kg_m2: float, load_torque, goal_rad, ena
         tau = drive + float(load_torque(q, dq))
         mi = m + dt_s * b                      # implicit damping
         dq_free = (m * dq + dt_s * tau) / mi   # velocity without Coulomb friction
-        limit = law.friction_coulomb_nm * dt_s / mi
+        limit = (law.friction_coulomb_nm + law.friction_load_ratio * abs(drive)) * dt_s / mi
         dq = dq_free - math.copysign(min(abs(dq_free), limit), dq_free)
         q += dq * dt_s
         out[k] = q

@@ -207,22 +207,29 @@ def run_bench(servo: str | ServoModel, goals: GoalLog, pendulum: Pendulum, *, se
     q = np.empty(times.size + 1)
     q[0] = d.qpos[0]
     state = True
-    knee = law is not None and law.has_knee and exact
-    if knee:  # drive_torque_nm, scalar: the same formula without numpy's per-call cost
-        g, dmax, dk, s, gain = law.duty_per_rad, law.max_duty, law.duty_knee, law.knee_slope, on["kp_nm_per_rad"]
-        a = law.torque_per_duty_nm
+    per_step = law is not None and exact and (law.has_knee or law.friction_load_ratio > 0.0)
+    if per_step:  # drive_torque_nm, scalar: the same formula without numpy's per-call cost
+        g, dmax, gain, a = law.duty_per_rad, law.max_duty, on["kp_nm_per_rad"], law.torque_per_duty_nm
+        dk = law.duty_knee if law.has_knee else dmax
+        s = law.knee_slope if law.has_knee else 1.0
+        kc, kl = law.friction_coulomb_nm, law.friction_load_ratio
     goal_list, enable_list = goal.tolist(), enable.tolist()
     for k in range(times.size):
         if enable_list[k] != state:
             state = bool(enable_list[k])
             set_model_servo(m, JOINT, on if state else off)
-        if knee and state:
+        if per_step and state:
             qk = float(d.qpos[0])
             duty = min(max(g * (goal_list[k] - qk), -dmax), dmax)
             below = min(max(duty, -dk), dk)
-            d.ctrl[0] = qk + a * (below + s * (duty - below)) / gain
+            drive = a * (below + s * (duty - below))
+            d.ctrl[0] = qk + drive / gain
+            if kl > 0.0:  # the friction constraint's budget this step (MuJoCo's frictionloss)
+                m.dof_frictionloss[0] = kc + kl * abs(drive)
         else:
             d.ctrl[0] = goal_list[k]
+            if per_step and kl > 0.0:
+                m.dof_frictionloss[0] = kc
         mujoco.mj_step(m, d)
         q[k + 1] = d.qpos[0]
     if not np.isfinite(q).all():
@@ -235,12 +242,14 @@ def run_bench(servo: str | ServoModel, goals: GoalLog, pendulum: Pendulum, *, se
 LOG_COLUMNS = GOAL_COLUMNS + ("position_rad",)
 #: ``ServoPhysics`` figures ``fit_bench`` can fit (the duty gain and supply are settings, not fitted).
 FIT_FIELDS = ("kt_nm_per_a", "resistance_ohm", "armature_kg_m2", "friction_coulomb_nm",
-              "friction_viscous_nm_s_per_rad", "duty_knee", "knee_slope")
+              "friction_viscous_nm_s_per_rad", "duty_knee", "knee_slope", "friction_load_ratio")
 #: What ``gaitbot identify --bench`` fits by default: the five figures of BAM's m1 and the knee.
-DEFAULT_FIT = FIT_FIELDS
+DEFAULT_FIT = FIT_FIELDS[:7]
 #: Where a fitted knee starts when the base has none (XL330-M288's knee, regressed from the
 #: present-PWM readings of its kp 100 and kp 400 logs: docs/twin.md).
 KNEE_START = {"duty_knee": 0.2, "knee_slope": 0.5}
+#: Where a load-dependent friction starts when the base has none (BAM's m3 figures are of this order).
+LOAD_FRICTION_START = 0.1
 FIT_MAX_EVALS = 300
 FIT_F_TOL_RAD = 1e-6
 
@@ -397,6 +406,8 @@ def fit_bench(servo: str | ServoModel, logs: Sequence[BenchLog], *, fields: Sequ
     floor = {"friction_coulomb_nm": 0.01 * start.stall_torque_nm,
              "friction_viscous_nm_s_per_rad": 0.01 * start.kt_nm_per_a ** 2 / start.resistance_ohm}
     first = {f: (KNEE_START[f] if f in KNEE_START and start.duty_knee is None else getattr(start, f)) for f in fields}
+    if "friction_load_ratio" in fields and start.friction_load_ratio == 0.0:
+        first["friction_load_ratio"] = LOAD_FRICTION_START
     initial = dataclasses.replace(start, **{f: max(v, floor.get(f, 0.0)) for f, v in first.items()})
     cache: dict[tuple, float] = {}
     best = [math.inf]

@@ -45,6 +45,7 @@ def body_spec(body: ImportedBody, *, fixed_base: bool = False,
         add_floor_pair,
         check_servo_params,
         entry_figures,
+        resolved_servo,
         servo_gains,
         set_joint_servo,
     )
@@ -80,7 +81,8 @@ def body_spec(body: ImportedBody, *, fixed_base: bool = False,
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.ctrlrange = [lo, hi]
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-        set_joint_servo(spec, j.name, entry_figures(override[j.name], body.servo) if j.name in override else gains)
+        set_joint_servo(spec, j.name, entry_figures(override[j.name], body.servo, resolved_servo(override, j.name))
+                        if j.name in override else gains)
     model = spec.compile()
     qpos = model.qpos0.copy()
     if not fixed_base:

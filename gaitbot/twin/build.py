@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import mujoco
 import numpy as np
@@ -107,16 +107,32 @@ def measured_gains(stall_torque_nm: float, params: Mapping[str, float]) -> dict[
                       time_constant_s=params["time_constant_s"])
 
 
+class CheckedServoParams(dict):
+    """``check_servo_params``'s answer: the plain per-joint entries (a dict, config.json's form)
+    that also keep each entry's servo resolved once (``servos``: joint → ``ServoModel``), so
+    the build below it asks the catalog no more, and checking it again for the same joints
+    returns it as it is (issue 28: a parameter's trip down to the physics climbs back once)."""
+
+    def __init__(self, rows: Mapping[str, dict[str, Any]], servos: Mapping[str, ServoModel],
+                 joint_names: Sequence[str]) -> None:
+        super().__init__(rows)
+        self.servos = dict(servos)
+        self.joint_names = tuple(joint_names)
+
+
 def check_servo_params(morph: Morphology, servo_params: Mapping[str, Mapping[str, Any]] | None
                        ) -> dict[str, dict[str, float]]:
     """Validated plain copy of a per-joint servo override, in the model's joint order ({} for None).
 
-    An entry may name its ``servo`` (a catalog model, default the morphology's): the stall
-    torque τs, and so the force range, is that servo's.
+    An entry may name its ``servo`` (a catalog model or a servo file, default the
+    morphology's): the stall torque τs, and so the force range, is that servo's. The answer
+    is a ``CheckedServoParams`` (its servos resolved); one given again is returned unchanged.
 
     Raises ``GaitbotError`` (one line) for an unknown joint (listing the model's joints), a
     missing field or a value that is not a positive finite number.
     """
+    if isinstance(servo_params, CheckedServoParams) and servo_params.joint_names == tuple(morph.joint_names):
+        return servo_params
     if not servo_params:
         return {}
     if not isinstance(servo_params, Mapping):
@@ -128,12 +144,13 @@ def check_servo_params(morph: Morphology, servo_params: Mapping[str, Mapping[str
         raise GaitbotError(f"servo_params: model {morph.name!r} has no joint {unknown[0]!r}; "
                            f"its joints: {', '.join(names)}")
     out: dict[str, dict[str, float]] = {}
+    servos: dict[str, ServoModel] = {}
     for joint in names:
         if joint not in servo_params:
             continue
         entry = servo_params[joint]
         if isinstance(entry, Mapping) and "servo_model" in entry:
-            out[joint] = _check_law_entry(joint, entry, morph.servo)
+            out[joint], servos[joint] = _check_law_entry(joint, entry, morph.servo)
             continue
         if not isinstance(entry, Mapping) or not set(SERVO_FIELDS) <= set(entry) <= {*SERVO_FIELDS, "servo"}:
             raise GaitbotError(f"servo_params.{joint}: expected the fields {', '.join(SERVO_FIELDS)} "
@@ -147,13 +164,16 @@ def check_servo_params(morph: Morphology, servo_params: Mapping[str, Mapping[str
         if "servo" in entry:
             if not isinstance(entry["servo"], str):
                 raise GaitbotError(f"servo_params.{joint}.servo: {entry['servo']!r}, expected a catalog model name")
-            row["servo"] = get_servo(entry["servo"]).ref  # an unknown name fails, listing the catalog
+            servos[joint] = get_servo(entry["servo"])  # an unknown name fails, listing the catalog
+            row["servo"] = servos[joint].ref
+        else:
+            servos[joint] = get_servo(morph.servo)
         out[joint] = row
-    return out
+    return CheckedServoParams(out, servos, names)
 
 
-def _check_law_entry(joint: str, entry: Mapping[str, Any], default_servo: str) -> dict[str, Any]:
-    """A validated ``{"servo_model": "bam-m1", "servo", "kp"?, "vin_v"?}`` entry (plain copy)."""
+def _check_law_entry(joint: str, entry: Mapping[str, Any], default_servo: str) -> tuple[dict[str, Any], ServoModel]:
+    """A validated ``{"servo_model": "bam-m1", "servo", "kp"?, "vin_v"?}`` entry (plain copy) and its servo."""
     where = f"servo_params.{joint}"
     model = entry["servo_model"]
     if model == DATASHEET_V1:
@@ -167,22 +187,30 @@ def _check_law_entry(joint: str, entry: Mapping[str, Any], default_servo: str) -
     servo = entry.get("servo", default_servo)
     if not isinstance(servo, str):
         raise GaitbotError(f"{where}.servo: {servo!r}, expected a catalog model name")
-    row: dict[str, Any] = {"servo_model": model, "servo": get_servo(servo).ref}
+    resolved = get_servo(servo)
+    row: dict[str, Any] = {"servo_model": model, "servo": resolved.ref}
     for f in LAW_FIELDS:
         if f in entry:
             v = entry[f]
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                 raise GaitbotError(f"{where}.{f}: {v!r} must be a positive number")
             row[f] = float(v)
-    return row
+    return row, resolved
 
 
-def entry_figures(entry: Mapping[str, Any], default_servo: str) -> dict[str, float]:
-    """The MuJoCo figures of one checked ``servo_params`` entry: the law (``bam-m1``) or datasheet-v1."""
-    servo = get_servo(entry.get("servo", default_servo))
+def entry_figures(entry: Mapping[str, Any], default_servo: str, servo: ServoModel | None = None) -> dict[str, float]:
+    """The MuJoCo figures of one checked ``servo_params`` entry: the law (``bam-m1``) or datasheet-v1.
+    ``servo``: the entry's servo as ``check_servo_params`` resolved it (None: resolved here)."""
+    if servo is None:
+        servo = get_servo(entry.get("servo", default_servo))
     if entry.get("servo_model") == BAM_M1:
-        return mujoco_figures(law_for(servo.name, kp=entry.get("kp"), vin_v=entry.get("vin_v")))
+        return mujoco_figures(law_for(servo, kp=entry.get("kp"), vin_v=entry.get("vin_v")))
     return measured_gains(servo.stall_torque_nm, entry)
+
+
+def resolved_servo(override: Mapping[str, Any], joint: str) -> ServoModel | None:
+    """The servo ``check_servo_params`` resolved for ``joint`` (None if it was not resolved there)."""
+    return getattr(override, "servos", {}).get(joint)
 
 
 def servo_class(spec: mujoco.MjSpec, servo: ServoModel, response: ServoResponse) -> mujoco.MjsDefault:
@@ -311,7 +339,7 @@ def build_spec(model: Morphology | str | os.PathLike, *, fixed_base: bool = Fals
             body = parent.add_body(name=name, pos=list(pos))
             add_servo_joint(spec, body, name, servo_cls)
             if name in override:
-                set_joint_servo(spec, name, entry_figures(override[name], morph.servo))
+                set_joint_servo(spec, name, entry_figures(override[name], morph.servo, resolved_servo(override, name)))
             _box(body, name, seg.size_m, seg.mass_kg, (0, 0, -seg.length_m / 2), [0.3, 0.45, 0.7, 1.0])
             add_floor_pair(spec, name, physics.RESTITUTION_LEG)
             parent, pos = body, (0.0, 0.0, -seg.length_m)

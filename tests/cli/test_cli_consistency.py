@@ -55,6 +55,7 @@ OUTPUT_ARGS = {
     "transfer": [GAIT],
     "bench-servo": ["sts3215", "--goal", "goal.csv", "--mass", "0.5", "--arm-mass", "0.1", "--length", "0.1"],
     "import-robot": [str(ROOT / "calibration" / "pupper12" / "pupper12.xml"), "--servo", "sts3215"],
+    "identify": ["--bench", "xl330-m288", "--log", "log.json"],
 }
 
 # Long-running commands: how to start one, and the line (on stdout or stderr) that says it is

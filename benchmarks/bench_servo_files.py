@@ -1,0 +1,101 @@
+"""Servo files from real bench logs (issue 32): fit on some logs, replay the held-out ones.
+
+    nice -n 10 .venv/bin/python benchmarks/bench_servo_files.py                    # every experiment
+    nice -n 10 .venv/bin/python benchmarks/bench_servo_files.py --only xl330 --max-evals 300
+
+The logs are BAM's (Rhoban's "Better Actuator Models", Apache-2.0), recorded on real servos on
+their pendulum bench, kept unchanged in ``../shared/data/servo-logs`` (``--data``; its README
+gives source and format). Experiments (each a ``gaitbot.hil.servo_fit.identify_servo`` call,
+what ``gaitbot identify --bench BASE --log ... --check ...`` runs):
+
+* ``xl330``: the XL330-M288 at 7.4 V, 0.49 kg at 0.10 m. Fit on the four kp 400 logs and
+  replay the four kp 100 logs; then the other way round (generalisation across gains, as the
+  issue asks: the independent check fits on both and replays kp 200 and 800 logs).
+* ``sts3250``: the STS3250 at 12 V (1.13 kg at 0.12 m, kp 32), identified from the catalog's
+  ``sts3215-12v``: fit on three logs, replay the fourth, every rotation.
+
+Printed: each log's mean absolute angle error (mrad) with the base's figures and with the
+fitted ones; the held-out mean per experiment. ``--fit`` chooses the figures (default the
+command's, ``gaitbot.twin.bench.DEFAULT_FIT``; ``--fit`` with ``STS_LOAD_FIT`` for the load-dependent friction). Each fit is a few minutes
+on a free core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from gaitbot.hil.servo_fit import identify_servo
+from gaitbot.twin.bench import DEFAULT_FIT, read_bench_log
+
+DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "servo-logs"
+#: The committed STS3250 file's figures (its provenance): BAM's m1 five and a load-dependent friction (m3).
+STS_LOAD_FIT = ("kt_nm_per_a", "resistance_ohm", "armature_kg_m2", "friction_coulomb_nm",
+           "friction_viscous_nm_s_per_rad", "friction_load_ratio")
+
+
+def experiment(title: str, base: str, fit_paths, check_paths, fields, max_evals: int) -> float:
+    logs = [read_bench_log(p) for p in fit_paths]
+    checks = [read_bench_log(p) for p in check_paths]
+    t0 = time.monotonic()
+    res = identify_servo(base, logs, checks=checks, fields=fields, max_evals=max_evals)
+    print(f"\n{title}  ({res.fit.evaluations} simulations, {time.monotonic() - t0:.0f} s)")
+    for log, b, a in zip(logs, res.fit.log_mae_initial_rad, res.fit.log_mae_rad):
+        print(f"  fitted    {Path(log.path).name}  kp {log.kp:g}: {1000 * b:6.1f} -> {1000 * a:6.1f} mrad")
+    for log, b, a in zip(checks, res.check_mae_initial_rad, res.check_mae_rad):
+        print(f"  held out  {Path(log.path).name}  kp {log.kp:g}: {1000 * b:6.1f} -> {1000 * a:6.1f} mrad")
+    held = 1000 * float(np.mean(res.check_mae_rad))
+    print(f"  held-out mean: {1000 * float(np.mean(res.check_mae_initial_rad)):.1f} -> {held:.1f} mrad")
+    return held
+
+
+def twin_cost(servo_file: Path, logs) -> None:
+    """The committed file on every log: the bench's exact law against the twin's linear approximation."""
+    from gaitbot.twin.bench import run_bench
+
+    exact, twin = [], []
+    for p in logs:
+        log = read_bench_log(p)
+        for out, flag in ((exact, True), (twin, False)):
+            q = run_bench(str(servo_file), log.goals, log.pendulum, kp=log.kp, vin_v=log.vin_v,
+                          q0_rad=float(log.position_rad[0]), exact=flag)
+            out.append(1000 * float(np.mean(np.abs(q - log.position_rad))))
+    print(f"\n{servo_file.name} on {len(logs)} logs, mrad: exact law {np.mean(exact):.1f} "
+          f"({', '.join(f'{x:.1f}' for x in exact)}); the twin's approximation {np.mean(twin):.1f} "
+          f"({', '.join(f'{x:.1f}' for x in twin)})")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=DATA, help="the servo-logs folder")
+    ap.add_argument("--only", choices=("xl330", "sts3250", "twin"), help="one experiment")
+    ap.add_argument("--max-evals", type=int, default=300, help="simulations each fit may run")
+    ap.add_argument("--fit", help="comma-separated figures to fit (default per servo, see the doc)")
+    args = ap.parse_args()
+    fields = None if args.fit is None else tuple(args.fit.split(","))
+    if args.only in (None, "xl330"):
+        xl = sorted((args.data / "xl330-m288").glob("*.json"))
+        by_kp = {kp: [p for p in xl if read_bench_log(p).kp == kp] for kp in (100.0, 400.0)}
+        for fit_kp, check_kp in ((400.0, 100.0), (100.0, 400.0)):
+            experiment(f"xl330-m288: fit on kp {fit_kp:g}, held out kp {check_kp:g}", "xl330-m288",
+                       by_kp[fit_kp], by_kp[check_kp], fields or DEFAULT_FIT, args.max_evals)
+    if args.only in (None, "sts3250"):
+        sts = sorted((args.data / "sts3250-12v").glob("*.json"))
+        worst = 0.0
+        for held in sts:
+            worst = max(worst, experiment(f"sts3250 from sts3215-12v: held out {held.name}", "sts3215-12v",
+                                          [p for p in sts if p != held], [held], fields or DEFAULT_FIT, args.max_evals))
+        print(f"\nsts3250: worst held-out rotation {worst:.1f} mrad")
+
+
+    if args.only in (None, "twin"):
+        root = Path(__file__).resolve().parents[1] / "calibration" / "servos"
+        twin_cost(root / "xl330-m288-bench.servo.toml", sorted((args.data / "xl330-m288").glob("*.json")))
+        twin_cost(root / "sts3250-12v.servo.toml", sorted((args.data / "sts3250-12v").glob("*.json")))
+
+
+if __name__ == "__main__":
+    main()
