@@ -435,7 +435,7 @@ def _validate_robot(r: Robot) -> None:
                              "ids must be unique on a bus: change one, with only that servo connected, "
                              "by `gaitbot set-id --port PORT --from OLD --to NEW`")
         seen[j.servo_id] = j.joint
-        model = get_servo(j.servo)
+        model = j.servo_model
         if model.protocol != r.protocol:
             raise RobotError(f"joints.{j.joint}.servo: {model.name} speaks {model.protocol.value}, "
                              f"but bus.protocol is {r.protocol.value}; one bus holds one protocol family")
@@ -767,7 +767,7 @@ def starter_robot(name: str, model_src: str, joint_names: Sequence[str], servo: 
     """
     model = get_servo(servo)
     baud = 1_000_000 if 1_000_000 in model.baud_codes else max(model.baud_codes)
-    robot = Robot(name=name, model=model_src, joints=tuple(JointServo(j, k + 1, model.name)
+    robot = Robot(name=name, model=model_src, joints=tuple(JointServo(j, k + 1, model.ref, resolved=model)
                                                            for k, j in enumerate(joint_names)),
                   protocol=model.protocol, baud=baud, model_source=model_src, path=path)
     neutral = (model.max_tick + 1) // 2

@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
         if problem:
             raise GaitbotError(f"--baud: {problem}")
     protocol = specs[0][1].protocol
-    emu = Emulator(protocol, [EmulatedServo(i, m.name) for i, m in specs], baud=args.baud)
+    emu = Emulator(protocol, [EmulatedServo(i, m) for i, m in specs], baud=args.baud)
     for sid in parse_ids(args.blocked) if args.blocked else ():
         if sid not in emu.servos:
             raise GaitbotError(f"--blocked: servo {sid} is not emulated; give ids of --servo")
