@@ -147,3 +147,27 @@ def test_a_robot_file_names_a_servo_file_beside_it(tmp_path):
     assert math.isclose(js.servo_model.physics.kt_nm_per_a, sts["kt_nm_per_a"] * 1.1)
     assert js.twin_servo()["servo"] == js.servo  # the twin names the same file
     assert robot.joint("fr_hip").servo_model.name == "sts3215"
+
+
+def test_the_twin_builds_a_servo_file_joint_resolving_it_once(tmp_path, monkeypatch):
+    # issue 28: check_servo_params resolves each joint's servo once and the build uses that
+    # object (no second trip to the catalog); a checked table checked again is returned as is
+    import mujoco
+
+    from gaitbot.servo.law import law_for, mujoco_figures
+    from gaitbot.twin import build, load_model
+
+    path, _ = _write(tmp_path)
+    morph = load_model("thesis-1")
+    table = {j: {"servo_model": "bam-m1", "servo": str(path), "kp": 200.0} for j in morph.joint_names[:3]}
+    checked = build.check_servo_params(morph, table)
+    assert build.check_servo_params(morph, checked) is checked
+    calls = []
+    real = build.get_servo
+    monkeypatch.setattr(build, "get_servo", lambda name: calls.append(name) or real(name))
+    m = build.build_model(morph, servo_params=checked)
+    assert not [c for c in calls if c == str(path.resolve())], calls
+    want = mujoco_figures(law_for(str(path), kp=200.0))
+    a = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, morph.joint_names[0])
+    assert m.actuator_gainprm[a, 0] == want["kp_nm_per_rad"]
+    assert m.actuator_forcerange[a, 1] == want["force_limit_nm"]
