@@ -18,10 +18,8 @@ works near stall, so its position log cannot tell a stronger servo from a less d
 
 Where they live: a ``[servo_params.JOINT]`` table per joint in the robot file (which
 ``gaitbot.robot`` accepts and keeps as plain data, ``Robot.servo_params``; its fields are
-checked here). Should a ``gaitbot.robot`` refuse the table (an older one refuses unknown
-fields), they go to a side file beside it instead, ``NAME.servo.toml`` (``format =
-"gaitbot.servo_params/1"``), so the robot file stays loadable by every other command. Both
-are written atomically; both are read here.
+checked here), written atomically. (``NAME.servo.toml`` is a servo file now,
+``gaitbot.servo.servo_file``: the side file these tables once fell back to is gone.)
 """
 
 from __future__ import annotations
@@ -36,11 +34,10 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from gaitbot.errors import GaitbotError
-from gaitbot.files import load_toml, write_text_atomic
-from gaitbot.robot import Robot, RobotError, load_robot, write_robot_file
+from gaitbot.files import load_toml
+from gaitbot.robot import load_robot, write_robot_file
 from gaitbot.servo.catalog import get_servo
 
-SIDE_FORMAT = "gaitbot.servo_params/1"
 TABLE = "servo_params"
 FIELDS = ("saturation_deg", "speed_limit_deg_s", "time_constant_s")
 
@@ -114,17 +111,6 @@ def apply_to_model(mj_model, joint: str, params: ServoParams, stall_torque_nm: f
 
 # --- files ----------------------------------------------------------------------------
 
-def side_path(robot_path: str | os.PathLike) -> Path:
-    """``NAME.robot.toml`` (or ``NAME.toml``) → ``NAME.servo.toml`` beside it."""
-    p = Path(robot_path)
-    stem = p.name
-    for suffix in (".robot.toml", ".toml"):
-        if stem.endswith(suffix):
-            stem = stem[: -len(suffix)]
-            break
-    return p.with_name(stem + ".servo.toml")
-
-
 def _parse_table(table, joint_names: Sequence[str], where: str) -> dict[str, ServoParams]:
     if not isinstance(table, Mapping):
         raise ServoParamsError(f"{where}: [{TABLE}] must hold one [{TABLE}.JOINT] table per measured joint")
@@ -146,19 +132,10 @@ def _parse_table(table, joint_names: Sequence[str], where: str) -> dict[str, Ser
 
 
 def load_servo_params(robot_path: str | os.PathLike, joint_names: Sequence[str]) -> dict[str, ServoParams]:
-    """Measured parameters by joint: the robot file's ``[servo_params]`` table if it has one,
-    else the side file ``NAME.servo.toml`` if present, else none ({})."""
+    """Measured parameters by joint: the robot file's ``[servo_params]`` table, or none ({})."""
     robot_path = Path(robot_path)
     data = load_toml(robot_path, "robot file")
-    if TABLE in data:
-        return _parse_table(data[TABLE], joint_names, str(robot_path))
-    side = side_path(robot_path)
-    if not side.exists():
-        return {}
-    sdata = load_toml(side, "servo parameter file")
-    if sdata.get("format") != SIDE_FORMAT:
-        raise ServoParamsError(f"{side}: format {sdata.get('format')!r} is not {SIDE_FORMAT!r}")
-    return _parse_table(sdata.get(TABLE, {}), joint_names, str(side))
+    return _parse_table(data[TABLE], joint_names, str(robot_path)) if TABLE in data else {}
 
 
 def _table_text(params: Mapping[str, ServoParams], notes: Mapping[str, str]) -> str:
@@ -188,39 +165,18 @@ def _strip_table(text: str) -> str:
     return "\n".join(out) + "\n"
 
 
-def robot_file_accepts_table(robot_path: str | os.PathLike) -> bool:
-    """Whether ``gaitbot.robot`` reads a robot file that carries a ``[servo_params]`` table."""
-    robot_path = Path(robot_path)
-    data = dict(load_toml(robot_path, "robot file"))
-    data.setdefault(TABLE, {})
-    try:
-        Robot.from_dict(data, base_dir=robot_path.parent, path=robot_path)
-    except RobotError:
-        return False
-    return True
-
-
 def save_servo_params(robot_path: str | os.PathLike, joint_names: Sequence[str],
                       new: Mapping[str, ServoParams], *, notes: Mapping[str, str] | None = None) -> Path:
-    """Merge ``new`` (joint → params) into the stored table and write it atomically.
-
-    Into the robot file when ``gaitbot.robot`` accepts a ``[servo_params]`` table, else into
-    the side file ``NAME.servo.toml``. Returns the path written.
-    """
+    """Merge ``new`` (joint → params) into the robot file's table and write it atomically
+    (through ``gaitbot.robot.write_robot_file``). Returns the path written."""
     robot_path = Path(robot_path)
     merged = dict(load_servo_params(robot_path, joint_names))
     merged.update(new)
     merged = {j: merged[j] for j in joint_names if j in merged}  # joint order
     notes = dict(notes or {})
-    if robot_file_accepts_table(robot_path):
-        text = _strip_table(robot_path.read_text(encoding="utf-8"))
-        text += "\n# measured by gaitbot identify; the twin uses these for these joints\n" + _table_text(merged, notes)
-        return write_robot_file(robot_path, text)
-    side = side_path(robot_path)
-    text = (f'# Servo parameters measured by gaitbot identify for {robot_path.name}; the twin uses them.\n'
-            f'format = "{SIDE_FORMAT}"\n\n' + _table_text(merged, notes))
-    write_text_atomic(side, text)
-    return side
+    text = _strip_table(robot_path.read_text(encoding="utf-8"))
+    text += "\n# measured by gaitbot identify; the twin uses these for these joints\n" + _table_text(merged, notes)
+    return write_robot_file(robot_path, text)
 
 
 def robot_twin_servos(robot_path: str | os.PathLike) -> tuple[str, dict[str, dict[str, Any]]]:

@@ -16,7 +16,6 @@ from gaitbot.hil.servo_params import (
     default_params,
     load_servo_params,
     save_servo_params,
-    side_path,
 )
 from gaitbot.hil.twin_servos import THERMAL_RISE_C, THERMAL_TAU_S, TwinServos, servo_temperature_c
 from gaitbot.robot import Calibration, load_robot, load_robot_and_calibration
@@ -183,10 +182,9 @@ def test_servo_params_file_round_trip(tmp_path):
     save_servo_params(robot_path, names, {"rr_hip": ServoParams(9.0, 320.0, 0.02)})
     got = load_servo_params(robot_path, names)
     assert got["fl_knee"] == p and set(got) == {"fl_knee", "rr_hip"}
-    if written == robot_path:  # gaitbot.robot accepts the table: it lives in the robot file
-        assert "[servo_params.fl_knee]" in robot_path.read_text()
-    else:  # it does not (yet): a side file, and the robot file is untouched and still loads
-        assert written == side_path(robot_path) and robot_path.read_text() == before
+    assert written == robot_path and "[servo_params.fl_knee]" in robot_path.read_text()  # one place: the robot file
+    assert robot_path.read_text().startswith(before.rstrip("\n"))  # the rest of the file kept
+    assert not list(tmp_path.glob("*.servo.toml"))  # NAME.servo.toml is a servo file's name, not this table's
     load_robot(robot_path)
 
 
@@ -195,8 +193,8 @@ def test_servo_params_are_validated(tmp_path):
     names = load_robot(robot_path).joint_names
     with pytest.raises(Exception, match="saturation_deg"):
         ServoParams(-1.0, 300.0, 0.02)
-    side_path(robot_path).write_text('format = "gaitbot.servo_params/1"\n[servo_params.nose]\n'
-                                     'saturation_deg = 9\nspeed_limit_deg_s = 300\ntime_constant_s = 0.02\n')
+    robot_path.write_text(robot_path.read_text() + '\n[servo_params.nose]\n'
+                          'saturation_deg = 9\nspeed_limit_deg_s = 300\ntime_constant_s = 0.02\n')
     with pytest.raises(Exception, match="nose: no such joint"):
         load_servo_params(robot_path, names)
 
