@@ -29,6 +29,7 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import THESIS_POSE_S
+from gaitbot.twin.build import CheckedServoParams
 from gaitbot.twin.evaluate import evaluate as plain_evaluate
 from gaitbot.twin.fitness import FITNESS_KINDS, FITNESS_VERSIONS, PLAIN_KINDS
 from gaitbot.twin.trials import RANKS, Damage, Randomize, conditions_seed, evaluate_trials
@@ -103,7 +104,8 @@ class EvaluationSpec:
         object.__setattr__(self, "damage", _damage(self.damage))
         object.__setattr__(self, "noise", bool(self.noise))
         object.__setattr__(self, "seed", int(self.seed))
-        if self.servo_params is not None:
+        if self.servo_params is not None and not isinstance(self.servo_params, CheckedServoParams):
+            # a checked table (its servos resolved once) is kept as it is, so nothing below checks again
             object.__setattr__(self, "servo_params", {j: dict(v) for j, v in self.servo_params.items()} or None)
 
     @classmethod
