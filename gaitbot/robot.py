@@ -76,7 +76,18 @@ import numpy as np
 from gaitbot.errors import GaitbotError
 from gaitbot.files import load_toml, write_text_atomic
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, STRAIGHT_DOWN_DEG, Gait
-from gaitbot.servo.catalog import SERVO_ID_MAX, SERVOS, STALL_DEFAULTS, Protocol, ServoModel, StallLimits, get_servo
+from gaitbot.servo.catalog import (
+    BAM_M1,
+    SERVO_ID_MAX,
+    SERVOS,
+    STALL_DEFAULTS,
+    Protocol,
+    ServoModel,
+    StallLimits,
+    get_servo,
+    is_servo_file,
+)
+from gaitbot.servo.servo_file import resolve_servo_ref
 
 ROBOT_FORMAT = "gaitbot.robot/1"
 CALIBRATION_FORMAT = "gaitbot.calibration/1"
@@ -103,13 +114,15 @@ class JointServo:
 
     joint: str
     servo_id: int
-    servo: str
+    servo: str  # a catalog name, or a servo file's absolute path (``ServoModel.ref``)
     kp: float | None = None
     vin_v: float | None = None
+    #: The servo resolved once, when the robot file was read (None: resolved on first use).
+    resolved: ServoModel | None = field(default=None, compare=False, repr=False)
 
     def twin_servo(self) -> dict[str, Any]:
         """The twin's ``bam-m1`` entry for this joint (``gaitbot.twin.build``'s servo_params)."""
-        entry: dict[str, Any] = {"servo_model": "bam-m1", "servo": self.servo}
+        entry: dict[str, Any] = {"servo_model": BAM_M1, "servo": self.servo}
         if self.kp is not None:
             entry["kp"] = self.kp
         if self.vin_v is not None:
@@ -118,7 +131,7 @@ class JointServo:
 
     @property
     def servo_model(self) -> ServoModel:
-        return get_servo(self.servo)
+        return self.resolved if self.resolved is not None else get_servo(self.servo)
 
 
 @dataclass(frozen=True)
@@ -231,7 +244,7 @@ class Robot:
         else:
             model_name = model_src
         joint_names = tuple(joint_names)
-        joints = _joints(data.get("joints"), joint_names, model_name)
+        joints = _joints(data.get("joints"), joint_names, model_name, Path(base_dir))
         params = _servo_params(data.get("servo_params", {}), joint_names, model_name)
         return cls(name=name, model=model_name, joints=joints, protocol=protocol, baud=baud,
                    model_source=model_src, path=path, servo_params=params,
@@ -283,7 +296,7 @@ def _bus(bus: Any) -> tuple[Protocol, int]:
     return protocol, baud
 
 
-def _joints(table: Any, joint_names: tuple[str, ...], model_name: str) -> tuple[JointServo, ...]:
+def _joints(table: Any, joint_names: tuple[str, ...], model_name: str, base_dir: Path) -> tuple[JointServo, ...]:
     """A robot file's ``[joints]``: one servo per joint of the model, in the model's order."""
     if not isinstance(table, Mapping) or not table:
         raise RobotError(f"joints: missing; expected one entry per joint of {model_name!r}: "
@@ -296,11 +309,12 @@ def _joints(table: Any, joint_names: tuple[str, ...], model_name: str) -> tuple[
     if missing:
         raise RobotError(f"joints: no servo for {', '.join(missing)} of model {model_name!r}; "
                          "every joint needs exactly one servo")
-    return tuple(_joint_servo(jn, table[jn]) for jn in joint_names)
+    return tuple(_joint_servo(jn, table[jn], base_dir) for jn in joint_names)
 
 
-def _joint_servo(jn: str, entry: Any) -> JointServo:
-    """One ``joints.JOINT`` entry: ``{ id = N, servo = "model" }`` and optionally kp, vin_v."""
+def _joint_servo(jn: str, entry: Any, base_dir: Path) -> JointServo:
+    """One ``joints.JOINT`` entry: ``{ id = N, servo = "model" }`` and optionally kp, vin_v; a servo
+    file's path is from the robot file's folder ``base_dir``."""
     if not isinstance(entry, Mapping):
         raise RobotError(f"joints.{jn}: expected {{ id = N, servo = \"model\" }}")
     bad = sorted(set(entry) - {"id", "servo", "kp", "vin_v"})
@@ -314,9 +328,13 @@ def _joint_servo(jn: str, entry: Any) -> JointServo:
     if isinstance(sid, bool) or not isinstance(sid, int):
         raise RobotError(f"joints.{jn}.id: {sid!r} is not a servo id (an integer)")
     servo = entry.get("servo")
-    if not isinstance(servo, str) or servo.lower() not in SERVOS:
+    if not isinstance(servo, str) or not (servo.lower() in SERVOS or is_servo_file(servo)):
         raise RobotError(f"joints.{jn}.servo: {servo!r} is not a known servo model; "
-                         f"known models: {', '.join(SERVOS)}")
+                         f"known models: {', '.join(SERVOS)} (or a NAME.servo.toml file)")
+    try:
+        model = get_servo(resolve_servo_ref(servo, base_dir))
+    except GaitbotError as exc:
+        raise RobotError(f"joints.{jn}.servo: {exc}") from None
     settings = {}
     for key, what in (("kp", "the firmware P gain, register units"), ("vin_v", "the supply, volts")):
         if key in entry:
@@ -324,7 +342,7 @@ def _joint_servo(jn: str, entry: Any) -> JointServo:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                 raise RobotError(f"joints.{jn}.{key}: {v!r} must be a positive number ({what})")
             settings[key] = float(v)
-    return JointServo(jn, sid, servo.lower(), **settings)
+    return JointServo(jn, sid, model.ref, **settings, resolved=model)
 
 
 def _servo_params(params: Any, joint_names: tuple[str, ...], model_name: str) -> dict[str, dict[str, Any]]:
@@ -448,7 +466,7 @@ def _validate_robot(r: Robot) -> None:
                              "ids must be unique on a bus: change one, with only that servo connected, "
                              "by `gaitbot set-id --port PORT --from OLD --to NEW`")
         seen[j.servo_id] = j.joint
-        model = get_servo(j.servo)
+        model = j.servo_model
         if model.protocol != r.protocol:
             raise RobotError(f"joints.{j.joint}.servo: {model.name} speaks {model.protocol.value}, "
                              f"but bus.protocol is {r.protocol.value}; one bus holds one protocol family")
@@ -780,7 +798,7 @@ def starter_robot(name: str, model_src: str, joint_names: Sequence[str], servo: 
     """
     model = get_servo(servo)
     baud = 1_000_000 if 1_000_000 in model.baud_codes else max(model.baud_codes)
-    robot = Robot(name=name, model=model_src, joints=tuple(JointServo(j, k + 1, model.name)
+    robot = Robot(name=name, model=model_src, joints=tuple(JointServo(j, k + 1, model.ref, resolved=model)
                                                            for k, j in enumerate(joint_names)),
                   protocol=model.protocol, baud=baud, model_source=model_src, path=path)
     neutral = (model.max_tick + 1) // 2

@@ -18,7 +18,8 @@ works near stall, so its position log cannot tell a stronger servo from a less d
 
 Where they live: a ``[servo_params.JOINT]`` table per joint in the robot file (which
 ``gaitbot.robot`` accepts and keeps as plain data, ``Robot.servo_params``; its fields are
-checked here), written atomically.
+checked here), written atomically. (``NAME.servo.toml`` is a servo file now,
+``gaitbot.servo.servo_file``: the side file these tables once fell back to is gone.)
 """
 
 from __future__ import annotations
