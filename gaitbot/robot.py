@@ -84,10 +84,9 @@ from gaitbot.servo.catalog import (
     Protocol,
     ServoModel,
     StallLimits,
-    get_servo,
     is_servo_file,
 )
-from gaitbot.servo.servo_file import resolve_servo_ref
+from gaitbot.servo.servo_file import get_servo, resolve_servo_ref
 
 ROBOT_FORMAT = "gaitbot.robot/1"
 CALIBRATION_FORMAT = "gaitbot.calibration/1"

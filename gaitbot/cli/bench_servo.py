@@ -32,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from gaitbot.files import check_writable
-    from gaitbot.servo.catalog import get_servo
+    from gaitbot.servo.servo_file import get_servo
     from gaitbot.twin.bench import Pendulum, read_goal_csv, run_bench, write_positions_csv
 
     check_writable(args.out, "--out")

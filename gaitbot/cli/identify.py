@@ -62,7 +62,7 @@ def run_bench_fit(args: argparse.Namespace) -> int:
     from gaitbot.errors import GaitbotError
     from gaitbot.files import check_writable
     from gaitbot.hil.servo_fit import identify_servo, plot_path
-    from gaitbot.servo.catalog import get_servo
+    from gaitbot.servo.servo_file import get_servo
     from gaitbot.twin.bench import DEFAULT_FIT, FIT_MAX_EVALS, Pendulum, read_bench_log
 
     if not args.log:

@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.errors import GaitbotError
     from gaitbot.files import check_writable
     from gaitbot.robot import starter_robot, write_robot_file
-    from gaitbot.servo.catalog import get_servo
+    from gaitbot.servo.servo_file import get_servo
     from gaitbot.twin.importer import plan_import, write_body
 
     out = check_writable(args.out, "--out", folder=True)

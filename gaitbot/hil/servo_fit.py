@@ -22,8 +22,8 @@ from typing import Callable, Sequence
 import numpy as np
 
 from gaitbot.files import write_bytes_atomic
-from gaitbot.servo.catalog import ServoModel, get_servo
-from gaitbot.servo.servo_file import LogRecord, Provenance, default_name, file_base, write_servo_file
+from gaitbot.servo.catalog import ServoModel
+from gaitbot.servo.servo_file import LogRecord, Provenance, default_name, file_base, get_servo, write_servo_file
 from gaitbot.twin.bench import DEFAULT_FIT, FIT_MAX_EVALS, BenchFit, BenchLog, fit_bench, log_mae_rad, run_bench
 
 

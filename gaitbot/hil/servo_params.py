@@ -36,7 +36,7 @@ import numpy as np
 from gaitbot.errors import GaitbotError
 from gaitbot.files import load_toml
 from gaitbot.robot import load_robot, write_robot_file
-from gaitbot.servo.catalog import get_servo
+from gaitbot.servo.servo_file import get_servo
 
 TABLE = "servo_params"
 FIELDS = ("saturation_deg", "speed_limit_deg_s", "time_constant_s")

@@ -68,9 +68,9 @@ from gaitbot.servo.catalog import (
     Reg,
     Register,
     ServoModel,
-    get_servo,
     max_servo_id,
 )
+from gaitbot.servo.servo_file import get_servo
 from gaitbot.servo.wire import GuardedPort
 
 MAX_ID = ANY_SERVO_ID_MAX  # the highest id of any protocol; each bus checks its own

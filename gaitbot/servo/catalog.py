@@ -242,7 +242,7 @@ class ServoModel:
     @property
     def ref(self) -> str:
         """The string that names this servo again wherever a servo is named: its catalog name,
-        or its servo file's absolute path (``get_servo(model.ref)`` is ``model``)."""
+        or its servo file's absolute path (``servo_file.get_servo(model.ref)`` is ``model``)."""
         return self.file if self.file is not None else self.name
 
     @property
@@ -665,18 +665,15 @@ def is_servo_file(name: str) -> bool:
     return name.lower().endswith(".toml")
 
 
-def get_servo(name: str | ServoModel) -> ServoModel:
-    """The catalog entry for ``name`` (case-insensitive), or the servo of a servo file
-    (``NAME.servo.toml``, ``gaitbot.servo.servo_file``; relative paths from the working
-    directory); raises listing the known models. A ``ServoModel`` is returned as it is."""
+def catalog_servo(name: str | ServoModel) -> ServoModel:
+    """The catalog entry for ``name`` (case-insensitive); raises listing the known models. A
+    ``ServoModel`` is returned as it is. Servo files (``NAME.servo.toml``) are read by
+    ``gaitbot.servo.servo_file.get_servo``, which builds on this table (the catalog knows no
+    file format, so the two modules import one way)."""
     if isinstance(name, ServoModel):
         return name
     if not isinstance(name, str):
         raise CatalogError(f"servo {name!r}: expected a catalog model name or a NAME.servo.toml file")
-    if is_servo_file(name):
-        from gaitbot.servo.servo_file import load_servo_file
-
-        return load_servo_file(name)
     try:
         return SERVOS[name.lower()]
     except KeyError:

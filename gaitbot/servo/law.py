@@ -46,9 +46,10 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.servo.catalog import BAM_M1 as CATALOG_BAM_M1
-from gaitbot.servo.catalog import DATASHEET, ServoModel, ServoPhysics, get_servo
+from gaitbot.servo.catalog import DATASHEET, ServoModel, ServoPhysics
 from gaitbot.servo.catalog import DATASHEET_V1 as DATASHEET_V1  # re-exported: the twin reads them here
 from gaitbot.servo.catalog import SERVO_MODELS as SERVO_MODELS
+from gaitbot.servo.servo_file import get_servo
 
 #: The versions of the twin's servo model (defined in the catalog, so the command line reads
 #: them without numpy). ``datasheet-v1``: stall torque, no-load speed and the 10° / 20 ms

@@ -1,7 +1,7 @@
 """Servo files: a servo's physics as measured, plain data on a catalog base (``NAME.servo.toml``).
 
 A servo file is what ``gaitbot identify --bench`` writes, and it is accepted wherever a
-catalog servo name is (``gaitbot.servo.catalog.get_servo`` reads it): the bench, a robot
+catalog servo name is (``get_servo`` below reads either): the bench, a robot
 file's per-joint ``servo``, ``import-robot --servo``, ``emulate``, ``check-model``,
 ``transfer``, ``evolve``. Its base catalog model gives everything that is not physics
 (protocol, model number, control table, ranges, factory gain); the file gives the
@@ -46,7 +46,7 @@ from typing import Any, Mapping, Sequence
 
 from gaitbot.errors import GaitbotError
 from gaitbot.files import load_toml, write_text_atomic
-from gaitbot.servo.catalog import SERVOS, ServoModel, ServoPhysics, get_servo
+from gaitbot.servo.catalog import SERVOS, ServoModel, ServoPhysics, catalog_servo, is_servo_file
 
 FORMAT = "gaitbot.servo/1"
 SUFFIX = ".servo.toml"
@@ -152,7 +152,7 @@ def read_servo_file(path: str | os.PathLike) -> tuple[ServoModel, Provenance]:
     base_name = data.get("base")
     if not isinstance(base_name, str) or base_name.lower() not in SERVOS:
         raise ServoFileError(f"{where}: base: {base_name!r} is not a catalog servo; known: {', '.join(SERVOS)}")
-    base = get_servo(base_name)
+    base = catalog_servo(base_name)
     prov = _provenance(data.get("provenance", {}), where)
     physics = physics_from_table(base, data.get("physics", {}), where=where,
                                  cite=f"servo file {path.name} ({', '.join(prov.fitted) or 'figures'} on {base.name})")
@@ -164,7 +164,7 @@ def file_base(path: str | os.PathLike) -> tuple[str, dict[str, float]]:
     """A servo file's base catalog model and its own [physics] figures (checked)."""
     model, _ = read_servo_file(path)
     data = load_toml(path, "servo file")
-    return get_servo(data["base"]).name, {k: getattr(model.physics, k) for k in data.get("physics", {})}
+    return catalog_servo(data["base"]).name, {k: getattr(model.physics, k) for k in data.get("physics", {})}
 
 
 _CACHE: dict[tuple[str, int, int], ServoModel] = {}
@@ -183,13 +183,20 @@ def load_servo_file(path: str | os.PathLike) -> ServoModel:
     return _CACHE[key]
 
 
+def get_servo(name: str | ServoModel) -> ServoModel:
+    """The servo ``name`` names: a catalog model (case-insensitive), or the servo of a servo
+    file (``NAME.servo.toml``; a relative path from the working directory). A ``ServoModel``
+    is returned as it is; anything else raises one line listing the known models."""
+    if isinstance(name, str) and is_servo_file(name):
+        return load_servo_file(name)
+    return catalog_servo(name)
+
+
 def resolve_servo_ref(name: str, base_dir: str | os.PathLike | None) -> str:
     """A servo named in a file at ``base_dir``: a catalog name as it is (lower case), a
     servo file's path made absolute from ``base_dir`` (the file is read and checked)."""
-    from gaitbot.servo.catalog import is_servo_file
-
     if not is_servo_file(name):
-        return get_servo(name).ref
+        return catalog_servo(name).ref
     p = Path(name)
     if not p.is_absolute() and base_dir is not None:
         p = Path(base_dir) / p
@@ -215,7 +222,7 @@ def servo_file_text(name: str, base: str, figures: Mapping[str, float | None], p
     if not _NAME_RE.match(name):
         raise ServoFileError(f"name {name!r}: use letters, digits, '_', '-', '.'")
     lines = ["# A servo as measured (gaitbot.servo.servo_file); accepted wherever a catalog servo name is.",
-             f'format = "{FORMAT}"', f"name = {_toml_value(name)}", f"base = {_toml_value(get_servo(base).name)}",
+             f'format = "{FORMAT}"', f"name = {_toml_value(name)}", f"base = {_toml_value(catalog_servo(base).name)}",
              "", "[physics]"]
     lines += [f"{k} = {_toml_value(float(v))}" for k, v in figures.items() if v is not None]
     lines += ["", "[provenance]", f"command = {_toml_value(provenance.command)}",
@@ -248,5 +255,5 @@ def default_name(path: str | os.PathLike) -> str:
 
 
 __all__: Sequence[str] = ("FORMAT", "SERVO_FILE", "PHYSICS_FIELDS", "LogRecord", "Provenance", "ServoFileError",
-                          "read_servo_file", "load_servo_file", "resolve_servo_ref", "write_servo_file",
+                          "get_servo", "read_servo_file", "load_servo_file", "resolve_servo_ref", "write_servo_file",
                           "servo_file_text", "default_name", "physics_from_table", "file_base")

@@ -37,8 +37,9 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.files import write_text_atomic
-from gaitbot.servo.catalog import ServoModel, ServoPhysics, get_servo
+from gaitbot.servo.catalog import ServoModel, ServoPhysics
 from gaitbot.servo.law import BAM_M1, DATASHEET_V1, SERVO_MODELS, law_for, mujoco_figures
+from gaitbot.servo.servo_file import get_servo
 from gaitbot.twin import physics
 from gaitbot.twin.build import add_servo_joint, figures_class, gains_from, set_model_servo
 from gaitbot.twin.morphology import DEFAULT_SATURATION_DEG, DEFAULT_TIME_CONSTANT_S

@@ -27,7 +27,7 @@ from typing import Any, Mapping
 import mujoco
 import numpy as np
 
-from gaitbot.servo.catalog import get_servo
+from gaitbot.servo.servo_file import get_servo
 from gaitbot.twin import physics
 from gaitbot.twin.body import ImportedBody
 from gaitbot.twin.importer import SELF_BITS

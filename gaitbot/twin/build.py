@@ -51,8 +51,9 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, STRAIGHT_DOWN_DEG
-from gaitbot.servo.catalog import ServoModel, get_servo
+from gaitbot.servo.catalog import ServoModel
 from gaitbot.servo.law import BAM_M1, DATASHEET_V1, SERVO_MODELS, law_for, mujoco_figures
+from gaitbot.servo.servo_file import get_servo
 from gaitbot.twin import physics
 from gaitbot.twin.morphology import Morphology, ServoResponse, as_morphology, is_imported
 

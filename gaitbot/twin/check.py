@@ -41,7 +41,7 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, STRAIGHT_DOWN_DEG
-from gaitbot.servo.catalog import get_servo
+from gaitbot.servo.servo_file import get_servo
 from gaitbot.twin.body_check import body_reach, self_collisions
 from gaitbot.twin.build import angle_to_qpos_rad, build_model
 from gaitbot.twin.evaluate import compiled_model

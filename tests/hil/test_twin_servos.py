@@ -20,7 +20,8 @@ from gaitbot.hil.servo_params import (
 from gaitbot.hil.twin_servos import THERMAL_RISE_C, THERMAL_TAU_S, TwinServos, servo_temperature_c
 from gaitbot.robot import Calibration, load_robot, load_robot_and_calibration
 from gaitbot.servo.bus import open_bus
-from gaitbot.servo.catalog import Reg, get_servo
+from gaitbot.servo.catalog import Reg
+from gaitbot.servo.servo_file import get_servo
 from gaitbot.twin import build_model, load_model
 from gaitbot.twin.build import servo_gains
 

@@ -2,7 +2,8 @@
 
 import pytest
 
-from gaitbot.servo.catalog import DEFAULT_SERVO, SERVOS, CatalogError, Protocol, Reg, get_servo
+from gaitbot.servo.catalog import DEFAULT_SERVO, SERVOS, CatalogError, Protocol, Reg
+from gaitbot.servo.servo_file import get_servo
 
 REQUIRED = {Reg.ID, Reg.BAUD_RATE, Reg.RETURN_DELAY, Reg.TORQUE_ENABLE, Reg.GOAL_POSITION,
             Reg.PRESENT_POSITION, Reg.PRESENT_VELOCITY, Reg.PRESENT_LOAD, Reg.PRESENT_VOLTAGE,

@@ -8,8 +8,7 @@ import pytest
 
 from gaitbot.cli import main
 from gaitbot.errors import GaitbotError
-from gaitbot.servo.catalog import get_servo
-from gaitbot.servo.servo_file import LogRecord, Provenance, read_servo_file, write_servo_file
+from gaitbot.servo.servo_file import LogRecord, Provenance, get_servo, read_servo_file, write_servo_file
 
 FIGURES = {"kt_nm_per_a": 0.2931, "resistance_ohm": 2.5, "armature_kg_m2": 0.00141, "friction_coulomb_nm": 0.031,
            "friction_viscous_nm_s_per_rad": 0.0021, "duty_knee": 0.21, "knee_slope": 0.47}

@@ -9,8 +9,7 @@ import pytest
 
 from gaitbot.cli import main
 from gaitbot.errors import GaitbotError
-from gaitbot.servo.catalog import get_servo
-from gaitbot.servo.servo_file import read_servo_file
+from gaitbot.servo.servo_file import get_servo, read_servo_file
 from gaitbot.twin.bench import GoalLog, Pendulum, read_bam_log, read_bench_log, run_bench
 
 

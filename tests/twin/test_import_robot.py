@@ -16,7 +16,7 @@ import pytest
 from gaitbot.cli import main
 from gaitbot.gait import Gait
 from gaitbot.robot import load_robot_and_calibration
-from gaitbot.servo.catalog import get_servo
+from gaitbot.servo.servo_file import get_servo
 from gaitbot.twin import build_model, load_model
 from gaitbot.twin.build import servo_gains
 from gaitbot.twin.check import check_model

@@ -217,7 +217,7 @@ def test_bench_servo_bad_input_is_one_line_and_exit_2(tmp_path, capsys, content,
 def test_identify_bench_recovers_the_figures_that_made_the_logs(tmp_path, capsys):
     import dataclasses
 
-    from gaitbot.servo.catalog import get_servo
+    from gaitbot.servo.servo_file import get_servo
 
     # ground truth: the STS3215 with 1.6× its Coulomb friction and 1.4× its rotor inertia
     truth = dataclasses.replace(get_servo("sts3215").physics, friction_coulomb_nm=0.0679 * 1.6,

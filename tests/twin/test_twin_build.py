@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from gaitbot.servo.catalog import get_servo
+from gaitbot.servo.servo_file import get_servo
 from gaitbot.twin import build_model, load_model, to_mjcf
 from gaitbot.twin.build import JOINT_STOP_DEG, angle_to_qpos_rad, qpos_to_angle_deg
 from gaitbot.twin.morphology import Morphology

@@ -7,7 +7,7 @@ import pytest
 from twin_rigs import bench_arm
 
 from gaitbot.servo.catalog import SERVOS as CATALOG
-from gaitbot.servo.catalog import get_servo
+from gaitbot.servo.servo_file import get_servo
 from gaitbot.twin import build_model
 from gaitbot.twin.build import angle_to_qpos_rad, qpos_to_angle_deg
 

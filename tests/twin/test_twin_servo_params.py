@@ -9,7 +9,7 @@ import pytest
 from gaitbot.cli import main
 from gaitbot.errors import GaitbotError
 from gaitbot.hil.servo_params import ServoParams, apply_to_model
-from gaitbot.servo.catalog import get_servo
+from gaitbot.servo.servo_file import get_servo
 from gaitbot.twin import build_model, evaluate, load_model
 from gaitbot.twin.evaluate import SAMPLE_S, gait_controls
 from gaitbot.twin.rollout import Torso, rollout

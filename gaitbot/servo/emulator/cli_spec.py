@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from gaitbot.servo.catalog import ANY_SERVO_ID_MAX, CatalogError, ServoModel, get_servo, max_servo_id
+from gaitbot.servo.catalog import ANY_SERVO_ID_MAX, CatalogError, ServoModel, max_servo_id
+from gaitbot.servo.servo_file import get_servo
 
 
 def parse_ids(text: str, top: int = ANY_SERVO_ID_MAX) -> list[int]:

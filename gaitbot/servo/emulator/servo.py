@@ -20,7 +20,8 @@ from typing import Callable
 from typing import Protocol as _TypingProtocol
 
 from gaitbot.servo import codec, tables
-from gaitbot.servo.catalog import CatalogError, Protocol, Reg, Register, ServoModel, get_servo, max_servo_id
+from gaitbot.servo.catalog import CatalogError, Protocol, Reg, Register, ServoModel, max_servo_id
+from gaitbot.servo.servo_file import get_servo
 
 # Hardware errors after which a servo drops torque and refuses to enable it until rebooted
 # (the X series' default Shutdown register, and what an AX-12A / Feetech does on overload).
