@@ -46,6 +46,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--reevaluate", action="store_true",
                    help="simulate every agent every generation, elites and known genomes too (the thesis's "
                         "literal loop; same results, 2–3× slower; recorded in config.json)")
+    p.add_argument("--exhaustive", action="store_true",
+                   help="play every world of every agent (a robot run otherwise stops an agent that cannot "
+                        "reach the ranks selection keeps: same selection and best.json, docs/transfer.md)")
     p.add_argument("--plot-every", type=int, default=10, metavar="N",
                    help="redraw fitness.png every N generations (default 10; 0: never)")
     b = p.add_argument_group("past the thesis (docs/beyond.md); fixed at the start of a run")
@@ -191,6 +194,7 @@ def _check_resume(args: argparse.Namespace, run_dir) -> bool:
     import sys
 
     from gaitbot.cli.settings import check_fixed, check_grows
+    from gaitbot.evolve.execute import pending_steps
     from gaitbot.evolve.run import checkpoint_generation, load_config, target_generations
     from gaitbot.files import check_writable
 
@@ -200,11 +204,48 @@ def _check_resume(args: argparse.Namespace, run_dir) -> bool:
     check_grows("--generations", args.generations, target, "the run's target")
     check_writable(run_dir, "--resume", folder=True)
     done = checkpoint_generation(run_dir)
-    if done >= max(target, args.generations or 0):
-        print(f"gaitbot evolve: {run_dir} is complete ({done} of {target} generations); nothing to do. "
-              f"Extend it with: gaitbot evolve --resume {run_dir} --generations N (N > {target})", file=sys.stderr)
+    if done >= max(target, args.generations or 0) and not pending_steps(run_dir, render=not args.no_render):
+        print(f"gaitbot evolve: {run_dir} is complete ({done} of {target} generations, closing steps done); "
+              f"nothing to do. Extend it with: gaitbot evolve --resume {run_dir} --generations N (N > {target})",
+              file=sys.stderr)
         return True
     return False
+
+
+def _on_generation(args: argparse.Namespace, run_dir, progress: Progress):
+    """The per-generation callback: the progress line, and a strip every --strip-every generations."""
+    if not args.strip_every:
+        return progress.update
+
+    def on_generation(s) -> None:
+        import sys
+
+        from gaitbot.errors import GaitbotError
+        from gaitbot.evolve import twin_backend
+        progress.update(s)
+        if (s.generation + 1) % args.strip_every == 0:
+            try:
+                twin_backend.render_generation_strip(run_dir, s.generation)
+            except GaitbotError as exc:
+                print(f"\ngaitbot evolve: no strip ({exc})", file=sys.stderr)
+    return on_generation
+
+
+def _new_run(args: argparse.Namespace):
+    """(plan, run folder, seed, search settings) of a new run from the flags; notes to stderr."""
+    import sys
+
+    from gaitbot.evolve.cmaes import CMAESConfig
+    from gaitbot.evolve.plan import plan_run
+    from gaitbot.files import check_writable
+    plan = plan_run(model=args.model, robot=args.robot, fitness=args.fitness, duration_s=args.duration,
+                    pose_s=args.pose_s, trials=args.trials, randomize=args.randomize, rank=args.rank,
+                    noise=bool(args.noise), disable=args.disable or (), lock=args.lock or ())
+    for note in plan.notes:
+        print(f"gaitbot evolve: {note}", file=sys.stderr)
+    seed = 0 if args.seed is None else args.seed
+    run_dir = check_writable(args.out or f"runs/{plan.model_tag}-s{seed}", "--out", folder=True)
+    return plan, run_dir, seed, (CMAESConfig() if args.algorithm == "cmaes" else None)  # None: the thesis GA
 
 
 def run(args: argparse.Namespace) -> int:
@@ -213,30 +254,19 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from gaitbot.cli.settings import at_least
-    from gaitbot.errors import GaitbotError
     from gaitbot.evolve import backends
-    from gaitbot.files import check_writable
+    from gaitbot.evolve.execute import execute
 
     at_least("--generations", args.generations, 1)
     at_least("--threads", args.threads, 1, "one per core")
     at_least("--plot-every", args.plot_every, 0)
     at_least("--strip-every", args.strip_every, 0)
     if args.resume:
-        run_dir = Path(args.resume)
+        run_dir, plan, seed, search = Path(args.resume), None, 0, None
         if _check_resume(args, run_dir):
             return 0
-    if not args.resume:
-        from gaitbot.evolve.cmaes import CMAESConfig
-        from gaitbot.evolve.plan import plan_run
-        plan = plan_run(model=args.model, robot=args.robot, fitness=args.fitness, duration_s=args.duration,
-                        pose_s=args.pose_s, trials=args.trials, randomize=args.randomize, rank=args.rank,
-                        noise=bool(args.noise), disable=args.disable or (), lock=args.lock or ())
-        for note in plan.notes:
-            print(f"gaitbot evolve: {note}", file=sys.stderr)
-        search = CMAESConfig() if args.algorithm == "cmaes" else None  # None: the thesis GA
-        seed = 0 if args.seed is None else args.seed
-        run_dir = check_writable(args.out or f"runs/{plan.model_tag}-s{seed}", "--out", folder=True)
-    from gaitbot.evolve import twin_backend
+    else:
+        plan, run_dir, seed, search = _new_run(args)
     stop = {"asked": False}
 
     def on_sigint(signum, frame):  # first Ctrl-C: finish this generation's checkpoint, then stop
@@ -248,54 +278,55 @@ def run(args: argparse.Namespace) -> int:
 
     backend = backends.get_backend(args.backend, address=args.address)  # an unreachable cluster fails here
     progress = Progress(sys.stderr)
-    on_generation = progress.update
-    if args.strip_every:
-        def on_generation(s, _update=progress.update):  # noqa: E306
-            _update(s)
-            if (s.generation + 1) % args.strip_every == 0:
-                try:
-                    twin_backend.render_generation_strip(run_dir, s.generation)
-                except GaitbotError as exc:
-                    print(f"\ngaitbot evolve: no strip ({exc})", file=sys.stderr)
     previous = signal.signal(signal.SIGINT, on_sigint)
     try:
-        if args.resume:
-            result = backends.resume(run_dir, backend=backend, generations=args.generations, nthread=args.threads,
-                                     on_generation=on_generation, should_stop=lambda: stop["asked"],
-                                     plot_every=args.plot_every, reevaluate=args.reevaluate or None)
-        else:  # past-the-thesis settings run on either backend (ray: bit-identical to local)
-            result = backends.evolve(
-                plan.model, out=run_dir, backend=backend, spec=plan.spec, seed=seed,
-                generations=500 if args.generations is None else args.generations, config=search,
-                nthread=args.threads, on_generation=on_generation, should_stop=lambda: stop["asked"],
-                plot_every=args.plot_every, reevaluate=args.reevaluate)
+        outcome = execute(plan, out=None if args.resume else run_dir, resume=args.resume, backend=backend,
+                          seed=seed, generations=args.generations, search=search, nthread=args.threads,
+                          on_generation=_on_generation(args, run_dir, progress), should_stop=lambda: stop["asked"],
+                          plot_every=args.plot_every, reevaluate=args.reevaluate or None,
+                          exhaustive=args.exhaustive or None, render=not args.no_render,
+                          on_step=lambda text: (progress.finish(), print(text, file=sys.stderr)))
     except KeyboardInterrupt:
         progress.finish()
-        print(f"gaitbot evolve: interrupted; the last checkpoint is intact. "
+        print(f"gaitbot evolve: interrupted; the last checkpoint (and every closing step done) is intact. "
               f"Resume with: gaitbot evolve --resume {run_dir}", file=sys.stderr)
         return 130
     finally:
         signal.signal(signal.SIGINT, previous)
         backend.close()
     progress.finish()
-    if result.interrupted:
+    return _report(outcome)
+
+
+def _report(outcome) -> int:
+    """The run's last lines: how it ended and what best.json holds (generations counted from 1, as
+    every line gaitbot prints; the files keep their 0-based ``generation``)."""
+    import sys
+
+    result, ending, run_dir, n = outcome.result, outcome.ending, outcome.run_dir, outcome.generations
+    if ending is None:
         print(f"gaitbot evolve: stopped after generation {result.generations_done} of {result.generations}, "
               f"checkpoint saved. Resume with: gaitbot evolve --resume {run_dir}", file=sys.stderr)
         return 130
-    print(f"best fitness {result.best_fitness:.4f} m (generation {result.best_generation + 1} of "
-          f"{result.generations}) -> {run_dir / 'best.json'}")
-    from gaitbot.evolve.plan import finish_for_transfer
-    done = finish_for_transfer(run_dir, nthread=args.threads, on_step=lambda text: print(text, file=sys.stderr))
-    if done is not None:
-        h, r = done
-        print(f"best on {h['worlds']} held-out worlds: the GA's number {h['ga_rank_of_choice']} of "
-              f"{h['candidates']}, 10th percentile {h['p10_m']:.3f} m, nominal {h['nominal_m']:.3f} m -> "
-              f"{run_dir / 'best.json'}")
-        print(f"transfer ({r.suite}): {r.summary_text()} -> {run_dir / 'transfer.json'}")
-    if not args.no_render:
-        try:
-            print(f"video: {twin_backend.render_best(run_dir)}")
-        except GaitbotError as exc:
-            print(f"gaitbot evolve: no video ({exc}); the run is complete", file=sys.stderr)
+    h, r, best = ending.held_out, ending.transfer, run_dir / "best.json"
+    where = f"generation {outcome.best_generation + 1} of {n}"
+    if not h:
+        print(f"best fitness {outcome.best_fitness:.4f} m ({where}) -> {best}")
+    else:
+        if result is not None:
+            print(f"best in the training worlds: {result.best_fitness:.4f} m (generation "
+                  f"{result.best_generation + 1} of {n}); best.json is chosen on held-out worlds:")
+        print(f"best.json: the gait of {where} (the GA's number {h['ga_rank_of_choice']} of {h['candidates']} "
+              f"candidates, {outcome.best_fitness:.4f} m in its training worlds), 10th percentile "
+              f"{h['p10_m']:.3f} m on {h['worlds']} held-out worlds, nominal {h['nominal_m']:.3f} m -> {best}")
+    if r is not None:
+        from gaitbot.gait_transfer import summary_text
+        print(f"transfer ({r['suite']}): {summary_text(r['summary'], len(r['samples']))} -> "
+              f"{run_dir / 'transfer.json'}")
+    if ending.video is not None:
+        print(f"video: {ending.video}")
+    elif ending.video_problem:
+        print(f"gaitbot evolve: no video ({ending.video_problem}); the run is complete", file=sys.stderr)
     print(f"run folder: {run_dir}  (history.csv, lineage.jsonl, fitness.png)")
+    print(f"next: gaitbot simulate {best}   (then: gaitbot deploy {best} --robot ROBOT --dry-run)")
     return 0

@@ -510,7 +510,7 @@ def evolve(model: Any, *, out: str | os.PathLike, backend: Any = None, spec: Any
            generations: int = 500, config: Any = None, nthread: int | None = None,
            on_generation: Callable[[GenerationStats], None] | None = None,
            should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
-           reevaluate: bool = False, **settings: Any) -> RunResult:
+           reevaluate: bool = False, exhaustive: bool = False, **settings: Any) -> RunResult:
     """``twin_backend.evolve`` with the evaluations on ``backend`` (None or local: unchanged).
 
     ``spec`` / ``settings``: the evaluation, as ``twin_backend.evolve``; on Ray the randomized
@@ -525,20 +525,20 @@ def evolve(model: Any, *, out: str | os.PathLike, backend: Any = None, spec: Any
     if backend is None or backend.name == "local":
         return twin_backend.evolve(model, out=out, spec=spec, seed=seed, generations=generations, config=config,
                                    nthread=nthread, on_generation=on_generation, should_stop=should_stop,
-                                   plot_every=plot_every, reevaluate=reevaluate)
+                                   plot_every=plot_every, reevaluate=reevaluate, exhaustive=exhaustive)
     local = twin_backend.TwinEvaluator(model, spec, nthread=nthread)
     ga = with_generations(config, generations)
     remote = backend.evaluator(local)
     run_dir = create_run(out, genome_bits=local.genome_bits, seed=seed, config=ga,
                          evaluation=remote.evaluation, reevaluate=reevaluate)
     return twin_backend.run_with_evaluator(run_dir, remote, seed, on_generation=on_generation,
-                                           should_stop=should_stop, plot_every=plot_every)
+                                           should_stop=should_stop, plot_every=plot_every, exhaustive=exhaustive)
 
 
 def resume(run_dir: str | os.PathLike, *, backend: Any = None, generations: int | None = None,
            nthread: int | None = None, on_generation: Callable[[GenerationStats], None] | None = None,
            should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
-           reevaluate: bool | None = None) -> RunResult:
+           reevaluate: bool | None = None, exhaustive: bool | None = None) -> RunResult:
     """``twin_backend.resume`` with the evaluations on ``backend`` (None or local: unchanged)."""
     from gaitbot.evolve import twin_backend
     from gaitbot.evolve.run import load_config
@@ -546,14 +546,15 @@ def resume(run_dir: str | os.PathLike, *, backend: Any = None, generations: int 
     if backend is None or backend.name == "local":
         return twin_backend.resume(run_dir, generations=generations, nthread=nthread,
                                    on_generation=on_generation, should_stop=should_stop, plot_every=plot_every,
-                                   reevaluate=reevaluate)
+                                   reevaluate=reevaluate, exhaustive=exhaustive)
     run_dir = Path(run_dir)
     cfg = load_config(run_dir)
     local = twin_backend.TwinEvaluator.from_description(cfg["evaluation"], nthread=nthread)
     local.check_fingerprint(cfg["evaluation"].get("twin_fingerprint"))
     return twin_backend.run_with_evaluator(run_dir, backend.evaluator(local), int(cfg["seed"]),
                                            generations=generations, on_generation=on_generation,
-                                           should_stop=should_stop, plot_every=plot_every, reevaluate=reevaluate)
+                                           should_stop=should_stop, plot_every=plot_every, reevaluate=reevaluate,
+                                           exhaustive=exhaustive)
 
 
 __all__ = ["BACKENDS", "Backend", "BackendError", "LocalBackend", "RayBackend", "RayEvaluator",

@@ -4,7 +4,8 @@ A run that evolves for transfer (``Randomize.transfer()``: K random worlds per g
 nominal twin among them) ranks every generation under that generation's worlds. Its best so
 far is then the agent that was luckiest with its draw as much as the most robust one. So at
 the end of such a run, the ``CANDIDATES`` best distinct genomes of the whole lineage (by the
-fitness the GA gave them) are replayed in ``WORLDS`` held-out worlds: the nominal twin and
+fitness the GA gave them, among the ranks selection kept or could breed from: 1–8 of the thesis
+GA, so an agent stopped early by ``evolve.early_stop`` is never a candidate) are replayed in ``WORLDS`` held-out worlds: the nominal twin and
 each factor of transfer-v1 alone near both ends of its range, and joint draws from a seed the
 GA's draws never use (``held_out_models``). The candidate with the highest 10th percentile of
 distance there becomes best.json, with the held-out figures in
@@ -21,7 +22,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from gaitbot.evolve.run import load_config, read_lineage
+from gaitbot.evolve.ga import GAConfig
+from gaitbot.evolve.run import load_config, read_lineage, search_config
 from gaitbot.evolve.twin_backend import TwinEvaluator, best_writer
 from gaitbot.twin.evaluate import compiled_model
 from gaitbot.twin.transfer import NOMINAL, SUITES, TRAINING_SUITE, perturbed_model
@@ -55,6 +57,12 @@ def held_out_models(base, seed: int, draws: int = DRAWS) -> tuple[list[Any], lis
     return [perturbed_model(base, w) for w in worlds], [w.get("latency_s", 0.0) for w in worlds]
 
 
+def world_count(draws: int = DRAWS) -> int:
+    """How many selection worlds ``held_out_models`` makes (without building them)."""
+    factors = [f for f in SUITES[TRAINING_SUITE] if f.kind != "integrator"]
+    return 1 + sum(end != NOMINAL[f.name] for f in factors for end in (f.low, f.high)) + draws
+
+
 def select_best(run_dir: str | os.PathLike, *, candidates: int = CANDIDATES, draws: int = DRAWS,
                 nthread: int | None = None) -> dict[str, Any]:
     """Replay the run's best distinct genomes in held-out worlds; write the winner to best.json.
@@ -66,8 +74,10 @@ def select_best(run_dir: str | os.PathLike, *, candidates: int = CANDIDATES, dra
     cfg = load_config(run_dir)
     ev = TwinEvaluator.from_description(cfg["evaluation"], nthread=nthread)
     seen: dict[str, tuple[int, Mapping[str, Any]]] = {}
+    ga = search_config(cfg)
+    kept = max(ga.elites, ga.n_candidates) if isinstance(ga, GAConfig) else ga.population
     for record in read_lineage(run_dir):
-        for agent in record["agents"]:
+        for agent in record["agents"][:kept]:  # the ranks selection kept or could breed from
             g = agent["genome"]
             if g not in seen or agent["fitness"] > seen[g][1]["fitness"]:
                 seen[g] = (int(record["generation"]), agent)

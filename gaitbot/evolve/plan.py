@@ -5,8 +5,8 @@ once, then passed whole to the backends, the evaluator and the run folder). ``--
 means "for this physical robot": the robot file's model, its servos as measured
 (``hil.servo_params.robot_twin_servos``), and — unless ``--trials 1`` — the robot evaluation
 of ``transfer_record.ROBOT_EVALUATION`` (6 randomized worlds of transfer-v1, ranked by the
-worst). ``finish_for_transfer`` is what such a run does at its end: choose the best gait on
-held-out worlds (``evolve.held_out``) and record its transfer figure beside it.
+worst). At its end such a run chooses the best gait on held-out worlds (``evolve.held_out``) and
+records its transfer figure beside it (``record_transfer``; the order is ``evolve.execute``'s).
 """
 
 from __future__ import annotations
@@ -14,11 +14,9 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
 from gaitbot.errors import GaitbotError
-from gaitbot.evolve.held_out import evolves_for_transfer, select_best
-from gaitbot.evolve.run import load_config
 from gaitbot.evolve.transfer_record import ROBOT_EVALUATION, write_transfer
 from gaitbot.gait import Gait
 from gaitbot.gait_transfer import TRANSFER_JSON
@@ -81,24 +79,14 @@ def plan_run(*, model: str | None = None, robot: str | os.PathLike | None = None
     return RunPlan(model=model or DEFAULT_MODEL, spec=spec, notes=tuple(notes))
 
 
-def finish_for_transfer(run_dir: str | os.PathLike, *, nthread: int | None = None, on_step: Any = None
-                        ) -> tuple[dict[str, Any], TransferResult] | None:
-    """The end of a run that evolves for transfer (the robot default): choose the best gait on
-    held-out worlds (rewrites best.json) and write its transfer figure beside it. None for any
-    other run. ``on_step(text)``: told before each of the two steps (they take seconds)."""
-    run_dir = Path(run_dir)
-    if not evolves_for_transfer(load_config(run_dir)["evaluation"]):
-        return None
-    if on_step:
-        on_step("choosing the best gait on held-out worlds ...")
-    held = select_best(run_dir, nthread=nthread)
-    if on_step:
-        on_step("measuring the best gait's transfer figure (gaitbot transfer) ...")
-    best = run_dir / "best.json"
-    r, _, _ = write_transfer(best, nthread=nthread)
+def record_transfer(gait_path: str | os.PathLike, *, samples: int = 64, nthread: int | None = None
+                    ) -> TransferResult:
+    """Measure a run's best gait's transfer figure, write it beside it (transfer.json, .png) and
+    record its summary in the gait file (the last closing step of a robot run, ``evolve.execute``)."""
+    r, _, _ = write_transfer(gait_path, samples=samples, nthread=nthread)
     # best.json records its transfer figure too (the summary; every number is in transfer.json).
     # A replay ignores it: it is not an evaluation setting (twin.spec.EvaluationSpec.from_dict).
-    gait = Gait.load(best)
+    gait = Gait.load(gait_path)
     replace(gait, provenance={**gait.provenance, "transfer": {"suite": r.suite, "file": TRANSFER_JSON,
-                                                                "summary": r.summary()}}).save(best)
-    return held, r
+                                                                "summary": r.summary()}}).save(gait_path)
+    return r

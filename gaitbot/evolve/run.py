@@ -63,10 +63,11 @@ RUN_FORMAT = "gaitbot.run/1"
 CHECKPOINT_FORMAT = "gaitbot.checkpoint/1"
 HISTORY_COLUMNS = ("generation", "best", "mean", "median", "worst", "best_so_far", "elapsed_s", "evaluate_s")
 TIME_COLUMNS = ("elapsed_s", "evaluate_s")
-CONFIG, HISTORY, LINEAGE, CHECKPOINT, BEST, PLOT = (
-    "config.json", "history.csv", "lineage.jsonl", "checkpoint.json", "best.json", "fitness.png")
+CONFIG, HISTORY, LINEAGE, CHECKPOINT, BEST, PLOT, CLOSING = (
+    "config.json", "history.csv", "lineage.jsonl", "checkpoint.json", "best.json", "fitness.png", "closing.json")
+CLOSING_FORMAT = "gaitbot.closing/1"
 PLOT_BUDGET = 50.0  # redraw fitness.png only after 50× the last redraw's time (≤ 2 % of the run)
-RUN_FILES = (CONFIG, HISTORY, LINEAGE, CHECKPOINT, BEST, PLOT)
+RUN_FILES = (CONFIG, HISTORY, LINEAGE, CHECKPOINT, BEST, PLOT, CLOSING)
 
 
 class RunFolderError(GaitbotError):
@@ -83,6 +84,9 @@ class Evaluation:
 
     fitness: np.ndarray
     extras: Mapping[str, np.ndarray] = field(default_factory=dict)
+    #: (n,) worlds each agent played, when the evaluator stopped some early
+    #: (``gaitbot.evolve.early_stop``; their fitness is then an upper bound); None: every agent played all
+    played: np.ndarray | None = None
 
 
 Evaluator = Callable[[np.ndarray], "Evaluation | np.ndarray"]
@@ -425,10 +429,16 @@ def _as_evaluation(raw: Any, n: int) -> Evaluation:
         if v.shape != (n,):
             raise ValueError(f"evaluator: extra {k!r} has shape {v.shape}, expected ({n},)")
         extras[k] = v
-    return Evaluation(fit, extras)
+    return Evaluation(fit, extras, None if ev.played is None else np.asarray(ev.played, dtype=int))
 
 
-def evaluate_known(evaluate: Evaluator, genomes: np.ndarray, known: KnownScores | None) -> tuple[Evaluation, int]:
+def stops_early(evaluate: Any) -> bool:
+    """The evaluator's class declares it can stop agents early (``score_rows(keep=)``) and it does here."""
+    return isinstance(getattr(type(evaluate), "stops_early", None), property) and bool(evaluate.stops_early)
+
+
+def evaluate_known(evaluate: Evaluator, genomes: np.ndarray, known: KnownScores | None,
+                   keep: int | None = None) -> tuple[Evaluation, int]:
     """Score a generation, simulating only what ``known`` does not hold: (Evaluation, agents simulated).
 
     ``known`` None (``reevaluate``) or an evaluator whose scores are not reusable (scope None,
@@ -436,7 +446,9 @@ def evaluate_known(evaluate: Evaluator, genomes: np.ndarray, known: KnownScores 
     genomes unknown under the call's scope go to ``evaluate.score_rows(genomes, rows)`` in one
     call (scored as a call on all ``genomes`` scores them: the same randomized conditions), are
     added to ``known``, and the generation's scores are read back from it; ``known`` then keeps
-    only this generation's (see ``gaitbot.evolve.known``).
+    only this generation's (see ``gaitbot.evolve.known``). ``keep``: the ranks that matter for
+    selection, for an evaluator that ``stops_early`` (``gaitbot.evolve.early_stop``); an agent
+    it stopped is not kept as known (its fitness is only a bound).
     """
     n = genomes.shape[0]
     scope = None if known is None else reuse_scope(evaluate, genomes)
@@ -447,12 +459,20 @@ def evaluate_known(evaluate: Evaluator, genomes: np.ndarray, known: KnownScores 
     for i, k in enumerate(keys):
         if (scope, k) not in known.entries and k not in todo:
             todo[k] = i
+    partial: dict[str, int] = {}  # genome → worlds played, for agents stopped early
     if todo:
-        fresh = _as_evaluation(evaluate.score_rows(genomes, list(todo.values())), len(todo))
+        stop = keep is not None and stops_early(evaluate)
+        raw = evaluate.score_rows(genomes, list(todo.values()), keep=keep) if stop else \
+            evaluate.score_rows(genomes, list(todo.values()))
+        fresh = _as_evaluation(raw, len(todo))
         known.add(scope, list(todo), fresh.fitness, fresh.extras)
+        if fresh.played is not None:
+            worlds = int(fresh.played.max(initial=0))
+            partial = {k: int(p) for k, p in zip(todo, fresh.played) if p < worlds}
     fitness, extras = known.evaluation(scope, keys)
-    known.keep_only(scope, keys)
-    return Evaluation(fitness, extras), len(todo)
+    known.keep_only(scope, [k for k in keys if k not in partial])
+    played = None if not partial else np.array([partial.get(k, worlds) for k in keys])
+    return Evaluation(fitness, extras, played), len(todo)
 
 
 # --- the loop ----------------------------------------------------------------------------
@@ -463,7 +483,8 @@ def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
                     on_generation: Callable[[GenerationStats], None] | None = None,
                     on_best: Callable[[dict[str, Any]], None] | None = None,
                     plot_every: int = 10, plot_title: str = "",
-                    plot_ylabel: str = "fitness", reevaluate: bool | None = None) -> RunResult:
+                    plot_ylabel: str = "fitness", reevaluate: bool | None = None,
+                    exhaustive: bool | None = None) -> RunResult:
     """Run (or resume) the GA in ``run_dir`` up to ``generations`` generations in total.
 
     ``evaluate``: genomes (n, L) uint8 → ``Evaluation`` or fitness (n,); it must be the one
@@ -477,9 +498,64 @@ def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
     figure costs at most 2 % of the run however fast the generations are. ``reevaluate``:
     simulate every agent every generation (True) or reuse known scores (False); None keeps
     config.json's (a change is recorded there; the results are the same either way).
+    ``exhaustive``: play every world of every agent (True) or let an evaluator that
+    ``stops_early`` stop agents that cannot matter for selection (False, ``early_stop``);
+    None keeps config.json's. Selection, lineage and best.json are the same either way.
     """
     t_call = time.perf_counter()
     run_dir = Path(run_dir)
+    ga, state, reuse, keep = _open_run(run_dir, generations, reevaluate, exhaustive)
+    if state.best is not None and on_best is not None:
+        on_best(state.best)  # idempotent: rewrites best.json as of the checkpoint
+    plot = _Plot(run_dir, plot_every, plot_title, plot_ylabel)
+    evaluate_s = 0.0
+    interrupted = False
+    while state.generation < ga.generations:
+        t0 = time.perf_counter()
+        elapsed_before = state.elapsed_s
+        ev, simulated = evaluate_known(evaluate, state.population, state.known if reuse else None, keep)
+        t_eval = time.perf_counter() - t0
+        evaluate_s += t_eval
+        g = state.generation
+        order = rank_order(ev.fitness)
+        agents = _ranked_agents(state, ev, order)
+        if math.isfinite(ev.fitness[order[0]]) and (state.best is None
+                                                    or ev.fitness[order[0]] > state.best["fitness"]):
+            state.best = {"generation": g, "fitness": float(ev.fitness[order[0]]), "genome": agents[0]["genome"],
+                          "extras": {k: _num(v[order[0]]) for k, v in ev.extras.items()}}
+            if on_best is not None:
+                on_best(state.best)
+        stats = _generation_stats(ev.fitness[order])
+        new_pop, new_origins = _next_population(state, state.population[order], ev.fitness, ga)
+        elapsed = state.elapsed_s + (time.perf_counter() - t0)
+        best_so_far = float(state.best["fitness"]) if state.best else math.nan
+        row = [str(g)] + [repr(x) for x in stats] + [repr(best_so_far), f"{elapsed:.3f}", f"{t_eval:.4f}"]
+        state.lineage_bytes = _append(run_dir / LINEAGE, json.dumps(
+            {"generation": g, "agents": agents}, separators=(",", ":")) + "\n")
+        state.history_bytes = _append(run_dir / HISTORY, ",".join(row) + "\n")
+        state.generation, state.population, state.origins = g + 1, new_pop, new_origins
+        state.elapsed_s = elapsed
+        _write_checkpoint(run_dir, state)  # the commit point of generation g
+        plot.add(g, stats, best_so_far, last=state.generation >= ga.generations)
+        t_gen = time.perf_counter() - t0
+        state.elapsed_s = elapsed_before + t_gen  # the checkpoint and the plot count too
+        if on_generation is not None:
+            on_generation(GenerationStats(g, ga.generations, stats[0], stats[1], best_so_far, ga.population,
+                                          t_eval, t_gen, state.elapsed_s, simulated))
+        if should_stop is not None and state.generation < ga.generations and should_stop():
+            interrupted = True
+            break
+
+    best = state.best or {"fitness": math.nan, "genome": "", "generation": -1}
+    return RunResult(run_dir, state.generation, ga.generations, interrupted, float(best["fitness"]),
+                     best["genome"], int(best["generation"]), evaluate_s, time.perf_counter() - t_call)
+
+
+def _open_run(run_dir: Path, generations: int | None, reevaluate: bool | None,
+              exhaustive: bool | None) -> tuple[GAConfig | CMAESConfig, _State, bool, int | None]:
+    """Read the run folder for ``run_generations``; record a new target, ``reevaluate`` or
+    ``exhaustive`` in config.json; cut the logs back to the checkpoint. Returns (search
+    settings, state, reuse known scores, ranks that matter for early stopping or None)."""
     config = load_config(run_dir)
     ga = search_config(config)
     state = _read_checkpoint(run_dir, config)  # refuses a run it cannot continue before anything is written
@@ -491,83 +567,91 @@ def run_generations(run_dir: str | os.PathLike, evaluate: Evaluator, *,
             ga = type(ga).from_dict({**config[key], "generations": int(generations)})
             config[key] = ga.to_dict()
             write_json_atomic(run_dir / CONFIG, config)
-    if reevaluate is not None and bool(reevaluate) != config.get("reevaluate", False):
-        config["reevaluate"] = bool(reevaluate)
-        write_json_atomic(run_dir / CONFIG, config)
+    for name, value in (("reevaluate", reevaluate), ("exhaustive", exhaustive)):
+        if value is not None and bool(value) != config.get(name, False):
+            config[name] = bool(value)
+            write_json_atomic(run_dir / CONFIG, config)
     reuse = not config.get("reevaluate", False)  # a run made before known scores: reuse (same results)
     _sweep_temps(run_dir)
     _truncate_log(run_dir / HISTORY, state.history_bytes, _header())
     _truncate_log(run_dir / LINEAGE, state.lineage_bytes)
     if not reuse:
         state.known = KnownScores()  # the checkpoints of a reevaluating run hold none
-    if state.best is not None and on_best is not None:
-        on_best(state.best)  # idempotent: rewrites best.json as of the checkpoint
-    plot_rows = read_history(run_dir) if plot_every else []
-    last_plot_at, last_plot_s = time.perf_counter(), 0.0
-    evaluate_s = 0.0
-    interrupted = False
-    n = ga.population
+    keep = None
+    if isinstance(ga, GAConfig) and not config.get("exhaustive", False):
+        keep = max(ga.elites, ga.n_candidates)  # kept unchanged, or may become parents
+    return ga, state, reuse, keep
 
-    while state.generation < ga.generations:
-        t0 = time.perf_counter()
-        elapsed_before = state.elapsed_s
-        ev, simulated = evaluate_known(evaluate, state.population, state.known if reuse else None)
-        t_eval = time.perf_counter() - t0
-        evaluate_s += t_eval
-        g = state.generation
-        order = rank_order(ev.fitness)
-        ranked = state.population[order]
-        fit = ev.fitness[order]
-        agents = []
-        for r, i in enumerate(order):
-            agent = {"rank": r + 1, "genome": genome_to_str(state.population[i]),
-                     "fitness": _num(ev.fitness[i])}
-            agent.update(state.origins[i].to_dict())
-            agent.update({k: _num(v[i]) for k, v in ev.extras.items()})
-            agents.append(agent)
-        if math.isfinite(fit[0]) and (state.best is None or fit[0] > state.best["fitness"]):
-            state.best = {"generation": g, "fitness": float(fit[0]), "genome": agents[0]["genome"],
-                          "extras": {k: _num(v[order[0]]) for k, v in ev.extras.items()}}
-            if on_best is not None:
-                on_best(state.best)
-        finite = fit[np.isfinite(fit)]
-        stats = (float(fit[0]), float(finite.mean()) if finite.size else math.nan,
-                 float(np.median(finite)) if finite.size else math.nan,
-                 float(finite.min()) if finite.size else math.nan)
-        new_pop, new_origins = _next_population(state, ranked, ev.fitness, ga)
-        elapsed = state.elapsed_s + (time.perf_counter() - t0)
-        best_so_far = float(state.best["fitness"]) if state.best else math.nan
-        row = [str(g)] + [repr(x) for x in stats] + [repr(best_so_far), f"{elapsed:.3f}", f"{t_eval:.4f}"]
-        state.lineage_bytes = _append(run_dir / LINEAGE, json.dumps(
-            {"generation": g, "agents": agents}, separators=(",", ":")) + "\n")
-        state.history_bytes = _append(run_dir / HISTORY, ",".join(row) + "\n")
-        state.generation, state.population, state.origins = g + 1, new_pop, new_origins
-        state.elapsed_s = elapsed
-        _write_checkpoint(run_dir, state)  # the commit point of generation g
 
-        if plot_every:
-            plot_rows.append({"generation": g, "best": stats[0], "mean": stats[1],
-                              "best_so_far": best_so_far})
-            now = time.perf_counter()
-            due = (g + 1) % plot_every == 0 and now - last_plot_at >= PLOT_BUDGET * last_plot_s
-            if due or state.generation >= ga.generations:
-                from gaitbot.evolve.plot import plot_run
-                plot_run(plot_rows, run_dir / PLOT, title=plot_title, ylabel=plot_ylabel)
-                last_plot_at = time.perf_counter()
-                last_plot_s = last_plot_at - now
-        t_gen = time.perf_counter() - t0
-        state.elapsed_s = elapsed_before + t_gen  # the checkpoint and the plot count too
-        if on_generation is not None:
-            on_generation(GenerationStats(g, ga.generations, stats[0], stats[1],
-                                          best_so_far, n, t_eval, t_gen,
-                                          state.elapsed_s, simulated))
-        if should_stop is not None and state.generation < ga.generations and should_stop():
-            interrupted = True
-            break
+def _ranked_agents(state: _State, ev: Evaluation, order: np.ndarray) -> list[dict[str, Any]]:
+    """lineage.jsonl's agents of one generation, best first: rank, genome, fitness, origin,
+    extras, and ``worlds`` for an agent stopped early (``Evaluation.played``)."""
+    full = None if ev.played is None else int(ev.played.max())
+    agents = []
+    for r, i in enumerate(order):
+        agent = {"rank": r + 1, "genome": genome_to_str(state.population[i]), "fitness": _num(ev.fitness[i])}
+        agent.update(state.origins[i].to_dict())
+        agent.update({k: _num(v[i]) for k, v in ev.extras.items()})
+        if full is not None and ev.played[i] < full:
+            agent["worlds"] = int(ev.played[i])
+        agents.append(agent)
+    return agents
 
-    best = state.best or {"fitness": math.nan, "genome": "", "generation": -1}
-    return RunResult(run_dir, state.generation, ga.generations, interrupted, float(best["fitness"]),
-                     best["genome"], int(best["generation"]), evaluate_s, time.perf_counter() - t_call)
+
+def _generation_stats(fit: np.ndarray) -> tuple[float, float, float, float]:
+    """history.csv's best, mean, median, worst of fitness ranked best first (NaN left out)."""
+    finite = fit[np.isfinite(fit)]
+    if not finite.size:
+        return float(fit[0]), math.nan, math.nan, math.nan
+    return float(fit[0]), float(finite.mean()), float(np.median(finite)), float(finite.min())
+
+
+class _Plot:
+    """fitness.png, redrawn every ``every`` generations within ``PLOT_BUDGET`` and at the end."""
+
+    def __init__(self, run_dir: Path, every: int, title: str, ylabel: str) -> None:
+        self.path, self.every, self.title, self.ylabel = run_dir / PLOT, every, title, ylabel
+        self.rows = read_history(run_dir) if every else []
+        self.last_at, self.last_s = time.perf_counter(), 0.0
+
+    def add(self, g: int, stats: tuple[float, ...], best_so_far: float, *, last: bool) -> None:
+        if not self.every:
+            return
+        self.rows.append({"generation": g, "best": stats[0], "mean": stats[1], "best_so_far": best_so_far})
+        now = time.perf_counter()
+        due = (g + 1) % self.every == 0 and now - self.last_at >= PLOT_BUDGET * self.last_s
+        if due or last:
+            from gaitbot.evolve.plot import plot_run
+            plot_run(self.rows, self.path, title=self.title, ylabel=self.ylabel)
+            self.last_at = time.perf_counter()
+            self.last_s = self.last_at - now
+
+
+# --- the closing steps --------------------------------------------------------------------
+
+def closing_done(run_dir: str | os.PathLike) -> list[str]:
+    """The closing steps (``gaitbot.evolve.execute``) done since the run's last generation, in order.
+
+    closing.json records them with the generations they followed: a run extended since then
+    (``--generations`` grown) has none done, its best.json being the loop's again."""
+    path = Path(run_dir) / CLOSING
+    try:
+        d = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return []
+    except (OSError, ValueError) as exc:
+        raise RunFolderError(f"{path}: damaged ({exc}); delete it and resume to redo the closing steps") from None
+    if not isinstance(d, dict) or d.get("format") != CLOSING_FORMAT:
+        raise RunFolderError(f"{path}: not a {CLOSING_FORMAT} file; delete it and resume to redo the closing steps")
+    return list(d["done"]) if d.get("generations") == checkpoint_generation(run_dir) else []
+
+
+def record_closing(run_dir: str | os.PathLike, step: str) -> None:
+    """Record closing step ``step`` as done (atomically: a step cut short is done again on resume)."""
+    done = closing_done(run_dir)
+    write_json_atomic(Path(run_dir) / CLOSING, {"format": CLOSING_FORMAT,
+                                                "generations": checkpoint_generation(run_dir),
+                                                "done": done + [step] * (step not in done)})
 
 
 def checkpoint_generation(run_dir: str | os.PathLike) -> int:

@@ -25,6 +25,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from gaitbot.evolve import early_stop
 from gaitbot.evolve.cmaes import CMAESConfig
 from gaitbot.evolve.ga import GAConfig
 from gaitbot.evolve.run import (
@@ -146,10 +147,43 @@ class TwinEvaluator:
             return "nominal"
         return f"conditions {self.conditions_key(self.angles_deg(genomes))}"
 
-    def score_rows(self, genomes: np.ndarray, rows: list[int]) -> Evaluation:
-        """Score ``genomes[rows]`` as a call on all ``genomes`` scores them (that call's conditions)."""
+    def score_rows(self, genomes: np.ndarray, rows: list[int], *, keep: int | None = None) -> Evaluation:
+        """Score ``genomes[rows]`` as a call on all ``genomes`` scores them (that call's conditions).
+
+        ``keep``: only ranks 1..keep of these rows matter (``stops_early``): the others may stop
+        playing worlds once they cannot reach them (``gaitbot.evolve.early_stop``); their
+        ``Evaluation.played`` says how many worlds they played."""
         genomes = np.asarray(genomes, dtype=np.uint8)
+        if keep is not None and self.stops_early:
+            return self._score_stopping(genomes, rows, keep)
         return self(genomes[rows], conditions=self.shared_conditions(genomes))
+
+    @property
+    def stops_early(self) -> bool:
+        """Agents may stop early (``score_rows(keep=)``): ranked by the worst of K > 1 worlds
+        common to every agent of a call (the robot default)."""
+        return self.spec.randomized and not self.noise and self.rank == "min" and self.trials > 1
+
+    def _score_stopping(self, genomes: np.ndarray, rows: list[int], keep: int) -> Evaluation:
+        shared = self.shared_conditions(genomes)
+        angles = self.angles_deg(genomes[rows])
+        form: dict[str, Any] = {}
+
+        def play(agents, worlds):
+            cond = {"conditions": {name: np.asarray(v)[list(worlds)] for name, v in shared["conditions"].items()},
+                    "sample_latency_s": shared["sample_latency_s"]}
+            res = self.spec.with_(trials=len(worlds)).evaluate(self.morphology, angles[list(agents)],
+                                                               nthread=self.nthread, conditions=cond).result
+            form.setdefault("terms", list(res.terms))
+            return res.per_trial, {**res.per_trial_terms, "ok": res.ok[:, None] * np.ones(len(worlds))}
+
+        scores, terms = early_stop.decide(play, len(rows), self.trials, keep)
+        fitness, means, sd, played = early_stop.summarize(scores, terms)
+        extras: dict[str, np.ndarray] = {name: means[name] for name in form["terms"]}
+        extras["fitness_sd"] = sd
+        extras["ok"] = means["ok"] == 1.0
+        extras["conditions_key"] = np.full(len(rows), int(shared["key"]), dtype=np.int64)
+        return Evaluation(fitness, extras, played=played)
 
     def shared_conditions(self, genomes: np.ndarray) -> dict[str, Any] | None:
         """The randomized conditions every agent of a call on ``genomes`` meets, in ``__call__(conditions=)``'s
@@ -258,7 +292,7 @@ def evolve(model: Any, *, out: str | os.PathLike, spec: EvaluationSpec | None = 
            generations: int = 500, config: GAConfig | CMAESConfig | None = None, nthread: int | None = None,
            on_generation: Callable[[GenerationStats], None] | None = None,
            should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
-           reevaluate: bool = False, **settings: Any) -> RunResult:
+           reevaluate: bool = False, exhaustive: bool = False, **settings: Any) -> RunResult:
     """Start a new run of the thesis GA (or CMA-ES) on ``model`` in the new folder ``out``.
 
     ``spec``: the evaluation (``twin.spec.EvaluationSpec``; its seed becomes ``seed``), or
@@ -267,35 +301,36 @@ def evolve(model: Any, *, out: str | os.PathLike, spec: EvaluationSpec | None = 
     ``generations``), or a ``CMAESConfig`` for ``--algorithm cmaes`` (``gaitbot.evolve.cmaes``).
     Returns when the run is complete or ``should_stop`` said stop (then ``resume(out)`` goes
     on exactly). ``reevaluate``: simulate every agent every generation, known scores too (the
-    thesis's literal loop; the same results, slower; recorded in config.json).
+    thesis's literal loop; the same results, slower; recorded in config.json). ``exhaustive``:
+    every agent plays every world (no early stopping, ``evolve.early_stop``; recorded likewise).
     """
     spec = EvaluationSpec.of(spec, **settings).with_(seed=seed)
     evaluator = TwinEvaluator(model, spec, nthread=nthread)
     ga = with_generations(config, generations)
     run_dir = create_run(out, genome_bits=evaluator.genome_bits, seed=seed, config=ga,
                          evaluation=evaluator.description(), reevaluate=reevaluate)
-    return _go(run_dir, evaluator, seed, None, on_generation, should_stop, plot_every)
+    return _go(run_dir, evaluator, seed, None, on_generation, should_stop, plot_every, reevaluate, exhaustive)
 
 
 def resume(run_dir: str | os.PathLike, *, generations: int | None = None, nthread: int | None = None,
            on_generation: Callable[[GenerationStats], None] | None = None,
            should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
-           reevaluate: bool | None = None) -> RunResult:
+           reevaluate: bool | None = None, exhaustive: bool | None = None) -> RunResult:
     """Continue a twin run from its last checkpoint; ``generations`` may extend its target;
-    ``reevaluate`` (None: the run's own) as ``evolve``'s, recorded in config.json."""
+    ``reevaluate`` and ``exhaustive`` (None: the run's own) as ``evolve``'s, recorded in config.json."""
     run_dir = Path(run_dir)
     cfg = load_config(run_dir)
     evaluator = TwinEvaluator.from_description(cfg["evaluation"], nthread=nthread)
     evaluator.check_fingerprint(cfg["evaluation"].get("twin_fingerprint"))
     return _go(run_dir, evaluator, int(cfg["seed"]), generations, on_generation, should_stop, plot_every,
-               reevaluate)
+               reevaluate, exhaustive)
 
 
 def run_with_evaluator(run_dir: str | os.PathLike, evaluator: Any, seed: int, *,
                        generations: int | None = None,
                        on_generation: Callable[[GenerationStats], None] | None = None,
                        should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
-                       reevaluate: bool | None = None) -> RunResult:
+                       reevaluate: bool | None = None, exhaustive: bool | None = None) -> RunResult:
     """Run (or resume) the created run folder ``run_dir`` scoring with ``evaluator``.
 
     ``evaluator``: a ``TwinEvaluator`` or one that behaves as one (same attributes, same
@@ -303,11 +338,12 @@ def run_with_evaluator(run_dir: str | os.PathLike, evaluator: Any, seed: int, *,
     come from it as for ``evolve`` / ``resume``.
     """
     return _go(Path(run_dir), evaluator, int(seed), generations, on_generation, should_stop, plot_every,
-               reevaluate)
+               reevaluate, exhaustive)
 
 
 def _go(run_dir: Path, evaluator: TwinEvaluator, seed: int, generations: int | None,
-        on_generation: Any, should_stop: Any, plot_every: int, reevaluate: bool | None = None) -> RunResult:
+        on_generation: Any, should_stop: Any, plot_every: int, reevaluate: bool | None = None,
+        exhaustive: bool | None = None) -> RunResult:
     title = (f"{evaluator.morphology.name}, seed {seed}, fitness {evaluator.fitness} "
              f"over {evaluator.duration_s:g} s")
     ylabel = {"distance": "distance travelled (m)", "forward": "forward distance (m)",
@@ -315,7 +351,7 @@ def _go(run_dir: Path, evaluator: TwinEvaluator, seed: int, generations: int | N
     return run_generations(run_dir, evaluator, generations=generations, should_stop=should_stop,
                            on_generation=on_generation, on_best=best_writer(run_dir, evaluator, seed),
                            plot_every=plot_every, plot_title=title, plot_ylabel=ylabel,
-                           reevaluate=reevaluate)
+                           reevaluate=reevaluate, exhaustive=exhaustive)
 
 
 def render_best(run_dir: str | os.PathLike, *, duration_s: float | None = None) -> Path:

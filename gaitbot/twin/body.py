@@ -13,6 +13,8 @@ description of it, a TOML file beside it::
     mass_kg = 1.42                    # total, as compiled
     stand_height_m = 0.21             # torso origin above the floor in the reference pose, lowest point on it
     n_bodies = 13                     # bodies of the compiled model besides the world
+    timestep_s = 0.00444444           # optional: the twin's step for this body (default 1/450 s);
+                                      # import-robot writes the largest step it is stable at
 
     [[joints]]                        # every actuated hinge, in the body's order: the gait's columns
     name = "fl_hip"
@@ -42,6 +44,7 @@ from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, THESIS_LEVELS, joint_leve
 from gaitbot.servo.catalog import SERVOS
 
 BODY_FORMAT = "gaitbot.body/1"
+MAX_TIMESTEP_S = 0.01  # a longer step cannot resolve a contact (about 20 ms) at all
 
 
 class BodyError(GaitbotError):
@@ -78,6 +81,7 @@ class ImportedBody:
     mjcf_sha256: str = ""
     servo_response: Any = None  # a morphology.ServoResponse (set in __post_init__)
     legs: tuple = field(default=())  # no box legs: code that walks legs sees none
+    timestep_s: float | None = None  # the twin's step for this body (None: the thesis's 1/450 s)
 
     def __post_init__(self) -> None:
         from gaitbot.twin.morphology import ServoResponse
@@ -93,6 +97,10 @@ class ImportedBody:
             if not (ANGLE_MIN_DEG - 1e-9 <= lo < hi <= ANGLE_MAX_DEG + 1e-9):
                 raise BodyError(f"joints.{j.name}.grid_deg: {list(j.grid_deg)} must be two increasing angles "
                                 f"within {ANGLE_MIN_DEG:g}°–{ANGLE_MAX_DEG:g}° (180° = reference pose)")
+        t = self.timestep_s
+        if t is not None and (isinstance(t, bool) or not isinstance(t, (int, float)) or not 0 < t <= MAX_TIMESTEP_S):
+            raise BodyError(f"timestep_s: {t!r}; expected seconds, 0 < timestep_s ≤ {MAX_TIMESTEP_S:g} "
+                            "(gaitbot import-robot writes the step the body is stable at)")
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -114,7 +122,8 @@ class ImportedBody:
                 "n_bodies": self.n_bodies, "joints": [{"name": j.name, "limit_deg": list(j.limit_deg), "grid_deg": list(j.grid_deg),
                             "stand_deg": j.stand_deg} for j in self.joints],
                 "servo_model": {"saturation_deg": self.servo_response.saturation_deg,
-                                "time_constant_s": self.servo_response.time_constant_s}}
+                                "time_constant_s": self.servo_response.time_constant_s},
+                **({} if self.timestep_s is None else {"timestep_s": self.timestep_s})}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, source: str = "body", base_dir: Path | None = None
@@ -124,7 +133,7 @@ class ImportedBody:
 
         where = source
         known = {"format", "name", "description", "servo", "mjcf", "mjcf_sha256", "torso", "mass_kg",
-                 "stand_height_m", "n_bodies", "joints", "servo_model"}
+                 "stand_height_m", "n_bodies", "joints", "servo_model", "timestep_s"}
         extra = sorted(set(data) - known)
         if extra:
             raise BodyError(f"{where}: unknown field(s) {extra}; known fields: {sorted(known)}")
@@ -159,7 +168,7 @@ class ImportedBody:
         return cls(name=data["name"], mjcf_path=str(path), torso=data["torso"], joints=tuple(joints), n_bodies=nb,
                    mass_kg=float(data["mass_kg"]), stand_height_m=float(data["stand_height_m"]),
                    servo=data["servo"].lower(), description=str(data.get("description", "")),
-                   mjcf_sha256=sha, servo_response=resp)
+                   mjcf_sha256=sha, servo_response=resp, timestep_s=data.get("timestep_s"))
 
 
 def _joint(jd: Any, where: str) -> BodyJoint:
@@ -190,7 +199,10 @@ def body_toml(body: ImportedBody, mjcf_rel: str) -> str:
     lines = [f'format = "{BODY_FORMAT}"', f"name = {q(body.name)}", f"description = {q(body.description)}",
              f"servo = {q(body.servo)}", f"mjcf = {q(mjcf_rel)}",
              f"torso = {q(body.torso)}", f"mass_kg = {body.mass_kg!r}",
-             f"stand_height_m = {body.stand_height_m!r}", f"n_bodies = {body.n_bodies}", ""]
+             f"stand_height_m = {body.stand_height_m!r}", f"n_bodies = {body.n_bodies}"]
+    if body.timestep_s is not None:
+        lines.append(f"timestep_s = {body.timestep_s!r}  # the twin's step (import-robot's stability check)")
+    lines.append("")
     for j in body.joints:
         lines += ["[[joints]]", f"name = {q(j.name)}",
                   f"limit_deg = [{j.limit_deg[0]!r}, {j.limit_deg[1]!r}]  # body's range about qpos 0",

@@ -58,6 +58,8 @@ def body_spec(body: ImportedBody, *, fixed_base: bool = False,
             mesh.file = str(meshdir / mesh.file)
     spec.meshdir = ""
     physics.apply_options(spec)
+    if body.timestep_s is not None:  # the step import-robot found the body stable at (twin.stability)
+        spec.option.timestep = body.timestep_s
     add_floor(spec)
     torso = spec.body(body.torso)
     height = body.stand_height_m

@@ -37,7 +37,7 @@ import re
 import shutil
 import tempfile
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Mapping
 
@@ -575,6 +575,7 @@ def write_body(plan: ImportPlan, out_dir: Path, *, name: str, servo: ServoModel,
     ``ImportedBody`` they describe. Each file is written atomically, the body file last."""
     from gaitbot.files import write_text_atomic
     from gaitbot.twin.body import BodyJoint, ImportedBody, body_toml
+    from gaitbot.twin.stability import stable_timestep
 
     plan.spec.meshdir = f"{name}.meshes"  # relative to the MJCF; the meshes are still the spec's assets
     xml = plan.spec.to_xml()                # made before anything is written: a failure leaves nothing
@@ -587,5 +588,8 @@ def write_body(plan: ImportPlan, out_dir: Path, *, name: str, servo: ServoModel,
                         mass_kg=round(plan.mass_kg, 6), stand_height_m=round(plan.stand_height_m, 6),
                         servo=servo.name, n_bodies=plan.n_bodies, description=f"imported from {source.name} by gaitbot import-robot",
                         mjcf_sha256=hashlib.sha256(xml_path.read_bytes()).hexdigest())
+    step, notes = stable_timestep(body)  # the longest step it is stable at (twin.stability)
+    plan.notes.extend(notes)
+    body = replace(body, timestep_s=step)
     write_text_atomic(out_dir / f"{name}.body.toml", body_toml(body, xml_path.name))
     return body

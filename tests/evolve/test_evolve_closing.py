@@ -1,0 +1,57 @@
+"""A robot run's closing steps are part of the run: Ctrl-C during one, then --resume, finishes them (issue 29)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from gaitbot.cli import main
+from gaitbot.evolve import execute as execute_module
+from gaitbot.evolve.execute import pending_steps
+from gaitbot.gait import Gait
+
+ROBOT = "calibration/thesis-2-xl430.robot.toml"
+ARGS = ["--robot", ROBOT, "--generations", "2", "--duration", "1", "--threads", "1", "--plot-every", "0",
+        "--no-render"]
+
+
+def test_ctrl_c_in_the_transfer_step_then_resume_finishes_the_closing_steps(tmp_path, capsys, monkeypatch):
+    run = tmp_path / "r"
+    real = execute_module.record_transfer
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(execute_module, "record_transfer", interrupted)
+    assert main(["evolve", *ARGS, "--out", str(run)]) == 130
+    assert "Resume with: gaitbot evolve --resume" in capsys.readouterr().err
+    assert pending_steps(run, render=False) == ["transfer"]
+    chosen = json.loads((run / "best.json").read_text())
+    assert "held_out" in chosen["provenance"] and not (run / "transfer.json").exists()
+
+    monkeypatch.setattr(execute_module, "record_transfer", real)
+    assert main(["evolve", "--resume", str(run), "--no-render"]) == 0
+    out = capsys.readouterr().out
+    best = Gait.load(run / "best.json")
+    # the held-out choice was kept (the generations were not replayed over it), then measured
+    assert best.provenance["held_out"] == chosen["provenance"]["held_out"]
+    assert best.provenance["transfer"]["file"] == "transfer.json" and (run / "transfer.json").exists()
+    generation = best.provenance["generation"] + 1  # counted from 1 in every printed line
+    assert f"best.json: the gait of generation {generation} of 2" in out and "transfer (transfer-v2)" in out
+    assert pending_steps(run, render=False) == []
+    assert main(["evolve", "--resume", str(run), "--no-render"]) == 0
+    assert "closing steps done); nothing to do" in capsys.readouterr().err
+
+
+def test_closing_state_follows_the_generations(tmp_path):
+    from gaitbot.evolve.run import RunFolderError, closing_done, record_closing
+
+    (tmp_path / "checkpoint.json").write_text(json.dumps({"generation": 3}))
+    record_closing(tmp_path, "held_out")
+    assert closing_done(tmp_path) == ["held_out"]
+    (tmp_path / "checkpoint.json").write_text(json.dumps({"generation": 5}))  # extended: redo them
+    assert closing_done(tmp_path) == []
+    (tmp_path / "closing.json").write_text("{")
+    with pytest.raises(RunFolderError, match="delete it and resume"):
+        closing_done(tmp_path)
