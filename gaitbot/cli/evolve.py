@@ -205,7 +205,7 @@ def _check_resume(args: argparse.Namespace, run_dir) -> bool:
     check_writable(run_dir, "--resume", folder=True)
     done = checkpoint_generation(run_dir)
     if done >= max(target, args.generations or 0) and not pending_steps(run_dir, render=not args.no_render):
-        print(f"gaitbot evolve: {run_dir} is complete ({done} of {target} generations, closing steps done); "
+        print(f"gaitbot evolve: {run_dir} is complete ({done} of {target} generations); closing steps done, "
               f"nothing to do. Extend it with: gaitbot evolve --resume {run_dir} --generations N (N > {target})",
               file=sys.stderr)
         return True

@@ -13,8 +13,9 @@ Each step is recorded in closing.json when it is done (``run.record_closing``), 
 generation count it followed. Ctrl-C (or a crash) during a step loses only that step:
 ``--resume`` of a run whose generations are complete goes straight to its pending steps
 (the generations are not touched, so best.json stays the held-out choice once made); a run
-extended by more generations does them all again. A video that cannot be made (no OpenGL) is
-told once and counts as done; ``render=False`` leaves it pending for a later resume.
+extended by more generations does them all again. The steps are planned when the closing
+begins (``render=False``: no video) and kept for its resumes. A video that cannot be made (no
+OpenGL) is told once and counts as done.
 """
 
 from __future__ import annotations
@@ -29,10 +30,12 @@ from gaitbot.evolve import backends, held_out, twin_backend
 from gaitbot.evolve.plan import RunPlan, record_transfer
 from gaitbot.evolve.run import (
     BEST,
+    CLOSING,
     GenerationStats,
     RunResult,
+    begin_closing,
     checkpoint_generation,
-    closing_done,
+    closing_state,
     load_config,
     read_history,
     read_lineage,
@@ -78,12 +81,17 @@ def closing_steps(evaluation: Mapping[str, Any], *, render: bool = True) -> list
 
 
 def pending_steps(run_dir: str | os.PathLike, *, render: bool = True) -> list[str]:
-    """The closing steps still to do (all of them until the generations are complete)."""
+    """The closing steps still to do: all of them (``render`` says whether a video is one) until
+    the generations are complete; then those planned when the closing began and not done. A
+    complete run with no closing.json (made before it existed) has none pending."""
     cfg = load_config(run_dir)
     if checkpoint_generation(run_dir) < target_generations(cfg):
         return closing_steps(cfg["evaluation"], render=render)
-    done = closing_done(run_dir)
-    return [s for s in closing_steps(cfg["evaluation"], render=render) if s not in done]
+    state = closing_state(run_dir)
+    if state is None:
+        return closing_steps(cfg["evaluation"], render=render) if (Path(run_dir) / CLOSING).exists() else []
+    planned, done = state
+    return [s for s in planned if s not in done]
 
 
 def execute(plan: RunPlan | None = None, *, out: str | os.PathLike | None = None,
@@ -129,8 +137,7 @@ def finish(run_dir: str | os.PathLike, *, nthread: int | None = None, render: bo
     of all of them (the steps done before read back from best.json and transfer.json)."""
     run_dir = Path(run_dir)
     cfg = load_config(run_dir)
-    steps = closing_steps(cfg["evaluation"], render=render)
-    done = closing_done(run_dir)
+    steps, done = begin_closing(run_dir, closing_steps(cfg["evaluation"], render=render))
     per_sim = _seconds_per_simulation(run_dir, int(cfg["evaluation"].get("trials", 1)))
     found: dict[str, Any] = {}
     for i, step in enumerate(steps, 1):

@@ -629,29 +629,43 @@ class _Plot:
 
 # --- the closing steps --------------------------------------------------------------------
 
-def closing_done(run_dir: str | os.PathLike) -> list[str]:
-    """The closing steps (``gaitbot.evolve.execute``) done since the run's last generation, in order.
-
-    closing.json records them with the generations they followed: a run extended since then
-    (``--generations`` grown) has none done, its best.json being the loop's again."""
+def closing_state(run_dir: str | os.PathLike) -> tuple[list[str], list[str]] | None:
+    """(steps planned, steps done) of the closing steps (``gaitbot.evolve.execute``) that followed
+    the run's last generation; None when none began since (no closing.json, or one written before
+    the run was extended by more generations: its best.json is the loop's again)."""
     path = Path(run_dir) / CLOSING
     try:
         d = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        return []
+        return None
     except (OSError, ValueError) as exc:
         raise RunFolderError(f"{path}: damaged ({exc}); delete it and resume to redo the closing steps") from None
     if not isinstance(d, dict) or d.get("format") != CLOSING_FORMAT:
         raise RunFolderError(f"{path}: not a {CLOSING_FORMAT} file; delete it and resume to redo the closing steps")
-    return list(d["done"]) if d.get("generations") == checkpoint_generation(run_dir) else []
+    if d.get("generations") != checkpoint_generation(run_dir):
+        return None
+    return list(d["steps"]), list(d["done"])
+
+
+def begin_closing(run_dir: str | os.PathLike, steps: list[str]) -> tuple[list[str], list[str]]:
+    """Record the closing steps planned after the run's last generation (kept if already begun);
+    returns (planned, done)."""
+    state = closing_state(run_dir)
+    if state is None:
+        state = (list(steps), [])
+        _write_closing(run_dir, *state)
+    return state
 
 
 def record_closing(run_dir: str | os.PathLike, step: str) -> None:
     """Record closing step ``step`` as done (atomically: a step cut short is done again on resume)."""
-    done = closing_done(run_dir)
-    write_json_atomic(Path(run_dir) / CLOSING, {"format": CLOSING_FORMAT,
-                                                "generations": checkpoint_generation(run_dir),
-                                                "done": done + [step] * (step not in done)})
+    planned, done = closing_state(run_dir) or ([step], [])
+    _write_closing(run_dir, planned, done + [step] * (step not in done))
+
+
+def _write_closing(run_dir: str | os.PathLike, planned: list[str], done: list[str]) -> None:
+    write_json_atomic(Path(run_dir) / CLOSING, {"format": CLOSING_FORMAT, "generations": checkpoint_generation(run_dir),
+                                                "steps": planned, "done": done})
 
 
 def checkpoint_generation(run_dir: str | os.PathLike) -> int:

@@ -41,17 +41,18 @@ def test_ctrl_c_in_the_transfer_step_then_resume_finishes_the_closing_steps(tmp_
     assert f"best.json: the gait of generation {generation} of 2" in out and "transfer (transfer-v2)" in out
     assert pending_steps(run, render=False) == []
     assert main(["evolve", "--resume", str(run), "--no-render"]) == 0
-    assert "closing steps done); nothing to do" in capsys.readouterr().err
+    assert "closing steps done, nothing to do" in capsys.readouterr().err
 
 
 def test_closing_state_follows_the_generations(tmp_path):
-    from gaitbot.evolve.run import RunFolderError, closing_done, record_closing
+    from gaitbot.evolve.run import RunFolderError, begin_closing, closing_state, record_closing
 
     (tmp_path / "checkpoint.json").write_text(json.dumps({"generation": 3}))
+    assert begin_closing(tmp_path, ["held_out", "transfer"]) == (["held_out", "transfer"], [])
     record_closing(tmp_path, "held_out")
-    assert closing_done(tmp_path) == ["held_out"]
+    assert begin_closing(tmp_path, ["held_out", "transfer", "video"]) == (["held_out", "transfer"], ["held_out"])
     (tmp_path / "checkpoint.json").write_text(json.dumps({"generation": 5}))  # extended: redo them
-    assert closing_done(tmp_path) == []
+    assert closing_state(tmp_path) is None
     (tmp_path / "closing.json").write_text("{")
     with pytest.raises(RunFolderError, match="delete it and resume"):
-        closing_done(tmp_path)
+        closing_state(tmp_path)

@@ -1,0 +1,88 @@
+"""The robot default's cost (issue 31): generations and closing steps, before and after, side by side.
+
+    .venv/bin/python benchmarks/bench_robot_default.py [--generations 4] [--repeats 3] [--robot FILE ...]
+
+For each robot file (default: the thesis-2 XL430 robot and the imported pupper) it runs the
+robot default (6 worlds per agent, ranked by the worst) twice per repeat, interleaved:
+
+- **before**: every agent plays every world (``exhaustive=True``) and an imported body runs at
+  the thesis's 1/450 s (its body file's ``timestep_s`` removed);
+- **after**: exact early stopping (``evolve.early_stop``) and the body's own step (1/225 s for
+  the pupper, ``twin.stability``).
+
+It prints, per arm, the median over repeats of: wall seconds per generation, simulations per
+generation (worlds actually played, from lineage.jsonl), wall seconds of the closing steps
+(held-out choice and transfer figure, no video), and the projection of a 40-generation run
+(40 × per generation + closing), with the after/before ratio. Wall times on a shared machine
+swing by 2×: quote the ratios, measured side by side, and the simulation counts (exact).
+The seed is fixed (9), so the selection of both arms is identical (``--exhaustive``'s test).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+ROBOTS = (ROOT / "calibration" / "thesis-2-xl430.robot.toml", ROOT / "calibration" / "pupper12" / "pupper12.robot.toml")
+
+
+def one_arm(robot: Path, generations: int, out: Path, *, after: bool) -> dict[str, float]:
+    from gaitbot.evolve import execute
+    from gaitbot.evolve.plan import plan_run
+    from gaitbot.evolve.run import read_history, read_lineage
+    from gaitbot.twin.morphology import is_imported, load_model
+
+    plan = plan_run(robot=robot)
+    model = plan.model
+    body = load_model(model)
+    if not after and is_imported(body):
+        model = replace(body, timestep_s=None)  # the thesis's step
+    plan = replace(plan, model=model)
+    t0 = time.perf_counter()
+    outcome = execute.execute(plan, out=out, seed=9, generations=generations, plot_every=0,
+                              exhaustive=not after, render=False)
+    total = time.perf_counter() - t0
+    gens = read_history(out)[-1]["elapsed_s"]  # the generations' wall time (closing steps excluded)
+    sims = 0  # worlds played: each distinct genome of a generation once, its "worlds" if stopped early
+    for rec in read_lineage(out):
+        distinct = {a["genome"]: a for a in rec["agents"]}
+        sims += sum(a.get("worlds", 6) for a in distinct.values())
+    per_gen = gens / generations
+    closing = total - gens
+    summary = outcome.ending.transfer["summary"]
+    return {"gen_s": per_gen, "sims_per_gen": sims / generations, "closing_s": closing,
+            "projected_40_s": 40 * per_gen + closing, "median_kept": summary["median_kept"],
+            "p10_kept": summary["p10_kept"]}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--generations", type=int, default=4)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--robot", action="append", type=Path, default=None)
+    args = ap.parse_args()
+    for robot in args.robot or ROBOTS:
+        arms: dict[str, list[dict[str, float]]] = {"before": [], "after": []}
+        with tempfile.TemporaryDirectory() as tmp:
+            for rep in range(args.repeats):
+                for name in ("before", "after"):
+                    arms[name].append(one_arm(robot, args.generations, Path(tmp) / f"{name}{rep}",
+                                              after=name == "after"))
+        print(f"\n{robot.name}: {args.generations} generations, seed 9, {args.repeats} repeats (medians)")
+        med = {name: {k: statistics.median(r[k] for r in runs) for k in runs[0]} for name, runs in arms.items()}
+        for key in ("gen_s", "sims_per_gen", "closing_s", "projected_40_s", "median_kept", "p10_kept"):
+            b, a = med["before"][key], med["after"][key]
+            print(f"  {key:15s} before {b:9.2f}   after {a:9.2f}   after/before {a / b:5.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
