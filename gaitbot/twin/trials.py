@@ -462,12 +462,7 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
         ``conditions`` / ``randomize``.
     """
     morph = as_morphology(model)
-    if fitness not in FITNESS_VERSIONS:
-        raise TrialError(f"fitness: unknown kind {fitness!r}; known kinds: {', '.join(FITNESS_VERSIONS)}")
-    if rank not in RANKS:
-        raise TrialError(f"rank: {rank!r}; expected one of {', '.join(RANKS)}")
-    if isinstance(trials, bool) or not isinstance(trials, int) or not 1 <= trials <= 1000:
-        raise TrialError(f"trials: {trials!r}; expected a whole number from 1 to 1000")
+    _check_settings(fitness, rank, trials)
     randomize = randomize or Randomize()
     randomize.check()
     damage = damage or Damage()
@@ -480,45 +475,20 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
     nsim = n * k
     if rng is None:
         rng = conditions_seed(seed, ctrl_table)
-    if conditions is not None:
-        draws = {name: np.asarray(v) for name, v in conditions.items()}
-        rows = k if common else nsim
-        if set(draws) != set(_CONDITION_NAMES) or any(v.shape[:1] != (rows,) for v in draws.values()):
-            raise TrialError(f"conditions: expected {', '.join(_CONDITION_NAMES)} with {rows} rows each "
-                             f"({'trials' if common else 'gaits × trials'}), as trial_conditions draws them")
-        cond = {name: (np.tile(v, (n,) + (1,) * (v.ndim - 1)) if common else v) for name, v in draws.items()}
-    elif randomize.active:
-        draws = trial_conditions(morph, k if common else nsim, rng, randomize, trials=k)
-        cond = {name: (np.tile(v, (n,) + (1,) * (v.ndim - 1)) if common else v) for name, v in draws.items()}
-    else:
-        cond = trial_conditions(morph, nsim, rng, Randomize())
-    physical = any(getattr(randomize, a) is not None for a in _PHYSICAL)
+    cond = _call_conditions(morph, n, k, common, rng, randomize, conditions)
     if models is not None:
         if len(models) != k:
             raise TrialError(f"models: {len(models)} given, expected one per trial ({k})")
         base = models[0]
         models = [models[i % k] for i in range(nsim)]
-    elif physical:
-        cache: dict[int, Any] = {}
-        models = []
-        for i in range(nsim):
-            key = i % k if common else i
-            if key not in cache:
-                cache[key] = condition_model(base, cond, i)
-            models.append(cache[key])
     else:
-        models = None
+        models = _condition_models(base, cond, nsim, k, common, randomize)
 
     timestep = float(base.opt.timestep)
     nthread = default_nthread() if nthread is None else nthread
     offset = None
     if randomize.jitter_deg > 0 and start_qpos is None:  # a given start state replaces the jitter
-        locked = [base.jnt_qposadr[mujoco.mj_name2id(base, mujoco.mjtObj.mjOBJ_JOINT, j)]
-                  for j in damage.locked]
-        jit = np.deg2rad(cond["jitter_deg"])
-        jit[:, [a - 7 for a in locked]] = 0.0
-        offset = np.zeros((nsim, base.nq))
-        offset[:, 7:] = jit
+        offset = _jitter_offsets(base, cond, damage)
     delay = np.round(cond["latency_s"] / timestep).astype(int)  # (nsim,)
     edge_delays = None if sample_latency_s is None else np.round(
         np.asarray(sample_latency_s, dtype=float).ravel() / timestep).astype(int)
@@ -527,9 +497,23 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
                   gait_of=np.repeat(np.arange(n), k), models=models, delay_steps=delay,
                   edge_delays=edge_delays, start_qpos=start_qpos, start_qvel=start_qvel, qpos_offset=offset,
                   forward=randomize.jitter_deg > 0 or start_qpos is not None or start_qvel is not None)
-    ok, per = run.ok, dict(run.measured)
-    for name in per:
-        per[name] = np.where(ok, per[name], 0.0)
+    return _trial_result(run.ok, run.measured, n, k, cond, fitness, rank)
+
+
+def _jitter_offsets(base, cond: Mapping[str, np.ndarray], damage: Damage) -> np.ndarray:
+    """(nsim, nq) start offsets of the joints, radians, from the drawn jitter (locked joints none)."""
+    locked = [base.jnt_qposadr[mujoco.mj_name2id(base, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in damage.locked]
+    jit = np.deg2rad(cond["jitter_deg"])
+    jit[:, [a - 7 for a in locked]] = 0.0
+    offset = np.zeros((jit.shape[0], base.nq))
+    offset[:, 7:] = jit
+    return offset
+
+
+def _trial_result(ok: np.ndarray, measured: Mapping[str, np.ndarray], n: int, k: int,
+                  cond: Mapping[str, np.ndarray], fitness: str, rank: str) -> TrialResult:
+    """The ``TrialResult`` of a rollout's measures (a failed simulation scores 0 in every term)."""
+    per = {name: np.where(ok, v, 0.0) for name, v in measured.items()}
     score = {"distance": per["distance_m"], "forward": per["forward_m"], "walk": per["walk"]}[fitness]
     per_trial = np.where(ok, score, 0.0).reshape(n, k)
     per_terms = {name: v.reshape(n, k) for name, v in per.items() if name != "walk"}
@@ -538,6 +522,50 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
         terms={name: v.mean(axis=1) for name, v in per_terms.items()}, per_trial_terms=per_terms,
         conditions=cond, fitness_kind=fitness, fitness_version=FITNESS_VERSIONS[fitness], rank=rank,
         ok=ok.reshape(n, k).all(axis=1))
+
+
+def _check_settings(fitness: str, rank: str, trials: Any) -> None:
+    """Refuse a fitness kind, rank or trial count ``evaluate_trials`` does not know, in one line."""
+    if fitness not in FITNESS_VERSIONS:
+        raise TrialError(f"fitness: unknown kind {fitness!r}; known kinds: {', '.join(FITNESS_VERSIONS)}")
+    if rank not in RANKS:
+        raise TrialError(f"rank: {rank!r}; expected one of {', '.join(RANKS)}")
+    if isinstance(trials, bool) or not isinstance(trials, int) or not 1 <= trials <= 1000:
+        raise TrialError(f"trials: {trials!r}; expected a whole number from 1 to 1000")
+
+
+def _call_conditions(morph: Morphology, n: int, k: int, common: bool, rng: np.random.Generator,
+                     randomize: Randomize, conditions: Mapping[str, np.ndarray] | None) -> dict[str, np.ndarray]:
+    """Every simulation's conditions, name → (n·k, …), gait-major: the given ``conditions``
+    (``evaluate_trials``'s argument) or drawn from ``rng``; common ones repeated for every gait."""
+    nsim = n * k
+    if conditions is not None:
+        draws = {name: np.asarray(v) for name, v in conditions.items()}
+        rows = k if common else nsim
+        if set(draws) != set(_CONDITION_NAMES) or any(v.shape[:1] != (rows,) for v in draws.values()):
+            raise TrialError(f"conditions: expected {', '.join(_CONDITION_NAMES)} with {rows} rows each "
+                             f"({'trials' if common else 'gaits × trials'}), as trial_conditions draws them")
+    elif randomize.active:
+        draws = trial_conditions(morph, k if common else nsim, rng, randomize, trials=k)
+    else:
+        return trial_conditions(morph, nsim, rng, Randomize())
+    return {name: (np.tile(v, (n,) + (1,) * (v.ndim - 1)) if common else v) for name, v in draws.items()}
+
+
+def _condition_models(base, cond: Mapping[str, np.ndarray], nsim: int, k: int, common: bool,
+                      randomize: Randomize) -> list[Any] | None:
+    """One compiled model per simulation under ``randomize``'s physical factors (shared by the
+    simulations of one trial when ``common``); None when none is physical (all play ``base``)."""
+    if not any(getattr(randomize, a) is not None for a in _PHYSICAL):
+        return None
+    cache: dict[int, Any] = {}
+    models = []
+    for i in range(nsim):
+        key = i % k if common else i
+        if key not in cache:
+            cache[key] = condition_model(base, cond, i)
+        models.append(cache[key])
+    return models
 
 
 class WalkMeasure(Torso):
