@@ -76,6 +76,8 @@ def main() -> int:
                 for name in ("before", "after"):
                     arms[name].append(one_arm(robot, args.generations, Path(tmp) / f"{name}{rep}",
                                               after=name == "after"))
+                    print(f"{robot.name} {name} {rep}: " + ", ".join(f"{k} {v:.3f}" for k, v in arms[name][-1].items()),
+                          flush=True)
         print(f"\n{robot.name}: {args.generations} generations, seed 9, {args.repeats} repeats (medians)")
         med = {name: {k: statistics.median(r[k] for r in runs) for k in runs[0]} for name, runs in arms.items()}
         for key in ("gen_s", "sims_per_gen", "closing_s", "projected_40_s", "median_kept", "p10_kept"):
