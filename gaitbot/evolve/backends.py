@@ -520,7 +520,7 @@ def evolve(model: Morphology | str | os.PathLike, *, out: str | os.PathLike, bac
            config: GAConfig | CMAESConfig | None = None, nthread: int | None = None,
            on_generation: Callable[[GenerationStats], None] | None = None,
            should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
-           reevaluate: bool = False, **settings: Any) -> RunResult:
+           reevaluate: bool = False, exhaustive: bool = False, **settings: Any) -> RunResult:
     """``twin_backend.evolve`` with the evaluations on ``backend`` (None: this machine's).
 
     ``spec`` / ``settings``: the evaluation, as ``twin_backend.evolve``; on Ray the randomized
@@ -531,20 +531,20 @@ def evolve(model: Morphology | str | os.PathLike, *, out: str | os.PathLike, bac
 
     return twin_backend.evolve(model, out=out, spec=spec, seed=seed, generations=generations, config=config,
                                nthread=nthread, on_generation=on_generation, should_stop=should_stop,
-                               plot_every=plot_every, reevaluate=reevaluate,
+                               plot_every=plot_every, reevaluate=reevaluate, exhaustive=exhaustive,
                                score_on=(backend or LocalBackend()).evaluator, **settings)
 
 
 def resume(run_dir: str | os.PathLike, *, backend: Backend | None = None, generations: int | None = None,
            nthread: int | None = None, on_generation: Callable[[GenerationStats], None] | None = None,
            should_stop: Callable[[], bool] | None = None, plot_every: int = 10,
-           reevaluate: bool | None = None) -> RunResult:
+           reevaluate: bool | None = None, exhaustive: bool | None = None) -> RunResult:
     """``twin_backend.resume`` with the evaluations on ``backend`` (None: this machine's)."""
     from gaitbot.evolve import twin_backend
 
     return twin_backend.resume(run_dir, generations=generations, nthread=nthread, on_generation=on_generation,
                                should_stop=should_stop, plot_every=plot_every, reevaluate=reevaluate,
-                               score_on=(backend or LocalBackend()).evaluator)
+                               exhaustive=exhaustive, score_on=(backend or LocalBackend()).evaluator)
 
 
 __all__ = ["BACKENDS", "Backend", "BackendError", "LocalBackend", "RayBackend", "RayEvaluator",
