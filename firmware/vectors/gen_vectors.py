@@ -143,7 +143,7 @@ def read_request(protocol: int, servo_id: int, address: int, size: int) -> bytes
 def emulator_reply(model: str, servo_id: int, position_tick: int, request: bytes) -> bytes:
     """What gaitbot's servo emulator (gaitbot.servo.emulator) answers to a read request."""
     sys.path.insert(0, str(HERE.parents[1]))
-    from gaitbot.servo.catalog import get_servo
+    from gaitbot.servo.servo_file import get_servo
     from gaitbot.servo.emulator import EmulatedServo, Emulator
 
     servo = EmulatedServo(servo_id, model, position_tick=position_tick, motion=None)
