@@ -22,6 +22,12 @@ The robot file (TOML) says which body the robot is and how its servos are wired:
     [servo_params.fl_hip]           # optional: measured servo response (gaitbot identify)
     ...
 
+    [world]                         # optional: how this robot's world differs from the twin's
+    friction = 0.82                 # (gaitbot.world's factors; gaitbot fit-twin writes it)
+    torque = 0.9
+    [world.fit]                     # optional: where the values came from (plain data, kept)
+    ...
+
 A joint's optional ``kp`` is its servo's firmware position P gain (Dynamixel Position P
 Gain / P Gain, Feetech P coefficient; register units; default the catalog's factory value)
 and ``vin_v`` its supply voltage (default the catalog's); the twin's measured servo
@@ -77,6 +83,7 @@ from gaitbot.errors import GaitbotError
 from gaitbot.files import load_toml, write_text_atomic
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, STRAIGHT_DOWN_DEG, Gait
 from gaitbot.servo.catalog import SERVO_ID_MAX, SERVOS, STALL_DEFAULTS, Protocol, ServoModel, StallLimits, get_servo
+from gaitbot.world import WorldError, check_world
 
 ROBOT_FORMAT = "gaitbot.robot/1"
 CALIBRATION_FORMAT = "gaitbot.calibration/1"
@@ -144,6 +151,11 @@ class Robot:
     #: Stall protection (``[stall]`` in the robot file); None: the protocol family's defaults
     #: (``gaitbot.servo.catalog.STALL_DEFAULTS``). Read ``stall_limits``.
     stall: StallLimits | None = None
+    #: The robot's world (``[world]``): ``gaitbot.world`` factor → value, the twin's own where
+    #: absent; the twin-driven emulator, ``gaitbot simulate --robot`` and ``evolve --robot`` play it.
+    world: Mapping[str, float] = field(default_factory=dict)
+    #: Where the world came from (``[world.fit]``, written by ``gaitbot fit-twin``), plain data.
+    world_fit: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def stall_limits(self) -> StallLimits:
@@ -217,7 +229,7 @@ class Robot:
         if fmt != ROBOT_FORMAT:
             raise RobotError(f"format: {fmt!r} is not a robot file format this version reads "
                              f"(expected {ROBOT_FORMAT!r})")
-        known = {"format", "name", "model", "bus", "joints", "servo_params", "stall"}
+        known = {"format", "name", "model", "bus", "joints", "servo_params", "stall", "world"}
         unknown = sorted(set(data) - known)
         if unknown:
             raise RobotError(f"{unknown[0]}: unknown field; a robot file has: {', '.join(sorted(known))}")
@@ -289,10 +301,11 @@ class Robot:
         if unknown:
             raise RobotError(f"servo_params.{unknown[0]}: model {model_name!r} has no such joint; "
                              f"its joints: {', '.join(joint_names)}")
+        world, world_fit = _world(data.get("world", {}))
         return cls(name=name, model=model_name, joints=tuple(joints), protocol=protocol, baud=baud,
                    model_source=model_src, path=path,
                    servo_params={j: dict(v) for j, v in params.items()},
-                   stall=_stall_limits(data.get("stall"), protocol))
+                   stall=_stall_limits(data.get("stall"), protocol), world=world, world_fit=world_fit)
 
     def to_toml(self) -> str:
         """The robot file's text (joints in model order)."""
@@ -309,7 +322,47 @@ class Robot:
         for joint, params in self.servo_params.items():
             lines += ["", f"[servo_params.{joint}]"]
             lines += [f"{k} = {_q(v) if isinstance(v, str) else repr(v)}" for k, v in params.items()]
+        if self.world or self.world_fit:
+            lines += ["", "[world]"] + [f"{k} = {float(v)!r}" for k, v in self.world.items()]
+            lines += _toml_table("world.fit", self.world_fit)
         return "\n".join(lines) + "\n"
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return _q(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, (int, float)):
+        return repr(v) if isinstance(v, int) or math.isfinite(v) else ("nan" if v != v else ("inf" if v > 0 else "-inf"))
+    raise RobotError(f"robot file: cannot write {v!r} ({type(v).__name__}) as TOML")
+
+
+def _toml_table(name: str, table: Mapping[str, Any]) -> list[str]:
+    """``[name]`` with its plain values, then its sub-tables (``[name.key]``); empty: nothing."""
+    if not table:
+        return []
+    lines = ["", f"[{name}]"] + [f"{k} = {_toml_value(v)}" for k, v in table.items() if not isinstance(v, Mapping)]
+    for k, v in table.items():
+        if isinstance(v, Mapping):
+            lines += _toml_table(f"{name}.{k}", v)
+    return lines
+
+
+def _world(table: Any) -> tuple[dict[str, float], dict[str, Any]]:
+    """``[world]`` → (factor → value, checked by ``gaitbot.world``; the ``[world.fit]`` provenance)."""
+    if not isinstance(table, Mapping):
+        raise RobotError("world: expected a [world] table of factors, e.g. friction = 0.8")
+    fit = table.get("fit", {})
+    if not isinstance(fit, Mapping):
+        raise RobotError("world.fit: expected a table (where the world came from)")
+    try:
+        world = check_world({k: v for k, v in table.items() if k != "fit"}, what="world")
+    except WorldError as exc:
+        raise RobotError(str(exc)) from None
+    return world, dict(fit)
 
 
 #: The ``[stall]`` fields: name -> (check, what it must be).

@@ -42,6 +42,8 @@ from gaitbot.robot import Calibration
 RAMP_SPEED_DEG_S = 30.0
 RAMP_MIN_S = 2.0
 RAMP_STEP_S = 0.02
+#: The move to the standing pose when a play ends takes at least this long (gaitbot.deploy.stop).
+STOP_MIN_S = 1.0
 #: t0 follows the end of the ramp by this much in the player (``run_schedule``).
 T0_DELAY_S = 0.01
 #: ``Comparison.table`` marks the worst joint only above this RMS, degrees.
@@ -191,15 +193,22 @@ def ramp_in(twin, clock: _Clock, first_ticks) -> float:
     ``first_ticks`` (n_joints,); returns t0, the time of the first pose switch."""
     clock.t = 0.0
     twin.set_torque(True)
+    return ramp_goals(twin, clock, 0.0, first_ticks, min_s=RAMP_MIN_S) + T0_DELAY_S
+
+
+def ramp_goals(twin, clock: _Clock, t_start: float, goal_ticks, *, min_s: float) -> float:
+    """The player's ramp (``gaitbot.deploy.ramp.ramp_steps``, mirrored) from the twin's goals to
+    ``goal_ticks`` (n_joints,), starting at clock time ``t_start``: step s written at
+    ``t_start + (s − 1) × RAMP_STEP_S``; returns the time the ramp ends."""
     start = np.array(twin.goal_ticks, dtype=float)  # a copy: set_goals changes the goals
-    first = np.asarray(first_ticks, dtype=float)
+    goal = np.asarray(goal_ticks, dtype=float)
     tpd = np.abs(twin.ticks_per_deg)
-    duration = max(RAMP_MIN_S, float(np.max(np.abs(first - start) / tpd)) / RAMP_SPEED_DEG_S)
+    duration = max(min_s, float(np.max(np.abs(goal - start) / tpd)) / RAMP_SPEED_DEG_S)
     k = max(1, math.ceil(duration / RAMP_STEP_S - 1e-9))
     for s in range(1, k + 1):
-        clock.t = (s - 1) * RAMP_STEP_S  # the player writes step s at (s − 1) × step after the start
-        twin.set_goals(first if s == k else start + np.rint(s / k * (first - start)))
-    return k * RAMP_STEP_S + T0_DELAY_S
+        clock.t = t_start + (s - 1) * RAMP_STEP_S
+        twin.set_goals(goal if s == k else start + np.rint(s / k * (goal - start)))
+    return t_start + k * RAMP_STEP_S
 
 
 def plot_comparison(res: Comparison, path: str | os.PathLike, *, title: str | None = None) -> Path:

@@ -32,6 +32,15 @@ What joins what (our reading of the issue, documented in docs/hil.md):
   keeps it stepping between packets) or a ``SharedClock`` the client advances (lockstep).
   A packet's goals take effect from the physics step in force when it arrives
   (``physics.TIMESTEP_S`` = 1/450 s grid).
+* **World.** ``world`` (``gaitbot.world``'s factors, as ``gaitbot emulate --world`` and a
+  robot file's ``[world]`` give them) makes the twin's world another: the model factors
+  through ``gaitbot.twin.perturb.perturbed_model`` (the one formula transfer and trials use),
+  the control factors here, on the servo's side of the bus: ``latency_s`` delays every goal
+  by that much (it takes effect from the physics step in force then), ``backlash_deg`` makes a
+  joint's target lag half the play behind its goal, against the direction its goal last
+  moved, and ``noise_deg`` adds fresh Gaussian noise (σ) to every target every
+  ``NOISE_STEPS`` physics steps (1/150 s), drawn from ``seed``. The limp damping (torque off)
+  stays the servo's own.
 * **Travel.** Planar torso displacement from where the world started, metres; upright as in
   ``gaitbot.twin.evaluate`` (torso up axis within 60° of vertical). ``trace`` keeps the torso
   at every advance so a test can measure between any two times (e.g. from the first pose
@@ -44,6 +53,7 @@ import math
 import os
 import threading
 import time
+from collections import deque
 from pathlib import Path
 from typing import Callable, Mapping
 
@@ -60,6 +70,8 @@ from gaitbot.servo.law import law_for, mujoco_figures
 from gaitbot.twin.build import HOME_KEY, angle_to_qpos_rad, build_model, qpos_to_angle_deg, set_model_servo
 from gaitbot.twin.evaluate import UPRIGHT_MIN_COS
 from gaitbot.twin.morphology import Morphology, load_model
+from gaitbot.twin.perturb import perturbed_model
+from gaitbot.world import BY_NAME, check_world
 
 #: Temperature rise above room at continuous stall torque, °C (our reading: a rough first-order model).
 THERMAL_RISE_C = 50.0
@@ -72,6 +84,9 @@ MOVING_RAD_S = 0.24
 WALL_STEP_PERIOD_S = 0.005
 #: Keep a trace row at most this often, seconds (sim time).
 TRACE_MIN_DT_S = 0.001
+#: Sensor noise (``noise_deg``) is drawn anew every this many physics steps (1/150 s), as in
+#: ``gaitbot.twin.transfer``.
+NOISE_STEPS = 3
 
 
 def robot_morphology(robot: Robot) -> Morphology:
@@ -107,12 +122,14 @@ class TwinServos:
     ``SharedClock``'s ``now`` for lockstep). ``held``: the torso welded in the air, legs clear
     of the floor (``gaitbot identify``'s bench). ``servo_params``: joint → ``ServoParams``
     measured for that joint (others: the twin's defaults). ``baud``: the bus rate (default
-    the robot file's).
+    the robot file's). ``world``: factor name → value (``gaitbot.world``; default the robot
+    file's ``[world]``, else the twin's own); ``seed``: the sensor noise's.
     """
 
     def __init__(self, calibration: Calibration, *, clock: Callable[[], float] | None = None,
                  held: bool = False, servo_params: Mapping[str, ServoParams] | None = None,
-                 baud: int | None = None, background: bool | None = None) -> None:
+                 baud: int | None = None, background: bool | None = None,
+                 world: Mapping[str, float] | None = None, seed: int = 0) -> None:
         self.calibration = calibration
         self.robot = robot = calibration.robot
         self.morphology = morph = robot_morphology(robot)
@@ -152,6 +169,22 @@ class TwinServos:
                 law = law_for(js.servo, kp=js.kp, vin_v=js.vin_v)
                 set_model_servo(self.model, js.joint, mujoco_figures(law))
                 limp_damping[k] = mujoco_figures(law, enabled=False)["damping_nm_s_per_rad"]  # no back-EMF
+        self.world = check_world(robot.world if world is None else world)
+        if any(BY_NAME[name].applies == "model" for name in self.world):
+            self.model = perturbed_model(self.model, self.world)
+            self.data = mujoco.MjData(self.model)
+            mujoco.mj_resetDataKeyframe(self.model, self.data, key)
+            mujoco.mj_forward(self.model, self.data)
+        self._latency_s = self.world.get("latency_s", 0.0)
+        self._half_play_rad = math.radians(self.world.get("backlash_deg", 0.0)) / 2.0
+        self._noise_rad = math.radians(self.world.get("noise_deg", 0.0))
+        self._plain = not (self._latency_s or self._half_play_rad or self._noise_rad)
+        self._rng = np.random.default_rng([int(seed), 0x7EA5, 2])
+        self._pending: deque[tuple[int, int, float]] = deque()  # (physics step, joint, target rad)
+        self._target = self.data.ctrl[self._act].copy()  # what each servo aims at, rad (noise aside)
+        self._side = np.zeros(n)  # direction each goal last moved (backlash)
+        self._noise = np.zeros(n)
+        self._noise_step = -1
         self._gain = self.model.actuator_gainprm[self._act, 0].copy()
         self._stall = self.model.actuator_forcerange[self._act, 1].copy()  # present load's 100 %: the joint's own
         self._damping = self.model.dof_damping[self._vadr].copy()
@@ -181,6 +214,7 @@ class TwinServos:
         self.steps = 0
         self.start_pos_m = self._torso()[0].copy()
         self.trace: list[tuple[float, ...]] = []  # (clock s, x m, y m, z m, up_z, yaw rad)
+        self.push_state = True  # False: the control table is not kept up to date (a bus-less replay)
         self._record()
         self._push_state()
         self._thread = None
@@ -203,9 +237,23 @@ class TwinServos:
             self._set_torque(k, bool(value))
 
     def _set_goal(self, k: int, tick: float) -> None:
+        if self._plain:
+            self._goal_ticks[k] = tick
+            angles = self.calibration.ticks_to_angles(self._goal_ticks)
+            self.data.ctrl[self._act[k]] = angle_to_qpos_rad(angles[k])
+            return
+        before = self.calibration.ticks_to_angles(self._goal_ticks)[k]
         self._goal_ticks[k] = tick
-        angles = self.calibration.ticks_to_angles(self._goal_ticks)
-        self.data.ctrl[self._act[k]] = angle_to_qpos_rad(angles[k])
+        angle = self.calibration.ticks_to_angles(self._goal_ticks)[k]
+        if angle != before:
+            self._side[k] = math.copysign(1.0, angle - before)
+        q = float(angle_to_qpos_rad(angle)) - self._side[k] * self._half_play_rad
+        if self._latency_s and self.t_start is not None:
+            due = int(math.floor((self.clock() + self._latency_s - self.t_start) / self.dt_s + 1e-9))
+            self._pending.append((due, k, q))
+        else:
+            self._target[k] = q
+            self.data.ctrl[self._act[k]] = q + self._noise[k]
 
     def _set_torque(self, k: int, on: bool) -> None:
         self._torque[k] = on
@@ -262,11 +310,33 @@ class TwinServos:
         target = int(math.floor((now - self.t_start) / self.dt_s + 1e-9))
         n = target - self.steps
         if n > 0:
-            mujoco.mj_step(self.model, self.data, nstep=n)
-            self.steps = target
+            if self._plain:
+                mujoco.mj_step(self.model, self.data, nstep=n)
+                self.steps = target
+            else:
+                self._advance(target)
             self._heat(n * self.dt_s)
             self._record()
             self._push_state()
+
+    def _advance(self, target: int) -> None:
+        """Step to physics step ``target`` under the world's control factors: delayed goals take
+        effect at their step, the sensor noise is redrawn every ``NOISE_STEPS`` steps."""
+        ctrl = self.data.ctrl
+        while self.steps < target:
+            while self._pending and self._pending[0][0] <= self.steps:
+                _, k, q = self._pending.popleft()
+                self._target[k] = q
+                ctrl[self._act[k]] = q + self._noise[k]
+            stop = min(target, self._pending[0][0]) if self._pending else target
+            if self._noise_rad:
+                if self.steps % NOISE_STEPS == 0 and self._noise_step != self.steps:
+                    self._noise_step = self.steps
+                    self._noise = self._rng.normal(0.0, self._noise_rad, self.n_joints)
+                    ctrl[self._act] = self._target + self._noise
+                stop = min(stop, (self.steps // NOISE_STEPS + 1) * NOISE_STEPS)
+            mujoco.mj_step(self.model, self.data, nstep=stop - self.steps)
+            self.steps = stop
 
     def _run_wall(self) -> None:
         while not self._stop.wait(WALL_STEP_PERIOD_S):
@@ -285,6 +355,16 @@ class TwinServos:
         """Present joint angles (n_joints,), degrees (gait convention)."""
         return qpos_to_angle_deg(self.data.qpos[self._qadr])
 
+    def present_load(self) -> np.ndarray:
+        """Every joint's present load (n_joints,) as a host reads and logs it: the register's
+        raw value × its scale (% of maximum torque; mA where the servo reports current; NaN
+        where a servo has no load register), from the twin's state now."""
+        out = np.full(self.n_joints, np.nan)
+        for k, (s, raw) in enumerate(zip(self.servos, self._load_raw())):
+            if raw is not None:
+                out[k] = raw * s.model.registers[Reg.PRESENT_LOAD].scale
+        return out
+
     def _present_ticks(self) -> np.ndarray:
         ticks = self.calibration.angles_to_ticks(self.joint_angles_deg(), check=False)
         return np.clip(ticks, 0, self._max_tick)
@@ -293,11 +373,10 @@ class TwinServos:
         frac = self.data.actuator_force[self._act] / self._stall
         self.temperature_c = servo_temperature_c(self.temperature_c, frac, dt_s)
 
-    def _push_state(self) -> None:
-        ticks = self._present_ticks()
-        vel_rad_s = self.data.qvel[self._vadr]
-        vel_ticks_s = np.degrees(vel_rad_s) * self._ticks_per_deg
+    def _load_raw(self) -> list[int | None]:
+        """Each servo's present-load register value: actuator torque over stall, in its units."""
         frac = self.data.actuator_force[self._act] / self._stall * np.sign(self._ticks_per_deg)
+        out: list[int | None] = []
         for k, s in enumerate(self.servos):
             m = s.model
             load_reg = m.registers.get(Reg.PRESENT_LOAD)
@@ -309,6 +388,16 @@ class TwinServos:
                     raw = frac[k] * 100.0 / load_reg.scale
                 lo, hi = codec.value_range(load_reg)
                 load = int(max(lo, min(hi, round(raw))))
+            out.append(load)
+        return out
+
+    def _push_state(self) -> None:
+        if not self.push_state:  # a replay without a bus reads the twin directly
+            return
+        ticks = self._present_ticks()
+        vel_rad_s = self.data.qvel[self._vadr]
+        vel_ticks_s = np.degrees(vel_rad_s) * self._ticks_per_deg
+        for k, (s, load) in enumerate(zip(self.servos, self._load_raw())):
             s.set_present(position_tick=int(ticks[k]), velocity=s.speed_raw(float(vel_ticks_s[k])),
                           load=load, temperature_c=float(self.temperature_c[k]),
                           moving=bool(abs(vel_rad_s[k]) > MOVING_RAD_S))

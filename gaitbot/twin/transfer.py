@@ -55,8 +55,9 @@ from gaitbot.twin.build import build_spec
 from gaitbot.twin.evaluate import UPRIGHT_MIN_COS, compiled_model, default_nthread, gait_controls
 from gaitbot.twin.fitness import planar_distance_m
 from gaitbot.twin.morphology import as_morphology
+from gaitbot.twin.perturb import perturbed_model
 from gaitbot.twin.rollout import Torso, rollout
-from gaitbot.twin.trials import scale_servos, tilt_floor
+from gaitbot.world import NOMINAL as WORLD_NOMINAL
 
 SUITE_VERSION = "transfer-v2"  # the default suite; also "transfer-v1"
 TRAINING_SUITE = "transfer-v1"  # the ranges --randomize transfer trains on (Randomize.transfer)
@@ -95,33 +96,14 @@ SUITES: Mapping[str, tuple[Factor, ...]] = MappingProxyType({
         Factor("noise_deg", 0.0, 0.3, "°", "control"),
     ) + _V1[7:],
 })
-NOMINAL = MappingProxyType({"friction": 1.0, "mass": 1.0, "com_x_m": 0.0, "tilt_deg": 0.0, "contact_damping": 1.0,
-                            "torque": 1.0, "speed": 1.0, "kp": 1.0, "deadband_deg": 0.0, "backlash_deg": 0.0,
-                            "noise_deg": 0.0, "latency_s": 0.0,
-                            "damping": 1.0})  # "damping": servo joints' damping alone (the probe; in no suite)
+#: Every factor's nominal value (``gaitbot.world``'s), and "damping": the servo joints' damping
+#: alone (the probe's; in no suite).
+NOMINAL = MappingProxyType({**WORLD_NOMINAL, "damping": 1.0})
 NOISE_STEPS = 3  # sensor noise is drawn anew every 3 steps (1/150 s at the twin's 1/450 s)
 
 
 class TransferError(GaitbotError):
     """A bad transfer request (unknown suite, no samples, a gait that does not move)."""
-
-
-def perturbed_model(base: mujoco.MjModel, values: Mapping[str, float]) -> mujoco.MjModel:
-    """A copy of the compiled twin ``base`` under one condition's model factors (``NOMINAL`` keys)."""
-    v = {**NOMINAL, **values}
-    m = base.__copy__()
-    m.pair_friction[:, 0:2] = base.pair_friction[:, 0:2] * v["friction"]
-    m.body_mass[1:] = base.body_mass[1:] * v["mass"]
-    m.body_inertia[1:] = base.body_inertia[1:] * v["mass"]
-    m.body_ipos[1:, 0] = base.body_ipos[1:, 0] + v["com_x_m"]
-    tilt_floor(m, base, v["tilt_deg"])
-    m.pair_solref[:, 1] = base.pair_solref[:, 1] * v["contact_damping"]  # direct form: −damping
-    scale_servos(m, base, torque=v["torque"], speed=v["speed"], kp=v["kp"])
-    dofs = m.jnt_dofadr[m.actuator_trnid[:, 0]]
-    m.dof_damping[dofs] = m.dof_damping[dofs] * v["damping"]
-    # a deadband as dry friction: kp × deadband (N·m)
-    m.dof_frictionloss[dofs] = base.dof_frictionloss[dofs] + m.actuator_gainprm[:, 0] * math.radians(v["deadband_deg"])
-    return m
 
 
 def backlash_offsets(ctrl_rad: np.ndarray, backlash_deg: float) -> np.ndarray:

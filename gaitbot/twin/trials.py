@@ -70,6 +70,7 @@ from gaitbot.twin.evaluate import compiled_model, default_nthread, gait_controls
 from gaitbot.twin.fitness import FITNESS_VERSIONS, heading_xy, up_z
 from gaitbot.twin.importer import collision_geoms
 from gaitbot.twin.morphology import Morphology, as_morphology, is_imported
+from gaitbot.twin.perturb import perturbed_model
 from gaitbot.twin.rollout import Sims, Torso, rollout
 
 RANKS = ("mean", "q25", "min")
@@ -103,12 +104,24 @@ class WalkWeights:
         return asdict(self)
 
 
-_RANGES = {"friction": "floor friction factor", "mass": "mass factor per body",
-           "torque": "stall torque factor per servo", "speed": "no-load speed factor per servo",
-           "latency": "control latency, seconds", "jitter": "initial joint jitter, ± degrees",
-           "tilt": "floor pitch about y, degrees"}
-# the ranges that change the compiled model (the others change commands or the start state)
-_PHYSICAL = ("friction", "mass", "torque", "speed", "tilt_deg")
+#: The randomized conditions, one row each (the one list): its field of ``Randomize`` and key of
+#: the drawn conditions, its ``--randomize`` spelling, what it is, its value in the nominal twin,
+#: and whether it changes the compiled model (the others change commands or the start state).
+_CONDITIONS = (
+    ("friction", "friction", "floor friction factor", 1.0, True),
+    ("mass", "mass", "mass factor per body", 1.0, True),
+    ("torque", "torque", "stall torque factor per servo", 1.0, True),
+    ("speed", "speed", "no-load speed factor per servo", 1.0, True),
+    ("latency_s", "latency", "control latency, seconds", 0.0, False),
+    ("jitter_deg", "jitter", "initial joint jitter, ± degrees", 0.0, False),
+    ("tilt_deg", "tilt", "floor pitch about y, degrees", 0.0, True),
+)
+_CONDITION_NAMES = tuple(row[0] for row in _CONDITIONS)
+_RANGES = {row[1]: row[2] for row in _CONDITIONS}
+_FIELD_OF = {row[1]: row[0] for row in _CONDITIONS}
+_NOMINAL_CONDITION = {row[0]: row[3] for row in _CONDITIONS}
+_FACTOR_RANGES = tuple(row[0] for row in _CONDITIONS if row[3] == 1.0)  # factors: 0 < LOW ≤ HIGH
+_PHYSICAL = tuple(row[0] for row in _CONDITIONS if row[4])
 
 
 @dataclass(frozen=True)
@@ -159,7 +172,7 @@ class Randomize:
                 rng = (float(lo), float(hi if hi else lo))
             except ValueError:
                 raise TrialError(f"--randomize: {item.strip()!r}; {key} needs numbers LOW:HIGH") from None
-            out[{"latency": "latency_s", "tilt": "tilt_deg"}.get(key, key)] = rng
+            out[_FIELD_OF[key]] = rng
         r = cls(**out)
         r.check()
         return r
@@ -187,7 +200,7 @@ class Randomize:
                    speed=ranges["speed"], latency_s=ranges["latency_s"], nominal_trial=True)
 
     def check(self) -> None:
-        for name in ("friction", "mass", "torque", "speed"):
+        for name in _FACTOR_RANGES:
             r = getattr(self, name)
             if r is not None and not (0 < r[0] <= r[1] and math.isfinite(r[1])):
                 raise TrialError(f"--randomize: {name}={r[0]:g}:{r[1]:g}; expected factors 0 < LOW ≤ HIGH")
@@ -291,7 +304,7 @@ def trial_conditions(morph: Morphology, n: int, rng: np.random.Generator,
     if randomize.nominal_trial:
         rows = slice(0, n, trials or n)
         for name, v in draws.items():
-            v[rows] = 0.0 if name in ("latency_s", "jitter_deg", "tilt_deg") else 1.0
+            v[rows] = _NOMINAL_CONDITION[name]
     return draws
 
 
@@ -317,36 +330,9 @@ def damaged_model(mj_model, morph: Morphology, damage: Damage):
 
 
 def condition_model(base, cond: Mapping[str, np.ndarray], i: int):
-    """A copy of ``base`` under simulation ``i``'s randomized factors."""
-    m = base.__copy__()
-    m.pair_friction[:, 0:2] = base.pair_friction[:, 0:2] * cond["friction"][i]
-    f_mass = cond["mass"][i]
-    m.body_mass[1:] = base.body_mass[1:] * f_mass
-    m.body_inertia[1:] = base.body_inertia[1:] * f_mass[:, None]
-    scale_servos(m, base, torque=cond["torque"][i], speed=cond["speed"][i])
-    tilt_floor(m, base, float(cond["tilt_deg"][i]))
-    return m
-
-
-def tilt_floor(m, base, tilt_deg: float) -> None:
-    """Write into ``m`` the gravity of ``base`` as on a floor pitched by ``tilt_deg`` about y
-    (the floor stays level in the model; gravity tilts the other way: + is downhill along +x)."""
-    g = float(np.linalg.norm(base.opt.gravity))
-    t = math.radians(tilt_deg)
-    m.opt.gravity[:] = [g * math.sin(t), 0.0, -g * math.cos(t)]
-
-
-def scale_servos(m, base, *, torque, speed, kp=1.0) -> None:
-    """Write into ``m`` the servos of ``base`` with stall torque × ``torque`` (gain alike, so the
-    saturation angle is kept), no-load speed × ``speed`` (damping and armature × torque/speed)
-    and position stiffness × ``kp`` (torque limit kept). Factors: scalars or (nu,) per servo."""
-    k, s = np.asarray(torque, dtype=float), np.asarray(speed, dtype=float)
-    m.actuator_forcerange[:] = base.actuator_forcerange * k[..., None]
-    m.actuator_gainprm[:, 0] = base.actuator_gainprm[:, 0] * k * kp
-    m.actuator_biasprm[:, 1] = base.actuator_biasprm[:, 1] * k * kp
-    dofs = m.jnt_dofadr[m.actuator_trnid[:, 0]]
-    m.dof_damping[dofs] = base.dof_damping[dofs] * k / s
-    m.dof_armature[dofs] = base.dof_armature[dofs] * k / s
+    """A copy of ``base`` under simulation ``i``'s randomized factors (``perturbed_model``: a mass
+    factor per body, torque and speed per servo)."""
+    return perturbed_model(base, {name: cond[name][i] for name in _PHYSICAL})
 
 
 # --- the run ---------------------------------------------------------------------------
@@ -386,8 +372,6 @@ def conditions_seed(seed: int, genomes_or_angles: np.ndarray | int) -> np.random
     key = genomes_or_angles if isinstance(genomes_or_angles, (int, np.integer)) else conditions_key(genomes_or_angles)
     return np.random.default_rng([int(seed), int(key)])
 
-
-_CONDITION_NAMES = ("friction", "mass", "torque", "speed", "latency_s", "jitter_deg", "tilt_deg")
 
 
 def draw_conditions(model: Morphology | str | os.PathLike, gaits, *, trials: int, randomize: Randomize,
