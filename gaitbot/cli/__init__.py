@@ -41,6 +41,7 @@ COMMANDS = (
     "gaitbot.cli.deploy",
     "gaitbot.cli.emulate",
     "gaitbot.cli.compare",
+    "gaitbot.cli.fit_twin",
     "gaitbot.cli.identify",
     "gaitbot.cli.bench_servo",
     "gaitbot.cli.ports",

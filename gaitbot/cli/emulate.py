@@ -5,6 +5,7 @@ it and connect::
 
     gaitbot emulate --servo xl430-w250:1-8 --baud 1000000
     gaitbot emulate --robot calibration/thesis-1-xl430.robot.toml   # servos moved by the MuJoCo twin
+    gaitbot emulate --robot R --world friction=0.7,mass=1.3,latency_s=0.02   # a robot unlike its twin
 """
 
 from __future__ import annotations
@@ -30,6 +31,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--held", action="store_true",
                    help="with --robot: the robot held in the air (for gaitbot identify)")
     p.add_argument("--trace", metavar="FILE", help="with --robot: write the torso trace CSV on exit")
+    p.add_argument("--world", metavar="NAME=VALUE,...",
+                   help="with --robot: play a world unlike the twin's, to practise gaitbot fit-twin on: "
+                        "friction, mass, com_x_m, tilt_deg, contact_damping, torque, speed, kp, deadband_deg, "
+                        "backlash_deg, noise_deg, latency_s (factors ×, or offsets in their unit; docs/fit.md), "
+                        "e.g. friction=0.7,mass=1.3,latency_s=0.02 (over the robot file's [world])")
+    p.add_argument("--seed", type=int, default=0, help="with --world noise_deg: the noise's seed (default 0)")
     p.add_argument("--blocked", metavar="IDS", help="with --servo: these servos' horns are blocked (position "
                    "frozen, load 100 %% toward the goal while torque is on), e.g. 3 or 1-2")
     p.set_defaults(func=run)
@@ -48,6 +55,9 @@ def run(args: argparse.Namespace) -> int:
             from gaitbot.files import check_writable
             check_writable(args.trace, "--trace")
         from gaitbot.hil import serve_robot
+        from gaitbot.world import parse_world
+
+        world = parse_world(args.world) if args.world else None
 
         if args.baud is not None:
             from gaitbot.errors import GaitbotError
@@ -57,12 +67,12 @@ def run(args: argparse.Namespace) -> int:
                 if problem:
                     raise GaitbotError(f"--baud: {problem}")
         return serve_robot(args.robot, calibration=args.calibration, faster=args.faster, held=args.held,
-                           baud=args.baud, trace_path=args.trace)
+                           baud=args.baud, trace_path=args.trace, world=world, seed=args.seed)
     if not args.servo:
         from gaitbot.errors import GaitbotError
         raise GaitbotError("--servo or --robot: give servos (e.g. --servo xl430-w250:1-8) or a robot file")
     given = [f for f, on in (("--faster", args.faster), ("--held", args.held), ("--calibration", args.calibration),
-                             ("--trace", args.trace)) if on]
+                             ("--trace", args.trace), ("--world", args.world)) if on]
     if given:  # these move a twin, which only --robot has
         from gaitbot.errors import GaitbotError
         raise GaitbotError(f"{given[0]}: only with --robot (the servos moved by the robot's twin); "

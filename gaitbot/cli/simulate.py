@@ -25,6 +25,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--lock", action="append", default=None, metavar="JOINT=ANGLE",
                    help="play on a body whose JOINT servo is stuck at ANGLE degrees (repeatable; "
                         "replaces the run's damage)")
+    p.add_argument("--robot", metavar="ROBOT",
+                   help="play GAIT once in this robot file's twin (its servos, its [world], e.g. a fitted one from "
+                        "gaitbot fit-twin) as gaitbot deploy --duration plays it (ramp, switches, stand, torque off); "
+                        "distance_m is how far the robot would go (what gaitbot emulate reports, a tape measures)")
     p.add_argument("--json", action="store_true", help="print the full result as JSON")
     p.set_defaults(func=run)
 
@@ -34,6 +38,8 @@ def run(args: argparse.Namespace) -> int:
 
     from gaitbot.evolve.replay import replay
 
+    if args.robot:
+        return _on_robot(args)
     damage = None
     if args.disable is not None or args.lock is not None:
         from gaitbot.twin.trials import Damage
@@ -57,4 +63,39 @@ def run(args: argparse.Namespace) -> int:
           f"min_height_m: {row['min_height_m']:.4f}")
     if not row["ok"]:
         print("warning: the simulation went unstable (MuJoCo warning); fitness set to 0")
+    return 0
+
+
+def _on_robot(args: argparse.Namespace) -> int:
+    """``--robot``: the gait as a deploy plays it, in the robot's twin (``gaitbot.hil.play``)."""
+    import json
+
+    from gaitbot.errors import GaitbotError
+    from gaitbot.gait import Gait
+    from gaitbot.hil.play import play_deploy
+    from gaitbot.hil.servo_params import load_servo_params
+    from gaitbot.robot import load_robot_and_calibration
+    from gaitbot.world import world_text
+
+    given = [f for f, on in (("--model", args.model), ("--fitness", args.fitness),
+                             ("--disable", args.disable), ("--lock", args.lock)) if on]
+    if given:
+        raise GaitbotError(f"{given[0]} and --robot: give one; --robot plays the gait on the robot file's twin")
+    gait = Gait.load(args.gait)
+    cal = load_robot_and_calibration(args.robot)
+    duration = args.duration if args.duration is not None else float(gait.provenance.get("duration_s", 20.0))
+    if not duration > 0:
+        raise GaitbotError(f"--duration: {duration!r}; expected seconds > 0")
+    params = load_servo_params(args.robot, cal.robot.joint_names)
+    played = play_deploy(cal, gait, duration_s=duration, servo_params=params)
+    world = world_text(cal.robot.world)
+    if args.json:
+        print(json.dumps({"gait": str(args.gait), "robot": str(args.robot), "model": cal.robot.model,
+                          "world": dict(cal.robot.world), "duration_s": duration,
+                          "distance_m": played.travelled_m, "upright": played.upright}))
+        return 0
+    print(f"model: {cal.robot.model}  robot: {cal.robot.name}  world: {world}")
+    print(f"played as gaitbot deploy --duration {duration:g} plays it (ramp in, {duration:g} s, stand, torque off)")
+    print(f"upright: {'yes' if played.upright else 'no'}")
+    print(f"distance_m: {played.travelled_m!r}")
     return 0

@@ -19,13 +19,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--held", action="store_true", help="robot held in the air (for gaitbot identify)")
     p.add_argument("--baud", type=int, help="bit/s (default: the robot file's)")
     p.add_argument("--trace", metavar="FILE", help="write the torso trace CSV here on exit")
+    p.add_argument("--world", metavar="NAME=VALUE,...", help="a hidden world (gaitbot.world's factors)")
     args = p.parse_args(argv)
     from gaitbot.errors import GaitbotError
     from gaitbot.hil.serve import serve_robot
 
     try:
+        from gaitbot.world import parse_world
+
+        world = parse_world(args.world) if args.world else None
         return serve_robot(args.robot, calibration=args.calibration, faster=args.faster, clock_path=args.clock,
-                           held=args.held, baud=args.baud, trace_path=args.trace)
+                           held=args.held, baud=args.baud, trace_path=args.trace, world=world)
     except GaitbotError as exc:
         print(f"gaitbot emulate: error: {exc}", file=sys.stderr)
         return 2

@@ -70,8 +70,8 @@ DIST_SCALE_M = 0.02
 DIST_REL = 0.03
 E_FLOOR = 0.01
 SCREEN_X = 0.5
-SCREEN_REL = 0.01
-UNCERTAINTY_STEP = 0.1
+SCREEN_REL = 0.05
+UNCERTAINTY_STEP = 0.25
 UNCERTAINTY_RISE = 0.1
 SIGMA0 = 0.3
 #: Shortest log fit-twin accepts, seconds of walking (a few cycles of the gait).
@@ -280,6 +280,7 @@ def fit_twin(robot_path: str | os.PathLike, logs: Sequence[str | os.PathLike], *
         raise FitError(str(exc)) from None
     _check_inputs(cal, read, distances, factors)
     base = check_world(cal.robot.world, what="world")
+    say(f"fitting the twin of {cal.robot.name} to {len(logs)} log(s) ...")
     if workers is None:
         workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     workers = max(1, min(int(workers), 32))
@@ -310,40 +311,38 @@ def fit_twin(robot_path: str | os.PathLike, logs: Sequence[str | os.PathLike], *
         say(f"fitting {', '.join(active) or 'nothing'}"
             + (f"; the logs cannot identify {', '.join(sorted(unidentified))}" if unidentified else ""))
 
-        # 2. CMA-ES
-        best_x, best = np.zeros(len(active)), before
+        # 2. CMA-ES, from the screen's best guess: each factor at the best of its three probes
+        guess = np.array([(0.0, -SCREEN_X, SCREEN_X)[int(np.argmin([before.total, got[1 + 2 * factors.index(n)].total,
+                                                                    got[2 + 2 * factors.index(n)].total]))]
+                          for n in active])
+        start = before
+        if guess.any():
+            tried = ev([world_at(active, guess)])[0]
+            if tried.total < before.total:
+                start = tried
+            else:
+                guess = np.zeros(len(active))
+        best_x, best = guess, start
         if active:
-            best_x, best = _cma(ev, active, world_at, before, evaluations, seed, say)
+            best_x, best = _cma(ev, active, world_at, guess, start, evaluations, seed, say)
 
-        # 3. uncertainty
+        # 3. uncertainty: the curvature of E along each fitted factor at the best world
         uncertainty: dict[str, float] = {}
-        if active:
-            h = UNCERTAINTY_STEP
-            steps = []
-            for i in range(len(active)):
-                for s in (-h, h):
-                    x = best_x.copy()
-                    x[i] = x[i] + s
-                    steps.append(world_at(active, x))
-            around = ev(steps)
-            rise = UNCERTAINTY_RISE * best.total + E_FLOOR
-            keep = []
-            for i, n in enumerate(active):
-                curv = (around[2 * i].total + around[2 * i + 1].total - 2 * best.total) / h ** 2
-                half_x = math.sqrt(rise / curv) if curv > 0 else math.inf
-                if half_x > 1.0:
-                    unidentified[n] = "the error hardly changes across its range"
-                    continue
-                keep.append(n)
-                uncertainty[n] = half_x * _dvalue_dx(n, base.get(n, BY_NAME[n].nominal), float(best_x[i]))
-            if len(keep) < len(active):
-                kept_x = [best_x[active.index(n)] for n in keep]
-                best = ev([world_at(keep, kept_x)])[0]
-                best_x, active = np.array(kept_x), keep
+        h = UNCERTAINTY_STEP
+        steps = []
+        for i in range(len(active)):
+            for s in (-h, h):
+                x = best_x.copy()
+                x[i] = x[i] + s
+                steps.append(world_at(active, x))
+        around = ev(steps) if steps else []
+        rise = UNCERTAINTY_RISE * best.total + E_FLOOR
+        for i, n in enumerate(active):
+            curv = (around[2 * i].total + around[2 * i + 1].total - 2 * best.total) / h ** 2
+            half_x = min(math.sqrt(rise / curv), 2.0) if curv > 0 else 2.0  # 2: the whole range
+            uncertainty[n] = half_x * _dvalue_dx(n, base.get(n, BY_NAME[n].nominal), float(best_x[i]))
         world = world_at(active, best_x)
         after = best
-        if after.total > before.total:  # never worse than where it started
-            world, after, active, uncertainty = dict(base), before, [], {}
     finally:
         ev.close()
     return FitResult(robot_path=str(robot_path), calibration_path=None if calibration_path is None
@@ -357,7 +356,7 @@ def _fmt(values: Sequence[float]) -> str:
     return ", ".join(f"{v:.3g}" for v in values)
 
 
-def _cma(ev: _Evaluator, names: list[str], world_at, start: Error, evaluations: int, seed: int,
+def _cma(ev: _Evaluator, names: list[str], world_at, x0: np.ndarray, start: Error, evaluations: int, seed: int,
          say: Callable[[str], None]) -> tuple[np.ndarray, Error]:
     """CMA-ES over ``names``' coordinates; the best x and its error. cma draws from numpy's global
     generator: it is seeded here and put back afterwards (as ``gaitbot.evolve.cmaes`` does)."""
@@ -365,10 +364,10 @@ def _cma(ev: _Evaluator, names: list[str], world_at, start: Error, evaluations: 
 
     saved = np.random.get_state()
     try:
-        es = cma.CMAEvolutionStrategy(np.zeros(len(names)), SIGMA0,
+        es = cma.CMAEvolutionStrategy(np.asarray(x0, dtype=float), SIGMA0,
                                       {"bounds": [-1.0, 1.0], "seed": int(seed) + 1, "verbose": -9,
                                        "maxfevals": evaluations, "tolfun": 1e-4, "tolx": 1e-3})
-        best_x, best = np.zeros(len(names)), start
+        best_x, best = np.asarray(x0, dtype=float), start
         used = 0
         while not es.stop() and used < evaluations:
             xs = es.ask()

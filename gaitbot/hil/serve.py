@@ -13,19 +13,21 @@ import sys
 import tempfile
 import threading
 from pathlib import Path
-from typing import TextIO
+from typing import Mapping, TextIO
 
 from gaitbot.hil.clock import SharedClock
 from gaitbot.hil.servo_params import load_servo_params
 from gaitbot.hil.twin_servos import TwinServos
 from gaitbot.robot import load_robot_and_calibration
+from gaitbot.world import world_text
 
 
 def serve_robot(robot_path: str | os.PathLike, *, calibration: str | os.PathLike | None = None,
                 faster: bool = False, clock_path: str | os.PathLike | None = None, held: bool = False,
                 baud: int | None = None, trace_path: str | os.PathLike | None = None,
                 out: TextIO = sys.stdout, err: TextIO = sys.stderr,
-                stop: threading.Event | None = None) -> int:
+                stop: threading.Event | None = None, world: Mapping[str, float] | None = None,
+                seed: int = 0) -> int:
     """Serve ``robot_path``'s servos, moved by its MuJoCo twin, on a new pty; returns the exit code 0.
 
     ``calibration``: how the servos are mounted on the twin (default: the robot's calibration
@@ -35,6 +37,9 @@ def serve_robot(robot_path: str | os.PathLike, *, calibration: str | os.PathLike
     identify``). ``baud``: bit/s (default the robot file's). ``trace_path``: write the torso
     trace CSV there on exit. ``stop``: an event that ends serving (tests; else SIGTERM/Ctrl-C).
     Servo parameters measured by ``gaitbot identify`` (robot file or ``NAME.servo.toml``) are used.
+    ``world``: factors (``gaitbot.world``) that make the twin's world differ: the robot file's
+    ``[world]`` with these replacing or adding to it (a hidden world to fit against); ``seed``:
+    its sensor noise's.
     """
     cal = load_robot_and_calibration(robot_path, calibration)
     params = load_servo_params(robot_path, cal.robot.joint_names)
@@ -46,8 +51,9 @@ def serve_robot(robot_path: str | os.PathLike, *, calibration: str | os.PathLike
             os.close(fd)
             clock_path = made_clock = made
         clock = SharedClock(clock_path, create=not Path(clock_path).exists() or made_clock is not None)
+    played = {**cal.robot.world, **(world or {})}
     twin = TwinServos(cal, clock=clock.now if clock else None, held=held, servo_params=params,
-                      baud=baud, background=not faster)
+                      baud=baud, background=not faster, world=played, seed=seed)
     stop = stop or threading.Event()
     in_main = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGTERM, lambda *_: stop.set()) if in_main else None
@@ -61,6 +67,7 @@ def serve_robot(robot_path: str | os.PathLike, *, calibration: str | os.PathLike
         print(f"twin of {r.name} ({twin.morphology.name}{', held in the air' if held else ''}): "
               f"{len(r.joints)} {r.protocol.value} servos at {baud or r.baud} bit/s, {mode}"
               + (f", measured servo parameters for {', '.join(params)}" if params else "")
+              + (f", world {world_text(twin.world)}" if twin.world else "")
               + "; Ctrl-C stops", file=err, flush=True)
         try:
             while not stop.wait(0.2):

@@ -52,6 +52,7 @@ OUTPUT_ARGS = {
     "compare": ["telemetry.csv", "--robot", ROBOT],
     "deploy": [GAIT, "--robot", ROBOT, "--port", NOT_A_PORT],
     "emulate": ["--robot", ROBOT],
+    "fit-twin": ["telemetry.csv", "--robot", ROBOT],
     "transfer": [GAIT],
     "bench-servo": ["sts3215", "--goal", "goal.csv", "--mass", "0.5", "--arm-mass", "0.1", "--length", "0.1"],
     "import-robot": [str(ROOT / "calibration" / "pupper12" / "pupper12.xml"), "--servo", "sts3215"],
@@ -65,6 +66,8 @@ LONG_RUNNING = {
     "experiment": (["thesis", "--models", "thesis-1", "--generations", "1000", "--seeds", "1", "--duration",
                     "0.2", "--threads", "1", "--out", "{tmp}/exp"], "stderr", "gen 1/1000"),
     "emulate": (["--servo", "xl430-w250:1"], "stdout", "/dev/"),
+    "fit-twin": ([str(ROOT / "tests" / "hil" / "data" / "thesis-1.hidden.telemetry.csv"), "--robot", ROBOT,
+                  "--workers", "1", "--out", "{tmp}/fitted.robot.toml"], "stderr", "fitting the twin of"),
     "repertoire": (["--model", "thesis-1", "--evaluations", "100000", "--duration", "0.2", "--threads", "1",
                     "--out", "{tmp}/rep"], "stderr", "batch 1/"),
 }

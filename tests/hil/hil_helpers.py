@@ -91,3 +91,35 @@ class EmulatorProcess:
         if self.proc.poll() is None:
             self.proc.kill()
             self.proc.wait()
+
+
+class VirtualClock:
+    """A clock that moves only when slept on: an in-process deploy in lockstep with the twin."""
+
+    def __init__(self, start_s: float = 1000.0) -> None:
+        self.t = start_s
+
+    def now(self) -> float:
+        return self.t
+
+    def sleep(self, dt_s: float) -> None:
+        if dt_s > 0:
+            self.t += dt_s
+
+
+def deploy_on_world(robot: Path, gait: Path, *, world: dict, duration_s: float, telemetry: Path | None = None):
+    """``gaitbot deploy`` of ``gait`` for ``duration_s`` to the twin-driven emulator playing
+    ``world`` (in memory, virtual clock: deterministic); returns (PlayResult, the emulator's report)."""
+    from gaitbot.deploy.session import deploy, prepare
+    from gaitbot.hil.twin_servos import TwinServos
+    from gaitbot.servo.bus import open_bus
+
+    cal = load_robot_and_calibration(robot)
+    clock = VirtualClock()
+    twin = TwinServos(cal, clock=clock.now, background=False, world=world)
+    plan = prepare(gait, robot, duration_s=duration_s)
+    result = deploy(plan, "memory", telemetry_path=telemetry, say=lambda s: None, clock=clock.now,
+                    sleep=clock.sleep, open_bus=lambda port, **kw: open_bus(port_handler=twin.emulator.memory_port(), **kw))
+    with twin.lock:
+        twin.sync()
+    return result, twin.report()
