@@ -71,6 +71,14 @@ def deploy_on_emulator(robot: Path, gait: Path, world: str, tmp: Path, telemetry
     return float(next(line.split()[1] for line in out.splitlines() if line.startswith("travelled ")))
 
 
+def _children_cpu_s() -> float:
+    """CPU seconds (user + system) of every finished child process so far (fit-twin and its workers)."""
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def gaitbot(*args: object) -> str:
     p = subprocess.run([sys.executable, "-m", "gaitbot", *map(str, args)], capture_output=True, text=True, cwd=REPO)
     if p.returncode != 0:
@@ -105,10 +113,10 @@ def main() -> int:
             measured_a = deploy_on_emulator(robot, GAIT_A, world, tmp, log)
             fitted = tmp / f"fitted{k}.robot.toml"
             extra = ["--evaluations", args.evaluations] if args.evaluations else []
-            t = time.perf_counter()
+            t, cpu = time.perf_counter(), _children_cpu_s()
             fit_out = gaitbot("fit-twin", log, "--robot", robot, "--distance", f"{measured_a:.4f}", "--out", fitted,
                               "--workers", args.workers, *extra)
-            fit_s = time.perf_counter() - t
+            fit_s, fit_cpu_s = time.perf_counter() - t, _children_cpu_s() - cpu
             truth_b = deploy_on_emulator(robot, GAIT_B, world, tmp, None)
             fit_b, nom_b = simulated_m(GAIT_B, fitted), simulated_m(GAIT_B, robot)
             before, after = compare_rms(log, robot), compare_rms(log, fitted)
@@ -116,7 +124,8 @@ def main() -> int:
             rows.append((world, fit_s, truth_b, fit_b, nom_b, before, after, ok))
             print(f"world {k}: {world}")
             print("\n".join("  " + line for line in fit_out.splitlines()))
-            print(f"  gait A measured {measured_a:.3f} m; fit-twin {fit_s:.0f} s wall on {args.workers} workers")
+            print(f"  gait A measured {measured_a:.3f} m; fit-twin {fit_s:.0f} s wall on {args.workers} workers, "
+                  f"{fit_cpu_s:.0f} CPU-s (÷ {args.workers} = {fit_cpu_s / args.workers:.0f} s on {args.workers} free cores)")
             print(f"  gait B on the hidden world {truth_b:.3f} m; fitted twin {fit_b:.3f} m "
                   f"({(fit_b - truth_b) / truth_b:+.1%}); unfitted twin {nom_b:.3f} m "
                   f"({(nom_b - truth_b) / truth_b:+.1%}); {'PASS' if ok else 'FAIL'} (10 % + 5 cm, closer)")

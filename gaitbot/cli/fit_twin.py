@@ -28,9 +28,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, metavar="FITTED.robot.toml",
                    help="the fitted robot file to write (its calibration is copied beside it)")
     p.add_argument("--factors", metavar="NAME,...",
-                   help="the factors to fit (default: all but noise_deg)")
+                   help="the factors to fit (default: friction, mass, tilt_deg, speed, kp, backlash_deg, "
+                        "latency_s; docs/fit.md says why)")
     p.add_argument("--evaluations", type=int, default=None, metavar="N",
-                   help="most replays CMA-ES may use (default 240)")
+                   help="most replays CMA-ES may use (default 400)")
     p.add_argument("--workers", type=int, default=None, metavar="N", help="processes (default: one per core)")
     p.add_argument("--seed", type=int, default=0, help="CMA-ES's seed (default 0)")
     p.add_argument("--pose-s", type=float, metavar="S", help="seconds per pose as played (default: read off the log)")

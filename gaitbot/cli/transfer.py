@@ -27,6 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "the same figure bit for bit)")
     p.add_argument("--address", default=None, metavar="HOST:PORT",
                    help="with --backend ray: the cluster's head (default $RAY_ADDRESS, else a private Ray here)")
+    p.add_argument("--robot", metavar="ROBOT", help="replay on this robot file's twin (its body, servos and "
+                                                    "[world]: the suite centred on a fitted world, docs/fit.md)")
     p.add_argument("--out", metavar="DIR", help="folder for transfer.json and transfer.png "
                                                 "(default: the gait file's folder)")
     p.set_defaults(func=run)
@@ -57,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"replaying {args.gait} under {suite} and {args.samples} joint samples ...", file=sys.stderr)
     try:
         r, path, fig = write_transfer(args.gait, out, samples=args.samples, seed=args.seed, nthread=args.threads,
-                                      suite=suite, backend=backend)
+                                      suite=suite, backend=backend, robot=args.robot)
     finally:
         backend.close()
     print(f"{r.suite}: nominal {r.nominal_m:.3f} m in {r.duration_s:g} s"

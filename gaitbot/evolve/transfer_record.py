@@ -29,26 +29,39 @@ ROBOT_EVALUATION = {"trials": 6, "randomize": "transfer", "rank": "min"}
 
 
 def measure_transfer(gait_path: str | os.PathLike, *, samples: int = 64, seed: int = 0,
-                     nthread: int | None = None, suite: str = SUITE_VERSION, backend: Any = None) -> TransferResult:
+                     nthread: int | None = None, suite: str = SUITE_VERSION, backend: Any = None,
+                     robot: str | os.PathLike | None = None) -> TransferResult:
     """The transfer figure of a gait file, on the body and servos its run scored it on
     (``evolve.replay.gait_body``), over the gait's own duration (provenance, else 20 s).
-    ``backend``: a ``backends.RayBackend`` to score on (None or local: here, ``nthread`` threads)."""
+    ``backend``: a ``backends.RayBackend`` to score on (None or local: here, ``nthread`` threads).
+    ``robot``: a robot file instead: its body, its servos and, centring the suite, its ``[world]``
+    (a fitted robot file's)."""
     gait = Gait.load(gait_path)
-    morph, servo_params = gait_body(gait, path=gait_path)
+    world = None
+    if robot is not None:
+        from gaitbot.hil.servo_params import robot_twin_servos
+        from gaitbot.robot import load_robot
+        from gaitbot.twin.morphology import as_morphology
+
+        model, servo_params = robot_twin_servos(robot)
+        morph, world = as_morphology(model), dict(load_robot(robot).world)
+    else:
+        morph, servo_params = gait_body(gait, path=gait_path)
     duration_s = float(gait.provenance.get("duration_s", 20.0))
     runner = None
     if backend is not None and backend.name != "local":
         runner = backend.transfer_runner(morph, gait, servo_params=servo_params, duration_s=duration_s, seed=seed)
     return transfer(morph, gait, servo_params=servo_params, samples=samples, seed=seed, suite=suite,
-                    duration_s=duration_s, nthread=nthread, run_chunks=runner)
+                    duration_s=duration_s, nthread=nthread, run_chunks=runner, world=world)
 
 
 def write_transfer(gait_path: str | os.PathLike, out_dir: str | os.PathLike | None = None, *,
                    samples: int = 64, seed: int = 0, nthread: int | None = None, suite: str = SUITE_VERSION,
-                   backend: Any = None) -> tuple[TransferResult, Path, Path]:
+                   backend: Any = None, robot: str | os.PathLike | None = None) -> tuple[TransferResult, Path, Path]:
     """Measure the gait file's transfer figure; write it to ``out_dir`` (default: beside the file)."""
     out = Path(out_dir) if out_dir is not None else Path(gait_path).parent
-    r = measure_transfer(gait_path, samples=samples, seed=seed, nthread=nthread, suite=suite, backend=backend)
+    r = measure_transfer(gait_path, samples=samples, seed=seed, nthread=nthread, suite=suite, backend=backend,
+                         robot=robot)
     data = r.to_dict()
     data["gait"] = str(gait_path)
     out.mkdir(parents=True, exist_ok=True)

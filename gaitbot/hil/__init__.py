@@ -8,7 +8,9 @@ Modules: ``twin_servos`` (the emulator's servos joined to a MuJoCo twin of the r
 clock shared with the client), ``servo_params`` (measured servo parameters: file and model),
 ``compare`` (a telemetry log replayed in the twin: the reality gap per joint), ``identify``
 (step responses on one joint → fitted servo parameters), ``agreement`` (a deployed walk
-against the twin's evaluation). Imports servo, twin and robot only (``compare`` and
+against the twin's evaluation), ``play`` (a deploy played in the twin; a telemetry log
+replayed), ``fit`` (``gaitbot fit-twin``: telemetry and distances → a fitted robot file).
+Imports servo, twin, robot and world only (``compare`` and
 ``identify`` are imported by name, not here, to keep matplotlib out of ``import gaitbot.hil``).
 """
 

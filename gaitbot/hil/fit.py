@@ -18,17 +18,18 @@ the servos, the distance what the angles barely see (the floor's friction, the t
 
 How (our reading of the field: simulators tuned by CMA-ES to real-versus-simulated distances):
 
-1. **Screen** every factor asked for: the error at the robot file's world and with that factor
-   alone moved half its search range either way. A factor that moves E by less than
-   ``SCREEN_REL`` is one the logs cannot identify: it stays at the robot file's value.
+1. **Screen** every factor asked for (``DEFAULT_FACTORS``): the error at the robot file's
+   world and with that factor alone moved half its search range either way. A factor that
+   moves E by less than ``SCREEN_REL`` is one the logs cannot identify: it stays at the robot
+   file's value.
 2. **CMA-ES** (``cma``) over the rest, each on a coordinate x ∈ [−1, 1] (``SEARCH``): a factor
    ``value × 2^x``, an offset ``value + x × span`` (deadband, backlash and latency kept ≥ 0),
-   from x = 0 (the robot file's world), σ0 = 0.3, every population's worlds replayed in
-   parallel on ``workers`` processes; at most ``evaluations`` replays.
-3. **Uncertainty** per fitted factor: the error at the best world ± a small step gives its
-   curvature; the uncertainty is the half-width over which E rises by 10 % (+ ``E_FLOOR``),
-   in the factor's unit. A factor whose half-width is wider than its search range is not
-   identified after all: it goes back to the robot file's value.
+   from the screen's guess (each factor at the best of its three probes, if that world beats
+   the robot file's; else x = 0), σ0 = 0.3, every population's worlds replayed in parallel on
+   ``workers`` processes; at most ``evaluations`` replays.
+3. **Uncertainty** per fitted factor: the error at the best world ± ``UNCERTAINTY_STEP`` gives
+   its curvature; the uncertainty is the half-width over which E rises by 10 % (+
+   ``E_FLOOR``), in the factor's unit (at most the whole search range).
 
 ``noise_deg`` is never fitted: sensor noise is a random realization, which a replay cannot
 match step for step (it shows as a floor under the angle error instead).
@@ -62,8 +63,20 @@ SEARCH: Mapping[str, tuple[str, float]] = {
 }
 #: Factors a replay cannot fit, and why.
 NOT_FITTED = {"noise_deg": "sensor noise is a random realization: a replay cannot match it step for step"}
-#: Fitted unless ``factors`` says otherwise: every factor but those.
-DEFAULT_FACTORS = tuple(n for n in NAMES if n not in NOT_FITTED)
+#: Fitted unless ``factors`` says otherwise (our choice, measured on benchmarks/bench_fit.py's
+#: worlds): the seven that change a walk most. ``torque`` is left out because the logs cannot
+#: tell it from ``mass``: every mass and every servo × a walks as before (gravity, inertia,
+#: friction and the servos' force, gain, damping all scale by a; only the floor contact's
+#: springiness does not), and reads the same load in % of stall; so ``mass`` stands for mass ÷
+#: torque (fitted on both, they wandered along that line, spending replays). The other three
+#: are weakly identified by joint logs and trade off against these (contact damping shows only
+#: at impacts, a centre-of-mass shift against the tilt, a deadband against kp): fitted with
+#: them, CMA-ES spent its replays moving them to absorb the walk's chaos. Ask with ``factors``.
+DEFAULT_FACTORS = ("friction", "mass", "tilt_deg", "speed", "kp", "backlash_deg", "latency_s")
+#: Why a factor is not fitted by default.
+NOT_BY_DEFAULT = {n: "not fitted by default (weakly identified; ask with --factors)"
+                  for n in NAMES if n not in DEFAULT_FACTORS and n not in NOT_FITTED}
+NOT_BY_DEFAULT["torque"] = "not fitted by default: to the logs it is mass's inverse (mass stands for mass / torque)"
 POS_SCALE_DEG = 1.0
 LOAD_SCALE = 5.0
 DIST_SCALE_M = 0.02
@@ -79,7 +92,7 @@ MIN_LOG_S = 5.0
 #: A logged present angle is a tick through the calibration, printed to 0.001°: it maps back
 #: onto the robot's tick grid within this (a log from a robot with other servos does not).
 GRID_TOL_DEG = 0.002
-DEFAULT_EVALUATIONS = 240
+DEFAULT_EVALUATIONS = 400
 BAD_ERROR = 1e6  # the error of a world the twin cannot play (unstable simulation)
 
 
@@ -300,7 +313,8 @@ def fit_twin(robot_path: str | os.PathLike, logs: Sequence[str | os.PathLike], *
         before = got[0]
         say(f"error at the robot file's world: {before.total:.4g} (angles {_fmt(before.rms_deg)}°, "
             f"loads {_fmt(before.rms_load)}); screening {len(factors)} factors ...")
-        unidentified: dict[str, str] = {n: why for n, why in NOT_FITTED.items() if n not in factors}
+        unidentified: dict[str, str] = {n: why for n, why in {**NOT_FITTED, **NOT_BY_DEFAULT}.items()
+                                        if n not in factors}
         active = []
         for i, n in enumerate(factors):
             lo, hi = got[1 + 2 * i].total, got[2 + 2 * i].total
@@ -308,8 +322,11 @@ def fit_twin(robot_path: str | os.PathLike, logs: Sequence[str | os.PathLike], *
                 unidentified[n] = "the logs do not change when it does"
             else:
                 active.append(n)
+        by_why: dict[str, list[str]] = {}
+        for n, why in unidentified.items():
+            by_why.setdefault(why, []).append(n)
         say(f"fitting {', '.join(active) or 'nothing'}"
-            + (f"; the logs cannot identify {', '.join(sorted(unidentified))}" if unidentified else ""))
+            + "".join(f"; kept {', '.join(ns)} ({why})" for why, ns in by_why.items()))
 
         # 2. CMA-ES, from the screen's best guess: each factor at the best of its three probes
         guess = np.array([(0.0, -SCREEN_X, SCREEN_X)[int(np.argmin([before.total, got[1 + 2 * factors.index(n)].total,

@@ -237,17 +237,18 @@ class TwinServos:
             self._set_torque(k, bool(value))
 
     def _set_goal(self, k: int, tick: float) -> None:
-        if self._plain:
-            self._goal_ticks[k] = tick
-            angles = self.calibration.ticks_to_angles(self._goal_ticks)
-            self.data.ctrl[self._act[k]] = angle_to_qpos_rad(angles[k])
-            return
         before = self.calibration.ticks_to_angles(self._goal_ticks)[k]
         self._goal_ticks[k] = tick
-        angle = self.calibration.ticks_to_angles(self._goal_ticks)[k]
-        if angle != before:
-            self._side[k] = math.copysign(1.0, angle - before)
-        q = float(angle_to_qpos_rad(angle)) - self._side[k] * self._half_play_rad
+        self._apply_goal(k, before, self.calibration.ticks_to_angles(self._goal_ticks)[k])
+
+    def _apply_goal(self, k: int, before_deg: float, angle_deg: float) -> None:
+        """Joint ``k``'s goal moved from ``before_deg`` to ``angle_deg``: its servo's target."""
+        if self._plain:
+            self.data.ctrl[self._act[k]] = angle_to_qpos_rad(angle_deg)
+            return
+        if angle_deg != before_deg:
+            self._side[k] = math.copysign(1.0, angle_deg - before_deg)
+        q = float(angle_to_qpos_rad(angle_deg)) - self._side[k] * self._half_play_rad
         if self._latency_s and self.t_start is not None:
             due = int(math.floor((self.clock() + self._latency_s - self.t_start) / self.dt_s + 1e-9))
             self._pending.append((due, k, q))
@@ -270,8 +271,11 @@ class TwinServos:
         would (the twin is first stepped up to now; no bus)."""
         with self.lock:
             self.sync()
-            for k, t in enumerate(np.asarray(ticks, dtype=float).reshape(self.n_joints)):
-                self._set_goal(k, t)
+            before = self.calibration.ticks_to_angles(self._goal_ticks)
+            self._goal_ticks[:] = np.asarray(ticks, dtype=float).reshape(self.n_joints)
+            after = self.calibration.ticks_to_angles(self._goal_ticks)
+            for k in range(self.n_joints):
+                self._apply_goal(k, before[k], after[k])
 
     @property
     def goal_ticks(self) -> np.ndarray:

@@ -39,10 +39,11 @@ def perturbed_model(base: mujoco.MjModel, values: Mapping[str, Any]) -> mujoco.M
 
 
 def tilt_floor(m, base, tilt_deg: float) -> None:
-    """Write into ``m`` the gravity of ``base`` as on a floor pitched by ``tilt_deg`` about y
-    (the floor stays level in the model; gravity tilts the other way: + is downhill along +x)."""
+    """Write into ``m`` the gravity of ``base`` as on a floor pitched ``tilt_deg`` further about y
+    than ``base``'s (the floor stays level in the model; gravity tilts the other way: + is
+    downhill along +x). A twin's own gravity is straight down: then ``tilt_deg`` is the pitch."""
     g = float(np.linalg.norm(base.opt.gravity))
-    t = math.radians(tilt_deg)
+    t = math.radians(tilt_deg) + math.atan2(float(base.opt.gravity[0]), -float(base.opt.gravity[2]))
     m.opt.gravity[:] = [g * math.sin(t), 0.0, -g * math.cos(t)]
 
 
@@ -57,3 +58,20 @@ def scale_servos(m, base, *, torque, speed, kp=1.0) -> None:
     dofs = m.jnt_dofadr[m.actuator_trnid[:, 0]]
     m.dof_damping[dofs] = base.dof_damping[dofs] * k / s
     m.dof_armature[dofs] = base.dof_armature[dofs] * k / s
+
+
+def model_part(world: Mapping[str, Any]) -> dict[str, Any]:
+    """The factors of ``world`` that change the compiled model (``gaitbot.world``'s ``"model"``)."""
+    from gaitbot.world import BY_NAME
+
+    return {k: v for k, v in world.items() if k in BY_NAME and BY_NAME[k].applies == "model"}
+
+
+def centred(condition: Mapping[str, float], world: Mapping[str, float]) -> dict[str, float]:
+    """A transfer condition's control factors around ``world``'s: latency and backlash add, sensor
+    noise adds in quadrature (the model factors are centred by perturbing the world's model)."""
+    out = dict(condition)
+    out["latency_s"] = condition.get("latency_s", 0.0) + world.get("latency_s", 0.0)
+    out["backlash_deg"] = condition.get("backlash_deg", 0.0) + world.get("backlash_deg", 0.0)
+    out["noise_deg"] = math.hypot(condition.get("noise_deg", 0.0), world.get("noise_deg", 0.0))
+    return out

@@ -41,7 +41,7 @@ records its ``suite`` so figures of different suites are never compared.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Callable, Mapping, Sequence
 
@@ -55,7 +55,7 @@ from gaitbot.twin.build import build_spec
 from gaitbot.twin.evaluate import UPRIGHT_MIN_COS, compiled_model, default_nthread, gait_controls
 from gaitbot.twin.fitness import planar_distance_m
 from gaitbot.twin.morphology import as_morphology
-from gaitbot.twin.perturb import perturbed_model
+from gaitbot.twin.perturb import centred, model_part, perturbed_model
 from gaitbot.twin.rollout import Torso, rollout
 from gaitbot.world import NOMINAL as WORLD_NOMINAL
 
@@ -133,6 +133,7 @@ class TransferResult:
     samples: list[dict[str, Any]]   # the drawn values, distance_m, kept, upright
     seed: int
     duration_s: float
+    world: Mapping[str, float] = field(default_factory=dict)  # the world the suite is centred on ({}: the twin's)
 
     @property
     def sample_kept(self) -> np.ndarray:
@@ -151,10 +152,13 @@ class TransferResult:
         return summary_text(self.summary(), len(self.samples))
 
     def to_dict(self) -> dict[str, Any]:
-        return {"format": "gaitbot.transfer/1", "suite": self.suite, "seed": self.seed,
-                "duration_s": self.duration_s, "nominal_m": self.nominal_m,
-                "nominal_upright": self.nominal_upright, "summary": self.summary(),
-                "factors": self.factors, "samples": self.samples}
+        d = {"format": "gaitbot.transfer/1", "suite": self.suite, "seed": self.seed,
+             "duration_s": self.duration_s, "nominal_m": self.nominal_m,
+             "nominal_upright": self.nominal_upright, "summary": self.summary(),
+             "factors": self.factors, "samples": self.samples}
+        if self.world:
+            d["world"] = dict(self.world)  # centred on a robot file's world (absent: the twin's)
+        return d
 
 
 def condition_distances(model: Any, gait: Gait, conditions: Sequence[Mapping[str, float]], *,
@@ -188,8 +192,8 @@ def condition_distances(model: Any, gait: Gait, conditions: Sequence[Mapping[str
 
 def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, Any]] | None = None,
              samples: int = 64, seed: int = 0, suite: str = SUITE_VERSION, duration_s: float = 20.0,
-             nthread: int | None = None, run_chunks: Callable[..., tuple[np.ndarray, np.ndarray]] | None = None
-             ) -> TransferResult:
+             nthread: int | None = None, run_chunks: Callable[..., tuple[np.ndarray, np.ndarray]] | None = None,
+             world: Mapping[str, float] | None = None) -> TransferResult:
     """Replay ``gait`` on ``model`` (a ``Morphology``, name or .toml; with ``servo_params`` as
     ``twin.evaluate.evaluate``) under ``suite``: every factor alone at both ends, then
     ``samples`` joint draws (from ``seed``). Distance fitness over ``duration_s`` seconds.
@@ -198,6 +202,8 @@ def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, 
     (the Ray backend cuts them into chunks, each scored by ``condition_distances`` with its
     ``first`` index: the same numbers as here); None: here, on ``nthread`` threads.
     ``gaitbot.evolve.transfer_record.measure_transfer`` finds a gait file's body and servos.
+    ``world``: centre the suite on this world (``gaitbot.world``'s factors, a fitted robot
+    file's): the nominal is the twin in that world, factors multiply and offsets add to it.
     """
     if suite not in SUITES:
         raise TransferError(f"suite: {suite!r}; known suites: {', '.join(SUITES)}")
@@ -214,10 +220,18 @@ def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, 
         conditions += [{f.name: f.low}, {f.name: f.high}]
     drawn = [{f.name: float(rng.uniform(f.low, f.high)) for f in continuous} for _ in range(samples)]
     conditions += drawn
+    world = dict(world or {})
+    base = None
+    if world:
+        if run_chunks is not None:
+            raise TransferError("a world to centre on is scored here only; use --backend local with --robot")
+        base = perturbed_model(compiled_model(morph, servo_params), model_part(world))
+        conditions = [centred(c, world) for c in conditions]
     lat = [c.get("latency_s", 0.0) for c in conditions]
     if run_chunks is None:
         dist, upright = condition_distances(morph, gait, conditions, servo_params=servo_params,
-                                            duration_s=duration_s, seed=seed, all_latencies_s=lat, nthread=nthread)
+                                            duration_s=duration_s, seed=seed, all_latencies_s=lat, nthread=nthread,
+                                            base=base)
     else:
         dist, upright = run_chunks(conditions, all_latencies_s=lat)
     nominal = float(dist[0])
@@ -242,14 +256,17 @@ def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, 
             other = spec.compile()
         else:  # "rounded": the model as MuJoCo's own XML writer (6 significant digits) prints it
             other = mujoco.MjModel.from_xml_string(build_spec(morph, servo_params=servo_params).to_xml())
-        d, _ = condition_distances(morph, gait, [{}], duration_s=duration_s, seed=seed, nthread=1, base=other)
+        if world:
+            other = perturbed_model(other, model_part(world))
+        d, _ = condition_distances(morph, gait, [centred({}, world)] if world else [{}], duration_s=duration_s,
+                                   seed=seed, nthread=1, base=other)
         rows.append({"name": f.name, "unit": f.unit, "low": f.low, "high": None,
                      "kept_low": kept(d[0]), "kept_high": None})
     first = 1 + 2 * len(continuous)
     sample_rows = [{**c, "distance_m": float(dist[first + j]), "kept": kept(dist[first + j]),
                     "upright": bool(upright[first + j])} for j, c in enumerate(drawn)]
     return TransferResult(suite=suite, nominal_m=nominal, nominal_upright=bool(upright[0]), factors=rows,
-                          samples=sample_rows, seed=int(seed), duration_s=float(duration_s))
+                          samples=sample_rows, seed=int(seed), duration_s=float(duration_s), world=world)
 
 
 # --- issue 14's probe: seven one-factor perturbations --------------------------------------

@@ -220,3 +220,19 @@ def test_fit_error_is_a_gaitbot_error():
     from gaitbot.errors import GaitbotError
 
     assert issubclass(FitError, GaitbotError)
+
+
+def test_transfer_on_a_robot_file_is_centred_on_its_world():
+    from gaitbot.twin.perturb import centred
+    from gaitbot.twin.transfer import transfer
+
+    assert centred({"latency_s": 0.01, "noise_deg": 0.3}, {"latency_s": 0.02, "noise_deg": 0.4}) == \
+        pytest.approx({"latency_s": 0.03, "backlash_deg": 0.0, "noise_deg": 0.5})
+    gait = Gait.load(DATA / "thesis-1.gait.json")
+    plain = transfer("thesis-1", gait, samples=1, duration_s=1.5, nthread=1)
+    world = {"friction": 0.7, "tilt_deg": 2.0, "latency_s": 0.01}
+    on = transfer("thesis-1", gait, samples=1, duration_s=1.5, nthread=1, world=world)
+    assert on.nominal_m != plain.nominal_m
+    assert on.to_dict()["world"] == world and "world" not in plain.to_dict()
+    again = transfer("thesis-1", gait, samples=1, duration_s=1.5, nthread=1, world={})
+    assert again.to_dict() == plain.to_dict()  # no world: exactly the twin's suite
