@@ -22,6 +22,12 @@ The robot file (TOML) says which body the robot is and how its servos are wired:
     [servo_params.fl_hip]           # optional: measured servo response (gaitbot identify)
     ...
 
+    [world]                         # optional: how this robot's world differs from the twin's
+    friction = 0.82                 # (gaitbot.world's factors; gaitbot fit-twin writes it)
+    torque = 0.9
+    [world.fit]                     # optional: where the values came from (plain data, kept)
+    ...
+
 A joint's optional ``kp`` is its servo's firmware position P gain (Dynamixel Position P
 Gain / P Gain, Feetech P coefficient; register units; default the catalog's factory value)
 and ``vin_v`` its supply voltage (default the catalog's); the twin's measured servo
@@ -87,6 +93,7 @@ from gaitbot.servo.catalog import (
     is_servo_file,
 )
 from gaitbot.servo.servo_file import get_servo, resolve_servo_ref
+from gaitbot.world import WorldError, check_world
 
 ROBOT_FORMAT = "gaitbot.robot/1"
 CALIBRATION_FORMAT = "gaitbot.calibration/1"
@@ -154,6 +161,11 @@ class Robot:
     #: Stall protection (``[stall]`` in the robot file); None: the protocol family's defaults
     #: (``gaitbot.servo.catalog.STALL_DEFAULTS``). Read ``stall_limits``.
     stall: StallLimits | None = None
+    #: The robot's world (``[world]``): ``gaitbot.world`` factor → value, the twin's own where
+    #: absent; the twin-driven emulator, ``gaitbot simulate --robot`` and ``evolve --robot`` play it.
+    world: Mapping[str, float] = field(default_factory=dict)
+    #: Where the world came from (``[world.fit]``, written by ``gaitbot fit-twin``), plain data.
+    world_fit: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def stall_limits(self) -> StallLimits:
@@ -227,7 +239,7 @@ class Robot:
         if fmt != ROBOT_FORMAT:
             raise RobotError(f"format: {fmt!r} is not a robot file format this version reads "
                              f"(expected {ROBOT_FORMAT!r})")
-        known = {"format", "name", "model", "bus", "joints", "servo_params", "stall"}
+        known = {"format", "name", "model", "bus", "joints", "servo_params", "stall", "world"}
         unknown = sorted(set(data) - known)
         if unknown:
             raise RobotError(f"{unknown[0]}: unknown field; a robot file has: {', '.join(sorted(known))}")
@@ -245,9 +257,10 @@ class Robot:
         joint_names = tuple(joint_names)
         joints = _joints(data.get("joints"), joint_names, model_name, Path(base_dir))
         params = _servo_params(data.get("servo_params", {}), joint_names, model_name)
+        world, world_fit = _world(data.get("world", {}))
         return cls(name=name, model=model_name, joints=joints, protocol=protocol, baud=baud,
                    model_source=model_src, path=path, servo_params=params,
-                   stall=_stall_limits(data.get("stall"), protocol))
+                   stall=_stall_limits(data.get("stall"), protocol), world=world, world_fit=world_fit)
 
     def to_toml(self) -> str:
         """The robot file's text (joints in model order)."""
@@ -264,7 +277,47 @@ class Robot:
         for joint, params in self.servo_params.items():
             lines += ["", f"[servo_params.{joint}]"]
             lines += [f"{k} = {_q(v) if isinstance(v, str) else repr(v)}" for k, v in params.items()]
+        if self.world or self.world_fit:
+            lines += ["", "[world]"] + [f"{k} = {float(v)!r}" for k, v in self.world.items()]
+            lines += _toml_table("world.fit", self.world_fit)
         return "\n".join(lines) + "\n"
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return _q(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, (int, float)):
+        return repr(v) if isinstance(v, int) or math.isfinite(v) else ("nan" if v != v else ("inf" if v > 0 else "-inf"))
+    raise RobotError(f"robot file: cannot write {v!r} ({type(v).__name__}) as TOML")
+
+
+def _toml_table(name: str, table: Mapping[str, Any]) -> list[str]:
+    """``[name]`` with its plain values, then its sub-tables (``[name.key]``); empty: nothing."""
+    if not table:
+        return []
+    lines = ["", f"[{name}]"] + [f"{k} = {_toml_value(v)}" for k, v in table.items() if not isinstance(v, Mapping)]
+    for k, v in table.items():
+        if isinstance(v, Mapping):
+            lines += _toml_table(f"{name}.{k}", v)
+    return lines
+
+
+def _world(table: Any) -> tuple[dict[str, float], dict[str, Any]]:
+    """``[world]`` → (factor → value, checked by ``gaitbot.world``; the ``[world.fit]`` provenance)."""
+    if not isinstance(table, Mapping):
+        raise RobotError("world: expected a [world] table of factors, e.g. friction = 0.8")
+    fit = table.get("fit", {})
+    if not isinstance(fit, Mapping):
+        raise RobotError("world.fit: expected a table (where the world came from)")
+    try:
+        world = check_world({k: v for k, v in table.items() if k != "fit"}, what="world")
+    except WorldError as exc:
+        raise RobotError(str(exc)) from None
+    return world, dict(fit)
 
 
 #: The ``[stall]`` fields: name -> (check, what it must be).

@@ -41,7 +41,7 @@ records its ``suite`` so figures of different suites are never compared.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Callable, Mapping, Sequence
 
@@ -55,8 +55,9 @@ from gaitbot.twin.build import build_spec
 from gaitbot.twin.evaluate import UPRIGHT_MIN_COS, compiled_model, default_nthread, gait_controls
 from gaitbot.twin.fitness import planar_distance_m
 from gaitbot.twin.morphology import as_morphology
+from gaitbot.twin.perturb import centred, model_part, perturbed_model
 from gaitbot.twin.rollout import Torso, rollout
-from gaitbot.twin.trials import scale_servos, tilt_floor
+from gaitbot.world import NOMINAL as WORLD_NOMINAL
 
 SUITE_VERSION = "transfer-v2"  # the default suite; also "transfer-v1"
 TRAINING_SUITE = "transfer-v1"  # the ranges --randomize transfer trains on (Randomize.transfer)
@@ -95,33 +96,14 @@ SUITES: Mapping[str, tuple[Factor, ...]] = MappingProxyType({
         Factor("noise_deg", 0.0, 0.3, "°", "control"),
     ) + _V1[7:],
 })
-NOMINAL = MappingProxyType({"friction": 1.0, "mass": 1.0, "com_x_m": 0.0, "tilt_deg": 0.0, "contact_damping": 1.0,
-                            "torque": 1.0, "speed": 1.0, "kp": 1.0, "deadband_deg": 0.0, "backlash_deg": 0.0,
-                            "noise_deg": 0.0, "latency_s": 0.0,
-                            "damping": 1.0})  # "damping": servo joints' damping alone (the probe; in no suite)
+#: Every factor's nominal value (``gaitbot.world``'s), and "damping": the servo joints' damping
+#: alone (the probe's; in no suite).
+NOMINAL = MappingProxyType({**WORLD_NOMINAL, "damping": 1.0})
 NOISE_STEPS = 3  # sensor noise is drawn anew every 3 steps (1/150 s at the twin's 1/450 s)
 
 
 class TransferError(GaitbotError):
     """A bad transfer request (unknown suite, no samples, a gait that does not move)."""
-
-
-def perturbed_model(base: mujoco.MjModel, values: Mapping[str, float]) -> mujoco.MjModel:
-    """A copy of the compiled twin ``base`` under one condition's model factors (``NOMINAL`` keys)."""
-    v = {**NOMINAL, **values}
-    m = base.__copy__()
-    m.pair_friction[:, 0:2] = base.pair_friction[:, 0:2] * v["friction"]
-    m.body_mass[1:] = base.body_mass[1:] * v["mass"]
-    m.body_inertia[1:] = base.body_inertia[1:] * v["mass"]
-    m.body_ipos[1:, 0] = base.body_ipos[1:, 0] + v["com_x_m"]
-    tilt_floor(m, base, v["tilt_deg"])
-    m.pair_solref[:, 1] = base.pair_solref[:, 1] * v["contact_damping"]  # direct form: −damping
-    scale_servos(m, base, torque=v["torque"], speed=v["speed"], kp=v["kp"])
-    dofs = m.jnt_dofadr[m.actuator_trnid[:, 0]]
-    m.dof_damping[dofs] = m.dof_damping[dofs] * v["damping"]
-    # a deadband as dry friction: kp × deadband (N·m)
-    m.dof_frictionloss[dofs] = base.dof_frictionloss[dofs] + m.actuator_gainprm[:, 0] * math.radians(v["deadband_deg"])
-    return m
 
 
 def backlash_offsets(ctrl_rad: np.ndarray, backlash_deg: float) -> np.ndarray:
@@ -151,6 +133,7 @@ class TransferResult:
     samples: list[dict[str, Any]]   # the drawn values, distance_m, kept, upright
     seed: int
     duration_s: float
+    world: Mapping[str, float] = field(default_factory=dict)  # the world the suite is centred on ({}: the twin's)
 
     @property
     def sample_kept(self) -> np.ndarray:
@@ -169,10 +152,13 @@ class TransferResult:
         return summary_text(self.summary(), len(self.samples))
 
     def to_dict(self) -> dict[str, Any]:
-        return {"format": "gaitbot.transfer/1", "suite": self.suite, "seed": self.seed,
-                "duration_s": self.duration_s, "nominal_m": self.nominal_m,
-                "nominal_upright": self.nominal_upright, "summary": self.summary(),
-                "factors": self.factors, "samples": self.samples}
+        d = {"format": "gaitbot.transfer/1", "suite": self.suite, "seed": self.seed,
+             "duration_s": self.duration_s, "nominal_m": self.nominal_m,
+             "nominal_upright": self.nominal_upright, "summary": self.summary(),
+             "factors": self.factors, "samples": self.samples}
+        if self.world:
+            d["world"] = dict(self.world)  # centred on a robot file's world (absent: the twin's)
+        return d
 
 
 def condition_distances(model: Any, gait: Gait, conditions: Sequence[Mapping[str, float]], *,
@@ -214,7 +200,8 @@ def check_samples(samples: Any) -> int:
 def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, Any]] | None = None,
              samples: int = 64, seed: int = 0, suite: str = SUITE_VERSION, duration_s: float = 20.0,
              nthread: int | None = None, run_chunks: Callable[..., tuple[np.ndarray, np.ndarray]] | None = None,
-             progress: Callable[[int, int], None] | None = None) -> TransferResult:
+             progress: Callable[[int, int], None] | None = None,
+             world: Mapping[str, float] | None = None) -> TransferResult:
     """Replay ``gait`` on ``model`` (a ``Morphology``, name or .toml; with ``servo_params`` as
     ``twin.evaluate.evaluate``) under ``suite``: every factor alone at both ends, then
     ``samples`` joint draws (from ``seed``). Distance fitness over ``duration_s`` seconds.
@@ -225,6 +212,8 @@ def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, 
     ``progress(done, total)``: called as the simulations finish (here they then run in chunks,
     which score exactly as one call does). ``gaitbot.evolve.transfer_record.measure_transfer``
     finds a gait file's body and servos.
+    ``world``: centre the suite on this world (``gaitbot.world``'s factors, a fitted robot
+    file's): the nominal is the twin in that world, factors multiply and offsets add to it.
     """
     if suite not in SUITES:
         raise TransferError(f"suite: {suite!r}; known suites: {', '.join(SUITES)}")
@@ -240,6 +229,13 @@ def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, 
         conditions += [{f.name: f.low}, {f.name: f.high}]
     drawn = [{f.name: float(rng.uniform(f.low, f.high)) for f in continuous} for _ in range(samples)]
     conditions += drawn
+    world = dict(world or {})
+    base = None
+    if world:
+        if run_chunks is not None:
+            raise TransferError("a world to centre on is scored here only; use --backend local with --robot")
+        base = perturbed_model(compiled_model(morph, servo_params), model_part(world))
+        conditions = [centred(c, world) for c in conditions]
     lat = [c.get("latency_s", 0.0) for c in conditions]
     total = len(conditions) + sum(f.kind == "integrator" for f in factors)
     if run_chunks is None:
@@ -249,7 +245,7 @@ def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, 
         for first in range(0, len(conditions), size):
             parts.append(condition_distances(morph, gait, conditions[first:first + size], servo_params=servo_params,
                                              duration_s=duration_s, seed=seed, first=first, all_latencies_s=lat,
-                                             nthread=threads))
+                                             nthread=threads, base=base))
             if progress is not None:
                 progress(min(first + size, len(conditions)), total)
         dist, upright = np.concatenate([d for d, _ in parts]), np.concatenate([u for _, u in parts])
@@ -279,7 +275,10 @@ def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, 
             other = spec.compile()
         else:  # "rounded": the model as MuJoCo's own XML writer (6 significant digits) prints it
             other = mujoco.MjModel.from_xml_string(build_spec(morph, servo_params=servo_params).to_xml())
-        d, _ = condition_distances(morph, gait, [{}], duration_s=duration_s, seed=seed, nthread=1, base=other)
+        if world:
+            other = perturbed_model(other, model_part(world))
+        d, _ = condition_distances(morph, gait, [centred({}, world)] if world else [{}], duration_s=duration_s,
+                                   seed=seed, nthread=1, base=other)
         rows.append({"name": f.name, "unit": f.unit, "low": f.low, "high": None,
                      "kept_low": kept(d[0]), "kept_high": None})
         if progress is not None:
@@ -288,7 +287,7 @@ def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, 
     sample_rows = [{**c, "distance_m": float(dist[first + j]), "kept": kept(dist[first + j]),
                     "upright": bool(upright[first + j])} for j, c in enumerate(drawn)]
     return TransferResult(suite=suite, nominal_m=nominal, nominal_upright=bool(upright[0]), factors=rows,
-                          samples=sample_rows, seed=int(seed), duration_s=float(duration_s))
+                          samples=sample_rows, seed=int(seed), duration_s=float(duration_s), world=world)
 
 
 # --- issue 14's probe: seven one-factor perturbations --------------------------------------
