@@ -74,7 +74,8 @@ def test_no_import_runs_up_the_floor_table(name, path):
 def test_the_hardware_side_loads_without_mujoco_or_matplotlib():
     code = ("import sys; import gaitbot.robot, gaitbot.servo.bus, gaitbot.servo.emulator, gaitbot.deploy, "
             "gaitbot.deploy.player, gaitbot.deploy.stop, gaitbot.deploy.calibrate, gaitbot.board.client, "
-            "gaitbot.board.table; "
-            "bad = [m for m in ('mujoco', 'matplotlib') if m in sys.modules]; print(bad); sys.exit(bool(bad))")
+            "gaitbot.board.table, gaitbot.deploy.session, gaitbot.deploy.telemetry, gaitbot.cli.deploy; "
+            "bad = [m for m in ('mujoco', 'matplotlib', 'rerun') if m in sys.modules]; print(bad); "
+            "sys.exit(bool(bad))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0, proc.stdout + proc.stderr

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from gaitbot.cli.bus_args import add_latency_arg, latency_ms
+from gaitbot.cli.view_args import add_view_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -39,6 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--force", action="store_true",
                    help="overwrite an existing --telemetry FILE, and play a schedule beyond the limits "
                         "(docs/hardware.md), with a warning")
+    add_view_args(p, "the play (commanded and present joints, load, the twin's ghost, faults)")
     p.set_defaults(func=run)
 
 
@@ -72,6 +74,13 @@ def run(args: argparse.Namespace) -> int:
         check_writable(telemetry, "--telemetry")
     if args.telemetry and os.path.exists(args.telemetry) and not args.force:
         raise GaitbotError(f"--telemetry: {args.telemetry} exists; give a new file name, or --force to overwrite it")
+    from gaitbot.view.stream import target_from_args
+    view = target_from_args(args)  # --record checked writable before any work
+    recorder = None
+    if view.active:  # a logging process, started (and the twin's ghost replayed) before any servo moves
+        from gaitbot.view.recorder import DeployRecorder
+        recorder = DeployRecorder(view, gait_path=args.gait, robot_path=args.robot, schedule=p.schedule,
+                                  joints=p.robot.joint_names)
 
     live = []  # the live progress line is on screen (unterminated)
 
@@ -80,6 +89,8 @@ def run(args: argparse.Namespace) -> int:
             live.clear()
             print()
         print(line, flush=True)
+        if recorder is not None:
+            recorder.text(line, "WARN" if line.startswith("warning") else "INFO")
 
     say(transfer_text)
     say(f"deploy: {p.gait.n_poses}-pose gait on {p.robot.name} at {args.port}, "
@@ -88,8 +99,14 @@ def run(args: argparse.Namespace) -> int:
         live[:] = [line]
         print(f"\r{line}\033[K", end="", flush=True)
 
-    result = deploy(p, args.port, on_exit=args.on_exit, telemetry_path=telemetry, latency_ms=latency_ms(args),
-                    say=say, realtime=not args.no_realtime, progress=progress if sys.stdout.isatty() else None)
+    try:
+        result = deploy(p, args.port, on_exit=args.on_exit, telemetry_path=telemetry, latency_ms=latency_ms(args),
+                        say=say, realtime=not args.no_realtime, progress=progress if sys.stdout.isatty() else None,
+                        on_row=recorder.row if recorder is not None else None)
+    finally:
+        if recorder is not None and sys.exc_info()[0] is not None:
+            recorder.text(f"stopped: {sys.exc_info()[1]}", "ERROR")
+            recorder.close()
     if live:
         live.clear()
         print()
@@ -103,6 +120,10 @@ def run(args: argparse.Namespace) -> int:
         say(f"telemetry: {result.telemetry_rows} rows in {telemetry}")
     for note in result.notes:
         say(f"note: {note}")
+    if recorder is not None:
+        dropped = recorder.finish(result)
+        print(f"recording: {recorder.rows} rows" + (f" ({dropped} dropped: the recorder fell behind)" if dropped else "")
+              + (f" in {view.record}" if view.record else ""), flush=True)
     line = f"stopped: {result.reason}: {result.message}; {'stood, ' if result.stood else ''}{result.torque_state}"
     if result.reason == FINISHED:
         say(line)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from gaitbot.cli.view_args import add_view_args
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("simulate", help="play a gait file in the MuJoCo twin and print its fitness",
@@ -26,6 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="play on a body whose JOINT servo is stuck at ANGLE degrees (repeatable; "
                         "replaces the run's damage)")
     p.add_argument("--json", action="store_true", help="print the full result as JSON")
+    add_view_args(p, "the replay (bodies in 3D, joint angles, the torso's trace)")
     p.set_defaults(func=run)
 
 
@@ -33,13 +36,18 @@ def run(args: argparse.Namespace) -> int:
     import json
 
     from gaitbot.evolve.replay import replay
+    from gaitbot.view.stream import target_from_args
 
+    target = target_from_args(args)  # --record checked writable before any work
     damage = None
     if args.disable is not None or args.lock is not None:
         from gaitbot.twin.trials import Damage
         damage = Damage.parse(disable=args.disable or (), lock=args.lock or ())
     r = replay(args.gait, model=args.model, duration_s=args.duration, fitness=args.fitness, damage=damage)
     row = r.row
+    if target.active:
+        from gaitbot.view.commands import record_simulation
+        record_simulation(target, args.gait, model=args.model, duration_s=r.duration_s, damage=damage)
     if args.json:
         print(json.dumps({"gait": str(args.gait), "model": r.model, "exact": r.exact, "how": r.how,
                           "version_note": r.version_note, **row}))

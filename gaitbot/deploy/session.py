@@ -56,10 +56,12 @@ def bus_opener(robot, port: str, *, latency_ms: float | None = None, open_bus=No
 
 
 def deploy(p: Plan, port: str, *, on_exit: str = "relax", telemetry_path: str | os.PathLike | None = None,
-           latency_ms: float | None = None, say: Callable[[str], None] = print, open_bus=None, **play_kw) -> PlayResult:
+           latency_ms: float | None = None, say: Callable[[str], None] = print, open_bus=None,
+           on_row: Callable[[list[str]], None] | None = None, **play_kw) -> PlayResult:
     """Open ``port`` for ``p``'s robot, play, close. ``open_bus`` defaults to ``gaitbot.servo.bus.open_bus``.
 
-    ``telemetry_path`` None: no telemetry. The bus is reopened once after a lost port, only to
+    ``telemetry_path`` None: no telemetry file. ``on_row``: called with every telemetry row's
+    cells (``TelemetryWriter``), with or without a file (``--record``). The bus is reopened once after a lost port, only to
     turn torque off.
     """
     writer = None
@@ -72,8 +74,8 @@ def deploy(p: Plan, port: str, *, on_exit: str = "relax", telemetry_path: str | 
     _open = bus_opener(robot, port, latency_ms=latency_ms, open_bus=open_bus)
     bus = _open()
     try:
-        if telemetry_path is not None:
-            writer = TelemetryWriter(telemetry_path, robot.joint_names)
+        if telemetry_path is not None or on_row is not None:
+            writer = TelemetryWriter(telemetry_path, robot.joint_names, on_row=on_row)
         return play(p, bus, on_exit=on_exit, telemetry=writer, say=say, reopen=_open, **play_kw)
     finally:
         if writer is not None:

@@ -10,6 +10,9 @@ One row per read between pose switches::
 tick turned back into a joint angle through the calibration; ``load_*_pct``: present load in
 % of the servo's maximum (empty when not read).
 
+``on_row``: a callback given each row's cells (strings, as written) — how ``--record`` gets
+the same numbers without this floor knowing Rerun; ``path`` None writes no file, only calls it.
+
 It is a log, not a saved document: rows are appended and flushed as they come (a crash loses
 at most the row being written, never an earlier one) and the file is fsynced on close.
 """
@@ -18,7 +21,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -34,10 +37,15 @@ def telemetry_header(joint_names: Sequence[str]) -> list[str]:
 class TelemetryWriter:
     """Appends telemetry rows to a CSV file; use as a context manager or call ``close``."""
 
-    def __init__(self, path: str | os.PathLike, joint_names: Sequence[str]):
-        self.path = Path(path)
+    def __init__(self, path: str | os.PathLike | None, joint_names: Sequence[str], *,
+                 on_row: Callable[[list[str]], None] | None = None):
+        self.path = None if path is None else Path(path)
         self.joint_names = tuple(joint_names)
         self.rows = 0
+        self.on_row = on_row
+        self._fh = None
+        if self.path is None:
+            return
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._fh = open(self.path, "w", encoding="utf-8", newline="")
@@ -54,12 +62,15 @@ class TelemetryWriter:
         load = [""] * n if load_pct is None else [f"{x:.1f}" for x in load_pct]
         cells = ([f"{t_s:.6f}", str(pose), str(cycle)] + [f"{x:.3f}" for x in cmd_deg]
                  + [f"{x:.3f}" for x in present_deg] + load)
-        self._fh.write(",".join(cells) + "\n")
-        self._fh.flush()
+        if self._fh is not None:
+            self._fh.write(",".join(cells) + "\n")
+            self._fh.flush()
+        if self.on_row is not None:
+            self.on_row(cells)
         self.rows += 1
 
     def close(self) -> None:
-        if self._fh.closed:
+        if self._fh is None or self._fh.closed:
             return
         self._fh.flush()
         try:
