@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import argparse
 
+from gaitbot.cli.view_args import add_view_args
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("emulate", help="serve emulated servos on a pty (prints its path first)",
@@ -32,6 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--trace", metavar="FILE", help="with --robot: write the torso trace CSV on exit")
     p.add_argument("--blocked", metavar="IDS", help="with --servo: these servos' horns are blocked (position "
                    "frozen, load 100 %% toward the goal while torque is on), e.g. 3 or 1-2")
+    add_view_args(p, "with --robot: the twin the servos live in (bodies, joints, load, temperature)")
     p.set_defaults(func=run)
 
 
@@ -40,6 +43,8 @@ def run(args: argparse.Namespace) -> int:
     import sys
     import threading
 
+    from gaitbot.view.stream import target_from_args
+    view = target_from_args(args)  # --record checked writable before any work
     if args.robot:
         if args.servo:
             from gaitbot.errors import GaitbotError
@@ -56,13 +61,17 @@ def run(args: argparse.Namespace) -> int:
             for problem in dict.fromkeys(j.servo_model.baud_problem(args.baud) for j in load_robot(args.robot).joints):
                 if problem:
                     raise GaitbotError(f"--baud: {problem}")
+        watch = None
+        if view.active:
+            from gaitbot.view.emulate import TwinWatch
+            watch = lambda twin: TwinWatch(view, twin)
         return serve_robot(args.robot, calibration=args.calibration, faster=args.faster, held=args.held,
-                           baud=args.baud, trace_path=args.trace)
+                           baud=args.baud, trace_path=args.trace, watch=watch)
     if not args.servo:
         from gaitbot.errors import GaitbotError
         raise GaitbotError("--servo or --robot: give servos (e.g. --servo xl430-w250:1-8) or a robot file")
     given = [f for f, on in (("--faster", args.faster), ("--held", args.held), ("--calibration", args.calibration),
-                             ("--trace", args.trace)) if on]
+                             ("--trace", args.trace), ("--record", args.record), ("--view", args.view)) if on]
     if given:  # these move a twin, which only --robot has
         from gaitbot.errors import GaitbotError
         raise GaitbotError(f"{given[0]}: only with --robot (the servos moved by the robot's twin); "

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from gaitbot.cli.view_args import add_view_args
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -73,6 +75,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     where.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint; the "
                                                         "run's settings are fixed (a flag given again must "
                                                         "have the recorded value), --generations may only grow")
+    add_view_args(p, "the best gait so far, replayed in the twin each time it improves")
     p.set_defaults(func=run)
 
 
@@ -221,6 +224,8 @@ def run(args: argparse.Namespace) -> int:
     at_least("--threads", args.threads, 1, "one per core")
     at_least("--plot-every", args.plot_every, 0)
     at_least("--strip-every", args.strip_every, 0)
+    from gaitbot.view.stream import target_from_args
+    view = target_from_args(args)  # --record checked writable before any work
     if args.resume:
         run_dir = Path(args.resume)
         if _check_resume(args, run_dir):
@@ -257,6 +262,11 @@ def run(args: argparse.Namespace) -> int:
                     twin_backend.render_generation_strip(run_dir, s.generation)
                 except GaitbotError as exc:
                     print(f"\ngaitbot evolve: no strip ({exc})", file=sys.stderr)
+    best_view = None
+    if view.active:  # the best so far replayed as it improves (docs/view.md)
+        from gaitbot.view.commands import BestSoFar
+        best_view = BestSoFar(view, run_dir)
+        on_generation = best_view.after(on_generation)
     previous = signal.signal(signal.SIGINT, on_sigint)
     try:
         if args.resume:
@@ -277,6 +287,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         signal.signal(signal.SIGINT, previous)
         backend.close()
+        if best_view is not None:
+            best_view.close()
     progress.finish()
     if result.interrupted:
         print(f"gaitbot evolve: stopped after generation {result.generations_done} of {result.generations}, "

@@ -39,15 +39,24 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.view.stream import target_from_args
 
     target = target_from_args(args)  # --record checked writable before any work
+    recording = None
+    if target.active:  # made by another process while this one scores the gait (docs/view.md)
+        from gaitbot.view.commands import record_simulation_in_background
+        recording = record_simulation_in_background(target, args.gait, model=args.model, duration_s=args.duration,
+                                                    disable=args.disable, lock=args.lock)
     damage = None
     if args.disable is not None or args.lock is not None:
         from gaitbot.twin.trials import Damage
         damage = Damage.parse(disable=args.disable or (), lock=args.lock or ())
-    r = replay(args.gait, model=args.model, duration_s=args.duration, fitness=args.fitness, damage=damage)
+    try:
+        r = replay(args.gait, model=args.model, duration_s=args.duration, fitness=args.fitness, damage=damage)
+    except BaseException:
+        if recording is not None:
+            recording.cancel()
+        raise
     row = r.row
-    if target.active:
-        from gaitbot.view.commands import record_simulation
-        record_simulation(target, args.gait, model=args.model, duration_s=r.duration_s, damage=damage)
+    if recording is not None:
+        recording.wait()
     if args.json:
         print(json.dumps({"gait": str(args.gait), "model": r.model, "exact": r.exact, "how": r.how,
                           "version_note": r.version_note, **row}))

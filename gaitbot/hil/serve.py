@@ -25,7 +25,7 @@ def serve_robot(robot_path: str | os.PathLike, *, calibration: str | os.PathLike
                 faster: bool = False, clock_path: str | os.PathLike | None = None, held: bool = False,
                 baud: int | None = None, trace_path: str | os.PathLike | None = None,
                 out: TextIO = sys.stdout, err: TextIO = sys.stderr,
-                stop: threading.Event | None = None) -> int:
+                stop: threading.Event | None = None, watch=None) -> int:
     """Serve ``robot_path``'s servos, moved by its MuJoCo twin, on a new pty; returns the exit code 0.
 
     ``calibration``: how the servos are mounted on the twin (default: the robot's calibration
@@ -34,6 +34,8 @@ def serve_robot(robot_path: str | os.PathLike, *, calibration: str | os.PathLike
     printed on the second line). ``held``: the robot held in the air (for ``gaitbot
     identify``). ``baud``: bit/s (default the robot file's). ``trace_path``: write the torso
     trace CSV there on exit. ``stop``: an event that ends serving (tests; else SIGTERM/Ctrl-C).
+    ``watch``: called with the ``TwinServos`` before serving; what it returns is ``close()``d
+    at the end (``emulate --record/--view``: ``gaitbot.view.emulate.TwinWatch``).
     Servo parameters measured by ``gaitbot identify`` (robot file or ``NAME.servo.toml``) are used.
     """
     cal = load_robot_and_calibration(robot_path, calibration)
@@ -48,6 +50,7 @@ def serve_robot(robot_path: str | os.PathLike, *, calibration: str | os.PathLike
         clock = SharedClock(clock_path, create=not Path(clock_path).exists() or made_clock is not None)
     twin = TwinServos(cal, clock=clock.now if clock else None, held=held, servo_params=params,
                       baud=baud, background=not faster)
+    watcher = watch(twin) if watch is not None else None
     stop = stop or threading.Event()
     in_main = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGTERM, lambda *_: stop.set()) if in_main else None
@@ -72,6 +75,8 @@ def serve_robot(robot_path: str | os.PathLike, *, calibration: str | os.PathLike
         with twin.lock:
             twin.sync()  # up to the clock's last time
         rep = twin.report()
+        if watcher is not None:
+            watcher.close()
         if trace_path is not None:
             twin.write_trace(trace_path)
         if old is not None:

@@ -3,33 +3,108 @@
 from __future__ import annotations
 
 import os
+import threading
 from typing import Callable
 
 from gaitbot.view import paths
 from gaitbot.view.blueprint import default_blueprint
 from gaitbot.view.stream import Target, close_stream, open_stream
-from gaitbot.view.twin_log import log_replay, log_text
+from gaitbot.view.twin_log import collect_replay, log_replay, log_text, send_replay
 
 
 def record_simulation(target: Target, gait_path: str | os.PathLike, *, model=None, duration_s: float,
                       damage=None, say: Callable[[str], None] | None = None) -> bool:
     """``simulate --record/--view``: the gait replayed in the twin it was scored on (bodies, joints,
-    trace, poses) over ``duration_s``. Returns whether anything was recorded or shown."""
+    trace, poses) over ``duration_s``; ``damage`` None: the run's own (provenance). Returns
+    whether anything was recorded or shown."""
     from gaitbot.evolve.replay import gait_body
     from gaitbot.gait import Gait
+    from gaitbot.twin.spec import EvaluationSpec
 
     gait = Gait.load(gait_path)
+    if damage is None:
+        damage = EvaluationSpec.from_dict(gait.provenance).damage
     morph, servo_params = gait_body(gait, path=gait_path, model=model)
-    rec = open_stream(target, "simulate", blueprint=default_blueprint(morph.joint_names), say=say)
+    replayed: dict = {}
+
+    def collect() -> None:  # MuJoCo steps without the GIL: the replay runs while Rerun loads
+        try:
+            replayed["frames"] = collect_replay(morph, gait, duration_s=duration_s, servo_params=servo_params,
+                                                damage=damage)
+        except BaseException as exc:  # noqa: BLE001 - raised again below, in this thread
+            replayed["error"] = exc
+    worker = threading.Thread(target=collect, name="replay")
+    worker.start()
+    try:
+        rec = open_stream(target, "simulate", blueprint=default_blueprint(morph.joint_names), say=say)
+    finally:
+        worker.join()
+    if "error" in replayed:
+        raise replayed["error"]
     if rec is None:
         return False
     try:
         log_text(rec, 0.0, f"{gait_path}: {gait.n_poses}-pose gait on {morph.name}, {duration_s:g} s")
-        log_replay(rec, morph, gait, duration_s=duration_s, servo_params=servo_params,
-                   damage=damage)
+        frames, pose_s = replayed["frames"]
+        send_replay(rec, frames, duration_s=duration_s, pose_s=pose_s)
     finally:
         close_stream(rec)
     return True
+
+
+class Background:
+    """A recording made by another process while this one works (``simulate``: the twin replays
+    the gait for the recording while this process scores it, so importing Rerun and logging
+    cost the command's wall time little on a machine with a free core). ``wait()`` returns once
+    the file is complete; a failure is one ``GaitbotError`` line."""
+
+    def __init__(self, job: dict):
+        import json
+        import subprocess
+        import sys
+
+        self.proc = subprocess.Popen([sys.executable, "-m", "gaitbot.view.commands", json.dumps(job)],
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+    def cancel(self) -> None:
+        """Stop the recording (this process failed; its error is the one to show)."""
+        self.proc.kill()
+        self.proc.communicate()
+
+    def wait(self) -> None:
+        from gaitbot.errors import GaitbotError
+
+        _, err = self.proc.communicate()
+        if self.proc.returncode != 0:
+            last = (err.strip().splitlines() or ["no message"])[-1]
+            raise GaitbotError(f"--record/--view: the recording failed ({last})")
+
+
+def record_simulation_in_background(target: Target, gait_path, *, model=None, duration_s: float | None = None,
+                                    disable=(), lock=()) -> Background:
+    """``record_simulation`` in another process; the same settings ``simulate`` resolves
+    (``duration_s`` None: the gait's provenance, else 20 s; ``disable``/``lock``: a damage)."""
+    return Background({"record": str(target.record) if target.record else None, "view": target.view,
+                       "gait": str(gait_path), "model": model, "duration_s": duration_s,
+                       "disable": list(disable or ()), "lock": list(lock or ())})
+
+
+def _background_main(job: dict) -> int:
+    from pathlib import Path
+
+    from gaitbot.gait import Gait
+    from gaitbot.twin.spec import EvaluationSpec
+
+    target = Target(record=Path(job["record"]) if job["record"] else None, view=job["view"])
+    duration_s = job["duration_s"]
+    if duration_s is None:
+        duration_s = EvaluationSpec.from_dict(Gait.load(job["gait"]).provenance).duration_s
+    damage = None
+    if job["disable"] or job["lock"]:
+        from gaitbot.twin.trials import Damage
+        damage = Damage.parse(disable=job["disable"], lock=job["lock"])
+    record_simulation(target, job["gait"], model=job["model"], duration_s=duration_s, damage=damage)
+    return 0
 
 
 class BestSoFar:
@@ -83,6 +158,20 @@ class BestSoFar:
         self._shapes = False
         self.replays += 1
 
+    def after(self, on_generation: Callable) -> Callable:
+        """``on_generation`` then this (evolve's progress line first, the replay after)."""
+        def both(s) -> None:
+            on_generation(s)
+            self(s)
+        return both
+
     def close(self) -> None:
         close_stream(self.rec)
         self.rec = None
+
+
+if __name__ == "__main__":
+    import json
+    import sys
+
+    sys.exit(_background_main(json.loads(sys.argv[1])))

@@ -104,6 +104,8 @@ class Frames:
         if self.torso < 0:
             self.torso = 1
         self.t, self.pos, self.quat, self.angle, self.cmd = [], [], [], [], []
+        self._trace: list[np.ndarray] = []  # the torso's (x, y) over every frame sent
+        self._next_trace_t = -np.inf
 
     def add(self, t_s: float, data) -> None:
         from gaitbot.twin.build import qpos_to_angle_deg
@@ -119,7 +121,8 @@ class Frames:
         return len(self.t)
 
     def send(self, rec, *, trace_every_s: float = 0.5) -> None:
-        """Log every frame: body transforms, joint angles (and commands), the torso's trace."""
+        """Log the frames collected since the last send (body transforms, joint angles and
+        commands, the torso's trace so far) and forget them (the trace is kept)."""
         import rerun as rr
 
         if not self.t:
@@ -140,11 +143,13 @@ class Frames:
             if cmd is not None:
                 rec.send_columns(paths.joint_path(j, paths.COMMANDED), indexes=times,
                                  columns=rr.Scalars.columns(scalars=cmd[:, k]))
-        torso = pos[:, self.torso]
-        next_t = -np.inf
+        start = len(self._trace)
+        self._trace.extend(pos[:, self.torso, :2])
         for i, t in enumerate(self.t):
-            if t >= next_t or i == len(self.t) - 1:
-                next_t = t + trace_every_s
+            if t >= self._next_trace_t or i == len(self.t) - 1:
+                self._next_trace_t = t + trace_every_s
                 rec.set_time(paths.TIMELINE, duration=t)
-                strip = np.column_stack([torso[: i + 1, :2], np.full(i + 1, 0.002)])
+                xy = np.asarray(self._trace[: start + i + 1])
+                strip = np.column_stack([xy, np.full(len(xy), 0.002)])
                 rec.log(self.root + "/trace", rr.LineStrips3D([strip], colors=[[230, 120, 30]], radii=[0.004]))
+        self.t, self.pos, self.quat, self.angle, self.cmd = [], [], [], [], []

@@ -38,15 +38,12 @@ def log_text(rec, t_s: float, text: str, level: str = "INFO", path: str = paths.
     rec.log(path, rr.TextLog(text, level=level))
 
 
-def log_replay(rec, morph, gait, *, duration_s: float, servo_params=None, damage=None, pose_s: float | None = None,
-               t_offset_s: float = 0.0, series: str = paths.PRESENT, commanded: bool = True,
-               shapes: bool = True, frame_hz: float = FRAME_HZ, label: str = "", model=None,
-               pose_events: bool = True) -> float:
-    """Replay ``gait`` (a ``Gait`` or an angle table) on ``morph`` and log it from ``t_offset_s``.
+def collect_replay(morph, gait, *, duration_s: float, servo_params=None, damage=None, pose_s: float | None = None,
+                   t_offset_s: float = 0.0, series: str = paths.PRESENT, commanded: bool = True,
+                   frame_hz: float = FRAME_HZ, model=None) -> tuple[Frames, float]:
+    """Replay ``gait`` (a ``Gait`` or an angle table) on ``morph``; its frames (not yet logged) and pose_s.
 
-    ``pose_s``: seconds a pose is held (default the gait's; deploy's ghost passes pose_s / tempo).
-    ``series``: the name of the twin's joint angle series (``present``; ``twin`` for the ghost).
-    ``shapes``: log the bodies' shapes first (once per recording). Returns the end time, s.
+    Imports no Rerun: it may run in a thread while Rerun loads (MuJoCo steps without the GIL).
     """
     from gaitbot.twin.evaluate import compiled_model
     from gaitbot.twin.render.tracing import replay, replay_controls, with_damage
@@ -54,15 +51,33 @@ def log_replay(rec, morph, gait, *, duration_s: float, servo_params=None, damage
     ctrl, pose_s = replay_controls(morph, gait, pose_s)
     if model is None:
         model = with_damage(compiled_model(morph, servo_params), morph, damage)
-    if shapes:
-        log_shapes(rec, model)
     frames = Frames(model, morph.joint_names, series=series, commanded=commanded, t_offset_s=t_offset_s)
     for t, data in replay(model, ctrl, pose_s=pose_s, duration_s=duration_s, frame_s=1.0 / frame_hz):
         frames.add(t, data)
+    frames.n_poses = ctrl.shape[0]
+    return frames, pose_s
+
+
+def send_replay(rec, frames: Frames, *, duration_s: float, pose_s: float, shapes: bool = True,
+                pose_events: bool = True, label: str = "") -> float:
+    """Log a ``collect_replay``'s frames (and the bodies' shapes, the pose switches); returns the end time, s."""
+    if shapes:
+        log_shapes(rec, frames.model)
     frames.send(rec)
-    if not pose_events:
-        return t_offset_s + duration_s
-    n_poses = ctrl.shape[0]
-    log_pose_events(rec, n_switches=int(np.ceil(duration_s / pose_s - 1e-9)), n_poses=n_poses, period_s=pose_s,
-                    t_offset_s=t_offset_s, label=label)
-    return t_offset_s + duration_s
+    if pose_events:
+        log_pose_events(rec, n_switches=int(np.ceil(duration_s / pose_s - 1e-9)), n_poses=frames.n_poses,
+                        period_s=pose_s, t_offset_s=frames.t_offset_s, label=label)
+    return frames.t_offset_s + duration_s
+
+
+def log_replay(rec, morph, gait, *, duration_s: float, shapes: bool = True, label: str = "",
+               pose_events: bool = True, **replay_kw) -> float:
+    """Replay ``gait`` on ``morph`` and log it (``collect_replay`` then ``send_replay``; the same options).
+
+    ``pose_s``: seconds a pose is held (default the gait's; deploy's ghost passes pose_s / tempo).
+    ``series``: the name of the twin's joint angle series (``present``; ``twin`` for the ghost).
+    ``shapes``: log the bodies' shapes first (once per recording). Returns the end time, s.
+    """
+    frames, pose_s = collect_replay(morph, gait, duration_s=duration_s, **replay_kw)
+    return send_replay(rec, frames, duration_s=duration_s, pose_s=pose_s, shapes=shapes, pose_events=pose_events,
+                       label=label)
