@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from gaitbot.cli.view_args import add_view_args
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -28,6 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-trials", type=int, default=20, help="give up after this many trials (default 20)")
     p.add_argument("--threads", type=int, default=None, help="simulation threads")
     p.add_argument("--out", default=None, metavar="FILE", help="write the trials as JSON to FILE")
+    add_view_args(p, "every trial's gait, replayed in the twin one after another")
     p.set_defaults(func=run)
 
 
@@ -40,6 +43,8 @@ def run(args: argparse.Namespace) -> int:
 
     at_least("--max-trials", args.max_trials, 1)
     out = check_writable(args.out, "--out") if args.out else None
+    from gaitbot.view.stream import target_from_args
+    view = target_from_args(args)  # --record checked writable before any work
     if args.port:
         from gaitbot.deploy.trial import RobotTrials
         play, rows, height_max, undamaged = _robot_trials(args)
@@ -54,12 +59,22 @@ def run(args: argparse.Namespace) -> int:
               f"{t.min_height_m:.3f} m) predicted {t.predicted_m:.3f} m, went {t.fitness_m:.3f} m "
               f"({t.fitness_m / undamaged:.0%} of the undamaged best)", flush=True)
 
+    if view.active:
+        from gaitbot.view.commands import Trials
+        watched = Trials(view, args.repertoire, disable=args.disable, lock=args.lock, robot=args.robot)
+        shown = show
+
+        def show(t):  # noqa: F811 - the line first, then the replay
+            shown(t)
+            watched(t)
     config = ad.AdaptConfig(alpha=args.alpha, max_trials=args.max_trials)
     if args.port:  # the port is opened once, for every trial
         with robot as trials:
             result = ad.adapt(rows, height_max, lambda genome: play(trials, genome), config=config, on_trial=show)
     else:
         result = ad.adapt(rows, height_max, play, config=config, on_trial=show)
+    if view.active:
+        watched.close()
     best = result.best
     print(f"stopped: {result.stopped}; best {best.fitness_m:.3f} m (trial {best.number}, "
           f"{best.fitness_m / undamaged:.0%} of the undamaged best {undamaged:.3f} m)")

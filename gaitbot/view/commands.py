@@ -107,6 +107,46 @@ def _background_main(job: dict) -> int:
     return 0
 
 
+class Trials:
+    """``adapt --record/--view``: every trial's gait replayed in the twin, one after another on the
+    timeline (a text event per trial: cell, prediction, distance), on the damaged body the trials
+    were played on (``disable``/``lock``), or on the repertoire's body when the trials were on
+    the robot (``--port``: the twin's promise beside what the person measured)."""
+
+    def __init__(self, target: Target, repertoire, *, disable=(), lock=(), robot=None,
+                 say: Callable[[str], None] | None = None):
+        from gaitbot.evolve import repertoire as rep
+        from gaitbot.evolve.twin_backend import TwinEvaluator
+        from gaitbot.twin.trials import Damage
+
+        ev = dict(rep.load_meta(repertoire)["evaluation"])
+        if robot is not None:
+            from gaitbot.hil.servo_params import robot_twin_servos
+            ev["servo_params"] = robot_twin_servos(robot)[1]
+        self.damage = Damage.parse(disable=list(disable or ()), lock=list(lock or ()))
+        self.body = TwinEvaluator.from_description({**ev, "damage": self.damage}, nthread=1)
+        morph = self.body.morphology
+        self.rec = open_stream(target, "adapt", blueprint=default_blueprint(morph.joint_names), say=say)
+        self.t_s = 0.0
+        self._shapes = True
+
+    def __call__(self, trial) -> None:
+        """Take a ``gaitbot.evolve.adapt.Trial`` (after it was played)."""
+        if self.rec is None:
+            return
+        spec = self.body.spec
+        log_text(self.rec, self.t_s, f"trial {trial.number}: cell {trial.cell}, predicted {trial.predicted_m:.3f} m, "
+                                     f"went {trial.fitness_m:.3f} m")
+        self.t_s = log_replay(self.rec, self.body.morphology, self.body.gait(trial.genome), duration_s=spec.duration_s,
+                              servo_params=spec.servo_params, damage=self.damage, t_offset_s=self.t_s,
+                              shapes=self._shapes, label=f"trial {trial.number}: ")
+        self._shapes = False
+
+    def close(self) -> None:
+        close_stream(self.rec)
+        self.rec = None
+
+
 class BestSoFar:
     """``evolve --record/--view``: the best gait so far replayed each time it improves, one replay
     after another on the timeline (a text event names the generation and its fitness), and the
@@ -141,6 +181,7 @@ class BestSoFar:
                 return
         if self.rec is None:
             return
+        self.rec.reset_time()  # the score is on the generation timeline only
         self.rec.set_time("generation", sequence=s.generation + 1)
         self.rec.log(f"{paths.SCORE}/best", rr.Scalars(s.best))
         self.rec.log(f"{paths.SCORE}/best_so_far", rr.Scalars(s.best_so_far))
