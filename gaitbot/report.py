@@ -363,6 +363,7 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
         parts.append(_angle_table(gait))
         parts.append(f"<p class=muted>each pose held {gait.pose_s:.4g} s; genome <span class=genome>{_e(gait.genome)}</span></p>")
     parts.append(_transfer_html(run_dir))
+    parts.append(recordings_html(run_dir))
     if best_rows:
         skip = {"generation", "rank", "genome", "origin", "previous_rank", "parents", "crossover", "side",
                 "flipped"}
@@ -385,6 +386,21 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
                  f"{_e(json.dumps(config, indent=2))}</pre></details>")
     parts.append("<p class=muted>made by gaitbot report</p></body></html>\n")
     return "".join(parts)
+
+
+def recordings_html(run_dir: Path) -> str:
+    """Links to the run's Rerun recordings (``--record``): every ``.rrd`` in the run folder and one
+    folder below (``--record RUN/evolve.rrd``, a deploy's ``--record RUN/bench/play.rrd``), each
+    with the command that opens it (docs/view.md). Links are relative to the run folder."""
+    found = sorted(set(run_dir.glob("*.rrd")) | set(run_dir.glob("*/*.rrd")))
+    head = "<h3>Recordings (Rerun)</h3>"
+    if not found:
+        return (head + "<p class=muted>none in the run folder: add <code>--record "
+                f"{_e(str(run_dir / 'evolve.rrd'))}</code> to evolve, simulate, deploy or adapt (docs/view.md)</p>")
+    rows = "".join(f'<tr><td><a href="{_e(p.relative_to(run_dir).as_posix())}">{_e(p.relative_to(run_dir).as_posix())}'
+                   f"</a></td><td>{p.stat().st_size / 1e6:.1f} MB</td><td><code>rerun {_e(str(p))}</code></td></tr>"
+                   for p in found)
+    return head + f"<table><tr><th>file</th><th>size</th><th>open it with</th></tr>{rows}</table>"
 
 
 def _transfer_html(run_dir: Path) -> str:

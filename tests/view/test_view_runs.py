@@ -12,8 +12,8 @@ from gaitbot.cli import main
 from gaitbot.evolve import repertoire as rep
 
 
-def test_evolve_replays_each_new_best_one_after_another(tmp_path, capsys):
-    rrd = tmp_path / "ev.rrd"
+def test_evolve_replays_each_new_best_one_after_another_and_the_report_links_it(tmp_path, capsys):
+    rrd = tmp_path / "run" / "evolve.rrd"  # inside the run folder, made by evolve
     assert main(["evolve", "--model", "thesis-1", "--generations", "3", "--duration", "2", "--no-render",
                  "--threads", "1", "--out", str(tmp_path / "run"), "--record", str(rrd)]) == 0
     verify(rrd)
@@ -31,6 +31,9 @@ def test_evolve_replays_each_new_best_one_after_another(tmp_path, capsys):
     torso = np.array([x[0] for x in cols["/twin/bodies/torso"]["Transform3D:translation"]])
     last = torso[-int(2 * 30) - 1:]  # the last replay: the final best, which walked best_so_far[-1]
     assert float(np.hypot(*(last[-1, :2] - last[0, :2]))) == pytest.approx(best[-1], rel=0.05)
+    assert main(["report", str(tmp_path / "run"), "--no-video"]) == 0
+    html = (tmp_path / "run/report.html").read_text()
+    assert '<a href="evolve.rrd">evolve.rrd</a>' in html and f"rerun {rrd}" in html
 
 
 def test_adapt_replays_every_trial(tmp_path):
