@@ -9,6 +9,7 @@ sent as columns every ``FLUSH_S`` (a live viewer lags by that much, never more).
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 
@@ -90,6 +91,10 @@ def main() -> int:
     from gaitbot.view.stream import Target, close_stream, open_stream
     from gaitbot.view.twin_log import log_text
 
+    try:
+        os.nice(10)  # the player comes first: this process only ever waits for it
+    except OSError:
+        pass
     header = json.loads(sys.stdin.buffer.readline())
     tg = header["target"]
     target = Target(record=Path(tg["record"]) if tg["record"] else None, view=tg["view"])

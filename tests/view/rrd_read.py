@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import subprocess
 import sys
 from collections import defaultdict
@@ -18,7 +19,14 @@ def verify(path) -> None:
 
 
 def columns(path) -> dict[str, dict[str, list]]:
-    """Entity path → {column name → values concatenated over its chunks}; ``time`` in ns; ``static`` flag."""
+    """Entity path → {column name → values concatenated over its chunks}; ``time`` in ns; ``static`` flag.
+    Read once per file (and modification time); do not change what it returns."""
+    p = Path(path)
+    return _columns(str(p), p.stat().st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=8)
+def _columns(path: str, mtime_ns: int) -> dict[str, dict[str, list]]:
     import pyarrow as pa
     from rerun.chunk import RrdReader
 
@@ -34,7 +42,7 @@ def columns(path) -> dict[str, dict[str, list]]:
             if pa.types.is_duration(col.type) or pa.types.is_timestamp(col.type):
                 col = col.cast(pa.int64())  # nanoseconds
             cols[name] += col.to_pylist()
-    return out
+    return {k: dict(v) for k, v in out.items()}
 
 
 def series(path, entity: str) -> tuple[np.ndarray, np.ndarray]:
