@@ -13,9 +13,6 @@ import numpy as np
 
 from gaitbot.view import paths
 
-#: A plane (the floor) is drawn as a flat box this many metres a side when MuJoCo's is infinite.
-FLOOR_SIDE_M = 10.0
-
 
 def _name(model, kind, i: int, prefix: str) -> str:
     return mujoco.mj_id2name(model, kind, i) or f"{prefix}{i}"
@@ -60,9 +57,7 @@ def log_shapes(rec, model, *, root: str = paths.TWIN, alpha: int | None = None) 
         if kind == G.mjGEOM_BOX:
             shape = rr.Boxes3D(half_sizes=[size], colors=[rgba], fill_mode="solid")
         elif kind == G.mjGEOM_PLANE:
-            half = [s if s > 0 else FLOOR_SIDE_M / 2 for s in size[:2]]
-            shape = rr.Boxes3D(half_sizes=[[half[0], half[1], 0.0005]], centers=[[0, 0, -0.0005]],
-                               colors=[[200, 200, 200, 255]], fill_mode="solid")
+            continue  # the floor: the 3D view's own grid at z = 0 shows it, and the camera fits the creature
         elif kind == G.mjGEOM_SPHERE:
             shape = rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], colors=[rgba], fill_mode="solid")
         elif kind == G.mjGEOM_ELLIPSOID:
