@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from gaitbot.cli.view_args import add_view_args
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -77,6 +79,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     where.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its last checkpoint; the "
                                                         "run's settings are fixed (a flag given again must "
                                                         "have the recorded value), --generations may only grow")
+    add_view_args(p, "the best gait so far, replayed in the twin each time it improves")
     p.set_defaults(func=run)
 
 
@@ -267,6 +270,9 @@ def run(args: argparse.Namespace) -> int:
     at_least("--threads", args.threads, 1, "one per core")
     at_least("--plot-every", args.plot_every, 0)
     at_least("--strip-every", args.strip_every, 0)
+    from gaitbot.view.stream import target_from_args
+
+    view = target_from_args(args)  # --record checked writable before any work
     if args.resume:
         run_dir, plan, seed, search = Path(args.resume), None, 0, None
         if not args.no_render:  # a run started with --no-render keeps it
@@ -288,11 +294,17 @@ def run(args: argparse.Namespace) -> int:
 
     backend = backends.get_backend(args.backend, address=args.address)  # an unreachable cluster fails here
     progress = Progress(sys.stderr)
+    on_generation = _on_generation(args, run_dir, progress, asked_no_render)
+    best_view = None
+    if view.active:  # the best so far replayed as it improves (docs/view.md)
+        from gaitbot.view.commands import BestSoFar
+        best_view = BestSoFar(view, run_dir)
+        on_generation = best_view.after(on_generation)
     previous = signal.signal(signal.SIGINT, on_sigint)
     try:
         outcome = execute(plan, out=None if args.resume else run_dir, resume=args.resume, backend=backend,
                           seed=seed, generations=args.generations, search=search, nthread=args.threads,
-                          on_generation=_on_generation(args, run_dir, progress, asked_no_render),
+                          on_generation=on_generation,
                           should_stop=lambda: stop["asked"], plot_every=args.plot_every,
                           reevaluate=args.reevaluate or None, exhaustive=args.exhaustive or None,
                           render=not args.no_render,
@@ -305,6 +317,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         signal.signal(signal.SIGINT, previous)
         backend.close()
+        if best_view is not None:
+            best_view.close()
     progress.finish()
     return _report(outcome, args.robot)
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from gaitbot.cli.view_args import add_view_args
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("simulate", help="play a gait file in the MuJoCo twin and print its fitness",
@@ -30,6 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "gaitbot fit-twin) as gaitbot deploy --duration plays it (ramp, switches, stand, torque off); "
                         "distance_m is how far the robot would go (what gaitbot emulate reports, a tape measures)")
     p.add_argument("--json", action="store_true", help="print the full result as JSON")
+    add_view_args(p, "the replay (bodies in 3D, joint angles, the torso's trace)")
     p.set_defaults(func=run)
 
 
@@ -37,15 +40,33 @@ def run(args: argparse.Namespace) -> int:
     import json
 
     from gaitbot.evolve.replay import replay
+    from gaitbot.view.stream import target_from_args
 
+    target = target_from_args(args)  # --record checked writable before any work
     if args.robot:
+        if target.active:
+            from gaitbot.errors import GaitbotError
+            raise GaitbotError("--record/--view: not with --robot yet; record the twin's replay without --robot, "
+                               "or the deploy itself (gaitbot deploy --record over gaitbot emulate --robot R)")
         return _on_robot(args)
+    recording = None
+    if target.active:  # made by another process while this one scores the gait (docs/view.md)
+        from gaitbot.view.commands import record_simulation_in_background
+        recording = record_simulation_in_background(target, args.gait, model=args.model, duration_s=args.duration,
+                                                    disable=args.disable, lock=args.lock)
     damage = None
     if args.disable is not None or args.lock is not None:
         from gaitbot.twin.trials import Damage
         damage = Damage.parse(disable=args.disable or (), lock=args.lock or ())
-    r = replay(args.gait, model=args.model, duration_s=args.duration, fitness=args.fitness, damage=damage)
+    try:
+        r = replay(args.gait, model=args.model, duration_s=args.duration, fitness=args.fitness, damage=damage)
+    except BaseException:
+        if recording is not None:
+            recording.cancel()
+        raise
     row = r.row
+    if recording is not None:
+        recording.wait()
     if args.json:
         print(json.dumps({"gait": str(args.gait), "model": r.model, "exact": r.exact, "how": r.how,
                           "version_note": r.version_note, **row}))

@@ -27,7 +27,7 @@ def serve_robot(robot_path: str | os.PathLike, *, calibration: str | os.PathLike
                 baud: int | None = None, trace_path: str | os.PathLike | None = None,
                 out: TextIO = sys.stdout, err: TextIO = sys.stderr,
                 stop: threading.Event | None = None, world: Mapping[str, float] | None = None,
-                seed: int = 0) -> int:
+                seed: int = 0, watch=None) -> int:
     """Serve ``robot_path``'s servos, moved by its MuJoCo twin, on a new pty; returns the exit code 0.
 
     ``calibration``: how the servos are mounted on the twin (default: the robot's calibration
@@ -39,7 +39,8 @@ def serve_robot(robot_path: str | os.PathLike, *, calibration: str | os.PathLike
     Servo parameters measured by ``gaitbot identify`` (the robot file's ``[servo_params]``) are used.
     ``world``: factors (``gaitbot.world``) that make the twin's world differ: the robot file's
     ``[world]`` with these replacing or adding to it (a hidden world to fit against); ``seed``:
-    its sensor noise's.
+    its sensor noise's. ``watch``: called with the ``TwinServos`` before serving; what it returns
+    is ``close()``d at the end (``emulate --record/--view``: ``gaitbot.view.emulate.TwinWatch``).
     """
     cal = load_robot_and_calibration(robot_path, calibration)
     params = load_servo_params(robot_path, cal.robot.joint_names)
@@ -54,6 +55,7 @@ def serve_robot(robot_path: str | os.PathLike, *, calibration: str | os.PathLike
     played = {**cal.robot.world, **(world or {})}
     twin = TwinServos(cal, clock=clock.now if clock else None, held=held, servo_params=params,
                       baud=baud, background=not faster, world=played, seed=seed)
+    watcher = watch(twin) if watch is not None else None
     stop = stop or threading.Event()
     in_main = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGTERM, lambda *_: stop.set()) if in_main else None
@@ -80,6 +82,8 @@ def serve_robot(robot_path: str | os.PathLike, *, calibration: str | os.PathLike
         with twin.lock:
             twin.sync()  # up to the clock's last time
         rep = twin.report()
+        if watcher is not None:
+            watcher.close()
         if trace_path is not None:
             twin.write_trace(trace_path)
         if old is not None:
