@@ -44,6 +44,7 @@ from gaitbot.deploy.stop import (
     HARDWARE_ERROR,
     INTERRUPTED,
     ON_EXIT,
+    OVERLOAD,
     PORT_LOST,
     SERVO_GONE,
     STALL,
@@ -53,8 +54,10 @@ from gaitbot.deploy.stop import (
 )
 from gaitbot.deploy.telemetry import TelemetryWriter
 from gaitbot.errors import PORT_FAILURES, GaitbotError
+from gaitbot.protections import STALL as TRIP_STALL
+from gaitbot.protections import StallLimits, StallWatch
 from gaitbot.servo.bus import ServoError
-from gaitbot.servo.catalog import Reg, StallLimits
+from gaitbot.servo.catalog import Reg
 
 #: Default time between telemetry reads within a pose, seconds (50 Hz).
 TELEMETRY_PERIOD_S = 0.02
@@ -80,9 +83,9 @@ SWITCH_COST_SAMPLES = 5
 class _Stop(Exception):
     """Internal: a fault ends the play (reason, message)."""
 
-    def __init__(self, reason: str, message: str):
+    def __init__(self, reason: str, message: str, servo_id: int | None = None):
         super().__init__(message)
-        self.reason, self.message = reason, message
+        self.reason, self.message, self.servo_id = reason, message, servo_id
 
 
 def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | None = None,
@@ -120,7 +123,7 @@ def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | N
     for line in sync_position_limits(bus, p.calibration) + sync_position_gains(bus, robot):
         say(line)
     runner.check_switch_cost(say)
-    reason, message = FINISHED, ""
+    reason, message, fault_servo = FINISHED, "", None
     rt_note = enter_realtime() if realtime else None
     try:
         try:
@@ -130,7 +133,8 @@ def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | N
             except ServoError as exc:
                 if exc.operation == "enable torque":
                     raise _Stop(HARDWARE_ERROR, f"servo {exc.servo_id} "
-                                f"({robot.joint_of_id(exc.servo_id)}) would not hold torque: {exc}") from None
+                                f"({robot.joint_of_id(exc.servo_id)}) would not hold torque: {exc}",
+                                exc.servo_id) from None
                 raise
             start = runner.read_positions()
             say(f"ramping to the first pose at ≤ {ramp_speed_deg_s:g}°/s")
@@ -145,11 +149,12 @@ def play(p: Plan, bus, *, on_exit: str = "relax", telemetry: TelemetryWriter | N
     except KeyboardInterrupt:
         reason, message = INTERRUPTED, "stopped by Ctrl-C"
     except _Stop as stop:
-        reason, message = stop.reason, stop.message
+        reason, message, fault_servo = stop.reason, stop.message, stop.servo_id
     result = PlayResult(reason=reason, message=message, switches=runner.switches,
                         switch_errors_s=np.array(runner.switch_errors), telemetry_rows=runner.rows,
                         t0_s=runner.t0, missed_reads=runner.missed_total,
-                        fault_s=clock() if reason in FAULTS else None)
+                        fault_s=clock() if reason in FAULTS else None,
+                        fault_servo=fault_servo if reason in FAULTS else None)
     if runner.missed_total:
         result.notes.append(f"{runner.missed_total} read(s) got no reply and were skipped")
     try:
@@ -186,7 +191,7 @@ class Runner:
         self.misses = 0  # failed reads in a row
         self.missed_total = 0
         self.stall: StallLimits | None = stall
-        self.stall_since: list[float | None] = [None] * len(self.ids)  # when each joint began to strain
+        self.watch = StallWatch(len(self.ids), stall) if stall is not None else None  # gaitbot.protections
         self.reopened = False  # the one reopen after a lost port has been tried
         self.progress: Callable[[str], None] | None = None
         self._err_hist = np.zeros(int(ERR_HIST_MAX_S / ERR_BIN_S) + 1, dtype=np.int64)
@@ -225,7 +230,7 @@ class Runner:
                 m = self.robot.joint(self.robot.joint_of_id(sid)).servo_model
                 parts.append(f"servo {sid} ({self.robot.joint_of_id(sid)}) reports "
                              f"{', '.join(m.decode_errors(b)) or b}")
-            raise _Stop(HARDWARE_ERROR, "; ".join(parts))
+            raise _Stop(HARDWARE_ERROR, "; ".join(parts), min(bad))
 
     def check_switch_cost(self, say) -> float:
         """Measure what one pose switch costs on this bus (before torque is on: reads only) and
@@ -283,7 +288,7 @@ class Runner:
             except OSError as port_exc:
                 return _Stop(PORT_LOST, f"lost the port ({port_exc})")
         if alive and sid is not None:
-            return _Stop(SERVO_GONE, f"servo {sid} ({self.robot.joint_of_id(sid)}) stopped answering ({exc})")
+            return _Stop(SERVO_GONE, f"servo {sid} ({self.robot.joint_of_id(sid)}) stopped answering ({exc})", sid)
         if alive:
             return _Stop(SERVO_GONE, f"a servo stopped answering ({exc})")
         return _Stop(PORT_LOST, f"no servo answers any more: port, cable or power lost ({exc})")
@@ -334,26 +339,28 @@ class Runner:
         return ", ".join(parts)
 
     def check_stall(self, ticks: np.ndarray, load_pct: np.ndarray | None, now: float) -> None:
-        """Raise _Stop when a joint has stayed ``stall.error_deg`` from its goal while pushing at
-        ``stall.load_pct`` or more for longer than ``stall.timeout_s`` (a blocked horn: the
-        servo sets no error bit, it just pushes and heats)."""
-        st = self.stall
-        if st is None or load_pct is None or self.commanded is None:
+        """Raise _Stop when a joint trips the stall or the overload rule (``gaitbot.protections``:
+        |load| ≥ ``stall.load_pct`` for longer than ``stall.timeout_s`` while the horn does not
+        follow its goal, or for longer than ``stall.overload_s`` at all). A blocked horn sets no
+        error bit: it just pushes and heats; goals passing near it do not restart the timer."""
+        if self.watch is None or load_pct is None or self.commanded is None:
             return
-        err_deg = np.abs(ticks - self.commanded) / self.ticks_per_deg
-        straining = (err_deg > st.error_deg) & (np.abs(load_pct) >= st.load_pct)
-        for k, sid in enumerate(self.ids):
-            if not straining[k]:
-                self.stall_since[k] = None
-                continue
-            since = self.stall_since[k]
-            if since is None:
-                self.stall_since[k] = now
-            elif now - since > st.timeout_s:
-                joint = self.robot.joint_of_id(sid)
-                raise _Stop(STALL, f"servo {sid} ({joint}) stalled: {err_deg[k]:.0f}° from its goal at "
-                                   f"{abs(load_pct[k]):.0f} % load for {now - since:.1f} s (a blocked leg? free "
-                                   "it; limits in the robot file's [stall])")
+        code = self.watch.update(now, load_pct, self.commanded / self.ticks_per_deg, ticks / self.ticks_per_deg)
+        hit = np.flatnonzero(code)
+        if not hit.size:
+            return
+        k = int(hit[0])
+        sid, joint = self.ids[k], self.robot.joint_of_id(self.ids[k])
+        err_deg = abs(int(ticks[k]) - int(self.commanded[k])) / self.ticks_per_deg[k]
+        held = self.watch.strain_s(now)[k]
+        if code[k] == TRIP_STALL:
+            raise _Stop(STALL, f"servo {sid} ({joint}) stalled: at ≥ {self.stall.load_pct:g} % load for {held:.1f} s "
+                               f"while its horn did not follow its goal (now {err_deg:.0f}° from it, "
+                               f"{abs(load_pct[k]):.0f} % load; a blocked leg? free it; limits in the robot "
+                               "file's [stall])", sid)
+        raise _Stop(OVERLOAD, f"servo {sid} ({joint}) overloaded: at ≥ {self.stall.load_pct:g} % load for "
+                              f"{held:.1f} s (a gait too heavy for it? evolve --robot for this robot; limits in "
+                              "the robot file's [stall])", sid)
 
     def _between(self, i: int, deadline: float) -> None:
         """Telemetry and stall reads while pose switch i is in force, none that could delay the next switch."""

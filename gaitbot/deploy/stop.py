@@ -14,15 +14,13 @@ import contextlib
 import signal
 import threading
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Callable
+from typing import Any, Callable, Protocol
 
 import numpy as np
 
 from gaitbot.errors import PORT_FAILURES, TORQUE_UNKNOWN, GaitbotError, describe_port_failure
 from gaitbot.servo.bus import ServoError, relax_confirmed
-
-if TYPE_CHECKING:  # the loop's state, annotations only (the loop imports this module)
-    from gaitbot.deploy.player import Runner
+from gaitbot.servo.catalog import Reg
 
 #: How the play ended (``PlayResult.reason``).
 FINISHED = "finished"
@@ -31,15 +29,37 @@ HARDWARE_ERROR = "hardware-error"
 SERVO_GONE = "servo-gone"
 PORT_LOST = "port-lost"
 STALL = "stall"
+OVERLOAD = "overload"
 #: Reasons after which torque always goes off (``on_exit="hold"`` is not honoured).
-FAULTS = (HARDWARE_ERROR, SERVO_GONE, PORT_LOST, STALL)
+FAULTS = (HARDWARE_ERROR, SERVO_GONE, PORT_LOST, STALL, OVERLOAD)
 
 ON_EXIT = ("relax", "hold")
 #: Minimum ramp to the standing pose when stopping, seconds.
 STOP_MIN_S = 1.0
 #: After a fault the stand takes at most this long (faster than RAMP_SPEED_DEG_S if it must),
-#: so torque is off within 3 s of the fault (detection ≤ one switch period + this + torque off).
-FAULT_STAND_MAX_S = 1.0
+#: so torque is off within 3 s of the fault (detection ≤ one switch period + this + torque off,
+#: with a second of room for a loaded machine). The servo the fault is about has its torque
+#: turned off first, before the stand (within 0.5 s of the detection): a blocked or overloaded
+#: horn must not be driven to the standing pose.
+FAULT_STAND_MAX_S = 0.75
+
+
+class Stoppable(Protocol):
+    """What ``safe_stop`` needs of the play loop's state (``deploy.player.Runner``)."""
+
+    bus: Any
+    ids: list[int]
+    robot: Any
+    cal: Any
+    commanded: np.ndarray | None
+    torque_maybe_on: bool
+    reopened: bool
+    ticks_per_deg: np.ndarray
+    clock: Callable[[], float]
+
+    def read_positions(self, num_retry: int = 0) -> np.ndarray: ...
+
+    def ramp(self, start: np.ndarray, goal: np.ndarray, *, speed_deg_s: float, min_s: float) -> None: ...
 
 
 @dataclass
@@ -64,6 +84,8 @@ class PlayResult:
     holding: bool = False  # torque deliberately left on (on_exit="hold" after a normal end)
     fault_s: float | None = None  # clock time the fault that stopped the play was detected
     torque_off_s: float | None = None  # clock time torque off was confirmed on every servo
+    fault_servo: int | None = None  # the servo the fault is about (its torque goes off first)
+    faulted_off_s: float | None = None  # clock time that servo's torque-off was sent
 
     @property
     def torque_state(self) -> str:
@@ -77,7 +99,7 @@ class PlayResult:
         return self.reason == FINISHED
 
 
-def safe_stop(runner: Runner, result: PlayResult, *, on_exit: str, ramp_speed_deg_s: float,
+def safe_stop(runner: Stoppable, result: PlayResult, *, on_exit: str, ramp_speed_deg_s: float,
                reopen: Callable[[], object] | None, say: Callable[[str], None]) -> None:
     """Stand, then relax (or hold); records what happened in ``result``.
 
@@ -86,6 +108,8 @@ def safe_stop(runner: Runner, result: PlayResult, *, on_exit: str, ramp_speed_de
     """
     fault = result.reason in FAULTS
     port_down = result.reason == PORT_LOST
+    if fault and result.fault_servo is not None and runner.bus is not None and not port_down:
+        _faulted_off(runner, result)
     if port_down:
         port_down = not _reopen_once(runner, result, reopen, say)
     if runner.torque_maybe_on and not port_down:
@@ -119,7 +143,23 @@ def safe_stop(runner: Runner, result: PlayResult, *, on_exit: str, ramp_speed_de
             pass
 
 
-def _reopen_once(runner: Runner, result: PlayResult, reopen, say) -> bool:
+def _faulted_off(runner: Stoppable, result: PlayResult) -> None:
+    """Torque off on the servo the fault is about, at once: one sync write (no reply to wait
+    for, so a silent servo costs nothing), then one confirmed write; the stand moves the others."""
+    sid = result.fault_servo
+    try:
+        runner.bus.sync_write(Reg.TORQUE_ENABLE, {sid: 0})
+    except (ServoError, *PORT_FAILURES):
+        pass
+    result.faulted_off_s = runner.clock()
+    if result.reason != SERVO_GONE:
+        try:
+            runner.bus.write(sid, Reg.TORQUE_ENABLE, 0)
+        except (ServoError, *PORT_FAILURES):
+            pass
+
+
+def _reopen_once(runner: Stoppable, result: PlayResult, reopen, say) -> bool:
     """The one attempt to reopen a lost port; True when ``runner.bus`` is the reopened bus."""
     if reopen is None or runner.reopened:
         return False
@@ -134,7 +174,7 @@ def _reopen_once(runner: Runner, result: PlayResult, reopen, say) -> bool:
     return True
 
 
-def _relax(runner: Runner, result: PlayResult, reopen: Callable[[], object] | None, say, *,
+def _relax(runner: Stoppable, result: PlayResult, reopen: Callable[[], object] | None, say, *,
            port_down: bool) -> None:
     """Torque off on every servo, read back; after a lost port through the one reopened port."""
     failed = {sid: "the port is gone" for sid in runner.ids} if runner.bus is None else \

@@ -34,6 +34,7 @@ from types import MappingProxyType
 from typing import Mapping
 
 from gaitbot.errors import GaitbotError
+from gaitbot.protections import StallLimits  # noqa: F401  (the rule lives in protections; re-exported)
 from gaitbot.servo.id_ranges import MAX_SERVO_ID as _MAX_ID_BY_FAMILY
 
 
@@ -574,18 +575,6 @@ DEFAULT_SERVO = "xl430-w250"
 DEFAULT_LATENCY_MS = 16.0
 #: The largest latency timer an adapter can be set to (FTDI: 1..255 ms), with room.
 MAX_LATENCY_MS = 1000.0
-
-
-@dataclass(frozen=True)
-class StallLimits:
-    """When a joint counts as stalled (a blocked horn): its position error stays above
-    ``error_deg`` while |present load| is at least ``load_pct`` % for longer than ``timeout_s``.
-    ``enabled`` False turns the check off."""
-
-    error_deg: float
-    load_pct: float
-    timeout_s: float
-    enabled: bool = True
 
 
 #: Stall-protection defaults per protocol family (a robot file's ``[stall]`` table overrides

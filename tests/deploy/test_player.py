@@ -368,3 +368,75 @@ def test_progress_line_names_switch_p99_hottest_servo_and_highest_load(xl_cal, t
     assert lines[-1].startswith("switch 16/16, timing error p99 0.00 ms")
     assert "hottest servo 5 (rl_hip) 47 °C" in lines[-1] and "highest load servo 2 (fl_knee) 42 %" in lines[-1]
     assert any(s.startswith("preflight: 8 servos answer with the right model, 11.1–11.1 V, 25–47 °C") for s in said)
+
+
+def _frozen_at_full_load(servo, tick: int) -> None:
+    """An independent responder's blocked horn: position frozen at ``tick``, present load 100 %
+    whatever the goal, no error bit (issue 26)."""
+    servo.block()
+    full = round(100.0 / servo.model.register("present_load").scale)
+    servo._strain = lambda: servo.set_present(position_tick=tick, load=full, velocity=0, moving=False)
+
+
+def _near_gait(cal, joint: int, around_deg: float = 180.0, swing_deg: float = 10.0):
+    """The example gait with ``joint``'s goals alternating around_deg ± swing_deg: goals that pass
+    within swing_deg of a horn frozen at around_deg at every switch."""
+    from gaitbot.gait import Gait
+
+    g = example_gait(cal.robot.model, cal.robot.joint_names)
+    a = g.angles_deg.copy()
+    a[:, joint] = [around_deg + (swing_deg if p % 2 else -swing_deg) for p in range(a.shape[0])]
+    return Gait(model=g.model, joints=g.joints, angles_deg=a)
+
+
+def test_a_blocked_horn_whose_goals_pass_near_it_still_stalls(xl_cal):
+    """The old rule (error > 10° for a whole second) never fires here: every other switch's goal
+    (190°, tick 2162) is 9.9° from the horn frozen at tick 2049."""
+    clock = FakeClock()
+    emu = make_emulator(xl_cal, clock=clock, positions=START)
+    bus = open_memory_bus(xl_cal, emu)
+    p = plan(_near_gait(xl_cal, 2), xl_cal, cycles=5)
+    sleep = FaultAt(clock, 4.0, action=lambda: _frozen_at_full_load(emu.servos[3], 2049))
+    log = TorqueOffLog(emu, clock)
+    res = play(p, bus, clock=clock, sleep=sleep)
+    assert res.reason == STALL, res.message
+    assert res.message.startswith("servo 3 (fr_hip) stalled:")
+    assert res.torque_off and res.fault_servo == 3
+    assert res.faulted_off_s - res.fault_s <= 0.5
+    assert 0 < log.all_off_s() - sleep.fired_s <= 3.0
+
+
+def test_the_faulted_servo_goes_limp_before_the_stand(xl_cal):
+    clock, emu, bus, p = _setup(xl_cal, cycles=5)
+    order = []
+    sleep = FaultAt(clock, 4.0, action=lambda: emu.servos[5].inject_error("overload"))
+
+    def note(sv, reg, v):  # after the fault: torque-offs and the stand's goals
+        if sleep.fired and ((reg == "torque_enable" and v == 0) or (reg == "goal_position" and v == 2048)):
+            order.append((sv.servo_id, reg))
+
+    for servo in emu.servos.values():
+        servo.listeners.append(note)
+    res = play(p, bus, clock=clock, sleep=sleep)
+    assert res.reason == HARDWARE_ERROR and res.fault_servo == 5
+    first_stand = next(i for i, (_, reg) in enumerate(order) if reg == "goal_position")
+    assert (5, "torque_enable") in order[:first_stand]
+    assert all(sid == 5 for sid, reg in order[:first_stand])
+
+
+def test_full_load_while_following_the_goal_is_not_a_stall_until_overload(xl_cal):
+    """Load at the limit while the horn follows its goal is no stall; held long enough it is overload."""
+    from gaitbot.deploy.stop import OVERLOAD
+
+    clock, emu, bus, p = _setup(xl_cal, cycles=3)
+    servo = emu.servos[4]
+    full = round(100.0 / servo.model.register("present_load").scale)
+    real = servo.set_present
+
+    def heavy(**kw):
+        kw["load"] = full
+        real(**kw)
+    sleep = FaultAt(clock, 4.0, action=lambda: setattr(servo, "set_present", heavy))
+    res = play(p, bus, clock=clock, sleep=sleep)
+    assert res.reason == OVERLOAD, res.message
+    assert res.message.startswith("servo 4 (fr_knee) overloaded:")
