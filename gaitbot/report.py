@@ -331,7 +331,7 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
     parts.append("<h2>Fitness per generation</h2>")
     if rows:
         ylabel = {"distance": "distance travelled (m)", "forward": "forward distance (m)",
-                  "walk": "walk score (m)"}.get(kind, str(kind))
+                  "walk": "walk score (m)", "robot": "distance up to a trip (m)"}.get(kind, str(kind))
         parts.append(f'<img alt="fitness per generation" src="{fitness_figure(rows, ylabel=ylabel)}">')
     else:
         parts.append("<p class=muted>no generation finished yet</p>")

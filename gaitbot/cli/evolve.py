@@ -28,10 +28,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--algorithm", choices=("thesis", "cmaes"), default=None,
                    help="thesis: the thesis's GA (default); cmaes: CMA-ES (package cma, population 15) over the "
                         "same grid, each angle a continuous level rounded to the grid (docs/optimizers.md)")
-    p.add_argument("--fitness", choices=("distance", "forward", "walk"), default=None,
+    p.add_argument("--fitness", choices=("distance", "forward", "walk", "robot"), default=None,
                    help="distance: planar displacement (thesis); forward: along the start heading; "
                         "walk: forward progress less posture, drift, jumping and energy penalties "
-                        "(walk-v1, docs/beyond.md)")
+                        "(walk-v1, docs/beyond.md); robot: distance up to a trip of the robot's protections, "
+                        "0 if it ends flipped (robot-v1, the --robot default; docs/hardware.md)")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="simulated seconds per evaluation (default 20, the thesis's)")
     p.add_argument("--pose-s", type=float, default=None, metavar="S",

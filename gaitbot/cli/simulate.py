@@ -14,7 +14,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("gait", help="a gait file (gaitbot.gait/1 JSON)")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="simulated seconds (default: the gait file's provenance.duration_s, else 20, the thesis)")
-    p.add_argument("--fitness", choices=("distance", "forward", "walk"), default=None,
+    p.add_argument("--fitness", choices=("distance", "forward", "walk", "robot"), default=None,
                    help="distance: planar displacement (thesis); forward: along the start heading; "
                         "walk: walk-v1 (docs/beyond.md) (default: the gait file's provenance.fitness, "
                         "else distance)")

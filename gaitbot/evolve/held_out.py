@@ -80,9 +80,11 @@ def select_best(run_dir: str | os.PathLike, *, candidates: int = CANDIDATES, dra
                                       draws)
     cond = trial_conditions(ev.morphology, len(models), np.random.default_rng(0), Randomize())
     cond["latency_s"] = np.asarray(latency)
-    res = evaluate_trials(ev.morphology, gaits, duration_s=ev.duration_s, pose_s=ev.pose_s, fitness="distance",
-                          trials=len(models), conditions=cond, models=models, nthread=nthread,
-                          servo_params=ev.servo_params or None)
+    robot = ev.fitness == "robot"  # then a trip or a flip counts in the held-out worlds too
+    res = evaluate_trials(ev.morphology, gaits, duration_s=ev.duration_s, pose_s=ev.pose_s,
+                          fitness="robot" if robot else "distance", trials=len(models), conditions=cond,
+                          models=models, nthread=nthread, servo_params=ev.servo_params or None,
+                          protect=ev.spec.protect if robot else None)
     p10 = np.percentile(res.per_trial, 10, axis=1)  # a gait must walk in nearly every world
     i = int(np.argmax(p10))
     generation, agent = pool[i][1]

@@ -23,6 +23,7 @@ from gaitbot.evolve.transfer_record import ROBOT_EVALUATION, write_transfer
 from gaitbot.gait import Gait
 from gaitbot.gait_transfer import TRANSFER_JSON
 from gaitbot.hil.servo_params import robot_twin_servos
+from gaitbot.robot import load_robot
 from gaitbot.twin.morphology import model_name
 from gaitbot.twin.spec import EvaluationSpec
 from gaitbot.twin.transfer import TransferResult
@@ -56,9 +57,12 @@ def plan_run(*, model: str | None = None, robot: str | os.PathLike | None = None
     ``lock``: ``--disable JOINT`` / ``--lock JOINT=ANGLE`` strings.
     """
     notes: list[str] = []
-    servo_params = None
+    servo_params = protect = None
     if robot is not None:
         robot_model, servo_params = robot_twin_servos(robot)
+        fitness = fitness or "robot"  # what the robot can play: distance up to a trip of its protections, 0 if flipped
+        if fitness == "robot":
+            protect = load_robot(robot).stall_limits
         if model is not None and model_name(model) != model_name(robot_model):
             other = Path(model).stem if model.endswith(".toml") else model
             raise GaitbotError(f"--model {model}: the robot file {robot} is for model {model_name(robot_model)}; "
@@ -77,7 +81,7 @@ def plan_run(*, model: str | None = None, robot: str | os.PathLike | None = None
     spec = EvaluationSpec.of(fitness=fitness, duration_s=duration_s, pose_s=pose_s, trials=trials,
                              randomize=randomize, rank=rank, noise=bool(noise),
                              damage=Damage.parse(disable=disable or (), lock=lock or ()),
-                             servo_params=servo_params)
+                             servo_params=servo_params, protect=protect)
     return RunPlan(model=model or DEFAULT_MODEL, spec=spec, notes=tuple(notes))
 
 

@@ -311,7 +311,7 @@ def _go(run_dir: Path, evaluator: TwinEvaluator, seed: int, generations: int | N
     title = (f"{evaluator.morphology.name}, seed {seed}, fitness {evaluator.fitness} "
              f"over {evaluator.duration_s:g} s")
     ylabel = {"distance": "distance travelled (m)", "forward": "forward distance (m)",
-              "walk": "walk score (m)"}[evaluator.fitness]
+              "walk": "walk score (m)", "robot": "distance up to a trip (m)"}[evaluator.fitness]
     return run_generations(run_dir, evaluator, generations=generations, should_stop=should_stop,
                            on_generation=on_generation, on_best=best_writer(run_dir, evaluator, seed),
                            plot_every=plot_every, plot_title=title, plot_ylabel=ylabel,

@@ -52,13 +52,13 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.hil.servo_params import ServoParams, apply_to_model
+from gaitbot.protections import UPRIGHT_MIN_COS
 from gaitbot.robot import Calibration, Robot
 from gaitbot.servo import codec
 from gaitbot.servo.catalog import Reg
 from gaitbot.servo.emulator import EmulatedServo, Emulator
 from gaitbot.servo.law import law_for, mujoco_figures
 from gaitbot.twin.build import HOME_KEY, angle_to_qpos_rad, build_model, qpos_to_angle_deg, set_model_servo
-from gaitbot.twin.evaluate import UPRIGHT_MIN_COS
 from gaitbot.twin.morphology import Morphology, load_model
 
 #: Temperature rise above room at continuous stall torque, °C (our reading: a rough first-order model).

@@ -26,13 +26,13 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, THESIS_POSE_S, Gait
+from gaitbot.protections import UPRIGHT_MIN_COS
 from gaitbot.twin import fitness as fitness_mod
 from gaitbot.twin.build import angle_to_qpos_rad, build_model, check_servo_params
 from gaitbot.twin.morphology import Morphology, as_morphology
 from gaitbot.twin.rollout import Torso, rollout
 
 SAMPLE_S = 1.0 / 30.0  # torso sampling period for min_height_m, seconds
-UPRIGHT_MIN_COS = 0.5  # upright: torso's up axis within 60° of vertical at the end
 _ANGLE_TOL_DEG = 1e-9
 
 

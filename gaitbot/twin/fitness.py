@@ -9,6 +9,10 @@ are never compared. Change a definition → bump its version.
   torso's +x axis at the start, projected on the floor), metres; negative when it went back.
 * ``walk``: forward distance less penalties for posture, drift, turning and energy
   (``gaitbot.twin.trials``, where its terms are measured during the run).
+* ``robot`` (``robot-v1``, the ``--robot`` default, issue 26): what the robot can play — the
+  planar distance up to the first trip of the robot's protections (``gaitbot.protections``:
+  stall or overload, measured every sample; a trip ends that world's run there), and 0 where
+  the run ends flipped (not upright). Measured in ``gaitbot.twin.trials``.
 
 ``FITNESS_VERSIONS`` is the one list of kinds; ``PLAIN_KINDS`` are those measured from the
 torso's start and end alone (``gaitbot.twin.evaluate``).
@@ -27,6 +31,7 @@ FITNESS_VERSIONS: Mapping[str, str] = MappingProxyType({
     "distance": "distance-v1",
     "forward": "forward-v1",
     "walk": "walk-v1",
+    "robot": "robot-v1",
 })
 FITNESS_KINDS = tuple(FITNESS_VERSIONS)
 PLAIN_KINDS = ("distance", "forward")
@@ -35,7 +40,8 @@ PLAIN_KINDS = ("distance", "forward")
 def check_kind(kind: str, kinds: tuple[str, ...] = FITNESS_KINDS) -> str:
     """``kind`` if it is one of ``kinds``; raises listing them."""
     if kind not in kinds:
-        hint = "; walk is scored during the run (gaitbot.twin.trials.evaluate_trials)" if kind == "walk" else ""
+        hint = ("; walk and robot are scored during the run (gaitbot.twin.trials.evaluate_trials)"
+                if kind in ("walk", "robot") else "")
         raise GaitbotError(f"fitness: unknown kind {kind!r}; known kinds: {', '.join(kinds)}{hint}")
     return kind
 

@@ -41,8 +41,9 @@ import mujoco.batch
 import numpy as np
 
 from gaitbot.errors import GaitbotError
+from gaitbot.protections import NONE, TRIP_NAMES, StallLimits, StallWatch, load_pct
 from gaitbot.twin.build import HOME_KEY
-from gaitbot.twin.fitness import heading_xy, up_z
+from gaitbot.twin.fitness import heading_xy, planar_distance_m, up_z
 
 
 def run_steps(duration_s: float, timestep_s: float) -> int:
@@ -135,6 +136,59 @@ class Torso:
     def finish(self, sims: Sims) -> dict[str, np.ndarray]:
         return {"start_pos_m": self.p0, "end_pos_m": sims.qpos[:, 0:3].copy(), "heading_xy": self.h0,
                 "min_height_m": self.min_z.copy(), "up_z": up_z(sims.qpos[:, 3:7])}
+
+
+class ProtectionMeasure:
+    """The robot's protections (``gaitbot.protections``) applied to every sample of every
+    simulation: each servo's load (actuator force over its force range, %, as the emulator's
+    present-load register reports it), its goal (the control in force) and its position
+    (degrees). ``finish`` gives, (nsim,) each: ``trip`` the first trip's code (0 none, 1 stall,
+    2 overload), ``trip_joint`` (actuator index, -1 none), ``trip_s`` (seconds from the start;
+    the run's length where none) and ``reach_m``, the torso's planar distance from its start at
+    the trip (at the end where none): a trip ends that world's run there."""
+
+    def __init__(self, limits: StallLimits) -> None:
+        self.limits = limits
+
+    def start(self, sims: Sims) -> None:
+        m = sims.model
+        n = sims.qpos.shape[0]
+        self.qadr = m.jnt_qposadr[m.actuator_trnid[:, 0]]
+        self.force = sims.bind("actuator_force")
+        self.ctrl = sims.bind("ctrl")
+        self.limit = m.actuator_forcerange[:, 1].copy()
+        self.watch = StallWatch((n, m.nu), self.limits)
+        self.t_s = 0.0
+        self.trip = np.zeros(n, dtype=np.int8)
+        self.joint = np.full(n, -1)
+        self.at_s = np.full(n, np.inf)
+        self.p0 = sims.qpos[:, 0:3].copy()
+        self.pos = np.zeros((n, 3))
+
+    def sample(self, sims: Sims, dt_s: float) -> None:
+        self.t_s += dt_s
+        if not self.limits.enabled:
+            return
+        code = self.watch.update(self.t_s, load_pct(self.force, self.limit), np.degrees(self.ctrl),
+                                 np.degrees(sims.qpos[:, self.qadr]))
+        new = (code != NONE).any(axis=1) & (self.trip == NONE)
+        if new.any():
+            rows = np.flatnonzero(new)
+            first = np.argmax(code[rows] != NONE, axis=1)
+            self.trip[rows] = code[rows, first]
+            self.joint[rows] = first
+            self.at_s[rows] = self.t_s
+            self.pos[rows] = sims.qpos[rows, 0:3]
+
+    def finish(self, sims: Sims) -> dict[str, np.ndarray]:
+        pos = np.where((self.trip != NONE)[:, None], self.pos, sims.qpos[:, 0:3])
+        return {"trip": self.trip.astype(float), "trip_joint": self.joint.astype(float),
+                "trip_s": np.where(np.isfinite(self.at_s), self.at_s, self.t_s), "reach_m": planar_distance_m(self.p0, pos)}
+
+
+def trip_kind(code: float) -> str | None:
+    """The protection a ``ProtectionMeasure`` code names ("stall", "overload"), None for none."""
+    return TRIP_NAMES.get(int(code))
 
 
 @dataclass(frozen=True)

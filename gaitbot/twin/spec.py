@@ -22,13 +22,14 @@ for bit.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Mapping
 
 import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import THESIS_POSE_S
+from gaitbot.protections import StallLimits
 from gaitbot.twin.evaluate import evaluate as plain_evaluate
 from gaitbot.twin.fitness import FITNESS_KINDS, FITNESS_VERSIONS, PLAIN_KINDS
 from gaitbot.twin.trials import RANKS, Damage, Randomize, conditions_seed, evaluate_trials
@@ -81,6 +82,7 @@ class EvaluationSpec:
     damage: Any = field(default_factory=Damage)
     seed: int = 0
     servo_params: Mapping[str, Mapping[str, Any]] | None = None
+    protect: StallLimits | None = None  # the robot's protections, for fitness "robot" (its [stall])
 
     def __post_init__(self) -> None:
         if self.fitness not in FITNESS_KINDS:
@@ -105,6 +107,8 @@ class EvaluationSpec:
         object.__setattr__(self, "seed", int(self.seed))
         if self.servo_params is not None:
             object.__setattr__(self, "servo_params", {j: dict(v) for j, v in self.servo_params.items()} or None)
+        if isinstance(self.protect, Mapping):
+            object.__setattr__(self, "protect", StallLimits(**self.protect))
 
     @classmethod
     def of(cls, spec: "EvaluationSpec | None" = None, **settings: Any) -> "EvaluationSpec":
@@ -162,6 +166,8 @@ class EvaluationSpec:
             d["trials_seed"] = self.seed
         if self.servo_params:
             d["servo_params"] = {j: dict(v) for j, v in self.servo_params.items()}
+        if self.protect is not None:
+            d["protect"] = asdict(self.protect)
         return d
 
     @classmethod
@@ -173,7 +179,8 @@ class EvaluationSpec:
                        pose_s=d.get("pose_s", THESIS_POSE_S), trials=int(d.get("trials", 1)),
                        randomize=d.get("randomize"), rank=str(d.get("rank", "mean")),
                        noise=bool(d.get("noise", False)), damage=d.get("damage"),
-                       seed=int(d.get("trials_seed", d.get("seed", 0))), servo_params=d.get("servo_params"))
+                       seed=int(d.get("trials_seed", d.get("seed", 0))), servo_params=d.get("servo_params"),
+                       protect=d.get("protect"))
         except (TypeError, ValueError) as exc:
             raise GaitbotError(f"evaluation settings: {exc}; the file is not one gaitbot wrote") from None
 
@@ -203,7 +210,7 @@ class EvaluationSpec:
         res = evaluate_trials(morph, angles_deg, duration_s=self.duration_s, pose_s=self.pose_s,
                               fitness=self.fitness, trials=self.trials, randomize=self.randomize,
                               damage=self.damage, rank=self.rank, common=not self.noise, seed=self.seed,
-                              nthread=nthread, servo_params=self.servo_params, **given)
+                              nthread=nthread, servo_params=self.servo_params, protect=self.protect, **given)
         extras = {k: np.asarray(v, dtype=float) for k, v in res.terms.items()}
         extras["fitness_sd"] = res.per_trial.std(axis=1)
         extras["ok"] = res.ok

@@ -51,8 +51,9 @@ import numpy as np
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import Gait
 from gaitbot.gait_transfer import summary_text
+from gaitbot.protections import UPRIGHT_MIN_COS
 from gaitbot.twin.build import build_spec
-from gaitbot.twin.evaluate import UPRIGHT_MIN_COS, compiled_model, default_nthread, gait_controls
+from gaitbot.twin.evaluate import compiled_model, default_nthread, gait_controls
 from gaitbot.twin.fitness import planar_distance_m
 from gaitbot.twin.morphology import as_morphology
 from gaitbot.twin.rollout import Torso, rollout

@@ -65,14 +65,18 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG
+from gaitbot.protections import StallLimits, upright
+from gaitbot.servo.catalog import STALL_DEFAULTS, Protocol
 from gaitbot.twin.build import angle_to_qpos_rad
 from gaitbot.twin.evaluate import compiled_model, default_nthread, gait_controls
-from gaitbot.twin.fitness import FITNESS_VERSIONS, heading_xy, up_z
+from gaitbot.twin.fitness import FITNESS_VERSIONS, forward_m, heading_xy, planar_distance_m, up_z
 from gaitbot.twin.importer import collision_geoms
 from gaitbot.twin.morphology import Morphology, as_morphology, is_imported
-from gaitbot.twin.rollout import Sims, Torso, rollout
+from gaitbot.twin.rollout import ProtectionMeasure, Sims, Torso, rollout
 
 RANKS = ("mean", "q25", "min")
+#: The protections the ``robot`` fitness applies when no robot file gives its own ``[stall]``.
+DEFAULT_PROTECT = STALL_DEFAULTS[Protocol.DXL2]
 SAMPLE_STEPS = 3
 FOOT_CONTACT_M = 0.003
 LOCK_HALF_WIDTH_DEG = 0.25
@@ -432,7 +436,7 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
                     conditions: Mapping[str, np.ndarray] | None = None,
                     sample_latency_s: np.ndarray | None = None,
                     servo_params: Mapping[str, Mapping[str, Any]] | None = None,
-                    models: Sequence[Any] | None = None) -> TrialResult:
+                    models: Sequence[Any] | None = None, protect: StallLimits | None = None) -> TrialResult:
     """Play every gait ``trials`` times under drawn conditions; score and rank each.
 
     Args:
@@ -460,6 +464,8 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
         in ways ``Randomize`` does not). Same structure and timestep as the twin of
         ``model``; ``damage`` is not applied to them. Latency and jitter still come from
         ``conditions`` / ``randomize``.
+      protect: the robot's protections (its ``[stall]``) the ``robot`` fitness applies
+        (default ``DEFAULT_PROTECT``); other kinds ignore it.
     """
     morph = as_morphology(model)
     if fitness not in FITNESS_VERSIONS:
@@ -522,17 +528,22 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
     delay = np.round(cond["latency_s"] / timestep).astype(int)  # (nsim,)
     edge_delays = None if sample_latency_s is None else np.round(
         np.asarray(sample_latency_s, dtype=float).ravel() / timestep).astype(int)
+    measures: list[Any] = [WalkMeasure(base, morph, nsim, weights)]
+    if fitness == "robot":
+        measures.append(ProtectionMeasure(protect or DEFAULT_PROTECT))
     run = rollout(base, ctrl_table, duration_s=duration_s, pose_s=pose_s, sample_steps=SAMPLE_STEPS,
-                  measures=[WalkMeasure(base, morph, nsim, weights)], nthread=min(nthread, nsim),
+                  measures=measures, nthread=min(nthread, nsim),
                   gait_of=np.repeat(np.arange(n), k), models=models, delay_steps=delay,
                   edge_delays=edge_delays, start_qpos=start_qpos, start_qvel=start_qvel, qpos_offset=offset,
                   forward=randomize.jitter_deg > 0 or start_qpos is not None or start_qvel is not None)
     ok, per = run.ok, dict(run.measured)
     for name in per:
         per[name] = np.where(ok, per[name], 0.0)
-    score = {"distance": per["distance_m"], "forward": per["forward_m"], "walk": per["walk"]}[fitness]
+    if fitness == "robot":  # robot-v1: the distance up to the first trip; 0 where it ends flipped
+        per["robot"] = np.where(per["upright"] > 0, per["reach_m"], 0.0)
+    score = per[{"distance": "distance_m", "forward": "forward_m"}.get(fitness, fitness)]
     per_trial = np.where(ok, score, 0.0).reshape(n, k)
-    per_terms = {name: v.reshape(n, k) for name, v in per.items() if name != "walk"}
+    per_terms = {name: v.reshape(n, k) for name, v in per.items() if name not in ("walk", "robot")}
     return TrialResult(
         fitness=_rank(per_trial, rank), per_trial=per_trial,
         terms={name: v.mean(axis=1) for name, v in per_terms.items()}, per_trial_terms=per_terms,
@@ -591,7 +602,7 @@ class WalkMeasure(Torso):
     def finish(self, sims: Sims) -> dict[str, np.ndarray]:
         qpos = sims.qpos
         d = qpos[:, 0:2] - self.p0[:, :2]
-        fwd = np.einsum("ij,ij->i", d, self.h0)
+        fwd = forward_m(self.p0, qpos[:, 0:3], self.h0)
         lat = self.h0[:, 0] * d[:, 1] - self.h0[:, 1] * d[:, 0]
         h1 = heading_xy(qpos[:, 3:7])
         turn = np.arctan2(self.h0[:, 0] * h1[:, 1] - self.h0[:, 1] * h1[:, 0], np.einsum("ij,ij->i", self.h0, h1))
@@ -600,8 +611,8 @@ class WalkMeasure(Torso):
         w = self.w
         walk = (fwd - w.low_w * self.low_s - w.tilt_w * self.tilt_s - w.flip_w * flipped - w.air_w * self.air_s
                 - w.lateral_w * np.abs(lat) - w.turn_w * np.abs(turn) - w.energy_w * self.energy)
-        return {"walk": walk, "forward_m": fwd, "distance_m": np.hypot(d[:, 0], d[:, 1]),
+        return {"walk": walk, "forward_m": fwd, "distance_m": planar_distance_m(self.p0, qpos[:, 0:3]),
                 "low_s": self.low_s.copy(), "tilt_s": self.tilt_s.copy(), "flipped": flipped,
                 "airborne_s": self.air_s.copy(), "lateral_m": lat, "turn_rad": turn,
                 "energy_j": self.energy.copy(), "min_height_m": self.min_z.copy(),
-                "upright": (up >= 0.5).astype(float)}
+                "upright": upright(up).astype(float)}
