@@ -34,6 +34,9 @@ UPRIGHT_MIN_COS = 0.5
 #: Trip kinds (``StallWatch.update``'s codes).
 NONE, STALL, OVERLOAD = 0, 1, 2
 TRIP_NAMES = {STALL: "stall", OVERLOAD: "overload"}
+#: How often the rules are applied, seconds: deploy reads every servo at this period (its
+#: telemetry rate), and the twin applies them as often, so both see the same strain.
+READ_PERIOD_S = 0.02
 #: Overload after this many times the stall timeout at or above the stall load (our reading:
 #: an X-series servo sets its overload bit after a few seconds at full output; 2 × 1 s).
 OVERLOAD_FACTOR = 2.0
@@ -69,14 +72,15 @@ class StallWatch:
     def __init__(self, n: int | tuple[int, ...], limits: StallLimits) -> None:
         self.limits = limits
         shape = (n,) if isinstance(n, int) else tuple(n)
-        self.since = np.full(shape, np.nan)            # time the strain began (nan: not straining)
+        self.active = np.zeros(shape, dtype=bool)      # straining now
+        self.since = np.zeros(shape)                   # time the strain began (where active)
         self.goal_lo, self.goal_hi = np.zeros(shape), np.zeros(shape)
         self.pos_lo, self.pos_hi = np.zeros(shape), np.zeros(shape)
         self.err_min = np.zeros(shape)                 # least |error| seen in the strain, degrees
         self.tripped = np.zeros(shape, dtype=np.int8)
 
     def reset(self) -> None:
-        self.since[:] = np.nan
+        self.active[:] = False
         self.tripped[:] = NONE
 
     def update(self, t_s: float, load_pct, goal_deg, present_deg) -> np.ndarray:
@@ -84,23 +88,28 @@ class StallWatch:
         goal, pos = np.asarray(goal_deg, dtype=float), np.asarray(present_deg, dtype=float)
         err = np.abs(goal - pos)
         strained = np.abs(np.asarray(load_pct, dtype=float)) >= st.load_pct
-        new = strained & np.isnan(self.since)
-        self.since = np.where(strained, np.where(new, t_s, self.since), np.nan)
+        new = strained & ~self.active
+        self.active = strained
+        self.since[new] = t_s
         for lo, hi, v in ((self.goal_lo, self.goal_hi, goal), (self.pos_lo, self.pos_hi, pos)):
-            lo[:] = np.where(new, v, np.minimum(lo, v))
-            hi[:] = np.where(new, v, np.maximum(hi, v))
-        self.err_min[:] = np.where(new, err, np.minimum(self.err_min, err))
-        dur = t_s - self.since  # nan where not straining
+            np.minimum(lo, v, out=lo)
+            np.maximum(hi, v, out=hi)
+            lo[new] = hi[new] = v[new]
+        np.minimum(self.err_min, err, out=self.err_min)
+        self.err_min[new] = err[new]
+        due = strained & (t_s - self.since > st.timeout_s) & (self.tripped == NONE)
+        code = np.zeros(strained.shape, dtype=np.int8)
+        if not due.any():  # the common case: nothing has strained long enough
+            return code
         frozen = (self.pos_hi - self.pos_lo) < st.error_deg
         not_following = frozen & (((self.goal_hi - self.goal_lo) >= st.error_deg) | (self.err_min > st.error_deg))
-        code = np.where(strained & (dur > st.timeout_s) & not_following, STALL,
-                        np.where(strained & (dur > st.overload_s), OVERLOAD, NONE)).astype(np.int8)
-        fresh = (code != NONE) & (self.tripped == NONE)
-        self.tripped[fresh] = code[fresh]
-        return np.where(fresh, code, NONE).astype(np.int8)
+        code[due & not_following] = STALL
+        code[due & ~not_following & (t_s - self.since > st.overload_s)] = OVERLOAD
+        self.tripped[code != NONE] = code[code != NONE]
+        return code
 
     def strain_s(self, t_s: float) -> np.ndarray:
-        return np.nan_to_num(t_s - self.since, nan=0.0)
+        return np.where(self.active, t_s - self.since, 0.0)
 
 
 def load_pct(force, force_limit) -> np.ndarray:

@@ -38,7 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dry-run", action="store_true", help="print the schedule and the ticks; open no port")
     p.add_argument("--force", action="store_true",
                    help="overwrite an existing --telemetry FILE, and play a schedule beyond the limits "
-                        "(docs/hardware.md), with a warning")
+                        "(docs/hardware.md) or a gait the robot's twin predicts would trip a protection or "
+                        "end flipped, with a warning")
     p.set_defaults(func=run)
 
 
@@ -46,6 +47,7 @@ def run(args: argparse.Namespace) -> int:
     import os
     import sys
 
+    from gaitbot.cli.twin_check import check_in_twin
     from gaitbot.deploy.plan import format_plan
     from gaitbot.deploy.session import default_telemetry_path, deploy, prepare
     from gaitbot.deploy.stop import FINISHED, INTERRUPTED
@@ -59,9 +61,14 @@ def run(args: argparse.Namespace) -> int:
     # the twin's promise, with the plan (stdout: a plan, not an error; see docs/transfer.md)
     transfer_line, transfer_warning = transfer_lines(args.gait)
     transfer_text = transfer_line + (f"\nwarning: {transfer_warning}" if transfer_warning else "")
+    def twin_check(say) -> None:  # before anything moves (docs/hardware.md "Protections")
+        check_in_twin(p.gait, p.calibration, robot_path=args.robot, switches=p.schedule.n_switches,
+                      period_s=p.schedule.period_s, force=args.force, say=say)
+
     if args.dry_run:
         print(format_plan(p))
         print(transfer_text)
+        twin_check(print)
         return 0
     if not args.port:
         raise GaitbotError("--port: missing; give the servo adapter's port (e.g. /dev/ttyUSB0; "
@@ -73,6 +80,7 @@ def run(args: argparse.Namespace) -> int:
     if args.telemetry and os.path.exists(args.telemetry) and not args.force:
         raise GaitbotError(f"--telemetry: {args.telemetry} exists; give a new file name, or --force to overwrite it")
 
+    twin_check(lambda line: print(line, file=sys.stderr if line.startswith("warning") else sys.stdout))
     live = []  # the live progress line is on screen (unterminated)
 
     def say(line: str) -> None:

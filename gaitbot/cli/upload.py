@@ -30,6 +30,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--boot-wait", type=float, default=0.0, metavar="S",
                    help="seconds to wait after opening the port (an Arduino resets on open; 2 is safe)")
     p.add_argument("--dry-run", action="store_true", help="print the gait table; open no port")
+    p.add_argument("--force", action="store_true",
+                   help="upload a gait the robot's twin predicts would trip a protection or end flipped, "
+                        "with a warning")
     p.set_defaults(func=run)
 
 
@@ -50,6 +53,12 @@ def run(args: argparse.Namespace) -> int:
     print(transfer_line)
     if transfer_warning:
         print(f"warning: {transfer_warning}")  # with the table (stdout), not an error
+    from gaitbot.cli.twin_check import check_in_twin
+    from gaitbot.deploy.schedule import DEFAULT_CYCLES
+
+    # the board loops the gait; the twin checks as many cycles as a deploy plays by default
+    check_in_twin(gait, cal, robot_path=args.robot, switches=DEFAULT_CYCLES * gait.n_poses,
+                  period_s=table.pose_ms / 1000.0, force=args.force, say=print)
     if args.dry_run:
         for p, row in enumerate(table.ticks):
             print(f"  pose {p}: {' '.join(str(t) for t in row)}")

@@ -55,12 +55,12 @@ from gaitbot.deploy.stop import (
 from gaitbot.deploy.telemetry import TelemetryWriter
 from gaitbot.errors import PORT_FAILURES, GaitbotError
 from gaitbot.protections import STALL as TRIP_STALL
-from gaitbot.protections import StallLimits, StallWatch
+from gaitbot.protections import READ_PERIOD_S, StallLimits, StallWatch
 from gaitbot.servo.bus import ServoError
 from gaitbot.servo.catalog import Reg
 
 #: Default time between telemetry reads within a pose, seconds (50 Hz).
-TELEMETRY_PERIOD_S = 0.02
+TELEMETRY_PERIOD_S = READ_PERIOD_S  # the rate the protections assume (gaitbot.protections)
 #: Margin kept free before a switch: no read starts unless it should end this long before it.
 SWITCH_GUARD_S = 0.001
 #: Telemetry reads whose cost is remembered (the slowest of them is the budget).

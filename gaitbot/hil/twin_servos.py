@@ -52,7 +52,7 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.hil.servo_params import ServoParams, apply_to_model
-from gaitbot.protections import UPRIGHT_MIN_COS
+from gaitbot.protections import UPRIGHT_MIN_COS, load_pct
 from gaitbot.robot import Calibration, Robot
 from gaitbot.servo import codec
 from gaitbot.servo.catalog import Reg
@@ -289,15 +289,24 @@ class TwinServos:
         ticks = self.calibration.angles_to_ticks(self.joint_angles_deg(), check=False)
         return np.clip(ticks, 0, self._max_tick)
 
+    def load_pct(self) -> np.ndarray:
+        """Every servo's load (n_joints,) %, in the joint's sense: what its present-load register
+        reports and what the twin's protections read (``gaitbot.protections.load_pct``)."""
+        return load_pct(self.data.actuator_force[self._act], self._stall)
+
+    def present_ticks(self) -> np.ndarray:
+        """Every servo's present position (n_joints,) ticks, as its register reports it."""
+        return self._present_ticks()
+
     def _heat(self, dt_s: float) -> None:
-        frac = self.data.actuator_force[self._act] / self._stall
+        frac = self.load_pct() / 100.0
         self.temperature_c = servo_temperature_c(self.temperature_c, frac, dt_s)
 
     def _push_state(self) -> None:
         ticks = self._present_ticks()
         vel_rad_s = self.data.qvel[self._vadr]
         vel_ticks_s = np.degrees(vel_rad_s) * self._ticks_per_deg
-        frac = self.data.actuator_force[self._act] / self._stall * np.sign(self._ticks_per_deg)
+        frac = self.load_pct() / 100.0 * np.sign(self._ticks_per_deg)
         for k, s in enumerate(self.servos):
             m = s.model
             load_reg = m.registers.get(Reg.PRESENT_LOAD)

@@ -41,7 +41,7 @@ import mujoco.batch
 import numpy as np
 
 from gaitbot.errors import GaitbotError
-from gaitbot.protections import NONE, TRIP_NAMES, StallLimits, StallWatch, load_pct
+from gaitbot.protections import NONE, READ_PERIOD_S, TRIP_NAMES, StallLimits, StallWatch, load_pct
 from gaitbot.twin.build import HOME_KEY
 from gaitbot.twin.fitness import heading_xy, planar_distance_m, up_z
 
@@ -147,8 +147,8 @@ class ProtectionMeasure:
     the run's length where none) and ``reach_m``, the torso's planar distance from its start at
     the trip (at the end where none): a trip ends that world's run there."""
 
-    def __init__(self, limits: StallLimits) -> None:
-        self.limits = limits
+    def __init__(self, limits: StallLimits, *, period_s: float = READ_PERIOD_S) -> None:
+        self.limits, self.period_s = limits, period_s  # applied at the first sample after every period_s
 
     def start(self, sims: Sims) -> None:
         m = sims.model
@@ -158,7 +158,7 @@ class ProtectionMeasure:
         self.ctrl = sims.bind("ctrl")
         self.limit = m.actuator_forcerange[:, 1].copy()
         self.watch = StallWatch((n, m.nu), self.limits)
-        self.t_s = 0.0
+        self.t_s, self.next_s = 0.0, 0.0
         self.trip = np.zeros(n, dtype=np.int8)
         self.joint = np.full(n, -1)
         self.at_s = np.full(n, np.inf)
@@ -167,8 +167,9 @@ class ProtectionMeasure:
 
     def sample(self, sims: Sims, dt_s: float) -> None:
         self.t_s += dt_s
-        if not self.limits.enabled:
+        if not self.limits.enabled or self.t_s < self.next_s - 1e-9:
             return
+        self.next_s += self.period_s * max(1, int((self.t_s - self.next_s) // self.period_s) + 1)
         code = self.watch.update(self.t_s, load_pct(self.force, self.limit), np.degrees(self.ctrl),
                                  np.degrees(sims.qpos[:, self.qadr]))
         new = (code != NONE).any(axis=1) & (self.trip == NONE)
