@@ -54,8 +54,8 @@ from gaitbot.deploy.stop import (
 )
 from gaitbot.deploy.telemetry import TelemetryWriter
 from gaitbot.errors import PORT_FAILURES, GaitbotError
-from gaitbot.protections import STALL as TRIP_STALL
 from gaitbot.protections import READ_PERIOD_S, StallLimits, StallWatch
+from gaitbot.protections import STALL as TRIP_STALL
 from gaitbot.servo.bus import ServoError
 from gaitbot.servo.catalog import Reg
 
