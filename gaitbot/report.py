@@ -358,6 +358,7 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
             parts.append(f"<p class=muted>lowest torso {tr.height_m.min():.3f} m, largest tilt "
                          f"{tr.tilt_deg.max():.0f}°, final tilt {tr.tilt_deg[-1]:.0f}°, "
                          f"planar distance {tr.distance_m[-1]:.3f} m</p>")
+            parts.append(_protections_html(morph, gait, duration, servo_params, evaluation.get("protect")))
         parts.append("<h3>Angle table</h3>")
         parts.append(f'<img alt="angle table chart" src="{angles_figure(gait.angles_deg, gait.joints, gait.pose_s)}">')
         parts.append(_angle_table(gait))
@@ -385,6 +386,17 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
                  f"{_e(json.dumps(config, indent=2))}</pre></details>")
     parts.append("<p class=muted>made by gaitbot report</p></body></html>\n")
     return "".join(parts)
+
+
+def _protections_html(morph, gait, duration_s: float, servo_params, protect) -> str:
+    """What the robot's protections would do with the gait in the twin (docs/hardware.md, Protections)."""
+    from gaitbot.protections import StallLimits
+    from gaitbot.twin.protect import first_trip
+
+    trip = first_trip(morph, gait, duration_s=duration_s, servo_params=servo_params,
+                      protect=StallLimits(**protect) if protect else None)
+    words = trip.words() if trip else "none trips (stall, overload), and it ends upright"
+    return f"<h3>Protections</h3><p>In the twin, this gait {_e(words)}.</p>"
 
 
 def _transfer_html(run_dir: Path) -> str:

@@ -17,6 +17,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--bend", type=float, default=30.0, metavar="DEG",
                    help="fold of the bent stance: first joint DEG forward, the rest zigzag (default 30)")
     p.add_argument("--json", action="store_true", help="print the full report as JSON")
+    p.add_argument("--gait", metavar="GAIT", default=None,
+                   help="also play this gait file in the twin and say whether the robot's protections would "
+                        "stop it (stall, overload) or it ends flipped; with a robot file: as deploy plays it "
+                        "there (docs/hardware.md, Protections)")
     p.set_defaults(func=run)
 
 
@@ -40,6 +44,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"{f.level}: {f.code}: {f.message}")
     n_err, n_warn = len(report.errors), len(report.findings) - len(report.errors)
     print(f"{'OK' if report.ok else 'FAILED'}: {n_err} error(s), {n_warn} warning(s)")
+    if args.gait is not None:
+        from gaitbot.cli.twin_check import protection_line
+        print(protection_line(args.gait, robot_path=args.model if args.model.endswith(".robot.toml") else None))
     return 0 if report.ok else 1
 
 

@@ -53,6 +53,9 @@ def run(args: argparse.Namespace) -> int:
     if r.recorded_fitness is not None and r.recorded_fitness != row["fitness"]:
         print(f"recorded: {r.recorded_fitness!r}  (the gait file's fitness)")
     print(f"upright: {'yes' if row['upright'] else 'no'}")
+    if args.model is None:  # the robot's protections on the body the run scored it on (docs/hardware.md)
+        from gaitbot.cli.twin_check import protection_line
+        print(protection_line(args.gait))
     print(f"distance_m: {row['distance_m']!r}  forward_m: {row['forward_m']!r}  "
           f"min_height_m: {row['min_height_m']:.4f}")
     if not row["ok"]:

@@ -68,5 +68,7 @@ def run(args: argparse.Namespace) -> int:
         kept_high = "" if f["kept_high"] is None else f"{f['kept_high']:.2f}"
         print(f"{f['name']:<12} {f['low']:>9g} {high:>9} {f['kept_low']:>9.2f} {kept_high:>9}")
     print(r.summary_text())
+    from gaitbot.cli.twin_check import protection_line
+    print(protection_line(args.gait))
     print(f"wrote {path} and {fig}")
     return 0

@@ -33,3 +33,33 @@ def check_in_twin(gait, calibration, *, robot_path: str | os.PathLike, switches:
         return
     raise GaitbotError(f"{problem}; nothing was moved: evolve a gait for this robot "
                        f"(`gaitbot evolve --robot {robot_path}`), or --force to play it anyway")
+
+
+def protection_line(gait_path: str | os.PathLike, *, robot_path: str | os.PathLike | None = None) -> str:
+    """One line: what the robot's protections would do with the gait file in the twin —
+    "protections: would trip fl_knee's stall guard at 6.3 s", "protections: ends on its back",
+    or "protections: none trips, ends upright". ``robot_path``: in that robot's twin, as
+    ``deploy`` would play it (``DEFAULT_CYCLES`` cycles); else on the body and servos its run
+    scored it on, for its own duration, with the run's ``[stall]`` limits (``protect``) or the
+    twin's defaults."""
+    from gaitbot.evolve.replay import gait_body
+    from gaitbot.gait import Gait
+    from gaitbot.protections import StallLimits
+    from gaitbot.twin.protect import first_trip
+
+    gait = Gait.load(gait_path)
+    if robot_path is not None:
+        from gaitbot.deploy.schedule import DEFAULT_CYCLES
+        from gaitbot.hil.predict import predict_trip
+        from gaitbot.hil.servo_params import load_servo_params
+        from gaitbot.robot import load_robot_and_calibration
+
+        cal = load_robot_and_calibration(robot_path)
+        trip = predict_trip(cal, gait, switches=DEFAULT_CYCLES * gait.n_poses, period_s=gait.pose_s,
+                            servo_params=load_servo_params(robot_path, cal.robot.joint_names))
+    else:
+        morph, servo_params = gait_body(gait, path=gait_path)
+        limits = gait.provenance.get("protect")
+        trip = first_trip(morph, gait, duration_s=float(gait.provenance.get("duration_s", 20.0)),
+                          servo_params=servo_params, protect=StallLimits(**limits) if limits else None)
+    return f"protections: {trip.words() if trip else 'none trips, ends upright'}"
