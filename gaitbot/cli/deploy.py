@@ -40,6 +40,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="overwrite an existing --telemetry FILE, and play a schedule beyond the limits "
                         "(docs/hardware.md) or a gait the robot's twin predicts would trip a protection or "
                         "end flipped, with a warning")
+    p.add_argument("--no-twin-check", action="store_true",
+                   help="do not replay the gait in the robot's twin first (a bench test of the bus with a "
+                        "synthetic gait; the protections on the bus still stop a stall, an overload or a fault)")
     p.set_defaults(func=run)
 
 
@@ -62,8 +65,10 @@ def run(args: argparse.Namespace) -> int:
     transfer_line, transfer_warning = transfer_lines(args.gait)
     transfer_text = transfer_line + (f"\nwarning: {transfer_warning}" if transfer_warning else "")
     def twin_check(say) -> None:  # before anything moves (docs/hardware.md "Protections")
+        if args.no_twin_check:
+            return
         check_in_twin(p.gait, p.calibration, robot_path=args.robot, switches=p.schedule.n_switches,
-                      period_s=p.schedule.period_s, force=args.force, say=say)
+                      period_s=p.schedule.period_s, force=args.force, say=say, dry_run=args.dry_run)
 
     if args.dry_run:
         print(format_plan(p))

@@ -14,9 +14,10 @@ from typing import Callable
 
 
 def check_in_twin(gait, calibration, *, robot_path: str | os.PathLike, switches: int, period_s: float,
-                  force: bool, say: Callable[[str], None]) -> None:
+                  force: bool, say: Callable[[str], None], dry_run: bool = False) -> None:
     """Replay ``gait`` in the robot's twin; a trip or a flip raises ``GaitbotError`` (exit 2) naming
-    the joint, the time and the fix, unless ``force`` (then a warning line through ``say``)."""
+    the joint, the time and the fix, unless ``force`` (then a warning line through ``say``).
+    ``dry_run``: say what the command would do instead (a dry run shows, it refuses nothing)."""
     from gaitbot.errors import GaitbotError
     from gaitbot.hil.predict import predict_trip
     from gaitbot.hil.servo_params import load_servo_params
@@ -28,11 +29,13 @@ def check_in_twin(gait, calibration, *, robot_path: str | os.PathLike, switches:
         return
     when = f" after {trip.t_s:.1f} s" if trip.kind == "flip" else ""
     problem = f"in {calibration.robot.name}'s twin this gait {trip.words()}{when}"
+    fix = f"evolve a gait for this robot (`gaitbot evolve --robot {robot_path}`), or --force to play it anyway"
     if force:
         say(f"warning: {problem}; playing it anyway (--force)")
-        return
-    raise GaitbotError(f"{problem}; nothing was moved: evolve a gait for this robot "
-                       f"(`gaitbot evolve --robot {robot_path}`), or --force to play it anyway")
+    elif dry_run:
+        say(f"warning: {problem}; without --dry-run it would be refused: {fix}")
+    else:
+        raise GaitbotError(f"{problem}; nothing was moved: {fix}")
 
 
 def protection_line(gait_path: str | os.PathLike, *, robot_path: str | os.PathLike | None = None) -> str:

@@ -33,6 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--force", action="store_true",
                    help="upload a gait the robot's twin predicts would trip a protection or end flipped, "
                         "with a warning")
+    p.add_argument("--no-twin-check", action="store_true",
+                   help="do not replay the gait in the robot's twin first (a bench test with a synthetic gait; "
+                        "the board's fault watch still stops a stall, an overload or a silent servo)")
     p.set_defaults(func=run)
 
 
@@ -57,8 +60,9 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.deploy.schedule import DEFAULT_CYCLES
 
     # the board loops the gait; the twin checks as many cycles as a deploy plays by default
-    check_in_twin(gait, cal, robot_path=args.robot, switches=DEFAULT_CYCLES * gait.n_poses,
-                  period_s=table.pose_ms / 1000.0, force=args.force, say=print)
+    if not args.no_twin_check:
+        check_in_twin(gait, cal, robot_path=args.robot, switches=DEFAULT_CYCLES * gait.n_poses,
+                      period_s=table.pose_ms / 1000.0, force=args.force, say=print, dry_run=args.dry_run)
     if args.dry_run:
         for p, row in enumerate(table.ticks):
             print(f"  pose {p}: {' '.join(str(t) for t in row)}")

@@ -63,7 +63,7 @@ def _bad_gait(path, **change):
     ("limits", r"joint rl_knee: 250° in pose 0 is tick 2844, outside its soft limits 1195\.\.2800"),
 ])
 def test_bad_field_refused_before_the_port_is_opened(gait_file, tmp_path, capsys, no_port, case, message):
-    args = ["deploy", str(gait_file), "--robot", str(ROBOT), "--port", "/dev/ttyUSB9"]
+    args = ["deploy", str(gait_file), "--robot", str(ROBOT), "--no-twin-check", "--port", "/dev/ttyUSB9"]
     if case == "model":
         _bad_gait(gait_file, model="thesis-2")
     elif case == "joints":
@@ -100,7 +100,7 @@ def test_missing_port_and_missing_calibration(gait_file, tmp_path, capsys, no_po
 
 
 def test_unopenable_port_is_a_one_line_error(gait_file, tmp_path, capsys):
-    assert main(["deploy", str(gait_file), "--robot", str(ROBOT), "--port", str(tmp_path / "ttyNONE"),
+    assert main(["deploy", str(gait_file), "--robot", str(ROBOT), "--no-twin-check", "--port", str(tmp_path / "ttyNONE"),
                  "--no-telemetry"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "ttyNONE" in err and "plugged in" in err
@@ -138,7 +138,7 @@ def _servo_state(path):
 
 def test_end_to_end_through_a_pty(emulator_pty, gait_file, tmp_path):
     telemetry = tmp_path / "run.csv"
-    proc = _gaitbot("deploy", str(gait_file), "--robot", str(ROBOT), "--port", emulator_pty, "--cycles", "1",
+    proc = _gaitbot("deploy", str(gait_file), "--robot", str(ROBOT), "--no-twin-check", "--port", emulator_pty, "--cycles", "1",
                     "--tempo", "4", "--telemetry", str(telemetry))
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
@@ -157,7 +157,7 @@ def test_end_to_end_through_a_pty(emulator_pty, gait_file, tmp_path):
 
 
 def test_end_to_end_ctrl_c(emulator_pty, gait_file, tmp_path):
-    proc = _gaitbot("deploy", str(gait_file), "--robot", str(ROBOT), "--port", emulator_pty, "--cycles", "50",
+    proc = _gaitbot("deploy", str(gait_file), "--robot", str(ROBOT), "--no-twin-check", "--port", emulator_pty, "--cycles", "50",
                     "--no-telemetry")
     deadline = time.monotonic() + 30
     line = ""
@@ -176,7 +176,7 @@ def test_end_to_end_blocked_horn_stops_the_play(gait_file):
     emu = _gaitbot("emulate", "--servo", "xl430-w250:1-8", "--blocked", "3")
     try:
         path = emu.stdout.readline().strip()
-        proc = _gaitbot("deploy", str(gait_file), "--robot", str(ROBOT), "--port", path, "--cycles", "20",
+        proc = _gaitbot("deploy", str(gait_file), "--robot", str(ROBOT), "--no-twin-check", "--port", path, "--cycles", "20",
                         "--no-telemetry")
         out, err = proc.communicate(timeout=60)
         assert proc.returncode == 1, out + err
@@ -262,7 +262,7 @@ def test_end_to_end_with_telemetry_under_cpu_load(gait_file, tmp_path):
     hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
     try:
         telemetry = tmp_path / "run.csv"
-        proc = _gaitbot("deploy", str(gait_file), "--robot", str(ROBOT), "--port", path, "--cycles", "2",
+        proc = _gaitbot("deploy", str(gait_file), "--robot", str(ROBOT), "--no-twin-check", "--port", path, "--cycles", "2",
                         "--tempo", "2", "--telemetry", str(telemetry), "--no-realtime")
         out, err = proc.communicate(timeout=120)
     finally:
@@ -280,7 +280,7 @@ def test_end_to_end_with_telemetry_under_cpu_load(gait_file, tmp_path):
 def test_an_existing_telemetry_file_is_refused_unless_forced(gait_file, tmp_path, capsys, no_port):
     old = tmp_path / "old.csv"
     old.write_text("precious\n")
-    assert main(["deploy", str(gait_file), "--robot", str(ROBOT), "--port", "/dev/null", "--telemetry",
+    assert main(["deploy", str(gait_file), "--robot", str(ROBOT), "--no-twin-check", "--port", "/dev/null", "--telemetry",
                  str(old)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--telemetry:" in err and "exists" in err and "--force" in err

@@ -78,7 +78,7 @@ def _one_fault_line(rc, out, err):
 def test_deploy_survives_the_emulator_killed(emulator, tmp_path):
     path, kill = emulator
     gait = example_gait("thesis-1", JOINTS).save(tmp_path / "g.json")
-    cmd = Proc("deploy", str(gait), "--robot", str(ROBOT), "--port", path, "--cycles", "50",
+    cmd = Proc("deploy", str(gait), "--robot", str(ROBOT), "--no-twin-check", "--port", path, "--cycles", "50",
                "--telemetry", str(tmp_path / "t.csv"))
     cmd.wait_for("ramping")
     time.sleep(3.0)  # into the play
@@ -130,7 +130,7 @@ def test_deploy_survives_a_hung_emulator(tmp_path):
     try:
         path = proc.stdout.readline().strip()
         gait = example_gait("thesis-1", JOINTS).save(tmp_path / "g.json")
-        cmd = Proc("deploy", str(gait), "--robot", str(ROBOT), "--port", path, "--cycles", "50", "--no-telemetry")
+        cmd = Proc("deploy", str(gait), "--robot", str(ROBOT), "--no-twin-check", "--port", path, "--cycles", "50", "--no-telemetry")
         cmd.wait_for("ramping")
         time.sleep(3.0)
         proc.send_signal(signal.SIGSTOP)

@@ -43,5 +43,5 @@ def test_upload_survives_the_board_killed(tmp_path, sim_board):
     import numpy as np
 
     gait = Gait(model="thesis-1", joints=JOINTS, angles_deg=np.full((8, 8), 170.0)).save(tmp_path / "g.json")
-    _run_and_kill(sim_board(tmp_path / "board.eeprom"), "upload", str(gait), "--robot", str(ROBOT),
+    _run_and_kill(sim_board(tmp_path / "board.eeprom"), "upload", str(gait), "--robot", str(ROBOT), "--no-twin-check",
                   first_line=True)

@@ -79,7 +79,7 @@ def test_upload_reboot_playback_through_the_emulator(tmp_path, sim_board, vector
     assert gaitbot_main(["board", "--port", board.port, "status"]) == 1
     assert "no gait stored" in capsys.readouterr().out
     # 2. the real command uploads, commits and verifies
-    assert gaitbot_main(["upload", str(gait_path), "--port", board.port, "--robot", str(robot_path),
+    assert gaitbot_main(["upload", str(gait_path), "--port", board.port, "--robot", str(robot_path), "--no-twin-check",
                          "--ramp-ms", "0"]) == 0
     out = capsys.readouterr().out
     assert "committed:" in out and "8 joints × 8 poses of 333 ms" in out
@@ -170,7 +170,7 @@ def test_a_servo_fault_stops_the_board_with_its_reason(tmp_path, sim_board, vect
     gait_path = _gait(cal, seed=3).save(tmp_path / "walk.json")
     eeprom = tmp_path / "board.eeprom"
     board = sim_board(eeprom)
-    assert gaitbot_main(["upload", str(gait_path), "--port", board.port, "--robot", str(ROBOT), "--ramp-ms", "0"]) == 0
+    assert gaitbot_main(["upload", str(gait_path), "--port", board.port, "--robot", str(ROBOT), "--no-twin-check", "--ramp-ms", "0"]) == 0
     assert board.stop() == 0
     ids = cal.robot.servo_ids
     servos = [EmulatedServo(sid, "xl430-w250", motion=None) for sid in ids]

@@ -91,7 +91,7 @@ def test_gaitbot_deploy_walks_the_twin_in_real_time(tmp_path):
     robot = copy_robot("thesis-1-xl430", tmp_path)
     emu = EmulatorProcess(robot, tmp=tmp_path, faster=False)
     try:
-        run = subprocess.run([sys.executable, "-m", "gaitbot", "deploy", str(DATA / "thesis-1.gait.json"),
+        run = subprocess.run([sys.executable, "-m", "gaitbot", "deploy", "--no-twin-check", str(DATA / "thesis-1.gait.json"),
                               "--port", emu.port, "--robot", str(robot), "--duration", "2",
                               "--telemetry", str(tmp_path / "tel.csv"), "--latency-ms", str(LATENCY_MS)],
                              capture_output=True, text=True, timeout=60)
