@@ -11,8 +11,10 @@ are never compared. Change a definition → bump its version.
   (``gaitbot.twin.trials``, where its terms are measured during the run).
 * ``robot`` (``robot-v1``, the ``--robot`` default, issue 26): what the robot can play — the
   planar distance up to the first trip of the robot's protections (``gaitbot.protections``:
-  stall or overload, measured every sample; a trip ends that world's run there), and 0 where
-  the run ends flipped (not upright). Measured in ``gaitbot.twin.trials``.
+  stall or overload, measured every sample; a trip ends that world's run there); a run that
+  ends flipped (not upright) fails: it scores ``up_z − 0.5`` (negative, below every upright
+  run, nearer 0 the nearer it ended to upright, so a population that all falls still has a
+  slope to climb). Measured in ``gaitbot.twin.trials``.
 
 ``FITNESS_VERSIONS`` is the one list of kinds; ``PLAIN_KINDS`` are those measured from the
 torso's start and end alone (``gaitbot.twin.evaluate``).

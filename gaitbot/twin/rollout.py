@@ -145,7 +145,8 @@ class ProtectionMeasure:
     (degrees). ``finish`` gives, (nsim,) each: ``trip`` the first trip's code (0 none, 1 stall,
     2 overload), ``trip_joint`` (actuator index, -1 none), ``trip_s`` (seconds from the start;
     the run's length where none) and ``reach_m``, the torso's planar distance from its start at
-    the trip (at the end where none): a trip ends that world's run there."""
+    the trip (at the end where none): a trip ends that world's run there; ``end_up_z`` the
+    torso's up axis z at the end (the flip rule's input)."""
 
     def __init__(self, limits: StallLimits, *, period_s: float = READ_PERIOD_S) -> None:
         self.limits, self.period_s = limits, period_s  # applied at the first sample after every period_s
@@ -184,7 +185,8 @@ class ProtectionMeasure:
     def finish(self, sims: Sims) -> dict[str, np.ndarray]:
         pos = np.where((self.trip != NONE)[:, None], self.pos, sims.qpos[:, 0:3])
         return {"trip": self.trip.astype(float), "trip_joint": self.joint.astype(float),
-                "trip_s": np.where(np.isfinite(self.at_s), self.at_s, self.t_s), "reach_m": planar_distance_m(self.p0, pos)}
+                "trip_s": np.where(np.isfinite(self.at_s), self.at_s, self.t_s), "reach_m": planar_distance_m(self.p0, pos),
+                "end_up_z": up_z(sims.qpos[:, 3:7])}
 
 
 def trip_kind(code: float) -> str | None:

@@ -65,7 +65,7 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG
-from gaitbot.protections import StallLimits, upright
+from gaitbot.protections import UPRIGHT_MIN_COS, StallLimits, upright
 from gaitbot.servo.catalog import STALL_DEFAULTS, Protocol
 from gaitbot.twin.build import angle_to_qpos_rad
 from gaitbot.twin.evaluate import compiled_model, default_nthread, gait_controls
@@ -539,8 +539,8 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
     ok, per = run.ok, dict(run.measured)
     for name in per:
         per[name] = np.where(ok, per[name], 0.0)
-    if fitness == "robot":  # robot-v1: the distance up to the first trip; 0 where it ends flipped
-        per["robot"] = np.where(per["upright"] > 0, per["reach_m"], 0.0)
+    if fitness == "robot":  # robot-v1: the distance up to the first trip; a flip fails (twin.fitness)
+        per["robot"] = np.where(per["upright"] > 0, per["reach_m"], per["end_up_z"] - UPRIGHT_MIN_COS)
     score = per[{"distance": "distance_m", "forward": "forward_m"}.get(fitness, fitness)]
     per_trial = np.where(ok, score, 0.0).reshape(n, k)
     per_terms = {name: v.reshape(n, k) for name, v in per.items() if name not in ("walk", "robot")}
