@@ -38,6 +38,7 @@ WATCH_MAX_READ = 16
 WATCH_NO_LOAD = 0xFF
 WATCH_GUARD_MS = 1
 WATCH_STAND_MS = 1000
+WATCH_OVERLOAD_FACTOR = 2
 
 
 class TableProtocol(enum.IntEnum):
@@ -87,6 +88,7 @@ class Fault(enum.IntEnum):
     HW_ERROR = 1
     STALL = 2
     SILENT = 3
+    OVERLOAD = 4
 
 
 class TableErr(enum.IntEnum):
@@ -143,8 +145,9 @@ TABLE_ERRORS = {
 FAULT_TEXT = {
     Fault.NONE: 'no fault',
     Fault.HW_ERROR: 'reported a hardware error (overload, overheating, voltage...): check the servo, then power-cycle it',
-    Fault.STALL: 'stalled (far from its goal at near-limit load for too long): free the joint, check the gait',
+    Fault.STALL: 'stalled (at near-limit load for too long while its horn did not follow its goal): free the joint, check the gait',
     Fault.SILENT: 'stopped answering (no reply several times in a row): check its cable and power',
+    Fault.OVERLOAD: 'overloaded (at near-limit load for too long): a gait too heavy for it? evolve --robot for this robot',
 }
 PLAY_STATES = {0: 'idle', 1: 'playing'}
 STORE_STATES = {0: 'none', 1: 'ok', 2: 'corrupt'}

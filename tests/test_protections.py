@@ -53,3 +53,11 @@ def test_disabled_limits_and_the_pure_helpers():
     assert Trip("stall", "fl_knee", 6.31).words() == "would trip fl_knee's stall guard at 6.3 s"
     assert Trip("flip", None, 20.0, up_z=-0.9).words() == "ends on its back"
     assert Trip.from_dict(Trip("overload", "rr_hip", 2.5).to_dict()) == Trip("overload", "rr_hip", 2.5)
+
+
+def test_the_firmware_watch_applies_the_same_overload_time():
+    """protections imports nothing of gaitbot; the firmware's copy comes from protocol.toml: tie them."""
+    from gaitbot.board_protocol import WATCH_OVERLOAD_FACTOR
+    from gaitbot.protections import OVERLOAD_FACTOR
+
+    assert WATCH_OVERLOAD_FACTOR == OVERLOAD_FACTOR

@@ -33,11 +33,13 @@
 #define WATCH_NO_LOAD 0xFFu
 #define WATCH_GUARD_MS 1
 #define WATCH_STAND_MS 1000
+#define WATCH_OVERLOAD_FACTOR 2
 enum fault_reason {
     FAULT_NONE = 0, /* no fault */
     FAULT_HW_ERROR = 1, /* reported a hardware error (overload, overheating, voltage...): check the servo, then power-cycle it */
-    FAULT_STALL = 2, /* stalled (far from its goal at near-limit load for too long): free the joint, check the gait */
-    FAULT_SILENT = 3 /* stopped answering (no reply several times in a row): check its cable and power */
+    FAULT_STALL = 2, /* stalled (at near-limit load for too long while its horn did not follow its goal): free the joint, check the gait */
+    FAULT_SILENT = 3, /* stopped answering (no reply several times in a row): check its cable and power */
+    FAULT_OVERLOAD = 4 /* overloaded (at near-limit load for too long): a gait too heavy for it? evolve --robot for this robot */
 };
 
 enum gt_protocol {

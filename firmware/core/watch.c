@@ -17,6 +17,15 @@ static uint16_t load_magnitude(const gait_table_t *g, const uint8_t *d)
     return (uint16_t)(u & ((1u << g->load_sign) - 1u));
 }
 
+/* Widen the range [*lo, *hi] to hold v. */
+static void widen(int32_t *lo, int32_t *hi, int32_t v)
+{
+    if (v < *lo)
+        *lo = v;
+    if (v > *hi)
+        *hi = v;
+}
+
 /* Record a fault about servo id and return it. */
 static uint8_t fault(watch_t *w, uint8_t reason, uint8_t id)
 {
@@ -58,8 +67,9 @@ uint8_t watch_judge(watch_t *w, const gait_table_t *g, int32_t goal, const uint8
 {
     uint8_t j = w->next, id = g->ids[w->next], error = 0;
     const uint8_t *d = pkt_read_reply(g->protocol, id, g->watch_len, reply, n, &error);
-    int32_t err;
-    int far, heavy;
+    int32_t err, present;
+    uint32_t abs_err, held;
+    int heavy, frozen, not_following;
     w->next = (uint8_t)((j + 1u) % g->n_joints);
     w->next_ms = now_ms + g->period_ms;
     if (!d)
@@ -67,17 +77,32 @@ uint8_t watch_judge(watch_t *w, const gait_table_t *g, int32_t goal, const uint8
     w->silent[j] = 0;
     if (error & g->hw_mask)
         return fault(w, FAULT_HW_ERROR, id);
-    err = goal - pkt_value(g->protocol, g->flags, g->goal_size, d + g->pos_off);
-    far = (err < 0 ? -err : err) > (int32_t)g->pos_err;
+    present = pkt_value(g->protocol, g->flags, g->goal_size, d + g->pos_off);
+    err = goal - present;
+    abs_err = (uint32_t)(err < 0 ? -err : err);
     heavy = g->load_off != WATCH_NO_LOAD && load_magnitude(g, d + g->load_off) >= g->load_limit;
-    if (!far || !heavy) {
+    if (!heavy) {
         w->stalling[j] = 0;
         return FAULT_NONE;
     }
     if (!w->stalling[j]) {
         w->stalling[j] = 1;
         w->stall_since[j] = now_ms;
+        w->pos_lo[j] = w->pos_hi[j] = present;
+        w->goal_lo[j] = w->goal_hi[j] = goal;
+        w->err_min[j] = abs_err;
         return FAULT_NONE;
     }
-    return (uint32_t)(now_ms - w->stall_since[j]) > g->stall_ms ? fault(w, FAULT_STALL, id) : FAULT_NONE;
+    widen(&w->pos_lo[j], &w->pos_hi[j], present);
+    widen(&w->goal_lo[j], &w->goal_hi[j], goal);
+    if (abs_err < w->err_min[j])
+        w->err_min[j] = abs_err;
+    held = (uint32_t)(now_ms - w->stall_since[j]);
+    frozen = (uint32_t)(w->pos_hi[j] - w->pos_lo[j]) < g->pos_err;
+    not_following = frozen && ((uint32_t)(w->goal_hi[j] - w->goal_lo[j]) >= g->pos_err || w->err_min[j] > g->pos_err);
+    if (held > g->stall_ms && not_following)
+        return fault(w, FAULT_STALL, id);
+    if (held > (uint32_t)WATCH_OVERLOAD_FACTOR * g->stall_ms)
+        return fault(w, FAULT_OVERLOAD, id);
+    return FAULT_NONE;
 }

@@ -1,8 +1,13 @@
 /* The fault watch: during playback the board reads one servo at a time, in turn, at most once
  * every period_ms (the table's watch block, gait_table.h), and judges each reply:
  *   - a status-packet error bit of hw_mask set: a hardware error (FAULT_HW_ERROR);
- *   - |goal - present| > pos_err while |load| >= load_limit, for longer than stall_ms, over the
- *     reads of that servo: a stall (FAULT_STALL);
+ *   - |load| >= load_limit at every read of that servo for longer than stall_ms while its horn did
+ *     not follow its goal: over that stretch the present position moved less than pos_err
+ *     although the goal moved pos_err or more, or the goal held and |goal - present| stayed above
+ *     pos_err: a stall (FAULT_STALL; the rule of gaitbot/protections.py, so goals that pass near
+ *     a frozen horn cannot hide it);
+ *   - |load| >= load_limit for longer than WATCH_OVERLOAD_FACTOR x stall_ms, moving or not: an
+ *     overload (FAULT_OVERLOAD);
  *   - silent_max reads in a row without a good reply: a silent servo (FAULT_SILENT).
  * A read starts only when it ends (request on the wire + the reply's timeout) at least
  * WATCH_GUARD_MS before the next goals are due, so the watch never delays a pose switch.
@@ -23,8 +28,11 @@ typedef struct {
     uint8_t next;        /* joint read next */
     uint32_t next_ms;    /* earliest tick of the next read */
     uint8_t silent[GT_MAX_JOINTS];       /* reads in a row without a good reply */
-    uint8_t stalling[GT_MAX_JOINTS];     /* far and loaded at the last read */
+    uint8_t stalling[GT_MAX_JOINTS];     /* loaded at the limit since stall_since */
     uint32_t stall_since[GT_MAX_JOINTS]; /* tick of the first such read */
+    int32_t pos_lo[GT_MAX_JOINTS], pos_hi[GT_MAX_JOINTS];   /* present position's range since then */
+    int32_t goal_lo[GT_MAX_JOINTS], goal_hi[GT_MAX_JOINTS]; /* the goal's range since then */
+    uint32_t err_min[GT_MAX_JOINTS];                        /* least |goal - present| since then */
 } watch_t;
 
 /* Forget the counts and the last fault; the first read is due period_ms after now_ms. */

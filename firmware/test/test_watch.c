@@ -196,7 +196,8 @@ static void test_stall_stops_after_the_timeout(void)
     CHECK(!A.player.playing);
 }
 
-/* Far from the goal but lightly loaded (slow), or loaded but on its goal: no stall. */
+/* Far from the goal but lightly loaded (slow): no stall; loaded at the limit on its goal (following
+ * it): no stall, but an overload after WATCH_OVERLOAD_FACTOR x stall_ms. */
 static void test_far_or_loaded_alone_is_no_stall(void)
 {
     make_table(1);
@@ -204,10 +205,33 @@ static void test_far_or_loaded_alone_is_no_stall(void)
     F.stuck[2] = 1;
     F.present[2] = 2048 + 1000;
     F.load[2] = 500;
-    F.load[1] = 990;
     run_until(6000);
     CHECK_EQ(A.watch.fault, FAULT_NONE);
     CHECK(A.player.playing);
+    F.load[1] = 990;
+    run_until(6000 + T.stall_ms + 200);
+    CHECK_EQ(A.watch.fault, FAULT_NONE);
+    run_until(6000 + WATCH_OVERLOAD_FACTOR * T.stall_ms + 200);
+    CHECK_EQ(A.watch.fault, FAULT_OVERLOAD);
+    CHECK_EQ(A.watch.fault_id, 1);
+    CHECK(!A.player.playing);
+}
+
+/* A horn frozen between its goals, never pos_err from either (the old rule, "far for stall_ms",
+ * never fired), at full load: the goals moved, the horn did not: a stall (issue 26). */
+static void test_goals_passing_near_a_frozen_horn_stall(void)
+{
+    make_table(1);
+    T.pos_err = 350; /* the goals sit 300 ticks either side of the frozen horn */
+    boot();
+    run_until(1000);
+    F.stuck[2] = 1;
+    F.present[2] = 2048 + 10; /* servo 2 is joint 1: goals 2048 + 10 ± 300 */
+    F.load[2] = 950;
+    run_until(1000 + T.stall_ms + 200);
+    CHECK_EQ(A.watch.fault, FAULT_STALL);
+    CHECK_EQ(A.watch.fault_id, 2);
+    CHECK(!A.player.playing);
 }
 
 static void test_silent_servo_stops(void)
@@ -268,6 +292,7 @@ int main(void)
     test_hardware_error_stops();
     test_stall_stops_after_the_timeout();
     test_far_or_loaded_alone_is_no_stall();
+    test_goals_passing_near_a_frozen_horn_stall();
     test_silent_servo_stops();
     test_two_silences_are_forgiven();
     test_bad_watch_blocks_are_refused();

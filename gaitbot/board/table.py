@@ -35,6 +35,7 @@ from gaitbot.board_protocol import (
     TableProtocol,
 )
 from gaitbot.gait import Gait
+from gaitbot.protections import StallLimits
 from gaitbot.robot import Calibration, degrees_to_ticks
 from gaitbot.servo.catalog import Protocol, Reg, ServoModel, max_servo_id
 
@@ -293,9 +294,13 @@ def _validate_watch(t: GaitTable, w: FaultWatch, lo_hi: tuple[int, int]) -> None
                              f"register ({lo_hi[0]}..{lo_hi[1]})")
 
 
-def watch_for(model: ServoModel, stand: Iterable[int], *, with_load: bool = True) -> FaultWatch:
+def watch_for(model: ServoModel, stand: Iterable[int], *, with_load: bool = True,
+              limits: StallLimits | None = None) -> FaultWatch:
     """The fault watch for servos of catalog ``model`` (a ``ServoModel``): one read that holds the
-    present position and, where it fits in one read, the present load; stop at ``stand`` (ticks)."""
+    present position and, where it fits in one read, the present load; stop at ``stand`` (ticks).
+    ``limits``: the robot's ``[stall]`` (``gaitbot.protections``: the board applies the same stall
+    and overload rule as deploy and the twin); None: ``WATCH_LOAD_FRACTION``,
+    ``WATCH_POSITION_ERROR_DEG`` and ``WATCH_STALL_MS``."""
     pos = model.register(Reg.PRESENT_POSITION)
     load = model.registers.get(Reg.PRESENT_LOAD) if with_load else None
     full = None
@@ -312,11 +317,14 @@ def watch_for(model: ServoModel, stand: Iterable[int], *, with_load: bool = True
         hw_mask = 0x80  # the status packet's alert bit: the hardware error register says which
     else:
         hw_mask = sum(1 << b for b, name in model.error_bits.items() if name not in _COMMAND_ERRORS)
+    fraction, error_deg, stall_ms = WATCH_LOAD_FRACTION, WATCH_POSITION_ERROR_DEG, WATCH_STALL_MS
+    if limits is not None:
+        fraction, error_deg, stall_ms = limits.load_pct / 100.0, limits.error_deg, int(round(limits.timeout_s * 1000))
     return FaultWatch(address=start, length=end - start, position_offset=pos.address - start,
                       load_offset=load.address - start if full else None,
                       load_sign_bit=15 if not full or load.signed or load.sign_bit is None else load.sign_bit,
-                      load_limit=int(round(WATCH_LOAD_FRACTION * full)) if full else 0xFFFF,
-                      position_error=int(degrees_to_ticks(WATCH_POSITION_ERROR_DEG, model.ticks_per_rev)),
+                      load_limit=int(round(fraction * full)) if full else 0xFFFF,
+                      position_error=int(degrees_to_ticks(error_deg, model.ticks_per_rev)), stall_ms=stall_ms,
                       hw_mask=hw_mask, stand=tuple(stand))
 
 
@@ -355,7 +363,8 @@ def table_from_calibration(gait: Gait, calibration: Calibration, *, baud: int | 
     if watch:
         neutral = calibration.neutral_ticks()
         stand = [neutral[sid] for sid in robot.servo_ids]
-        blocks = {watch_for(js.servo_model, stand) for js in robot.joints}
+        limits = robot.stall_limits if robot.stall_limits.enabled else None
+        blocks = {watch_for(js.servo_model, stand, limits=limits, with_load=limits is not None) for js in robot.joints}
         # servos whose load registers differ: watch position, errors and silence only
         fault_watch = blocks.pop() if len(blocks) == 1 else watch_for(robot.joints[0].servo_model, stand,
                                                                       with_load=False)
