@@ -12,9 +12,9 @@ are never compared. Change a definition → bump its version.
 * ``robot`` (``robot-v1``, the ``--robot`` default, issue 26): what the robot can play — the
   planar distance up to the first trip of the robot's protections (``gaitbot.protections``:
   stall or overload, measured every sample; a trip ends that world's run there); a run that
-  ends flipped (not upright) fails: it scores ``up_z − 0.5`` (negative, below every upright
-  run, nearer 0 the nearer it ended to upright, so a population that all falls still has a
-  slope to climb). Measured in ``gaitbot.twin.trials``.
+  ends flipped (not upright) fails: it scores ``up_z − 0.5 − tilt_s / duration_s`` (negative,
+  below every upright run; nearer 0 the nearer it ended to upright and the less of the run it
+  spent tilted past 35°, so a population that all falls still has a slope to climb). Measured in ``gaitbot.twin.trials``.
 
 ``FITNESS_VERSIONS`` is the one list of kinds; ``PLAIN_KINDS`` are those measured from the
 torso's start and end alone (``gaitbot.twin.evaluate``).

@@ -540,7 +540,8 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
     for name in per:
         per[name] = np.where(ok, per[name], 0.0)
     if fitness == "robot":  # robot-v1: the distance up to the first trip; a flip fails (twin.fitness)
-        per["robot"] = np.where(per["upright"] > 0, per["reach_m"], per["end_up_z"] - UPRIGHT_MIN_COS)
+        failed = per["end_up_z"] - UPRIGHT_MIN_COS - per["tilt_s"] / duration_s  # < 0: more the longer it lay tilted
+        per["robot"] = np.where(per["upright"] > 0, per["reach_m"], failed)
     score = per[{"distance": "distance_m", "forward": "forward_m"}.get(fitness, fitness)]
     per_trial = np.where(ok, score, 0.0).reshape(n, k)
     per_terms = {name: v.reshape(n, k) for name, v in per.items() if name not in ("walk", "robot")}

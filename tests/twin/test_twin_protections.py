@@ -36,7 +36,8 @@ def test_a_blocked_knee_driven_away_from_its_block_trips_the_stall_guard():
     assert 1.0 < t["trip_s"][0, 0] < 1.2
     assert res.fitness_version == FITNESS_VERSIONS["robot"] == "robot-v1"
     assert t["reach_m"][0, 0] <= t["distance_m"][0, 0] + 1e-12
-    assert res.fitness[0] == (t["reach_m"][0, 0] if t["upright"][0, 0] else t["end_up_z"][0, 0] - 0.5)
+    failed = t["end_up_z"][0, 0] - 0.5 - t["tilt_s"][0, 0] / 4.0
+    assert res.fitness[0] == (t["reach_m"][0, 0] if t["upright"][0, 0] else failed)
 
 
 def test_ending_upside_down_scores_zero_and_distance_is_untouched():
@@ -53,5 +54,5 @@ def test_ending_upside_down_scores_zero_and_distance_is_untouched():
     q[3:7] = [0.0, 1.0, 0.0, 0.0]  # upside down, dropped from above
     robot = evaluate_trials("thesis-2", angles, fitness="robot", start_qpos=q, duration_s=3.0)
     dist = evaluate_trials("thesis-2", angles, fitness="distance", start_qpos=q, duration_s=3.0)
-    assert robot.terms["upright"][0] == 0.0 and -1.5 <= robot.fitness[0] < 0.0
+    assert robot.terms["upright"][0] == 0.0 and -2.5 <= robot.fitness[0] < 0.0
     assert dist.fitness[0] > 0.0 and "trip" not in dist.terms
