@@ -40,7 +40,7 @@ def test_a_blocked_knee_driven_away_from_its_block_trips_the_stall_guard():
     assert res.fitness[0] == (t["reach_m"][0, 0] if t["upright"][0, 0] else failed)
 
 
-def test_ending_upside_down_scores_zero_and_distance_is_untouched():
+def test_ending_upside_down_fails_and_distance_is_untouched():
     angles = _gait()
     import mujoco
 
