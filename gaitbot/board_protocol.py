@@ -59,6 +59,7 @@ class Cmd(enum.IntEnum):
     PLAY = 5
     STOP = 6
     STATUS = 7
+    SERVO_WRITE = 8
 
 
 class Reason(enum.IntEnum):
@@ -79,6 +80,7 @@ class Reason(enum.IntEnum):
     BAD_TABLE = 12
     STORAGE = 13
     NO_GAIT = 14
+    PLAYING = 15
 
 
 class Fault(enum.IntEnum):
@@ -126,6 +128,7 @@ REASON_TEXT = {
     Reason.BAD_TABLE: 'the board rejected the gait table',
     Reason.STORAGE: "the board's EEPROM did not read back; the previous gait is kept — the board may be worn",
     Reason.NO_GAIT: 'the board has no valid gait stored; run `gaitbot upload` first',
+    Reason.PLAYING: 'the board is playing; stop it first (`gaitbot board --port PORT stop`)',
 }
 #: BAD_TABLE's detail byte in words.
 TABLE_ERRORS = {

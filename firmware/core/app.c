@@ -272,6 +272,45 @@ static void cmd_play(app_t *app, const link_frame_t *f)
     reply(app, f->seq, f->cmd, R_OK, 0, 0);
 }
 
+/* One sync write the host asks for (servo-side limits, gains, torque, the EEPROM lock) on the
+ * stored gait's bus, with its protocol, byte order and baud: upload sets the servos as deploy
+ * does. Idle only: never between two pose switches. */
+static void cmd_servo_write(app_t *app, const link_frame_t *f)
+{
+    uint8_t ids[GT_MAX_JOINTS], pkt[PKT_MAX_BYTES], i, n;
+    int32_t values[GT_MAX_JOINTS];
+    uint16_t len;
+    n = f->len >= 4 ? f->payload[3] : 0;
+    if (f->len < 4 || n < 1 || n > GT_MAX_JOINTS || f->len != 4u + 5u * n) {
+        reply(app, f->seq, f->cmd, R_BAD_LENGTH, 0, 0);
+        return;
+    }
+    if (app->store.state != STORE_OK) {
+        reply(app, f->seq, f->cmd, R_NO_GAIT, 0, 0);
+        return;
+    }
+    if (app->player.playing) {
+        reply(app, f->seq, f->cmd, R_PLAYING, 0, 0);
+        return;
+    }
+    for (i = 0; i < n; i++) {
+        const uint8_t *e = f->payload + 4 + 5 * i;
+        ids[i] = e[0];
+        values[i] = (int32_t)((uint32_t)e[1] | ((uint32_t)e[2] << 8) | ((uint32_t)e[3] << 16) | ((uint32_t)e[4] << 24));
+    }
+    len = pkt_sync_write(app->gait.protocol, app->gait.flags, (uint16_t)(f->payload[0] | (f->payload[1] << 8)), f->payload[2],
+                         ids, values, n, pkt, sizeof pkt);
+    if (!len) {
+        reply(app, f->seq, f->cmd, R_BAD_LENGTH, 0, 0);
+        return;
+    }
+    app->autoplay = 0;
+    app->board->bus_set_baud(app->board->ctx, app->gait.baud);
+    app->board->bus_write(app->board->ctx, pkt, len);
+    app->packets_sent++;
+    reply(app, f->seq, f->cmd, R_OK, 0, 0);
+}
+
 static void cmd_stop(app_t *app, const link_frame_t *f)
 {
     if (f->len != 0) {
@@ -351,6 +390,9 @@ static void on_frame(app_t *app, const link_frame_t *f, uint32_t now_ms)
         break;
     case CMD_STATUS:
         cmd_status(app, f, now_ms);
+        break;
+    case CMD_SERVO_WRITE:
+        cmd_servo_write(app, f);
         break;
     default:
         reply(app, f->seq, f->cmd, R_UNKNOWN_CMD, 0, 0);

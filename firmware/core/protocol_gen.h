@@ -58,7 +58,8 @@ enum link_cmd {
     CMD_COMMIT = 0x04, /* u16 crc16 of the whole table */
     CMD_PLAY = 0x05, /* start the stored gait from pose 0 */
     CMD_STOP = 0x06, /* stop sending goals */
-    CMD_STATUS = 0x07 /* -> the status fields below */
+    CMD_STATUS = 0x07, /* -> the status fields below */
+    CMD_SERVO_WRITE = 0x08 /* u16 addr, u8 size (1, 2, 4), u8 n, n x (u8 id, i32 value): one sync write on the stored gait's bus (idle only) */
 };
 
 enum link_reason {
@@ -76,7 +77,8 @@ enum link_reason {
     R_TABLE_CRC = 11, /* commit crc disagrees with the bytes received */
     R_BAD_TABLE = 12, /* table invalid; second byte: enum gt_error */
     R_STORAGE = 13, /* EEPROM write did not read back */
-    R_NO_GAIT = 14 /* play with no valid gait stored */
+    R_NO_GAIT = 14, /* play with no valid gait stored */
+    R_PLAYING = 15 /* servo_write while a gait plays */
 };
 
 enum gt_error {

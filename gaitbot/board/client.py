@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import contextlib
 import time
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 import serial  # pyserial
 
 from gaitbot.board.link import BoardError, Frame, FrameReader, Hello, Status, encode_frame
 from gaitbot.board.table import GaitTable
 from gaitbot.board_protocol import (
+    GT_MAX_JOINTS,
     HOST_BAUD,
     LINK_CHUNK_MAX,
     LINK_NAK,
@@ -218,6 +219,17 @@ class Board:
     def stop(self) -> None:
         """Stop sending goals (the servos hold the last pose)."""
         self.transact(Cmd.STOP)
+
+    def servo_write(self, address: int, size: int, values: Mapping[int, int]) -> None:
+        """One sync write of ``values`` (servo id → value) to register ``address`` (``size`` bytes)
+        on the stored gait's bus, sent by the board (idle only; no reply from the servos)."""
+        if not values or len(values) > GT_MAX_JOINTS or size not in (1, 2, 4):
+            raise BoardError(f"servo_write: {len(values)} servos of {size} bytes; expected 1..{GT_MAX_JOINTS} "
+                             "servos of 1, 2 or 4 bytes")
+        payload = address.to_bytes(2, "little") + bytes((size, len(values)))
+        for sid, v in values.items():
+            payload += bytes((int(sid),)) + int(v).to_bytes(4, "little", signed=True)
+        self.transact(Cmd.SERVO_WRITE, payload)
 
     def status(self) -> Status:
         """What the board is doing and what it has stored."""

@@ -375,3 +375,28 @@ def table_from_calibration(gait: Gait, calibration: Calibration, *, baud: int | 
                      present_address=present_address, watch=fault_watch)
 
 
+
+
+def servo_settings(calibration: Calibration) -> list[tuple[str, int, int, dict[int, int]]]:
+    """The sync writes that set the servos as deploy's preflight does (``deploy.preflight``
+    ``sync_position_limits`` and ``sync_position_gains``), for the board to send
+    (``Board.servo_write``), in order: torque off, the EEPROM lock opened (Feetech), each
+    servo's own position limits = the calibration's soft limits, its position P gain = the robot
+    file's ``kp`` (else the factory gain), the lock closed. ``[(register name, address, size,
+    {id: value})]``, one write per register and address (servos of one kind share one)."""
+    limits = {jc.servo_id: jc for jc in calibration.joints}
+    joints = calibration.robot.joints
+    steps = [(Reg.TORQUE_ENABLE, lambda js, m: 0), (Reg.EEPROM_LOCK, lambda js, m: 0),
+             (Reg.MIN_POSITION_LIMIT, lambda js, m: limits[js.servo_id].min_tick),
+             (Reg.MAX_POSITION_LIMIT, lambda js, m: limits[js.servo_id].max_tick),
+             (Reg.POSITION_P_GAIN, lambda js, m: round(js.kp if js.kp is not None else m.default_kp)),
+             (Reg.EEPROM_LOCK, lambda js, m: 1)]
+    out: list[tuple[str, int, int, dict[int, int]]] = []
+    for reg, value in steps:
+        step: dict[tuple[int, int], dict[int, int]] = {}
+        for js in joints:
+            r = js.servo_model.registers.get(reg)
+            if r is not None:
+                step.setdefault((r.address, r.size), {})[js.servo_id] = int(value(js, js.servo_model))
+        out += [(reg.value, addr, size, vals) for (addr, size), vals in step.items()]
+    return out

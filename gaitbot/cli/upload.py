@@ -85,6 +85,15 @@ def run(args: argparse.Namespace) -> int:
         status = board.upload(table, progress=progress)
         print()
         print(f"committed: {status.describe()}")
+        # the servos set as deploy sets them: their own limits the soft limits, their P gain the twin's
+        from gaitbot.board.table import servo_settings
+
+        writes = servo_settings(cal)
+        board.stop()  # servo writes only while idle
+        for _, address, size, values in writes:
+            board.servo_write(address, size, values)
+        names = sorted({name for name, *_ in writes} - {"torque_enable", "eeprom_lock"})
+        print(f"servos: {', '.join(names)} written through the board to every servo (torque off)")
         if args.play:
             board.play()
             print("playing")

@@ -205,3 +205,30 @@ def test_a_servo_fault_stops_the_board_with_its_reason(tmp_path, sim_board, vect
     writes = [pkt for _, pkt in _bus_packets(log, 2) if pkt[7] == 0x83]
     assert writes[-2:] == [stand, off]
     assert not any(s.torque_enabled for s in servos)
+
+
+@pytest.mark.parametrize("robot_name, model, family, protocol, torque_reg", CHAINS, ids=[c[0] for c in CHAINS])
+def test_upload_sets_the_servos_own_limits_and_gains_through_the_board(tmp_path, sim_board, capsys, robot_name,
+                                                                        model, family, protocol, torque_reg):
+    """As deploy's preflight does (issue 26): the servos' own position limits become the
+    calibration's soft limits and their P gain the robot file's, sent by the board."""
+    from gaitbot.servo.catalog import Reg
+    from gaitbot.servo.emulator import EmulatedServo, Emulator
+
+    robot_path = ROOT / "calibration" / f"{robot_name}.robot.toml"
+    cal = load_robot_and_calibration(robot_path)
+    gait_path = _gait(cal, seed=7).save(tmp_path / "walk.json")
+    servos = [EmulatedServo(sid, model, motion=None) for sid in cal.robot.servo_ids]
+    emu = Emulator(family, servos, baud=cal.robot.baud)
+    try:
+        board = sim_board(tmp_path / "board.eeprom", "--bus-tty", emu.start_pty())
+        assert gaitbot_main(["upload", str(gait_path), "--port", board.port, "--robot", str(robot_path),
+                             "--no-twin-check", "--ramp-ms", "0"]) == 0
+        assert "written through the board" in capsys.readouterr().out
+        time.sleep(0.5)
+    finally:
+        emu.stop()
+    for jc, s, js in zip(cal.joints, servos, cal.robot.joints):
+        assert (s.get(Reg.MIN_POSITION_LIMIT), s.get(Reg.MAX_POSITION_LIMIT)) == (jc.min_tick, jc.max_tick)
+        assert s.get(Reg.POSITION_P_GAIN) == round(js.kp if js.kp is not None else js.servo_model.default_kp)
+        assert s.get(Reg.TORQUE_ENABLE) == 0
