@@ -38,8 +38,14 @@ TRIP_NAMES = {STALL: "stall", OVERLOAD: "overload"}
 #: telemetry rate), and the twin applies them as often, so both see the same strain.
 READ_PERIOD_S = 0.02
 #: Overload after this many times the stall timeout at or above the stall load (our reading:
-#: an X-series servo sets its overload bit after a few seconds at full output; 2 × 1 s).
-OVERLOAD_FACTOR = 2.0
+#: an X-series servo sets its overload bit after a few seconds at full output; 3 × 1 s. 2 × was
+#: measured too tight: a robot-default thesis-2 gait's knee, healthy, read ≥ 90 % for 2.1 s on
+#: the emulated robot).
+OVERLOAD_FACTOR = 3.0
+#: The twin trips its robot-default worlds this much sooner than the robot does (timeouts ×
+#: this), so a gait evolved to pass there passes on the robot despite the bus's timing jitter
+#: and the small differences between the twin's worlds and the robot (our reading: a quarter).
+TWIN_MARGIN = 0.75
 
 
 @dataclass(frozen=True)
@@ -58,6 +64,10 @@ class StallLimits:
     @property
     def overload_s(self) -> float:
         return OVERLOAD_FACTOR * self.timeout_s
+
+    def with_margin(self, factor: float = TWIN_MARGIN) -> "StallLimits":
+        """The same limits with the timeouts × ``factor`` (the twin's margin, ``TWIN_MARGIN``)."""
+        return StallLimits(self.error_deg, self.load_pct, self.timeout_s * factor, self.enabled)
 
 
 class StallWatch:

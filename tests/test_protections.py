@@ -28,7 +28,7 @@ def test_a_horn_that_follows_its_goals_at_full_load_is_no_stall_but_overload_lat
     goals = np.where((t // 0.333) % 2 == 0, 150.0, 210.0)
     codes = _run(StallWatch(1, LIMITS), goals, goals - 5.0, np.full(t.size, 100.0))
     hit = np.flatnonzero(codes)
-    assert codes[hit[0]] == OVERLOAD and 2.0 < t[hit[0]] <= 2.04
+    assert codes[hit[0]] == OVERLOAD and 3.0 < t[hit[0]] <= 3.04
 
 
 def test_a_far_goal_held_still_stalls_and_a_near_one_does_not():

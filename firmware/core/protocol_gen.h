@@ -33,7 +33,7 @@
 #define WATCH_NO_LOAD 0xFFu
 #define WATCH_GUARD_MS 1
 #define WATCH_STAND_MS 1000
-#define WATCH_OVERLOAD_FACTOR 2
+#define WATCH_OVERLOAD_FACTOR 3
 enum fault_reason {
     FAULT_NONE = 0, /* no fault */
     FAULT_HW_ERROR = 1, /* reported a hardware error (overload, overheating, voltage...): check the servo, then power-cycle it */

@@ -464,8 +464,9 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
         in ways ``Randomize`` does not). Same structure and timestep as the twin of
         ``model``; ``damage`` is not applied to them. Latency and jitter still come from
         ``conditions`` / ``randomize``.
-      protect: the robot's protections (its ``[stall]``) the ``robot`` fitness applies
-        (default ``DEFAULT_PROTECT``); other kinds ignore it.
+      protect: the robot's protections (its ``[stall]``) the ``robot`` fitness applies, with
+        the twin's margin (``protections.TWIN_MARGIN``: timeouts × 0.75; default
+        ``DEFAULT_PROTECT``); other kinds ignore it.
     """
     morph = as_morphology(model)
     if fitness not in FITNESS_VERSIONS:
@@ -530,7 +531,7 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
         np.asarray(sample_latency_s, dtype=float).ravel() / timestep).astype(int)
     measures: list[Any] = [WalkMeasure(base, morph, nsim, weights)]
     if fitness == "robot":
-        measures.append(ProtectionMeasure(protect or DEFAULT_PROTECT))
+        measures.append(ProtectionMeasure((protect or DEFAULT_PROTECT).with_margin()))  # trips before the robot would
     run = rollout(base, ctrl_table, duration_s=duration_s, pose_s=pose_s, sample_steps=SAMPLE_STEPS,
                   measures=measures, nthread=min(nthread, nsim),
                   gait_of=np.repeat(np.arange(n), k), models=models, delay_steps=delay,

@@ -33,7 +33,7 @@ def test_a_blocked_knee_driven_away_from_its_block_trips_the_stall_guard():
     res = evaluate_trials("thesis-2", angles, fitness="robot", models=[_blocked_knee_model()], duration_s=4.0)
     t = res.per_trial_terms
     assert t["trip"][0, 0] == STALL and t["trip_joint"][0, 0] == 1
-    assert 1.0 < t["trip_s"][0, 0] < 1.2
+    assert 0.75 < t["trip_s"][0, 0] < 0.95  # the twin trips a quarter early (protections.TWIN_MARGIN)
     assert res.fitness_version == FITNESS_VERSIONS["robot"] == "robot-v1"
     assert t["reach_m"][0, 0] <= t["distance_m"][0, 0] + 1e-12
     failed = t["end_up_z"][0, 0] - 0.5 - t["tilt_s"][0, 0] / 4.0
