@@ -53,6 +53,7 @@ WATCH_MAX_READ = 16
 WATCH_NO_LOAD = 0xFF
 WATCH_GUARD_MS = 1
 WATCH_STAND_MS = 1000
+WATCH_OVERLOAD_FACTOR = 3
 
 
 class TableProtocol(enum.IntEnum):
@@ -73,6 +74,7 @@ class Cmd(enum.IntEnum):
     PLAY = 5
     STOP = 6
     STATUS = 7
+    SERVO_WRITE = 8
 
 
 class Reason(enum.IntEnum):
@@ -93,6 +95,7 @@ class Reason(enum.IntEnum):
     BAD_TABLE = 12
     STORAGE = 13
     NO_GAIT = 14
+    PLAYING = 15
 
 
 class Fault(enum.IntEnum):
@@ -102,6 +105,7 @@ class Fault(enum.IntEnum):
     HW_ERROR = 1
     STALL = 2
     SILENT = 3
+    OVERLOAD = 4
 
 
 class TableErr(enum.IntEnum):
@@ -139,6 +143,7 @@ REASON_TEXT = {
     Reason.BAD_TABLE: 'the board rejected the gait table',
     Reason.STORAGE: "the board's EEPROM did not read back; the previous gait is kept — the board may be worn",
     Reason.NO_GAIT: 'the board has no valid gait stored; run `gaitbot upload` first',
+    Reason.PLAYING: 'the board is playing; stop it first (`gaitbot board --port PORT stop`)',
 }
 #: BAD_TABLE's detail byte in words.
 TABLE_ERRORS = {
@@ -158,8 +163,9 @@ TABLE_ERRORS = {
 FAULT_TEXT = {
     Fault.NONE: 'no fault',
     Fault.HW_ERROR: 'reported a hardware error (overload, overheating, voltage...): check the servo, then power-cycle it',
-    Fault.STALL: 'stalled (far from its goal at near-limit load for too long): free the joint, check the gait',
+    Fault.STALL: 'stalled (at near-limit load for too long while its horn did not follow its goal): free the joint, check the gait',
     Fault.SILENT: 'stopped answering (no reply several times in a row): check its cable and power',
+    Fault.OVERLOAD: 'overloaded (at near-limit load for too long): a gait too heavy for it? evolve --robot for this robot',
 }
 PLAY_STATES = {0: 'idle', 1: 'playing'}
 STORE_STATES = {0: 'none', 1: 'ok', 2: 'corrupt'}

@@ -288,7 +288,7 @@ def build_report(run_dir: str | os.PathLike, *, video: bool = True, video_s: flo
     parts.append("<h2>Fitness per generation</h2>")
     if run["rows"]:
         ylabel = {"distance": "distance travelled (m)", "forward": "forward distance (m)",
-                  "walk": "walk score (m)"}.get(run["kind"], str(run["kind"]))
+                  "walk": "walk score (m)", "robot": "distance up to a trip (m)"}.get(run["kind"], str(run["kind"]))
         parts.append(f'<img alt="fitness per generation" src="{fitness_figure(run["rows"], ylabel=ylabel)}">')
     else:
         parts.append("<p class=muted>no generation finished yet</p>")
@@ -381,6 +381,8 @@ def _gait_html(gait, morph, evaluation: Mapping[str, Any], damage, *, trace_gait
         parts.append(f"<p class=muted>lowest torso {tr.height_m.min():.3f} m, largest tilt "
                      f"{tr.tilt_deg.max():.0f}°, final tilt {tr.tilt_deg[-1]:.0f}°, "
                      f"planar distance {tr.distance_m[-1]:.3f} m</p>")
+        parts.append(_protections_html(morph, gait, duration, evaluation.get("servo_params"),
+                                       evaluation.get("protect")))
     parts.append("<h3>Angle table</h3>")
     parts.append(f'<img alt="angle table chart" src="{angles_figure(gait.angles_deg, gait.joints, gait.pose_s)}">')
     parts.append(_angle_table(gait))
@@ -430,6 +432,15 @@ def recordings_html(run_dir: Path) -> str:
                    f"</a></td><td>{p.stat().st_size / 1e6:.1f} MB</td><td><code>rerun {_e(str(p))}</code></td></tr>"
                    for p in found)
     return head + f"<table><tr><th>file</th><th>size</th><th>open it with</th></tr>{rows}</table>"
+def _protections_html(morph, gait, duration_s: float, servo_params, protect) -> str:
+    """What the robot's protections would do with the gait in the twin (docs/hardware.md, Protections)."""
+    from gaitbot.protections import StallLimits
+    from gaitbot.twin.protect import first_trip
+
+    trip = first_trip(morph, gait, duration_s=duration_s, servo_params=servo_params,
+                      protect=StallLimits(**protect) if protect else None)
+    words = trip.words() if trip else "none trips (stall, overload), and it ends upright"
+    return f"<h3>Protections</h3><p>In the twin, this gait {_e(words)}.</p>"
 
 
 def _transfer_html(run_dir: Path) -> str:

@@ -46,11 +46,13 @@
 #define WATCH_NO_LOAD 0xFFu
 #define WATCH_GUARD_MS 1
 #define WATCH_STAND_MS 1000
+#define WATCH_OVERLOAD_FACTOR 3
 enum fault_reason {
     FAULT_NONE = 0, /* no fault */
     FAULT_HW_ERROR = 1, /* reported a hardware error (overload, overheating, voltage...): check the servo, then power-cycle it */
-    FAULT_STALL = 2, /* stalled (far from its goal at near-limit load for too long): free the joint, check the gait */
-    FAULT_SILENT = 3 /* stopped answering (no reply several times in a row): check its cable and power */
+    FAULT_STALL = 2, /* stalled (at near-limit load for too long while its horn did not follow its goal): free the joint, check the gait */
+    FAULT_SILENT = 3, /* stopped answering (no reply several times in a row): check its cable and power */
+    FAULT_OVERLOAD = 4 /* overloaded (at near-limit load for too long): a gait too heavy for it? evolve --robot for this robot */
 };
 
 enum gt_protocol {
@@ -69,7 +71,8 @@ enum link_cmd {
     CMD_COMMIT = 0x04, /* u16 crc16 of the whole table */
     CMD_PLAY = 0x05, /* start the stored gait from pose 0 */
     CMD_STOP = 0x06, /* stop sending goals */
-    CMD_STATUS = 0x07 /* -> the status fields below */
+    CMD_STATUS = 0x07, /* -> the status fields below */
+    CMD_SERVO_WRITE = 0x08 /* u16 addr, u8 size (1, 2, 4), u8 n, n x (u8 id, i32 value): one sync write on the stored gait's bus (idle only) */
 };
 
 enum link_reason {
@@ -87,7 +90,8 @@ enum link_reason {
     R_TABLE_CRC = 11, /* commit crc disagrees with the bytes received */
     R_BAD_TABLE = 12, /* table invalid; second byte: enum gt_error */
     R_STORAGE = 13, /* EEPROM write did not read back */
-    R_NO_GAIT = 14 /* play with no valid gait stored */
+    R_NO_GAIT = 14, /* play with no valid gait stored */
+    R_PLAYING = 15 /* servo_write while a gait plays */
 };
 
 enum gt_error {

@@ -36,6 +36,7 @@ from gaitbot.board_protocol import (
     TableProtocol,
 )
 from gaitbot.gait import Gait
+from gaitbot.protections import StallLimits
 from gaitbot.robot import Calibration, degrees_to_ticks
 from gaitbot.servo.catalog import Protocol, Reg, ServoModel, max_servo_id
 
@@ -298,9 +299,13 @@ def _validate_watch(t: GaitTable, w: FaultWatch, lo_hi: tuple[int, int]) -> None
                              f"register ({lo_hi[0]}..{lo_hi[1]})")
 
 
-def watch_for(model: ServoModel, stand: Iterable[int], *, with_load: bool = True) -> FaultWatch:
+def watch_for(model: ServoModel, stand: Iterable[int], *, with_load: bool = True,
+              limits: StallLimits | None = None) -> FaultWatch:
     """The fault watch for servos of catalog ``model`` (a ``ServoModel``): one read that holds the
-    present position and, where it fits in one read, the present load; stop at ``stand`` (ticks)."""
+    present position and, where it fits in one read, the present load; stop at ``stand`` (ticks).
+    ``limits``: the robot's ``[stall]`` (``gaitbot.protections``: the board applies the same stall
+    and overload rule as deploy and the twin); None: ``WATCH_LOAD_FRACTION``,
+    ``WATCH_POSITION_ERROR_DEG`` and ``WATCH_STALL_MS``."""
     pos = model.register(Reg.PRESENT_POSITION)
     load = model.registers.get(Reg.PRESENT_LOAD) if with_load else None
     full = None
@@ -317,11 +322,14 @@ def watch_for(model: ServoModel, stand: Iterable[int], *, with_load: bool = True
         hw_mask = 0x80  # the status packet's alert bit: the hardware error register says which
     else:
         hw_mask = sum(1 << b for b, name in model.error_bits.items() if name not in _COMMAND_ERRORS)
+    fraction, error_deg, stall_ms = WATCH_LOAD_FRACTION, WATCH_POSITION_ERROR_DEG, WATCH_STALL_MS
+    if limits is not None:
+        fraction, error_deg, stall_ms = limits.load_pct / 100.0, limits.error_deg, int(round(limits.timeout_s * 1000))
     return FaultWatch(address=start, length=end - start, position_offset=pos.address - start,
                       load_offset=load.address - start if full else None,
                       load_sign_bit=15 if not full or load.signed or load.sign_bit is None else load.sign_bit,
-                      load_limit=int(round(WATCH_LOAD_FRACTION * full)) if full else 0xFFFF,
-                      position_error=int(degrees_to_ticks(WATCH_POSITION_ERROR_DEG, model.ticks_per_rev)),
+                      load_limit=int(round(fraction * full)) if full else 0xFFFF,
+                      position_error=int(degrees_to_ticks(error_deg, model.ticks_per_rev)), stall_ms=stall_ms,
                       hw_mask=hw_mask, stand=tuple(stand))
 
 
@@ -360,7 +368,8 @@ def table_from_calibration(gait: Gait, calibration: Calibration, *, baud: int | 
     if watch:
         neutral = calibration.neutral_ticks()
         stand = [neutral[sid] for sid in robot.servo_ids]
-        blocks = {watch_for(js.servo_model, stand) for js in robot.joints}
+        limits = robot.stall_limits if robot.stall_limits.enabled else None
+        blocks = {watch_for(js.servo_model, stand, limits=limits, with_load=limits is not None) for js in robot.joints}
         # servos whose load registers differ: watch position, errors and silence only
         fault_watch = blocks.pop() if len(blocks) == 1 else watch_for(robot.joints[0].servo_model, stand,
                                                                       with_load=False)
@@ -371,3 +380,28 @@ def table_from_calibration(gait: Gait, calibration: Calibration, *, baud: int | 
                      present_address=present_address, watch=fault_watch)
 
 
+
+
+def servo_settings(calibration: Calibration) -> list[tuple[str, int, int, dict[int, int]]]:
+    """The sync writes that set the servos as deploy's preflight does (``deploy.preflight``
+    ``sync_position_limits`` and ``sync_position_gains``), for the board to send
+    (``Board.servo_write``), in order: torque off, the EEPROM lock opened (Feetech), each
+    servo's own position limits = the calibration's soft limits, its position P gain = the robot
+    file's ``kp`` (else the factory gain), the lock closed. ``[(register name, address, size,
+    {id: value})]``, one write per register and address (servos of one kind share one)."""
+    limits = {jc.servo_id: jc for jc in calibration.joints}
+    joints = calibration.robot.joints
+    steps = [(Reg.TORQUE_ENABLE, lambda js, m: 0), (Reg.EEPROM_LOCK, lambda js, m: 0),
+             (Reg.MIN_POSITION_LIMIT, lambda js, m: limits[js.servo_id].min_tick),
+             (Reg.MAX_POSITION_LIMIT, lambda js, m: limits[js.servo_id].max_tick),
+             (Reg.POSITION_P_GAIN, lambda js, m: round(js.kp if js.kp is not None else m.default_kp)),
+             (Reg.EEPROM_LOCK, lambda js, m: 1)]
+    out: list[tuple[str, int, int, dict[int, int]]] = []
+    for reg, value in steps:
+        step: dict[tuple[int, int], dict[int, int]] = {}
+        for js in joints:
+            r = js.servo_model.registers.get(reg)
+            if r is not None:
+                step.setdefault((r.address, r.size), {})[js.servo_id] = int(value(js, js.servo_model))
+        out += [(reg.value, addr, size, vals) for (addr, size), vals in step.items()]
+    return out

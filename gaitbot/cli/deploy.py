@@ -39,7 +39,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dry-run", action="store_true", help="print the schedule and the ticks; open no port")
     p.add_argument("--force", action="store_true",
                    help="overwrite an existing --telemetry FILE, and play a schedule beyond the limits "
-                        "(docs/hardware.md), with a warning")
+                        "(docs/hardware.md) or a gait the robot's twin predicts would trip a protection or "
+                        "end flipped, with a warning")
+    p.add_argument("--no-twin-check", action="store_true",
+                   help="do not replay the gait in the robot's twin first (a bench test of the bus with a "
+                        "synthetic gait; the protections on the bus still stop a stall, an overload or a fault)")
     add_view_args(p, "the play (commanded and present joints, load, the twin's ghost, faults)")
     p.set_defaults(func=run)
 
@@ -48,6 +52,7 @@ def run(args: argparse.Namespace) -> int:
     import os
     import sys
 
+    from gaitbot.cli.twin_check import check_in_twin
     from gaitbot.deploy.plan import format_plan
     from gaitbot.deploy.session import default_telemetry_path, deploy, prepare
     from gaitbot.deploy.stop import FINISHED, INTERRUPTED
@@ -61,9 +66,17 @@ def run(args: argparse.Namespace) -> int:
     # the twin's promise, with the plan (stdout: a plan, not an error; see docs/transfer.md)
     transfer_line, transfer_warning = transfer_lines(args.gait)
     transfer_text = transfer_line + (f"\nwarning: {transfer_warning}" if transfer_warning else "")
+
+    def twin_check(say) -> None:  # before anything moves (docs/hardware.md "Protections")
+        if args.no_twin_check:
+            return
+        check_in_twin(p.gait, p.calibration, robot_path=args.robot, switches=p.schedule.n_switches,
+                      period_s=p.schedule.period_s, force=args.force, say=say, dry_run=args.dry_run)
+
     if args.dry_run:
         print(format_plan(p))
         print(transfer_text)
+        twin_check(print)
         print(f"next: gaitbot deploy {args.gait} --robot {args.robot} --port PORT   (`gaitbot ports` lists them)")
         return 0
     if not args.port:
@@ -77,12 +90,12 @@ def run(args: argparse.Namespace) -> int:
         raise GaitbotError(f"--telemetry: {args.telemetry} exists; give a new file name, or --force to overwrite it")
     from gaitbot.view.stream import target_from_args
     view = target_from_args(args)  # --record checked writable before any work
+    twin_check(lambda line: print(line, file=sys.stderr if line.startswith("warning") else sys.stdout))
     recorder = None
     if view.active:  # a logging process, started (and the twin's ghost replayed) before any servo moves
         from gaitbot.view.recorder import DeployRecorder
         recorder = DeployRecorder(view, gait_path=args.gait, robot_path=args.robot, schedule=p.schedule,
                                   joints=p.robot.joint_names)
-
     live = []  # the live progress line is on screen (unterminated)
 
     def say(line: str) -> None:

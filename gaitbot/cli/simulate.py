@@ -16,7 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("gait", help="a gait file (gaitbot.gait/1 JSON)")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="simulated seconds (default: the gait file's provenance.duration_s, else 20, the thesis)")
-    p.add_argument("--fitness", choices=("distance", "forward", "walk"), default=None,
+    p.add_argument("--fitness", choices=("distance", "forward", "walk", "robot"), default=None,
                    help="distance: planar displacement (thesis); forward: along the start heading; "
                         "walk: walk-v1 (docs/beyond.md) (default: the gait file's provenance.fitness, "
                         "else distance)")
@@ -80,6 +80,9 @@ def run(args: argparse.Namespace) -> int:
     if r.recorded_fitness is not None and r.recorded_fitness != row["fitness"]:
         print(f"recorded: {r.recorded_fitness!r}  (the gait file's fitness)")
     print(f"upright: {'yes' if row['upright'] else 'no'}")
+    if args.model is None:  # the robot's protections on the body the run scored it on (docs/hardware.md)
+        from gaitbot.cli.twin_check import protection_line
+        print(protection_line(args.gait))
     print(f"distance_m: {row['distance_m']!r}  forward_m: {row['forward_m']!r}  "
           f"min_height_m: {row['min_height_m']:.4f}")
     if not row["ok"]:

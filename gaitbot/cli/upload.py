@@ -30,6 +30,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--boot-wait", type=float, default=0.0, metavar="S",
                    help="seconds to wait after opening the port (default 0; an Arduino resets on open: 2 is safe)")
     p.add_argument("--dry-run", action="store_true", help="print the gait table; open no port")
+    p.add_argument("--force", action="store_true",
+                   help="upload a gait the robot's twin predicts would trip a protection or end flipped, "
+                        "with a warning")
+    p.add_argument("--no-twin-check", action="store_true",
+                   help="do not replay the gait in the robot's twin first (a bench test with a synthetic gait; "
+                        "the board's fault watch still stops a stall, an overload or a silent servo)")
     p.set_defaults(func=run)
 
 
@@ -50,6 +56,13 @@ def run(args: argparse.Namespace) -> int:
     print(transfer_line)
     if transfer_warning:
         print(f"warning: {transfer_warning}")  # with the table (stdout), not an error
+    from gaitbot.cli.twin_check import check_in_twin
+    from gaitbot.deploy.schedule import DEFAULT_CYCLES
+
+    # the board loops the gait; the twin checks as many cycles as a deploy plays by default
+    if not args.no_twin_check:
+        check_in_twin(gait, cal, robot_path=args.robot, switches=DEFAULT_CYCLES * gait.n_poses,
+                      period_s=table.pose_ms / 1000.0, force=args.force, say=print, dry_run=args.dry_run)
     if args.dry_run:
         for p, row in enumerate(table.ticks):
             print(f"  pose {p}: {' '.join(str(t) for t in row)}")
@@ -72,6 +85,15 @@ def run(args: argparse.Namespace) -> int:
         status = board.upload(table, progress=progress)
         print()
         print(f"committed: {status.describe()}")
+        # the servos set as deploy sets them: their own limits the soft limits, their P gain the twin's
+        from gaitbot.board.table import servo_settings
+
+        writes = servo_settings(cal)
+        board.stop()  # servo writes only while idle
+        for _, address, size, values in writes:
+            board.servo_write(address, size, values)
+        names = sorted({name for name, *_ in writes} - {"torque_enable", "eeprom_lock"})
+        print(f"servos: {', '.join(names)} written through the board to every servo (torque off)")
         if args.play:
             board.play()
             print("playing")

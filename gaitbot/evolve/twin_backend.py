@@ -356,7 +356,7 @@ def _go(run_dir: Path, evaluator: TwinEvaluator, score: Evaluator, seed: int, ge
     """The loop, scoring with ``score``; best.json, fitness.png and the plot titles from ``evaluator``."""
     title = f"{evaluator.morphology.name}, seed {seed}, {plot_measure(evaluator.spec)}"
     ylabel = {"distance": "distance travelled (m)", "forward": "forward distance (m)",
-              "walk": "walk score (m)"}[evaluator.fitness]
+              "walk": "walk score (m)", "robot": "distance up to a trip (m)"}[evaluator.fitness]
     return run_generations(run_dir, score, generations=generations, should_stop=should_stop,
                            on_generation=on_generation, on_best=best_writer(run_dir, evaluator, seed),
                            plot_every=plot_every, plot_title=title, plot_ylabel=ylabel,

@@ -62,13 +62,13 @@ import numpy as np
 
 from gaitbot.errors import GaitbotError
 from gaitbot.hil.servo_params import ServoParams, apply_to_model
+from gaitbot.protections import UPRIGHT_MIN_COS, load_pct
 from gaitbot.robot import Calibration, Robot
 from gaitbot.servo import codec
 from gaitbot.servo.catalog import Reg
 from gaitbot.servo.emulator import EmulatedServo, Emulator
 from gaitbot.servo.law import law_for, mujoco_figures
 from gaitbot.twin.build import HOME_KEY, angle_to_qpos_rad, build_model, qpos_to_angle_deg, set_model_servo
-from gaitbot.twin.evaluate import UPRIGHT_MIN_COS
 from gaitbot.twin.morphology import Morphology, load_model
 from gaitbot.twin.perturb import perturbed_model
 from gaitbot.world import BY_NAME, check_world
@@ -373,13 +373,22 @@ class TwinServos:
         ticks = self.calibration.angles_to_ticks(self.joint_angles_deg(), check=False)
         return np.clip(ticks, 0, self._max_tick)
 
+    def load_pct(self) -> np.ndarray:
+        """Every servo's load (n_joints,) %, in the joint's sense: what its present-load register
+        reports and what the twin's protections read (``gaitbot.protections.load_pct``)."""
+        return load_pct(self.data.actuator_force[self._act], self._stall)
+
+    def present_ticks(self) -> np.ndarray:
+        """Every servo's present position (n_joints,) ticks, as its register reports it."""
+        return self._present_ticks()
+
     def _heat(self, dt_s: float) -> None:
-        frac = self.data.actuator_force[self._act] / self._stall
+        frac = self.load_pct() / 100.0
         self.temperature_c = servo_temperature_c(self.temperature_c, frac, dt_s)
 
     def _load_raw(self) -> list[int | None]:
         """Each servo's present-load register value: actuator torque over stall, in its units."""
-        frac = self.data.actuator_force[self._act] / self._stall * np.sign(self._ticks_per_deg)
+        frac = self.load_pct() / 100.0 * np.sign(self._ticks_per_deg)
         out: list[int | None] = []
         for k, s in enumerate(self.servos):
             m = s.model
