@@ -21,7 +21,7 @@ def _blocked_knee_model():
 
     morph = as_morphology("thesis-2")
     base = compiled_model(morph)
-    m = damaged_model(base, morph, Damage.parse(lock=["fl_knee=110"]))
+    m = damaged_model(base, Damage.parse(lock=["fl_knee=110"]))
     for field in ("actuator_forcerange", "actuator_gainprm", "actuator_biasprm"):
         getattr(m, field)[1] = getattr(base, field)[1]
     return m
