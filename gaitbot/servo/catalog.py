@@ -614,15 +614,17 @@ SERVOS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in (
 
 DEFAULT_SERVO = "xl430-w250"
 
-#: The baud rate (bit/s) a new servo ships at: the initial value of its control table's Baud
-#: Rate register. ROBOTIS e-Manuals (the ``datasheet`` links): XL430-W250, XM430-W350 and
-#: XL330-M288 "Baud Rate (8)", initial value 1 = 57 600 bps; XL-320 "Baud Rate (4)", initial
-#: value 3 = 1 Mbps; AX-12A "Baud Rate (4)", initial value 1 = 1 Mbps. Feetech STS/SCS: 1 Mbps
-#: (register value 0, the default of Feetech's tables as LeRobot reads them; unconfirmed like
-#: their baud codes). ``gaitbot set-id`` looks for a new servo at these rates.
-FACTORY_BAUD: Mapping[str, int] = MappingProxyType({
-    "xl430-w250": 57600, "xm430-w350": 57600, "xl330-m288": 57600, "xl-320": 1_000_000, "ax-12a": 1_000_000,
-    "sts3215": 1_000_000, "sts3215-12v": 1_000_000, "scs0009": 1_000_000})
+def _factory_baud(servo: ServoModel) -> int:
+    """The baud rate (bit/s) a new ``servo`` ships at: its control table's factory Baud Rate
+    value (``gaitbot.servo.tables``, cited there: ROBOTIS e-Manuals, e.g. XL430-W250 "Baud Rate
+    (8)" initial value 1 = 57 600 bps; Feetech's table, value 0 = 1 Mbps, unconfirmed like their
+    baud codes) read through the model's baud codes. ``gaitbot set-id`` looks for a new servo there."""
+    code = next(f.factory for f in servo.control_table if f.name == "Baud Rate")
+    return next(baud for baud, c in servo.baud_codes.items() if c == code)
+
+
+#: Each catalog model's factory baud rate, bit/s (``_factory_baud``: one source, the tables).
+FACTORY_BAUD: Mapping[str, int] = MappingProxyType({name: _factory_baud(m) for name, m in SERVOS.items()})
 
 
 def factory_bauds(protocol: Protocol | str) -> tuple[int, ...]:
