@@ -155,10 +155,11 @@ def _locked_given(items: list[str]) -> dict:
 
 
 def _robot_given(path: str):
+    from gaitbot.evolve.plan import robot_world
     from gaitbot.hil.servo_params import robot_twin_servos
     from gaitbot.twin.morphology import model_name
     model, servo_params = robot_twin_servos(path)
-    return {"model": model_name(model), "servo_params": servo_params}
+    return {"model": model_name(model), "servo_params": servo_params, "world": robot_world(path, [])}
 
 
 # The flags fixed for a run's life, and the recorded setting each must match (the library reads
@@ -166,11 +167,14 @@ def _robot_given(path: str):
 # rule). Every other flag only says how this call runs. A new fixed flag: one more row.
 def _fixed_table():
     from gaitbot.cli.settings import Fixed
+    from gaitbot.world import world_text
     return (
         Fixed("--model", "model", lambda s: s["model_file"] or s["model"], _model_given),
-        Fixed("--robot", "robot", lambda s: {"model": s["model"], "servo_params": s["servo_params"]}, _robot_given,
+        Fixed("--robot", "robot", lambda s: {"model": s["model"], "servo_params": s["servo_params"],
+                                             "world": s["world"]}, _robot_given,
               lambda v: f"for model {v['model']} with " + (f"measured servos for {', '.join(v['servo_params'])}"
-                                                           if v["servo_params"] else "the catalog's servos")),
+                                                           if v["servo_params"] else "the catalog's servos")
+              + (f" in world {world_text(v['world'])}" if v.get("world") else "")),
         Fixed("--seed", "seed", _rec("seed")),
         Fixed("--algorithm", "algorithm", _rec("algorithm")),
         Fixed("--fitness", "fitness", _rec("fitness")),

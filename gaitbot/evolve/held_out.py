@@ -26,6 +26,7 @@ from gaitbot.evolve.ga import GAConfig
 from gaitbot.evolve.run import load_config, read_lineage, search_config
 from gaitbot.evolve.twin_backend import TwinEvaluator, best_writer
 from gaitbot.twin.evaluate import compiled_model
+from gaitbot.twin.perturb import model_part
 from gaitbot.twin.transfer import NOMINAL, SUITES, TRAINING_SUITE, perturbed_model
 from gaitbot.twin.trials import Randomize, evaluate_trials, trial_conditions
 
@@ -86,13 +87,16 @@ def select_best(run_dir: str | os.PathLike, *, candidates: int = CANDIDATES, dra
         return {}
     genomes = [g for g, _ in pool]
     gaits = [ev.gait(g) for g in genomes]
-    models, latency = held_out_models(compiled_model(ev.morphology, ev.servo_params or None), int(cfg["seed"]),
-                                      draws)
+    base = compiled_model(ev.morphology, ev.servo_params or None)
+    world = dict(ev.spec.world or {})
+    if world:  # a fitted robot's run: the held-out worlds are centred on its world, as its training worlds
+        base = perturbed_model(base, model_part(world))
+    models, latency = held_out_models(base, int(cfg["seed"]), draws)
     cond = trial_conditions(ev.morphology, len(models), np.random.default_rng(0), Randomize())
     cond["latency_s"] = np.asarray(latency)
     res = evaluate_trials(ev.morphology, gaits, duration_s=ev.duration_s, pose_s=ev.pose_s, fitness="distance",
                           trials=len(models), conditions=cond, models=models, nthread=nthread,
-                          servo_params=ev.servo_params or None)
+                          servo_params=ev.servo_params or None, world=world)
     p10 = np.percentile(res.per_trial, 10, axis=1)  # a gait must walk in nearly every world
     i = int(np.argmax(p10))
     generation, agent = pool[i][1]

@@ -5,8 +5,9 @@ once, then passed whole to the backends, the evaluator and the run folder). ``--
 means "for this physical robot": the robot file's model, its servos as measured
 (``hil.servo_params.robot_twin_servos``), and — unless ``--trials 1`` — the robot evaluation
 of ``transfer_record.ROBOT_EVALUATION`` (6 randomized worlds of transfer-v1, ranked by the
-worst). At its end such a run chooses the best gait on held-out worlds (``evolve.held_out``) and
-records its transfer figure beside it (``record_transfer``; the order is ``evolve.execute``'s).
+worst), in the robot file's ``[world]`` when it has one (a fitted file's: ``robot_world``).
+At its end such a run chooses the best gait on held-out worlds (``evolve.held_out``) and records
+its transfer figure beside it (``record_transfer``; the order is ``evolve.execute``'s).
 """
 
 from __future__ import annotations
@@ -21,11 +22,13 @@ from gaitbot.evolve.transfer_record import ROBOT_EVALUATION, write_transfer
 from gaitbot.gait import Gait
 from gaitbot.gait_transfer import TRANSFER_JSON
 from gaitbot.hil.servo_params import robot_twin_servos
+from gaitbot.robot import load_robot
 from gaitbot.servo.catalog import BAM_M1
 from gaitbot.twin.morphology import model_name
 from gaitbot.twin.spec import EvaluationSpec
 from gaitbot.twin.transfer import TransferResult
 from gaitbot.twin.trials import Damage
+from gaitbot.world import world_text
 
 DEFAULT_MODEL = "thesis-1"
 
@@ -55,9 +58,10 @@ def plan_run(*, model: str | None = None, robot: str | os.PathLike | None = None
     ``lock``: ``--disable JOINT`` / ``--lock JOINT=ANGLE`` strings.
     """
     notes: list[str] = []
-    servo_params = None
+    servo_params = world = None
     if robot is not None:
         robot_model, servo_params = robot_twin_servos(robot)
+        world = robot_world(robot, notes)
         if model is not None and model_name(model) != model_name(robot_model):
             other = Path(model).stem if model.endswith(".toml") else model
             raise GaitbotError(f"--model {model}: the robot file {robot} is for model {model_name(robot_model)}; "
@@ -76,8 +80,21 @@ def plan_run(*, model: str | None = None, robot: str | os.PathLike | None = None
     spec = EvaluationSpec.of(fitness=fitness, duration_s=duration_s, pose_s=pose_s, trials=trials,
                              randomize=randomize, rank=rank, noise=bool(noise),
                              damage=Damage.parse(disable=disable or (), lock=lock or ()),
-                             servo_params=servo_params)
+                             servo_params=servo_params, world=world)
     return RunPlan(model=model or DEFAULT_MODEL, spec=spec, notes=tuple(notes))
+
+
+def robot_world(robot: str | os.PathLike, notes: list[str]) -> dict[str, float] | None:
+    """The world a robot run evolves in: the robot file's ``[world]`` (a fitted one's; None when it
+    has none). Its sensor noise is left out, with a note: a replay could not redraw it."""
+    world = dict(load_robot(robot).world)
+    if world.pop("noise_deg", 0.0):
+        notes.append(f"{robot}: [world] noise_deg is not played in evolution (sensor noise cannot be replayed); "
+                     "the rest of the world is")
+    if world:
+        notes.append(f"{robot}: evolving in its [world] {world_text(world)} (every trial's nominal; the "
+                     "randomized worlds are centred on it)")
+    return world or None
 
 
 def record_transfer(gait_path: str | os.PathLike, *, samples: int = 64, nthread: int | None = None

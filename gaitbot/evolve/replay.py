@@ -149,6 +149,12 @@ def gait_body(gait: Gait, *, path: str | os.PathLike | None = None, model: Any =
     return morph, servo_params
 
 
+def gait_world(gait: Gait) -> dict[str, float]:
+    """The world a gait was scored in: its run's evaluation ``world`` (a fitted robot file's
+    ``[world]``, recorded in best.json's provenance; {}: the twin's own, every run before)."""
+    return dict(EvaluationSpec.from_dict(gait.provenance).world or {})
+
+
 def _body(gait: Gait, path: str | os.PathLike | None, model: Any):
 
     if isinstance(model, Morphology):

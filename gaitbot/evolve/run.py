@@ -258,7 +258,8 @@ def recorded_settings(cfg: Mapping[str, Any]) -> dict[str, Any]:
     ``--resume`` holds a command line to (``gaitbot.cli.settings``). ``model`` (its name),
     ``model_file`` (None: built in), ``servo_params`` (None: the catalog's), ``seed``, ``algorithm``,
     ``fitness``, ``duration_s``, ``pose_s``, ``trials``, ``randomize`` (its dict; None: none),
-    ``rank``, ``noise``, ``disabled`` (sorted joints), ``locked`` (joint → degrees). A field an
+    ``rank``, ``noise``, ``disabled`` (sorted joints), ``locked`` (joint → degrees), ``world`` (a
+    robot file's ``[world]`` the run evolves in; None: the twin's own). A field an
     older run did not record reads as the value it ran with."""
     ev = cfg["evaluation"]
     damage = ev.get("damage") or {}
@@ -266,7 +267,8 @@ def recorded_settings(cfg: Mapping[str, Any]) -> dict[str, Any]:
             "seed": cfg["seed"], "algorithm": cfg.get("algorithm", "thesis"), "fitness": ev.get("fitness"),
             "duration_s": ev.get("duration_s"), "pose_s": ev.get("pose_s"), "trials": ev.get("trials", 1),
             "randomize": ev.get("randomize"), "rank": ev.get("rank", "mean"), "noise": ev.get("noise", False),
-            "disabled": sorted(damage.get("disabled", [])), "locked": damage.get("locked", {})}
+            "disabled": sorted(damage.get("disabled", [])), "locked": damage.get("locked", {}),
+            "world": ev.get("world")}
 def config_beside(path: str | os.PathLike, run_name: Any) -> dict[str, Any] | None:
     """config.json of the run folder holding the gait file ``path``, if the gait is that run's
     (its ``provenance.run`` names the folder) and the config reads, else None."""

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from gaitbot.evolve.plot import plot_transfer
-from gaitbot.evolve.replay import gait_body
+from gaitbot.evolve.replay import gait_body, gait_world
 from gaitbot.files import write_json_atomic
 from gaitbot.gait import Gait
 from gaitbot.gait_transfer import TRANSFER_JSON, TRANSFER_PNG
@@ -33,7 +33,7 @@ def measure_transfer(gait_path: str | os.PathLike, *, samples: int = 64, seed: i
                      progress: Callable[[int, int], None] | None = None,
                      robot: str | os.PathLike | None = None) -> TransferResult:
     """The transfer figure of a gait file, on the body and servos its run scored it on
-    (``evolve.replay.gait_body``), over the gait's own duration (provenance, else 20 s).
+    (``evolve.replay.gait_body``), centred on the world it was evolved in (``gait_world``), over the gait's own duration (provenance, else 20 s).
     ``backend``: a ``backends.RayBackend`` to score on (None or local: here, ``nthread`` threads).
     ``robot``: a robot file instead: its body, its servos and, centring the suite, its ``[world]``
     (a fitted robot file's)."""
@@ -48,6 +48,7 @@ def measure_transfer(gait_path: str | os.PathLike, *, samples: int = 64, seed: i
         morph, world = as_morphology(model), dict(load_robot(robot).world)
     else:
         morph, servo_params = gait_body(gait, path=gait_path)
+        world = gait_world(gait) or None  # a run evolved in a fitted world: centred on it
     duration_s = float(gait.provenance.get("duration_s", 20.0))
     runner = None
     if backend is not None and backend.name != "local":

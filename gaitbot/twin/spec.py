@@ -8,11 +8,13 @@
 
 It holds every setting that changes a score: the fitness kind (and so its version), the
 simulated time, the pose period, the trials per agent, the randomized ranges, how trials are
-ranked, per-agent noise, damage, the seed the trial conditions are drawn from and measured
-servos. Its ``to_dict`` *is* the settings part of config.json's evaluation and of best.json's
-provenance (the keys runs have always written: a thesis run records only ``fitness``,
-``fitness_version``, ``duration_s`` and ``pose_s``; the rest only when they differ from the
-thesis), so runs recorded before it existed read back to the same spec.
+ranked, per-agent noise, damage, the seed the trial conditions are drawn from, measured
+servos and the world (a fitted robot file's ``[world]``: every trial's nominal is the twin in
+that world, ``twin.trials.evaluate_trials``'s ``world``; recorded as ``world`` only when given).
+Its ``to_dict`` *is* the settings part of config.json's evaluation and of best.json's provenance
+(the keys runs have always written: a thesis run records only ``fitness``, ``fitness_version``,
+``duration_s`` and ``pose_s``; the rest only when they differ from the thesis),
+so runs recorded before it existed read back to the same spec.
 
 ``evaluate`` is the one place the choice is made between the thesis's plain evaluation
 (``twin.evaluate``: one nominal world, distance or forward) and randomized / damaged / walk
@@ -33,6 +35,7 @@ from gaitbot.twin.build import CheckedServoParams
 from gaitbot.twin.evaluate import evaluate as plain_evaluate
 from gaitbot.twin.fitness import FITNESS_KINDS, FITNESS_VERSIONS, PLAIN_KINDS
 from gaitbot.twin.trials import RANKS, Damage, Randomize, conditions_seed, evaluate_trials
+from gaitbot.world import check_world
 
 # --noise with no --randomize: small per-agent perturbations, the thesis's own nondeterminism
 NOISE_RANDOMIZE = "latency=0:0.02,jitter=2"
@@ -70,6 +73,7 @@ class EvaluationSpec:
     draws its own conditions (with no ``randomize``: ``NOISE_RANDOMIZE``). ``damage``: a
     ``Damage`` (or its dict). ``seed``: the seed trial conditions are drawn from (a run's
     seed). ``servo_params``: measured servos by joint (``twin.evaluate.evaluate``'s form).
+    ``world``: ``gaitbot.world`` factors every trial is centred on (None: the twin's own).
     """
 
     fitness: str = "distance"
@@ -82,6 +86,7 @@ class EvaluationSpec:
     damage: Damage = field(default_factory=Damage)  # a dict or None: converted
     seed: int = 0
     servo_params: Mapping[str, Mapping[str, Any]] | None = None
+    world: Mapping[str, float] | None = None  # a robot file's [world] every trial is centred on
 
     def __post_init__(self) -> None:
         if self.fitness not in FITNESS_KINDS:
@@ -107,6 +112,12 @@ class EvaluationSpec:
         if self.servo_params is not None and not isinstance(self.servo_params, CheckedServoParams):
             # a checked table (its servos resolved once) is kept as it is, so nothing below checks again
             object.__setattr__(self, "servo_params", {j: dict(v) for j, v in self.servo_params.items()} or None)
+        if self.world is not None:
+            world = check_world(self.world, what="evaluation world")
+            if world.get("noise_deg", 0.0):
+                raise GaitbotError("evaluation world: noise_deg is not played in evolution (a replay cannot "
+                                   "redraw sensor noise); leave it out")
+            object.__setattr__(self, "world", world or None)
 
     @classmethod
     def of(cls, spec: "EvaluationSpec | None" = None, **settings: Any) -> "EvaluationSpec":
@@ -128,7 +139,7 @@ class EvaluationSpec:
     def plain(self) -> bool:
         """The thesis's evaluation: one nominal world, an intact body, distance or forward."""
         return (self.fitness in PLAIN_KINDS and self.trials == 1 and not self.noise
-                and not self.randomize.active and not self.damage.active)
+                and not self.randomize.active and not self.damage.active and not self.world)
 
     @property
     def randomized(self) -> bool:
@@ -164,6 +175,8 @@ class EvaluationSpec:
             d["trials_seed"] = self.seed
         if self.servo_params:
             d["servo_params"] = {j: dict(v) for j, v in self.servo_params.items()}
+        if self.world:
+            d["world"] = dict(self.world)  # absent: the twin's own (every run before worlds)
         return d
 
     @classmethod
@@ -175,7 +188,8 @@ class EvaluationSpec:
                        pose_s=d.get("pose_s", THESIS_POSE_S), trials=int(d.get("trials", 1)),
                        randomize=d.get("randomize"), rank=str(d.get("rank", "mean")),
                        noise=bool(d.get("noise", False)), damage=d.get("damage"),
-                       seed=int(d.get("trials_seed", d.get("seed", 0))), servo_params=d.get("servo_params"))
+                       seed=int(d.get("trials_seed", d.get("seed", 0))), servo_params=d.get("servo_params"),
+                       world=d.get("world"))
         except (TypeError, ValueError) as exc:
             raise GaitbotError(f"evaluation settings: {exc}; the file is not one gaitbot wrote") from None
 
@@ -205,7 +219,7 @@ class EvaluationSpec:
         res = evaluate_trials(morph, angles_deg, duration_s=self.duration_s, pose_s=self.pose_s,
                               fitness=self.fitness, trials=self.trials, randomize=self.randomize,
                               damage=self.damage, rank=self.rank, common=not self.noise, seed=self.seed,
-                              nthread=nthread, servo_params=self.servo_params, **given)
+                              nthread=nthread, servo_params=self.servo_params, world=self.world, **given)
         extras = {k: np.asarray(v, dtype=float) for k, v in res.terms.items()}
         extras["fitness_sd"] = res.per_trial.std(axis=1)
         extras["ok"] = res.ok

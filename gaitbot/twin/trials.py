@@ -70,7 +70,7 @@ from gaitbot.twin.evaluate import compiled_model, default_nthread, gait_controls
 from gaitbot.twin.fitness import FITNESS_VERSIONS, heading_xy, up_z
 from gaitbot.twin.importer import collision_geoms
 from gaitbot.twin.morphology import Morphology, as_morphology, is_imported
-from gaitbot.twin.perturb import perturbed_model
+from gaitbot.twin.perturb import model_part, perturbed_model
 from gaitbot.twin.rollout import Sims, Torso, rollout
 
 RANKS = ("mean", "q25", "min")
@@ -416,7 +416,8 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
                     conditions: Mapping[str, np.ndarray] | None = None,
                     sample_latency_s: np.ndarray | None = None,
                     servo_params: Mapping[str, Mapping[str, Any]] | None = None,
-                    models: Sequence[Any] | None = None) -> TrialResult:
+                    models: Sequence[Any] | None = None,
+                    world: Mapping[str, float] | None = None) -> TrialResult:
     """Play every gait ``trials`` times under drawn conditions; score and rank each.
 
     Args:
@@ -444,7 +445,17 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
         in ways ``Randomize`` does not). Same structure and timestep as the twin of
         ``model``; ``damage`` is not applied to them. Latency and jitter still come from
         ``conditions`` / ``randomize``.
+      world: the world every trial is centred on (``gaitbot.world``'s factors, a fitted robot
+        file's ``[world]``): its model factors perturb the twin (``perturbed_model``, before
+        damage and before the drawn factors, which so multiply / add onto it; not applied to
+        given ``models``), its latency adds to each trial's, its backlash offsets every
+        target (``transfer.backlash_offsets``). Sensor noise is not played (``noise_deg``
+        must be 0: a replay could not redraw it). None or {}: the twin's own, as before.
     """
+    world = dict(world or {})
+    if world.get("noise_deg", 0.0):
+        raise TrialError("world: noise_deg is not played in trials (a replay cannot redraw sensor noise); "
+                         "leave it out of the world")
     morph = as_morphology(model)
     _check_settings(fitness, rank, trials)
     randomize = randomize or Randomize()
@@ -454,6 +465,8 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
     ctrl_table, pose_s = gait_controls(morph, gaits, pose_s=pose_s)
     n, k = ctrl_table.shape[0], trials
     base = compiled_model(morph, servo_params)
+    if world:
+        base = perturbed_model(base, model_part(world))
     if damage.active:
         base = damaged_model(base, damage)
     nsim = n * k
@@ -473,13 +486,20 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
     offset = None
     if randomize.jitter_deg > 0 and start_qpos is None:  # a given start state replaces the jitter
         offset = _jitter_offsets(base, cond, damage)
-    delay = np.round(cond["latency_s"] / timestep).astype(int)  # (nsim,)
+    world_latency_s = world.get("latency_s", 0.0)  # 0.0 adds nothing: the twin's own run bit for bit
+    delay = np.round((cond["latency_s"] + world_latency_s) / timestep).astype(int)  # (nsim,)
     edge_delays = None if sample_latency_s is None else np.round(
-        np.asarray(sample_latency_s, dtype=float).ravel() / timestep).astype(int)
+        (np.asarray(sample_latency_s, dtype=float).ravel() + world_latency_s) / timestep).astype(int)
+    backlash = None
+    if world.get("backlash_deg", 0.0):
+        from gaitbot.twin.transfer import backlash_offsets
+
+        per_gait = [backlash_offsets(c, world["backlash_deg"]) for c in ctrl_table]
+        backlash = np.stack([per_gait[g] for g in np.repeat(np.arange(n), k)])
     run = rollout(base, ctrl_table, duration_s=duration_s, pose_s=pose_s, sample_steps=SAMPLE_STEPS,
                   measures=[WalkMeasure(base, morph, nsim, weights)], nthread=min(nthread, nsim),
                   gait_of=np.repeat(np.arange(n), k), models=models, delay_steps=delay,
-                  edge_delays=edge_delays, start_qpos=start_qpos, start_qvel=start_qvel, qpos_offset=offset,
+                  edge_delays=edge_delays, offset_rad=backlash, start_qpos=start_qpos, start_qvel=start_qvel, qpos_offset=offset,
                   forward=randomize.jitter_deg > 0 or start_qpos is not None or start_qvel is not None)
     return _trial_result(run.ok, run.measured, n, k, cond, fitness, rank)
 
