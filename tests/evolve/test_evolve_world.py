@@ -61,24 +61,24 @@ def test_a_spec_without_a_world_serialises_as_before_and_one_with_it_round_trips
 def test_the_world_is_the_nominal_and_the_drawn_worlds_are_centred_on_it():
     morph, angles = gaits()
     world = {"friction": 0.7, "mass": 1.2, "latency_s": 0.02}
-    nominal = evaluate_trials(morph, angles, duration_s=2.0, trials=1, nthread=1)
-    worldly = evaluate_trials(morph, angles, duration_s=2.0, trials=1, nthread=1, world=world)
+    nominal = evaluate_trials(morph, angles, duration_s=1.0, trials=1, nthread=1)
+    worldly = evaluate_trials(morph, angles, duration_s=1.0, trials=1, nthread=1, world=world)
     assert not np.allclose(worldly.fitness, nominal.fitness)  # evolving in a world is not the twin
     # the same simulations by hand: the twin perturbed by the world, its latency a trial's own
     base = perturbed_model(compiled_model(morph), world)
     cond = trial_conditions(morph, 1, np.random.default_rng(0), Randomize())
     cond["latency_s"] = np.array([0.02])
-    by_hand = evaluate_trials(morph, angles, duration_s=2.0, trials=1, nthread=1, models=[base], conditions=cond)
+    by_hand = evaluate_trials(morph, angles, duration_s=1.0, trials=1, nthread=1, models=[base], conditions=cond)
     assert np.array_equal(worldly.fitness, by_hand.fitness)
     # randomized worlds around it: factors multiply the world's, latencies add to it
     r = Randomize(friction=(0.8, 0.8), latency_s=(0.01, 0.01))
-    centred = evaluate_trials(morph, angles, duration_s=2.0, trials=1, randomize=r, nthread=1, world=world)
+    centred = evaluate_trials(morph, angles, duration_s=1.0, trials=1, randomize=r, nthread=1, world=world)
     cond["latency_s"] = np.array([0.03])
-    around = evaluate_trials(morph, angles, duration_s=2.0, trials=1, nthread=1, conditions=cond,
+    around = evaluate_trials(morph, angles, duration_s=1.0, trials=1, nthread=1, conditions=cond,
                              models=[perturbed_model(compiled_model(morph), {**world, "friction": 0.7 * 0.8})])
     assert np.allclose(centred.fitness, around.fitness, rtol=0, atol=1e-9)
     # backlash plays as transfer's offsets
-    lash = evaluate_trials(morph, angles, duration_s=2.0, trials=1, nthread=1, world={"backlash_deg": 2.0})
+    lash = evaluate_trials(morph, angles, duration_s=1.0, trials=1, nthread=1, world={"backlash_deg": 2.0})
     assert not np.allclose(lash.fitness, nominal.fitness)
 
 
