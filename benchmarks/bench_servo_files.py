@@ -68,10 +68,59 @@ def twin_cost(servo_file: Path, logs) -> None:
           f"({', '.join(f'{x:.1f}' for x in twin)})")
 
 
+def delayed(goals, samples: int):
+    """``goals`` reaching the servo ``samples`` rows late (the first goal held meanwhile)."""
+    from gaitbot.twin.bench import GoalLog
+
+    if samples == 0:
+        return goals
+    pad = np.full(samples, goals.goal_rad[0]), np.full(samples, goals.enable[0])
+    return GoalLog(goals.t_s, np.concatenate([pad[0], goals.goal_rad[:-samples]]),
+                   np.concatenate([pad[1], goals.enable[:-samples]]))
+
+
+def probes(data: Path) -> None:
+    """Structure probes on the committed files (no refit): a goal-to-measurement latency on the
+    XL330 logs; the STS3250's Coulomb friction, load ratio and armature on a grid, each log held
+    out in turn (the grid point best on the other three, replayed on it)."""
+    import dataclasses
+    import itertools
+
+    from gaitbot.servo.catalog import get_servo
+    from gaitbot.twin.bench import run_bench
+
+    root = Path(__file__).resolve().parents[1] / "calibration" / "servos"
+
+    def mae(servo, log, goals=None, physics=None):
+        q = run_bench(servo, goals or log.goals, log.pendulum, kp=log.kp, vin_v=log.vin_v,
+                      q0_rad=float(log.position_rad[0]), measured=physics)
+        return 1000 * float(np.mean(np.abs(q - log.position_rad)))
+
+    xl = [read_bench_log(p) for p in sorted((data / "xl330-m288").glob("*.json"))]
+    xl_file = str(root / "xl330-m288-bench.servo.toml")
+    for k in (0, 1, 2, 4, 6):
+        errs = [mae(xl_file, lg, delayed(lg.goals, k)) for lg in xl]
+        print(f"xl330 latency {5 * k:2d} ms: mean {np.mean(errs):.2f} mrad ({', '.join(f'{e:.1f}' for e in errs)})")
+    sts = [read_bench_log(p) for p in sorted((data / "sts3250-12v").glob("*.json"))]
+    sts_file = str(root / "sts3250-12v.servo.toml")
+    phys = get_servo(sts_file).physics
+    grid = list(itertools.product((0.06, 0.1, 0.15, 0.2, 0.286), (0.1, 0.15, 0.2), (0.004, 0.008, 0.013)))
+    errs = np.array([[mae(sts_file, lg, physics=dataclasses.replace(
+        phys, friction_coulomb_nm=kc, friction_load_ratio=kl, armature_kg_m2=arm)) for lg in sts] for kc, kl, arm in grid])
+    print(f"sts3250 committed file: {', '.join(f'{mae(sts_file, lg):.1f}' for lg in sts)} mrad")
+    best = int(np.argmin(errs.mean(axis=1)))
+    print(f"sts3250 grid, best on all four {grid[best]}: {', '.join(f'{e:.1f}' for e in errs[best])} mrad")
+    for held in range(len(sts)):
+        others = [i for i in range(len(sts)) if i != held]
+        j = int(np.argmin(errs[:, others].mean(axis=1)))
+        print(f"sts3250 grid, hold out {Path(sts[held].path).name}: Kc, load ratio, armature {grid[j]} -> "
+              f"{errs[j, held]:.1f} mrad (the other three {', '.join(f'{e:.1f}' for e in errs[j, others])})")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=DATA, help="the servo-logs folder")
-    ap.add_argument("--only", choices=("xl330", "sts3250", "twin"), help="one experiment")
+    ap.add_argument("--only", choices=("xl330", "sts3250", "twin", "probes"), help="one experiment")
     ap.add_argument("--max-evals", type=int, default=300, help="simulations each fit may run")
     ap.add_argument("--fit", help="comma-separated figures to fit (default per servo, see the doc)")
     args = ap.parse_args()
@@ -91,6 +140,8 @@ def main() -> None:
         print(f"\nsts3250: worst held-out rotation {worst:.1f} mrad")
 
 
+    if args.only == "probes":
+        probes(args.data)
     if args.only in (None, "twin"):
         root = Path(__file__).resolve().parents[1] / "calibration" / "servos"
         twin_cost(root / "xl330-m288-bench.servo.toml", sorted((args.data / "xl330-m288").glob("*.json")))

@@ -178,6 +178,12 @@ class ServoPhysics:
     #: this fraction of the motor's drive torque |τ_drive| (a loaded gearbox rubs harder; a limp
     #: one is left with ``friction_coulomb_nm``). 0: constant (every catalog servo).
     friction_load_ratio: float = 0.0
+    #: Load-dependent stiction (issue 32, the XL330's plateaus; BAM's m4–m6 Stribeck term made
+    #: load-dependent): near standstill the friction budget grows by a further
+    #: ``stiction_load_ratio`` × |τ_drive| × exp(−(ω/``stiction_speed_rad_s``)²): a loaded gearbox
+    #: at rest holds more than it rubs once moving. 0: none (every catalog servo).
+    stiction_load_ratio: float = 0.0
+    stiction_speed_rad_s: float = 0.25
 
     @property
     def stall_torque_nm(self) -> float:

@@ -23,7 +23,10 @@ half as much per unit of duty above ~0.2 as below (at kp 100 and kp 400 alike)::
 
 and τ_motor = kt·(V·duty_eff − kt·ω)/R. Without a knee (every catalog servo) duty_eff = duty.
 A servo file may also make the friction budget load-dependent (BAM's m3): Kc + Kv·|ω| +
-r·|τ_drive|, r ``friction_load_ratio`` (0 for every catalog servo).
+r·|τ_drive|, r ``friction_load_ratio`` (0 for every catalog servo), and a load-dependent
+stiction near standstill (the XL330's plateaus: under load the real arm stops dead while the
+goal moves on): + r_s·|τ_drive|·exp(−(ω/ω_s)²), r_s ``stiction_load_ratio`` (0 for every
+catalog servo), ω_s ``stiction_speed_rad_s``.
 
 with torque off: τ_motor = 0 (BAM's ``compute_torque`` multiplies by ``torque_enable``: the
 H-bridge is open, so no back-EMF braking either); friction and armature stay. (A servo with
@@ -74,6 +77,15 @@ class ServoLaw:
     duty_knee: float | None = None  # the duty → torque knee (module doc); None: linear
     knee_slope: float = 1.0
     friction_load_ratio: float = 0.0  # friction budget + this × |τ_drive| (module doc)
+    stiction_load_ratio: float = 0.0  # + this × |τ_drive| × exp(−(ω/stiction_speed)²) (module doc)
+    stiction_speed_rad_s: float = 0.25
+
+    def friction_budget_nm(self, drive_nm: float, speed_rad_s: float) -> float:
+        """Kc + (r + r_s·exp(−(ω/ω_s)²))·|τ_drive|: the friction one step may spend (module doc)."""
+        ratio = self.friction_load_ratio
+        if self.stiction_load_ratio > 0.0:
+            ratio += self.stiction_load_ratio * math.exp(-(speed_rad_s / self.stiction_speed_rad_s) ** 2)
+        return self.friction_coulomb_nm + ratio * abs(drive_nm)
 
     @property
     def has_knee(self) -> bool:
@@ -111,7 +123,8 @@ def law_for(servo: str | ServoModel, *, kp: float | None = None, vin_v: float | 
         friction_coulomb_nm=p.friction_coulomb_nm,
         friction_viscous_nm_s_per_rad=p.friction_viscous_nm_s_per_rad,
         armature_kg_m2=p.armature_kg_m2, source=p.source, duty_knee=p.duty_knee, knee_slope=p.knee_slope,
-        friction_load_ratio=p.friction_load_ratio)
+        friction_load_ratio=p.friction_load_ratio, stiction_load_ratio=p.stiction_load_ratio,
+        stiction_speed_rad_s=p.stiction_speed_rad_s)
 
 
 def effective_duty(law: ServoLaw, duty):
@@ -185,7 +198,7 @@ def integrate(law: ServoLaw, *, inertia_kg_m2: float, load_torque, goal_rad, ena
         tau = drive + float(load_torque(q, dq))
         mi = m + dt_s * b                      # implicit damping
         dq_free = (m * dq + dt_s * tau) / mi   # velocity without Coulomb friction
-        limit = (law.friction_coulomb_nm + law.friction_load_ratio * abs(drive)) * dt_s / mi
+        limit = law.friction_budget_nm(drive, dq) * dt_s / mi
         dq = dq_free - math.copysign(min(abs(dq_free), limit), dq_free)
         q += dq * dt_s
         out[k] = q

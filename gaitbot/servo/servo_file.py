@@ -56,7 +56,8 @@ SERVO_FILE = "servo-file"
 #: The physics fields a file may set (everything of ``ServoPhysics`` but its source and cite).
 PHYSICS_FIELDS = tuple(f.name for f in dataclasses.fields(ServoPhysics) if f.name not in ("source", "cite"))
 #: Fields that may be 0 (friction), and those that may be left out to mean "none" (the knee).
-_MAY_BE_ZERO = ("friction_coulomb_nm", "friction_viscous_nm_s_per_rad", "knee_slope", "friction_load_ratio")
+_MAY_BE_ZERO = ("friction_coulomb_nm", "friction_viscous_nm_s_per_rad", "knee_slope", "friction_load_ratio",
+                "stiction_load_ratio")
 _NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]*$")
 _TOP = ("format", "name", "base", "physics", "provenance")
 

@@ -207,12 +207,14 @@ def run_bench(servo: str | ServoModel, goals: GoalLog, pendulum: Pendulum, *, se
     q = np.empty(times.size + 1)
     q[0] = d.qpos[0]
     state = True
-    per_step = law is not None and exact and (law.has_knee or law.friction_load_ratio > 0.0)
+    per_step = law is not None and exact and (law.has_knee or law.friction_load_ratio > 0.0
+                                              or law.stiction_load_ratio > 0.0)
     if per_step:  # drive_torque_nm, scalar: the same formula without numpy's per-call cost
         g, dmax, gain, a = law.duty_per_rad, law.max_duty, on["kp_nm_per_rad"], law.torque_per_duty_nm
         dk = law.duty_knee if law.has_knee else dmax
         s = law.knee_slope if law.has_knee else 1.0
         kc, kl = law.friction_coulomb_nm, law.friction_load_ratio
+        ks, ws = law.stiction_load_ratio, law.stiction_speed_rad_s
     goal_list, enable_list = goal.tolist(), enable.tolist()
     for k in range(times.size):
         if enable_list[k] != state:
@@ -224,11 +226,13 @@ def run_bench(servo: str | ServoModel, goals: GoalLog, pendulum: Pendulum, *, se
             below = min(max(duty, -dk), dk)
             drive = a * (below + s * (duty - below))
             d.ctrl[0] = qk + drive / gain
-            if kl > 0.0:  # the friction constraint's budget this step (MuJoCo's frictionloss)
+            if ks > 0.0:  # the friction constraint's budget this step (MuJoCo's frictionloss)
+                m.dof_frictionloss[0] = kc + (kl + ks * math.exp(-(float(d.qvel[0]) / ws) ** 2)) * abs(drive)
+            elif kl > 0.0:
                 m.dof_frictionloss[0] = kc + kl * abs(drive)
         else:
             d.ctrl[0] = goal_list[k]
-            if per_step and kl > 0.0:
+            if per_step and (kl > 0.0 or ks > 0.0):
                 m.dof_frictionloss[0] = kc
         mujoco.mj_step(m, d)
         q[k + 1] = d.qpos[0]
@@ -242,14 +246,18 @@ def run_bench(servo: str | ServoModel, goals: GoalLog, pendulum: Pendulum, *, se
 LOG_COLUMNS = GOAL_COLUMNS + ("position_rad",)
 #: ``ServoPhysics`` figures ``fit_bench`` can fit (the duty gain and supply are settings, not fitted).
 FIT_FIELDS = ("kt_nm_per_a", "resistance_ohm", "armature_kg_m2", "friction_coulomb_nm",
-              "friction_viscous_nm_s_per_rad", "duty_knee", "knee_slope", "friction_load_ratio")
-#: What ``gaitbot identify --bench`` fits by default: the five figures of BAM's m1 and the knee.
-DEFAULT_FIT = FIT_FIELDS[:7]
+              "friction_viscous_nm_s_per_rad", "duty_knee", "knee_slope", "friction_load_ratio",
+              "stiction_load_ratio", "stiction_speed_rad_s")
+#: What ``gaitbot identify --bench`` fits by default: the five figures of BAM's m1, the knee
+#: and the load-dependent stiction (docs/twin.md: it pays off on held-out gains both ways).
+DEFAULT_FIT = FIT_FIELDS[:7] + FIT_FIELDS[8:]
 #: Where a fitted knee starts when the base has none (XL330-M288's knee, regressed from the
 #: present-PWM readings of its kp 100 and kp 400 logs: docs/twin.md).
 KNEE_START = {"duty_knee": 0.2, "knee_slope": 0.5}
 #: Where a load-dependent friction starts when the base has none (BAM's m3 figures are of this order).
 LOAD_FRICTION_START = 0.1
+#: Where a load-dependent stiction starts when the base has none (ratio, speed rad/s).
+STICTION_START = {"stiction_load_ratio": 0.1, "stiction_speed_rad_s": 0.3}
 FIT_MAX_EVALS = 300
 FIT_F_TOL_RAD = 1e-6
 
@@ -408,6 +416,8 @@ def fit_bench(servo: str | ServoModel, logs: Sequence[BenchLog], *, fields: Sequ
     first = {f: (KNEE_START[f] if f in KNEE_START and start.duty_knee is None else getattr(start, f)) for f in fields}
     if "friction_load_ratio" in fields and start.friction_load_ratio == 0.0:
         first["friction_load_ratio"] = LOAD_FRICTION_START
+    if start.stiction_load_ratio == 0.0:
+        first.update({f: v for f, v in STICTION_START.items() if f in fields})
     initial = dataclasses.replace(start, **{f: max(v, floor.get(f, 0.0)) for f, v in first.items()})
     cache: dict[tuple, float] = {}
     best = [math.inf]

@@ -171,3 +171,28 @@ def test_the_twin_builds_a_servo_file_joint_resolving_it_once(tmp_path, monkeypa
     a = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, morph.joint_names[0])
     assert m.actuator_gainprm[a, 0] == want["kp_nm_per_rad"]
     assert m.actuator_forcerange[a, 1] == want["force_limit_nm"]
+
+
+def test_a_load_dependent_stiction_holds_a_loaded_arm_at_rest(tmp_path):
+    """Issue 32's plateaus: a servo file's stiction (a friction budget of r_s·|τ_drive| near
+    standstill) keeps a loaded, driven arm where it stopped while the goal creeps on; without it
+    the same figures let the arm follow. Catalog servos have none."""
+    from gaitbot.servo.law import law_for
+    from gaitbot.twin.bench import GoalLog, Pendulum, run_bench
+
+    plain, _ = _write(tmp_path, name="plain")
+    sticky, _ = _write(tmp_path, name="sticky", figures={**FIGURES, "stiction_load_ratio": 0.6,
+                                                          "stiction_speed_rad_s": 0.2})
+    model, _ = read_servo_file(sticky)
+    assert (model.physics.stiction_load_ratio, model.physics.stiction_speed_rad_s) == (0.6, 0.2)
+    t = np.arange(0.0, 2.0, 0.005)
+    # held at 0.6 rad under gravity, then the goal creeps 0.15 rad on
+    log = GoalLog(t_s=t, goal_rad=0.6 + 0.15 * np.clip(t - 1.0, 0.0, 1.0), enable=np.ones_like(t, dtype=bool))
+    pendulum = Pendulum(0.49, 0.0, 0.1)
+    free = run_bench(str(plain), log, pendulum, kp=400, q0_rad=0.6)
+    held = run_bench(str(sticky), log, pendulum, kp=400, q0_rad=0.6)
+    creep = (t > 1.0) & (t < 1.9)
+    assert np.ptp(free[creep]) > 0.03  # without stiction the arm follows the goal (0.046 rad)
+    assert np.ptp(held[creep]) < 0.2 * np.ptp(free[creep])  # with it, it stops dead (0.0003 rad)
+    for name in ("xl330-m288", "sts3215", "xl430-w250"):
+        assert law_for(name).stiction_load_ratio == 0.0
