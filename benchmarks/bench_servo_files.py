@@ -13,6 +13,9 @@ what ``gaitbot identify --bench BASE --log ... --check ...`` runs):
   issue asks: the independent check fits on both and replays kp 200 and 800 logs).
 * ``sts3250``: the STS3250 at 12 V (1.13 kg at 0.12 m, kp 32), identified from the catalog's
   ``sts3215-12v``: fit on three logs, replay the fourth, every rotation.
+* ``probes`` (only with ``--only``): structure probes on the committed files, no refit: a
+  goal-to-sample latency on the XL330 logs, and the STS3250's Coulomb friction, load ratio and
+  armature on a grid, each log held out in turn (docs/twin.md).
 
 Printed: each log's mean absolute angle error (mrad) with the base's figures and with the
 fitted ones; the held-out mean per experiment. ``--fit`` chooses the figures (default the
@@ -32,9 +35,11 @@ from gaitbot.hil.servo_fit import identify_servo
 from gaitbot.twin.bench import DEFAULT_FIT, read_bench_log
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "servo-logs"
-#: The committed STS3250 file's figures (its provenance): BAM's m1 five and a load-dependent friction (m3).
+#: The committed STS3250 file's figures (its provenance): BAM's m1 five, a load-dependent
+#: friction (m3) and the load-dependent stiction.
 STS_LOAD_FIT = ("kt_nm_per_a", "resistance_ohm", "armature_kg_m2", "friction_coulomb_nm",
-           "friction_viscous_nm_s_per_rad", "friction_load_ratio")
+                "friction_viscous_nm_s_per_rad", "friction_load_ratio", "stiction_load_ratio",
+                "stiction_speed_rad_s")
 
 
 def experiment(title: str, base: str, fit_paths, check_paths, fields, max_evals: int) -> float:
