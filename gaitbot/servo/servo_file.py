@@ -16,6 +16,8 @@ from::
     kt_nm_per_a = 0.31
     duty_knee = 0.2                    # optional: the duty → torque knee (gaitbot.servo.law)
     knee_slope = 0.5
+    stiction_load_ratio = 0.13         # optional: load-dependent stiction (gaitbot.servo.law)
+    stiction_speed_rad_s = 0.7
 
     [provenance]                       # free to read, never used by the physics
     command = "gaitbot identify --bench xl330-m288 --log ... --out xl330-m288-bench.servo.toml"
