@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import argparse
 
+from gaitbot.cli.view_args import add_view_args
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -35,6 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=None, metavar="N", help="processes (default: one per core)")
     p.add_argument("--seed", type=int, default=0, help="CMA-ES's seed (default 0)")
     p.add_argument("--pose-s", type=float, metavar="S", help="seconds per pose as played (default: read off the log)")
+    add_view_args(p, "the fit (logged angles, the twin before and after, the error per generation)")
     p.set_defaults(func=run)
 
 
@@ -44,17 +47,31 @@ def run(args: argparse.Namespace) -> int:
     from gaitbot.cli.settings import at_least
     from gaitbot.files import check_writable
     from gaitbot.hil.fit import DEFAULT_EVALUATIONS, check_factor_names, fit_twin, write_fitted
+    from gaitbot.view.stream import target_from_args
 
     out = check_writable(args.out, "--out")
+    target = target_from_args(args)
     at_least("--workers", args.workers, 1, "one per core")
     at_least("--evaluations", args.evaluations, 1, str(DEFAULT_EVALUATIONS))
     factors = None
     if args.factors is not None:
         factors = check_factor_names([f.strip() for f in args.factors.split(",") if f.strip()])
-    res = fit_twin(args.robot, args.telemetry, distances_m=args.distance, calibration_path=args.calibration,
-                   factors=factors, evaluations=args.evaluations or DEFAULT_EVALUATIONS, seed=args.seed,
-                   workers=args.workers, pose_s=args.pose_s, say=lambda s: print(s, file=sys.stderr, flush=True))
-    path = write_fitted(res, out)
+    say = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
+    recording = None
+    if target.active:
+        from gaitbot.view.fit import FitRecording
+        recording = FitRecording(target, args.robot, args.calibration, pose_s=args.pose_s, say=say)
+    try:
+        res = fit_twin(args.robot, args.telemetry, distances_m=args.distance, calibration_path=args.calibration,
+                       factors=factors, evaluations=args.evaluations or DEFAULT_EVALUATIONS, seed=args.seed,
+                       workers=args.workers, pose_s=args.pose_s, say=say,
+                       on_generation=recording.generation if recording else None)
+        path = write_fitted(res, out)
+        if recording is not None:
+            recording.finish(res)
+    finally:
+        if recording is not None:
+            recording.close()
     print(res.table())
     b, a = res.before, res.after
     print(f"error {b.total:.4g} -> {a.total:.4g}; angles rms {_deg(b.rms_deg)} -> {_deg(a.rms_deg)} deg; "

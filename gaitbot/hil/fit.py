@@ -271,11 +271,14 @@ def fit_twin(robot_path: str | os.PathLike, logs: Sequence[str | os.PathLike], *
              distances_m: Sequence[float | None] | None = None, calibration_path: str | os.PathLike | None = None,
              factors: Sequence[str] | None = None, evaluations: int = DEFAULT_EVALUATIONS, seed: int = 0,
              workers: int | None = None, pose_s: float | None = None,
-             say: Callable[[str], None] = lambda s: None) -> FitResult:
+             say: Callable[[str], None] = lambda s: None,
+             on_generation: Callable[[int, float], None] | None = None) -> FitResult:
     """Fit ``robot_path``'s world to ``logs`` (deploy telemetry CSVs) and ``distances_m`` (one per
     log, metres, None where not measured): see the module doc. ``factors``: the names to fit
     (default ``DEFAULT_FACTORS``). ``workers``: processes (default one per core).
-    ``evaluations``: most replays CMA-ES may use. ``say``: progress lines."""
+    ``evaluations``: most replays CMA-ES may use. ``say``: progress lines. ``on_generation``:
+    called with (generation, best error so far): 0 for the start CMA-ES begins from, then each
+    CMA-ES generation (``fit-twin --record`` logs them)."""
     t_start = time.perf_counter()
     logs = [str(p) for p in logs]
     if not logs:
@@ -340,8 +343,10 @@ def fit_twin(robot_path: str | os.PathLike, logs: Sequence[str | os.PathLike], *
             else:
                 guess = np.zeros(len(active))
         best_x, best = guess, start
+        if on_generation is not None:
+            on_generation(0, start.total)
         if active:
-            best_x, best = _cma(ev, active, world_at, guess, start, evaluations, seed, say)
+            best_x, best = _cma(ev, active, world_at, guess, start, evaluations, seed, say, on_generation)
 
         # 3. uncertainty: the curvature of E along each fitted factor at the best world
         uncertainty: dict[str, float] = {}
@@ -374,7 +379,8 @@ def _fmt(values: Sequence[float]) -> str:
 
 
 def _cma(ev: _Evaluator, names: list[str], world_at, x0: np.ndarray, start: Error, evaluations: int, seed: int,
-         say: Callable[[str], None]) -> tuple[np.ndarray, Error]:
+         say: Callable[[str], None], on_generation: Callable[[int, float], None] | None = None,
+         ) -> tuple[np.ndarray, Error]:
     """CMA-ES over ``names``' coordinates; the best x and its error. cma draws from numpy's global
     generator: it is seeded here and put back afterwards (as ``gaitbot.evolve.cmaes`` does)."""
     import cma
@@ -395,6 +401,8 @@ def _cma(ev: _Evaluator, names: list[str], world_at, x0: np.ndarray, start: Erro
             if errs[k].total < best.total:
                 best_x, best = np.array(xs[k], dtype=float), errs[k]
             say(f"generation {es.countiter}: best error {best.total:.4g} after {used} replays")
+            if on_generation is not None:
+                on_generation(int(es.countiter), best.total)
     finally:
         np.random.set_state(saved)
     return best_x, best

@@ -10,7 +10,7 @@ from gaitbot.view import paths
 
 
 def default_blueprint(joints: Sequence[str], *, load: bool = False, temperature: bool = False,
-                      voltage: bool = False, score: bool = False):
+                      voltage: bool = False, score: bool = False, fit: bool = False):
     """A ``rerun.blueprint.Blueprint`` for a recording of these joints."""
     import rerun.blueprint as rrb
 
@@ -27,6 +27,9 @@ def default_blueprint(joints: Sequence[str], *, load: bool = False, temperature:
         extra.append(rrb.TimeSeriesView(origin=paths.VOLTAGE, name="input voltage (V)"))
     if score:
         extra.append(rrb.TimeSeriesView(origin=paths.SCORE, name="best fitness (m)"))
+    if fit:
+        extra.append(rrb.TimeSeriesView(origin=paths.FIT_ERROR, name="fit error by CMA-ES generation"))
+        extra.append(rrb.TextDocumentView(origin=paths.FIT_FACTORS, name="fitted factors"))
     columns = [left, legs] + ([rrb.Vertical(*extra)] if extra else [])
     return rrb.Blueprint(rrb.Horizontal(*columns, column_shares=[3, 2, 2][: len(columns)]),
                          rrb.TimePanel(state="expanded"), collapse_panels=True)

@@ -28,10 +28,17 @@ POSES = "events/poses"
 LOG = "events/log"
 #: Scalars of a run (evolve: best fitness by generation).
 SCORE = "score"
+#: fit-twin: the best error per CMA-ES generation (on the ``generation`` timeline) and the
+#: fitted factors as a text document.
+FIT_ERROR = "fit/error"
+FIT_FACTORS = "fit/factors"
+GENERATION = "generation"
 
 #: The joint series: what was commanded, what the servo (or the twin) reports, and on deploy
 #: the twin's replay of the same commands (the ghost).
 COMMANDED, PRESENT, GHOST = "commanded", "present", "twin"
+#: fit-twin: the twin's replay of a log's commands in the robot file's world and in the fitted one.
+UNFITTED, FITTED = "twin_unfitted", "twin_fitted"
 
 
 def clean(name: str) -> str:
