@@ -70,3 +70,11 @@ def test_the_error_per_generation_and_the_factors_are_recorded(fit):
     world = load_robot(fitted).world
     assert "friction" in text and "kp" in text
     assert f"{world['friction']:.3g}" in text
+
+
+def test_fit_twin_refuses_a_bad_record_path_before_the_fit(tmp_path, capsys):
+    args = ["fit-twin", str(LOG), "--robot", str(ROBOT), "--out", str(tmp_path / "f.robot.toml")]
+    assert main(args + ["--record", str(tmp_path / "fit.csv")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--record" in err[0] and ".rrd" in err[0]
+    assert not (tmp_path / "f.robot.toml").exists()
