@@ -157,15 +157,19 @@ def pose_words(up_z: float) -> str:
 @dataclass(frozen=True)
 class Trip:
     """The first protection a run would trip: ``kind`` ("stall", "overload", "limit", "flip"),
-    ``joint`` (None for a flip), ``t_s`` seconds from the start of the gait."""
+    ``joint`` (None for a flip), ``t_s`` seconds from the start of the gait. ``in_stand``: a flip
+    in deploy's move to the standing pose after the gait (upright at its last switch)."""
 
     kind: str
     joint: str | None
     t_s: float
     up_z: float = 1.0
+    in_stand: bool = False
 
     def words(self) -> str:
         """"would trip fl_knee's stall guard at 6.3 s" or "ends on its back"."""
+        if self.kind == "flip" and self.in_stand:
+            return f"ends {pose_words(self.up_z)} after the move to the standing pose (every joint 180°)"
         if self.kind == "flip":
             return f"ends {pose_words(self.up_z)}"
         if self.kind == "limit":
@@ -173,10 +177,13 @@ class Trip:
         return f"would trip {self.joint}'s {self.kind} guard at {self.t_s:.1f} s"
 
     def to_dict(self) -> dict:
-        return {"kind": self.kind, "joint": self.joint, "t_s": round(float(self.t_s), 4),
-                "up_z": round(float(self.up_z), 4)}
+        d = {"kind": self.kind, "joint": self.joint, "t_s": round(float(self.t_s), 4),
+             "up_z": round(float(self.up_z), 4)}
+        if self.in_stand:
+            d["in_stand"] = True
+        return d
 
     @classmethod
     def from_dict(cls, d) -> "Trip":
         return cls(kind=str(d["kind"]), joint=d.get("joint"), t_s=float(d.get("t_s", 0.0)),
-                   up_z=float(d.get("up_z", 1.0)))
+                   up_z=float(d.get("up_z", 1.0)), in_stand=bool(d.get("in_stand", False)))

@@ -27,7 +27,7 @@ def check_in_twin(gait, calibration, *, robot_path: str | os.PathLike, switches:
     if trip is None:
         say(f"twin: plays to the end upright on {calibration.robot.name} (no stall, overload or flip predicted)")
         return
-    when = f" after {trip.t_s:.1f} s" if trip.kind == "flip" else ""
+    when = f" after {trip.t_s:.1f} s" if trip.kind == "flip" and not trip.in_stand else ""
     problem = f"in {calibration.robot.name}'s twin this gait {trip.words()}{when}"
     fix = f"evolve a gait for this robot (`gaitbot evolve --robot {robot_path}`), or --force to play it anyway"
     if force:

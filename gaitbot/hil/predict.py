@@ -9,7 +9,13 @@ player will (``hil.compare.ramp_in``: torque on, the player's ramp to the first 
 switch on the schedule) on the robot's twin-driven servos (``hil.twin_servos.TwinServos``, the
 same servos ``gaitbot emulate --robot`` serves), reads every servo's load and position every
 ``protections.READ_PERIOD_S`` as the player does, and applies the robot file's ``[stall]``
-limits with the same rule (``protections.StallWatch``). At the end: the flip rule on the torso.
+limits with the same rule (``protections.StallWatch``). At the end: the flip rule on the torso
+after the last switch's full period, then the player's move to the standing pose
+(``hil.compare.ramp_goals``: every joint 180°, ≥ ``STOP_MIN_S``, ≤ 30°/s) and the flip rule
+again. Measured (issue 26): the 5-generation pupper12 gait is upright at its last switch yet the
+straight ramp to 180° tips it onto its side when the play stops at some poses
+(``tests/hil/test_predict_stand.py``); the stand is part of the deploy, so the check replays it
+and refuses that flip before anything moves, as it refuses a flip during the gait.
 """
 
 from __future__ import annotations
@@ -25,7 +31,7 @@ def predict_trip(calibration, gait, *, switches: int, period_s: float, servo_par
     """The first protection the robot ``calibration`` describes would trip playing ``gait`` for
     ``switches`` pose switches every ``period_s`` seconds (a deploy's schedule), or a flip at the
     end; None when it plays to the end upright. Times are seconds from the first switch."""
-    from gaitbot.hil.compare import _Clock, ramp_in
+    from gaitbot.hil.compare import STOP_MIN_S, _Clock, ramp_goals, ramp_in
     from gaitbot.hil.twin_servos import TwinServos
 
     robot = calibration.robot
@@ -63,6 +69,13 @@ def predict_trip(calibration, gait, *, switches: int, period_s: float, servo_par
         up_z = float(twin.report()["up_z"])
         if not upright(up_z):
             return Trip("flip", None, end, up_z=up_z)
+        neutral = calibration.angles_to_ticks(np.full(len(robot.joints), 180.0), check=False)
+        clock.t = ramp_goals(twin, clock, t0 + end, neutral, min_s=STOP_MIN_S)
+        with twin.lock:
+            twin.sync()
+        up_z = float(twin.report()["up_z"])
+        if not upright(up_z):
+            return Trip("flip", None, end, up_z=up_z, in_stand=True)
         return None
     finally:
         twin.close()
