@@ -96,7 +96,7 @@ def test_loading_a_robot_file_and_its_calibration_loads_no_mujoco(robot_file):
 
 # Pairs of modules that still import each other, each another change's to untangle (issue 28 item 3):
 # delete a pair when its change lands; a pair listed here that no longer imports both ways fails below.
-STILL_CIRCULAR = {("gaitbot.twin.body_build", "gaitbot.twin.build")}
+STILL_CIRCULAR: set[tuple[str, str]] = set()  # empty since twin.parts (body_build ↔ build, the last)
 
 
 def _import_graph() -> dict[str, set[str]]:

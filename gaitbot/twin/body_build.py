@@ -7,7 +7,7 @@ The cleaned MJCF the importer wrote gets what every twin model has:
   combined with the floor's 0.9 by product, as for box bodies);
 * a free joint ``root`` on the torso (none with ``fixed_base``: the torso held in the air);
 * a servo-matched position actuator per gait joint, named like its joint, with the figures
-  of ``build.servo_gains`` (or a ``servo_params`` entry's; the file's own joint damping,
+  of ``parts.servo_gains`` (or a ``servo_params`` entry's; the file's own joint damping,
   armature, friction loss and stiffness are replaced): kp = τs / saturation, force
   range ±τs, joint damping τs / ω0, armature from the time constant. Its control range is
   the joint's gait grid (``grid_deg`` − 180°, radians); the joint keeps the body's range;
@@ -31,6 +31,16 @@ from gaitbot.servo.servo_file import get_servo
 from gaitbot.twin import physics
 from gaitbot.twin.body import ImportedBody
 from gaitbot.twin.importer import SELF_BITS
+from gaitbot.twin.parts import (
+    HOME_KEY,
+    add_floor,
+    add_floor_pair,
+    check_servo_params,
+    entry_figures,
+    resolved_servo,
+    servo_gains,
+    set_joint_servo,
+)
 
 #: How far above its standing height a fixed-base body is held (m): clear of the floor.
 HOLD_MARGIN_M = 0.05
@@ -39,17 +49,6 @@ HOLD_MARGIN_M = 0.05
 def body_spec(body: ImportedBody, *, fixed_base: bool = False,
               servo_params: Mapping[str, Mapping[str, Any]] | None = None) -> mujoco.MjSpec:
     """The MjSpec of an imported body on the thesis floor (see the module docstring)."""
-    from gaitbot.twin.build import (
-        HOME_KEY,
-        add_floor,
-        add_floor_pair,
-        check_servo_params,
-        entry_figures,
-        resolved_servo,
-        servo_gains,
-        set_joint_servo,
-    )
-
     override = check_servo_params(body, servo_params)  # type: ignore[arg-type]
     spec = mujoco.MjSpec.from_file(body.mjcf_path)
     spec.modelname = body.name

@@ -154,7 +154,7 @@ def test_the_twin_builds_a_servo_file_joint_resolving_it_once(tmp_path, monkeypa
     import mujoco
 
     from gaitbot.servo.law import law_for, mujoco_figures
-    from gaitbot.twin import build, load_model
+    from gaitbot.twin import build, load_model, parts
 
     path, _ = _write(tmp_path)
     morph = load_model("thesis-1")
@@ -163,7 +163,8 @@ def test_the_twin_builds_a_servo_file_joint_resolving_it_once(tmp_path, monkeypa
     assert build.check_servo_params(morph, checked) is checked
     calls = []
     real = build.get_servo
-    monkeypatch.setattr(build, "get_servo", lambda name: calls.append(name) or real(name))
+    for module in (build, parts):  # the box builder and the parts it is made of (twin.parts)
+        monkeypatch.setattr(module, "get_servo", lambda name: calls.append(name) or real(name))
     m = build.build_model(morph, servo_params=checked)
     assert not [c for c in calls if c == str(path.resolve())], calls
     want = mujoco_figures(law_for(str(path), kp=200.0))
