@@ -26,8 +26,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "--disable/--lock); after each trial type the distance it walked, in metres")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="with --port: seconds each trial plays (default: the repertoire's evaluation time)")
-    p.add_argument("--alpha", type=float, default=0.9, help="stop at this share of the best prediction (default 0.9)")
-    p.add_argument("--max-trials", type=int, default=20, help="give up after this many trials (default 20)")
+    # None: the library's defaults (gaitbot.evolve.adapt.AdaptConfig), the one place they are kept
+    p.add_argument("--alpha", type=float, default=None,
+                   help="stop at this share of the best prediction (default: gaitbot.evolve.adapt.AdaptConfig.alpha)")
+    p.add_argument("--max-trials", type=int, default=None,
+                   help="give up after this many trials (default: gaitbot.evolve.adapt.AdaptConfig.max_trials)")
     p.add_argument("--threads", type=int, default=None, help="simulation threads (default: one per core)")
     p.add_argument("--out", default=None, metavar="FILE", help="write the trials as JSON to FILE")
     add_view_args(p, "every trial's gait, replayed in the twin one after another")
@@ -65,7 +68,8 @@ def run(args: argparse.Namespace) -> int:
         def show(t):  # noqa: F811 - the line first, then the replay
             shown(t)
             watched(t)
-    config = ad.AdaptConfig(alpha=args.alpha, max_trials=args.max_trials)
+    given = {"alpha": args.alpha, "max_trials": args.max_trials}
+    config = ad.AdaptConfig(**{k: v for k, v in given.items() if v is not None})
     if args.port:  # the port is opened once, for every trial
         with robot as trials:
             result = ad.adapt(rows, height_max, lambda genome: play(trials, genome), config=config, on_trial=show)

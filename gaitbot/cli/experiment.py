@@ -119,7 +119,6 @@ def _sweep(args: argparse.Namespace, backend, out: str) -> bool:
     import sys
 
     from gaitbot.cli.evolve import Progress
-    from gaitbot.evolve import experiment
 
     stop = {"asked": False}
 
@@ -148,15 +147,10 @@ def _sweep(args: argparse.Namespace, backend, out: str) -> bool:
 
     previous = signal.signal(signal.SIGINT, on_sigint)
     try:
-        if backend.name == "ray":
-            return backend.run_experiment(out, generations=args.generations if args.resume else None,
-                                          seeds=args.seeds if args.resume else None,
-                                          should_stop=lambda: stop["asked"], on_run_done=on_run_done,
-                                          on_progress=on_progress)
-        return experiment.run_experiment(out, generations=args.generations if args.resume else None,
-                                         seeds=args.seeds if args.resume else None,
-                                         nthread=args.threads, on_generation=on_generation,
-                                         should_stop=lambda: stop["asked"])
+        return backend.run_experiment(out, generations=args.generations if args.resume else None,
+                                      seeds=args.seeds if args.resume else None, nthread=args.threads,
+                                      should_stop=lambda: stop["asked"], on_generation=on_generation,
+                                      on_run_done=on_run_done, on_progress=on_progress)
     except KeyboardInterrupt:
         return False
     finally:

@@ -81,6 +81,17 @@ class Backend(Protocol):
 
     def evaluator(self, local: TwinEvaluator) -> Evaluator: ...
 
+    def run_experiment(self, out: str | os.PathLike, *, generations: int | None = None, seeds: int | None = None,
+                       nthread: int | None = None, should_stop: Callable[[], bool] | None = None,
+                       on_generation: Callable[[str, int, GenerationStats], None] | None = None,
+                       on_run_done: Callable[[Mapping[str, Any]], None] | None = None,
+                       on_progress: Callable[[int, int, int, int], None] | None = None) -> bool:
+        """Run (or continue) every run of the experiment in ``out`` (``experiment.run_one`` each,
+        the same folders and results on every backend); True when all are done. Each backend tells
+        what it sees: here every generation (``on_generation(model, seed, stats)``), on Ray each
+        run's end (``on_run_done``) and the runs' checkpoints (``on_progress``)."""
+        ...
+
     def close(self) -> None: ...
 
 
@@ -93,6 +104,17 @@ class LocalBackend:
 
     def evaluator(self, local: TwinEvaluator) -> TwinEvaluator:
         return local
+
+    def run_experiment(self, out: str | os.PathLike, *, generations: int | None = None, seeds: int | None = None,
+                       nthread: int | None = None, should_stop: Callable[[], bool] | None = None,
+                       on_generation: Callable[[str, int, GenerationStats], None] | None = None,
+                       on_run_done: Callable[[Mapping[str, Any]], None] | None = None,
+                       on_progress: Callable[[int, int, int, int], None] | None = None) -> bool:
+        """The runs one after another here (``experiment.run_experiment``); progress per generation."""
+        from gaitbot.evolve import experiment
+
+        return experiment.run_experiment(out, generations=generations, seeds=seeds, nthread=nthread,
+                                         on_generation=on_generation, should_stop=should_stop)
 
     def close(self) -> None:
         pass
@@ -161,17 +183,18 @@ def transfer_chunk(morph: Morphology, gait: Gait, conditions: Sequence[Mapping[s
 
 
 def sweep_run(out: str, model: str, seed: int, design: Mapping[str, Any], plot_every: int) -> dict[str, Any]:
-    """One run of an experiment on a worker: start it, or resume it from its checkpoint.
+    """One run of an experiment on a worker: start it, or resume it from its checkpoint, then its
+    closing steps (``experiment.run_one``: the same ending as ``execute``'s, so a sweep's best.json
+    is the one ``gaitbot evolve`` would write).
 
     Decides at run time (not when submitted), so a retried task resumes what the killed
     one left. Stops after a checkpoint when the experiment folder holds ``STOP_FILE``.
     """
-    from gaitbot.evolve import experiment, twin_backend
-    from gaitbot.evolve.run import CONFIG, RunFolderError, checkpoint_generation
+    from gaitbot.evolve import experiment
+    from gaitbot.evolve.run import CONFIG, checkpoint_generation
 
     root = Path(out)
     rd = experiment.run_dir_of(root, model, seed)
-    target = int(design["generations"])
     stop = root / STOP_FILE
 
     def should_stop() -> bool:
@@ -181,22 +204,10 @@ def sweep_run(out: str, model: str, seed: int, design: Mapping[str, Any], plot_e
         done = checkpoint_generation(rd) if (rd / CONFIG).exists() else 0
         return {"model": model, "seed": seed, "generations_done": done, "interrupted": True,
                 "versions": worker_versions()}
-    if (rd / CONFIG).exists():
-        done = checkpoint_generation(rd)
-        if done < target:
-            result = twin_backend.resume(rd, generations=target, nthread=1, should_stop=should_stop,
-                                         plot_every=plot_every)
-            done, interrupted = result.generations_done, result.interrupted
-        else:
-            interrupted = False
-    else:
-        if rd.exists() and any(rd.iterdir()):
-            raise RunFolderError(f"{rd}: not empty and holds no run; remove it and resume the experiment")
-        result = twin_backend.evolve(model, out=rd, seed=seed, generations=target, fitness=design["fitness"],
-                                     duration_s=design["duration_s"], pose_s=design["pose_s"], nthread=1,
-                                     should_stop=should_stop, plot_every=plot_every,
-                                     reevaluate=bool(design.get("reevaluate", False)))
-        done, interrupted = result.generations_done, result.interrupted
+    result = experiment.run_one(root, model, seed, design, nthread=1, should_stop=should_stop,
+                                plot_every=plot_every)  # its generations, then its closing steps
+    done = checkpoint_generation(rd)
+    interrupted = result is not None and result.interrupted
     return {"model": model, "seed": seed, "generations_done": done, "interrupted": interrupted,
             "versions": worker_versions()}
 
@@ -376,10 +387,12 @@ class RayBackend:
     # --- sweeps ---
 
     def run_experiment(self, out: str | os.PathLike, *, generations: int | None = None,
-                       seeds: int | None = None, plot_every: int = 25, should_stop: Callable[[], bool] | None = None,
+                       seeds: int | None = None, nthread: int | None = None,
+                       should_stop: Callable[[], bool] | None = None,
+                       on_generation: Callable[[str, int, GenerationStats], None] | None = None,
                        on_run_done: Callable[[Mapping[str, Any]], None] | None = None,
                        on_progress: Callable[[int, int, int, int], None] | None = None,
-                       poll_s: float = 0.5, progress_s: float = 5.0) -> bool:
+                       plot_every: int = 25, poll_s: float = 0.5, progress_s: float = 5.0) -> bool:
         """Run every unfinished run of the experiment in ``out``, one Ray task each.
 
         Like ``gaitbot.evolve.experiment.run_experiment`` (same folders, same results) but
@@ -388,7 +401,9 @@ class RayBackend:
         checkpoint. ``on_run_done(info)`` after each run's task ends (info: model, seed,
         generations_done, interrupted); ``on_progress(runs_done, runs, generations_done,
         generations)`` every ``progress_s`` seconds, read from the runs' checkpoints. Returns
-        True when every run is complete; the summary is redrawn at the end.
+        True when every run is complete; the summary is redrawn at the end. ``nthread`` and
+        ``on_generation`` are the local backend's: a task uses one thread and its generations
+        stay on its worker.
         """
         from gaitbot.evolve import experiment
         from gaitbot.evolve.run import CONFIG, checkpoint_generation

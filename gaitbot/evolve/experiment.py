@@ -24,7 +24,7 @@ import math
 import os
 import statistics
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -124,33 +124,52 @@ def run_experiment(out: str | os.PathLike, *, generations: int | None = None, se
     summaries compare the first ``generations``). ``on_generation(model, seed, stats)`` reports
     progress.
     """
-    from gaitbot.evolve import twin_backend
-
     out = Path(out)
     d = update_design(out, generations=generations, seeds=seeds)
     for seed in d["seeds"]:
         for model in d["models"]:
-            rd = run_dir_of(out, model, seed)
             cb = (lambda s, m=model, k=seed: on_generation(m, k, s)) if on_generation else None
-            result: RunResult
-            if (rd / CONFIG).exists():
-                if checkpoint_generation(rd) >= d["generations"]:
-                    continue
-                result = twin_backend.resume(rd, generations=d["generations"], nthread=nthread,
-                                             on_generation=cb, should_stop=should_stop, plot_every=plot_every)
-            else:
-                if rd.exists() and any(rd.iterdir()):
-                    raise RunFolderError(f"{rd}: not empty and holds no run; remove it and resume the experiment")
-                result = twin_backend.evolve(model, out=rd, seed=seed, generations=d["generations"],
-                                             fitness=d["fitness"], duration_s=d["duration_s"],
-                                             pose_s=d["pose_s"], nthread=nthread, on_generation=cb,
-                                             should_stop=should_stop, plot_every=plot_every,
-                                             reevaluate=bool(d.get("reevaluate", False)))
+            result = run_one(out, model, seed, d, nthread=nthread, on_generation=cb, should_stop=should_stop,
+                             plot_every=plot_every)
+            if result is None:  # its generations were complete already
+                continue
             summarize(out)
             if result.interrupted:
                 return False
     summarize(out)
     return True
+
+
+def run_one(out: str | os.PathLike, model: str, seed: int, design: Mapping[str, Any], *,
+            nthread: int | None = None, on_generation: Callable[[GenerationStats], None] | None = None,
+            should_stop: Callable[[], bool] | None = None, plot_every: int = 25) -> RunResult | None:
+    """One run of an experiment, the one way both backends run it (``run_experiment`` here,
+    ``backends.sweep_run`` on a Ray worker): start it, or resume it from its checkpoint, to the
+    design's generations; then its closing steps, ``execute.finish``'s, so that it ends as
+    ``gaitbot evolve`` ends a run (a robot-default run's best.json is the held-out choice, with
+    its transfer figure). No video: an experiment is read from its summary and figure, and a
+    worker may have no OpenGL. Returns the generations' result (None: they were complete).
+    """
+    from gaitbot.evolve import execute, twin_backend
+
+    rd = run_dir_of(Path(out), model, seed)
+    result: RunResult | None = None
+    if (rd / CONFIG).exists():
+        if checkpoint_generation(rd) < int(design["generations"]):
+            result = twin_backend.resume(rd, generations=int(design["generations"]), nthread=nthread,
+                                         on_generation=on_generation, should_stop=should_stop,
+                                         plot_every=plot_every)
+    else:
+        if rd.exists() and any(rd.iterdir()):
+            raise RunFolderError(f"{rd}: not empty and holds no run; remove it and resume the experiment")
+        result = twin_backend.evolve(model, out=rd, seed=seed, generations=int(design["generations"]),
+                                     fitness=design["fitness"], duration_s=design["duration_s"],
+                                     pose_s=design["pose_s"], nthread=nthread, on_generation=on_generation,
+                                     should_stop=should_stop, plot_every=plot_every,
+                                     reevaluate=bool(design.get("reevaluate", False)))
+    if result is None or not result.interrupted:
+        execute.finish(rd, nthread=nthread, render=False)
+    return result
 
 
 def model_summary(finals: Sequence[float], upright: Sequence[Any]) -> dict[str, Any]:

@@ -56,3 +56,25 @@ def test_closing_state_follows_the_generations(tmp_path):
     (tmp_path / "closing.json").write_text("{")
     with pytest.raises(RunFolderError, match="delete it and resume"):
         closing_state(tmp_path)
+
+
+def test_a_sweep_run_ends_a_robot_run_as_execute_does(tmp_path):
+    # issue 28: the sweep's worker function (what each Ray task runs) does execute's closing
+    # steps, so a robot-default run's best.json is the held-out choice either way, byte for byte
+    from gaitbot.evolve import backends, experiment
+    from gaitbot.evolve.execute import execute
+    from gaitbot.evolve.plan import plan_run
+
+    plan = plan_run(robot=ROBOT, duration_s=1.0)
+    alone = tmp_path / "execute" / "seed0"  # named as the sweep names its run (best.json records it)
+    straight = execute(plan, out=alone, generations=2, nthread=1, plot_every=0, render=False)
+    assert straight.ending is not None and straight.ending.held_out is not None
+
+    root = tmp_path / "sweep"
+    rd = experiment.run_dir_of(root, plan.model, 0)
+    backends.evolve(plan.model, out=rd, spec=plan.spec, seed=0, generations=1, nthread=1, plot_every=0)
+    design = {"generations": 2, "fitness": None, "duration_s": None, "pose_s": None}  # a resume reads config.json
+    row = backends.sweep_run(str(root), plan.model, 0, design, plot_every=0)
+    assert row["generations_done"] == 2 and not row["interrupted"]
+    assert (rd / "best.json").read_bytes() == (alone / "best.json").read_bytes()
+    assert (rd / "transfer.json").exists() and pending_steps(rd, render=False) == []
