@@ -55,7 +55,7 @@ from gaitbot.protections import UPRIGHT_MIN_COS
 from gaitbot.twin.build import build_spec
 from gaitbot.twin.evaluate import compiled_model, default_nthread, gait_controls
 from gaitbot.twin.fitness import planar_distance_m
-from gaitbot.twin.morphology import as_morphology
+from gaitbot.twin.morphology import Morphology, as_morphology
 from gaitbot.twin.perturb import centred, model_part, perturbed_model
 from gaitbot.twin.rollout import Torso, rollout
 from gaitbot.world import NOMINAL as WORLD_NOMINAL
@@ -198,6 +198,41 @@ def check_samples(samples: Any) -> int:
     return samples
 
 
+def _suite_conditions(continuous: Sequence[Factor], samples: int,
+                      seed: int) -> tuple[list[dict[str, float]], list[dict[str, float]]]:
+    """(all conditions: nominal, each factor at low then high, then the draws; the ``samples`` draws)."""
+    rng = np.random.default_rng([int(seed), 0x7EA5])
+    conditions: list[dict[str, float]] = [{}]
+    for f in continuous:
+        conditions += [{f.name: f.low}, {f.name: f.high}]
+    drawn = [{f.name: float(rng.uniform(f.low, f.high)) for f in continuous} for _ in range(samples)]
+    return conditions + drawn, drawn
+
+
+def _add_integrator_rows(rows: list[dict[str, Any]], morph: Morphology, gait: Gait, factors: Sequence[Factor],
+                         kept: Callable[[float], float], *, servo_params, duration_s: float, seed: int,
+                         world: Mapping[str, float], progress: Callable[[int, int], None] | None,
+                         done: int, total: int) -> None:
+    """Append a row per integrator factor (its own compiled model, so its own call) to ``rows``."""
+    for f in factors:
+        if f.kind != "integrator":
+            continue
+        if f.name == "timestep":
+            spec = build_spec(morph, servo_params=servo_params)
+            spec.option.timestep = spec.option.timestep * f.low
+            other = spec.compile()
+        else:  # "rounded": the model as MuJoCo's own XML writer (6 significant digits) prints it
+            other = mujoco.MjModel.from_xml_string(build_spec(morph, servo_params=servo_params).to_xml())
+        if world:
+            other = perturbed_model(other, model_part(world))
+        d, _ = condition_distances(morph, gait, [centred({}, world)] if world else [{}], duration_s=duration_s,
+                                   seed=seed, nthread=1, base=other)
+        rows.append({"name": f.name, "unit": f.unit, "low": f.low, "high": None,
+                     "kept_low": kept(d[0]), "kept_high": None})
+        if progress is not None:
+            progress(done + sum(r["high"] is None for r in rows), total)
+
+
 def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, Any]] | None = None,
              samples: int = 64, seed: int = 0, suite: str = SUITE_VERSION, duration_s: float = 20.0,
              nthread: int | None = None, run_chunks: Callable[..., tuple[np.ndarray, np.ndarray]] | None = None,
@@ -224,12 +259,7 @@ def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, 
     continuous = [f for f in factors if f.kind != "integrator"]
 
     # one call: the nominal world, each continuous factor at both ends, then the joint samples
-    rng = np.random.default_rng([int(seed), 0x7EA5])
-    conditions: list[dict[str, float]] = [{}]
-    for f in continuous:
-        conditions += [{f.name: f.low}, {f.name: f.high}]
-    drawn = [{f.name: float(rng.uniform(f.low, f.high)) for f in continuous} for _ in range(samples)]
-    conditions += drawn
+    conditions, drawn = _suite_conditions(continuous, samples, seed)
     world = dict(world or {})
     base = None
     if world:
@@ -267,23 +297,8 @@ def transfer(model: Any, gait: Gait, *, servo_params: Mapping[str, Mapping[str, 
         rows.append({"name": f.name, "unit": f.unit, "low": f.low, "high": f.high,
                      "kept_low": kept(lo), "kept_high": kept(hi)})
     # the integrator factors: other timesteps, so their own calls
-    for f in factors:
-        if f.kind != "integrator":
-            continue
-        if f.name == "timestep":
-            spec = build_spec(morph, servo_params=servo_params)
-            spec.option.timestep = spec.option.timestep * f.low
-            other = spec.compile()
-        else:  # "rounded": the model as MuJoCo's own XML writer (6 significant digits) prints it
-            other = mujoco.MjModel.from_xml_string(build_spec(morph, servo_params=servo_params).to_xml())
-        if world:
-            other = perturbed_model(other, model_part(world))
-        d, _ = condition_distances(morph, gait, [centred({}, world)] if world else [{}], duration_s=duration_s,
-                                   seed=seed, nthread=1, base=other)
-        rows.append({"name": f.name, "unit": f.unit, "low": f.low, "high": None,
-                     "kept_low": kept(d[0]), "kept_high": None})
-        if progress is not None:
-            progress(len(conditions) + sum(r["high"] is None for r in rows), total)
+    _add_integrator_rows(rows, morph, gait, factors, kept, servo_params=servo_params, duration_s=duration_s,
+                         seed=seed, world=world, progress=progress, done=len(conditions), total=total)
     first = 1 + 2 * len(continuous)
     sample_rows = [{**c, "distance_m": float(dist[first + j]), "kept": kept(dist[first + j]),
                     "upright": bool(upright[first + j])} for j, c in enumerate(drawn)]

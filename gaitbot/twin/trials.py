@@ -459,10 +459,7 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
         target (``transfer.backlash_offsets``). Sensor noise is not played (``noise_deg``
         must be 0: a replay could not redraw it). None or {}: the twin's own, as before.
     """
-    world = dict(world or {})
-    if world.get("noise_deg", 0.0):
-        raise TrialError("world: noise_deg is not played in trials (a replay cannot redraw sensor noise); "
-                         "leave it out of the world")
+    world = _played_world(world)
     morph = as_morphology(model)
     _check_settings(fitness, rank, trials)
     randomize = randomize or Randomize()
@@ -471,47 +468,86 @@ def evaluate_trials(model: Morphology | str | os.PathLike, gaits, *, duration_s:
     damage.check(morph)
     ctrl_table, pose_s = gait_controls(morph, gaits, pose_s=pose_s)
     n, k = ctrl_table.shape[0], trials
-    base = compiled_model(morph, servo_params)
-    if world:
-        base = perturbed_model(base, model_part(world))
-    if damage.active:
-        base = damaged_model(base, damage)
+    base = _world_base(morph, servo_params, world, damage)
     nsim = n * k
     if rng is None:
         rng = conditions_seed(seed, ctrl_table)
     cond = _call_conditions(morph, n, k, common, rng, randomize, conditions)
-    if models is not None:
-        if len(models) != k:
-            raise TrialError(f"models: {len(models)} given, expected one per trial ({k})")
-        base = models[0]
-        models = [models[i % k] for i in range(nsim)]
-    else:
-        models = _condition_models(base, cond, nsim, k, common, randomize)
+    base, models = _trial_models(base, cond, models, nsim, k, common, randomize)
 
     timestep = float(base.opt.timestep)
     nthread = default_nthread() if nthread is None else nthread
     offset = None
     if randomize.jitter_deg > 0 and start_qpos is None:  # a given start state replaces the jitter
         offset = _jitter_offsets(base, cond, damage)
-    world_latency_s = world.get("latency_s", 0.0)  # 0.0 adds nothing: the twin's own run bit for bit
-    delay = np.round((cond["latency_s"] + world_latency_s) / timestep).astype(int)  # (nsim,)
-    edge_delays = None if sample_latency_s is None else np.round(
-        (np.asarray(sample_latency_s, dtype=float).ravel() + world_latency_s) / timestep).astype(int)
-    backlash = None
-    if world.get("backlash_deg", 0.0):
-        from gaitbot.twin.transfer import backlash_offsets
-
-        per_gait = [backlash_offsets(c, world["backlash_deg"]) for c in ctrl_table]
-        backlash = np.stack([per_gait[g] for g in np.repeat(np.arange(n), k)])
-    measures: list[Any] = [WalkMeasure(base, morph, nsim, weights)]
-    if fitness == "robot":
-        measures.append(ProtectionMeasure((protect or DEFAULT_PROTECT).with_margin()))  # trips before the robot would
+    delay, edge_delays = _delay_steps(cond, world, sample_latency_s, timestep)
+    backlash = _backlash_targets_rad(world, ctrl_table, k)
+    measures = _trial_measures(base, morph, nsim, weights, fitness, protect)
     run = rollout(base, ctrl_table, duration_s=duration_s, pose_s=pose_s, sample_steps=SAMPLE_STEPS,
                   measures=measures, nthread=min(nthread, nsim),
                   gait_of=np.repeat(np.arange(n), k), models=models, delay_steps=delay,
                   edge_delays=edge_delays, offset_rad=backlash, start_qpos=start_qpos, start_qvel=start_qvel, qpos_offset=offset,
                   forward=randomize.jitter_deg > 0 or start_qpos is not None or start_qvel is not None)
     return _trial_result(run.ok, run.measured, n, k, cond, fitness, rank, duration_s)
+
+
+def _played_world(world: Mapping[str, float] | None) -> dict[str, float]:
+    """The trials' world as a dict ({} for None), refusing sensor noise (a replay cannot redraw it)."""
+    world = dict(world or {})
+    if world.get("noise_deg", 0.0):
+        raise TrialError("world: noise_deg is not played in trials (a replay cannot redraw sensor noise); "
+                         "leave it out of the world")
+    return world
+
+
+def _world_base(morph: Morphology, servo_params, world: Mapping[str, float], damage: Damage):
+    """The twin compiled, perturbed by ``world``'s model factors, then damaged."""
+    base = compiled_model(morph, servo_params)
+    if world:
+        base = perturbed_model(base, model_part(world))
+    if damage.active:
+        base = damaged_model(base, damage)
+    return base
+
+
+def _trial_models(base, cond: Mapping[str, np.ndarray], models: Sequence[Any] | None, nsim: int, k: int,
+                  common: bool, randomize: Randomize) -> tuple[Any, list[Any]]:
+    """(base, one model per simulation): the given K models cycled, else the drawn conditions' twins."""
+    if models is not None:
+        if len(models) != k:
+            raise TrialError(f"models: {len(models)} given, expected one per trial ({k})")
+        return models[0], [models[i % k] for i in range(nsim)]
+    return base, _condition_models(base, cond, nsim, k, common, randomize)
+
+
+def _delay_steps(cond: Mapping[str, np.ndarray], world: Mapping[str, float],
+                 sample_latency_s: np.ndarray | None, timestep_s: float) -> tuple[np.ndarray, np.ndarray | None]:
+    """(per-simulation delay steps, sampling-edge delay steps or None) from latencies plus the world's."""
+    world_latency_s = world.get("latency_s", 0.0)  # 0.0 adds nothing: the twin's own run bit for bit
+    delay = np.round((cond["latency_s"] + world_latency_s) / timestep_s).astype(int)  # (nsim,)
+    edge_delays = None if sample_latency_s is None else np.round(
+        (np.asarray(sample_latency_s, dtype=float).ravel() + world_latency_s) / timestep_s).astype(int)
+    return delay, edge_delays
+
+
+def _backlash_targets_rad(world: Mapping[str, float], ctrl_table: np.ndarray, k: int) -> np.ndarray | None:
+    """(nsim, …) target offsets, radians, of the world's backlash per simulation (None: no backlash)."""
+    if not world.get("backlash_deg", 0.0):
+        return None
+    from gaitbot.twin.transfer import backlash_offsets
+
+    n = ctrl_table.shape[0]
+    per_gait = [backlash_offsets(c, world["backlash_deg"]) for c in ctrl_table]
+    return np.stack([per_gait[g] for g in np.repeat(np.arange(n), k)])
+
+
+def _trial_measures(base, morph: Morphology, nsim: int, weights: WalkWeights, fitness: str,
+                    protect: StallLimits | None) -> list[Any]:
+    """The rollout's measures: the walk terms, plus the protections (with the twin's margin) for "robot"."""
+    measures: list[Any] = [WalkMeasure(base, morph, nsim, weights)]
+    if fitness == "robot":
+        measures.append(ProtectionMeasure((protect or DEFAULT_PROTECT).with_margin()))  # trips before the robot would
+    return measures
 
 
 def _jitter_offsets(base, cond: Mapping[str, np.ndarray], damage: Damage) -> np.ndarray:
