@@ -296,7 +296,8 @@ def test_a_deploy_refused_before_anything_moved_writes_no_telemetry(case, gait_f
     ids = range(1, 5) if case == "missing servos" else range(1, 9)  # the robot has 8
     _emulated_open_bus(monkeypatch, Emulator("dynamixel2", [EmulatedServo(i, "xl430-w250") for i in ids]))
     before = sorted(p.name for p in gait_file.parent.iterdir())
-    args = ["deploy", str(gait_file), "--robot", str(ROBOT), "--port", "/dev/ttyFAKE", "--no-realtime"]
+    args = ["deploy", str(gait_file), "--robot", str(ROBOT), "--port", "/dev/ttyFAKE", "--no-realtime",
+            "--no-twin-check"]  # a synthetic gait: what is tested is preflight and tempo, not the twin's verdict
     assert main(args + (["--tempo", "2000"] if case == "tempo" else [])) == 2  # default telemetry beside the gait
     err = capsys.readouterr().err
     assert ("5 (rl_hip)" in err and "do not answer" in err) if case == "missing servos" else "lower --tempo" in err
