@@ -49,13 +49,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import os
     import sys
 
     from gaitbot.cli.twin_check import check_in_twin
     from gaitbot.deploy.plan import format_plan
-    from gaitbot.deploy.session import default_telemetry_path, deploy, prepare
-    from gaitbot.deploy.stop import FINISHED, INTERRUPTED
+    from gaitbot.deploy.session import deploy, prepare
     from gaitbot.errors import GaitbotError
     from gaitbot.gait_transfer import transfer_lines
 
@@ -82,12 +80,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.port:
         raise GaitbotError("--port: missing; give the servo adapter's port (e.g. /dev/ttyUSB0; "
                            "`gaitbot ports` lists them) or use --dry-run")
-    telemetry = None if args.no_telemetry else (args.telemetry or default_telemetry_path(args.gait))
-    if telemetry is not None:
-        from gaitbot.files import check_writable
-        check_writable(telemetry, "--telemetry")
-    if args.telemetry and os.path.exists(args.telemetry) and not args.force:
-        raise GaitbotError(f"--telemetry: {args.telemetry} exists; give a new file name, or --force to overwrite it")
+    telemetry = _telemetry_path(args)
     from gaitbot.view.stream import target_from_args
     view = target_from_args(args)  # --record checked writable before any work
     twin_check(lambda line: print(line, file=sys.stderr if line.startswith("warning") else sys.stdout))
@@ -124,6 +117,31 @@ def run(args: argparse.Namespace) -> int:
     if live:
         live.clear()
         print()
+    return _report(args, result, telemetry, recorder, view, say)
+
+
+def _telemetry_path(args: argparse.Namespace):
+    """The telemetry CSV path (None with --no-telemetry), checked writable and not clobbered without --force."""
+    import os
+
+    from gaitbot.deploy.session import default_telemetry_path
+    from gaitbot.errors import GaitbotError
+
+    telemetry = None if args.no_telemetry else (args.telemetry or default_telemetry_path(args.gait))
+    if telemetry is not None:
+        from gaitbot.files import check_writable
+        check_writable(telemetry, "--telemetry")
+    if args.telemetry and os.path.exists(args.telemetry) and not args.force:
+        raise GaitbotError(f"--telemetry: {args.telemetry} exists; give a new file name, or --force to overwrite it")
+    return telemetry
+
+
+def _report(args: argparse.Namespace, result, telemetry, recorder, view, say) -> int:
+    """Say the play's timing, telemetry, notes, recording and stop line; return the exit code."""
+    import sys
+
+    from gaitbot.deploy.stop import FINISHED, INTERRUPTED
+
     errs = result.switch_errors_s * 1000
     if errs.size:
         import numpy as np
