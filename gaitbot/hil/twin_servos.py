@@ -150,36 +150,14 @@ class TwinServos:
         jids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in robot.joint_names]
         self._qadr = np.array([self.model.jnt_qposadr[j] for j in jids])
         self._vadr = np.array([self.model.jnt_dofadr[j] for j in jids])
-        params = dict(servo_params or {})
-        unknown = sorted(set(params) - set(robot.joint_names))
-        if unknown:
-            raise GaitbotError(f"servo_params: no joint {unknown[0]!r}; the joints: {', '.join(robot.joint_names)}")
-        # Every joint gets its own servo's figures (the robot's servos may differ from the model's):
-        # measured by gaitbot identify (datasheet-v1 fields), else the servo as measured (bam-m1,
-        # the robot file's kp and vin_v), as gaitbot evolve --robot scores it.
-        self.servo_params = {}
-        limp_damping = self.model.dof_damping[self._vadr].copy()
-        for k, js in enumerate(robot.joints):
-            p = params.get(js.joint)
-            if p is not None:
-                apply_to_model(self.model, js.joint, p, js.servo_model.stall_torque_nm)
-                self.servo_params[js.joint] = p
-                limp_damping[k] = self.model.dof_damping[self._vadr[k]]  # the gearbox's damping stays
-            else:
-                law = law_for(js.servo, kp=js.kp, vin_v=js.vin_v)
-                set_model_servo(self.model, js.joint, mujoco_figures(law))
-                limp_damping[k] = mujoco_figures(law, enabled=False)["damping_nm_s_per_rad"]  # no back-EMF
+        limp_damping = self._apply_servo_params(servo_params)
         self.world = check_world(robot.world if world is None else world)
         if any(BY_NAME[name].applies == "model" for name in self.world):
             self.model = perturbed_model(self.model, self.world)
             self.data = mujoco.MjData(self.model)
             mujoco.mj_resetDataKeyframe(self.model, self.data, key)
             mujoco.mj_forward(self.model, self.data)
-        self._latency_s = self.world.get("latency_s", 0.0)
-        self._half_play_rad = math.radians(self.world.get("backlash_deg", 0.0)) / 2.0
-        self._noise_rad = math.radians(self.world.get("noise_deg", 0.0))
-        self._plain = not (self._latency_s or self._half_play_rad or self._noise_rad)
-        self._rng = np.random.default_rng([int(seed), 0x7EA5, 2])
+        self._set_world_controls(seed)
         self._pending: deque[tuple[int, int, float]] = deque()  # (physics step, joint, target rad)
         self._target = self.data.ctrl[self._act].copy()  # what each servo aims at, rad (noise aside)
         self._side = np.zeros(n)  # direction each goal last moved (backlash)
@@ -224,6 +202,38 @@ class TwinServos:
         if background:
             self._thread = threading.Thread(target=self._run_wall, name="hil twin", daemon=True)
             self._thread.start()
+
+    def _apply_servo_params(self, servo_params: Mapping[str, ServoParams] | None) -> np.ndarray:
+        """Give every joint its servo's figures in the model; return each joint's limp damping (N·m·s/rad)."""
+        robot = self.robot
+        params = dict(servo_params or {})
+        unknown = sorted(set(params) - set(robot.joint_names))
+        if unknown:
+            raise GaitbotError(f"servo_params: no joint {unknown[0]!r}; the joints: {', '.join(robot.joint_names)}")
+        # Every joint gets its own servo's figures (the robot's servos may differ from the model's):
+        # measured by gaitbot identify (datasheet-v1 fields), else the servo as measured (bam-m1,
+        # the robot file's kp and vin_v), as gaitbot evolve --robot scores it.
+        self.servo_params = {}
+        limp_damping = self.model.dof_damping[self._vadr].copy()
+        for k, js in enumerate(robot.joints):
+            p = params.get(js.joint)
+            if p is not None:
+                apply_to_model(self.model, js.joint, p, js.servo_model.stall_torque_nm)
+                self.servo_params[js.joint] = p
+                limp_damping[k] = self.model.dof_damping[self._vadr[k]]  # the gearbox's damping stays
+            else:
+                law = law_for(js.servo, kp=js.kp, vin_v=js.vin_v)
+                set_model_servo(self.model, js.joint, mujoco_figures(law))
+                limp_damping[k] = mujoco_figures(law, enabled=False)["damping_nm_s_per_rad"]  # no back-EMF
+        return limp_damping
+
+    def _set_world_controls(self, seed: int) -> None:
+        """The world's control factors on the servo's side of the bus (latency s, half play rad, noise rad)."""
+        self._latency_s = self.world.get("latency_s", 0.0)
+        self._half_play_rad = math.radians(self.world.get("backlash_deg", 0.0)) / 2.0
+        self._noise_rad = math.radians(self.world.get("noise_deg", 0.0))
+        self._plain = not (self._latency_s or self._half_play_rad or self._noise_rad)
+        self._rng = np.random.default_rng([int(seed), 0x7EA5, 2])
 
     # --- the host's writes ----------------------------------------------------------------
     def _on_write(self, servo: EmulatedServo, reg: Reg, value: int) -> None:
