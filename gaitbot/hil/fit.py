@@ -297,9 +297,7 @@ def fit_twin(robot_path: str | os.PathLike, logs: Sequence[str | os.PathLike], *
     _check_inputs(cal, read, distances, factors)
     base = check_world(cal.robot.world, what="world")
     say(f"fitting the twin of {cal.robot.name} to {len(logs)} log(s) ...")
-    if workers is None:
-        workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    workers = max(1, min(int(workers), 32))
+    workers = _worker_count(workers)
     setup_args = (str(robot_path), None if calibration_path is None else str(calibration_path), logs, pose_s,
                   distances)
     ev = _Evaluator(setup_args, workers)
@@ -316,20 +314,7 @@ def fit_twin(robot_path: str | os.PathLike, logs: Sequence[str | os.PathLike], *
         before = got[0]
         say(f"error at the robot file's world: {before.total:.4g} (angles {_fmt(before.rms_deg)}°, "
             f"loads {_fmt(before.rms_load)}); screening {len(factors)} factors ...")
-        unidentified: dict[str, str] = {n: why for n, why in {**NOT_FITTED, **NOT_BY_DEFAULT}.items()
-                                        if n not in factors}
-        active = []
-        for i, n in enumerate(factors):
-            lo, hi = got[1 + 2 * i].total, got[2 + 2 * i].total
-            if max(abs(lo - before.total), abs(hi - before.total)) < SCREEN_REL * (before.total + E_FLOOR):
-                unidentified[n] = "the logs do not change when it does"
-            else:
-                active.append(n)
-        by_why: dict[str, list[str]] = {}
-        for n, why in unidentified.items():
-            by_why.setdefault(why, []).append(n)
-        say(f"fitting {', '.join(active) or 'nothing'}"
-            + "".join(f"; kept {', '.join(ns)} ({why})" for why, ns in by_why.items()))
+        active, unidentified = _screen(factors, got, before, say)
 
         # 2. CMA-ES, from the screen's best guess: each factor at the best of its three probes
         guess = np.array([(0.0, -SCREEN_X, SCREEN_X)[int(np.argmin([before.total, got[1 + 2 * factors.index(n)].total,
@@ -349,20 +334,7 @@ def fit_twin(robot_path: str | os.PathLike, logs: Sequence[str | os.PathLike], *
             best_x, best = _cma(ev, active, world_at, guess, start, evaluations, seed, say, on_generation)
 
         # 3. uncertainty: the curvature of E along each fitted factor at the best world
-        uncertainty: dict[str, float] = {}
-        h = UNCERTAINTY_STEP
-        steps = []
-        for i in range(len(active)):
-            for s in (-h, h):
-                x = best_x.copy()
-                x[i] = x[i] + s
-                steps.append(world_at(active, x))
-        around = ev(steps) if steps else []
-        rise = UNCERTAINTY_RISE * best.total + E_FLOOR
-        for i, n in enumerate(active):
-            curv = (around[2 * i].total + around[2 * i + 1].total - 2 * best.total) / h ** 2
-            half_x = min(math.sqrt(rise / curv), 2.0) if curv > 0 else 2.0  # 2: the whole range
-            uncertainty[n] = half_x * _dvalue_dx(n, base.get(n, BY_NAME[n].nominal), float(best_x[i]))
+        uncertainty = _uncertainty(ev, active, world_at, best_x, best, base)
         world = world_at(active, best_x)
         after = best
     finally:
@@ -372,6 +344,53 @@ def fit_twin(robot_path: str | os.PathLike, logs: Sequence[str | os.PathLike], *
                      world=world, fitted=list(active), unidentified=unidentified, uncertainty=uncertainty,
                      before=before, after=after, evaluations=ev.count, seed=int(seed),
                      wall_s=time.perf_counter() - t_start)
+
+
+def _worker_count(workers: int | None) -> int:
+    """Processes to replay with: ``workers``, else one per core, clamped to 1..32."""
+    if workers is None:
+        workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(int(workers), 32))
+
+
+def _screen(factors: Sequence[str], got: Sequence[Error], before: Error,
+            say: Callable[[str], None]) -> tuple[list[str], dict[str, str]]:
+    """Split ``factors`` by their ±SCREEN_X probes into the fitted and the unidentified (name → why)."""
+    unidentified: dict[str, str] = {n: why for n, why in {**NOT_FITTED, **NOT_BY_DEFAULT}.items()
+                                    if n not in factors}
+    active = []
+    for i, n in enumerate(factors):
+        lo, hi = got[1 + 2 * i].total, got[2 + 2 * i].total
+        if max(abs(lo - before.total), abs(hi - before.total)) < SCREEN_REL * (before.total + E_FLOOR):
+            unidentified[n] = "the logs do not change when it does"
+        else:
+            active.append(n)
+    by_why: dict[str, list[str]] = {}
+    for n, why in unidentified.items():
+        by_why.setdefault(why, []).append(n)
+    say(f"fitting {', '.join(active) or 'nothing'}"
+        + "".join(f"; kept {', '.join(ns)} ({why})" for why, ns in by_why.items()))
+    return active, unidentified
+
+
+def _uncertainty(ev: _Evaluator, active: Sequence[str], world_at, best_x: np.ndarray, best: Error,
+                 base: Mapping[str, float]) -> dict[str, float]:
+    """Each fitted factor's half-width (its units) from the curvature of E around the best world."""
+    uncertainty: dict[str, float] = {}
+    h = UNCERTAINTY_STEP
+    steps = []
+    for i in range(len(active)):
+        for s in (-h, h):
+            x = best_x.copy()
+            x[i] = x[i] + s
+            steps.append(world_at(active, x))
+    around = ev(steps) if steps else []
+    rise = UNCERTAINTY_RISE * best.total + E_FLOOR
+    for i, n in enumerate(active):
+        curv = (around[2 * i].total + around[2 * i + 1].total - 2 * best.total) / h ** 2
+        half_x = min(math.sqrt(rise / curv), 2.0) if curv > 0 else 2.0  # 2: the whole range
+        uncertainty[n] = half_x * _dvalue_dx(n, base.get(n, BY_NAME[n].nominal), float(best_x[i]))
+    return uncertainty
 
 
 def _fmt(values: Sequence[float]) -> str:
