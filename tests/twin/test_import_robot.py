@@ -20,6 +20,7 @@ from gaitbot.servo.servo_file import get_servo
 from gaitbot.twin import build_model, load_model
 from gaitbot.twin.build import servo_gains
 from gaitbot.twin.check import check_model
+from gaitbot.twin.stability import CANDIDATE_STEPS
 
 ROOT = Path(__file__).resolve().parents[2]
 FIX = Path(__file__).resolve().parent / "fixtures"
@@ -80,7 +81,9 @@ def test_mjcf_import_replaces_world_and_actuators_keeps_sensors(mjcf_robot):
     assert np.allclose(m.actuator_forcerange[:, 1], g["force_limit_nm"])
     sensors = {m.sensor(i).name for i in range(m.nsensor)}
     assert sensors == {"fl_knee_pos", "imu_quat"}          # the actuator's force sensor went with it
-    assert m.opt.timestep == pytest.approx(1 / 450)        # thesis physics, not the file's 0.005 s
+    # the step the import found stable (twin.stability: 1/225 s or the thesis's 1/450 s), not the file's 0.005 s
+    assert m.opt.timestep == pytest.approx(body.timestep_s or 1 / 450)
+    assert any(m.opt.timestep == pytest.approx(t) for t in CANDIDATE_STEPS)
     assert sorted(p.name for p in (mjcf_robot / "mbot.meshes").iterdir()) == ["00-torso.obj", "01-shin.stl"]
 
 
