@@ -110,3 +110,21 @@ def load_toml(path: str | os.PathLike, what: str = "file") -> dict[str, Any]:
         raise GaitbotError(f"{path}: not valid TOML ({exc})") from None
     except OSError as exc:
         raise GaitbotError(f"{path}: cannot read {what} ({exc.strerror})") from None
+
+
+def toml_value(v: Any) -> str:
+    """``v`` (a bool, int, float, str, or a list or tuple of them) as a TOML value; raises
+    TypeError for anything else. Floats print as ``repr`` (round-trips; ``nan``/``inf`` as TOML
+    spells them). The one writer of values for the TOML files gaitbot writes by hand."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(float(v))  # a numpy float too, as a plain number
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    raise TypeError(f"no TOML form for {v!r} ({type(v).__name__})")
+

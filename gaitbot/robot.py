@@ -80,7 +80,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from gaitbot.errors import GaitbotError
-from gaitbot.files import load_toml, write_text_atomic
+from gaitbot.files import load_toml, toml_value, write_text_atomic
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, STRAIGHT_DOWN_DEG, Gait
 from gaitbot.servo.catalog import (
     BAM_M1,
@@ -284,15 +284,10 @@ class Robot:
 
 
 def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return _q(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, (int, float)):
-        return repr(v) if isinstance(v, int) or math.isfinite(v) else ("nan" if v != v else ("inf" if v > 0 else "-inf"))
-    raise RobotError(f"robot file: cannot write {v!r} ({type(v).__name__}) as TOML")
+    try:
+        return toml_value(v)
+    except TypeError as exc:
+        raise RobotError(f"robot file: {exc}") from None
 
 
 def _toml_table(name: str, table: Mapping[str, Any]) -> list[str]:
@@ -498,7 +493,7 @@ def _model_joints(model_src: str, base_dir: Path) -> tuple[str, tuple[str, ...]]
 
 
 def _q(s: str) -> str:
-    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return toml_value(str(s))
 
 
 def _validate_robot(r: Robot) -> None:

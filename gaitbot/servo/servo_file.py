@@ -47,7 +47,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from gaitbot.errors import GaitbotError
-from gaitbot.files import load_toml, write_text_atomic
+from gaitbot.files import load_toml, toml_value, write_text_atomic
 from gaitbot.servo.catalog import SERVOS, ServoModel, ServoPhysics, catalog_servo, is_servo_file
 
 FORMAT = "gaitbot.servo/1"
@@ -206,33 +206,19 @@ def resolve_servo_ref(name: str, base_dir: str | os.PathLike | None) -> str:
     return load_servo_file(p).ref
 
 
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return repr(v)
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"no TOML form for {v!r}")
-
-
 def servo_file_text(name: str, base: str, figures: Mapping[str, float | None], provenance: Provenance) -> str:
     """The text of a servo file (``figures``: physics fields; a None is left out)."""
     if not _NAME_RE.match(name):
         raise ServoFileError(f"name {name!r}: use letters, digits, '_', '-', '.'")
     lines = ["# A servo as measured (gaitbot.servo.servo_file); accepted wherever a catalog servo name is.",
-             f'format = "{FORMAT}"', f"name = {_toml_value(name)}", f"base = {_toml_value(catalog_servo(base).name)}",
+             f'format = "{FORMAT}"', f"name = {toml_value(name)}", f"base = {toml_value(catalog_servo(base).name)}",
              "", "[physics]"]
-    lines += [f"{k} = {_toml_value(float(v))}" for k, v in figures.items() if v is not None]
-    lines += ["", "[provenance]", f"command = {_toml_value(provenance.command)}",
-              f"fitted = {_toml_value(list(provenance.fitted))}"]
+    lines += [f"{k} = {toml_value(float(v))}" for k, v in figures.items() if v is not None]
+    lines += ["", "[provenance]", f"command = {toml_value(provenance.command)}",
+              f"fitted = {toml_value(list(provenance.fitted))}"]
     for log in provenance.logs:
         lines += ["", "[[provenance.logs]]"]
-        lines += [f"{f.name} = {_toml_value(getattr(log, f.name))}" for f in dataclasses.fields(LogRecord)]
+        lines += [f"{f.name} = {toml_value(getattr(log, f.name))}" for f in dataclasses.fields(LogRecord)]
     return "\n".join(lines) + "\n"
 
 

@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from gaitbot.errors import GaitbotError
+from gaitbot.files import toml_value
 from gaitbot.gait import ANGLE_MAX_DEG, ANGLE_MIN_DEG, THESIS_LEVELS, joint_levels_deg
 from gaitbot.servo.catalog import SERVOS, is_servo_file
 from gaitbot.twin.servo_response import ServoResponse
@@ -194,9 +195,7 @@ def _pair(d: Mapping[str, Any], key: str, where: str) -> tuple[float, float]:
 def body_toml(body: ImportedBody, mjcf_rel: str) -> str:
     """The body file's text (``mjcf`` written relative, as ``mjcf_rel``). No ``mjcf_sha256``: the
     user may edit the MJCF; a run's config.json records the hash (``to_dict``) and a resume checks it."""
-    def q(s: str) -> str:
-        return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
-
+    q = toml_value
     lines = [f'format = "{BODY_FORMAT}"', f"name = {q(body.name)}", f"description = {q(body.description)}",
              f"servo = {q(body.servo)}", f"mjcf = {q(mjcf_rel)}",
              f"torso = {q(body.torso)}", f"mass_kg = {body.mass_kg!r}",
