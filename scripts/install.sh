@@ -49,7 +49,8 @@ if [ -z "$missing" ]; then
   echo "[4/4] pictures: OpenGL and ffmpeg found"
 elif [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
   echo "[4/4] pictures: installing Debian packages: $missing"
-  apt-get update -qq && env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $missing >/dev/null
+  apt-get update -qq && env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $missing >/dev/null \
+    || echo "warning: apt-get could not install $missing; gaitbot runs without pictures and says so once" >&2
 else
   echo "[4/4] pictures: videos need $missing (gaitbot runs without them and says so once); " \
        "install with: sudo apt-get install $missing"

@@ -1,6 +1,6 @@
 """The fast tier: tests listed in tests/slow_tests.txt are marked ``slow``.
 
-``pytest -m "not slow"`` runs the rest (about 33 s on 2 cores); the full suite (CI,
+``pytest -m "not slow"`` runs the rest (about a minute on 2 cores; docs/DEVELOPING.md); the full suite (CI,
 ``bash scripts/test.sh``) runs everything. ``scripts/slow_tests.py`` remakes the list from a
 timed run; a new test is fast until the list is remade.
 
