@@ -24,6 +24,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="the stand pose, where the file's reference pose (qpos 0) does not stand: JOINT at DEG "
                         "degrees from it (repeatable; joint names as printed). The body is re-posed so the "
                         "stand is 180° of every gait grid and the calibration's neutral")
+    p.add_argument("--collision", choices=("mesh", "primitives"), default="mesh",
+                   help="how collision meshes collide: mesh (MuJoCo's convex hull of each, the default) or "
+                        "primitives (a box or capsule fitted to each mesh collides instead, the mesh kept for mass "
+                        "and pictures: cheaper contacts; docs/import.md says what it changes)")
     p.set_defaults(func=run)
 
 
@@ -51,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
             stand[joint.strip()] = float(deg)
         except ValueError:
             raise GaitbotError(f"--stand {item}: expected JOINT=DEG, e.g. fl_knee=-60") from None
-    plan = plan_import(src, name=name, servo=servo, stand_deg=stand)  # every problem with the body is found here
+    plan = plan_import(src, name=name, servo=servo, stand_deg=stand, collision=args.collision)  # every problem with the body is found here
     limits = {j: tuple(round(math.degrees(x), 6) for x in plan.limits_rad[j]) for j in plan.joints}
     robot_path = out / f"{name}.robot.toml"
     robot, cal, notes = starter_robot(name, f"{name}.body.toml", plan.joints, servo.ref, limits_deg=limits,

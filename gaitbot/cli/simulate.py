@@ -50,16 +50,18 @@ def run(args: argparse.Namespace) -> int:
                                "or the deploy itself (gaitbot deploy --record over gaitbot emulate --robot R)")
         return _on_robot(args)
     recording = None
-    if target.active:  # made by another process while this one scores the gait (docs/view.md)
-        from gaitbot.view.commands import record_simulation_in_background
-        recording = record_simulation_in_background(target, args.gait, model=args.model, duration_s=args.duration,
-                                                    disable=args.disable, lock=args.lock)
+    if target.active:  # a logging process imports Rerun while this one scores the gait (docs/view.md)
+        from gaitbot.view.commands import Background
+        recording = Background(target)
     damage = None
     if args.disable is not None or args.lock is not None:
         from gaitbot.twin.trials import Damage
         damage = Damage.parse(disable=args.disable or (), lock=args.lock or ())
     try:
         r = replay(args.gait, model=args.model, duration_s=args.duration, fitness=args.fitness, damage=damage)
+        if recording is not None:
+            from gaitbot.view.commands import simulation_replay
+            recording.send(*simulation_replay(args.gait, model=args.model, duration_s=args.duration, damage=damage))
     except BaseException:
         if recording is not None:
             recording.cancel()

@@ -23,6 +23,12 @@ each change reported as one line (``ImportPlan.notes``):
   have (a principal moment above m·r², r the reach of its geoms from its centre of mass, with
   a factor ``INERTIA_SLACK`` of slack: URDF placeholders of 100 or 1000 kg·m² on 0.1 kg
   links) is recomputed from the collision geometry, keeping the mass.
+* Collision meshes (``collision="primitives"``, ``import-robot --collision primitives``): each
+  collision mesh gets a box or capsule fitted to its bounding box in its own frame (MuJoCo's
+  own fitting, ``fitaabb``: a capsule where the mesh is a rod, at least ``ELONGATED`` times longer
+  than wide, a box otherwise) that collides in its place; the mesh stays, colliding with nothing,
+  for the body's mass and inertia (unchanged to the last digit) and for pictures. One line per
+  mesh says what replaced it. Default ``"mesh"``: MuJoCo collides the meshes' convex hulls.
 * Collisions: collision geoms (contype or conaffinity set) collide with the floor through
   gaitbot's pairs and with each other (self-collision on), except parent–child links
   (MuJoCo's parent filter) and links that already overlap in the reference pose (an
@@ -61,6 +67,14 @@ OVERLAP_TOL_M = 0.001
 #: plane by themselves (the floor's contacts are gaitbot's explicit pairs).
 SELF_BITS = 2
 MESH_FORMATS = (".stl", ".obj", ".msh")
+#: How collision meshes reach the twin: as MuJoCo's convex hulls, or primitives fitted to them.
+COLLISION_MODES = ("mesh", "primitives")
+#: A mesh this many times longer (largest half extent) than its second extent, whose second extent
+#: is at most ``ROUND`` times its third (a rod, not a plate), is fitted a capsule; others a box.
+ELONGATED = 2.0
+ROUND = 1.5
+#: MuJoCo's geom group for collision-only geoms (hidden in pictures; ``view.scene`` skips 3+).
+COLLISION_GROUP = 3
 _NAME_BAD = re.compile(r"[^A-Za-z0-9_-]")
 
 
@@ -185,13 +199,16 @@ def _find_mesh(ref: str, base: Path) -> Path | None:
 # --- cleaning ------------------------------------------------------------------------
 
 def plan_import(path: str | Path, *, name: str, servo: ServoModel,
-                stand_deg: Mapping[str, float] | None = None) -> ImportPlan:
+                stand_deg: Mapping[str, float] | None = None, collision: str = "mesh") -> ImportPlan:
     """Read and clean a user's body; raises ``BodyImportError`` (one line) on what cannot be used.
 
     ``stand_deg``: gait joint → its angle in the stand pose, degrees from the file's qpos 0
     (None: the file's reference pose stands). The body is re-posed so that the stand pose is
     the new reference pose (qpos 0, gait angle 180°): each such joint's child link is turned
-    about the joint's axis and its range shifted (``_repose``)."""
+    about the joint's axis and its range shifted (``_repose``). ``collision``: one of
+    ``COLLISION_MODES`` (the module docstring)."""
+    if collision not in COLLISION_MODES:
+        raise BodyImportError(f"collision: {collision!r}; expected one of {', '.join(COLLISION_MODES)}")
     path = Path(path)
     spec, notes = read_description(path)
     spec.modelname = name
@@ -206,6 +223,8 @@ def plan_import(path: str | Path, *, name: str, servo: ServoModel,
     for key in list(spec.keys):  # their qpos no longer fits: the twin adds its own
         spec.delete(key)
     _name_collision_geoms(spec)
+    if collision == "primitives":
+        _fit_primitives(spec, path, notes)
     plan = ImportPlan(spec=spec, torso=torso.name, joints=joints, limits_rad={}, mesh_sources=mesh_sources,
                       notes=notes)
     if stand_deg:
@@ -385,6 +404,33 @@ def _name_collision_geoms(spec: mujoco.MjSpec) -> None:
                 g.contype, g.conaffinity = SELF_BITS, SELF_BITS
             else:
                 g.contype, g.conaffinity = 0, 0
+
+
+def _fit_primitives(spec: mujoco.MjSpec, path: Path, notes: list[str]) -> None:
+    """Each collision mesh: a fitted box or capsule collides in its place (module docstring)."""
+    meshes = [g for g in spec.geoms if g.type == mujoco.mjtGeom.mjGEOM_MESH and g.contype & SELF_BITS]
+    if not meshes:
+        return
+    spec.compiler.fitaabb = True
+    compiled = _compile(spec, path)
+    for g in meshes:
+        half = np.sort(compiled.geom_aabb[compiled.geom(g.name).id][3:])[::-1]  # in the mesh's own frame
+        rod = half[0] >= ELONGATED * half[1] and half[1] <= ROUND * half[2]  # long, and about as deep as wide
+        kind = mujoco.mjtGeom.mjGEOM_CAPSULE if rod else mujoco.mjtGeom.mjGEOM_BOX
+        prim = g.parent.add_geom(name=f"{g.name}-fit", type=kind, meshname=g.meshname, pos=g.pos, quat=g.quat,
+                                 density=0.0, contype=SELF_BITS, conaffinity=SELF_BITS, group=COLLISION_GROUP)
+        prim.friction = g.friction
+        g.contype, g.conaffinity = 0, 0
+    fitted = _compile(spec, path)
+    for g in meshes:
+        f = fitted.geom(f"{g.name}-fit")
+        size = fitted.geom_size[f.id]
+        m = fitted.mesh(g.meshname)
+        shape = (f"capsule r {size[0] * 1000:.1f} mm, {2 * (size[0] + size[1]) * 1000:.1f} mm end to end"
+                 if fitted.geom_type[f.id] == mujoco.mjtGeom.mjGEOM_CAPSULE
+                 else "box " + " × ".join(f"{2 * v * 1000:.1f}" for v in size) + " mm")
+        notes.append(f"collision mesh {g.name!r} ({int(fitted.mesh_facenum[m.id])} triangles) → a {shape} "
+                     f"fitted to its bounding box collides instead; the mesh stays for mass and pictures")
 
 
 def collision_geoms(mj_model: mujoco.MjModel) -> list[int]:

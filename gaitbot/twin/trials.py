@@ -119,6 +119,7 @@ _CONDITIONS = (
     ("latency_s", "latency", "control latency, seconds", 0.0, False),
     ("jitter_deg", "jitter", "initial joint jitter, ± degrees", 0.0, False),
     ("tilt_deg", "tilt", "floor pitch about y, degrees", 0.0, True),
+    ("contact_damping", "contact_damping", "floor contact damping factor", 1.0, True),
 )
 _CONDITION_NAMES = tuple(row[0] for row in _CONDITIONS)
 _RANGES = {row[1]: row[2] for row in _CONDITIONS}
@@ -135,7 +136,8 @@ class Randomize:
     Factors multiply the twin's value. ``latency_s``: (low, high) seconds. ``jitter_deg``:
     each joint starts up to ± this many degrees off straight. ``tilt_deg``: (low, high) degrees
     the floor is pitched about y (as ``transfer``'s ``tilt_deg``), drawn last, so a run without
-    it draws every other condition exactly as before the option existed.
+    it draws every other condition exactly as before the option existed. ``contact_damping``:
+    a factor on the floor contacts' damping (as ``transfer``'s), drawn after the tilt, likewise.
     """
 
     friction: tuple[float, float] | None = None
@@ -145,11 +147,12 @@ class Randomize:
     latency_s: tuple[float, float] | None = None
     jitter_deg: float = 0.0
     tilt_deg: tuple[float, float] | None = None
+    contact_damping: tuple[float, float] | None = None
     nominal_trial: bool = False  # trial 1 of every K is the twin itself (factors 1, no latency, jitter or tilt)
 
     @classmethod
     def parse(cls, text: str | None) -> "Randomize":
-        """``"friction=0.5:1.0,mass=0.9:1.1,torque=0.8:1,speed=0.8:1,latency=0:0.04,jitter=5,tilt=-3:3"``.
+        """``"friction=0.5:1.0,mass=0.9:1.1,torque=0.8:1,speed=0.8:1,latency=0:0.04,jitter=5,tilt=-3:3,contact_damping=0.5:1.5"``.
 
         ``"default"`` gives ``Randomize.default()``, ``"transfer"`` ``Randomize.transfer()``;
         either may come first and be followed by ranges that replace or add to its own
@@ -227,6 +230,8 @@ class Randomize:
             del d["nominal_trial"]  # as runs recorded it before the option existed
         if self.tilt_deg is None:
             del d["tilt_deg"]  # likewise
+        if self.contact_damping is None:
+            del d["contact_damping"]  # likewise
         return d
 
 
@@ -305,6 +310,7 @@ def trial_conditions(morph: Morphology, n: int, rng: np.random.Generator,
         if randomize.jitter_deg > 0 else np.zeros((n, nj)),
     }
     draws["tilt_deg"] = np.zeros(n) if randomize.tilt_deg is None else rng.uniform(*randomize.tilt_deg, n)
+    draws["contact_damping"] = _uniform(rng, randomize.contact_damping, n)  # after the tilt: older runs draw as before
     if randomize.nominal_trial:
         rows = slice(0, n, trials or n)
         for name, v in draws.items():

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import threading
 from typing import Callable
 
 from gaitbot.view import paths
@@ -12,98 +11,112 @@ from gaitbot.view.stream import Target, close_stream, open_stream
 from gaitbot.view.twin_log import collect_replay, log_replay, log_text, send_replay
 
 
-def record_simulation(target: Target, gait_path: str | os.PathLike, *, model=None, duration_s: float,
-                      damage=None, say: Callable[[str], None] | None = None) -> bool:
-    """``simulate --record/--view``: the gait replayed in the twin it was scored on (bodies, joints,
-    trace, poses) over ``duration_s``; ``damage`` None: the run's own (provenance). Returns
-    whether anything was recorded or shown."""
+def simulation_replay(gait_path: str | os.PathLike, *, model=None, duration_s: float | None = None,
+                      damage=None) -> tuple[dict, dict]:
+    """``simulate --record/--view``'s content: the gait replayed in the twin it was scored on
+    (bodies, joints, trace, poses) over ``duration_s`` (None: the gait's provenance, else 20 s);
+    ``damage`` None: the run's own. Returns ``(header, arrays)`` for ``gaitbot.view.wire``."""
     from gaitbot.evolve.replay import gait_body
     from gaitbot.gait import Gait
     from gaitbot.twin.spec import EvaluationSpec
+    from gaitbot.view import wire
+    from gaitbot.view.scene import shape_list
 
     gait = Gait.load(gait_path)
-    if damage is None:
-        damage = EvaluationSpec.from_dict(gait.provenance).damage
+    spec = EvaluationSpec.from_dict(gait.provenance)
+    duration_s = spec.duration_s if duration_s is None else duration_s
     morph, servo_params = gait_body(gait, path=gait_path, model=model)
-    replayed: dict = {}
-
-    def collect() -> None:  # MuJoCo steps without the GIL: the replay runs while Rerun loads
-        try:
-            replayed["frames"] = collect_replay(morph, gait, duration_s=duration_s, servo_params=servo_params,
-                                                damage=damage)
-        except BaseException as exc:  # noqa: BLE001 - raised again below, in this thread
-            replayed["error"] = exc
-    worker = threading.Thread(target=collect, name="replay")
-    worker.start()
-    try:
-        rec = open_stream(target, "simulate", blueprint=default_blueprint(morph.joint_names), say=say)
-    finally:
-        worker.join()
-    if "error" in replayed:
-        raise replayed["error"]
-    if rec is None:
-        return False
-    try:
-        log_text(rec, 0.0, f"{gait_path}: {gait.n_poses}-pose gait on {morph.name}, {duration_s:g} s")
-        frames, pose_s = replayed["frames"]
-        send_replay(rec, frames, duration_s=duration_s, pose_s=pose_s)
-    finally:
-        close_stream(rec)
-    return True
+    frames, pose_s = collect_replay(morph, gait, duration_s=duration_s, servo_params=servo_params,
+                                    damage=spec.damage if damage is None else damage)
+    shapes, arrays = wire.pack_shapes(shape_list(frames.model))
+    arrays.update({f"frames.{k}": v for k, v in frames.arrays().items()})
+    header = {"joints": list(morph.joint_names), "duration_s": duration_s, "pose_s": pose_s,
+              "n_poses": frames.n_poses, "frames": frames.meta(), "shapes": shapes,
+              "text": f"{gait_path}: {gait.n_poses}-pose gait on {morph.name}, {duration_s:g} s"}
+    return header, arrays
 
 
 class Background:
-    """A recording made by another process while this one works (``simulate``: the twin replays
-    the gait for the recording while this process scores it, so importing Rerun and logging
-    cost the command's wall time little on a machine with a free core). ``wait()`` returns once
-    the file is complete; a failure is one ``GaitbotError`` line."""
+    """``simulate --record/--view``: a logging process started before the scoring. It imports
+    Rerun (and warms pyarrow) while this process scores the gait; this process then replays the
+    gait in the twin it already loaded and ``send``s the frames; the logging process writes them
+    (it never imports MuJoCo). ``wait()`` returns once the file is complete; a failure is one
+    ``GaitbotError`` line."""
 
-    def __init__(self, job: dict):
-        import json
+    def __init__(self, target: Target):
         import subprocess
         import sys
 
-        self.proc = subprocess.Popen([sys.executable, "-m", "gaitbot.view.commands", json.dumps(job)],
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        self.target = target
+        self.proc = subprocess.Popen([sys.executable, "-m", "gaitbot.view.commands"], stdin=subprocess.PIPE,
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+    def send(self, header: dict, arrays: dict) -> None:
+        """Hand over ``simulation_replay``'s result (a dead logging process: ``wait`` says why)."""
+        from gaitbot.view import wire
+
+        tg = {"record": str(self.target.record) if self.target.record else None, "view": self.target.view}
+        try:
+            wire.send(self.proc.stdin, {"target": tg, **header}, arrays)
+            self.proc.stdin.close()
+        except (BrokenPipeError, OSError):
+            pass
+
+    def _finish(self) -> bytes:
+        """Close our end of the pipe, wait for the process; its stderr."""
+        try:
+            self.proc.stdin.close()
+        except OSError:
+            pass
+        err = self.proc.stderr.read()
+        self.proc.stderr.close()
+        self.proc.wait()
+        return err
 
     def cancel(self) -> None:
         """Stop the recording (this process failed; its error is the one to show)."""
         self.proc.kill()
-        self.proc.communicate()
+        self._finish()
 
     def wait(self) -> None:
         from gaitbot.errors import GaitbotError
 
-        _, err = self.proc.communicate()
+        err = self._finish()
         if self.proc.returncode != 0:
-            last = (err.strip().splitlines() or ["no message"])[-1]
+            last = (err.decode(errors="replace").strip().splitlines() or ["no message"])[-1]
             raise GaitbotError(f"--record/--view: the recording failed ({last})")
 
 
-def record_simulation_in_background(target: Target, gait_path, *, model=None, duration_s: float | None = None,
-                                    disable=(), lock=()) -> Background:
-    """``record_simulation`` in another process; the same settings ``simulate`` resolves
-    (``duration_s`` None: the gait's provenance, else 20 s; ``disable``/``lock``: a damage)."""
-    return Background({"record": str(target.record) if target.record else None, "view": target.view,
-                       "gait": str(gait_path), "model": model, "duration_s": duration_s,
-                       "disable": list(disable or ()), "lock": list(lock or ())})
-
-
-def _background_main(job: dict) -> int:
+def _background_main() -> int:
+    """The logging process of ``Background``: Rerun in, frames from stdin, a recording out."""
+    import sys
     from pathlib import Path
 
-    from gaitbot.gait import Gait
-    from gaitbot.twin.spec import EvaluationSpec
+    import numpy as np
+    import rerun as rr
 
-    target = Target(record=Path(job["record"]) if job["record"] else None, view=job["view"])
-    duration_s = job["duration_s"]
-    if duration_s is None:
-        duration_s = EvaluationSpec.from_dict(Gait.load(job["gait"]).provenance).duration_s
-    damage = None
-    if job["disable"] or job["lock"]:
-        from gaitbot.twin.trials import Damage
-        damage = Damage.parse(disable=job["disable"], lock=job["lock"])
-    record_simulation(target, job["gait"], model=job["model"], duration_s=duration_s, damage=damage)
+    from gaitbot.view import wire
+    from gaitbot.view.scene import Frames
+
+    rr.Scalars.columns(scalars=np.zeros(1))  # pyarrow's first array imports pandas: now, while the parent scores
+    got = wire.receive(sys.stdin.buffer)
+    if got is None:
+        return 0  # the scoring failed; nothing to record
+    header, arrays = got
+    tg = header["target"]
+    target = Target(record=Path(tg["record"]) if tg["record"] else None, view=tg["view"])
+    rec = open_stream(target, "simulate", blueprint=default_blueprint(header["joints"]))
+    if rec is None:
+        return 0
+    try:
+        log_text(rec, 0.0, header["text"])
+        frames = Frames.received(header["frames"], {k[len("frames."):]: v for k, v in arrays.items()
+                                                    if k.startswith("frames.")})
+        frames.n_poses = header["n_poses"]
+        send_replay(rec, frames, duration_s=header["duration_s"], pose_s=header["pose_s"],
+                    shapes=wire.unpack_shapes(header["shapes"], arrays))
+    finally:
+        close_stream(rec)
     return 0
 
 
@@ -212,7 +225,6 @@ class BestSoFar:
 
 
 if __name__ == "__main__":
-    import json
     import sys
 
-    sys.exit(_background_main(json.loads(sys.argv[1])))
+    sys.exit(_background_main())

@@ -4,22 +4,29 @@ frame (``Frames``), sent as columns in one call per body.
 
 Bodies are logged flat, each under ``twin/bodies/<body>`` with its world pose (MuJoCo's
 ``xpos``/``xquat``), so a frame is one transform per body and nothing is nested.
+
+Reading the model (``shape_list``, ``Frames.add``) needs MuJoCo; logging (``send_shapes``,
+``Frames.send``) needs only Rerun and what was read, so ``simulate --record``'s logging process
+never imports MuJoCo (``gaitbot.view.wire`` carries the two across a pipe).
 """
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 
 from gaitbot.view import paths
 
 
 def _name(model, kind, i: int, prefix: str) -> str:
+    import mujoco
+
     return mujoco.mj_id2name(model, kind, i) or f"{prefix}{i}"
 
 
 def body_names(model) -> list[str]:
     """The entity names of the model's bodies (unnamed ones ``body<i>``), world first."""
+    import mujoco
+
     return [paths.clean(_name(model, mujoco.mjtObj.mjOBJ_BODY, b, "body")) for b in range(model.nbody)]
 
 
@@ -34,48 +41,71 @@ def _xyzw(wxyz) -> list[float]:
     return [x, y, z, w]
 
 
-def log_shapes(rec, model, *, root: str = paths.TWIN, alpha: int | None = None) -> None:
-    """Log every visible geom of ``model`` as a static shape under its body's entity.
+#: The shape kinds ``shape_list`` reads (MuJoCo's geom types it draws).
+KINDS = ("box", "sphere", "ellipsoid", "capsule", "cylinder", "mesh")
 
-    ``alpha``: override the shapes' opacity (0–255), e.g. for a ghost.
-    """
-    import rerun as rr
 
+def shape_list(model, *, root: str = paths.TWIN) -> list[dict]:
+    """Every visible geom of ``model`` as plain data: ``path`` (its entity, under its body),
+    ``kind`` (one of ``KINDS``), ``translation`` and ``quaternion`` (xyzw) in its body's frame,
+    ``size`` (MuJoCo's geom_size, m), ``rgba`` (0–255) and, for a mesh, ``vertices`` (n, 3) m and
+    ``faces`` (m, 3). Groups 3+ (MuJoCo's collision-only convention), transparent geoms, the
+    floor plane (the 3D view's own grid at z = 0 shows it), height fields and SDFs are left out."""
+    import mujoco
+
+    G = mujoco.mjtGeom
+    kinds = {G.mjGEOM_BOX: "box", G.mjGEOM_SPHERE: "sphere", G.mjGEOM_ELLIPSOID: "ellipsoid",
+             G.mjGEOM_CAPSULE: "capsule", G.mjGEOM_CYLINDER: "cylinder", G.mjGEOM_MESH: "mesh"}
     names = body_names(model)
+    out = []
     for g in range(model.ngeom):
-        if model.geom_group[g] > 2 or model.geom_rgba[g][3] == 0:
-            continue  # MuJoCo's convention: groups 3+ are collision-only, hidden by default
-        body = names[model.geom_bodyid[g]]
-        path = f"{root}/bodies/{body}/{paths.clean(_name(model, mujoco.mjtObj.mjOBJ_GEOM, g, 'geom'))}"
-        rgba = _rgba(model, g)
-        if alpha is not None:
-            rgba[3] = alpha
-        kind, size = int(model.geom_type[g]), model.geom_size[g]
-        rec.log(path, rr.Transform3D(translation=model.geom_pos[g], quaternion=_xyzw(model.geom_quat[g])),
-                static=True)
-        G = mujoco.mjtGeom
-        if kind == G.mjGEOM_BOX:
-            shape = rr.Boxes3D(half_sizes=[size], colors=[rgba], fill_mode="solid")
-        elif kind == G.mjGEOM_PLANE:
-            continue  # the floor: the 3D view's own grid at z = 0 shows it, and the camera fits the creature
-        elif kind == G.mjGEOM_SPHERE:
-            shape = rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], colors=[rgba], fill_mode="solid")
-        elif kind == G.mjGEOM_ELLIPSOID:
-            shape = rr.Ellipsoids3D(half_sizes=[size], colors=[rgba], fill_mode="solid")
-        elif kind == G.mjGEOM_CAPSULE:
-            shape = rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], translations=[[0, 0, -size[1]]],
-                                  colors=[rgba])
-        elif kind == G.mjGEOM_CYLINDER:
-            shape = rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], colors=[rgba])
-        elif kind == G.mjGEOM_MESH:
+        kind = kinds.get(int(model.geom_type[g]))
+        if kind is None or model.geom_group[g] > 2 or model.geom_rgba[g][3] == 0:
+            continue
+        shape = {"path": f"{root}/bodies/{names[model.geom_bodyid[g]]}/"
+                         f"{paths.clean(_name(model, mujoco.mjtObj.mjOBJ_GEOM, g, 'geom'))}",
+                 "kind": kind, "translation": [float(v) for v in model.geom_pos[g]],
+                 "quaternion": _xyzw(model.geom_quat[g]), "size": [float(v) for v in model.geom_size[g]],
+                 "rgba": [int(v) for v in _rgba(model, g)]}
+        if kind == "mesh":
             m = model.geom_dataid[g]
             v0, nv = model.mesh_vertadr[m], model.mesh_vertnum[m]
             f0, nf = model.mesh_faceadr[m], model.mesh_facenum[m]
-            shape = rr.Mesh3D(vertex_positions=model.mesh_vert[v0:v0 + nv],
-                              triangle_indices=model.mesh_face[f0:f0 + nf], albedo_factor=rgba)
+            shape["vertices"] = np.array(model.mesh_vert[v0:v0 + nv])
+            shape["faces"] = np.array(model.mesh_face[f0:f0 + nf])
+        out.append(shape)
+    return out
+
+
+def send_shapes(rec, shapes: list[dict], *, alpha: int | None = None) -> None:
+    """Log ``shape_list``'s shapes as static entities. ``alpha``: override their opacity (0–255), e.g. for a ghost."""
+    import rerun as rr
+
+    for sh in shapes:
+        rgba = np.array(sh["rgba"], dtype=np.uint8)
+        if alpha is not None:
+            rgba[3] = alpha
+        size, kind = sh["size"], sh["kind"]
+        rec.log(sh["path"], rr.Transform3D(translation=sh["translation"], quaternion=sh["quaternion"]), static=True)
+        if kind == "box":
+            shape = rr.Boxes3D(half_sizes=[size], colors=[rgba], fill_mode="solid")
+        elif kind == "sphere":
+            shape = rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], colors=[rgba], fill_mode="solid")
+        elif kind == "ellipsoid":
+            shape = rr.Ellipsoids3D(half_sizes=[size], colors=[rgba], fill_mode="solid")
+        elif kind == "capsule":
+            shape = rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], translations=[[0, 0, -size[1]]],
+                                  colors=[rgba])
+        elif kind == "cylinder":
+            shape = rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], colors=[rgba])
         else:
-            continue  # height fields and SDFs: not drawn
-        rec.log(path, shape, static=True)
+            shape = rr.Mesh3D(vertex_positions=sh["vertices"], triangle_indices=sh["faces"], albedo_factor=rgba)
+        rec.log(sh["path"], shape, static=True)
+
+
+def log_shapes(rec, model, *, root: str = paths.TWIN, alpha: int | None = None) -> None:
+    """Log every visible geom of ``model`` as a static shape under its body's entity (``shape_list``, ``send_shapes``)."""
+    send_shapes(rec, shape_list(model, root=root), alpha=alpha)
 
 
 class Frames:
@@ -88,13 +118,19 @@ class Frames:
     (``present``, or ``twin`` for the deploy ghost).
     """
 
+    #: What ``meta()`` holds besides the arrays: enough to ``send`` without the model.
+    META = ("joints", "bodies", "torso", "root", "series", "commanded", "t_offset_s")
+
     def __init__(self, model, joints, *, root: str = paths.TWIN, series: str = paths.PRESENT,
                  commanded: bool = True, t_offset_s: float = 0.0):
+        import mujoco
+
         self.model, self.joints, self.root, self.series = model, list(joints), root, series
         self.commanded, self.t_offset_s = commanded, t_offset_s
         jid = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in self.joints]
         self.qadr = np.array([model.jnt_qposadr[j] for j in jid], dtype=int)
         self.act = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, j) for j in self.joints])
+        self.bodies = body_names(model)
         self.torso = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "torso")
         if self.torso < 0:
             self.torso = 1
@@ -124,7 +160,7 @@ class Frames:
             return
         times = [rr.TimeColumn(paths.TIMELINE, duration=np.asarray(self.t))]
         pos, quat = np.asarray(self.pos), np.asarray(self.quat)
-        for b, name in enumerate(body_names(self.model)):
+        for b, name in enumerate(self.bodies):
             if b == 0:
                 continue  # the world body does not move
             rec.send_columns(f"{self.root}/bodies/{name}", indexes=times,
@@ -148,3 +184,30 @@ class Frames:
                 strip = np.column_stack([xy, np.full(len(xy), 0.002)])
                 rec.log(self.root + "/trace", rr.LineStrips3D([strip], colors=[[230, 120, 30]], radii=[0.004]))
         self.t, self.pos, self.quat, self.angle, self.cmd = [], [], [], [], []
+
+    def meta(self) -> dict:
+        """The frames' settings as JSON-able values (``Frames.META``)."""
+        return {k: getattr(self, k) for k in self.META}
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The frames collected so far: ``t`` (n,) s, ``pos`` (n, bodies, 3) m, ``quat`` (n, bodies, 4)
+        wxyz, ``angle`` and ``cmd`` (n, joints) degrees (``cmd`` (0, joints) when not commanded)."""
+        n, j, b = len(self.t), len(self.joints), len(self.bodies)
+        return {"t": np.asarray(self.t, dtype=float).reshape(n),
+                "pos": np.asarray(self.pos, dtype=float).reshape(n, b, 3),
+                "quat": np.asarray(self.quat, dtype=float).reshape(n, b, 4),
+                "angle": np.asarray(self.angle, dtype=float).reshape(n, j),
+                "cmd": np.asarray(self.cmd, dtype=float).reshape(-1, j)}
+
+    @classmethod
+    def received(cls, meta: dict, arrays: dict[str, np.ndarray]) -> "Frames":
+        """Frames rebuilt from ``meta()`` and ``arrays()`` (another process's), ready to ``send``; no model."""
+        self = cls.__new__(cls)
+        for k in cls.META:
+            setattr(self, k, meta[k])
+        self.model = None
+        self.t = list(arrays["t"])
+        self.pos, self.quat, self.angle = list(arrays["pos"]), list(arrays["quat"]), list(arrays["angle"])
+        self.cmd = list(arrays["cmd"])
+        self._trace, self._next_trace_t = [], -np.inf
+        return self

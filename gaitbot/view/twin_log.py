@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from gaitbot.view import paths
-from gaitbot.view.scene import Frames, log_shapes
+from gaitbot.view.scene import Frames, log_shapes, send_shapes
 
 #: Frames logged per simulated second (600 over the thesis's 20 s).
 FRAME_HZ = 30.0
@@ -58,11 +58,16 @@ def collect_replay(morph, gait, *, duration_s: float, servo_params=None, damage=
     return frames, pose_s
 
 
-def send_replay(rec, frames: Frames, *, duration_s: float, pose_s: float, shapes: bool = True,
+def send_replay(rec, frames: Frames, *, duration_s: float, pose_s: float, shapes: bool | list = True,
                 pose_events: bool = True, label: str = "") -> float:
-    """Log a ``collect_replay``'s frames (and the bodies' shapes, the pose switches); returns the end time, s."""
-    if shapes:
+    """Log a ``collect_replay``'s frames (and the bodies' shapes, the pose switches); returns the end time, s.
+
+    ``shapes``: True logs the shapes of ``frames.model``; a ``scene.shape_list`` logs those (frames
+    from another process carry no model); False none."""
+    if shapes is True:
         log_shapes(rec, frames.model)
+    elif shapes:
+        send_shapes(rec, shapes)
     frames.send(rec)
     if pose_events:
         log_pose_events(rec, n_switches=int(np.ceil(duration_s / pose_s - 1e-9)), n_poses=frames.n_poses,

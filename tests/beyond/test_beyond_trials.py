@@ -275,3 +275,19 @@ def test_a_tilted_floor_is_drawn_last_and_tilts_gravity_as_transfer_does():
     assert flat.per_trial[0, 1] != slope.per_trial[0, 1]
     with pytest.raises(TrialError, match="tilt"):
         Randomize.parse("tilt=-20:3")
+
+
+def test_contact_damping_is_drawn_after_the_tilt_and_damps_the_floor_as_transfer_does():
+    rnd = Randomize.parse("transfer,tilt=-3:3,contact_damping=0.5:1.5")
+    assert Randomize.from_dict(rnd.to_dict()) == rnd and "contact_damping" not in Randomize.transfer().to_dict()
+    tilted = trial_conditions(M, 12, np.random.default_rng(4), Randomize.parse("transfer,tilt=-3:3"), trials=6)
+    damped = trial_conditions(M, 12, np.random.default_rng(4), rnd, trials=6)
+    for name in ("friction", "mass", "torque", "speed", "latency_s", "jitter_deg", "tilt_deg"):
+        assert np.array_equal(tilted[name], damped[name])  # the other conditions are drawn as before
+    assert (tilted["contact_damping"] == 1.0).all() and damped["contact_damping"][[0, 6]].tolist() == [1.0, 1.0]
+    assert 0.5 <= damped["contact_damping"].min() and damped["contact_damping"].max() <= 1.5
+    base = compiled_model(M)
+    m = condition_model(base, damped, 1)
+    assert np.array_equal(m.pair_solref[:, 1], base.pair_solref[:, 1] * damped["contact_damping"][1])
+    with pytest.raises(TrialError, match="contact_damping"):
+        Randomize.parse("contact_damping=0:1")

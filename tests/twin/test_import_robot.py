@@ -271,3 +271,31 @@ def test_every_model_command_takes_a_robot_file(mjcf_robot, capsys, command):
     assert main(args) in (0, 1), capsys.readouterr().err  # check-model: 1 is a finding, not a refusal
     out = capsys.readouterr().out
     assert ("mbot" in out) and ("<mujoco" in out if command[0] == "export-mjcf" else True)
+
+
+def test_collision_primitives_replace_meshes_in_contacts_only(tmp_path, capsys, mjcf_robot):
+    """``--collision primitives``: each collision mesh gets a fitted box or capsule that collides
+    in its place, one line each; masses and inertias stay the meshes' to the last digit."""
+    assert import_robot(MJCF, tmp_path, "--name", "mbot", "--collision", "primitives", servo="sts3215") == 0
+    out = capsys.readouterr().out
+    fitted = build_model(load_model(tmp_path / "mbot.body.toml"))
+    meshed = build_model(load_model(mjcf_robot / "mbot.body.toml"))
+    np.testing.assert_array_equal(fitted.body_mass, meshed.body_mass)
+    np.testing.assert_array_equal(fitted.body_inertia, meshed.body_inertia)
+    np.testing.assert_array_equal(fitted.body_ipos, meshed.body_ipos)
+    G = mujoco.mjtGeom
+    colliding = [g for g in range(fitted.ngeom) if fitted.geom_contype[g] or fitted.geom_conaffinity[g]]
+    assert colliding and all(fitted.geom_type[g] != G.mjGEOM_MESH for g in colliding)
+    meshes = [g for g in range(meshed.ngeom) if meshed.geom_type[g] == G.mjGEOM_MESH
+              and (meshed.geom_contype[g] or meshed.geom_conaffinity[g])]
+    assert len(meshes) == 5 and out.count("collision mesh ") == len(meshes)
+    for g in meshes:  # each fit spans its mesh's bounding box along the mesh's longest axis
+        name = meshed.geom(g).name
+        f = fitted.geom(f"{name}-fit").id
+        longest = 2 * meshed.geom_aabb[g][3:].max()
+        size = fitted.geom_size[f]
+        span = 2 * (size[0] + size[1]) if fitted.geom_type[f] == G.mjGEOM_CAPSULE else 2 * size.max()
+        assert span == pytest.approx(longest, rel=1e-6), name
+    assert fitted.geom_type[fitted.geom("trunk_mesh-fit").id] == G.mjGEOM_BOX  # a plate, not a rod
+    assert fitted.geom_type[fitted.geom("fl_shin-geom0-fit").id] == G.mjGEOM_CAPSULE
+    assert fitted.geom_group[fitted.geom("fl_shin-geom0-fit").id] == 3  # hidden in pictures
