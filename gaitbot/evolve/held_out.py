@@ -6,7 +6,7 @@ far is then the agent that was luckiest with its draw as much as the most robust
 the end of such a run, the ``CANDIDATES`` best distinct genomes of the whole lineage (by the
 fitness the GA gave them, among the ranks selection kept or could breed from: 1–8 of the thesis
 GA, so an agent stopped early by ``evolve.early_stop`` is never a candidate) are replayed in ``WORLDS`` held-out worlds: the nominal twin and
-each factor of transfer-v1 alone near both ends of its range, and joint draws from a seed the
+each factor of the report's suite (transfer-v2's model factors and latency) alone near both ends of its range, and joint draws from a seed the
 GA's draws never use (``held_out_models``). The candidate with the highest 10th percentile of
 distance there becomes best.json, with the held-out figures in
 its provenance (``held_out``); its own fitness and terms stay the ones the run recorded, so
@@ -27,13 +27,23 @@ from gaitbot.evolve.run import load_config, read_lineage, search_config
 from gaitbot.evolve.twin_backend import TwinEvaluator, best_writer
 from gaitbot.twin.evaluate import compiled_model
 from gaitbot.twin.perturb import model_part
-from gaitbot.twin.transfer import NOMINAL, SUITES, TRAINING_SUITE, perturbed_model
+from gaitbot.twin.transfer import NOMINAL, SUITE_VERSION, SUITES, perturbed_model
 from gaitbot.twin.trials import Randomize, evaluate_trials, trial_conditions
 
 CANDIDATES = 12
 DRAWS = 6
-CORNER = 0.8  # one-factor selection worlds sit 80 % of the way to the ends of transfer-v1's ranges
+CORNER = 0.8  # one-factor selection worlds sit 80 % of the way to the ends of the suite's ranges
 SEED_SALT = 0x4E1D  # held-out draws: generator seeded [run seed, SEED_SALT], never the GA's
+#: The suite whose factors the selection worlds vary: the report's own (``gaitbot transfer``'s
+#: default), so no factor the transfer figure perturbs is one the choice never saw. Its model
+#: factors and latency; backlash and sensor noise act on the commands, which ``evaluate_trials``
+#: does not draw, so the selection leaves those two out.
+SELECTION_SUITE = SUITE_VERSION
+
+
+def selection_factors():
+    """The factors ``held_out_models`` varies (``SELECTION_SUITE``'s model factors and latency)."""
+    return [f for f in SUITES[SELECTION_SUITE] if f.kind == "model" or f.name == "latency_s"]
 
 
 def evolves_for_transfer(evaluation: Mapping[str, Any]) -> bool:
@@ -43,13 +53,13 @@ def evolves_for_transfer(evaluation: Mapping[str, Any]) -> bool:
 
 
 def held_out_models(base, seed: int, draws: int = DRAWS) -> tuple[list[Any], list[float]]:
-    """The selection worlds: the nominal twin; each continuous transfer-v1 factor alone at
+    """The selection worlds: the nominal twin; each factor of ``selection_factors`` alone at
     ``CORNER`` of the way from the twin to either end of its range; ``draws`` joint draws of
     all of them (from ``seed``, salted: never the GA's draws). The report (``gaitbot
     transfer``) uses the full ranges and its own seed, so it is not scored on these worlds."""
 
     rng = np.random.default_rng([int(seed), SEED_SALT])
-    factors = [f for f in SUITES[TRAINING_SUITE] if f.kind != "integrator"]
+    factors = selection_factors()
     worlds: list[dict[str, float]] = [{}]
     for f in factors:
         mid = NOMINAL[f.name]
@@ -60,7 +70,7 @@ def held_out_models(base, seed: int, draws: int = DRAWS) -> tuple[list[Any], lis
 
 def world_count(draws: int = DRAWS) -> int:
     """How many selection worlds ``held_out_models`` makes (without building them)."""
-    factors = [f for f in SUITES[TRAINING_SUITE] if f.kind != "integrator"]
+    factors = selection_factors()
     return 1 + sum(end != NOMINAL[f.name] for f in factors for end in (f.low, f.high)) + draws
 
 

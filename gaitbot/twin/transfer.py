@@ -61,7 +61,7 @@ from gaitbot.twin.rollout import Torso, rollout
 from gaitbot.world import NOMINAL as WORLD_NOMINAL
 
 SUITE_VERSION = "transfer-v2"  # the default suite; also "transfer-v1"
-TRAINING_SUITE = "transfer-v1"  # the ranges --randomize transfer trains on (Randomize.transfer)
+TRAINING_SUITE = "transfer-v2"  # the ranges --randomize transfer trains on (Randomize.transfer; issue 31)
 KEEP_SHARE = 0.8  # a sample "keeps" the gait when it goes ≥ 80 % of the nominal distance
 
 

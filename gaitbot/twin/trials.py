@@ -127,6 +127,8 @@ _FIELD_OF = {row[1]: row[0] for row in _CONDITIONS}
 _NOMINAL_CONDITION = {row[0]: row[3] for row in _CONDITIONS}
 _FACTOR_RANGES = tuple(row[0] for row in _CONDITIONS if row[3] == 1.0)  # factors: 0 < LOW ≤ HIGH
 _PHYSICAL = tuple(row[0] for row in _CONDITIONS if row[4])
+#: How torque and speed factors are drawn (``Randomize.servos``).
+SERVO_DRAWS = ("each", "all")
 
 
 @dataclass(frozen=True)
@@ -138,6 +140,9 @@ class Randomize:
     the floor is pitched about y (as ``transfer``'s ``tilt_deg``), drawn last, so a run without
     it draws every other condition exactly as before the option existed. ``contact_damping``:
     a factor on the floor contacts' damping (as ``transfer``'s), drawn after the tilt, likewise.
+    ``servos``: ``"each"`` draws the torque and speed factors per servo (one servo weaker than
+    its neighbour); ``"all"`` draws one of each per world for every servo (what a supply voltage
+    or the temperature does to all of them at once, and how ``transfer`` perturbs them).
     """
 
     friction: tuple[float, float] | None = None
@@ -148,6 +153,7 @@ class Randomize:
     jitter_deg: float = 0.0
     tilt_deg: tuple[float, float] | None = None
     contact_damping: tuple[float, float] | None = None
+    servos: str = "each"  # "each": a torque and speed factor per servo; "all": one per world for all servos
     nominal_trial: bool = False  # trial 1 of every K is the twin itself (factors 1, no latency, jitter or tilt)
 
     @classmethod
@@ -168,16 +174,23 @@ class Randomize:
             items = items[1:]
         for item in items:
             key, sep, value = item.strip().partition("=")
-            if key not in _RANGES or not sep:
+            if (key not in _RANGES and key != "servos") or not sep:
                 raise TrialError(f"--randomize: {item.strip()!r}; expected NAME=LOW:HIGH with NAME one of "
                                  f"{', '.join(_RANGES)} (jitter=DEG), e.g. friction=0.5:1.0")
             try:
+                if key == "servos":
+                    if value not in SERVO_DRAWS:
+                        raise ValueError
+                    out["servos"] = value
+                    continue
                 if key == "jitter":
                     out["jitter_deg"] = float(value)
                     continue
                 lo, _, hi = value.partition(":")
                 rng = (float(lo), float(hi if hi else lo))
             except ValueError:
+                if key == "servos":
+                    raise TrialError(f"--randomize: {item.strip()!r}; expected servos=each or servos=all") from None
                 raise TrialError(f"--randomize: {item.strip()!r}; {key} needs numbers LOW:HIGH") from None
             out[_FIELD_OF[key]] = rng
         r = cls(**out)
@@ -197,14 +210,27 @@ class Randomize:
 
     @classmethod
     def transfer(cls) -> "Randomize":
-        """The worlds a robot is evolved in (``--robot``'s default): ``transfer-v1``'s ranges of
-        the factors trials can vary (friction, mass, torque, speed, latency; centred on the
-        twin, see docs/transfer.md), with the nominal twin as the first of every K trials."""
+        """The worlds a robot is evolved in (``--robot``'s default): the ranges of the transfer
+        suite ``TRAINING_SUITE`` (transfer-v2, the one the report uses) of every factor trials can
+        vary (friction, mass, torque, speed, latency, floor tilt, contact damping; centred on the
+        twin, see docs/transfer.md), torque and speed one factor per world for all servos
+        (``servos="all"``), with the nominal twin as the first of every K trials.
+
+        Decision (issue 31; thesis-2 XL430, 40 generations, seed 9, transfer-v2 median / p10
+        kept, nominal distance; docs/transfer.md): the ``robot`` fitness trained on
+        transfer-v1's five factors, torque and speed drawn per servo, found a gait that loses
+        most of its distance on a soft floor (0.96 / 0.39, 1.44 m); with the tilt and the contact
+        damping 0.98 / 0.66 (2.80 m), failing where every servo is 15 % faster; with torque and
+        speed common to all servos as well 0.99 / 0.75 (1.93 m). Eight servos drawn
+        independently average out, so the GA almost never met a robot whose servos are all
+        slow or all fast (a sagging supply, a warm afternoon), which is what moves a gait's
+        timing. None of the three costs anything per simulation (numbers of the compiled model)."""
         from gaitbot.twin.transfer import SUITES, TRAINING_SUITE
 
         ranges = {f.name: (f.low, f.high) for f in SUITES[TRAINING_SUITE]}
         return cls(friction=ranges["friction"], mass=ranges["mass"], torque=ranges["torque"],
-                   speed=ranges["speed"], latency_s=ranges["latency_s"], nominal_trial=True)
+                   speed=ranges["speed"], latency_s=ranges["latency_s"], tilt_deg=ranges["tilt_deg"],
+                   contact_damping=ranges["contact_damping"], servos="all", nominal_trial=True)
 
     def check(self) -> None:
         for name in _FACTOR_RANGES:
@@ -232,6 +258,8 @@ class Randomize:
             del d["tilt_deg"]  # likewise
         if self.contact_damping is None:
             del d["contact_damping"]  # likewise
+        if self.servos == "each":
+            del d["servos"]  # likewise
         return d
 
 
@@ -290,6 +318,14 @@ def _uniform(rng: np.random.Generator, r: tuple[float, float] | None, size) -> n
     return rng.uniform(r[0], r[1], size)
 
 
+def _servo_factors(rng: np.random.Generator, r: tuple[float, float] | None, n: int, nj: int,
+                   servos: str) -> np.ndarray:
+    """(n, nj) factors: one per servo (``"each"``) or one per simulation for all (``"all"``)."""
+    if servos == "all":
+        return np.repeat(_uniform(rng, r, (n, 1)), nj, axis=1)
+    return _uniform(rng, r, (n, nj))
+
+
 def trial_conditions(morph: Morphology, n: int, rng: np.random.Generator,
                      randomize: Randomize, *, trials: int | None = None) -> dict[str, np.ndarray]:
     """Draw ``n`` simulations' conditions: factors, latency (s), jitter and floor tilt (deg), arrays of (n, …).
@@ -303,8 +339,8 @@ def trial_conditions(morph: Morphology, n: int, rng: np.random.Generator,
     draws = {
         "friction": _uniform(rng, randomize.friction, n),
         "mass": _uniform(rng, randomize.mass, (n, nb)),
-        "torque": _uniform(rng, randomize.torque, (n, nj)),
-        "speed": _uniform(rng, randomize.speed, (n, nj)),
+        "torque": _servo_factors(rng, randomize.torque, n, nj, randomize.servos),
+        "speed": _servo_factors(rng, randomize.speed, n, nj, randomize.servos),
         "latency_s": lat,
         "jitter_deg": rng.uniform(-randomize.jitter_deg, randomize.jitter_deg, (n, nj))
         if randomize.jitter_deg > 0 else np.zeros((n, nj)),

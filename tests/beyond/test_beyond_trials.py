@@ -252,11 +252,15 @@ def test_a_ga_run_with_randomized_trials_resumes_to_the_same_bytes(tmp_path):
     assert all(isinstance(a["flipped"], list) for a in last if a["origin"] == "child")  # the bits kept
 
 
+#: The robot default's worlds as they were before the tilt and the contact damping joined them.
+FLAT = replace(Randomize.transfer(), tilt_deg=None, contact_damping=None, servos="each")
+
+
 def test_a_tilted_floor_is_drawn_last_and_tilts_gravity_as_transfer_does():
-    rnd = Randomize.parse("transfer,tilt=-3:3")
-    assert rnd == replace(Randomize.transfer(), tilt_deg=(-3.0, 3.0))
-    assert Randomize.from_dict(rnd.to_dict()) == rnd and "tilt_deg" not in Randomize.transfer().to_dict()
-    plain = trial_conditions(M, 12, np.random.default_rng(4), Randomize.transfer(), trials=6)
+    rnd = replace(FLAT, tilt_deg=(-3.0, 3.0))
+    assert Randomize.parse("transfer,tilt=-3:3") == Randomize.transfer()  # the robot default has the tilt
+    assert Randomize.from_dict(rnd.to_dict()) == rnd and "tilt_deg" not in FLAT.to_dict()
+    plain = trial_conditions(M, 12, np.random.default_rng(4), FLAT, trials=6)
     tilted = trial_conditions(M, 12, np.random.default_rng(4), rnd, trials=6)
     for name in ("friction", "mass", "torque", "speed", "latency_s", "jitter_deg"):
         assert np.array_equal(plain[name], tilted[name])  # the other conditions are drawn as before
@@ -269,7 +273,7 @@ def test_a_tilted_floor_is_drawn_last_and_tilts_gravity_as_transfer_does():
     assert np.array_equal(m.opt.gravity, want.opt.gravity) and m.opt.gravity[0] != 0.0
     assert np.linalg.norm(m.opt.gravity) == pytest.approx(np.linalg.norm(base.opt.gravity))
     angles = random_angles(1, seed=3)
-    flat = evaluate_trials(M, angles, duration_s=2.0, trials=2, randomize=Randomize.transfer(), seed=1, nthread=1)
+    flat = evaluate_trials(M, angles, duration_s=2.0, trials=2, randomize=FLAT, seed=1, nthread=1)
     slope = evaluate_trials(M, angles, duration_s=2.0, trials=2, randomize=rnd, seed=1, nthread=1)
     assert flat.per_trial[0, 0] == slope.per_trial[0, 0]  # the nominal trial is the level twin
     assert flat.per_trial[0, 1] != slope.per_trial[0, 1]
@@ -278,10 +282,12 @@ def test_a_tilted_floor_is_drawn_last_and_tilts_gravity_as_transfer_does():
 
 
 def test_contact_damping_is_drawn_after_the_tilt_and_damps_the_floor_as_transfer_does():
-    rnd = Randomize.parse("transfer,tilt=-3:3,contact_damping=0.5:1.5")
-    assert Randomize.from_dict(rnd.to_dict()) == rnd and "contact_damping" not in Randomize.transfer().to_dict()
-    tilted = trial_conditions(M, 12, np.random.default_rng(4), Randomize.parse("transfer,tilt=-3:3"), trials=6)
-    damped = trial_conditions(M, 12, np.random.default_rng(4), rnd, trials=6)
+    rnd = Randomize.parse("transfer,contact_damping=0.5:1.5")
+    assert rnd == Randomize.transfer() and Randomize.from_dict(rnd.to_dict()) == rnd  # the robot default has it
+    tilted = replace(FLAT, tilt_deg=(-3.0, 3.0))
+    assert "contact_damping" not in tilted.to_dict()
+    tilted = trial_conditions(M, 12, np.random.default_rng(4), tilted, trials=6)
+    damped = trial_conditions(M, 12, np.random.default_rng(4), replace(rnd, servos="each"), trials=6)
     for name in ("friction", "mass", "torque", "speed", "latency_s", "jitter_deg", "tilt_deg"):
         assert np.array_equal(tilted[name], damped[name])  # the other conditions are drawn as before
     assert (tilted["contact_damping"] == 1.0).all() and damped["contact_damping"][[0, 6]].tolist() == [1.0, 1.0]
@@ -291,3 +297,17 @@ def test_contact_damping_is_drawn_after_the_tilt_and_damps_the_floor_as_transfer
     assert np.array_equal(m.pair_solref[:, 1], base.pair_solref[:, 1] * damped["contact_damping"][1])
     with pytest.raises(TrialError, match="contact_damping"):
         Randomize.parse("contact_damping=0:1")
+
+
+def test_servos_all_draws_one_torque_and_speed_per_world_and_each_one_per_servo():
+    each = trial_conditions(M, 12, np.random.default_rng(4), FLAT, trials=6)
+    every = trial_conditions(M, 12, np.random.default_rng(4), replace(FLAT, servos="all"), trials=6)
+    assert np.array_equal(each["friction"], every["friction"]) and np.array_equal(each["mass"], every["mass"])
+    for name in ("torque", "speed"):
+        assert (np.ptp(every[name], axis=1) == 0).all() and np.ptp(every[name][:, 0]) > 0.05  # one per world
+        assert (np.ptp(each[name][1:6], axis=1) > 0).all()  # one per servo
+        assert 0.85 <= every[name].min() and every[name].max() <= 1.15
+    assert every["torque"][[0, 6]].tolist() == [[1.0] * M.n_joints] * 2  # the nominal trials stay nominal
+    assert Randomize.transfer().servos == "all" and "servos" not in FLAT.to_dict()
+    with pytest.raises(TrialError, match="servos=each or servos=all"):
+        Randomize.parse("servos=some")

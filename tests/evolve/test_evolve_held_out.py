@@ -20,7 +20,9 @@ def test_selection_worlds_hold_the_nominal_twin_and_corners():
     base = compiled_model(load_model("thesis-2"))
     models, latency = held_out_models(base, seed=3, draws=2)
     assert np.array_equal(models[0].actuator_gainprm, base.actuator_gainprm) and latency[0] == 0.0
-    assert len(models) == 1 + 2 * 7 + 1 + 2  # nominal, 7 two-sided factors, latency's one end, draws
+    assert len(models) == 1 + 2 * 8 + 1 + 1 + 2  # nominal, 8 two-sided factors, deadband's and latency's one end, draws
+    damped = [m for m in models[1:-2] if not np.array_equal(m.pair_solref, base.pair_solref)]
+    assert len(damped) == 2  # transfer-v2's contact damping, at both ends, as the report perturbs it
     again, _ = held_out_models(base, seed=3, draws=2)
     assert all(np.array_equal(a.pair_friction, b.pair_friction) for a, b in zip(models, again))
 
@@ -35,7 +37,7 @@ def test_a_robot_run_writes_a_held_out_best_that_replays_exactly(tmp_path, capsy
     assert (evaluation["trials"], evaluation["rank"], evaluation["randomize"]["nominal_trial"]) == (6, "min", True)
     best = Gait.load(run / "best.json")
     record = best.provenance["held_out"]
-    assert record["worlds"] == 22 and 1 <= record["ga_rank_of_choice"] <= record["candidates"]
+    assert record["worlds"] == 25 and 1 <= record["ga_rank_of_choice"] <= record["candidates"]
     r = replay(run / "best.json", nthread=1)
     assert r.exact and r.row["fitness"] == best.fitness  # the run's own number for that genome
     transfer = json.loads((run / "transfer.json").read_text())

@@ -218,7 +218,7 @@ def test_robot_worlds_hold_the_nominal_twin_as_the_first_trial():
 
     gait = Gait.load(RUN / "best.json")
     r = Randomize.parse("transfer")
-    assert r.nominal_trial and r.torque == (0.85, 1.15)  # transfer-v1's ranges (TRAINING_SUITE)
+    assert r.nominal_trial and r.torque == (0.85, 1.15)  # the training suite's ranges (TRAINING_SUITE)
     res = evaluate_trials("thesis-2", [gait, gait], duration_s=3.0, trials=3, randomize=r, seed=1, nthread=1)
     nominal = evaluate("thesis-2", [gait], duration_s=3.0, nthread=1).distance_m[0]
     assert res.per_trial[0, 0] == res.per_trial[1, 0] == nominal
