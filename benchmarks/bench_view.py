@@ -84,6 +84,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--switches", type=int, default=200)
     ap.add_argument("--skip-simulate", action="store_true")
+    ap.add_argument("--skip-deploy", action="store_true")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         rrd = Path(tmp) / "r.rrd"
@@ -98,6 +99,8 @@ def main() -> None:
                 print(f"simulate 20 s, {what}: {a:.2f} s, with --record {b:.2f} s (median of {args.repeats}); "
                       f"ratio {b / a:.2f}× (runs: {[round(x[i], 2) for x in plain]} / {[round(x[i], 2) for x in rec]})",
                       flush=True)
+        if args.skip_deploy:
+            return
         proc, path = start_emulator(realtime=True)
         try:
             rows = {"off": [], "on": []}

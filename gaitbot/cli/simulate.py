@@ -37,9 +37,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import json
-
-    from gaitbot.evolve.replay import replay
     from gaitbot.view.stream import target_from_args
 
     target = target_from_args(args)  # --record checked writable before any work
@@ -50,28 +47,37 @@ def run(args: argparse.Namespace) -> int:
                                "or the deploy itself (gaitbot deploy --record over gaitbot emulate --robot R)")
         return _on_robot(args)
     recording = None
-    if target.active:  # a logging process imports Rerun while this one scores the gait (docs/view.md)
+    if target.active:  # started first: it imports Rerun while this one imports the twin and scores (docs/view.md)
         from gaitbot.view.commands import Background
         recording = Background(target)
-    damage = None
-    if args.disable is not None or args.lock is not None:
-        from gaitbot.twin.trials import Damage
-        damage = Damage.parse(disable=args.disable or (), lock=args.lock or ())
     try:
-        r = replay(args.gait, model=args.model, duration_s=args.duration, fitness=args.fitness, damage=damage)
-        if recording is not None:
-            from gaitbot.view.commands import simulation_replay
-            recording.send(*simulation_replay(args.gait, model=args.model, duration_s=args.duration, damage=damage))
+        return _scored(args, recording)
     except BaseException:
         if recording is not None:
             recording.cancel()
         raise
+
+
+def _scored(args: argparse.Namespace, recording) -> int:
+    """Score the gait and print it; with ``recording``, hand it the replay and wait for its file last."""
+    import json
+
+    from gaitbot.evolve.replay import replay
+
+    damage = None
+    if args.disable is not None or args.lock is not None:
+        from gaitbot.twin.trials import Damage
+        damage = Damage.parse(disable=args.disable or (), lock=args.lock or ())
+    r = replay(args.gait, model=args.model, duration_s=args.duration, fitness=args.fitness, damage=damage)
+    if recording is not None:  # sent from a thread: the pipe may fill before the logging process reads
+        from gaitbot.view.commands import simulation_replay
+        recording.send(*simulation_replay(args.gait, model=args.model, duration_s=args.duration, damage=damage))
     row = r.row
-    if recording is not None:
-        recording.wait()
     if args.json:
         print(json.dumps({"gait": str(args.gait), "model": r.model, "exact": r.exact, "how": r.how,
                           "version_note": r.version_note, **row}))
+        if recording is not None:
+            recording.wait()
         return 0
     if r.version_note:
         print(f"note: {r.version_note}")
@@ -89,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
           f"min_height_m: {row['min_height_m']:.4f}")
     if not row["ok"]:
         print("warning: the simulation went unstable (MuJoCo warning); fitness set to 0")
+    if recording is not None:
+        recording.wait()
     return 0
 
 

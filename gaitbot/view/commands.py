@@ -52,18 +52,28 @@ class Background:
                                      stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
     def send(self, header: dict, arrays: dict) -> None:
-        """Hand over ``simulation_replay``'s result (a dead logging process: ``wait`` says why)."""
+        """Hand over ``simulation_replay``'s result, from a thread (the pipe holds 64 KiB and the
+        logging process reads once Rerun is imported; this process prints meanwhile). A dead
+        logging process: ``wait`` says why."""
+        import threading
+
         from gaitbot.view import wire
 
         tg = {"record": str(self.target.record) if self.target.record else None, "view": self.target.view}
-        try:
-            wire.send(self.proc.stdin, {"target": tg, **header}, arrays)
-            self.proc.stdin.close()
-        except (BrokenPipeError, OSError):
-            pass
+
+        def write() -> None:
+            try:
+                wire.send(self.proc.stdin, {"target": tg, **header}, arrays)
+                self.proc.stdin.close()
+            except (BrokenPipeError, OSError, ValueError):
+                pass  # the process died or was cancelled; wait() or the caller's error says why
+        self._sender = threading.Thread(target=write, name="recording pipe", daemon=True)
+        self._sender.start()
 
     def _finish(self) -> bytes:
         """Close our end of the pipe, wait for the process; its stderr."""
+        if getattr(self, "_sender", None) is not None and self.proc.poll() is None:
+            self._sender.join()
         try:
             self.proc.stdin.close()
         except OSError:

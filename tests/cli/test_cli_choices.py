@@ -18,6 +18,7 @@ from gaitbot.evolve.ga import THESIS_GENERATIONS
 from gaitbot.servo.catalog import Protocol
 from gaitbot.servo.law import SERVO_MODELS
 from gaitbot.twin.fitness import FITNESS_VERSIONS, PLAIN_KINDS
+from gaitbot.twin.importer import COLLISION_MODES
 from gaitbot.twin.trials import RANKS
 
 PROTOCOLS = tuple(p.value for p in Protocol)
@@ -37,6 +38,7 @@ TABLES = {
     ("set-id", "--protocol"): PROTOCOLS,
     ("scan", "--protocol"): PROTOCOLS,
     ("bench-servo", "--servo-model"): SERVO_MODELS,
+    ("import-robot", "--collision"): COLLISION_MODES,
     ("board", "action"): ("play", "stop", "status"),  # the board command's own verbs
 }
 
