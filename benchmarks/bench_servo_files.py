@@ -16,6 +16,13 @@ what ``gaitbot identify --bench BASE --log ... --check ...`` runs):
 * ``probes`` (only with ``--only``): structure probes on the committed files, no refit: a
   goal-to-sample latency on the XL330 logs, and the STS3250's Coulomb friction, load ratio and
   armature on a grid, each log held out in turn (docs/twin.md).
+* ``readings`` (only with ``--only``): what the XL330 logs' own registers say, no model: the
+  present PWM against the P law on the logged goal (no firmware profile between them) and the
+  bus voltage against the duty (no supply sag worth a law).
+
+The XL330 fits use ``GEARBOX_FIT`` (the committed file's figures: the default's, the
+load-dependent friction and BAM's gearbox torque); ``--fit`` with ``DEFAULT_FIT``'s names
+gives the drive-only rows of docs/twin.md.
 
 Printed: each log's mean absolute angle error (mrad) with the base's figures and with the
 fitted ones; the held-out mean per experiment. ``--fit`` chooses the figures (default the
@@ -32,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from gaitbot.hil.servo_fit import identify_servo
-from gaitbot.twin.bench import DEFAULT_FIT, read_bench_log
+from gaitbot.twin.bench import DEFAULT_FIT, GEARBOX_FIT, read_bench_log
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "servo-logs"
 #: The committed STS3250 file's figures (its provenance): BAM's m1 five, a load-dependent
@@ -122,10 +129,37 @@ def probes(data: Path) -> None:
               f"{errs[j, held]:.1f} mrad (the other three {', '.join(f'{e:.1f}' for e in errs[j, others])})")
 
 
+def readings(data: Path) -> None:
+    """The XL330 logs' registers, no model. ``load`` is the present PWM (counts of 885, signed 16
+    bits; BAM's processed logs interpolate across the sign wrap, so |PWM| > 885 rows are dropped).
+    A trapezoidal profile (Profile Velocity / Acceleration) would put the firmware's P law on a
+    ramped target, not on the logged goal; the supply, read as ``input_volts``, would sag with
+    the duty if it limited the torque."""
+    import json
+
+    counts_per_rad = 4096 / (2 * np.pi) / 256  # the P law's duty per kp per rad, in PWM counts
+    for p in sorted((data / "xl330-m288").glob("*.json")):
+        d = json.loads(p.read_text())
+        e = d["entries"]
+        pwm = np.array([x["load"] for x in e], float)
+        pwm = np.where(pwm > 32768, pwm - 65536, pwm)
+        q, goal = np.array([x["position"] for x in e]), np.array([x["goal_position"] for x in e])
+        volts = np.convolve([x["input_volts"] for x in e], np.ones(21) / 21, "same")  # 0.1 s mean
+        ok = (np.abs(pwm) <= 885) & np.array([bool(x["torque_enable"]) for x in e])
+        law = np.clip(d["kp"] * counts_per_rad * (goal - q), -885, 885)
+        duty = np.abs(pwm) / 885
+        bands = [(0.0, 0.2), (0.2, 0.8), (0.8, 1.01)]
+        v = [f"{volts[ok & (duty >= a) & (duty < b)].mean():.2f}" if (ok & (duty >= a) & (duty < b)).any() else "-"
+             for a, b in bands]
+        print(f"{p.name} kp {d['kp']:3d} {d['trajectory']:15s} |PWM − P law| mean {np.abs(pwm - law)[ok].mean():4.1f} "
+              f"(95 % {np.percentile(np.abs(pwm - law)[ok], 95):4.1f}) of mean |PWM| {np.abs(pwm[ok]).mean():5.1f}; "
+              f"bus V at duty <0.2 / 0.2–0.8 / >0.8: {' / '.join(v)}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=DATA, help="the servo-logs folder")
-    ap.add_argument("--only", choices=("xl330", "sts3250", "twin", "probes"), help="one experiment")
+    ap.add_argument("--only", choices=("xl330", "sts3250", "twin", "probes", "readings"), help="one experiment")
     ap.add_argument("--max-evals", type=int, default=300, help="simulations each fit may run")
     ap.add_argument("--fit", help="comma-separated figures to fit (default per servo, see the doc)")
     args = ap.parse_args()
@@ -135,7 +169,7 @@ def main() -> None:
         by_kp = {kp: [p for p in xl if read_bench_log(p).kp == kp] for kp in (100.0, 400.0)}
         for fit_kp, check_kp in ((400.0, 100.0), (100.0, 400.0)):
             experiment(f"xl330-m288: fit on kp {fit_kp:g}, held out kp {check_kp:g}", "xl330-m288",
-                       by_kp[fit_kp], by_kp[check_kp], fields or DEFAULT_FIT, args.max_evals)
+                       by_kp[fit_kp], by_kp[check_kp], fields or GEARBOX_FIT, args.max_evals)
     if args.only in (None, "sts3250"):
         sts = sorted((args.data / "sts3250-12v").glob("*.json"))
         worst = 0.0
@@ -147,6 +181,8 @@ def main() -> None:
 
     if args.only == "probes":
         probes(args.data)
+    if args.only == "readings":
+        readings(args.data)
     if args.only in (None, "twin"):
         root = Path(__file__).resolve().parents[1] / "calibration" / "servos"
         twin_cost(root / "xl330-m288-bench.servo.toml", sorted((args.data / "xl330-m288").glob("*.json")))

@@ -189,6 +189,11 @@ class ServoPhysics:
     #: at rest holds more than it rubs once moving. 0: none (every catalog servo).
     stiction_load_ratio: float = 0.0
     stiction_speed_rad_s: float = 0.25
+    #: What those two load terms multiply (issue 32): |w·τ_ext − τ_drive|, τ_ext the load's
+    #: torque on the joint (gravity on the bench). 0: the drive alone (every catalog servo);
+    #: 1: BAM's gearbox torque |τ_external − τ_motor| (bam/model.py ``compute_frictions``, m3/m4),
+    #: which still loads a limp gearbox and holds a backdriven one harder.
+    friction_external_weight: float = 0.0
 
     @property
     def stall_torque_nm(self) -> float:

@@ -26,7 +26,12 @@ A servo file may also make the friction budget load-dependent (BAM's m3): Kc + K
 r·|τ_drive|, r ``friction_load_ratio`` (0 for every catalog servo), and a load-dependent
 stiction near standstill (the XL330's plateaus: under load the real arm stops dead while the
 goal moves on): + r_s·|τ_drive|·exp(−(ω/ω_s)²), r_s ``stiction_load_ratio`` (0 for every
-catalog servo), ω_s ``stiction_speed_rad_s``.
+catalog servo), ω_s ``stiction_speed_rad_s``. Both load terms may take, in place of |τ_drive|,
+the gearbox torque |w·τ_ext − τ_drive| (w ``friction_external_weight``, τ_ext the load's torque
+on the joint; w = 1 is BAM's m3/m4 gearbox torque |τ_external − τ_motor|, bam/model.py
+``compute_frictions``): a backdriven gearbox (the drive against the load) holds harder than
+one the motor merely drives, and a limp one still rubs under its load. w = 0 (every catalog
+servo and every file without the field): the drive alone.
 
 with torque off: τ_motor = 0 (BAM's ``compute_torque`` multiplies by ``torque_enable``: the
 H-bridge is open, so no back-EMF braking either); friction and armature stay. (A servo with
@@ -80,13 +85,15 @@ class ServoLaw:
     friction_load_ratio: float = 0.0  # friction budget + this × |τ_drive| (module doc)
     stiction_load_ratio: float = 0.0  # + this × |τ_drive| × exp(−(ω/stiction_speed)²) (module doc)
     stiction_speed_rad_s: float = 0.25
+    friction_external_weight: float = 0.0  # the load terms on |w·τ_ext − τ_drive| (module doc)
 
-    def friction_budget_nm(self, drive_nm: float, speed_rad_s: float) -> float:
-        """Kc + (r + r_s·exp(−(ω/ω_s)²))·|τ_drive|: the friction one step may spend (module doc)."""
+    def friction_budget_nm(self, drive_nm: float, speed_rad_s: float, external_nm: float = 0.0) -> float:
+        """Kc + (r + r_s·exp(−(ω/ω_s)²))·|w·τ_ext − τ_drive|: the friction one step may spend
+        (module doc); ``external_nm`` the load's torque on the joint, weighed only when w > 0."""
         ratio = self.friction_load_ratio
         if self.stiction_load_ratio > 0.0:
             ratio += self.stiction_load_ratio * math.exp(-(speed_rad_s / self.stiction_speed_rad_s) ** 2)
-        return self.friction_coulomb_nm + ratio * abs(drive_nm)
+        return self.friction_coulomb_nm + ratio * abs(self.friction_external_weight * external_nm - drive_nm)
 
     @property
     def has_knee(self) -> bool:
@@ -125,7 +132,7 @@ def law_for(servo: str | ServoModel, *, kp: float | None = None, vin_v: float | 
         friction_viscous_nm_s_per_rad=p.friction_viscous_nm_s_per_rad,
         armature_kg_m2=p.armature_kg_m2, source=p.source, duty_knee=p.duty_knee, knee_slope=p.knee_slope,
         friction_load_ratio=p.friction_load_ratio, stiction_load_ratio=p.stiction_load_ratio,
-        stiction_speed_rad_s=p.stiction_speed_rad_s)
+        stiction_speed_rad_s=p.stiction_speed_rad_s, friction_external_weight=p.friction_external_weight)
 
 
 def effective_duty(law: ServoLaw, duty):
@@ -196,10 +203,11 @@ def integrate(law: ServoLaw, *, inertia_kg_m2: float, load_torque, goal_rad, ena
     for k in range(goal.size):
         b = law.friction_viscous_nm_s_per_rad + (law.back_emf_nm_s_per_rad if on[k] or law.source == DATASHEET else 0.0)
         drive = float(drive_torque_nm(law, goal[k], q)) if on[k] else 0.0
-        tau = drive + float(load_torque(q, dq))
+        load = float(load_torque(q, dq))
+        tau = drive + load
         mi = m + dt_s * b                      # implicit damping
         dq_free = (m * dq + dt_s * tau) / mi   # velocity without Coulomb friction
-        limit = law.friction_budget_nm(drive, dq) * dt_s / mi
+        limit = law.friction_budget_nm(drive, dq, load) * dt_s / mi
         dq = dq_free - math.copysign(min(abs(dq_free), limit), dq_free)
         q += dq * dt_s
         out[k] = q

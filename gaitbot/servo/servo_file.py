@@ -18,6 +18,7 @@ from::
     knee_slope = 0.5
     stiction_load_ratio = 0.13         # optional: load-dependent stiction (gaitbot.servo.law)
     stiction_speed_rad_s = 0.7
+    friction_external_weight = 1.0     # optional: those terms on the gearbox torque (gaitbot.servo.law)
 
     [provenance]                       # free to read, never used by the physics
     command = "gaitbot identify --bench xl330-m288 --log ... --out xl330-m288-bench.servo.toml"
@@ -59,7 +60,7 @@ SERVO_FILE = "servo-file"
 PHYSICS_FIELDS = tuple(f.name for f in dataclasses.fields(ServoPhysics) if f.name not in ("source", "cite"))
 #: Fields that may be 0 (friction), and those that may be left out to mean "none" (the knee).
 _MAY_BE_ZERO = ("friction_coulomb_nm", "friction_viscous_nm_s_per_rad", "knee_slope", "friction_load_ratio",
-                "stiction_load_ratio")
+                "stiction_load_ratio", "friction_external_weight")
 _NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]*$")
 _TOP = ("format", "name", "base", "physics", "provenance")
 

@@ -218,6 +218,7 @@ def run_bench(servo: str | ServoModel, goals: GoalLog, pendulum: Pendulum, *, se
         s = law.knee_slope if law.has_knee else 1.0
         kc, kl = law.friction_coulomb_nm, law.friction_load_ratio
         ks, ws = law.stiction_load_ratio, law.stiction_speed_rad_s
+        wg = law.friction_external_weight * pendulum.gravity_nm  # |w·τ_ext − τ_drive|, τ_ext = −m·g·l·sin q
     goal_list, enable_list = goal.tolist(), enable.tolist()
     for k in range(times.size):
         if enable_list[k] != state:
@@ -229,14 +230,16 @@ def run_bench(servo: str | ServoModel, goals: GoalLog, pendulum: Pendulum, *, se
             below = min(max(duty, -dk), dk)
             drive = a * (below + s * (duty - below))
             d.ctrl[0] = qk + drive / gain
+            load = abs(wg * math.sin(qk) + drive) if wg else abs(drive)
             if ks > 0.0:  # the friction constraint's budget this step (MuJoCo's frictionloss)
-                m.dof_frictionloss[0] = kc + (kl + ks * math.exp(-(float(d.qvel[0]) / ws) ** 2)) * abs(drive)
+                m.dof_frictionloss[0] = kc + (kl + ks * math.exp(-(float(d.qvel[0]) / ws) ** 2)) * load
             elif kl > 0.0:
-                m.dof_frictionloss[0] = kc + kl * abs(drive)
+                m.dof_frictionloss[0] = kc + kl * load
         else:
             d.ctrl[0] = goal_list[k]
-            if per_step and (kl > 0.0 or ks > 0.0):
-                m.dof_frictionloss[0] = kc
+            if per_step and (kl > 0.0 or ks > 0.0):  # limp: only the load's torque loads the gearbox
+                load = abs(wg * math.sin(float(d.qpos[0])))
+                m.dof_frictionloss[0] = kc + (kl + ks * math.exp(-(float(d.qvel[0]) / ws) ** 2)) * load if wg else kc
         mujoco.mj_step(m, d)
         q[k + 1] = d.qpos[0]
     if not np.isfinite(q).all():
@@ -250,10 +253,13 @@ LOG_COLUMNS = GOAL_COLUMNS + ("position_rad",)
 #: ``ServoPhysics`` figures ``fit_bench`` can fit (the duty gain and supply are settings, not fitted).
 FIT_FIELDS = ("kt_nm_per_a", "resistance_ohm", "armature_kg_m2", "friction_coulomb_nm",
               "friction_viscous_nm_s_per_rad", "duty_knee", "knee_slope", "friction_load_ratio",
-              "stiction_load_ratio", "stiction_speed_rad_s")
+              "stiction_load_ratio", "stiction_speed_rad_s", "friction_external_weight")
 #: What ``gaitbot identify --bench`` fits by default: the five figures of BAM's m1, the knee
 #: and the load-dependent stiction (docs/twin.md: it pays off on held-out gains both ways).
-DEFAULT_FIT = FIT_FIELDS[:7] + FIT_FIELDS[8:]
+DEFAULT_FIT = FIT_FIELDS[:7] + FIT_FIELDS[8:10]
+#: The XL330 file's figures (docs/twin.md, issue 32): the default's, with the load-dependent
+#: friction, both load terms on BAM's gearbox torque (``friction_external_weight`` from 1).
+GEARBOX_FIT = DEFAULT_FIT + ("friction_load_ratio", "friction_external_weight")
 #: Where a fitted knee starts when the base has none (XL330-M288's knee, regressed from the
 #: present-PWM readings of its kp 100 and kp 400 logs: docs/twin.md).
 KNEE_START = {"duty_knee": 0.2, "knee_slope": 0.5}
@@ -261,6 +267,8 @@ KNEE_START = {"duty_knee": 0.2, "knee_slope": 0.5}
 LOAD_FRICTION_START = 0.1
 #: Where a load-dependent stiction starts when the base has none (ratio, speed rad/s).
 STICTION_START = {"stiction_load_ratio": 0.1, "stiction_speed_rad_s": 0.3}
+#: Where a fitted external weight starts when the base has none: BAM's gearbox torque (w = 1).
+EXTERNAL_WEIGHT_START = 1.0
 FIT_MAX_EVALS = 300
 FIT_F_TOL_RAD = 1e-6
 
@@ -421,6 +429,8 @@ def fit_bench(servo: str | ServoModel, logs: Sequence[BenchLog], *, fields: Sequ
         first["friction_load_ratio"] = LOAD_FRICTION_START
     if start.stiction_load_ratio == 0.0:
         first.update({f: v for f, v in STICTION_START.items() if f in fields})
+    if "friction_external_weight" in fields and start.friction_external_weight == 0.0:
+        first["friction_external_weight"] = EXTERNAL_WEIGHT_START
     initial = dataclasses.replace(start, **{f: max(v, floor.get(f, 0.0)) for f, v in first.items()})
     cache: dict[tuple, float] = {}
     best = [math.inf]

@@ -196,3 +196,33 @@ def test_a_load_dependent_stiction_holds_a_loaded_arm_at_rest(tmp_path):
     assert np.ptp(held[creep]) < 0.2 * np.ptp(free[creep])  # with it, it stops dead (0.0003 rad)
     for name in ("xl330-m288", "sts3215", "xl430-w250"):
         assert law_for(name).stiction_load_ratio == 0.0
+
+
+def test_the_gearbox_torque_loads_a_backdriven_and_a_limp_gearbox(tmp_path):
+    """Issue 32: ``friction_external_weight`` = 1 puts the load terms on BAM's gearbox torque
+    |τ_ext − τ_drive|: the bench (MuJoCo, per step) plays what the numpy law integrates, and
+    the weight changes the replay driven (the drive against gravity) and limp (gravity alone
+    loads the gearbox, where the drive-only law leaves Kc). Catalog servos weigh nothing."""
+    from gaitbot.servo.law import integrate, law_for
+    from gaitbot.twin import physics
+    from gaitbot.twin.bench import GoalLog, Pendulum, run_bench
+
+    loaded = {**FIGURES, "friction_load_ratio": 0.05, "stiction_load_ratio": 0.1, "stiction_speed_rad_s": 0.3}
+    drive_only, _ = _write(tmp_path, name="drive-only", figures=loaded)
+    gearbox, _ = _write(tmp_path, name="gearbox", figures={**loaded, "friction_external_weight": 1.0})
+    assert read_servo_file(gearbox)[0].physics.friction_external_weight == 1.0
+    t = np.arange(0.0, 3.0, 0.005)
+    log = GoalLog(t_s=t, goal_rad=np.where(t > 0.2, -1.2, 0.3) * np.sin(3 * t), enable=t < 1.5)
+    pendulum = Pendulum(0.49, 0.0, 0.1)
+    got = run_bench(str(gearbox), log, pendulum, kp=400, q0_rad=0.0)
+    law = law_for(str(gearbox), kp=400)
+    times, goal, enable = log.per_step(physics.TIMESTEP_S)
+    q = integrate(law, inertia_kg_m2=pendulum.inertia_kg_m2, load_torque=pendulum.load_torque_nm, goal_rad=goal,
+                  enabled=enable, dt_s=physics.TIMESTEP_S)
+    want = np.interp(t, np.append(times, times[-1] + physics.TIMESTEP_S), np.append(0.0, q))
+    assert np.mean(np.abs(got - want)) < 1e-3  # the friction constraint's softness aside
+    other = run_bench(str(drive_only), log, pendulum, kp=400, q0_rad=0.0)
+    for phase in (t < 1.5, t > 1.5):  # driven, then limp
+        assert np.mean(np.abs(got[phase] - other[phase])) > 5e-3
+    for name in ("xl330-m288", "sts3215", "xl430-w250"):
+        assert law_for(name).friction_external_weight == 0.0

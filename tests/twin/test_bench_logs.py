@@ -92,3 +92,29 @@ def _goal_csv(tmp_path):
     p = tmp_path / "g.csv"
     p.write_text("t,goal_rad,torque_enable\n0,0,1\n0.5,-1.0,1\n1.0,-1.0,0\n")
     return p
+
+
+def test_a_gearbox_friction_fitted_on_kp_100_carries_up_to_kp_400(tmp_path):
+    """Logs made by a servo whose load-dependent friction and stiction act on BAM's gearbox torque
+    |τ_ext − τ_drive| (``friction_external_weight`` 1, the XL330 file's, issue 32): fitted on kp 100
+    only, with the weight among the figures (it starts at 1), the kp 400 log held out comes
+    closer than with the same fit on the drive alone, and the file records the weight."""
+    base = get_servo("xl330-m288")
+    truth = dataclasses.replace(base.physics, friction_load_ratio=0.05, stiction_load_ratio=0.2,
+                                friction_external_weight=1.0)
+    pendulum = Pendulum(0.49, 0.0, 0.1)
+    paths = {}
+    for kp in (100, 400):
+        t, g, e = ref.goal_rows("lift_and_drop", dt=0.01, duration=3.0)
+        q = run_bench(base, GoalLog(t, g, e), pendulum, kp=kp, vin_v=7.4, measured=truth)
+        paths[kp] = _bam_log(tmp_path / f"kp{kp}.json", t, g, e, q, kp=kp)
+    held = {}
+    for weight in ("", ",friction_external_weight"):
+        out = tmp_path / f"fit{len(weight)}.servo.toml"
+        argv = ["identify", "--bench", "xl330-m288", "--log", str(paths[100]), "--check", str(paths[400]),
+                "--fit", "friction_load_ratio,stiction_load_ratio" + weight, "--max-evals", "60", "--out", str(out)]
+        assert main(argv) == 0
+        model, prov = read_servo_file(out)
+        held[weight] = [r for r in prov.logs if r.held_out][0].mae_after_mrad
+        assert (model.physics.friction_external_weight > 0.5) == bool(weight)
+    assert held[",friction_external_weight"] < 0.7 * held[""], held
