@@ -43,7 +43,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--kp", type=float, metavar="K", help="CSV logs: firmware P gain (default factory)")
     b.add_argument("--vin", type=float, metavar="V", help="CSV logs: supply voltage (default the base's)")
     b.add_argument("--fit", default=None, metavar="FIELDS",
-                   help="comma-separated figures to fit (default: kt, R, armature, both frictions and the knee)")
+                   help="comma-separated figures to fit (default: kt, R, armature, both frictions, the knee and the "
+                        "stiction; add friction_load_ratio,friction_external_weight for BAM's gearbox torque)")
     b.add_argument("--max-evals", type=int, default=None, metavar="N",
                    help="simulations of all logs the fit may run (default 300)")
     p.add_argument("--calibration", metavar="FILE", help="calibration file (default: beside the robot file)")
