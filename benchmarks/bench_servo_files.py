@@ -2,6 +2,7 @@
 
     nice -n 10 .venv/bin/python benchmarks/bench_servo_files.py                    # every experiment
     nice -n 10 .venv/bin/python benchmarks/bench_servo_files.py --only xl330 --max-evals 300
+    nice -n 10 .venv/bin/python benchmarks/bench_servo_files.py --only xl330 --split up --starts 4
 
 The logs are BAM's (Rhoban's "Better Actuator Models", Apache-2.0), recorded on real servos on
 their pendulum bench, kept unchanged in ``../shared/data/servo-logs`` (``--data``; its README
@@ -49,7 +50,25 @@ STS_LOAD_FIT = ("kt_nm_per_a", "resistance_ohm", "armature_kg_m2", "friction_cou
                 "stiction_speed_rad_s")
 
 
-def experiment(title: str, base: str, fit_paths, check_paths, fields, max_evals: int) -> float:
+def perturbed_start(base: str, fields, seed: int):
+    """``base`` with each fitted figure's start (the fitter's own, ``gaitbot.twin.bench.fit_bench``)
+    scaled by e^U(−0.3, 0.3): how much a held-out figure owes to where the fit starts."""
+    import dataclasses
+    import math
+
+    from gaitbot.servo.servo_file import get_servo
+    from gaitbot.twin.bench import EXTERNAL_WEIGHT_START, KNEE_START, STICTION_START
+
+    model = get_servo(base)
+    start = {**KNEE_START, **STICTION_START, "friction_load_ratio": 0.1 if "friction_load_ratio" in fields else 0.0,
+             "friction_external_weight": EXTERNAL_WEIGHT_START}
+    rng = np.random.default_rng(seed)
+    figures = {f: (start[f] if f in start else getattr(model.physics, f)) * math.exp(rng.uniform(-0.3, 0.3))
+               for f in fields}
+    return dataclasses.replace(model, measured=dataclasses.replace(model.physics, **figures))
+
+
+def experiment(title: str, base, fit_paths, check_paths, fields, max_evals: int) -> float:
     logs = [read_bench_log(p) for p in fit_paths]
     checks = [read_bench_log(p) for p in check_paths]
     t0 = time.monotonic()
@@ -98,7 +117,7 @@ def probes(data: Path) -> None:
     import dataclasses
     import itertools
 
-    from gaitbot.servo.catalog import get_servo
+    from gaitbot.servo.servo_file import get_servo
     from gaitbot.twin.bench import run_bench
 
     root = Path(__file__).resolve().parents[1] / "calibration" / "servos"
@@ -162,14 +181,22 @@ def main() -> None:
     ap.add_argument("--only", choices=("xl330", "sts3250", "twin", "probes", "readings"), help="one experiment")
     ap.add_argument("--max-evals", type=int, default=300, help="simulations each fit may run")
     ap.add_argument("--fit", help="comma-separated figures to fit (default per servo, see the doc)")
+    ap.add_argument("--starts", type=int, default=1, help="xl330: also fit from N−1 perturbed starts (seeds 1..N−1)")
+    ap.add_argument("--split", choices=("both", "up", "down"), default="both",
+                    help="xl330: fit kp 100 and hold out kp 400 (up), the other way (down), or both")
     args = ap.parse_args()
     fields = None if args.fit is None else tuple(args.fit.split(","))
     if args.only in (None, "xl330"):
         xl = sorted((args.data / "xl330-m288").glob("*.json"))
         by_kp = {kp: [p for p in xl if read_bench_log(p).kp == kp] for kp in (100.0, 400.0)}
-        for fit_kp, check_kp in ((400.0, 100.0), (100.0, 400.0)):
-            experiment(f"xl330-m288: fit on kp {fit_kp:g}, held out kp {check_kp:g}", "xl330-m288",
-                       by_kp[fit_kp], by_kp[check_kp], fields or GEARBOX_FIT, args.max_evals)
+        splits = {"up": ((100.0, 400.0),), "down": ((400.0, 100.0),),
+                  "both": ((400.0, 100.0), (100.0, 400.0))}[args.split]
+        for fit_kp, check_kp in splits:
+            for seed in range(args.starts):
+                base = "xl330-m288" if seed == 0 else perturbed_start("xl330-m288", fields or GEARBOX_FIT, seed)
+                experiment(f"xl330-m288: fit on kp {fit_kp:g}, held out kp {check_kp:g}"
+                           + (f" (start perturbed, seed {seed})" if seed else ""), base,
+                           by_kp[fit_kp], by_kp[check_kp], fields or GEARBOX_FIT, args.max_evals)
     if args.only in (None, "sts3250"):
         sts = sorted((args.data / "sts3250-12v").glob("*.json"))
         worst = 0.0
