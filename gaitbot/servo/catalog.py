@@ -181,7 +181,8 @@ class ServoPhysics:
     knee_slope: float = 1.0
     #: Load-dependent friction (BAM's m3, "load_friction_base"): the friction budget grows by
     #: this fraction of the motor's drive torque |τ_drive| (a loaded gearbox rubs harder; a limp
-    #: one is left with ``friction_coulomb_nm``). 0: constant (every catalog servo).
+    #: one is left with ``friction_coulomb_nm``, unless ``friction_external_weight`` loads it).
+    #: 0: constant (every catalog servo).
     friction_load_ratio: float = 0.0
     #: Load-dependent stiction (issue 32, the XL330's plateaus; BAM's m4–m6 Stribeck term made
     #: load-dependent): near standstill the friction budget grows by a further
