@@ -181,7 +181,8 @@ class ServoPhysics:
     knee_slope: float = 1.0
     #: Load-dependent friction (BAM's m3, "load_friction_base"): the friction budget grows by
     #: this fraction of the motor's drive torque |τ_drive| (a loaded gearbox rubs harder; a limp
-    #: one is left with ``friction_coulomb_nm``). 0: constant (every catalog servo).
+    #: one is left with ``friction_coulomb_nm``, unless ``friction_external_weight`` loads it).
+    #: 0: constant (every catalog servo).
     friction_load_ratio: float = 0.0
     #: Load-dependent stiction (issue 32, the XL330's plateaus; BAM's m4–m6 Stribeck term made
     #: load-dependent): near standstill the friction budget grows by a further
@@ -189,6 +190,11 @@ class ServoPhysics:
     #: at rest holds more than it rubs once moving. 0: none (every catalog servo).
     stiction_load_ratio: float = 0.0
     stiction_speed_rad_s: float = 0.25
+    #: What those two load terms multiply (issue 32): |w·τ_ext − τ_drive|, τ_ext the load's
+    #: torque on the joint (gravity on the bench). 0: the drive alone (every catalog servo);
+    #: 1: BAM's gearbox torque |τ_external − τ_motor| (bam/model.py ``compute_frictions``, m3/m4),
+    #: which still loads a limp gearbox and holds a backdriven one harder.
+    friction_external_weight: float = 0.0
 
     @property
     def stall_torque_nm(self) -> float:
