@@ -18,13 +18,14 @@ from gaitbot.gait_transfer import TRANSFER_JSON, TRANSFER_PNG
 from gaitbot.twin.transfer import SUITE_VERSION, TransferResult, transfer
 
 # What ``gaitbot evolve --robot R`` means: "for this physical robot". Each agent is scored in
-# K = 6 worlds drawn from transfer-v1's ranges (the nominal twin always the first of them, the
-# same worlds for every agent of a generation) and ranked by the worst of them, so a gait must
-# walk in all of its sampled neighbourhood, not in one exact simulation; at the end the best is
-# chosen on held-out worlds (evolve.held_out). Measured side by side (docs/transfer.md, thesis-2
-# on XL430s, 40 generations, seed 9): ranked by the lower quartile, the best went 1.19 m and
-# kept p10 0.40 under transfer-v1 (a cliff at servo speed −15 %); ranked by the worst, 1.98 m
-# and p10 0.63 (0.94 under the issue's seven one-factor perturbations).
+# K = 6 worlds drawn from the training suite's ranges (``Randomize.transfer``: the nominal twin
+# always the first of them, the same worlds for every agent of a generation) and ranked by the
+# worst of them, so a gait must walk in all of its sampled neighbourhood, not in one exact
+# simulation; at the end the best is chosen on held-out worlds (evolve.held_out). Measured side
+# by side (docs/transfer.md, thesis-2 on XL430s, 40 generations, seed 9, distance fitness):
+# ranked by the lower quartile, the best went 1.19 m and kept p10 0.40 under transfer-v1 (a
+# cliff at servo speed −15 %); ranked by the worst, 1.98 m and p10 0.63 (0.94 under the issue's
+# seven one-factor perturbations). Which worlds: ``Randomize.transfer``'s docstring (issue 31).
 ROBOT_EVALUATION = {"trials": 6, "randomize": "transfer", "rank": "min"}
 
 
