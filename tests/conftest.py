@@ -12,9 +12,16 @@ there means CI lost a package and the test it guards would pass silently (issue 
 from __future__ import annotations
 
 import os
+import signal
 from pathlib import Path
 
 import pytest
+
+# A suite started in the background of a script (``bash .ci/run &``) inherits SIGINT ignored, and
+# an ignored signal stays ignored across exec: the commands the Ctrl-C tests start would never see
+# their Ctrl-C. Python's own handler here makes every child start with SIGINT at its default.
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 _LIST = Path(__file__).with_name("slow_tests.txt")
 SLOW = frozenset(line.strip() for line in _LIST.read_text(encoding="utf-8").splitlines()
