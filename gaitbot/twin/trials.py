@@ -174,23 +174,19 @@ class Randomize:
             items = items[1:]
         for item in items:
             key, sep, value = item.strip().partition("=")
-            if (key not in _RANGES and key != "servos") or not sep:
+            if key == "servos" and sep:
+                out["servos"] = value  # checked below
+                continue
+            if key not in _RANGES or not sep:
                 raise TrialError(f"--randomize: {item.strip()!r}; expected NAME=LOW:HIGH with NAME one of "
                                  f"{', '.join(_RANGES)} (jitter=DEG), e.g. friction=0.5:1.0")
             try:
-                if key == "servos":
-                    if value not in SERVO_DRAWS:
-                        raise ValueError
-                    out["servos"] = value
-                    continue
                 if key == "jitter":
                     out["jitter_deg"] = float(value)
                     continue
                 lo, _, hi = value.partition(":")
                 rng = (float(lo), float(hi if hi else lo))
             except ValueError:
-                if key == "servos":
-                    raise TrialError(f"--randomize: {item.strip()!r}; expected servos=each or servos=all") from None
                 raise TrialError(f"--randomize: {item.strip()!r}; {key} needs numbers LOW:HIGH") from None
             out[_FIELD_OF[key]] = rng
         r = cls(**out)
@@ -243,6 +239,8 @@ class Randomize:
         if self.tilt_deg is not None and not (-15 <= self.tilt_deg[0] <= self.tilt_deg[1] <= 15):
             raise TrialError(f"--randomize: tilt={self.tilt_deg[0]:g}:{self.tilt_deg[1]:g}; expected degrees "
                              "−15 ≤ LOW ≤ HIGH ≤ 15 (e.g. -3:3)")
+        if self.servos not in SERVO_DRAWS:
+            raise TrialError(f"--randomize: servos={self.servos}; expected servos=each or servos=all")
         if not (0 <= self.jitter_deg <= 45):
             raise TrialError(f"--randomize: jitter={self.jitter_deg:g}; expected 0 to 45 degrees")
 

@@ -48,6 +48,7 @@ class Background:
         import sys
 
         self.target = target
+        self._sender = None  # the thread writing into the pipe, once ``send`` started it
         self.proc = subprocess.Popen([sys.executable, "-m", "gaitbot.view.commands"], stdin=subprocess.PIPE,
                                      stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
@@ -72,7 +73,7 @@ class Background:
 
     def _finish(self) -> bytes:
         """Close our end of the pipe, wait for the process; its stderr."""
-        if getattr(self, "_sender", None) is not None and self.proc.poll() is None:
+        if self._sender is not None and self.proc.poll() is None:
             self._sender.join()
         try:
             self.proc.stdin.close()

@@ -41,13 +41,9 @@ def _xyzw(wxyz) -> list[float]:
     return [x, y, z, w]
 
 
-#: The shape kinds ``shape_list`` reads (MuJoCo's geom types it draws).
-KINDS = ("box", "sphere", "ellipsoid", "capsule", "cylinder", "mesh")
-
-
 def shape_list(model, *, root: str = paths.TWIN) -> list[dict]:
     """Every visible geom of ``model`` as plain data: ``path`` (its entity, under its body),
-    ``kind`` (one of ``KINDS``), ``translation`` and ``quaternion`` (xyzw) in its body's frame,
+    ``kind`` (box, sphere, ellipsoid, capsule, cylinder or mesh), ``translation`` and ``quaternion`` (xyzw) in its body's frame,
     ``size`` (MuJoCo's geom_size, m), ``rgba`` (0–255) and, for a mesh, ``vertices`` (n, 3) m and
     ``faces`` (m, 3). Groups 3+ (MuJoCo's collision-only convention), transparent geoms, the
     floor plane (the 3D view's own grid at z = 0 shows it), height fields and SDFs are left out."""
